@@ -1,0 +1,20 @@
+"""uavsim: simulate UAV networks that borrow spectrum from a primary network.
+
+The engine (this package) knows time, world, physics, the emergency centre's
+orchestration, metrics and scenarios; every strategy is a plugin (see
+:mod:`uavsim.hookspec`). Start with :func:`simulate` or :func:`compare`.
+"""
+
+__version__ = "0.1.0"
+
+from .api import compare, manifest, open_session, simulate  # noqa: E402
+from .hookspec import hookimpl  # noqa: E402
+from .registry import EXTENSION_POINTS, Situation, Strategy  # noqa: E402
+from .scenario import ScenarioError, load  # noqa: E402
+
+load_scenario = load
+
+__all__ = [
+    "EXTENSION_POINTS", "ScenarioError", "Situation", "Strategy", "compare", "hookimpl", "load",
+    "load_scenario", "manifest", "open_session", "simulate", "__version__",
+]

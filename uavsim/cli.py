@@ -1,0 +1,151 @@
+"""The ``uavsim`` command: run, compare, plugins.
+
+Bad input ends with one line on stderr naming the file, key and reason, and
+exit code 2, before any simulation starts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from . import __version__
+from .api import compare, manifest, open_session, overrides_from, simulate
+from .controller import StrategyError
+from .output import atomic_write_json
+from .pluginmanager import PluginError, build_registry, make_plugin_manager
+from .registry import EXTENSION_POINTS
+from .scenario import ScenarioError, parse_value
+
+EXIT_USAGE = 2
+
+
+class UsageError(Exception):
+    pass
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", nargs="?", help="scenario TOML file (default: the embedded default scenario)")
+    p.add_argument("--runs", type=int, help="independent runs")
+    p.add_argument("--episodes", type=int, help="episodes per run")
+    p.add_argument("--steps", type=int, help="slots per episode")
+    p.add_argument("--grid", type=int, help="grid side G (G x G cells)")
+    p.add_argument("--regions", type=int, help="number of regions M (a perfect square)")
+    p.add_argument("--uavs", type=int, help="number of UAVs N")
+    p.add_argument("--seed", type=int, help="the scenario's seed")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="set any scenario key, e.g. --set learning.alpha=0.2 (repeatable)")
+    p.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE",
+                   help="import MODULE and register it as a plugin (repeatable)")
+    p.add_argument("--out", default="out", help="output folder (default: ./out)")
+    p.add_argument("--batch", type=int, default=None, help="runs per SimPy loop (default: all; never changes results)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="uavsim", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"uavsim {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run one scenario and write episodes.csv and manifest.json")
+    _common(run)
+    run.add_argument("--mode", type=int, help="strategy preset 0..4 (SPEC 7)")
+    cmp_ = sub.add_parser("compare", help="run several modes on the same topology and seed, with figures")
+    _common(cmp_)
+    cmp_.add_argument("--modes", default="0,1,2,3,4", help="comma-separated modes (default: 0,1,2,3,4)")
+    plg = sub.add_parser("plugins", help="list every registered strategy and mode")
+    plg.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE")
+    return parser
+
+
+def _sets(items) -> dict:
+    out = {}
+    for item in items:
+        key, eq, value = item.partition("=")
+        if not eq or not key.strip():
+            raise ScenarioError("<command line>", "--set", f"expected KEY=VALUE, got {item!r}")
+        out[key.strip()] = parse_value(value.strip())
+    return out
+
+
+def _progress(total: int, quiet: bool):
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, unit="episode", disable=quiet or not sys.stderr.isatty(), leave=False)
+    return bar, bar.update
+
+
+def _cmd_simulate(args, is_compare: bool) -> int:
+    sets = _sets(args.set)
+    mode = None if is_compare else args.mode
+    sess = open_session(args.scenario, overrides_from(args.runs, args.episodes, args.steps, args.grid,
+                                                      args.regions, args.uavs, args.seed, mode, sets),
+                        args.plugins)
+    s = sess.scenario
+    out = Path(args.out)
+    if is_compare:
+        try:
+            modes = [int(m) for m in args.modes.split(",") if m.strip()]
+        except ValueError:
+            raise ScenarioError("<command line>", "--modes", f"expected comma-separated integers, got {args.modes!r}")
+        if not modes or len(set(modes)) != len(modes):
+            raise ScenarioError("<command line>", "--modes", f"expected distinct modes, got {args.modes!r}")
+        for m in modes:
+            if m not in sess.registry.modes:
+                raise ScenarioError("<command line>", "--modes",
+                                    f"mode {m} is not defined (available: {', '.join(map(str, sorted(sess.registry.modes)))})")
+    else:
+        modes = [s["mode"]]
+    bar, tick = _progress(s["runs"] * s["episodes"] * len(modes), args.quiet)
+    try:
+        if is_compare:
+            res = compare(session=sess, modes=modes, progress=tick, batch_size=args.batch)
+        else:
+            res = simulate(session=sess, progress=tick, batch_size=args.batch)
+    finally:
+        bar.close()
+    outputs = ["episodes.csv"]
+    res.save_csv(out / "episodes.csv")
+    if is_compare:
+        from .figures import compare_figures
+
+        outputs += compare_figures(res, out)
+    atomic_write_json(out / "manifest.json", manifest(res, True, outputs, "compare" if is_compare else "run"))
+    if not args.quiet:
+        print(f"wrote {', '.join(outputs)} and manifest.json to {out} ({res.wall_s:.1f} s)")
+    return 0
+
+
+def _cmd_plugins(args) -> int:
+    pm = make_plugin_manager(args.plugins)
+    reg = build_registry(pm)
+    rows = [("extension point", "name", "plugin", "description")]
+    rows += [(s.point, s.name, s.plugin, s.description) for s in reg]
+    widths = [max(len(r[i]) for r in rows) for i in range(3)]
+    for r in rows:
+        print("  ".join(r[i].ljust(widths[i]) for i in range(3)) + "  " + r[3])
+    print()
+    print("modes:")
+    for m in sorted(reg.modes):
+        preset = reg.modes[m]
+        print(f"  {m}  ({reg.mode_plugin[m]}): " + ", ".join(f"{p}={preset[p]}" for p in EXTENSION_POINTS))
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "plugins":
+            return _cmd_plugins(args)
+        return _cmd_simulate(args, args.command == "compare")
+    except (ScenarioError, PluginError, StrategyError) as exc:
+        print(f"uavsim: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("uavsim: interrupted; no partial output was written", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

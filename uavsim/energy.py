@@ -1,0 +1,35 @@
+"""Energy: flight, moves and transmissions (SPEC section 3)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def hops(cells, target) -> np.ndarray:
+    """Manhattan distance in cells from ``cells`` ``(..., 2)`` to ``target`` ``(..., 2)``."""
+    return np.abs(np.asarray(cells) - np.asarray(target)).sum(axis=-1)
+
+
+def flight_energy(n_hops, flight_cost: float) -> np.ndarray:
+    """Energy of a flight between regions: ``Psi_flight`` per hop."""
+    return np.asarray(n_hops, dtype=float) * flight_cost
+
+
+def residual_energy(energy, n_hops, flight_cost: float) -> np.ndarray:
+    """Energy left after flying ``n_hops``: the weight of eq:searchprimary and eq:searchsecondary."""
+    return np.asarray(energy, dtype=float) - flight_energy(n_hops, flight_cost)
+
+
+def consumption_rate(energy_start, energy_75, slots_75: int) -> np.ndarray:
+    """Energy consumption rate in J per slot over the first ``floor(0.75 T)`` slots (SPEC 9)."""
+    if slots_75 <= 0:
+        return np.zeros_like(np.asarray(energy_start, dtype=float))
+    return (np.asarray(energy_start, dtype=float) - np.asarray(energy_75, dtype=float)) / slots_75
+
+
+def lifetime(transmissions, energy_end, tx_cost: float) -> np.ndarray:
+    """Successful transmissions had the UAV kept hovering and sending until empty (SPEC 9).
+
+    ``transmissions + floor(energy_end / psi_tx)``.
+    """
+    return np.asarray(transmissions) + np.floor(np.asarray(energy_end, dtype=float) / tx_cost).astype(np.int64)

@@ -1,0 +1,96 @@
+"""The hooks of uavsim: every strategy and every observer goes through these.
+
+Built-in strategies (``plugins/``, installed as ``uavsim_plugins``) implement
+exactly these hooks and are found through the same entry-point group
+(``uavsim``) as a third-party plugin. The engine never names a strategy: it asks
+the registered plugins which strategies exist and which mode presets they
+offer, then calls the ones the scenario chose.
+
+Two kinds of hooks:
+
+* registration hooks (``uavsim_strategies``, ``uavsim_modes``) declare what a
+  plugin offers; they are called once per plugin manager;
+* observation hooks (``uavsim_configure``, ``uavsim_allocation``,
+  ``uavsim_episode_start``, ``uavsim_slot_end``, ``uavsim_uav_depleted``,
+  ``uavsim_episode_end``) let collectors watch a simulation without changing
+  it. ``uavsim_slot_end`` is only called when some plugin implements it, so an
+  unused trace costs nothing.
+
+All array arguments are batched over *lanes* (independent runs computed
+together): shape ``(lanes, uavs)`` unless stated otherwise.
+"""
+
+from __future__ import annotations
+
+import pluggy
+
+PROJECT = "uavsim"
+
+hookspec = pluggy.HookspecMarker(PROJECT)
+hookimpl = pluggy.HookimplMarker(PROJECT)
+
+
+@hookspec
+def uavsim_strategies():
+    """Return a list of :class:`uavsim.registry.Strategy` this plugin offers.
+
+    Each strategy names its extension point (one of
+    :data:`uavsim.registry.EXTENSION_POINTS`), a name unique within that point,
+    a factory and a one-line description. The factory is called with the
+    strategy's parameters (``dict``) and returns the callable or object the
+    extension point expects (see :mod:`uavsim.registry`).
+    """
+
+
+@hookspec
+def uavsim_modes():
+    """Return a ``dict`` mapping a mode number to a preset of strategy names.
+
+    A preset maps every extension point to a strategy name, e.g.
+    ``{0: {"primary_region": "nearest-receiver", ...}}``. Two plugins may not
+    define the same mode number.
+    """
+
+
+@hookspec
+def uavsim_configure(scenario):
+    """Called once with the fully resolved scenario (a ``dict``) before any run.
+
+    Raise :class:`uavsim.scenario.ScenarioError` to refuse a scenario whose
+    plugin-specific settings are invalid.
+    """
+
+
+@hookspec
+def uavsim_allocation(batch, time, allocations):
+    """The emergency centre has (re-)allocated tasks and regions.
+
+    ``batch`` is the :class:`uavsim.engine.Batch` being simulated, ``time`` the
+    simulation time, ``allocations`` a list (one per lane) of
+    :class:`uavsim.controller.Allocation`.
+    """
+
+
+@hookspec
+def uavsim_episode_start(batch, episode):
+    """An episode starts: every UAV is back at its post-allocation cell and energy."""
+
+
+@hookspec
+def uavsim_slot_end(batch, slot):
+    """A slot has ended. ``slot`` is a :class:`uavsim.fleet.SlotView`.
+
+    Only called when at least one plugin implements it (per-slot traces).
+    """
+
+
+@hookspec
+def uavsim_uav_depleted(batch, time, lanes, uavs):
+    """Battery depletion: the UAVs ``uavs[k]`` of lanes ``lanes[k]`` died at ``time``."""
+
+
+@hookspec
+def uavsim_episode_end(batch, episode, record):
+    """An episode has ended. ``record`` is a :class:`uavsim.metrics.EpisodeRecord`
+    with the per-UAV aggregates of SPEC section 9, arrays of shape ``(lanes, uavs)``.
+    """

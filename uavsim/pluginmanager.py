@@ -1,0 +1,70 @@
+"""Finding plugins: the ``uavsim`` entry-point group, ``-p module`` and scenarios.
+
+As in pytest, uavsim's own features are plugins on the hooks it offers to
+others: the built-in strategies arrive through the entry-point group like any
+third-party package, and the per-episode metrics collector is an internal
+plugin registered here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+from typing import Iterable
+
+import pluggy
+
+from . import hookspec, metrics
+from .registry import Strategy, StrategyRegistry
+
+
+class PluginError(Exception):
+    """A plugin could not be loaded or offers something inconsistent."""
+
+
+def make_plugin_manager(extra: Iterable[str] = (), entry_points: bool = True) -> pluggy.PluginManager:
+    """A plugin manager with the hookspecs, entry-point plugins and the modules ``extra``."""
+    pm = pluggy.PluginManager(hookspec.PROJECT)
+    pm.add_hookspecs(hookspec)
+    pm.register(metrics, name="uavsim.metrics")
+    if entry_points:
+        try:
+            pm.load_setuptools_entrypoints(hookspec.PROJECT)
+        except Exception as exc:  # a broken third-party package must not look like our bug
+            raise PluginError(f"loading entry-point plugins of group 'uavsim' failed: {exc}") from exc
+    for name in extra:
+        load_module_plugin(pm, name)
+    return pm
+
+
+def load_module_plugin(pm: pluggy.PluginManager, name: str) -> None:
+    """Import the module ``name`` and register it (``-p name``); idempotent."""
+    if pm.get_plugin(name) is not None or pm.is_blocked(name):
+        return
+    try:
+        module = importlib.import_module(name)
+    except ImportError as exc:
+        raise PluginError(f"plugin {name!r} could not be imported: {exc}") from exc
+    if pm.is_registered(module):
+        return
+    pm.register(module, name=name)
+
+
+def build_registry(pm: pluggy.PluginManager) -> StrategyRegistry:
+    """Ask every plugin for its strategies and modes, remembering who offered what."""
+    registry = StrategyRegistry()
+    for impl in pm.hook.uavsim_strategies.get_hookimpls():
+        offered = impl.function() or []
+        for strategy in offered:
+            if not isinstance(strategy, Strategy):
+                raise PluginError(f"plugin {impl.plugin_name!r}: uavsim_strategies must return Strategy objects")
+            try:
+                registry.add(dataclasses.replace(strategy, plugin=impl.plugin_name))
+            except ValueError as exc:
+                raise PluginError(str(exc)) from None
+    for impl in pm.hook.uavsim_modes.get_hookimpls():
+        try:
+            registry.add_modes(impl.function() or {}, impl.plugin_name)
+        except ValueError as exc:
+            raise PluginError(str(exc)) from None
+    return registry

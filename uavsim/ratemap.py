@@ -1,0 +1,65 @@
+"""Rate maps: a UAV's rate at every cell of its region.
+
+Nodes are fixed and UAVs live on grid cells, so the rate a UAV would get at
+each cell of its region is computed once per allocation (and per fading draw
+for the relay) with the pure functions of :mod:`uavsim.channel`; a slot then
+only looks its cell up.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .channel import distance, path_gain, relay_rate, sensing_rate, snr, time_shares
+from .topology import Regions, cell_points
+
+MW, NW = 1e-3, 1e-9
+
+
+@dataclass(frozen=True)
+class Radio:
+    """Radio parameters in SI units."""
+
+    p_pt: float  # W
+    p_uav: float  # W
+    noise: float  # W
+    exponent: float
+    cell_m: float
+    h_uav: float
+
+    @classmethod
+    def from_scenario(cls, s: dict) -> "Radio":
+        r, w = s["radio"], s["world"]
+        return cls(r["p_pt_mw"] * MW, r["p_uav_mw"] * MW, r["noise_nw"] * NW,
+                   r["path_loss_exponent"], w["cell_m"], w["h_uav"])
+
+
+def relay_map(regions: Regions, region: int, radio: Radio, pt, pr, fade=(1.0, 1.0)) -> np.ndarray:
+    """R_PU (eq:R_PU) at every cell of ``region``, ``(R1*R2,)``.
+
+    ``fade`` multiplies ``|h|^2`` of PT -> relay and relay -> PR (slow Rayleigh fading, SPEC 2).
+    """
+    pts = cell_points(regions.cells(region), radio.h_uav)
+    g1 = snr(radio.p_pt, fade[0] * path_gain(distance(pts, pt), radio.cell_m, radio.exponent), radio.noise)
+    g2 = snr(radio.p_uav, fade[1] * path_gain(distance(pts, pr), radio.cell_m, radio.exponent), radio.noise)
+    return relay_rate(g1, g2)
+
+
+def sensing_map(regions: Regions, region: int, radio: Radio, ec, share: float) -> np.ndarray:
+    """R_SE_i (eq:R_SE) at every cell of ``region`` for a UAV with time share ``share``."""
+    pts = cell_points(regions.cells(region), radio.h_uav)
+    return sensing_rate(share, snr(radio.p_uav, path_gain(distance(pts, ec), radio.cell_m, radio.exponent), radio.noise))
+
+
+def lane_maps(regions: Regions, radio: Radio, nodes: dict, priority, region, relay: int, fade) -> np.ndarray:
+    """Rate maps ``(N, R1*R2)`` of one lane's UAVs: R_PU for the relay, R_SE_i for the others."""
+    n = len(region)
+    sensing = np.array([u for u in range(n) if u != relay], dtype=np.int64)
+    shares = time_shares(np.asarray(priority, dtype=float)[region[sensing]])
+    maps = np.empty((n, regions.states))
+    maps[relay] = relay_map(regions, int(region[relay]), radio, nodes["pt"], nodes["pr"], fade)
+    for u, share in zip(sensing, shares):
+        maps[u] = sensing_map(regions, int(region[u]), radio, nodes["ec"], float(share))
+    return maps

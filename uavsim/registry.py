@@ -1,0 +1,163 @@
+"""Extension points and the registry of strategies offered by plugins.
+
+An extension point is a place where the model leaves a decision to a strategy.
+A strategy is offered by a plugin's ``uavsim_strategies`` hook as a
+:class:`Strategy`; its ``factory(params)`` returns what the point expects:
+
+``primary_region``
+    ``f(situation) -> int``: the region whose centre the relay serves
+    (eq:searchprimary's region).
+``sensing_regions``
+    ``f(situation, primary, count) -> sequence of int``: the ``count``
+    regions the sensing UAVs will serve (distinct, not ``primary``).
+``relay``
+    ``f(situation, primary) -> int``: the UAV that relays for the primary
+    network (eq:searchprimary).
+``sensing_allocation``
+    ``f(situation, uavs, regions, weight) -> sequence of int``: a region
+    (an element of ``regions``) for each UAV of ``uavs``, all distinct.
+    ``weight[i, j] = E_i - hops_i(regions[j]) * Psi_flight``
+    (eq:searchsecondary).
+``mobility``
+    ``f(spec) -> agent`` with a :class:`uavsim.fleet.MobilitySpec`; the agent
+    moves the UAVs of every lane inside their regions (see
+    :class:`Mobility`).
+``reward``
+    ``f(rate, previous_rate, moved) -> ndarray``: the per-slot reward of every
+    UAV of every lane (eq:reward), arrays of shape ``(lanes, uavs)``.
+
+Allocation strategies see one lane (one run) at a time; they run once per
+(re-)allocation, never in the slot loop. ``mobility`` and ``reward`` see whole
+batches and run every slot: they must be vectorised over lanes and UAVs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Protocol
+
+import numpy as np
+
+EXTENSION_POINTS: dict[str, str] = {
+    "primary_region": "region served by the relay UAV",
+    "sensing_regions": "regions served by the sensing UAVs",
+    "relay": "UAV that relays for the primary network",
+    "sensing_allocation": "assignment of sensing UAVs to sensing regions",
+    "mobility": "movement of each UAV inside its region (one agent per UAV)",
+    "reward": "per-slot reward from rates and moves",
+}
+
+
+@dataclass(frozen=True)
+class Strategy:
+    """A named strategy for one extension point."""
+
+    point: str
+    name: str
+    factory: Callable[[dict], Any]
+    description: str
+    plugin: str = ""  # filled in by the registry: the plugin that offered it
+
+
+@dataclass(frozen=True)
+class Situation:
+    """What the emergency centre knows when it allocates, for one lane (run).
+
+    Positions are cell coordinates ``(x, y)``; ``energy`` is in joules.
+    ``rng`` is the lane's allocation stream: random strategies must draw from
+    it and from nothing else, so that a run never depends on other runs.
+    """
+
+    region_centres: np.ndarray  # (M, 2) int, centre cell of each region
+    region_shape: tuple[int, int]  # (R1, R2) cells
+    priority: np.ndarray  # (M,) >= 0
+    positions: np.ndarray  # (N, 2) int, current cell of each UAV
+    energy: np.ndarray  # (N,) J
+    alive: np.ndarray  # (N,) bool
+    pt: np.ndarray  # (3,) primary transmitter, cell units
+    pr: np.ndarray  # (3,) primary receiver
+    ec: np.ndarray  # (3,) emergency centre
+    h_uav: float
+    flight_cost: float  # Psi_flight, J per hop
+    rng: np.random.Generator
+
+    def hops(self, uavs, regions) -> np.ndarray:
+        """Manhattan hops from each UAV in ``uavs`` to each region centre: ``(len(uavs), len(regions))``."""
+        p = self.positions[np.asarray(uavs)][:, None, :]
+        c = self.region_centres[np.asarray(regions)][None, :, :]
+        return np.abs(p - c).sum(axis=2)
+
+
+class Mobility(Protocol):
+    """A batch of learning agents, one per UAV per lane.
+
+    States are cell indices inside the UAV's region (``0 .. R1*R2-1``),
+    actions ``0 Up, 1 Down, 2 Left, 3 Right, 4 Stay``. The agent must only
+    choose actions with ``spec.available[state, action]`` true.
+    """
+
+    def allocate(self, region: np.ndarray) -> None:
+        """New regions ``(lanes, uavs)`` after an allocation."""
+
+    def begin_episode(self, episode: int, streams, steps: int) -> None:
+        """Draw what the episode needs from ``streams`` (one generator per lane)."""
+
+    def act(self, t: int, state: np.ndarray, alive: np.ndarray) -> np.ndarray:
+        """Actions ``(lanes, uavs)`` for slot ``t``; ignored where not ``alive``."""
+
+    def learn(self, t, state, action, reward, next_state, mask) -> None:
+        """Learn from the slot's transitions where ``mask`` is true."""
+
+    def greedy(self, state: np.ndarray) -> np.ndarray:
+        """The greedy action in ``state`` (for analysis; no exploration)."""
+
+
+class StrategyRegistry:
+    """All strategies and mode presets offered by the registered plugins."""
+
+    def __init__(self) -> None:
+        self._by_point: dict[str, dict[str, Strategy]] = {p: {} for p in EXTENSION_POINTS}
+        self.modes: dict[int, dict[str, str]] = {}
+        self.mode_plugin: dict[int, str] = {}
+
+    def add(self, strategy: Strategy) -> None:
+        if strategy.point not in self._by_point:
+            raise ValueError(
+                f"plugin {strategy.plugin!r} offers strategy {strategy.name!r} for unknown "
+                f"extension point {strategy.point!r} (known: {', '.join(EXTENSION_POINTS)})"
+            )
+        known = self._by_point[strategy.point]
+        if strategy.name in known:
+            raise ValueError(
+                f"strategy {strategy.point}={strategy.name!r} is offered by both "
+                f"{known[strategy.name].plugin!r} and {strategy.plugin!r}"
+            )
+        known[strategy.name] = strategy
+
+    def add_modes(self, modes: dict, plugin: str) -> None:
+        for number, preset in modes.items():
+            if number in self.modes:
+                raise ValueError(
+                    f"mode {number} is defined by both {self.mode_plugin[number]!r} and {plugin!r}"
+                )
+            missing = set(EXTENSION_POINTS) - set(preset)
+            if missing:
+                raise ValueError(f"mode {number} of {plugin!r} names no strategy for {sorted(missing)}")
+            self.modes[int(number)] = dict(preset)
+            self.mode_plugin[int(number)] = plugin
+
+    def names(self, point: str) -> list[str]:
+        return sorted(self._by_point[point])
+
+    def get(self, point: str, name: str) -> Strategy:
+        try:
+            return self._by_point[point][name]
+        except KeyError:
+            raise KeyError(
+                f"no {point} strategy named {name!r} (available: {', '.join(self.names(point)) or 'none'})"
+            ) from None
+
+    def __iter__(self):
+        for point in EXTENSION_POINTS:
+            for name in sorted(self._by_point[point]):
+                yield self._by_point[point][name]

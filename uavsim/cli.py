@@ -21,10 +21,6 @@ from .scenario import ScenarioError, parse_value
 EXIT_USAGE = 2
 
 
-class UsageError(Exception):
-    pass
-
-
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", nargs="?", help="scenario TOML file (default: the embedded default scenario)")
     p.add_argument("--runs", type=int, help="independent runs")
@@ -139,9 +135,15 @@ def main(argv=None) -> int:
         if args.command == "plugins":
             return _cmd_plugins(args)
         return _cmd_simulate(args, args.command == "compare")
-    except (ScenarioError, PluginError, StrategyError) as exc:
+    except (ScenarioError, PluginError) as exc:
         print(f"uavsim: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except StrategyError as exc:  # a plugin misbehaved mid-run: not the user's input
+        print(f"uavsim: strategy error: {exc}", file=sys.stderr)
+        return 1
+    except BrokenPipeError:  # e.g. `uavsim plugins | head`
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print("uavsim: interrupted; no partial output was written", file=sys.stderr)
         return 130

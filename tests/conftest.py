@@ -1,0 +1,30 @@
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+HERE = Path(__file__).parent
+EXAMPLES = HERE / "example_plugins"
+sys.path.insert(0, str(EXAMPLES))
+
+SMALL = {"runs": 2, "episodes": 3, "steps": 40, "world": {"grid": 12, "regions": 9}}
+
+
+def run_cli(*args, cwd=None, env_extra=None):
+    """Run the installed ``uavsim`` console script in a subprocess."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(EXAMPLES), env.get("PYTHONPATH", "")])
+    env.update(env_extra or {})
+    script = Path(sys.executable).parent / "uavsim"
+    cmd = [str(script)] if script.exists() else [sys.executable, "-m", "uavsim.cli"]
+    return subprocess.run([*cmd, *map(str, args)], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture
+def small():
+    import copy
+
+    return copy.deepcopy(SMALL)

@@ -1,0 +1,125 @@
+"""The real ``uavsim`` command, end to end."""
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from conftest import run_cli
+from uavsim.metrics import COLUMNS
+
+SMALL = ["--runs", "2", "--episodes", "3", "--steps", "30", "--grid", "12", "--quiet"]
+
+
+def test_run_writes_episodes_and_manifest(tmp_path):
+    r = run_cli("run", *SMALL, "--mode", "0", "--out", tmp_path)
+    assert r.returncode == 0, r.stderr
+    rows = list(csv.reader((tmp_path / "episodes.csv").open()))
+    assert tuple(rows[0][: len(COLUMNS)]) == COLUMNS
+    assert len(rows) == 1 + 2 * 3 * 5
+    man = json.loads((tmp_path / "manifest.json").read_text())
+    assert man["complete"] is True
+    assert man["seed"] == 1 and man["scenario"]["world"]["grid"] == [12, 12]
+    assert man["modes"][0]["strategies"]["relay"] == {"name": "max-residual-energy",
+                                                      "plugin": "uavsim_plugins.relay"}
+    assert man["uavsim_version"] and man["wall_s"] >= 0
+    assert not list(tmp_path.glob(".*tmp"))  # no temporary files left behind
+
+
+def test_run_is_byte_reproducible_and_runs_do_not_depend_on_each_other(tmp_path):
+    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    assert run_cli("run", *SMALL, "--runs", "3", "--out", a).returncode == 0
+    assert run_cli("run", *SMALL, "--runs", "3", "--out", b).returncode == 0
+    assert run_cli("run", *SMALL, "--runs", "5", "--batch", "2", "--out", c).returncode == 0
+    assert (a / "episodes.csv").read_bytes() == (b / "episodes.csv").read_bytes()
+    three = (a / "episodes.csv").read_text().splitlines()
+    five = (c / "episodes.csv").read_text().splitlines()
+    assert three == [five[0]] + [line for line in five[1:] if line.split(",")[1] in ("0", "1", "2")]
+
+
+def test_compare_writes_one_csv_for_all_modes_and_figures(tmp_path):
+    r = run_cli("compare", *SMALL, "--modes", "0,2,4", "--out", tmp_path)
+    assert r.returncode == 0, r.stderr
+    rows = list(csv.DictReader((tmp_path / "episodes.csv").open()))
+    assert sorted({row["mode"] for row in rows}) == ["0", "2", "4"]
+    for name in ("sum_throughput.png", "network_lifetime.png", "energy_consumption_rate.png"):
+        data = (tmp_path / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+    man = json.loads((tmp_path / "manifest.json").read_text())
+    assert [m["mode"] for m in man["modes"]] == ["0", "2", "4"]
+    assert man["modes"][2]["strategies"]["mobility"]["name"] == "random-walk"
+
+
+def test_plugins_lists_every_strategy():
+    r = run_cli("plugins")
+    assert r.returncode == 0
+    for point, name in [("primary_region", "nearest-receiver"), ("sensing_allocation", "bipartite"),
+                        ("sensing_allocation", "preference"), ("mobility", "random-walk"),
+                        ("relay", "max-residual-energy")]:
+        assert any(line.split()[:2] == [point, name] for line in r.stdout.splitlines())
+
+
+def test_third_party_plugin_from_the_command_line(tmp_path):
+    r = run_cli("plugins", "-p", "greedy_allocation")
+    assert "greedy_allocation" in r.stdout and "greedy" in r.stdout
+    r = run_cli("run", *SMALL, "-p", "greedy_allocation", "--set", "mode=10", "--out", tmp_path)
+    assert r.returncode == 0, r.stderr
+    man = json.loads((tmp_path / "manifest.json").read_text())
+    assert man["modes"][0]["strategies"]["sensing_allocation"] == {"name": "greedy", "plugin": "greedy_allocation"}
+    r = run_cli("run", *SMALL, "-p", "greedy_allocation", "--set", "strategies.sensing_allocation=greedy",
+                "--out", tmp_path / "b")
+    assert r.returncode == 0, r.stderr
+    man = json.loads((tmp_path / "b" / "manifest.json").read_text())
+    assert man["modes"][0]["mode"] == "custom"
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--set", "learning.alpah=0.2"], "learning.alpah: unknown key (did you mean 'learning.alpha'?)"),
+    (["--set", "learning.alpha=0"], "learning.alpha: must be in (0, 1]"),
+    (["--steps", "0"], "steps: must be > 0"),
+    (["--grid", "10"], "world.regions: a 10x10 grid cannot be cut into 3x3 equal regions"),
+    (["--regions", "4", "--grid", "12"], "world.regions: 4 regions are fewer than the 5 UAVs need"),
+    (["--mode", "7"], "mode: mode 7 is not defined by any plugin (available: 0, 1, 2, 3, 4)"),
+    (["--set", "strategies.mobility=teleport"], "strategies.mobility: no strategy named 'teleport'"),
+    (["-p", "no_such_plugin_module"], "plugin 'no_such_plugin_module' could not be imported"),
+    (["--set", "noequals"], "--set: expected KEY=VALUE"),
+])
+def test_bad_command_line_input_is_one_line_and_exit_2(tmp_path, args, needle):
+    r = run_cli("run", *SMALL, *args, "--out", tmp_path)
+    assert r.returncode == 2
+    assert needle in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+    assert not (tmp_path / "episodes.csv").exists()
+
+
+@pytest.mark.parametrize("content, needle", [
+    (None, "no such file"),
+    (b"", "empty file"),
+    (b"\x00\x01\x02binary", "binary file"),
+    (b"runs = [1,\n", "malformed TOML"),
+    (b"runs = 'three'\n", "runs: must be an integer"),
+    (b"[world]\ngird = 9\n", "world.gird: unknown key (did you mean 'world.grid'?)"),
+    (b"[learning]\ngamma = 1.0\n", "learning.gamma: must be in [0, 1)"),
+    (b"[radio]\nfading = 'ricean'\n", "radio.fading: must be one of 'rayleigh', 'none'"),
+])
+def test_bad_scenario_file_is_refused_naming_file_and_key(tmp_path, content, needle):
+    path = tmp_path / "bad.toml"
+    if content is not None:
+        path.write_bytes(content)
+    r = run_cli("run", path, "--quiet", "--out", tmp_path / "out")
+    assert r.returncode == 2
+    assert str(path) in r.stderr and needle in r.stderr
+    assert "Traceback" not in r.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_scenario_files_in_the_repository_are_valid():
+    from uavsim.scenario import load
+
+    folder = Path(__file__).parent.parent / "scenarios"
+    files = sorted(folder.glob("*.toml"))
+    assert len(files) >= 12
+    for f in files:
+        load(f)
+    assert load(folder / "default.toml") == load(None)

@@ -13,26 +13,21 @@ from uavsim import Strategy, hookimpl
 
 
 def bipartite(sit, uavs, regions, weight) -> list[int]:
-    """Maximum-weight perfect matching on the complete bipartite graph (networkx), the paper's simulation.
+    """Maximum-weight perfect matching on the complete bipartite graph, the paper's simulation.
 
-    It maximises the total residual energy after the flights.
+    It maximises the total residual energy after the flights. networkx's
+    ``minimum_weight_full_matching`` on the negated weights (solved by SciPy's
+    assignment solver) takes microseconds where the general blossom algorithm
+    of ``max_weight_matching`` takes most of a second at 50 UAVs.
     """
     k = len(uavs)
     g = nx.Graph()
-    g.add_nodes_from(("u", i) for i in range(k))
-    g.add_nodes_from(("r", j) for j in range(k))
-    # networkx maximises the weight among maximum-cardinality matchings; the
-    # shift keeps every weight positive without changing the argmax.
-    shift = 1.0 - float(np.min(weight)) if k else 0.0
-    for i in range(k):
-        for j in range(k):
-            g.add_edge(("u", i), ("r", j), weight=float(weight[i, j]) + shift)
-    match = nx.max_weight_matching(g, maxcardinality=True)
-    out = [None] * k
-    for a, b in match:
-        (ua, ia), (_, jb) = (a, b) if a[0] == "u" else (b, a)
-        out[ia] = int(regions[jb])
-    return out
+    top = [("u", i) for i in range(k)]
+    g.add_nodes_from(top, bipartite=0)
+    g.add_nodes_from((("r", j) for j in range(k)), bipartite=1)
+    g.add_weighted_edges_from((("u", i), ("r", j), -float(weight[i, j])) for i in range(k) for j in range(k))
+    match = nx.bipartite.minimum_weight_full_matching(g, top_nodes=top, weight="weight")
+    return [int(regions[match[("u", i)][1]]) for i in range(k)]
 
 
 def preference(sit, uavs, regions, weight) -> list[int]:

@@ -4,61 +4,128 @@ One Q-table per UAV per lane, ``(lanes, uavs, states, 5)``, zero at the start
 of each run and kept from episode to episode. Unavailable actions (leaving the
 region) are never chosen and left out of ``max_a' Q(s', a')``. Ties between
 equal Q-values break uniformly at random (SPEC 5).
+
+The per-slot work is compiled with numba (cached on disk): ``act`` and
+``learn`` are called once per slot for the whole batch.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from uavsim import Strategy, hookimpl
 
+jit = numba.njit(cache=True, nogil=True)
 
-def pick(candidates: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Index of a uniformly chosen true entry along the last axis, using uniforms ``u`` in [0, 1)."""
-    count = candidates.sum(axis=-1)
-    k = np.minimum((u * count).astype(np.int64), count - 1)
-    return np.argmax(np.cumsum(candidates, axis=-1) > k[..., None], axis=-1)
+
+@jit
+def pick(mask, u):
+    """Index of a uniformly chosen true entry of ``mask`` (5 actions), using ``u`` in [0, 1)."""
+    count = 0
+    for a in range(mask.shape[0]):
+        count += mask[a]
+    k = min(int(u * count), count - 1)
+    for a in range(mask.shape[0]):
+        if mask[a]:
+            if k == 0:
+                return a
+            k -= 1
+    return -1  # no candidate: the region has no available action (cannot happen, Stay always is)
+
+
+@jit
+def epsilon_greedy(q, available, state, u, t, epsilon, out):
+    """eq:epsgreedy for every UAV of every lane: ``u[lane, t, uav] = (explore?, which)``."""
+    lanes, uavs = state.shape
+    cand = np.zeros(5, dtype=np.bool_)
+    for i in range(lanes):
+        for n in range(uavs):
+            s = state[i, n]
+            if u[i, t, n, 0] < epsilon:
+                for a in range(5):
+                    cand[a] = available[s, a]
+            else:
+                best = -np.inf
+                for a in range(5):
+                    if available[s, a] and q[i, n, s, a] > best:
+                        best = q[i, n, s, a]
+                for a in range(5):
+                    cand[a] = available[s, a] and q[i, n, s, a] == best
+            out[i, n] = pick(cand, u[i, t, n, 1])
+    return out
+
+
+@jit
+def q_update(q, available, state, action, reward, next_state, mask, alpha, gamma):
+    """eq:Qupdate where ``mask``: ``Q(s,a) <- (1-alpha) Q(s,a) + alpha (r + gamma max_a' Q(s',a'))``."""
+    lanes, uavs = state.shape
+    for i in range(lanes):
+        for n in range(uavs):
+            if not mask[i, n]:
+                continue
+            s2 = next_state[i, n]
+            best = -np.inf
+            for a in range(5):
+                if available[s2, a] and q[i, n, s2, a] > best:
+                    best = q[i, n, s2, a]
+            s, a = state[i, n], action[i, n]
+            q[i, n, s, a] = (1.0 - alpha) * q[i, n, s, a] + alpha * (reward[i, n] + gamma * best)
+
+
+@jit
+def learn_then_act(q, available, state, action, reward, next_state, mask, alpha, gamma, u, t, epsilon, out):
+    """:func:`q_update` for slot ``t``, then :func:`epsilon_greedy` for slot ``t + 1``, in one pass."""
+    q_update(q, available, state, action, reward, next_state, mask, alpha, gamma)
+    return epsilon_greedy(q, available, next_state, u, t + 1, epsilon, out)
+
+
+@jit
+def greedy_first(q, available, state, out):
+    """The greedy action, first index among ties (deterministic, for analysis)."""
+    lanes, uavs = state.shape
+    for i in range(lanes):
+        for n in range(uavs):
+            s = state[i, n]
+            best = -np.inf
+            for a in range(5):
+                if available[s, a] and q[i, n, s, a] > best:
+                    best = q[i, n, s, a]
+                    out[i, n] = a
+    return out
 
 
 class QLearning:
     """epsilon-greedy tabular Q-learning for a batch of lanes."""
 
     def __init__(self, spec, alpha: float, gamma: float, epsilon: float) -> None:
-        self.spec, self.alpha, self.gamma, self.epsilon = spec, alpha, gamma, epsilon
+        self.spec, self.alpha, self.gamma, self.epsilon = spec, float(alpha), float(gamma), float(epsilon)
         self.q = np.zeros((spec.lanes, spec.uavs, spec.available.shape[0], 5))
-        self.lane = np.arange(spec.lanes)[:, None]
-        self.uav = np.arange(spec.uavs)[None, :]
+        self.actions = np.zeros((spec.lanes, spec.uavs), dtype=np.int64)
+        self.region = None
+        self.u = None
 
     def allocate(self, region) -> None:
         self.region = region
 
     def begin_episode(self, episode, streams, steps) -> None:
         # One draw per lane per episode: [explore?, which action], for every slot and UAV.
-        self.u = streams.uniform(steps, self.spec.uavs, 2)
-
-    def _greedy_set(self, state):
-        q = self.q[self.lane, self.uav, state]
-        avail = self.spec.available[state]
-        best = np.max(np.where(avail, q, -np.inf), axis=-1, keepdims=True)
-        return avail & (q == best), avail
+        self.u = streams.uniform(steps, self.spec.uavs, 2, out=self.u)
 
     def act(self, t, state, alive):
-        u = self.u[:, t]
-        greedy, avail = self._greedy_set(state)
-        explore = (u[..., 0] < self.epsilon)[..., None]
-        return pick(np.where(explore, avail, greedy), u[..., 1])
+        return epsilon_greedy(self.q, self.spec.available, state, self.u, t, self.epsilon, self.actions)
 
     def learn(self, t, state, action, reward, next_state, mask):
-        nq = self.q[self.lane, self.uav, next_state]
-        best_next = np.max(np.where(self.spec.available[next_state], nq, -np.inf), axis=-1)
-        old = self.q[self.lane, self.uav, state, action]
-        new = (1.0 - self.alpha) * old + self.alpha * (reward + self.gamma * best_next)
-        self.q[self.lane, self.uav, state, action] = np.where(mask, new, old)
+        q_update(self.q, self.spec.available, state, action, reward, next_state, mask, self.alpha, self.gamma)
+
+    def learn_act(self, t, state, action, reward, next_state, mask, alive):
+        """Fast path: learn from slot ``t`` and choose the actions of ``t + 1`` in one compiled call."""
+        return learn_then_act(self.q, self.spec.available, state, action, reward, next_state, mask,
+                              self.alpha, self.gamma, self.u, t, self.epsilon, self.actions)
 
     def greedy(self, state):
-        """The greedy action in ``state``, first index among ties (deterministic, for analysis)."""
-        greedy, _ = self._greedy_set(state)
-        return np.argmax(greedy, axis=-1)
+        return greedy_first(self.q, self.spec.available, np.asarray(state, dtype=np.int64),
+                            np.zeros(np.shape(state), dtype=np.int64))
 
 
 def make(params):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from uavsim import Strategy, hookimpl
@@ -9,24 +10,35 @@ from uavsim import Strategy, hookimpl
 from .qlearning import pick
 
 
+@numba.njit(cache=True, nogil=True)
+def walk(available, state, u, t, out):
+    lanes, uavs = state.shape
+    for i in range(lanes):
+        for n in range(uavs):
+            out[i, n] = pick(available[state[i, n]], u[i, t, n])
+    return out
+
+
 class RandomWalk:
     def __init__(self, spec) -> None:
         self.spec = spec
+        self.actions = np.zeros((spec.lanes, spec.uavs), dtype=np.int64)
+        self.u = None
 
     def allocate(self, region) -> None:
         pass
 
     def begin_episode(self, episode, streams, steps) -> None:
-        self.u = streams.uniform(steps, self.spec.uavs)
+        self.u = streams.uniform(steps, self.spec.uavs, out=self.u)
 
     def act(self, t, state, alive):
-        return pick(self.spec.available[state], self.u[:, t])
+        return walk(self.spec.available, state, self.u, t, self.actions)
 
     def learn(self, t, state, action, reward, next_state, mask) -> None:
         pass  # a predefined path learns nothing
 
     def greedy(self, state):
-        return np.full(state.shape, 4)
+        return np.full(np.shape(state), 4)
 
 
 @hookimpl

@@ -1,7 +1,8 @@
-"""Rewards (eq:reward), vectorised over lanes and UAVs."""
+"""Rewards (eq:reward), compiled over lanes and UAVs."""
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from uavsim import Strategy, hookimpl
@@ -10,17 +11,31 @@ from uavsim import Strategy, hookimpl
 RELATIVE_TOLERANCE = 1e-12
 
 
+@numba.njit(cache=True, nogil=True)
+def rate_change_kernel(rate, previous, moved, beta1, beta2, beta3, tol):
+    out = np.empty(rate.shape)
+    lanes, uavs = rate.shape
+    for i in range(lanes):
+        for n in range(uavs):
+            if not moved[i, n]:
+                out[i, n] = beta2
+            elif rate[i, n] - previous[i, n] > tol * max(abs(rate[i, n]), abs(previous[i, n])):
+                out[i, n] = beta1
+            else:
+                out[i, n] = beta3
+    return out
+
+
 def rate_change(beta1: float, beta2: float, beta3: float):
     """The paper's three cases, completed (SPEC 5).
 
-    moved and ``r(t) > r(t-1)``: ``beta1``; moved otherwise: ``beta3``;
-    stayed: ``beta2``.
+    moved and ``r(t) > r(t-1)``: ``beta1``; moved otherwise (equal within
+    1e-12 relative, or lower): ``beta3``; stayed: ``beta2``.
     """
+    b1, b2, b3 = float(beta1), float(beta2), float(beta3)
 
     def reward(rate, previous, moved):
-        scale = np.maximum(np.abs(rate), np.abs(previous))
-        rose = rate - previous > RELATIVE_TOLERANCE * scale
-        return np.where(moved, np.where(rose, beta1, beta3), beta2)
+        return rate_change_kernel(rate, previous, moved, b1, b2, b3, RELATIVE_TOLERANCE)
 
     return reward
 

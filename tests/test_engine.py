@@ -5,7 +5,7 @@ import pytest
 
 import uavsim
 from uavsim.engine import Batch, battery, build_world, choose, episode
-from uavsim.fleet import slot_rates
+from uavsim.fleet import start_rates
 from uavsim.pluginmanager import build_registry, make_plugin_manager
 from uavsim.results import Results
 from uavsim.scenario import load
@@ -60,7 +60,7 @@ def _start_sum_throughput(mode, scenario):
     b.allocate()
     b.redraw_fading()
     b.reset()
-    return slot_rates(b.maps, b.state, b.alive).sum(axis=1), b
+    return start_rates(b.maps, b.state).sum(axis=1), b
 
 
 def test_mode0_and_mode1_give_the_same_sum_throughput_on_the_same_positions(small):

@@ -49,6 +49,10 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_ = sub.add_parser("compare", help="run several modes on the same topology and seed, with figures")
     _common(cmp_)
     cmp_.add_argument("--modes", default="0,1,2,3,4", help="comma-separated modes (default: 0,1,2,3,4)")
+    bch = sub.add_parser("bench", help="time the paper's Table on this machine")
+    bch.add_argument("--quick", action="store_true", help="2 runs x 4 episodes per column instead of 20 x 40")
+    bch.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    bch.add_argument("--no-scaling", action="store_true", help="skip the 10x steps/runs/UAVs scaling check")
     plg = sub.add_parser("plugins", help="list every registered strategy and mode")
     plg.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE")
     return parser
@@ -128,12 +132,29 @@ def _cmd_plugins(args) -> int:
     return 0
 
 
+def _cmd_bench(args) -> int:
+    import json
+
+    from .bench import bench, format_table
+
+    def show(col):
+        if not args.json:
+            print(f"  column {col['column']:>2}: {col['grid']}x{col['grid']}, {col['regions']} regions, "
+                  f"{col['steps']} steps: {col['wall_s']:.2f} s", file=sys.stderr)
+
+    result = bench(quick=args.quick, progress=show, with_scaling=not args.no_scaling)
+    print(json.dumps(result, indent=2) if args.json else format_table(result))
+    return 0
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         if args.command == "plugins":
             return _cmd_plugins(args)
+        if args.command == "bench":
+            return _cmd_bench(args)
         return _cmd_simulate(args, args.command == "compare")
     except (ScenarioError, PluginError) as exc:
         print(f"uavsim: error: {exc}", file=sys.stderr)

@@ -16,6 +16,7 @@ One SimPy slot advances every lane of the batch at once.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any, Callable
 
 import numpy as np
@@ -23,8 +24,9 @@ import simpy
 
 from . import rng as streams
 from .controller import Allocation, StrategyError, allocate
-from .fleet import MobilitySpec, SlotView, can_send, move, sensing_senders, slot_rates
-from .metrics import EpisodeAccumulator
+from . import fleet
+from .fleet import MobilitySpec, SlotView, start_rates
+from . import metrics
 from .ratemap import Radio, lane_maps, relay_map
 from .registry import EXTENSION_POINTS, Situation, StrategyRegistry
 from .scenario import ScenarioError
@@ -135,6 +137,30 @@ class Batch:
         self.agent = self.chosen.mobility(spec)
         self.trace = bool(self.hook.uavsim_slot_end.get_hookimpls())
         self.depleted = self.env.event()
+        self.half_slot = partial(self.env.timeout, 0.5)
+        # The live arrays, packed for the compiled slot kernels; named views for everything else.
+        self.F, self.B, self.I = fleet.stacks(self.lanes, self.uavs)
+        self.energy, self.rate, self.prev_rate = self.F[fleet.ENERGY], self.F[fleet.RATE], self.F[fleet.PREV_RATE]
+        self.alive, self.moved, self.sent = self.B[fleet.ALIVE], self.B[fleet.MOVED], self.B[fleet.SENT]
+        self.is_relay = self.B[fleet.IS_RELAY]
+        self.state, self.before = self.I[fleet.STATE], self.I[fleet.BEFORE]
+        self.learns = self.B[fleet.LEARNS]
+        self.spectrum = np.zeros(self.lanes, dtype=bool)
+        self.slots_75 = metrics.slots_75(self.steps)
+        self.reward = self.chosen.reward
+        # A mobility agent may fuse learning from slot t with choosing the actions of t + 1.
+        self.learn_act = getattr(self.agent, "learn_act", None) or self._learn_then_act
+
+    def _learn_then_act(self, t, state, action, reward, next_state, mask, alive):
+        self.agent.learn(t, state, action, reward, next_state, mask)
+        return self.agent.act(t + 1, next_state, alive)
+
+    def check(self, bad: int, deaths: int) -> int:
+        """Refuse a mobility strategy that leaves the region; pass the number of deaths on."""
+        if bad:
+            raise StrategyError(f"mobility strategy {self.chosen.names['mobility']!r} chose an action "
+                                "that leaves the region")
+        return deaths
 
     # -- allocation ---------------------------------------------------------
     def allocate(self) -> list[Allocation]:
@@ -153,7 +179,7 @@ class Batch:
         self.allocations = out
         self.region = np.stack([a.region for a in out])
         self.relay = np.array([a.relay for a in out])
-        self.is_relay = np.arange(self.uavs)[None, :] == self.relay[:, None]
+        self.is_relay[:] = np.arange(self.uavs)[None, :] == self.relay[:, None]
         origins = w.regions.origins()[self.region]
         self.start_state = state_of(np.stack([a.cells for a in out]) - origins, w.regions.shape)
         self.start_energy = np.stack([a.energy_after for a in out])
@@ -176,10 +202,13 @@ class Batch:
                                            w.nodes["pt"], w.nodes["pr"], fade[lane])
 
     def reset(self) -> None:
-        """Every UAV back to its post-allocation cell and energy (SPEC 7)."""
-        self.state = self.start_state.copy()
-        self.energy = self.start_energy.copy()
-        self.alive = self.start_alive.copy()
+        """Every UAV back to its post-allocation cell and energy (SPEC 7), episode sums to 0."""
+        self.state[:] = self.start_state
+        self.energy[:] = self.start_energy
+        self.alive[:] = self.start_alive
+        self.F[fleet.THROUGHPUT:] = 0.0
+        self.I[fleet.MOVES:] = 0
+        self.B[fleet.DIED] = False
 
 
 def mission(env: simpy.Environment, b: Batch):
@@ -190,58 +219,58 @@ def mission(env: simpy.Environment, b: Batch):
 
 
 def episode(env: simpy.Environment, b: Batch, e: int):
-    """One episode: reset, then ``steps`` slots, then the episode's record."""
+    """One episode: reset, the first moves, ``steps`` slots, then the episode's record."""
     b.reset()
     b.agent.begin_episode(e, b.mobility_streams, b.steps)
-    b.acc = EpisodeAccumulator(b.lanes, b.uavs, b.steps, b.energy)
     b.hook.uavsim_episode_start(batch=b, episode=e)
     coherence = b.scenario["radio"]["coherence_slots"] or b.steps
+    b.redraw_fading()
+    # r(t-1) of the first slot is the rate at the episode's start cell (SPEC 5).
+    b.prev_rate[:] = start_rates(b.maps, b.state)
+    action = b.agent.act(0, b.state, b.alive)
+    if b.check(*fleet.move(b.I, b.B, b.F, action, b.available, b.next_state, b.move_cost)):
+        depleted(env, b)
     for t in range(b.steps):
-        if t % coherence == 0:
+        if t and t % coherence == 0:
             b.redraw_fading()
-            if t == 0:
-                # r(t-1) of the first slot is the rate at the episode's start cell (SPEC 5).
-                b.prev_rate = slot_rates(b.maps, b.state, b.alive)
-        yield from slot(env, b, t)
-    record = b.acc.record(b.runs, e, b.is_relay, b.region, b.energy, b.tx_cost)
+        action = yield from slot(env, b, t, action)
+    record = metrics.episode_record(b.runs, e, b.F, b.B, b.I, b.start_energy, b.region, b.steps, b.tx_cost)
     b.hook.uavsim_episode_end(batch=b, episode=e, record=record)
     b.progress(b.lanes)
 
 
-def slot(env: simpy.Environment, b: Batch, t: int):
-    """One slot of SPEC 6, for every lane at once."""
-    before, alive_before = b.state, b.alive
-    action = b.agent.act(t, b.state, b.alive)
-    if not np.all(b.available[b.state, action] | ~b.alive):
-        raise StrategyError(f"mobility strategy {b.chosen.names['mobility']!r} chose an action "
-                            "that leaves the region")
-    b.state, b.energy, b.alive, moved, died = move(b.state, b.energy, b.alive, action,
-                                                   b.next_state, b.move_cost)
+def slot(env: simpy.Environment, b: Batch, t: int, action):
+    """One slot of SPEC 6 for every lane at once; the UAVs have made their moves. Returns the next actions.
 
-    yield env.timeout(0.5)  # first half: PT -> relay -> PR
-    able = can_send(b.energy, b.alive, b.tx_cost)
-    spectrum = able[b.lane_index, b.relay][:, None]
+    The arrays are updated in place by the compiled kernels of :mod:`uavsim.fleet`.
+    """
+    yield b.half_slot()  # first half: PT -> relay -> PR
+    fleet.relay_phase(b.F, b.B, b.relay, b.tx_cost, b.spectrum)
 
-    yield env.timeout(0.5)  # second half: sensing UAVs in turn, UAV i for lambda_i / 2
-    sent = np.where(b.is_relay, able, sensing_senders(able, b.is_relay, spectrum))
-    # A UAV that had to send but could not pay for it is dead (SPEC 3).
-    starved = b.alive & ~able & (b.is_relay | spectrum)
-    died = died | starved
-    b.alive = b.alive & ~starved
-    b.energy = b.energy - b.tx_cost * sent
-    rate = slot_rates(b.maps, b.state, sent)
-    learns = alive_before & b.alive
-    reward = np.where(learns, b.chosen.reward(rate, b.prev_rate, moved), 0.0)
-    b.agent.learn(t, before, action, reward, b.state, learns)
-    b.prev_rate = rate
-    b.acc.add(t, rate, reward, moved, sent, b.energy)
-    if died.any():
-        lanes, uavs = np.nonzero(died)
-        b.depleted.succeed((env.now, lanes, uavs))
-        b.depleted = env.event()
+    yield b.half_slot()  # second half: sensing UAVs in turn, UAV i for lambda_i / 2
+    died = fleet.sensing_phase(b.maps, b.I, b.B, b.F, b.spectrum, b.tx_cost, t, b.slots_75)
+    # End of the slot: rewards, learning, and each UAV's next action and move.
+    reward = b.reward(b.rate, b.prev_rate, b.moved)
+    taken = action.copy() if b.trace else action
+    if t + 1 < b.steps:
+        action = b.learn_act(t, b.before, action, reward, b.state, b.learns, b.alive)
+        died += b.check(*fleet.end_slot(b.I, b.B, b.F, reward, action, b.available, b.next_state, b.move_cost))
+    else:
+        fleet.add_reward(reward, b.B, b.F)
+        b.agent.learn(t, b.before, action, reward, b.state, b.learns)
     if b.trace:
-        b.hook.uavsim_slot_end(batch=b, slot=SlotView(env.now, t, b.state, action, moved, sent, rate,
-                                                      reward, b.energy, b.alive))
+        b.hook.uavsim_slot_end(batch=b, slot=SlotView(env.now, t, b.state, taken, b.moved, b.sent,
+                                                      b.prev_rate, reward, b.energy, b.alive))
+    if died:
+        depleted(env, b)
+    return action
+
+
+def depleted(env: simpy.Environment, b: Batch) -> None:
+    """Trigger the batch's depletion event with the UAVs that just died."""
+    lanes, uavs = np.nonzero(b.B[fleet.DIED])
+    b.depleted.succeed((env.now, lanes, uavs))
+    b.depleted = env.event()
 
 
 def battery(env: simpy.Environment, b: Batch):

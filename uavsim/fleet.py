@@ -1,17 +1,21 @@
 """The UAVs of a batch of lanes, and what happens to them in one slot (SPEC 3, 6).
 
 Every array is ``(lanes, uavs)``. The functions here are the physics of a slot
-on those arrays; the SimPy processes in :mod:`uavsim.engine` decide when they
-happen.
+on those arrays, compiled with numba (cached on disk) because they run once
+per slot for every lane: they update the batch's arrays in place. The SimPy
+processes in :mod:`uavsim.engine` decide when they happen.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from .topology import STAY
+
+jit = numba.njit(cache=True, nogil=True)
 
 
 @dataclass(frozen=True)
@@ -27,7 +31,11 @@ class MobilitySpec:
 
 @dataclass(frozen=True)
 class SlotView:
-    """Read-only look at one slot, for ``uavsim_slot_end`` observers."""
+    """A look at one slot, for ``uavsim_slot_end`` observers.
+
+    The arrays are views of the batch's live buffers, valid during the call
+    only: copy what you keep.
+    """
 
     time: float
     slot: int
@@ -41,34 +49,123 @@ class SlotView:
     alive: np.ndarray
 
 
-def move(state, energy, alive, action, next_state, move_cost: float):
-    """Apply the RL actions: a move costs ``Psi_move``; a UAV that cannot pay dies where it is.
+# The batch's per-UAV arrays are packed into three stacks so that a compiled
+# kernel takes few arguments (numba's dispatch cost grows with each one).
+# Rows of the float stack F, the bool stack B and the int stack I:
+ENERGY, RATE, PREV_RATE, THROUGHPUT, REWARD, ENERGY_75 = range(6)
+ALIVE, WAS_ALIVE, MOVED, DIED, SENT, LEARNS, IS_RELAY = range(7)
+STATE, BEFORE, MOVES, TRANSMISSIONS = range(4)
 
-    Returns ``(state, energy, alive, moved, died)``.
+
+def stacks(lanes: int, uavs: int):
+    """Zeroed ``(F, B, I)`` stacks for a batch."""
+    return (np.zeros((6, lanes, uavs)), np.zeros((7, lanes, uavs), dtype=np.bool_),
+            np.zeros((4, lanes, uavs), dtype=np.int64))
+
+
+@jit
+def move(I, B, F, action, available, next_state, move_cost):
+    """Apply the RL actions in place: the moves a slot starts with.
+
+    A move costs ``Psi_move``; a UAV that cannot pay dies where it is (SPEC 3).
+    Records the states and liveness before the move. Returns ``(bad, deaths)``:
+    the number of live UAVs whose action would leave their region (a faulty
+    mobility strategy), and of UAVs that died.
     """
-    wants = alive & (action != STAY)
-    can = energy - move_cost >= 0
-    moved = wants & can
-    died = wants & ~can
-    new_state = np.where(moved, next_state[state, action], state)
-    return new_state, energy - move_cost * moved, alive & ~died, moved, died
+    bad = 0
+    deaths = 0
+    lanes, uavs = action.shape
+    for i in range(lanes):
+        for u in range(uavs):
+            s = I[STATE, i, u]
+            a = action[i, u]
+            I[BEFORE, i, u] = s
+            B[WAS_ALIVE, i, u] = B[ALIVE, i, u]
+            B[MOVED, i, u] = False
+            if not B[ALIVE, i, u]:
+                continue
+            if a < 0 or a > STAY or not available[s, a]:
+                bad += 1
+                continue
+            if a == STAY:
+                continue
+            if F[ENERGY, i, u] - move_cost >= 0:
+                I[STATE, i, u] = next_state[s, a]
+                F[ENERGY, i, u] -= move_cost
+                B[MOVED, i, u] = True
+                I[MOVES, i, u] += 1
+            else:
+                B[ALIVE, i, u] = False
+                B[DIED, i, u] = True
+                deaths += 1
+    return bad, deaths
 
 
-def can_send(energy, alive, tx_cost: float):
-    """Which UAVs can pay for this slot's transmission (``psi_tx``)."""
-    return alive & (energy - tx_cost >= 0)
+@jit
+def relay_phase(F, B, relay, tx_cost, spectrum):
+    """First half-slot: does each lane's relay serve PT -> PR (alive and able to pay ``psi_tx``)?
 
-
-def slot_rates(ratemap, state, sent) -> np.ndarray:
-    """Each UAV's rate ``r_i(t)``: its map ``(lanes, uavs, S)`` at its cell, 0 if it did not send."""
-    r = np.take_along_axis(ratemap, state[..., None], axis=2)[..., 0]
-    return np.where(sent, r, 0.0)
-
-
-def sensing_senders(alive_energy_ok, is_relay, spectrum):
-    """Sensing UAVs send only when the primary network granted spectrum this slot.
-
-    ``spectrum`` ``(lanes, 1)`` is false where the relay did not serve: the
-    primary network then grants no spectrum and every sensing rate is 0 (SPEC 2).
+    Without a serving relay the primary network grants no spectrum (SPEC 2).
     """
-    return alive_energy_ok & ~is_relay & spectrum
+    for i in range(relay.shape[0]):
+        r = relay[i]
+        spectrum[i] = B[ALIVE, i, r] and F[ENERGY, i, r] - tx_cost >= 0
+
+
+@jit
+def sensing_phase(maps, I, B, F, spectrum, tx_cost, t, slots_75):
+    """Second half-slot and the slot's end: transmissions, their energy, each UAV's rate ``r_i(t)``.
+
+    The relay sent if it served; a sensing UAV sends when its lane has spectrum
+    and it can pay ``psi_tx``. A UAV that had to send but could not pay dies
+    (SPEC 3). A UAV learns from the slot if it was alive before and after it.
+    Adds the slot to the episode's throughput and transmissions, and keeps the
+    energy after slot ``floor(0.75 T)`` (SPEC 9). Returns the number of deaths.
+    """
+    deaths = 0
+    lanes, uavs = spectrum.shape[0], maps.shape[1]
+    for i in range(lanes):
+        for u in range(uavs):
+            B[DIED, i, u] = False
+            must = B[ALIVE, i, u] and (B[IS_RELAY, i, u] or spectrum[i])
+            ok = must and F[ENERGY, i, u] - tx_cost >= 0
+            if must and not ok:
+                B[ALIVE, i, u] = False
+                B[DIED, i, u] = True
+                deaths += 1
+            B[SENT, i, u] = ok
+            if ok:
+                F[ENERGY, i, u] -= tx_cost
+                F[RATE, i, u] = maps[i, u, I[STATE, i, u]]
+                I[TRANSMISSIONS, i, u] += 1
+            else:
+                F[RATE, i, u] = 0.0
+            F[THROUGHPUT, i, u] += F[RATE, i, u]
+            B[LEARNS, i, u] = B[WAS_ALIVE, i, u] and B[ALIVE, i, u]
+            if t + 1 == slots_75:
+                F[ENERGY_75, i, u] = F[ENERGY, i, u]
+    return deaths
+
+
+@jit
+def add_reward(reward, B, F):
+    """Zero the rewards of UAVs that did not learn, add them to the episode's sum; ``r(t-1) <- r(t)``."""
+    lanes, uavs = reward.shape
+    for i in range(lanes):
+        for u in range(uavs):
+            if not B[LEARNS, i, u]:
+                reward[i, u] = 0.0
+            F[REWARD, i, u] += reward[i, u]
+            F[PREV_RATE, i, u] = F[RATE, i, u]
+
+
+@jit
+def end_slot(I, B, F, reward, action, available, next_state, move_cost):
+    """The slot's end (SPEC 6): settle the rewards (:func:`add_reward`), then make the next slot's moves (:func:`move`)."""
+    add_reward(reward, B, F)
+    return move(I, B, F, action, available, next_state, move_cost)
+
+
+def start_rates(maps, state) -> np.ndarray:
+    """Each UAV's rate at its current cell, as if it sent: ``r(t-1)`` of an episode's first slot."""
+    return np.take_along_axis(maps, state[..., None], axis=2)[..., 0]

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import energy as en
+from . import fleet as fl
 from .hookspec import hookimpl
 
 #: The columns every ``episodes.csv`` starts with, in this order.
@@ -39,36 +40,24 @@ class EpisodeRecord:
     lifetime: np.ndarray  # transmissions + floor(energy_end / psi_tx)
 
 
-class EpisodeAccumulator:
-    """Running sums of one episode for every UAV of every lane."""
+def slots_75(steps: int) -> int:
+    """The slot after which ``energy_75`` is read: ``floor(0.75 T)``."""
+    return int(np.floor(0.75 * steps))
 
-    def __init__(self, lanes: int, uavs: int, steps: int, energy_start: np.ndarray) -> None:
-        shape = (lanes, uavs)
-        self.throughput = np.zeros(shape)
-        self.reward = np.zeros(shape)
-        self.moves = np.zeros(shape, dtype=np.int64)
-        self.transmissions = np.zeros(shape, dtype=np.int64)
-        self.energy_start = energy_start.copy()
-        self.slots_75 = int(np.floor(0.75 * steps))
-        self.energy_75 = energy_start.copy()  # stays so if floor(0.75 T) == 0
 
-    def add(self, t: int, rate, reward, moved, sent, energy) -> None:
-        self.throughput += rate
-        self.reward += reward
-        self.moves += moved
-        self.transmissions += sent
-        if t + 1 == self.slots_75:
-            self.energy_75 = energy.copy()
-
-    def record(self, runs, episode, is_relay, region, energy_end, tx_cost: float) -> EpisodeRecord:
-        return EpisodeRecord(
-            runs=np.asarray(runs), episode=episode, is_relay=is_relay.copy(), region=region.copy(),
-            throughput=self.throughput, reward=self.reward, moves=self.moves,
-            transmissions=self.transmissions, energy_start=self.energy_start,
-            energy_75=self.energy_75, energy_end=energy_end.copy(),
-            consumption_rate=en.consumption_rate(self.energy_start, self.energy_75, self.slots_75),
-            lifetime=en.lifetime(self.transmissions, energy_end, tx_cost),
-        )
+def episode_record(runs, episode: int, F, B, I, energy_start, region, steps: int, tx_cost: float) -> EpisodeRecord:
+    """The record of an episode from the batch's stacks (see :mod:`uavsim.fleet`), copied."""
+    k = slots_75(steps)
+    energy_end = F[fl.ENERGY].copy()
+    energy_75 = F[fl.ENERGY_75].copy() if k > 0 else energy_start.copy()
+    transmissions = I[fl.TRANSMISSIONS].copy()
+    return EpisodeRecord(
+        runs=np.asarray(runs), episode=episode, is_relay=B[fl.IS_RELAY].copy(), region=region.copy(),
+        throughput=F[fl.THROUGHPUT].copy(), reward=F[fl.REWARD].copy(), moves=I[fl.MOVES].copy(),
+        transmissions=transmissions, energy_start=energy_start.copy(), energy_75=energy_75,
+        energy_end=energy_end, consumption_rate=en.consumption_rate(energy_start, energy_75, k),
+        lifetime=en.lifetime(transmissions, energy_end, tx_cost),
+    )
 
 
 @hookimpl

@@ -47,11 +47,17 @@ class LaneStreams:
     def __getitem__(self, lane: int) -> np.random.Generator:
         return self.generators[lane]
 
-    def uniform(self, *shape: int) -> np.ndarray:
-        """Uniform draws on [0, 1): ``(lanes, *shape)``, each lane from its own stream."""
-        out = np.empty((len(self.generators),) + shape)
+    def uniform(self, *shape: int, out: np.ndarray | None = None) -> np.ndarray:
+        """Uniform draws on [0, 1): ``(lanes, *shape)``, each lane from its own stream.
+
+        Pass the previous episode's array as ``out`` to refill it instead of
+        allocating a new one.
+        """
+        full = (len(self.generators),) + shape
+        if out is None or out.shape != full or out.dtype != np.float64:
+            out = np.empty(full)
         for lane, g in enumerate(self.generators):
-            out[lane] = g.random(shape)
+            g.random(out=out[lane])
         return out
 
     def exponential(self, *shape: int) -> np.ndarray:

@@ -1,0 +1,106 @@
+"""``uavsim bench``: the paper's Table timed on this machine, plus scaling checks.
+
+Every column runs mode 0 with 5 UAVs, 20 runs x 40 episodes (``--quick``:
+2 x 4), all runs of a column as lanes of one SimPy loop, in this one process.
+The one-time compilation of the slot kernels (cached on disk by numba) is
+timed apart as ``compile_s``.
+"""
+
+from __future__ import annotations
+
+import resource
+import time
+
+from .api import simulate
+
+#: The paper's Table (SPEC 7): grid side, regions, steps, the paper's seconds per episode.
+TABLE = [
+    (9, 9, 75, 0.16955), (16, 16, 125, 0.27642), (27, 9, 600, 1.30856), (32, 64, 125, 0.25871),
+    (32, 16, 500, 1.08395), (64, 256, 125, 0.25251), (64, 64, 500, 1.09411), (64, 16, 2000, 4.28103),
+    (81, 81, 600, 1.28783), (81, 9, 6000, 13.04665),
+]
+UAVS = 5
+
+
+def column_scenario(grid: int, regions: int, steps: int, runs: int, episodes: int, uavs: int = UAVS) -> dict:
+    return {"name": f"table-grid{grid}-regions{regions}", "mode": 0, "runs": runs, "episodes": episodes,
+            "steps": steps, "world": {"grid": grid, "regions": regions}, "uav": {"count": uavs}}
+
+
+def _timed(scenario: dict) -> float:
+    t0 = time.perf_counter()
+    simulate(scenario)
+    return time.perf_counter() - t0
+
+
+def compile_kernels() -> float:
+    """Compile (or load from numba's disk cache) every slot kernel; return the seconds it took."""
+    t0 = time.perf_counter()
+    for mode in (0, 4):  # q-learning and random walk
+        simulate({**column_scenario(9, 9, 3, 1, 1), "mode": mode})
+    return time.perf_counter() - t0
+
+
+def peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux reports KiB
+
+
+def run_table(quick: bool = False, progress=None) -> list[dict]:
+    runs, episodes = (2, 4) if quick else (20, 40)
+    out = []
+    for i, (grid, regions, steps, paper) in enumerate(TABLE, 1):
+        wall = _timed(column_scenario(grid, regions, steps, runs, episodes))
+        per_episode = wall / (runs * episodes)
+        out.append({
+            "column": i, "grid": grid, "regions": regions, "steps": steps, "runs": runs, "episodes": episodes,
+            "wall_s": wall, "s_per_episode": per_episode, "paper_s_per_episode": paper,
+            "speedup": paper / per_episode,
+            "ns_per_uav_step": wall / (runs * episodes * steps * UAVS) * 1e9,
+        })
+        if progress:
+            progress(out[-1])
+    return out
+
+
+def scaling() -> dict:
+    """Cost against 10x the steps, runs and UAVs (81x81 grid, 81 regions, 2 runs x 2 episodes x 3000 steps)."""
+    base = column_scenario(81, 81, 3000, 2, 2)
+    t = _timed(base)
+    return {
+        "base_s": t,
+        "steps_x10": _timed({**base, "steps": 6000}) / t,
+        "runs_x10": _timed({**base, "runs": 20}) / t,
+        "uavs_x10": _timed({**base, "uav": {"count": 50}}) / t,
+    }
+
+
+def bench(quick: bool = False, progress=None, with_scaling: bool = True) -> dict:
+    compile_s = compile_kernels()
+    t0 = time.perf_counter()
+    columns = run_table(quick, progress)
+    total = time.perf_counter() - t0
+    result = {"quick": quick, "compile_s": compile_s, "total_s": total, "columns": columns}
+    result["paper_total_s"] = sum(c["paper_s_per_episode"] for c in columns) * 20 * 40
+    result["peak_rss_mb"] = peak_rss_mb()
+    if with_scaling:
+        result["scaling"] = scaling()
+    return result
+
+
+def format_table(result: dict) -> str:
+    head = ("col", "grid", "regions", "steps", "s/episode", "paper s/ep", "speed-up", "ns/UAV-step")
+    lines = ["  ".join(f"{h:>11}" for h in head)]
+    for c in result["columns"]:
+        lines.append("  ".join(f"{v:>11}" for v in (
+            c["column"], f"{c['grid']}x{c['grid']}", c["regions"], c["steps"], f"{c['s_per_episode']:.5f}",
+            f"{c['paper_s_per_episode']:.3f}", f"{c['speedup']:.0f}x", f"{c['ns_per_uav_step']:.0f}")))
+    c0 = result["columns"][0]
+    lines.append("")
+    lines.append(f"total: {result['total_s']:.2f} s for {c0['runs']} runs x {c0['episodes']} episodes per column "
+                 f"(paper: {result['paper_total_s'] / 3600:.2f} h for 20 x 40); compile/load: "
+                 f"{result['compile_s']:.2f} s; peak RSS {result['peak_rss_mb']:.0f} MB")
+    if "scaling" in result:
+        s = result["scaling"]
+        lines.append(f"scaling (81x81, 81 regions): 10x steps {s['steps_x10']:.2f}x time, 10x runs "
+                     f"{s['runs_x10']:.2f}x, 10x UAVs {s['uavs_x10']:.2f}x")
+    return "\n".join(lines)

@@ -36,15 +36,23 @@ def pick(mask, u):
 
 @jit
 def epsilon_greedy(q, available, state, u, t, epsilon, out):
-    """eq:epsgreedy for every UAV of every lane: ``u[lane, t, uav] = (explore?, which)``."""
+    """eq:epsgreedy for every UAV of every lane, from one uniform ``u[lane, t, uav]`` each.
+
+    ``u < epsilon`` explores, and ``u / epsilon`` then picks uniformly among
+    the available actions; otherwise ``(u - epsilon) / (1 - epsilon)`` picks
+    uniformly among the greedy ones. Each is uniform on [0, 1) given the
+    branch, so one draw does the work of two.
+    """
     lanes, uavs = state.shape
     cand = np.zeros(5, dtype=np.bool_)
     for i in range(lanes):
         for n in range(uavs):
             s = state[i, n]
-            if u[i, t, n, 0] < epsilon:
+            x = u[i, t, n]
+            if x < epsilon:
                 for a in range(5):
                     cand[a] = available[s, a]
+                x = x / epsilon
             else:
                 best = -np.inf
                 for a in range(5):
@@ -52,7 +60,8 @@ def epsilon_greedy(q, available, state, u, t, epsilon, out):
                         best = q[i, n, s, a]
                 for a in range(5):
                     cand[a] = available[s, a] and q[i, n, s, a] == best
-            out[i, n] = pick(cand, u[i, t, n, 1])
+                x = (x - epsilon) / (1.0 - epsilon)
+            out[i, n] = pick(cand, x)
     return out
 
 
@@ -109,8 +118,8 @@ class QLearning:
         self.region = region
 
     def begin_episode(self, episode, streams, steps) -> None:
-        # One draw per lane per episode: [explore?, which action], for every slot and UAV.
-        self.u = streams.uniform(steps, self.spec.uavs, 2, out=self.u)
+        # One draw per lane per episode: a uniform for every slot and UAV (see epsilon_greedy).
+        self.u = streams.uniform(steps, self.spec.uavs, out=self.u)
 
     def act(self, t, state, alive):
         return epsilon_greedy(self.q, self.spec.available, state, self.u, t, self.epsilon, self.actions)

@@ -194,6 +194,66 @@ def test_allocations_are_reproducible():
         assert preference(sit, uavs, regions, weight) == preference(sit, uavs, regions, weight.copy())
 
 
+# The assignment bipartite returns among equal-total optima comes from networkx.max_weight_matching, whose
+# search order follows Python's set/dict order of the graph's nodes ("u", i) / ("r", j): string hashing is
+# salted per process (PYTHONHASHSEED). Ties in the total are common (hops are integers), so the same
+# scenario and seed can allocate differently from one process to the next. These two tests run the
+# plugin in fresh interpreters with fixed hash seeds, so their outcome is deterministic.
+
+_HASH_SEED_SCRIPT = r"""
+import json
+import numpy as np
+from uavsim.controller import allocate
+from uavsim.engine import build_world, choose
+from uavsim.pluginmanager import build_registry, make_plugin_manager
+from uavsim.registry import Situation
+from uavsim.scenario import load
+from uavsim_plugins.allocation import bipartite
+
+ties = {k: bipartite(None, np.arange(k), np.arange(k), np.full((k, k), 4500.0)) for k in (2, 3, 4, 5)}
+registry = build_registry(make_plugin_manager())
+alloc = []
+for seed in range(1, 13):
+    s = load({"seed": seed, "mode": 0})
+    w = build_world(s)
+    sit = Situation(region_centres=w.regions.centres(), region_shape=w.regions.shape, priority=w.priority,
+                    positions=w.cells, energy=w.energy, alive=np.ones(5, bool), pt=w.nodes["pt"],
+                    pr=w.nodes["pr"], ec=w.nodes["ec"], h_uav=w.radio.h_uav, flight_cost=10.0,
+                    rng=np.random.default_rng(0))
+    alloc.append([int(r) for r in allocate(sit, choose(registry, s)).region])
+print(json.dumps({"ties": {str(k): v for k, v in ties.items()}, "alloc": alloc}))
+"""
+
+
+@pytest.fixture(scope="module")
+def under_hash_seeds():
+    import json
+    import os
+    import subprocess
+    import sys
+
+    out = {}
+    for hs in ("0", "1", "2"):
+        env = dict(os.environ, PYTHONHASHSEED=hs)
+        proc = subprocess.run([sys.executable, "-c", _HASH_SEED_SCRIPT], env=env, capture_output=True,
+                              text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        out[hs] = json.loads(proc.stdout.strip().splitlines()[-1])
+    return out
+
+
+def test_mode0_allocation_is_the_same_in_every_process(under_hash_seeds):
+    runs = list(under_hash_seeds.values())
+    assert all(r["alloc"] == runs[0]["alloc"] for r in runs)
+
+
+def test_bipartite_ties_break_to_the_lower_index(under_hash_seeds):
+    # With equal weights every assignment has the same total; by lower index UAV i gets regions[i].
+    for r in under_hash_seeds.values():
+        for k, got in r["ties"].items():
+            assert got == list(range(int(k)))
+
+
 def test_bipartite_negative_weights():
     # residual energies may be negative (a long flight); the optimum is still the maximum total.
     # [[-50, -10], [-20, -100]]: 0->a,1->b = -150; 0->b,1->a = -30 -> [b, a]
@@ -311,7 +371,7 @@ def _check_allocation(sit, a, n):
     np.testing.assert_array_equal(a.energy_before, sit.energy)
     for u in range(n):
         h = manhattan(sit.positions[u], c[a.region[u]])
-        assert a.hops[u] == h
+        assert a.hops[u] == (h if a.alive[u] else 0)  # hops flown; none if it could not pay
         if a.alive[u]:
             assert tuple(a.cells[u]) == tuple(c[a.region[u]])
             assert a.energy_after[u] == pytest.approx(sit.energy[u] - h * sit.flight_cost, rel=1e-14)
@@ -426,8 +486,8 @@ def test_allocate_fake_strategies_hand_value():
     sit = situation(n=3, positions=pos, energy=[100.0, 100.0, 100.0])
     a = allocate(sit, _fake_chosen(primary=0, relay=1, sensing=(4, 8)))
     np.testing.assert_array_equal(a.region, [4, 0, 8])
-    # hops: (0,0)->(6,6) = 12, (2,3)->(2,2) = 1, (11,11)->(10,10) = 2
-    np.testing.assert_array_equal(a.hops, [12, 1, 2])
+    # hops: (0,0)->(6,6) = 12, (2,3)->(2,2) = 1, (11,11)->(10,10) = 2; UAV 0 cannot pay and flies none
+    np.testing.assert_array_equal(a.hops, [0, 1, 2])
     # UAV 0 would need 120 J and has 100 J: dead where it stands, energy untouched;
     # UAV 1: 100 - 10 = 90, UAV 2: 100 - 20 = 80
     np.testing.assert_array_equal(a.alive, [False, True, True])

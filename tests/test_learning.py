@@ -69,19 +69,18 @@ def test_action_tables_match_per_cell_rule(r1, r2):
 
 # --------------------------------------------------------------------------- act
 
-class FixedStreams:
-    """Stands in for LaneStreams: hands out pre-drawn uniforms."""
+class DrawnStreams:
+    """Stands in for LaneStreams: every uniform comes from hypothesis (edges 0 and just below 1 included)."""
 
-    def __init__(self, u):
-        self.u = u
+    def __init__(self, data, lanes):
+        self.data, self.lanes = data, lanes
 
     def uniform(self, *shape, out=None):
         # same layout as LaneStreams.uniform: (lanes, *shape)
-        assert self.u.shape[1:] == shape
-        if out is not None and out.shape == self.u.shape:
-            out[...] = self.u
-            return out
-        return self.u.copy()
+        size = self.lanes * int(np.prod(shape))
+        unif = st.floats(0.0, 1.0, exclude_max=True, allow_nan=False)
+        values = self.data.draw(st.lists(unif, min_size=size, max_size=size))
+        return np.array(values, dtype=float).reshape((self.lanes,) + shape)
 
 
 def walk_and_check(agent, spec, start, steps, q=None):
@@ -149,13 +148,12 @@ def test_randomwalk_acts_inside_the_region(r1, r2, lanes, uavs, seed):
 def test_qlearning_act_with_hypothesis_uniforms(r1, r2, data):
     # uniforms straight from hypothesis, including the edges 0 and just below 1
     spec = spec_for((r1, r2), 1, 2)
-    agent = QLearning(spec, 0.1, 0.3, 0.1)
-    unif = st.floats(0.0, 1.0, exclude_max=True, allow_nan=False)
+    agent = QLearning(spec, 0.1, 0.3, data.draw(st.sampled_from([0.0, 0.1, 1.0])))
     steps = 8
-    u = np.array(data.draw(st.lists(unif, min_size=steps * 4, max_size=steps * 4))).reshape(1, steps, 2, 2)
-    agent.begin_episode(0, FixedStreams(u), steps)
+    agent.q[...] = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1))).integers(-1, 2, agent.q.shape)
+    agent.begin_episode(0, DrawnStreams(data, 1), steps)
     start = np.array([[data.draw(st.integers(0, r1 * r2 - 1)), data.draw(st.integers(0, r1 * r2 - 1))]])
-    walk_and_check(agent, spec, start, steps)
+    walk_and_check(agent, spec, start, steps, q=agent.q.copy())
 
 
 def test_pick_is_uniform_over_candidates():

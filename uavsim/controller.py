@@ -36,7 +36,7 @@ class Allocation:
     relay: int
     region: np.ndarray  # (N,) region served by each UAV
     cells: np.ndarray  # (N, 2) cell of each UAV after the flight (its region's centre)
-    hops: np.ndarray  # (N,) hops flown
+    hops: np.ndarray  # (N,) hops flown (0 for a UAV that could not pay for its flight)
     energy_before: np.ndarray  # (N,) J
     energy_after: np.ndarray  # (N,) J, after paying for the flight
     alive: np.ndarray  # (N,) bool: could pay for the flight
@@ -86,4 +86,5 @@ def allocate(sit: Situation, chosen) -> Allocation:
     # A UAV that cannot pay for the whole flight never arrives: it is dead where it stands.
     cells = np.where(alive[:, None], cells, sit.positions)
     after = np.where(alive, after, sit.energy)
+    flown = np.where(alive, flown, 0)
     return Allocation(primary, relay, region, cells, flown, sit.energy.copy(), after, alive)

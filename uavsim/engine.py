@@ -27,7 +27,8 @@ from .controller import Allocation, StrategyError, allocate
 from . import fleet
 from .fleet import MobilitySpec, SlotView, start_rates
 from . import metrics
-from .ratemap import Radio, lane_maps, relay_map
+from .channel import relay_rate
+from .ratemap import Radio, lane_maps, relay_snr_maps
 from .registry import EXTENSION_POINTS, Situation, StrategyRegistry
 from .scenario import ScenarioError
 from .topology import (Regions, action_tables, default_nodes, draw_fleet, ec_priority, random_nodes,
@@ -187,6 +188,9 @@ class Batch:
         self.maps = np.stack([
             lane_maps(w.regions, w.radio, w.nodes, w.priority, a.region, a.relay, (1.0, 1.0)) for a in out
         ])
+        # Unfaded SNRs of PT -> relay and relay -> PR at every cell of the relays' regions (for redraw_fading).
+        self.relay_snr = relay_snr_maps(w.regions, w.radio, w.nodes["pt"], w.nodes["pr"],
+                                        np.unique(self.relay_region()))
         self.agent.allocate(self.region.copy())
         return out
 
@@ -195,11 +199,13 @@ class Batch:
         if self.scenario["radio"]["fading"] == "none":
             return
         fade = self.fading.exponential(2)
-        w = self.world
-        for lane in range(self.lanes):
-            r = self.relay[lane]
-            self.maps[lane, r] = relay_map(w.regions, int(self.region[lane, r]), w.radio,
-                                           w.nodes["pt"], w.nodes["pr"], fade[lane])
+        region = self.relay_region()
+        self.maps[self.lane_index, self.relay] = relay_rate(fade[:, :1] * self.relay_snr[0][region],
+                                                            fade[:, 1:] * self.relay_snr[1][region])
+
+    def relay_region(self) -> np.ndarray:
+        """The region each lane's relay serves, ``(lanes,)``."""
+        return self.region[self.lane_index, self.relay]
 
     def reset(self) -> None:
         """Every UAV back to its post-allocation cell and energy (SPEC 7), episode sums to 0."""

@@ -36,15 +36,29 @@ class Radio:
                    r["path_loss_exponent"], w["cell_m"], w["h_uav"])
 
 
+def relay_snrs(regions: Regions, region: int, radio: Radio, pt, pr) -> tuple[np.ndarray, np.ndarray]:
+    """Unfaded SNRs ``(g1, g2)`` of PT -> relay and relay -> PR at every cell of ``region``."""
+    pts = cell_points(regions.cells(region), radio.h_uav)
+    g1 = snr(radio.p_pt, path_gain(distance(pts, pt), radio.cell_m, radio.exponent), radio.noise)
+    g2 = snr(radio.p_uav, path_gain(distance(pts, pr), radio.cell_m, radio.exponent), radio.noise)
+    return g1, g2
+
+
+def relay_snr_maps(regions: Regions, radio: Radio, pt, pr, wanted) -> tuple[np.ndarray, np.ndarray]:
+    """``(g1, g2)`` as ``(M, R1*R2)`` arrays, filled for the regions in ``wanted`` (zeros elsewhere)."""
+    g1, g2 = np.zeros((regions.count, regions.states)), np.zeros((regions.count, regions.states))
+    for r in wanted:
+        g1[r], g2[r] = relay_snrs(regions, int(r), radio, pt, pr)
+    return g1, g2
+
+
 def relay_map(regions: Regions, region: int, radio: Radio, pt, pr, fade=(1.0, 1.0)) -> np.ndarray:
     """R_PU (eq:R_PU) at every cell of ``region``, ``(R1*R2,)``.
 
     ``fade`` multiplies ``|h|^2`` of PT -> relay and relay -> PR (slow Rayleigh fading, SPEC 2).
     """
-    pts = cell_points(regions.cells(region), radio.h_uav)
-    g1 = snr(radio.p_pt, fade[0] * path_gain(distance(pts, pt), radio.cell_m, radio.exponent), radio.noise)
-    g2 = snr(radio.p_uav, fade[1] * path_gain(distance(pts, pr), radio.cell_m, radio.exponent), radio.noise)
-    return relay_rate(g1, g2)
+    g1, g2 = relay_snrs(regions, region, radio, pt, pr)
+    return relay_rate(fade[0] * g1, fade[1] * g2)
 
 
 def sensing_map(regions: Regions, region: int, radio: Radio, ec, share: float) -> np.ndarray:

@@ -51,6 +51,13 @@ def test_compare_writes_one_csv_for_all_modes_and_figures(tmp_path):
     assert man["modes"][2]["strategies"]["mobility"]["name"] == "random-walk"
 
 
+def test_no_progress_bar_when_not_a_terminal(tmp_path):
+    args = [a for a in SMALL if a != "--quiet"]
+    r = run_cli("run", *args, "--jobs", "2", "--out", tmp_path)
+    assert r.returncode == 0 and r.stderr == ""
+    assert r.stdout.startswith("wrote episodes.csv")
+
+
 def test_plugins_lists_every_strategy():
     r = run_cli("plugins")
     assert r.returncode == 0
@@ -84,6 +91,7 @@ def test_third_party_plugin_from_the_command_line(tmp_path):
     (["--set", "strategies.mobility=teleport"], "strategies.mobility: no strategy named 'teleport'"),
     (["-p", "no_such_plugin_module"], "plugin 'no_such_plugin_module' could not be imported"),
     (["--set", "noequals"], "--set: expected KEY=VALUE"),
+    (["--jobs", "0"], "--jobs: must be >= 1"),
 ])
 def test_bad_command_line_input_is_one_line_and_exit_2(tmp_path, args, needle):
     r = run_cli("run", *SMALL, *args, "--out", tmp_path)
@@ -123,3 +131,34 @@ def test_scenario_files_in_the_repository_are_valid():
     for f in files:
         load(f)
     assert load(folder / "default.toml") == load(None)
+
+
+def test_progress_bar_on_a_terminal(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    import fcntl
+    import struct
+    import termios
+
+    master, slave = os.openpty()
+    # A terminal 100 columns wide (a fresh pty has none, and tqdm would draw a bar of width 0).
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 30, 100, 0, 0))
+    script = Path(sys.executable).parent / "uavsim"
+    args = [a for a in SMALL if a != "--quiet"]
+    proc = subprocess.run([str(script), "run", *args, "--out", str(tmp_path)], stderr=slave,
+                          stdout=subprocess.PIPE, timeout=300)
+    os.close(slave)
+    seen = b""
+    while True:
+        try:
+            chunk = os.read(master, 65536)
+        except OSError:
+            break
+        if not chunk:
+            break
+        seen += chunk
+    os.close(master)
+    assert proc.returncode == 0
+    assert b"0/6 [" in seen and b"episode/s" in seen  # a bar over 2 runs x 3 episodes

@@ -108,6 +108,15 @@ def test_same_seed_same_bytes_and_runs_independent_of_batching(small):
     assert a.splitlines()[1:] == rows5
 
 
+def test_worker_processes_do_not_change_results(small):
+    small["runs"] = 5
+    one = uavsim.simulate(small).csv_text()
+    assert uavsim.simulate(small, jobs=2).csv_text() == one
+    assert uavsim.simulate(small, jobs=3, batch_size=1).csv_text() == one
+    both = uavsim.compare(small, modes=(0, 4)).csv_text()
+    assert uavsim.compare(small, modes=(0, 4), jobs=2).csv_text() == both
+
+
 def test_different_seed_changes_results(small):
     assert uavsim.simulate(small, seed=1).csv_text() != uavsim.simulate(small, seed=2).csv_text()
 

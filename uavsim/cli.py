@@ -35,7 +35,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE",
                    help="import MODULE and register it as a plugin (repeatable)")
     p.add_argument("--out", default="out", help="output folder (default: ./out)")
-    p.add_argument("--batch", type=int, default=None, help="runs per SimPy loop (default: all; never changes results)")
+    p.add_argument("--batch", type=int, default=None, help="most runs per SimPy loop (default: all; never changes results)")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes sharing the runs (default 1; never changes results)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -83,6 +84,10 @@ def _cmd_simulate(args, is_compare: bool) -> int:
                         args.plugins)
     s = sess.scenario
     out = Path(args.out)
+    for name in ("batch", "jobs"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            raise ScenarioError("<command line>", f"--{name}", f"must be >= 1, got {value}")
     if is_compare:
         try:
             modes = [int(m) for m in args.modes.split(",") if m.strip()]
@@ -99,9 +104,9 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     bar, tick = _progress(s["runs"] * s["episodes"] * len(modes), args.quiet)
     try:
         if is_compare:
-            res = compare(session=sess, modes=modes, progress=tick, batch_size=args.batch)
+            res = compare(session=sess, modes=modes, progress=tick, batch_size=args.batch, jobs=args.jobs)
         else:
-            res = simulate(session=sess, progress=tick, batch_size=args.batch)
+            res = simulate(session=sess, progress=tick, batch_size=args.batch, jobs=args.jobs)
     finally:
         bar.close()
     outputs = ["episodes.csv"]

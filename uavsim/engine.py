@@ -15,6 +15,7 @@ One SimPy slot advances every lane of the batch at once.
 
 from __future__ import annotations
 
+import gc
 from dataclasses import dataclass, field
 from functools import partial
 from typing import Any, Callable
@@ -257,10 +258,13 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
     died = fleet.sensing_phase(b.maps, b.I, b.B, b.F, b.spectrum, b.tx_cost, t, b.slots_75)
     # End of the slot: rewards, learning, and each UAV's next action and move.
     reward = b.reward(b.rate, b.prev_rate, b.moved)
-    taken = action.copy() if b.trace else action
+    taken = action.copy() if b.trace else action  # the agent may reuse its action buffer
     if t + 1 < b.steps:
         action = b.learn_act(t, b.before, action, reward, b.state, b.learns, b.alive)
-        died += b.check(*fleet.end_slot(b.I, b.B, b.F, reward, action, b.available, b.next_state, b.move_cost))
+        bad, died_moving = fleet.end_slot(b.I, b.B, b.F, reward, action, b.available, b.next_state, b.move_cost)
+        if bad:
+            b.check(bad, 0)
+        died += died_moving
     else:
         fleet.add_reward(reward, b.B, b.F)
         b.agent.learn(t, b.before, action, reward, b.state, b.learns)
@@ -290,4 +294,13 @@ def run_batch(b: Batch) -> None:
     """Simulate a batch to the end of its last episode."""
     env = b.env
     env.process(battery(env, b))
-    env.run(until=env.process(mission(env, b)))
+    # Every slot allocates SimPy events, and each allocation burst would start a cyclic-garbage
+    # scan of every object the process holds (numba's alone are many): up to a seventh of the
+    # run time. A slot creates no cycles that outlive it, so the collector waits until the end.
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        env.run(until=env.process(mission(env, b)))
+    finally:
+        if enabled:
+            gc.enable()

@@ -42,6 +42,12 @@ class Results:
                     float(r.consumption_rate[lane, u]), int(r.lifetime[lane, u]),
                 )
 
+    def add_rows(self, label: str, rows) -> None:
+        """Rows computed elsewhere (a worker process) for mode ``label``."""
+        li = self.labels.index(label)
+        for row in rows:
+            self.rows[(li, row[1], row[2], row[3])] = tuple(row)
+
     def sorted_rows(self) -> list[tuple]:
         return [self.rows[k] for k in sorted(self.rows)]
 

@@ -11,6 +11,8 @@ The per-slot work is compiled with numba (cached on disk): ``act`` and
 
 from __future__ import annotations
 
+from functools import partial
+
 import numba
 import numpy as np
 
@@ -83,7 +85,7 @@ def q_update(q, available, state, action, reward, next_state, mask, alpha, gamma
 
 
 @jit
-def learn_then_act(q, available, state, action, reward, next_state, mask, alpha, gamma, u, t, epsilon, out):
+def learn_then_act(q, available, alpha, gamma, u, epsilon, out, t, state, action, reward, next_state, mask, alive):
     """:func:`q_update` for slot ``t``, then :func:`epsilon_greedy` for slot ``t + 1``, in one pass."""
     q_update(q, available, state, action, reward, next_state, mask, alpha, gamma)
     return epsilon_greedy(q, available, next_state, u, t + 1, epsilon, out)
@@ -120,6 +122,9 @@ class QLearning:
     def begin_episode(self, episode, streams, steps) -> None:
         # One draw per lane per episode: a uniform for every slot and UAV (see epsilon_greedy).
         self.u = streams.uniform(steps, self.spec.uavs, out=self.u)
+        # The per-slot fast path, its fixed arguments bound once per episode.
+        self.learn_act = partial(learn_then_act, self.q, self.spec.available, self.alpha, self.gamma, self.u,
+                                 self.epsilon, self.actions)
 
     def act(self, t, state, alive):
         return epsilon_greedy(self.q, self.spec.available, state, self.u, t, self.epsilon, self.actions)
@@ -128,9 +133,12 @@ class QLearning:
         q_update(self.q, self.spec.available, state, action, reward, next_state, mask, self.alpha, self.gamma)
 
     def learn_act(self, t, state, action, reward, next_state, mask, alive):
-        """Fast path: learn from slot ``t`` and choose the actions of ``t + 1`` in one compiled call."""
-        return learn_then_act(self.q, self.spec.available, state, action, reward, next_state, mask,
-                              self.alpha, self.gamma, self.u, t, self.epsilon, self.actions)
+        """Fast path: learn from slot ``t`` and choose the actions of ``t + 1`` in one compiled call.
+
+        (Replaced by a bound partial of the kernel in :meth:`begin_episode`.)
+        """
+        return learn_then_act(self.q, self.spec.available, self.alpha, self.gamma, self.u, self.epsilon,
+                              self.actions, t, state, action, reward, next_state, mask, alive)
 
     def greedy(self, state):
         return greedy_first(self.q, self.spec.available, np.asarray(state, dtype=np.int64),

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import partial
+
 import numba
 import numpy as np
 
@@ -12,7 +14,7 @@ RELATIVE_TOLERANCE = 1e-12
 
 
 @numba.njit(cache=True, nogil=True)
-def rate_change_kernel(rate, previous, moved, beta1, beta2, beta3, tol):
+def rate_change_kernel(beta1, beta2, beta3, tol, rate, previous, moved):
     out = np.empty(rate.shape)
     lanes, uavs = rate.shape
     for i in range(lanes):
@@ -32,12 +34,8 @@ def rate_change(beta1: float, beta2: float, beta3: float):
     moved and ``r(t) > r(t-1)``: ``beta1``; moved otherwise (equal within
     1e-12 relative, or lower): ``beta3``; stayed: ``beta2``.
     """
-    b1, b2, b3 = float(beta1), float(beta2), float(beta3)
-
-    def reward(rate, previous, moved):
-        return rate_change_kernel(rate, previous, moved, b1, b2, b3, RELATIVE_TOLERANCE)
-
-    return reward
+    # A partial, not a closure: one Python frame less in every slot.
+    return partial(rate_change_kernel, float(beta1), float(beta2), float(beta3), RELATIVE_TOLERANCE)
 
 
 @hookimpl

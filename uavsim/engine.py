@@ -150,8 +150,7 @@ class Batch:
         self.spectrum = np.zeros(self.lanes, dtype=bool)
         self.slots_75 = metrics.slots_75(self.steps)
         self.reward = self.chosen.reward
-        # A mobility agent may fuse learning from slot t with choosing the actions of t + 1.
-        self.learn_act = getattr(self.agent, "learn_act", None) or self._learn_then_act
+        self.learn_act = self._learn_then_act
 
     def _learn_then_act(self, t, state, action, reward, next_state, mask, alive):
         self.agent.learn(t, state, action, reward, next_state, mask)
@@ -229,13 +228,16 @@ def episode(env: simpy.Environment, b: Batch, e: int):
     """One episode: reset, the first moves, ``steps`` slots, then the episode's record."""
     b.reset()
     b.agent.begin_episode(e, b.mobility_streams, b.steps)
+    # A mobility agent may fuse learning from slot t with choosing the actions of t + 1.
+    b.learn_act = getattr(b.agent, "learn_act", None) or b._learn_then_act
     b.hook.uavsim_episode_start(batch=b, episode=e)
     coherence = b.scenario["radio"]["coherence_slots"] or b.steps
     b.redraw_fading()
     # r(t-1) of the first slot is the rate at the episode's start cell (SPEC 5).
     b.prev_rate[:] = start_rates(b.maps, b.state)
     action = b.agent.act(0, b.state, b.alive)
-    if b.check(*fleet.move(b.I, b.B, b.F, action, b.available, b.next_state, b.move_cost)):
+    if b.check(*fleet.start_slot(b.I, b.B, b.F, action, b.available, b.next_state, b.move_cost,
+                                 b.relay, b.tx_cost, b.spectrum)):
         depleted(env, b)
     for t in range(b.steps):
         if t and t % coherence == 0:
@@ -247,12 +249,13 @@ def episode(env: simpy.Environment, b: Batch, e: int):
 
 
 def slot(env: simpy.Environment, b: Batch, t: int, action):
-    """One slot of SPEC 6 for every lane at once; the UAVs have made their moves. Returns the next actions.
+    """One slot of SPEC 6 for every lane at once. Returns the next actions.
 
-    The arrays are updated in place by the compiled kernels of :mod:`uavsim.fleet`.
+    The UAVs have made the slot's moves, and whether each relay serves is known
+    (:func:`uavsim.fleet.start_slot`). The arrays are updated in place by the
+    compiled kernels of :mod:`uavsim.fleet`.
     """
-    yield b.half_slot()  # first half: PT -> relay -> PR
-    fleet.relay_phase(b.F, b.B, b.relay, b.tx_cost, b.spectrum)
+    yield b.half_slot()  # first half: PT -> relay -> PR, where the relay serves
 
     yield b.half_slot()  # second half: sensing UAVs in turn, UAV i for lambda_i / 2
     died = fleet.sensing_phase(b.maps, b.I, b.B, b.F, b.spectrum, b.tx_cost, t, b.slots_75)
@@ -261,7 +264,8 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
     taken = action.copy() if b.trace else action  # the agent may reuse its action buffer
     if t + 1 < b.steps:
         action = b.learn_act(t, b.before, action, reward, b.state, b.learns, b.alive)
-        bad, died_moving = fleet.end_slot(b.I, b.B, b.F, reward, action, b.available, b.next_state, b.move_cost)
+        bad, died_moving = fleet.end_slot(b.I, b.B, b.F, reward, action, b.available, b.next_state,
+                                          b.move_cost, b.relay, b.tx_cost, b.spectrum)
         if bad:
             b.check(bad, 0)
         died += died_moving

@@ -106,6 +106,7 @@ def relay_phase(F, B, relay, tx_cost, spectrum):
     """First half-slot: does each lane's relay serve PT -> PR (alive and able to pay ``psi_tx``)?
 
     Without a serving relay the primary network grants no spectrum (SPEC 2).
+    Known once the slot's moves are made, so it is decided with them.
     """
     for i in range(relay.shape[0]):
         r = relay[i]
@@ -160,10 +161,18 @@ def add_reward(reward, B, F):
 
 
 @jit
-def end_slot(I, B, F, reward, action, available, next_state, move_cost):
-    """The slot's end (SPEC 6): settle the rewards (:func:`add_reward`), then make the next slot's moves (:func:`move`)."""
+def start_slot(I, B, F, action, available, next_state, move_cost, relay, tx_cost, spectrum):
+    """A slot's start: the moves (:func:`move`), then whether each relay can serve (:func:`relay_phase`)."""
+    result = move(I, B, F, action, available, next_state, move_cost)
+    relay_phase(F, B, relay, tx_cost, spectrum)
+    return result
+
+
+@jit
+def end_slot(I, B, F, reward, action, available, next_state, move_cost, relay, tx_cost, spectrum):
+    """The slot's end (SPEC 6): settle the rewards (:func:`add_reward`), then start the next slot."""
     add_reward(reward, B, F)
-    return move(I, B, F, action, available, next_state, move_cost)
+    return start_slot(I, B, F, action, available, next_state, move_cost, relay, tx_cost, spectrum)
 
 
 def start_rates(maps, state) -> np.ndarray:

@@ -162,3 +162,25 @@ def test_progress_bar_on_a_terminal(tmp_path):
     os.close(master)
     assert proc.returncode == 0
     assert b"0/6 [" in seen and b"episode/s" in seen  # a bar over 2 runs x 3 episodes
+
+
+def test_trace_only_when_asked_and_consistent_with_episodes(tmp_path):
+    assert run_cli("run", *SMALL, "--out", tmp_path / "plain").returncode == 0
+    assert not (tmp_path / "plain" / "trace.csv").exists()
+    r = run_cli("run", *SMALL, "--trace", "--out", tmp_path / "t")
+    assert r.returncode == 0, r.stderr
+    trace = list(csv.DictReader((tmp_path / "t" / "trace.csv").open()))
+    assert len(trace) == 2 * 3 * 30 * 5  # runs x episodes x steps x UAVs
+    episodes = list(csv.DictReader((tmp_path / "t" / "episodes.csv").open()))
+    # Per-episode sums of the trace equal the episode rows.
+    for row in episodes:
+        mine = [t for t in trace if (t["run"], t["episode"], t["uav"]) == (row["run"], row["episode"], row["uav"])]
+        assert len(mine) == 30
+        assert sum(int(t["moved"]) for t in mine) == int(row["moves"])
+        assert sum(int(t["sent"]) for t in mine) == int(row["transmissions"])
+        assert abs(sum(float(t["rate"]) for t in mine) - float(row["throughput"])) <= 1e-9 * float(row["throughput"]) + 1e-12
+        assert float(mine[-1]["energy"]) == float(row["energy_end"])
+        assert all(0 <= int(t["x"]) < 12 and 0 <= int(t["y"]) < 12 for t in mine)
+    # The episode's first trace row is the same file bytes with or without the trace.
+    assert (tmp_path / "t" / "episodes.csv").read_bytes() == (tmp_path / "plain" / "episodes.csv").read_bytes()
+    assert run_cli("run", *SMALL, "--trace", "--jobs", "2", "--out", tmp_path / "x").returncode == 2

@@ -134,3 +134,13 @@ def test_learning_reduces_moves_over_episodes():
     moves = res.column("moves").mean(axis=(0, 2))
     # With epsilon = 0.1 about 8% of slots are exploratory moves, each undone by a greedy one.
     assert moves[-5:].mean() < 0.75 * moves[0]
+
+
+def test_twenty_runs_together_equal_twenty_runs_one_by_one():
+    # Issue 3's batching contract, value for value: lanes never see each other.
+    s = {"runs": 20, "episodes": 2, "steps": 25, "world": {"grid": 12, "regions": 9}}
+    together = uavsim.simulate(s)
+    alone = uavsim.simulate(s, batch_size=1)
+    assert together.rows == alone.rows
+    mode4 = {**s, "mode": 4, "uav": {"count": 5, "energy_min": 20.0, "energy_max": 40.0}}  # deaths too
+    assert uavsim.simulate(mode4).rows == uavsim.simulate(mode4, batch_size=1).rows

@@ -38,6 +38,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--batch", type=int, default=None, help="most runs per SimPy loop (default: all; never changes results)")
     p.add_argument("--jobs", type=int, default=1, help="worker processes sharing the runs (default 1; never changes results)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--trace", action="store_true",
+                   help="also write trace.csv: every UAV in every slot (large; needs --jobs 1)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -101,15 +103,30 @@ def _cmd_simulate(args, is_compare: bool) -> int:
                                     f"mode {m} is not defined (available: {', '.join(map(str, sorted(sess.registry.modes)))})")
     else:
         modes = [s["mode"]]
+    trace = None
+    if args.trace:
+        if args.jobs != 1:
+            raise ScenarioError("<command line>", "--trace", "needs --jobs 1 (the trace is written by this process)")
+        from .trace import SlotTrace
+
+        trace = SlotTrace(out / "trace.csv")
+        sess.pm.register(trace, name="uavsim.trace")
     bar, tick = _progress(s["runs"] * s["episodes"] * len(modes), args.quiet)
     try:
         if is_compare:
             res = compare(session=sess, modes=modes, progress=tick, batch_size=args.batch, jobs=args.jobs)
         else:
             res = simulate(session=sess, progress=tick, batch_size=args.batch, jobs=args.jobs)
+    except BaseException:
+        if trace is not None:
+            trace.abort()
+        raise
     finally:
         bar.close()
     outputs = ["episodes.csv"]
+    if trace is not None:
+        trace.close()
+        outputs.append("trace.csv")
     res.save_csv(out / "episodes.csv")
     if is_compare:
         from .figures import compare_figures

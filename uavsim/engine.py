@@ -182,9 +182,13 @@ class Batch:
         self.relay = np.array([a.relay for a in out])
         self.is_relay[:] = np.arange(self.uavs)[None, :] == self.relay[:, None]
         origins = w.regions.origins()[self.region]
-        self.start_state = state_of(np.stack([a.cells for a in out]) - origins, w.regions.shape)
         self.start_energy = np.stack([a.energy_after for a in out])
         self.start_alive = np.stack([a.alive for a in out])
+        # A UAV that could not pay for its flight is dead outside its region: it never acts,
+        # and its state is only a placeholder (the region's centre).
+        centre = np.array([w.regions.shape[0] // 2, w.regions.shape[1] // 2])
+        local = np.where(self.start_alive[..., None], np.stack([a.cells for a in out]) - origins, centre)
+        self.start_state = state_of(local, w.regions.shape)
         self.maps = np.stack([
             lane_maps(w.regions, w.radio, w.nodes, w.priority, a.region, a.relay, (1.0, 1.0)) for a in out
         ])
@@ -261,20 +265,25 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
     died = fleet.sensing_phase(b.maps, b.I, b.B, b.F, b.spectrum, b.tx_cost, t, b.slots_75)
     # End of the slot: rewards, learning, and each UAV's next action and move.
     reward = b.reward(b.rate, b.prev_rate, b.moved)
-    taken = action.copy() if b.trace else action  # the agent may reuse its action buffer
+    if b.trace:
+        fleet.add_reward(reward, b.B, b.F)
+        b.hook.uavsim_slot_end(batch=b, slot=SlotView(env.now, t, b.state, action, b.moved, b.sent,
+                                                      b.rate, reward, b.energy, b.alive))
     if t + 1 < b.steps:
         action = b.learn_act(t, b.before, action, reward, b.state, b.learns, b.alive)
-        bad, died_moving = fleet.end_slot(b.I, b.B, b.F, reward, action, b.available, b.next_state,
-                                          b.move_cost, b.relay, b.tx_cost, b.spectrum)
+        if b.trace:  # the rewards are settled already
+            bad, died_moving = fleet.start_slot(b.I, b.B, b.F, action, b.available, b.next_state,
+                                                b.move_cost, b.relay, b.tx_cost, b.spectrum)
+        else:
+            bad, died_moving = fleet.end_slot(b.I, b.B, b.F, reward, action, b.available, b.next_state,
+                                              b.move_cost, b.relay, b.tx_cost, b.spectrum)
         if bad:
             b.check(bad, 0)
         died += died_moving
     else:
-        fleet.add_reward(reward, b.B, b.F)
+        if not b.trace:
+            fleet.add_reward(reward, b.B, b.F)
         b.agent.learn(t, b.before, action, reward, b.state, b.learns)
-    if b.trace:
-        b.hook.uavsim_slot_end(batch=b, slot=SlotView(env.now, t, b.state, taken, b.moved, b.sent,
-                                                      b.prev_rate, reward, b.energy, b.alive))
     if died:
         depleted(env, b)
     return action

@@ -1,7 +1,8 @@
 """``uavsim bench``: the paper's Table timed on this machine, plus scaling checks.
 
 Every column runs mode 0 with 5 UAVs, 20 runs x 40 episodes (``--quick``:
-2 x 4), all runs of a column as lanes of one SimPy loop, in this one process.
+2 x 4), all runs of a column as lanes of one SimPy loop, in this one process
+(``--jobs J``: the runs of each column split over J processes).
 The one-time compilation of the slot kernels (cached on disk by numba) is
 timed apart as ``compile_s``.
 """
@@ -27,9 +28,9 @@ def column_scenario(grid: int, regions: int, steps: int, runs: int, episodes: in
             "steps": steps, "world": {"grid": grid, "regions": regions}, "uav": {"count": uavs}}
 
 
-def _timed(scenario: dict) -> float:
+def _timed(scenario: dict, jobs: int = 1) -> float:
     t0 = time.perf_counter()
-    simulate(scenario)
+    simulate(scenario, jobs=jobs)
     return time.perf_counter() - t0
 
 
@@ -45,11 +46,11 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux reports KiB
 
 
-def run_table(quick: bool = False, progress=None) -> list[dict]:
+def run_table(quick: bool = False, progress=None, jobs: int = 1) -> list[dict]:
     runs, episodes = (2, 4) if quick else (20, 40)
     out = []
     for i, (grid, regions, steps, paper) in enumerate(TABLE, 1):
-        wall = _timed(column_scenario(grid, regions, steps, runs, episodes))
+        wall = _timed(column_scenario(grid, regions, steps, runs, episodes), jobs)
         per_episode = wall / (runs * episodes)
         out.append({
             "column": i, "grid": grid, "regions": regions, "steps": steps, "runs": runs, "episodes": episodes,
@@ -65,7 +66,7 @@ def run_table(quick: bool = False, progress=None) -> list[dict]:
 def scaling() -> dict:
     """Cost against 10x the steps, runs and UAVs (81x81 grid, 81 regions, 2 runs x 2 episodes x 3000 steps)."""
     base = column_scenario(81, 81, 3000, 2, 2)
-    t = _timed(base)
+    t = min(_timed(base), _timed(base))  # the first pass also warms caches
     return {
         "base_s": t,
         "steps_x10": _timed({**base, "steps": 6000}) / t,
@@ -74,12 +75,12 @@ def scaling() -> dict:
     }
 
 
-def bench(quick: bool = False, progress=None, with_scaling: bool = True) -> dict:
+def bench(quick: bool = False, progress=None, with_scaling: bool = True, jobs: int = 1) -> dict:
     compile_s = compile_kernels()
     t0 = time.perf_counter()
-    columns = run_table(quick, progress)
+    columns = run_table(quick, progress, jobs)
     total = time.perf_counter() - t0
-    result = {"quick": quick, "compile_s": compile_s, "total_s": total, "columns": columns}
+    result = {"quick": quick, "jobs": jobs, "compile_s": compile_s, "total_s": total, "columns": columns}
     result["paper_total_s"] = sum(c["paper_s_per_episode"] for c in columns) * 20 * 40
     result["peak_rss_mb"] = peak_rss_mb()
     if with_scaling:
@@ -96,7 +97,8 @@ def format_table(result: dict) -> str:
             f"{c['paper_s_per_episode']:.3f}", f"{c['speedup']:.0f}x", f"{c['ns_per_uav_step']:.0f}")))
     c0 = result["columns"][0]
     lines.append("")
-    lines.append(f"total: {result['total_s']:.2f} s for {c0['runs']} runs x {c0['episodes']} episodes per column "
+    where = "in one process" if result.get("jobs", 1) == 1 else f"runs split over {result['jobs']} processes"
+    lines.append(f"total: {result['total_s']:.2f} s {where} for {c0['runs']} runs x {c0['episodes']} episodes per column "
                  f"(paper: {result['paper_total_s'] / 3600:.2f} h for 20 x 40); compile/load: "
                  f"{result['compile_s']:.2f} s; peak RSS {result['peak_rss_mb']:.0f} MB")
     if "scaling" in result:

@@ -56,6 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
     bch.add_argument("--quick", action="store_true", help="2 runs x 4 episodes per column instead of 20 x 40")
     bch.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     bch.add_argument("--no-scaling", action="store_true", help="skip the 10x steps/runs/UAVs scaling check")
+    bch.add_argument("--jobs", type=int, default=1, help="split each column's runs over J processes (default 1)")
     plg = sub.add_parser("plugins", help="list every registered strategy and mode")
     plg.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE")
     return parser
@@ -164,7 +165,9 @@ def _cmd_bench(args) -> int:
             print(f"  column {col['column']:>2}: {col['grid']}x{col['grid']}, {col['regions']} regions, "
                   f"{col['steps']} steps: {col['wall_s']:.2f} s", file=sys.stderr)
 
-    result = bench(quick=args.quick, progress=show, with_scaling=not args.no_scaling)
+    if args.jobs < 1:
+        raise ScenarioError("<command line>", "--jobs", f"must be >= 1, got {args.jobs}")
+    result = bench(quick=args.quick, progress=show, with_scaling=not args.no_scaling, jobs=args.jobs)
     print(json.dumps(result, indent=2) if args.json else format_table(result))
     return 0
 

@@ -184,3 +184,14 @@ def test_trace_only_when_asked_and_consistent_with_episodes(tmp_path):
     # The episode's first trace row is the same file bytes with or without the trace.
     assert (tmp_path / "t" / "episodes.csv").read_bytes() == (tmp_path / "plain" / "episodes.csv").read_bytes()
     assert run_cli("run", *SMALL, "--trace", "--jobs", "2", "--out", tmp_path / "x").returncode == 2
+
+
+def test_bench_quick_json_reports_every_column():
+    r = run_cli("bench", "--quick", "--json", "--no-scaling")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert {"total_s", "compile_s", "columns", "peak_rss_mb"} <= set(d)
+    assert [(c["grid"], c["regions"], c["steps"]) for c in d["columns"]] == [
+        (9, 9, 75), (16, 16, 125), (27, 9, 600), (32, 64, 125), (32, 16, 500), (64, 256, 125), (64, 64, 500),
+        (64, 16, 2000), (81, 81, 600), (81, 9, 6000)]
+    assert all(c["s_per_episode"] > 0 and c["ns_per_uav_step"] > 0 for c in d["columns"])

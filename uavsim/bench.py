@@ -69,9 +69,9 @@ def scaling() -> dict:
     t = min(_timed(base), _timed(base))  # the first pass also warms caches
     return {
         "base_s": t,
-        "steps_x10": _timed({**base, "steps": 6000}) / t,
-        "runs_x10": _timed({**base, "runs": 20}) / t,
-        "uavs_x10": _timed({**base, "uav": {"count": 50}}) / t,
+        "steps_x10": _timed({**base, "steps": 10 * base["steps"]}) / t,
+        "runs_x10": _timed({**base, "runs": 10 * base["runs"]}) / t,
+        "uavs_x10": _timed({**base, "uav": {"count": 10 * UAVS}}) / t,
     }
 
 

@@ -36,6 +36,8 @@ def bipartite(sit, uavs, regions, weight) -> list[int]:
     lowest region id, then ``uavs[1]``, and so on.
     """
     k = len(uavs)
+    if k == 0:  # a lone relay: nothing to match
+        return []
     w = np.asarray(weight, dtype=float)
     g = nx.Graph()
     g.add_nodes_from(range(k), bipartite=0)

@@ -114,10 +114,19 @@ class QLearning:
         self.q = np.zeros((spec.lanes, spec.uavs, spec.available.shape[0], 5))
         self.actions = np.zeros((spec.lanes, spec.uavs), dtype=np.int64)
         self.region = None
+        self.saved: dict = {}  # (lane, uav, region) -> the Q-table of a region the UAV has left
         self.u = None
 
     def allocate(self, region) -> None:
-        self.region = region
+        """New regions: a UAV keeps one Q-table per region it has served and resumes it on return."""
+        region = np.asarray(region)
+        if self.region is not None:
+            for lane, uav in zip(*np.nonzero(region != self.region)):
+                old, new = int(self.region[lane, uav]), int(region[lane, uav])
+                if old >= 0:
+                    self.saved[(lane, uav, old)] = self.q[lane, uav].copy()
+                self.q[lane, uav] = self.saved.pop((lane, uav, new), 0.0) if new >= 0 else 0.0
+        self.region = region.copy()
 
     def begin_episode(self, episode, streams, steps) -> None:
         # One draw per lane per episode: a uniform for every slot and UAV (see epsilon_greedy).

@@ -107,7 +107,7 @@ class Lanes:
     def send(self, maps, relay, tx_cost, t=0, slots_75=10**9):
         """Both half-slots: the relay serves PT -> PR, then the sensing UAVs send."""
         spectrum = np.zeros(len(relay), dtype=bool)
-        fleet.relay_phase(self.F, self.B, np.asarray(relay, dtype=np.int64), float(tx_cost), spectrum)
+        fleet.relay_phase(self.F, self.B, self.I, np.asarray(relay, dtype=np.int64), float(tx_cost), spectrum)
         deaths = fleet.sensing_phase(np.asarray(maps, dtype=float), self.I, self.B, self.F, spectrum,
                                      float(tx_cost), t, slots_75)
         return spectrum, deaths

@@ -13,10 +13,10 @@ from dataclasses import dataclass, field
 from typing import Callable, Iterable, Sequence
 
 from . import __version__
-from .engine import Batch, build_world, choose, run_batch
+from .engine import Batch, build_world, choose, run_batch, strategy_names
 from .pluginmanager import build_registry, make_plugin_manager
 from .results import Results
-from .scenario import apply_overrides, load, nest, deep_update
+from .scenario import ScenarioError, apply_overrides, deep_update, is_module_name, load, nest
 
 
 @dataclass
@@ -44,18 +44,66 @@ def overrides_from(runs=None, episodes=None, steps=None, grid=None, regions=None
 
 
 def open_session(scenario=None, overrides: dict | None = None, plugins: Iterable[str] = (),
-                 source: str | None = None) -> Session:
-    """Load the scenario, apply overrides, load plugins and let them check the scenario."""
+                 source: str | None = None, modes: Sequence[int] | None = None) -> Session:
+    """Load the scenario, apply overrides, load plugins and let them check the scenario.
+
+    Every name the scenario uses (its mode, ``strategies.<point>``,
+    ``disaster.model``) and every mode in ``modes`` (those a comparison will
+    run) must be offered by a loaded plugin: a :class:`ScenarioError` is raised
+    here, before anything is simulated.
+    """
     s = load(scenario)
     src = source or (str(scenario) if scenario is not None and not isinstance(scenario, dict)
                      else "<default scenario>" if scenario is None else "<dict>")
     if overrides:
         s = apply_overrides(s, overrides)
+    plugins = list(plugins)
+    for name in plugins:
+        if not is_module_name(name):
+            raise ScenarioError(CMDLINE, "-p", f"{name!r} is not a module name (like 'package.module')")
     names = list(dict.fromkeys([*s["plugins"], *plugins]))
     pm = make_plugin_manager(names)
     registry = build_registry(pm)
-    pm.hook.uavsim_configure(scenario=s)
+    _check_names(registry, s, src, overrides or {}, modes)
+    pm.hook.uavsim_configure(scenario=s, source=src)
     return Session(s, src, pm, registry, names)
+
+
+CMDLINE = "<command line>"  # the source of overrides, as in :func:`uavsim.scenario.apply_overrides`
+
+
+def _check_names(registry, s: dict, src: str, overrides: dict, modes: Sequence[int] | None) -> None:
+    """Refuse a mode, strategy or disaster model no plugin offers, naming where the name came from."""
+
+    def origin(dotted: str) -> str:
+        node = overrides
+        for part in dotted.split("."):
+            if not isinstance(node, dict) or part not in node:
+                return src
+            node = node[part]
+        return CMDLINE
+
+    try:
+        strategy_names(registry, s, src)
+    except ScenarioError as exc:
+        raise ScenarioError(origin(exc.key), exc.key, exc.reason) from None
+    model = s["disaster"]["model"]
+    if model is not None and model not in registry.disasters:
+        avail = ", ".join(sorted(registry.disasters)) or "none"
+        raise ScenarioError(origin("disaster.model"), "disaster.model",
+                            f"no disaster model named {model!r} (available: {avail})")
+    if modes is None:
+        return
+    avail = ", ".join(map(str, sorted(registry.modes))) or "none"
+    seen = set()
+    for m in modes:
+        if isinstance(m, bool) or not isinstance(m, int):
+            raise ScenarioError(CMDLINE, "modes", f"expected integer modes, got {m!r}")
+        if m in seen:
+            raise ScenarioError(CMDLINE, "modes", f"mode {m} is requested twice")
+        seen.add(m)
+        if m not in registry.modes:
+            raise ScenarioError(CMDLINE, "modes", f"mode {m} is not defined by any plugin (available: {avail})")
 
 
 @dataclass(frozen=True)
@@ -77,12 +125,12 @@ def _register_mode(sess: Session, s: dict, results: Results) -> str:
     return label
 
 
-def _units(modes: list[tuple[str, dict]], batch_size: int | None, jobs: int) -> list[Unit]:
+def _units(modes: list[tuple[str, dict, list[int]]], batch_size: int | None, jobs: int) -> list[Unit]:
     """Cut every mode's runs into lane groups: as large as allowed, enough to keep ``jobs`` processes busy."""
     out = []
-    for label, s in modes:
-        runs = list(range(s["runs"]))
-        parts = max(1, -(-jobs // len(modes))) if jobs > 1 else 1
+    busy = [m for m in modes if m[2]]
+    for label, s, runs in busy:
+        parts = max(1, -(-jobs // len(busy))) if jobs > 1 else 1
         size = -(-len(runs) // parts)
         if batch_size:
             size = min(size, batch_size)
@@ -90,42 +138,71 @@ def _units(modes: list[tuple[str, dict]], batch_size: int | None, jobs: int) -> 
     return out
 
 
-def _simulate_unit(sess: Session, unit: Unit, sink: Results, progress) -> None:
+def _simulate_unit(sess: Session, unit: Unit, progress):
+    """Simulate one unit into its own sink; return what it produced, as plain rows."""
+    sink = Results(unit.scenario, labels=[unit.label])
     # Fresh strategy objects per unit: nothing learnt leaks between runs.
     batch = Batch(unit.scenario, build_world(unit.scenario), choose(sess.registry, unit.scenario, sess.source),
                   list(unit.runs), sess.pm.hook, sink, progress, unit.label)
     run_batch(batch)
+    timeline = [(run, series) for (label, run), series in sink.timeline.items()]
+    return (list(sink.rows.values()), sink._ordered(sink.allocations), sink._ordered(sink.events), timeline)
 
 
 _WORKER: dict = {}  # what a forked worker inherits: the session and the progress queue
 
 
-def _work(unit: Unit) -> tuple[str, list]:
-    sess, queue = _WORKER["session"], _WORKER["queue"]
-    sink = Results(unit.scenario, labels=[unit.label])
-    _simulate_unit(sess, unit, sink, queue.put)
-    return unit.label, list(sink.rows.values())
+def _worker_init() -> None:
+    import signal
+
+    # The parent handles Ctrl-C and SIGTERM; it ends the workers itself.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-def _execute(sess: Session, modes: list[tuple[str, dict]], results: Results, progress, batch_size, jobs) -> None:
-    units = _units(modes, batch_size, jobs)
-    if jobs <= 1 or len(units) == 1:
+def _work(unit: Unit):
+    return _simulate_unit(_WORKER["session"], unit, _WORKER["queue"].put)
+
+
+def _execute(sess: Session, modes: list[tuple[str, dict]], results: Results, progress, batch_size, jobs,
+             checkpoint=None) -> None:
+    done = checkpoint.done_runs() if checkpoint is not None else {}
+    if checkpoint is not None:
+        checkpoint.load_into(results)
+    todo = [(label, s, [r for r in range(s["runs"]) if r not in done.get(label, set())]) for label, s in modes]
+    units = _units(todo, batch_size, jobs)
+
+    def finish(unit: Unit, payload) -> None:
+        results.add_rows(unit.label, *payload)
+        if checkpoint is not None:
+            checkpoint.save(unit.label, unit.runs, payload)
+
+    if jobs <= 1 or len(units) <= 1:
         for unit in units:
-            _simulate_unit(sess, unit, results, progress)
+            finish(unit, _simulate_unit(sess, unit, progress))
         return
     import multiprocessing as mp
 
     ctx = mp.get_context("fork")  # workers inherit the loaded plugins and compiled kernels
     _WORKER.update(session=sess, queue=ctx.SimpleQueue())
+    queue = _WORKER["queue"]
     try:
-        with ctx.Pool(min(jobs, len(units))) as pool:
-            pending = pool.map_async(_work, units, chunksize=1)
-            while not pending.ready() or not _WORKER["queue"].empty():
-                while not _WORKER["queue"].empty():
-                    progress(_WORKER["queue"].get())
-                pending.wait(0.05)
-            for label, rows in pending.get():
-                results.add_rows(label, rows)
+        with ctx.Pool(min(jobs, len(units)), initializer=_worker_init) as pool:
+            pending = [(unit, pool.apply_async(_work, (unit,))) for unit in units]
+            while pending:
+                while not queue.empty():
+                    progress(queue.get())
+                still = []
+                for unit, job in pending:
+                    if job.ready():
+                        finish(unit, job.get())
+                    else:
+                        still.append((unit, job))
+                pending = still
+                if pending:
+                    pending[0][1].wait(0.05)
+            while not queue.empty():
+                progress(queue.get())
     finally:
         _WORKER.clear()
 
@@ -137,7 +214,7 @@ def _progress_or_nothing(progress):
 def simulate(scenario=None, *, mode=None, runs=None, episodes=None, steps=None, grid=None, regions=None,
              uavs=None, seed=None, sets: dict | None = None, plugins: Sequence[str] = (),
              progress: Callable[[int], None] | None = None, batch_size: int | None = None,
-             jobs: int = 1, session: Session | None = None) -> Results:
+             jobs: int = 1, session: Session | None = None, checkpoint=None) -> Results:
     """Simulate one scenario with one strategy set; ``scenario`` is a TOML path, a dict or ``None``.
 
     ``batch_size`` is the most runs that share one SimPy loop (default: all),
@@ -149,7 +226,7 @@ def simulate(scenario=None, *, mode=None, runs=None, episodes=None, steps=None, 
     t0 = time.perf_counter()
     res = Results(sess.scenario)
     label = _register_mode(sess, sess.scenario, res)
-    _execute(sess, [(label, sess.scenario)], res, _progress_or_nothing(progress), batch_size, jobs)
+    _execute(sess, [(label, sess.scenario)], res, _progress_or_nothing(progress), batch_size, jobs, checkpoint)
     res.wall_s = time.perf_counter() - t0
     res.session = sess
     return res
@@ -158,7 +235,8 @@ def simulate(scenario=None, *, mode=None, runs=None, episodes=None, steps=None, 
 def compare(scenario=None, *, modes: Sequence[int] = (0, 1, 2, 3, 4), runs=None, episodes=None, steps=None,
             grid=None, regions=None, uavs=None, seed=None, sets: dict | None = None,
             plugins: Sequence[str] = (), progress: Callable[[int], None] | None = None,
-            batch_size: int | None = None, jobs: int = 1, session: Session | None = None) -> Results:
+            batch_size: int | None = None, jobs: int = 1, session: Session | None = None,
+            checkpoint=None) -> Results:
     """Simulate several modes on the same topology and seed; one :class:`Results` for all.
 
     Each mode replaces the scenario's ``mode`` and ignores its ``[strategies]``
@@ -173,7 +251,7 @@ def compare(scenario=None, *, modes: Sequence[int] = (0, 1, 2, 3, 4), runs=None,
         s = apply_overrides(sess.scenario, {"mode": int(m)})
         s["strategies"] = {p: None for p in s["strategies"]}
         planned.append((_register_mode(sess, s, res), s))
-    _execute(sess, planned, res, _progress_or_nothing(progress), batch_size, jobs)
+    _execute(sess, planned, res, _progress_or_nothing(progress), batch_size, jobs, checkpoint)
     res.wall_s = time.perf_counter() - t0
     res.session = sess
     return res

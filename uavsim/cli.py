@@ -7,6 +7,7 @@ exit code 2, before any simulation starts.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -38,6 +39,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--batch", type=int, default=None, help="most runs per SimPy loop (default: all; never changes results)")
     p.add_argument("--jobs", type=int, default=1, help="worker processes sharing the runs (default 1; never changes results)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an interrupted run into the same --out without redoing finished runs")
     p.add_argument("--trace", action="store_true",
                    help="also write trace.csv: every UAV in every slot (large; needs --jobs 1)")
 
@@ -59,6 +62,16 @@ def build_parser() -> argparse.ArgumentParser:
     bch.add_argument("--jobs", type=int, default=1, help="split each column's runs over J processes (default 1)")
     plg = sub.add_parser("plugins", help="list every registered strategy and mode")
     plg.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE")
+    val = sub.add_parser("validate", help="check a scenario, its overrides and plugin names without simulating")
+    val.add_argument("scenario", nargs="?", help="scenario TOML file (default: the embedded default scenario)")
+    for opt in ("--runs", "--episodes", "--steps", "--grid", "--regions", "--uavs", "--seed", "--mode"):
+        val.add_argument(opt, type=int, help="as for run")
+    val.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as for run (repeatable)")
+    val.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE", help="as for run")
+    rep = sub.add_parser("reproduce", help="the paper's Table and figures, and report.md comparing them with the paper")
+    from .reproduce import add_arguments as reproduce_arguments
+
+    reproduce_arguments(rep)
     return parser
 
 
@@ -104,20 +117,33 @@ def _cmd_simulate(args, is_compare: bool) -> int:
                                     f"mode {m} is not defined (available: {', '.join(map(str, sorted(sess.registry.modes)))})")
     else:
         modes = [s["mode"]]
+    if args.trace and args.resume:
+        raise ScenarioError("<command line>", "--trace", "cannot be resumed: run again without --resume")
+    if args.trace and args.jobs != 1:
+        raise ScenarioError("<command line>", "--trace", "needs --jobs 1 (the trace is written by this process)")
+    command = "compare" if is_compare else "run"
+    from .checkpoint import Checkpoint
+
+    identity = {"command": command, "modes": modes, "scenario": s}
+    checkpoint = Checkpoint(out, identity, {"uavsim_version": __version__, "command": command,
+                                            "source": sess.source, "seed": s["seed"], "scenario": s},
+                            resume=args.resume)
     trace = None
     if args.trace:
-        if args.jobs != 1:
-            raise ScenarioError("<command line>", "--trace", "needs --jobs 1 (the trace is written by this process)")
         from .trace import SlotTrace
 
         trace = SlotTrace(out / "trace.csv")
         sess.pm.register(trace, name="uavsim.trace")
+    done = sum(len(r) for r in checkpoint.done_runs().values())
     bar, tick = _progress(s["runs"] * s["episodes"] * len(modes), args.quiet)
+    bar.update(done * s["episodes"])
     try:
         if is_compare:
-            res = compare(session=sess, modes=modes, progress=tick, batch_size=args.batch, jobs=args.jobs)
+            res = compare(session=sess, modes=modes, progress=tick, batch_size=args.batch, jobs=args.jobs,
+                          checkpoint=checkpoint)
         else:
-            res = simulate(session=sess, progress=tick, batch_size=args.batch, jobs=args.jobs)
+            res = simulate(session=sess, progress=tick, batch_size=args.batch, jobs=args.jobs,
+                           checkpoint=checkpoint)
     except BaseException:
         if trace is not None:
             trace.abort()
@@ -129,13 +155,35 @@ def _cmd_simulate(args, is_compare: bool) -> int:
         trace.close()
         outputs.append("trace.csv")
     res.save_csv(out / "episodes.csv")
-    if is_compare:
-        from .figures import compare_figures
+    res.save_table(out / "events.csv", "events")
+    res.save_table(out / "allocations.csv", "allocations")
+    outputs += ["events.csv", "allocations.csv"]
+    from .figures import compare_figures, timeline_figure
 
+    if is_compare:
         outputs += compare_figures(res, out)
-    atomic_write_json(out / "manifest.json", manifest(res, True, outputs, "compare" if is_compare else "run"))
+    outputs += timeline_figure(res, out)
+    final = manifest(res, True, outputs, command)
+    final["resumed"] = bool(args.resume)
+    checkpoint.close(final)
     if not args.quiet:
         print(f"wrote {', '.join(outputs)} and manifest.json to {out} ({res.wall_s:.1f} s)")
+    return 0
+
+
+def _cmd_validate(args) -> int:
+    """Everything ``run`` checks before it simulates; one ``ok:`` line on success."""
+    sess = open_session(args.scenario, overrides_from(args.runs, args.episodes, args.steps, args.grid, args.regions,
+                                                      args.uavs, args.seed, args.mode, _sets(args.set)), args.plugins)
+    s = sess.scenario
+    (l1, l2), (mx, my) = s["world"]["grid"], s["world"]["regions"]
+    preset = sess.registry.modes[s["mode"]]
+    custom = any(name not in (None, preset[p]) for p, name in s["strategies"].items())
+    extra = (f", {len(s['events'])} event{'s' * (len(s['events']) != 1)}" if s["events"] else "") + \
+        (f", disaster {s['disaster']['model']}" if s["disaster"]["model"] else "")
+    print(f"ok: {sess.source} (mode {s['mode']}{' with custom strategies' if custom else ''}: "
+          f"{s['uav']['count']} UAVs, {l1}x{l2} grid, {mx * my} regions, "
+          f"{s['episodes']} episodes x {s['steps']} steps, {s['runs']} runs{extra})")
     return 0
 
 
@@ -172,14 +220,30 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+_signal_seen: dict = {}
+
+
+def _on_sigterm(number, frame):
+    # SIGTERM ends a run the way Ctrl-C does: unwinding, so that no half-written file stays.
+    _signal_seen["number"] = number
+    raise KeyboardInterrupt
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         if args.command == "plugins":
             return _cmd_plugins(args)
         if args.command == "bench":
             return _cmd_bench(args)
+        if args.command == "validate":
+            return _cmd_validate(args)
+        if args.command == "reproduce":
+            from .reproduce import main as reproduce_main
+
+            return reproduce_main(args)
         return _cmd_simulate(args, args.command == "compare")
     except (ScenarioError, PluginError) as exc:
         print(f"uavsim: error: {exc}", file=sys.stderr)
@@ -191,8 +255,9 @@ def main(argv=None) -> int:
         sys.stderr.close()
         return 0
     except KeyboardInterrupt:
-        print("uavsim: interrupted; no partial output was written", file=sys.stderr)
-        return 130
+        print("uavsim: interrupted; only complete files were written, and manifest.json lists the "
+              "finished runs: continue with --resume", file=sys.stderr)
+        return 128 + _signal_seen.get("number", signal.SIGINT)
 
 
 if __name__ == "__main__":

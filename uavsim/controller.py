@@ -57,18 +57,33 @@ def _index(value, limit: int, what: str, strategy: str) -> int:
 
 
 def allocate(sit: Situation, chosen) -> Allocation:
-    """Run the allocation of SPEC 4 with the strategies ``chosen`` (a :class:`uavsim.engine.Chosen`)."""
+    """Run the allocation of SPEC 4 with the strategies ``chosen`` (a :class:`uavsim.engine.Chosen`).
+
+    Only the UAVs with ``sit.alive`` take part: one relays, the others sense
+    (as many sensing regions as there are live UAVs besides the relay, at most
+    ``M - 1``). The others keep region ``-1`` (no task) and stay where they are.
+    At a re-allocation (``sit.current_region`` given) a UAV that keeps its
+    region stays at its cell; the others fly to their new region's centre.
+    """
     n = len(sit.energy)
     m = len(sit.region_centres)
+    live = np.flatnonzero(sit.alive)
+    region = np.full(n, -1, dtype=np.int64)
+    if len(live) == 0:
+        return Allocation(-1, -1, region, sit.positions.copy(), np.zeros(n, dtype=np.int64), sit.energy.copy(),
+                          sit.energy.copy(), np.zeros(n, dtype=bool))
     primary = _index(chosen.primary_region(sit), m, "primary region", chosen.names["primary_region"])
     relay = _index(chosen.relay(sit, primary), n, "relay UAV", chosen.names["relay"])
+    if not sit.alive[relay]:
+        raise StrategyError(f"{chosen.names['relay']} chose UAV {relay}, which cannot serve")
 
+    k = min(len(live) - 1, m - 1)  # with more UAVs than regions the surplus stays idle
     name = chosen.names["sensing_regions"]
-    sensing = [_index(r, m, "a sensing region", name) for r in chosen.sensing_regions(sit, primary, n - 1)]
-    if len(sensing) != n - 1 or len(set(sensing)) != n - 1 or primary in sensing:
-        raise StrategyError(f"{name} returned {sensing}; expected {n - 1} distinct regions other than {primary}")
+    sensing = [_index(r, m, "a sensing region", name) for r in chosen.sensing_regions(sit, primary, k)]
+    if len(sensing) != k or len(set(sensing)) != k or primary in sensing:
+        raise StrategyError(f"{name} returned {sensing}; expected {k} distinct regions other than {primary}")
 
-    uavs = np.array([u for u in range(n) if u != relay], dtype=np.int64)
+    uavs = np.array([u for u in live if u != relay], dtype=np.int64)[:k]
     regions = np.array(sensing, dtype=np.int64)
     weight = residual_energy(sit.energy[uavs][:, None], sit.hops(uavs, regions), sit.flight_cost)
     name = chosen.names["sensing_allocation"]
@@ -76,13 +91,17 @@ def allocate(sit: Situation, chosen) -> Allocation:
     if sorted(assigned) != sorted(sensing):
         raise StrategyError(f"{name} returned {assigned}; expected a permutation of {sensing}")
 
-    region = np.empty(n, dtype=np.int64)
     region[relay] = primary
     region[uavs] = assigned
-    cells = sit.region_centres[region]
-    flown = manhattan(sit.positions, cells)
+    tasked = region >= 0
+    cells = np.where(tasked[:, None], sit.region_centres[np.maximum(region, 0)], sit.positions)
+    if sit.current_region is not None:
+        # A UAV that keeps its region at a re-allocation stays where it is: no flight.
+        keeps = tasked & (region == sit.current_region)
+        cells = np.where(keeps[:, None], sit.positions, cells)
+    flown = np.where(tasked, manhattan(sit.positions, cells), 0)
     after = residual_energy(sit.energy, flown, sit.flight_cost)
-    alive = sit.alive & (after >= 0)
+    alive = tasked & (after >= 0)
     # A UAV that cannot pay for the whole flight never arrives: it is dead where it stands.
     cells = np.where(alive[:, None], cells, sit.positions)
     after = np.where(alive, after, sit.energy)

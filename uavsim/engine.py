@@ -25,15 +25,15 @@ import simpy
 
 from . import rng as streams
 from .controller import Allocation, StrategyError, allocate
-from . import fleet
+from . import dynamics, fleet
 from .fleet import MobilitySpec, SlotView, start_rates
 from . import metrics
 from .channel import relay_rate
-from .ratemap import Radio, lane_maps, relay_snr_maps
+from .ratemap import Radio, lane_maps, relay_snrs
 from .registry import EXTENSION_POINTS, Situation, StrategyRegistry
 from .scenario import ScenarioError
-from .topology import (Regions, action_tables, default_nodes, draw_fleet, ec_priority, random_nodes,
-                       state_of)
+from .topology import (Regions, action_tables, default_nodes, draw_fleet, ec_priority, local_cells,
+                       random_nodes, state_of)
 
 
 @dataclass(frozen=True)
@@ -77,6 +77,7 @@ class Chosen:
     mobility: Callable
     reward: Callable
     label: str  # the mode number, or "custom" when [strategies] departs from the preset
+    disaster: Callable | None = None  # factory of the scenario's disaster model, if any
 
 
 def strategy_names(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> tuple[dict, str]:
@@ -108,6 +109,14 @@ def choose(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> C
             params = {**s["learning"], **params}
         impl[point] = strat.factory(params)
         plugins[point] = strat.plugin
+    model = s["disaster"]["model"]
+    if model is not None:
+        try:
+            found = registry.disaster(model)
+        except KeyError as exc:
+            raise ScenarioError(source, "disaster.model", str(exc).strip("'\"")) from None
+        names["disaster"], plugins["disaster"] = model, found.plugin
+        impl["disaster"] = found.factory
     return Chosen(names=names, plugins=plugins, label=label, **impl)
 
 
@@ -128,13 +137,41 @@ class Batch:
     def __post_init__(self) -> None:
         s = self.scenario
         self.label = self.label or self.chosen.label
-        self.lanes, self.uavs = len(self.runs), s["uav"]["count"]
+        # UAVs that join later have their columns from the start, inactive until they join.
+        joins = sum(1 for ev in s["events"] if ev["kind"] == "uav_join")
+        self.lanes, self.uavs = len(self.runs), s["uav"]["count"] + joins
         self.steps = s["steps"]
         self.move_cost, self.tx_cost = s["energy"]["move_j"], s["energy"]["tx_j"]
         self.available, self.next_state = action_tables(self.world.regions.shape)
         self.lane_index = np.arange(self.lanes)
         self.fading = streams.LaneStreams(s["seed"], self.runs, streams.FADING)
         self.mobility_streams = streams.LaneStreams(s["seed"], self.runs, streams.MOBILITY)
+        self.allocation_streams = [streams.run_stream(s["seed"], r, streams.ALLOCATION) for r in self.runs]
+        n0, lanes, w = s["uav"]["count"], self.lanes, self.world
+        self.joined = np.zeros((lanes, self.uavs), dtype=bool)
+        self.joined[:, :n0] = True
+        self.failed = np.zeros((lanes, self.uavs), dtype=bool)
+        self.initial_energy = np.concatenate([w.energy, np.zeros(self.uavs - n0)])
+        self.home = np.zeros((lanes, self.uavs, 2), dtype=np.int64)
+        self.home[:, :n0] = w.cells
+        self.local = local_cells(w.regions.shape)
+        self.nodes = [{k: v.copy() for k, v in w.nodes.items()} for _ in range(lanes)]
+        self.priority = np.tile(w.priority, (lanes, 1))
+        self.region = np.full((lanes, self.uavs), -1, dtype=np.int64)
+        self.relay = np.full(lanes, -1, dtype=np.int64)
+        self.start_state = np.zeros((lanes, self.uavs), dtype=np.int64)
+        self.start_energy = np.zeros((lanes, self.uavs))
+        self.start_alive = np.zeros((lanes, self.uavs), dtype=bool)
+        self.maps = np.zeros((lanes, self.uavs, w.regions.states))
+        self.relay_snr = np.zeros((2, lanes, w.regions.states))  # unfaded SNRs PT -> relay, relay -> PR
+        self.fade = np.ones((lanes, 2))
+        self.allocations: list = [None] * lanes
+        self.allocation_count = np.zeros(lanes, dtype=np.int64)
+        self.baseline: list = [None] * lanes  # (priority, nodes) at the last allocation
+        self.fleet_changes = np.zeros(lanes, dtype=np.int64)
+        self.dynamic = dynamics.is_dynamic(s)
+        if self.dynamic:
+            self.timeline = np.zeros((s["episodes"] * s["steps"], lanes))  # sum throughput per slot
         spec = MobilitySpec(self.lanes, self.uavs, self.world.regions.shape, self.available, self.next_state)
         self.agent = self.chosen.mobility(spec)
         self.trace = bool(self.hook.uavsim_slot_end.get_hookimpls())
@@ -164,37 +201,66 @@ class Batch:
         return deaths
 
     # -- allocation ---------------------------------------------------------
-    def allocate(self) -> list[Allocation]:
-        """The emergency centre's allocation for every lane, from the fleet's current state."""
+    def cells(self, lane: int) -> np.ndarray:
+        """Current cell of every UAV of ``lane``, ``(N, 2)``: in its region, or where it stands without one."""
+        regions = self.world.regions
+        tasked = self.region[lane] >= 0
+        inside = regions.origins()[np.maximum(self.region[lane], 0)] + self.local[self.state[lane]]
+        return np.where(tasked[:, None], inside, self.home[lane])
+
+    def candidates(self, lane: int) -> np.ndarray:
+        """UAVs of ``lane`` that can take a task: joined, not failed, alive or waiting for a task."""
+        return self.joined[lane] & ~self.failed[lane] & (self.alive[lane] | (self.region[lane] < 0)) \
+            & (self.energy[lane] > 0)
+
+    def allocate_lane(self, lane: int, time: float, first: bool = False) -> Allocation:
+        """The emergency centre (re-)allocates ``lane`` from its current positions and energies (SPEC 4, 8)."""
         w = self.world
-        out = []
-        for lane, run in enumerate(self.runs):
-            sit = Situation(
-                region_centres=w.regions.centres(), region_shape=w.regions.shape, priority=w.priority,
-                positions=w.cells, energy=w.energy, alive=np.ones(self.uavs, dtype=bool),
-                pt=w.nodes["pt"], pr=w.nodes["pr"], ec=w.nodes["ec"], h_uav=w.radio.h_uav,
-                flight_cost=self.scenario["energy"]["flight_j"],
-                rng=streams.run_stream(self.scenario["seed"], run, streams.ALLOCATION),
-            )
-            out.append(allocate(sit, self.chosen))
-        self.allocations = out
-        self.region = np.stack([a.region for a in out])
-        self.relay = np.array([a.relay for a in out])
-        self.is_relay[:] = np.arange(self.uavs)[None, :] == self.relay[:, None]
-        origins = w.regions.origins()[self.region]
-        self.start_energy = np.stack([a.energy_after for a in out])
-        self.start_alive = np.stack([a.alive for a in out])
-        # A UAV that could not pay for its flight is dead outside its region: it never acts,
-        # and its state is only a placeholder (the region's centre).
+        s = self.scenario
+        self.allocation_count[lane] += 1
+        sit = Situation(
+            region_centres=w.regions.centres(), region_shape=w.regions.shape, priority=self.priority[lane].copy(),
+            positions=self.home[lane].copy() if first else self.cells(lane),
+            energy=self.initial_energy.copy() if first else self.energy[lane].copy(),
+            alive=self.joined[lane].copy() if first else self.candidates(lane),
+            pt=self.nodes[lane]["pt"], pr=self.nodes[lane]["pr"], ec=self.nodes[lane]["ec"], h_uav=w.radio.h_uav,
+            flight_cost=s["energy"]["flight_j"], rng=self.allocation_streams[lane],
+            current_region=None if first else self.region[lane].copy(),
+        )
+        a = allocate(sit, self.chosen)
+        self.region[lane] = a.region
+        self.relay[lane] = a.relay
+        self.is_relay[lane] = np.arange(self.uavs) == a.relay
+        self.home[lane] = a.cells
         centre = np.array([w.regions.shape[0] // 2, w.regions.shape[1] // 2])
-        local = np.where(self.start_alive[..., None], np.stack([a.cells for a in out]) - origins, centre)
-        self.start_state = state_of(local, w.regions.shape)
-        self.maps = np.stack([
-            lane_maps(w.regions, w.radio, w.nodes, w.priority, a.region, a.relay, (1.0, 1.0)) for a in out
-        ])
-        # Unfaded SNRs of PT -> relay and relay -> PR at every cell of the relays' regions (for redraw_fading).
-        self.relay_snr = relay_snr_maps(w.regions, w.radio, w.nodes["pt"], w.nodes["pr"],
-                                        np.unique(self.relay_region()))
+        local = np.where(a.alive[:, None], a.cells - w.regions.origins()[np.maximum(a.region, 0)], centre)
+        self.start_state[lane] = state_of(local, w.regions.shape)
+        self.start_energy[lane] = a.energy_after
+        self.start_alive[lane] = a.alive & ~self.failed[lane]
+        self.maps[lane] = lane_maps(w.regions, w.radio, self.nodes[lane], self.priority[lane], a.region, a.relay,
+                                    (1.0, 1.0))
+        self.relay_snr[:, lane] = relay_snrs(w.regions, int(a.region[a.relay]), w.radio, self.nodes[lane]["pt"],
+                                             self.nodes[lane]["pr"]) if a.relay >= 0 else 0.0
+        # The UAVs are now where the allocation put them, with what the flight left them.
+        self.state[lane] = self.start_state[lane]
+        self.energy[lane] = self.start_energy[lane]
+        self.alive[lane] = self.start_alive[lane]
+        speed = s["dynamics"]["speed"]
+        self.I[fleet.FLIGHT, lane] = np.ceil(a.hops / speed).astype(np.int64) if speed > 0 and not first else 0
+        self.allocations[lane] = a
+        self.baseline[lane] = (self.priority[lane].copy(), {k: v.copy() for k, v in self.nodes[lane].items()})
+        self.fleet_changes[lane] = 0
+        for u in np.flatnonzero(self.joined[lane]):
+            role = ("relay" if u == a.relay else "sensing" if a.region[u] >= 0
+                    else "failed" if self.failed[lane, u] else "idle")
+            self.sink.add_allocation(self.label, (time, self.runs[lane], int(u), role, int(a.region[u]),
+                                                  float(a.energy_after[u]), int(a.hops[u])))
+        return a
+
+    def allocate(self) -> list[Allocation]:
+        """The emergency centre's first allocation, for every lane, at time 0."""
+        out = [self.allocate_lane(lane, 0.0, first=True) for lane in range(self.lanes)]
+        self.fade_redraws = 0
         self.agent.allocate(self.region.copy())
         return out
 
@@ -202,35 +268,51 @@ class Batch:
         """Slow Rayleigh fading: new ``Exp(1)`` gains on PT -> relay and relay -> PR for every lane."""
         if self.scenario["radio"]["fading"] == "none":
             return
-        fade = self.fading.exponential(2)
-        region = self.relay_region()
-        self.maps[self.lane_index, self.relay] = relay_rate(fade[:, :1] * self.relay_snr[0][region],
-                                                            fade[:, 1:] * self.relay_snr[1][region])
+        self.fade[:] = self.fading.exponential(2)
+        self.apply_fading()
 
-    def relay_region(self) -> np.ndarray:
-        """The region each lane's relay serves, ``(lanes,)``."""
-        return self.region[self.lane_index, self.relay]
+    def apply_fading(self, lanes=None) -> None:
+        """The relays' rate maps under the current fading draw (all lanes, or ``lanes``)."""
+        if self.scenario["radio"]["fading"] == "none":
+            return
+        lanes = self.lane_index if lanes is None else np.asarray(lanes, dtype=np.int64)
+        lanes = lanes[self.relay[lanes] >= 0]
+        self.maps[lanes, self.relay[lanes]] = relay_rate(self.fade[lanes, :1] * self.relay_snr[0, lanes],
+                                                         self.fade[lanes, 1:] * self.relay_snr[1, lanes])
 
     def reset(self) -> None:
-        """Every UAV back to its post-allocation cell and energy (SPEC 7), episode sums to 0."""
+        """Every UAV back to its post-allocation cell and energy (SPEC 7), episode sums to 0.
+
+        A UAV that failed stays failed.
+        """
         self.state[:] = self.start_state
         self.energy[:] = self.start_energy
-        self.alive[:] = self.start_alive
+        self.alive[:] = self.start_alive & ~self.failed
+        self.I[fleet.FLIGHT] = 0
         self.F[fleet.THROUGHPUT:] = 0.0
         self.I[fleet.MOVES:] = 0
         self.B[fleet.DIED] = False
 
 
 def mission(env: simpy.Environment, b: Batch):
-    """Allocate at time 0, then run every episode."""
+    """Allocate at time 0, then run every episode (and, in a dynamic scenario, its processes)."""
+    if b.dynamic:
+        dynamics.prepare(b)
     b.hook.uavsim_allocation(batch=b, time=env.now, allocations=b.allocate())
+    if b.dynamic:
+        dynamics.start(env, b)
     for e in range(b.scenario["episodes"]):
         yield env.process(episode(env, b, e))
+    if b.dynamic:
+        for lane, run in enumerate(b.runs):
+            b.sink.timeline[(b.label, run)] = b.timeline[:, lane].copy()
 
 
 def episode(env: simpy.Environment, b: Batch, e: int):
     """One episode: reset, the first moves, ``steps`` slots, then the episode's record."""
     b.reset()
+    if b.dynamic and e > 0 and b.scenario["dynamics"]["check_every"] == 0:
+        dynamics.check_all(b, env.now)  # Algorithm 1: at the start of every episode
     b.agent.begin_episode(e, b.mobility_streams, b.steps)
     # A mobility agent may fuse learning from slot t with choosing the actions of t + 1.
     b.learn_act = getattr(b.agent, "learn_act", None) or b._learn_then_act
@@ -247,7 +329,8 @@ def episode(env: simpy.Environment, b: Batch, e: int):
         if t and t % coherence == 0:
             b.redraw_fading()
         action = yield from slot(env, b, t, action)
-    record = metrics.episode_record(b.runs, e, b.F, b.B, b.I, b.start_energy, b.region, b.steps, b.tx_cost)
+    record = metrics.episode_record(b.runs, e, b.F, b.B, b.I, b.start_energy, b.region, b.steps, b.tx_cost,
+                                    b.failed)
     b.hook.uavsim_episode_end(batch=b, episode=e, record=record)
     b.progress(b.lanes)
 
@@ -263,6 +346,8 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
 
     yield b.half_slot()  # second half: sensing UAVs in turn, UAV i for lambda_i / 2
     died = fleet.sensing_phase(b.maps, b.I, b.B, b.F, b.spectrum, b.tx_cost, t, b.slots_75)
+    if b.dynamic:
+        b.timeline[int(env.now) - 1] = b.rate.sum(axis=1)
     # End of the slot: rewards, learning, and each UAV's next action and move.
     reward = b.reward(b.rate, b.prev_rate, b.moved)
     if b.trace:
@@ -300,7 +385,11 @@ def battery(env: simpy.Environment, b: Batch):
     """Battery depletion as events: forward each one to ``uavsim_uav_depleted``."""
     while True:
         time, lanes, uavs = yield b.depleted
+        for lane, u in zip(lanes, uavs):
+            b.sink.add_event(b.label, (time, b.runs[lane], "depletion", f"uav {u}", "", False))
         b.hook.uavsim_uav_depleted(batch=b, time=time, lanes=lanes, uavs=uavs)
+        if b.dynamic:
+            dynamics.depleted(b, time, lanes, uavs)
 
 
 def run_batch(b: Batch) -> None:

@@ -79,3 +79,61 @@ def compare_figures(res: Results, out: Path) -> list[str]:
         plt.close(fig)
         written.append(fname)
     return written
+
+
+def timeline_figure(res: Results, out: Path) -> list[str]:
+    """Sum throughput over mission time for each mode, with the re-allocation moments marked.
+
+    Slots are averaged in windows (about 400 points in all), then over runs
+    with a 95% band. A dotted line marks every moment at which some run was
+    re-allocated; the darker, the more runs.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .output import atomic_write_text
+
+    labels = [lab for lab in res.labels if any(k[0] == lab for k in res.timeline)]
+    if not labels:
+        return []
+    fig, ax = plt.subplots(figsize=(7.0, 3.6), dpi=130)
+    lines = ["mode,slot_start,slot_end,mean_sum_throughput,band_95,runs_reallocated"]
+    realloc = {}
+    for row in res.allocations.values():
+        label, time, run = row[0], row[1], row[2]
+        if time > 0:
+            realloc.setdefault(label, {}).setdefault(time, set()).add(run)
+    for label in labels:
+        runs = sorted(r for (lab, r) in res.timeline if lab == label)
+        series = np.stack([res.timeline[(label, r)] for r in runs])
+        total = series.shape[1]
+        width = max(1, total // 400)
+        n = total // width
+        windows = series[:, : n * width].reshape(len(runs), n, width).mean(axis=2)
+        mean, half = mean_band(windows)
+        x = np.arange(n) * width + width / 2
+        line, = ax.plot(x, mean, linewidth=1.3, label=f"mode {label}")
+        ax.fill_between(x, mean - half, mean + half, color=line.get_color(), alpha=0.2, linewidth=0)
+        moments = realloc.get(label, {})
+        for time, who in sorted(moments.items()):
+            ax.axvline(time, color=line.get_color(), linestyle=":", linewidth=0.9,
+                       alpha=0.25 + 0.75 * len(who) / len(runs))
+        for i in range(n):
+            lo, hi = i * width, (i + 1) * width
+            count = sum(len(w) for t, w in moments.items() if lo <= t < hi)
+            lines.append(f"{label},{lo},{hi},{mean[i]!r},{half[i]!r},{count}")
+    steps = res.scenario["steps"]
+    for e in range(1, res.scenario["episodes"]):
+        ax.axvline(e * steps, color="0.85", linewidth=0.5, zorder=0)
+    ax.set_xlabel("mission time (slots; grey lines: episode starts)")
+    ax.set_ylabel("sum throughput per slot (bit/s/Hz)")
+    ax.set_title(f"{res.scenario['name']}: mean of {len(runs)} runs, 95% band; dotted: re-allocations", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    atomic_savefig(fig, out / "throughput_over_time.png")
+    plt.close(fig)
+    atomic_write_text(out / "throughput_over_time.csv", "\n".join(lines) + "\n")
+    return ["throughput_over_time.png", "throughput_over_time.csv"]

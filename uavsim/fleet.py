@@ -54,13 +54,13 @@ class SlotView:
 # Rows of the float stack F, the bool stack B and the int stack I:
 ENERGY, RATE, PREV_RATE, THROUGHPUT, REWARD, ENERGY_75 = range(6)
 ALIVE, WAS_ALIVE, MOVED, DIED, SENT, LEARNS, IS_RELAY = range(7)
-STATE, BEFORE, MOVES, TRANSMISSIONS = range(4)
+STATE, BEFORE, MOVES, TRANSMISSIONS, FLIGHT = range(5)  # FLIGHT: slots left flying to a new region
 
 
 def stacks(lanes: int, uavs: int):
     """Zeroed ``(F, B, I)`` stacks for a batch."""
     return (np.zeros((6, lanes, uavs)), np.zeros((7, lanes, uavs), dtype=np.bool_),
-            np.zeros((4, lanes, uavs), dtype=np.int64))
+            np.zeros((5, lanes, uavs), dtype=np.int64))
 
 
 @jit
@@ -82,7 +82,7 @@ def move(I, B, F, action, available, next_state, move_cost):
             I[BEFORE, i, u] = s
             B[WAS_ALIVE, i, u] = B[ALIVE, i, u]
             B[MOVED, i, u] = False
-            if not B[ALIVE, i, u]:
+            if not B[ALIVE, i, u] or I[FLIGHT, i, u] > 0:
                 continue
             if a < 0 or a > STAY or not available[s, a]:
                 bad += 1
@@ -102,15 +102,16 @@ def move(I, B, F, action, available, next_state, move_cost):
 
 
 @jit
-def relay_phase(F, B, relay, tx_cost, spectrum):
+def relay_phase(F, B, I, relay, tx_cost, spectrum):
     """First half-slot: does each lane's relay serve PT -> PR (alive and able to pay ``psi_tx``)?
 
-    Without a serving relay the primary network grants no spectrum (SPEC 2).
-    Known once the slot's moves are made, so it is decided with them.
+    Without a serving relay (none, dead, or still flying to its region) the
+    primary network grants no spectrum (SPEC 2). Known once the slot's moves
+    are made, so it is decided with them.
     """
     for i in range(relay.shape[0]):
         r = relay[i]
-        spectrum[i] = B[ALIVE, i, r] and F[ENERGY, i, r] - tx_cost >= 0
+        spectrum[i] = r >= 0 and B[ALIVE, i, r] and I[FLIGHT, i, r] == 0 and F[ENERGY, i, r] - tx_cost >= 0
 
 
 @jit
@@ -119,7 +120,9 @@ def sensing_phase(maps, I, B, F, spectrum, tx_cost, t, slots_75):
 
     The relay sent if it served; a sensing UAV sends when its lane has spectrum
     and it can pay ``psi_tx``. A UAV that had to send but could not pay dies
-    (SPEC 3). A UAV learns from the slot if it was alive before and after it.
+    (SPEC 3). A UAV flying to a new region neither sends nor learns; its
+    flight is one slot shorter afterwards. A UAV learns from the slot if it
+    was alive before and after it.
     Adds the slot to the episode's throughput and transmissions, and keeps the
     energy after slot ``floor(0.75 T)`` (SPEC 9). Returns the number of deaths.
     """
@@ -128,7 +131,8 @@ def sensing_phase(maps, I, B, F, spectrum, tx_cost, t, slots_75):
     for i in range(lanes):
         for u in range(uavs):
             B[DIED, i, u] = False
-            must = B[ALIVE, i, u] and (B[IS_RELAY, i, u] or spectrum[i])
+            flying = I[FLIGHT, i, u] > 0
+            must = B[ALIVE, i, u] and not flying and (B[IS_RELAY, i, u] or spectrum[i])
             ok = must and F[ENERGY, i, u] - tx_cost >= 0
             if must and not ok:
                 B[ALIVE, i, u] = False
@@ -142,7 +146,9 @@ def sensing_phase(maps, I, B, F, spectrum, tx_cost, t, slots_75):
             else:
                 F[RATE, i, u] = 0.0
             F[THROUGHPUT, i, u] += F[RATE, i, u]
-            B[LEARNS, i, u] = B[WAS_ALIVE, i, u] and B[ALIVE, i, u]
+            B[LEARNS, i, u] = B[WAS_ALIVE, i, u] and B[ALIVE, i, u] and not flying
+            if flying:
+                I[FLIGHT, i, u] -= 1
             if t + 1 == slots_75:
                 F[ENERGY_75, i, u] = F[ENERGY, i, u]
     return deaths
@@ -164,7 +170,7 @@ def add_reward(reward, B, F):
 def start_slot(I, B, F, action, available, next_state, move_cost, relay, tx_cost, spectrum):
     """A slot's start: the moves (:func:`move`), then whether each relay can serve (:func:`relay_phase`)."""
     result = move(I, B, F, action, available, next_state, move_cost)
-    relay_phase(F, B, relay, tx_cost, spectrum)
+    relay_phase(F, B, I, relay, tx_cost, spectrum)
     return result
 
 

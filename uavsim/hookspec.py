@@ -8,8 +8,9 @@ offer, then calls the ones the scenario chose.
 
 Two kinds of hooks:
 
-* registration hooks (``uavsim_strategies``, ``uavsim_modes``) declare what a
-  plugin offers; they are called once per plugin manager;
+* registration hooks (``uavsim_strategies``, ``uavsim_modes``,
+  ``uavsim_disaster_models``) declare what a plugin offers; they are called
+  once per plugin manager;
 * observation hooks (``uavsim_configure``, ``uavsim_allocation``,
   ``uavsim_episode_start``, ``uavsim_slot_end``, ``uavsim_uav_depleted``,
   ``uavsim_episode_end``) let collectors watch a simulation without changing
@@ -53,11 +54,22 @@ def uavsim_modes():
 
 
 @hookspec
-def uavsim_configure(scenario):
+def uavsim_disaster_models():
+    """Return a list of :class:`uavsim.registry.DisasterModel` this plugin offers.
+
+    A disaster model evolves a hazard on the grid and sets every region's
+    priority from it; the scenario's ``disaster.model`` names the one in force.
+    """
+
+
+@hookspec
+def uavsim_configure(scenario, source):
     """Called once with the fully resolved scenario (a ``dict``) before any run.
 
-    Raise :class:`uavsim.scenario.ScenarioError` to refuse a scenario whose
-    plugin-specific settings are invalid.
+    ``source`` names where the scenario came from (a file name, ``<dict>``).
+    Raise :class:`uavsim.scenario.ScenarioError` (``source``, key, reason) to
+    refuse a scenario whose plugin-specific settings (``plugin.<name>``) are
+    invalid.
     """
 
 

@@ -38,6 +38,7 @@ class EpisodeRecord:
     energy_end: np.ndarray  # J
     consumption_rate: np.ndarray  # J per slot over the first floor(0.75 T) slots
     lifetime: np.ndarray  # transmissions + floor(energy_end / psi_tx)
+    failed: np.ndarray | None = None  # UAVs failed for good (dynamic scenarios)
 
 
 def slots_75(steps: int) -> int:
@@ -45,7 +46,8 @@ def slots_75(steps: int) -> int:
     return int(np.floor(0.75 * steps))
 
 
-def episode_record(runs, episode: int, F, B, I, energy_start, region, steps: int, tx_cost: float) -> EpisodeRecord:
+def episode_record(runs, episode: int, F, B, I, energy_start, region, steps: int, tx_cost: float,
+                   failed=None) -> EpisodeRecord:
     """The record of an episode from the batch's stacks (see :mod:`uavsim.fleet`), copied."""
     k = slots_75(steps)
     energy_end = F[fl.ENERGY].copy()
@@ -57,6 +59,7 @@ def episode_record(runs, episode: int, F, B, I, energy_start, region, steps: int
         transmissions=transmissions, energy_start=energy_start.copy(), energy_75=energy_75,
         energy_end=energy_end, consumption_rate=en.consumption_rate(energy_start, energy_75, k),
         lifetime=en.lifetime(transmissions, energy_end, tx_cost),
+        failed=None if failed is None else failed.copy(),
     )
 
 

@@ -15,7 +15,7 @@ from typing import Iterable
 import pluggy
 
 from . import hookspec, metrics
-from .registry import Strategy, StrategyRegistry
+from .registry import DisasterModel, Strategy, StrategyRegistry
 
 
 class PluginError(Exception):
@@ -60,6 +60,14 @@ def build_registry(pm: pluggy.PluginManager) -> StrategyRegistry:
                 raise PluginError(f"plugin {impl.plugin_name!r}: uavsim_strategies must return Strategy objects")
             try:
                 registry.add(dataclasses.replace(strategy, plugin=impl.plugin_name))
+            except ValueError as exc:
+                raise PluginError(str(exc)) from None
+    for impl in pm.hook.uavsim_disaster_models.get_hookimpls():
+        for model in impl.function() or []:
+            if not isinstance(model, DisasterModel):
+                raise PluginError(f"plugin {impl.plugin_name!r}: uavsim_disaster_models must return DisasterModel objects")
+            try:
+                registry.add_disaster(dataclasses.replace(model, plugin=impl.plugin_name))
             except ValueError as exc:
                 raise PluginError(str(exc)) from None
     for impl in pm.hook.uavsim_modes.get_hookimpls():

@@ -68,12 +68,17 @@ def sensing_map(regions: Regions, region: int, radio: Radio, ec, share: float) -
 
 
 def lane_maps(regions: Regions, radio: Radio, nodes: dict, priority, region, relay: int, fade) -> np.ndarray:
-    """Rate maps ``(N, R1*R2)`` of one lane's UAVs: R_PU for the relay, R_SE_i for the others."""
+    """Rate maps ``(N, R1*R2)`` of one lane's UAVs: R_PU for the relay, R_SE_i for the others.
+
+    UAVs without a task (region ``-1``) get a map of zeros.
+    """
     n = len(region)
-    sensing = np.array([u for u in range(n) if u != relay], dtype=np.int64)
-    shares = time_shares(np.asarray(priority, dtype=float)[region[sensing]])
-    maps = np.empty((n, regions.states))
-    maps[relay] = relay_map(regions, int(region[relay]), radio, nodes["pt"], nodes["pr"], fade)
-    for u, share in zip(sensing, shares):
-        maps[u] = sensing_map(regions, int(region[u]), radio, nodes["ec"], float(share))
+    maps = np.zeros((n, regions.states))
+    sensing = np.array([u for u in range(n) if u != relay and region[u] >= 0], dtype=np.int64)
+    if relay >= 0:
+        maps[relay] = relay_map(regions, int(region[relay]), radio, nodes["pt"], nodes["pr"], fade)
+    if len(sensing):
+        shares = time_shares(np.asarray(priority, dtype=float)[region[sensing]])
+        for u, share in zip(sensing, shares):
+            maps[u] = sensing_map(regions, int(region[u]), radio, nodes["ec"], float(share))
     return maps

@@ -60,6 +60,22 @@ class Strategy:
 
 
 @dataclass(frozen=True)
+class DisasterModel:
+    """A named disaster model.
+
+    ``factory(params, regions, rng)`` returns an object with ``priority()``,
+    the current priority of every region ``(M,)``, and ``step()``, which
+    advances the hazard by one step (``disaster.every`` slots) drawing from
+    ``rng`` (the run's disaster stream) and returns the new priorities.
+    """
+
+    name: str
+    factory: Callable[..., Any]
+    description: str
+    plugin: str = ""
+
+
+@dataclass(frozen=True)
 class Situation:
     """What the emergency centre knows when it allocates, for one lane (run).
 
@@ -80,6 +96,7 @@ class Situation:
     h_uav: float
     flight_cost: float  # Psi_flight, J per hop
     rng: np.random.Generator
+    current_region: np.ndarray | None = None  # (N,) region each UAV serves now (-1: none); None at the start
 
     def hops(self, uavs, regions) -> np.ndarray:
         """Manhattan hops from each UAV in ``uavs`` to each region centre: ``(len(uavs), len(regions))``."""
@@ -119,6 +136,20 @@ class StrategyRegistry:
         self._by_point: dict[str, dict[str, Strategy]] = {p: {} for p in EXTENSION_POINTS}
         self.modes: dict[int, dict[str, str]] = {}
         self.mode_plugin: dict[int, str] = {}
+        self.disasters: dict[str, DisasterModel] = {}
+
+    def add_disaster(self, model: "DisasterModel") -> None:
+        if model.name in self.disasters:
+            raise ValueError(f"disaster model {model.name!r} is offered by both "
+                             f"{self.disasters[model.name].plugin!r} and {model.plugin!r}")
+        self.disasters[model.name] = model
+
+    def disaster(self, name: str) -> "DisasterModel":
+        try:
+            return self.disasters[name]
+        except KeyError:
+            raise KeyError(f"no disaster model named {name!r} "
+                           f"(available: {', '.join(sorted(self.disasters)) or 'none'})") from None
 
     def add(self, strategy: Strategy) -> None:
         if strategy.point not in self._by_point:

@@ -9,6 +9,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .metrics import COLUMNS, EpisodeRecord
+
+#: Columns of ``allocations.csv`` and ``events.csv``.
+ALLOCATION_COLUMNS = ("mode", "time", "run", "uav", "role", "region", "energy", "hops")
+EVENT_COLUMNS = ("mode", "time", "run", "kind", "details", "dynamicity", "reallocated")
 from .output import atomic_write
 
 
@@ -19,6 +23,21 @@ def _cell(v) -> str:
     return str(v)
 
 
+def role(r: EpisodeRecord, lane: int, u: int) -> str:
+    """``relay`` or ``sensing``; in dynamic scenarios also ``idle`` (no task) or ``failed``."""
+    if r.is_relay[lane, u]:
+        return "relay"
+    if r.region[lane, u] >= 0:
+        return "sensing"
+    return "failed" if r.failed is not None and r.failed[lane, u] else "idle"
+
+
+def _time(t):
+    """Slot times are whole numbers: write them as such."""
+    t = float(t)
+    return int(t) if t.is_integer() else t
+
+
 @dataclass
 class Results:
     """Rows of ``episodes.csv`` for one or several strategy sets (modes)."""
@@ -27,26 +46,67 @@ class Results:
     labels: list[str] = field(default_factory=list)  # mode labels in output order
     strategies: dict[str, dict] = field(default_factory=dict)  # label -> point -> {name, plugin}
     rows: dict[tuple, tuple] = field(default_factory=dict)  # (label index, run, episode, uav) -> row
+    allocations: dict[tuple, tuple] = field(default_factory=dict)  # (label index, run, seq) -> row
+    events: dict[tuple, tuple] = field(default_factory=dict)  # (label index, run, seq) -> row
+    timeline: dict[tuple, np.ndarray] = field(default_factory=dict)  # (label, run) -> sum throughput per slot
+
+    def index(self, label: str) -> int:
+        """The output position of mode ``label`` (registered on first use)."""
+        if label not in self.labels:
+            self.labels.append(label)
+        return self.labels.index(label)
+
+    def add_allocation(self, label: str, row: tuple) -> None:
+        """``row = (time, run, uav, role, region, energy, hops)``."""
+        li = self.index(label)
+        row = (_time(row[0]), *row[1:])
+        self.allocations[(li, row[1], len(self.allocations))] = (label, *row)
+
+    def add_event(self, label: str, row: tuple) -> None:
+        """``row = (time, run, kind, details, dynamicity, reallocated)``."""
+        li = self.index(label)
+        row = (_time(row[0]), *row[1:])
+        self.events[(li, row[1], len(self.events))] = (label, *row)
+
+    def _ordered(self, table: dict) -> list[tuple]:
+        # Within a run, rows keep the order they happened in, whatever the batching.
+        return [table[k] for k in sorted(table, key=lambda k: (k[0], k[1], table[k][1], k[2]))]
+
+    def write_table(self, f, name: str) -> None:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(ALLOCATION_COLUMNS if name == "allocations" else EVENT_COLUMNS)
+        for row in self._ordered(self.allocations if name == "allocations" else self.events):
+            w.writerow([_cell(v) for v in row])
+
+    def save_table(self, path, name: str) -> None:
+        atomic_write(path, lambda f: self.write_table(f, name))
 
     def add(self, label: str, r: EpisodeRecord) -> None:
-        li = self.labels.index(label)
+        li = self.index(label)
         lanes, uavs = r.is_relay.shape
         for lane in range(lanes):
             run = int(r.runs[lane])
             for u in range(uavs):
                 self.rows[(li, run, r.episode, u)] = (
-                    label, run, r.episode, u, "relay" if r.is_relay[lane, u] else "sensing",
+                    label, run, r.episode, u,
+                    role(r, lane, u),
                     int(r.region[lane, u]), float(r.throughput[lane, u]), float(r.reward[lane, u]),
                     int(r.moves[lane, u]), int(r.transmissions[lane, u]), float(r.energy_start[lane, u]),
                     float(r.energy_75[lane, u]), float(r.energy_end[lane, u]),
                     float(r.consumption_rate[lane, u]), int(r.lifetime[lane, u]),
                 )
 
-    def add_rows(self, label: str, rows) -> None:
+    def add_rows(self, label: str, rows, allocations=(), events=(), timeline=()) -> None:
         """Rows computed elsewhere (a worker process) for mode ``label``."""
         li = self.labels.index(label)
         for row in rows:
             self.rows[(li, row[1], row[2], row[3])] = tuple(row)
+        for row in allocations:
+            self.add_allocation(label, tuple(row[1:]))
+        for row in events:
+            self.add_event(label, tuple(row[1:]))
+        for run, series in timeline:
+            self.timeline[(label, run)] = series
 
     def sorted_rows(self) -> list[tuple]:
         return [self.rows[k] for k in sorted(self.rows)]

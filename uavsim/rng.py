@@ -12,7 +12,7 @@ import numpy as np
 
 SCENARIO, RUN = 0, 1
 #: Purposes of a run's streams. Never renumber: it would change every result.
-ALLOCATION, FADING, MOBILITY = 0, 1, 2
+ALLOCATION, FADING, MOBILITY, EVENTS, EVENT_TIMES, DISASTER = 0, 1, 2, 3, 4, 5
 #: Purposes of the scenario-level stream.
 TOPOLOGY = 0
 

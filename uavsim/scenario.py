@@ -20,13 +20,18 @@ from typing import Any, Callable
 from .registry import EXTENSION_POINTS
 
 
+def _one_line(text: str) -> str:
+    """``text`` with every non-printable character escaped, so that a message stays on one line."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
+
+
 class ScenarioError(ValueError):
-    """An invalid scenario: ``source: key: reason``."""
+    """An invalid scenario: ``source: key: reason``, always on one line."""
 
     def __init__(self, source: str, key: str, reason: str) -> None:
         self.source, self.key, self.reason = source, key, reason
-        where = f"{source}: {key}" if key else source
-        super().__init__(f"{where}: {reason}")
+        where = f"{_one_line(source)}: {_one_line(key)}" if key else _one_line(source)
+        super().__init__(f"{where}: {_one_line(reason)}")
 
 
 @dataclass(frozen=True)
@@ -120,6 +125,20 @@ SCHEMA: dict[str, Any] = {
         "beta2": Key("float", 0.0, "reward: stayed"),
         "beta3": Key("float", -1.0, "reward: moved and the rate did not rise"),
     },
+    "dynamics": {
+        "tau": Key("float", 0.2, "re-allocation threshold on the dynamicity level", "", _nonneg),
+        "check_every": Key("int", 0, "slots between dynamicity checks; 0 = at every episode start", "slots", _nonneg),
+        "speed": Key("float", 0.0, "cells per slot of a flight to a new region; 0 = instantaneous", "cells/slot",
+                     _nonneg),
+        "w_priority": Key("float", 1.0, "weight of the priority-map change (total-variation distance)", "", _nonneg),
+        "w_displacement": Key("float", 1.0, "weight of PT/PR displacement (cells / grid diagonal)", "", _nonneg),
+        "w_fleet": Key("float", 1.0, "weight of fleet changes (failures and joins / N)", "", _nonneg),
+    },
+    "disaster": {
+        "model": Key("str", None, "disaster model plugin that sets the region priorities, e.g. 'wildfire'"),
+        "every": Key("int", 10, "slots between two steps of the disaster model", "slots", _positive),
+    },
+    "events": Key("events", [], "scheduled or random events, one [[events]] table each"),
     "strategies": {point: Key("str", None, f"strategy for {doc}") for point, doc in EXTENSION_POINTS.items()},
     "plugin": Key("table", {}, "free-form settings for plugins, one table per plugin"),
 }
@@ -139,6 +158,7 @@ def _type_name(kind: str) -> str:
         "int": "an integer", "float": "a number", "str": "a string", "bool": "true or false",
         "pair": "a positive integer or a list of two", "point": "a list of three numbers [x, y, z]",
         "floats": "a list of numbers", "strings": "a list of strings", "table": "a table",
+        "events": "a list of [[events]] tables",
     }[kind]
 
 
@@ -161,6 +181,8 @@ def _coerce(kind: str, value: Any, key: str):
         return value
     if kind == "pair":
         if isinstance(value, int) and not isinstance(value, bool):
+            if value <= 0:
+                raise ValueError(f"must be positive, got {value!r}")
             if key == "regions":
                 side = math.isqrt(value) if value > 0 else 0
                 if side * side != value:
@@ -192,18 +214,45 @@ def _coerce(kind: str, value: Any, key: str):
         if isinstance(value, dict):
             return copy.deepcopy(value)
         raise bad
+    if kind == "events":
+        if isinstance(value, list) and all(isinstance(e, dict) for e in value):
+            return copy.deepcopy(value)
+        raise bad
     raise AssertionError(kind)
+
+
+def _leaf_keys(schema: dict, prefix: str = "") -> list[str]:
+    """Every dotted key of ``schema``: ``["name", ..., "world.grid", ...]``."""
+    out = []
+    for k, v in schema.items():
+        out += _leaf_keys(v, f"{prefix}{k}.") if isinstance(v, dict) else [prefix + k]
+    return out
+
+
+def _unknown_key_hint(k: str, schema: dict, prefix: str) -> str:
+    """`` (did you mean 'x'?)``: the nearest key at this level, else a key of that name elsewhere."""
+    near = difflib.get_close_matches(k, list(schema), n=1)
+    if near:
+        return f" (did you mean '{prefix}{near[0]}'?)"
+    # A key put in the wrong table (``alpha`` at the top level): offer the dotted key it resembles.
+    leaves = _leaf_keys(SCHEMA)
+    by_last = {}
+    for dotted in leaves:
+        by_last.setdefault(dotted.rsplit(".", 1)[-1], dotted)
+    near = difflib.get_close_matches(k, list(by_last), n=1, cutoff=0.8)
+    if near:
+        return f" (did you mean '{by_last[near[0]]}'?)"
+    return f" (valid: {', '.join(prefix + name for name in schema)})"
 
 
 def _merge(schema: dict, base: dict, given: dict, source: str, prefix: str = "") -> None:
     if not isinstance(given, dict):
-        raise ScenarioError(source, prefix.rstrip(".") or "(top level)", "must be a table")
+        raise ScenarioError(source, prefix.rstrip(".") or "(top level)",
+                            f"must be a table, got {type(given).__name__} {given!r}")
     for k, v in given.items():
         key = prefix + k
         if k not in schema:
-            near = difflib.get_close_matches(k, list(schema), n=1)
-            hint = f" (did you mean '{prefix}{near[0]}'?)" if near else f" (valid: {', '.join(schema)})"
-            raise ScenarioError(source, key, f"unknown key{hint}")
+            raise ScenarioError(source, key, f"unknown key{_unknown_key_hint(k, schema, prefix)}")
         spec = schema[k]
         if isinstance(spec, dict):
             _merge(spec, base[k], v, source, key + ".")
@@ -238,16 +287,131 @@ def _check_whole(s: dict, source: str) -> None:
             raise ScenarioError(source, "priority.map", f"needs {m} values (one per region), got {len(pmap)}")
         if any(p < 0 for p in pmap):
             raise ScenarioError(source, "priority.map", "priorities must be >= 0")
-    if w["h_uav"] == 0:
-        for node in ("pt", "pr", "ec"):
-            p = w[node]
-            if p is not None and p[2] == 0 and float(p[0]).is_integer() and float(p[1]).is_integer() \
-                    and 0 <= p[0] < l1 and 0 <= p[1] < l2:
-                raise ScenarioError(source, f"world.{node}",
-                                    "a ground node under a UAV cell with world.h_uav = 0 has distance 0")
-        if w["nodes"] == "default" and any(w[n] is None for n in ("pt", "pr")):
-            raise ScenarioError(source, "world.h_uav",
-                                "must be > 0 with the default PT/PR positions (they lie on grid cells)")
+    h = w["h_uav"]
+    for node in ("pt", "pr", "ec"):
+        reason = _at_uav_cell(w[node], (l1, l2), h)
+        if reason:
+            raise ScenarioError(source, f"world.{node}", reason)
+    if h == 0 and w["nodes"] == "default" and any(w[n] is None for n in ("pt", "pr")):
+        # The authors' PT (0, L2/2, 0) and PR (3 L1/4, L2/2, 0) are ground nodes among the UAV cells
+        # (on a cell when L2 is even): at altitude 0 a UAV would sit on, or next to, them.
+        pt, pr = (0, l2 / 2, 0), (3 * l1 / 4, l2 / 2, 0)
+        where = ", ".join(f"{n.upper()} at ({_num(p[0])}, {_num(p[1])}, 0)"
+                          for n, p in (("pt", pt), ("pr", pr)) if w[n] is None)
+        raise ScenarioError(source, "world.h_uav",
+                            f"must be > 0 with the default PT/PR positions ({where} among the UAV cells); "
+                            "place world.pt and world.pr explicitly to fly at altitude 0")
+    for k, name in enumerate(s["plugins"]):
+        if not is_module_name(name):
+            raise ScenarioError(source, f"plugins[{k}]", f"{name!r} is not a module name (like 'package.module')")
+    for name, params in s["plugin"].items():
+        if not isinstance(params, dict):
+            raise ScenarioError(source, f"plugin.{name}",
+                                f"must be a table of parameters ([plugin.{name}]), got "
+                                f"{type(params).__name__} {params!r}")
+
+
+def is_module_name(name) -> bool:
+    """Whether ``name`` can be imported as an absolute module name (``a.b.c``)."""
+    return isinstance(name, str) and all(part.isidentifier() for part in name.split("."))
+
+
+def _num(x: float) -> str:
+    return f"{x:g}"
+
+
+def _at_uav_cell(p, grid, h_uav: float) -> str | None:
+    """Why a node at ``p`` cannot be used: exactly at a UAV cell at the UAVs' altitude (distance 0)."""
+    if p is None or p[2] != h_uav or not (float(p[0]).is_integer() and float(p[1]).is_integer()):
+        return None
+    if not (0 <= p[0] < grid[0] and 0 <= p[1] < grid[1]):
+        return None
+    what = "a ground node" if h_uav == 0 else "a node"
+    return (f"{what} at [{_num(p[0])}, {_num(p[1])}, {_num(p[2])}] is exactly at the UAV cell "
+            f"({int(p[0])}, {int(p[1])}) at altitude world.h_uav = {_num(h_uav)}: distance 0")
+
+
+#: Event kinds and their keys (besides ``kind``, ``time`` and ``rate``): key -> schema kind.
+EVENT_KINDS: dict[str, dict[str, str]] = {
+    "move_pt": {"to": "point"},  # PT relocates to ``to``, or to a random ground point without it
+    "move_pr": {"to": "point"},  # PR likewise
+    "uav_failure": {"uav": "uav"},  # a UAV (index, "relay" or "random"; default "random") fails
+    "uav_join": {"cell": "cell", "energy": "float"},  # a new UAV appears (default: random cell, energy)
+    "priority": {"map": "floats"},  # the region priorities change to ``map``
+}
+EVENT_DOC = {
+    "kind": "one of " + ", ".join(EVENT_KINDS),
+    "time": "slot of the mission (episode * steps + slot) at which it happens",
+    "rate": "instead of time: probability per slot, drawn from the run's stream",
+}
+
+
+def check_events(s: dict, source: str) -> None:
+    """Each ``[[events]]`` table: a known kind, a time inside the schedule or a rate, valid keys."""
+    end = s["episodes"] * s["steps"]
+    m = s["world"]["regions"][0] * s["world"]["regions"][1]
+    grid = s["world"]["grid"]
+    for k, ev in enumerate(s["events"]):
+        where = f"events[{k}]"
+        kind = ev.get("kind")
+        if kind not in EVENT_KINDS:
+            near = difflib.get_close_matches(str(kind), list(EVENT_KINDS), n=1)
+            hint = f" (did you mean '{near[0]}'?)" if near else ""
+            raise ScenarioError(source, f"{where}.kind",
+                                f"unknown event kind {kind!r}{hint}; known: {', '.join(EVENT_KINDS)}")
+        allowed = {"kind", "time", "rate", *EVENT_KINDS[kind]}
+        for key in ev:
+            if key not in allowed:
+                near = difflib.get_close_matches(key, sorted(allowed), n=1)
+                hint = f" (did you mean '{where}.{near[0]}'?)" if near else f" (valid: {', '.join(sorted(allowed))})"
+                raise ScenarioError(source, f"{where}.{key}", f"unknown key for a {kind} event{hint}")
+        if ("time" in ev) == ("rate" in ev):
+            raise ScenarioError(source, where, "needs exactly one of 'time' (a slot) or 'rate' (per slot)")
+        if "time" in ev:
+            t = ev["time"]
+            if isinstance(t, bool) or not isinstance(t, int):
+                raise ScenarioError(source, f"{where}.time", f"must be an integer slot, got {t!r}")
+            if not 0 <= t < end:
+                raise ScenarioError(source, f"{where}.time",
+                                    f"slot {t} is outside the schedule (0 .. {end - 1} = episodes x steps - 1)")
+        else:
+            r = ev["rate"]
+            if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0 <= r <= 1:
+                raise ScenarioError(source, f"{where}.rate", f"must be a probability in [0, 1], got {r!r}")
+        for key, kind_of in EVENT_KINDS[kind].items():
+            if key not in ev:
+                continue
+            v = ev[key]
+            if kind_of == "point":
+                ev[key] = _coerce_or_raise("point", v, source, f"{where}.{key}")
+                reason = _at_uav_cell(ev[key], grid, s["world"]["h_uav"])
+                if reason:
+                    raise ScenarioError(source, f"{where}.{key}", reason)
+            elif kind_of == "floats":
+                ev[key] = _coerce_or_raise("floats", v, source, f"{where}.{key}")
+                if len(ev[key]) != m or any(p < 0 for p in ev[key]):
+                    raise ScenarioError(source, f"{where}.{key}", f"needs {m} priorities >= 0 (one per region)")
+            elif kind_of == "float":
+                ev[key] = _coerce_or_raise("float", v, source, f"{where}.{key}")
+                if ev[key] < 0:
+                    raise ScenarioError(source, f"{where}.{key}", f"must be >= 0, got {v!r}")
+            elif kind_of == "cell":
+                ok = (isinstance(v, list) and len(v) == 2 and all(isinstance(x, int) and not isinstance(x, bool)
+                                                                   for x in v))
+                if not ok or not (0 <= v[0] < grid[0] and 0 <= v[1] < grid[1]):
+                    raise ScenarioError(source, f"{where}.{key}", f"must be a cell [x, y] of the grid, got {v!r}")
+            elif kind_of == "uav":
+                n = s["uav"]["count"]
+                if not (v in ("relay", "random") or (isinstance(v, int) and not isinstance(v, bool) and 0 <= v < n)):
+                    raise ScenarioError(source, f"{where}.{key}", f"must be a UAV index 0..{n - 1}, 'relay' or "
+                                        f"'random', got {v!r}")
+
+
+def _coerce_or_raise(kind: str, value, source: str, key: str):
+    try:
+        return _coerce(kind, value, key)
+    except ValueError as exc:
+        raise ScenarioError(source, key, str(exc)) from None
 
 
 def resolve(given: dict | None = None, source: str = "<dict>", base: dict | None = None) -> dict:
@@ -255,6 +419,7 @@ def resolve(given: dict | None = None, source: str = "<dict>", base: dict | None
     s = copy.deepcopy(base) if base is not None else defaults()
     _merge(SCHEMA, s, given or {}, source)
     _check_whole(s, source)
+    check_events(s, source)
     return s
 
 
@@ -264,8 +429,10 @@ def read_toml(path: str | Path) -> dict:
     src = str(path)
     if not p.exists():
         raise ScenarioError(src, "", "no such file")
+    if p.is_dir():
+        raise ScenarioError(src, "", "is a directory, not a scenario file")
     if not p.is_file():
-        raise ScenarioError(src, "", "not a file")
+        raise ScenarioError(src, "", "not a regular file")
     try:
         raw = p.read_bytes()
     except OSError as exc:

@@ -1,0 +1,149 @@
+"""``uavsim reproduce``: the report, every figure file, the Table's geometry; the greedy-policy follower."""
+
+import csv
+import json
+import re
+
+import numpy as np
+import pytest
+
+import uavsim
+from conftest import run_cli
+from uavsim.bestcell import BestCellObserver, best_cell_check, follow_greedy
+from uavsim.reproduce import FIGURES
+from uavsim.topology import STAY, action_tables
+
+UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
+#: The paper's Table (tab:sim): "# of States" and "Q-Table Size" per column.
+PAPER_STATES = [9, 16, 81, 16, 64, 16, 64, 256, 81, 729]
+PAPER_QTABLE = [45, 80, 405, 80, 320, 80, 320, 1280, 405, 3645]
+#: What the issue asks for, by stem (the test does not trust FIGURES alone).
+EXPECTED = {
+    "topology_3d", "topology_2d_before", "topology_2d_after",
+    "part1_sum_throughput", "part1_reward", "part1_moves", "part1_lifetime", "part1_consumption_rate",
+    "part2_sum_throughput", "part2_network_lifetime", "part2_consumption_rate",
+    "beyond_best_cell_share", "beyond_best_cell_gap",
+}
+
+
+# --------------------------------------------------------------------------- the command, run once
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce")
+    r = run_cli("reproduce", "--scale", "quick", "--out", out)
+    assert r.returncode == 0, r.stderr
+    return out, r
+
+
+def test_every_figure_is_written_as_png_pdf_and_csv(quick):
+    out, _ = quick
+    assert set(FIGURES) == EXPECTED
+    for stem in EXPECTED:
+        png = (out / f"{stem}.png").read_bytes()
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000, stem
+        assert (out / f"{stem}.pdf").read_bytes()[:5] == b"%PDF-", stem
+        rows = list(csv.reader((out / f"{stem}.csv").open()))
+        assert len(rows) > 5 and len(rows[0]) >= 5, stem
+    assert not list(out.glob(".*tmp")) and not list(out.glob(".*.png")) and not list(out.glob(".*.pdf"))
+
+
+def test_report_embeds_every_figure_with_its_setting_and_the_papers_statements(quick):
+    out, r = quick
+    report = (out / "report.md").read_text()
+    for stem in EXPECTED:
+        section = report.split(f"![{FIGURES[stem]}]({stem}.png)")
+        assert len(section) == 2, f"{stem}.png is not embedded exactly once"
+        after = section[1].split("\n### ")[0]
+        assert "*Setting:*" in after and f"({stem}.pdf)" in after and f"({stem}.csv)" in after, stem
+        assert "| the paper says" in after, f"no statement of the paper next to {stem}"
+    assert "81×81 grid, 9 regions" in report and "64×64 grid, 16 regions" in report
+    assert "5 runs × 40 episodes × 6000 steps" in report
+    claims = [line for line in report.splitlines() if line.startswith("| “")]
+    assert len(claims) >= len(EXPECTED) and all(re.search(r"\| \*\*[^*]+\*\* \|$", c) for c in claims)
+    assert "wrote report.md" in r.stdout
+
+
+def test_the_table_states_and_q_table_sizes_equal_the_papers(quick):
+    out, _ = quick
+    report = (out / "report.md").read_text()
+    table = report.split("## The Table")[1].split("\n\n")[2]
+    lines = [line for line in table.splitlines() if re.match(r"\| \d+ \|", line)]
+    assert len(lines) == 10
+    for line, states, q in zip(lines, PAPER_STATES, PAPER_QTABLE):
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        # col, grid, regions, region size, states ours, states paper, Q ours, Q paper, ...
+        assert int(cells[4]) == int(cells[5]) == states, line
+        assert int(cells[6]) == int(cells[7]) == q, line
+        assert float(cells[9]) > 0 and float(cells[10]) > 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert [c["states"] for c in summary["table"]] == PAPER_STATES
+    assert [c["q_table"] for c in summary["table"]] == PAPER_QTABLE
+    assert summary["table_equal"] is True
+
+
+def test_wall_time_is_reported(quick):
+    out, _ = quick
+    report = (out / "report.md").read_text()
+    m = re.search(r"\*\*wall time (\d+\.\d) s\*\*", report)
+    assert m and float(m.group(1)) > 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["wall_s"] > 0 and summary["scale"] == "quick"
+    assert set(summary["figures"]) == EXPECTED
+
+
+# --------------------------------------------------------------------------- the greedy-policy follower
+
+def table_policy(policy):
+    """``greedy(state)`` from a table ``policy[uav][state]`` (one lane)."""
+    policy = np.asarray(policy)
+    return lambda state: policy[np.arange(state.shape[1])[None, :], state]
+
+
+def test_follow_greedy_settles_cycles_and_stays_on_a_1x3_region():
+    _, nxt = action_tables((1, 3))  # states 0, 1, 2 along y; Up = y + 1
+    policy = [[UP, UP, STAY],     # climbs from 0 to 2 and stays
+              [UP, DOWN, STAY],   # 0 -> 1 -> 0: a cycle, stops at 1
+              [UP, UP, STAY]]     # starts at the top: stays at once
+    final, settled = follow_greedy(table_policy(policy), nxt, [[0, 0, 2]])
+    np.testing.assert_array_equal(final, [[2, 1, 2]])
+    np.testing.assert_array_equal(settled, [[True, False, True]])
+
+
+def test_follow_greedy_on_a_2x2_region_and_the_best_cell_check():
+    # 2x2 region, s = lx * 2 + ly: 0 (0,0), 1 (0,1), 2 (1,0), 3 (1,1).
+    _, nxt = action_tables((2, 2))
+    policy = [[RIGHT, RIGHT, UP, STAY],   # 0 -> 2 -> 3, stays at 3
+              [UP, STAY, LEFT, LEFT],     # 0 -> 1, stays at 1
+              [STAY, STAY, STAY, STAY]]   # stays at its start 2
+    greedy = table_policy(policy)
+    final, settled = follow_greedy(greedy, nxt, [[0, 0, 2]])
+    np.testing.assert_array_equal(final, [[3, 1, 2]])
+    assert settled.all()
+    maps = np.array([[[1.0, 2.0, 3.0, 4.0],    # best cell 3: reached
+                      [1.0, 5.0, 5.0, 0.5],    # tie between 1 and 2: 1 counts as reached
+                      [9.0, 1.0, 2.0, 3.0]]])  # best cell 0, stays at 2: not reached
+    out = best_cell_check(greedy, nxt, [[0, 0, 2]], maps)
+    np.testing.assert_array_equal(out["reached"], [[True, True, False]])
+    np.testing.assert_array_equal(out["best_rate"], [[4.0, 5.0, 9.0]])
+    np.testing.assert_array_equal(out["final_rate"], [[4.0, 5.0, 2.0]])
+
+
+def test_a_cycling_policy_never_reaches_the_best_cell_even_through_it():
+    _, nxt = action_tables((1, 2))
+    greedy = table_policy([[UP, DOWN]])  # 0 <-> 1 forever
+    out = best_cell_check(greedy, nxt, [[0]], np.array([[[1.0, 2.0]]]))
+    assert not out["settled"][0, 0] and not out["reached"][0, 0]
+
+
+def test_observer_on_single_cell_regions_every_uav_is_at_its_best_cell():
+    # 3x3 grid, 9 regions: one cell each, so the greedy policy can only stay and the gap is 0.
+    sess = uavsim.open_session({"runs": 2, "episodes": 2, "steps": 20, "world": {"grid": 3, "regions": 9}})
+    best = BestCellObserver()
+    sess.pm.register(best, name="test-bestcell")
+    res = uavsim.simulate(session=sess)
+    reached = best.array("0", "reached")
+    assert reached.shape == (2, 2, 5) and reached.all()
+    np.testing.assert_allclose(best.array("0", "gap"), 0.0, atol=1e-12)
+    bound = 20 * best.array("0", "best_rate")
+    np.testing.assert_allclose(res.column("throughput"), bound, rtol=1e-12)

@@ -1,0 +1,67 @@
+"""Nothing lost: SIGTERM to a real ``uavsim`` process, then ``--resume`` to the same bytes."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from conftest import run_cli
+
+ARGS = ["--runs", "10", "--episodes", "20", "--steps", "600", "--grid", "27", "--batch", "1", "--quiet"]
+OUTPUTS = ("episodes.csv", "events.csv", "allocations.csv")
+
+
+def test_sigterm_leaves_complete_files_and_resume_gives_the_same_bytes(tmp_path):
+    ref, out = tmp_path / "ref", tmp_path / "out"
+    r = run_cli("run", *ARGS, "--out", ref)
+    assert r.returncode == 0, r.stderr
+
+    script = Path(sys.executable).parent / "uavsim"
+    proc = subprocess.Popen([str(script), "run", *ARGS, "--out", str(out)], stderr=subprocess.PIPE, text=True)
+    partial = out / ".partial"
+
+    def finished_runs():
+        try:
+            return len([r for e in json.loads((out / "manifest.json").read_text())["finished"] for r in e["runs"]])
+        except (OSError, ValueError, KeyError):
+            return 0
+
+    deadline = time.time() + 120
+    while time.time() < deadline and finished_runs() < 2:
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert "--resume" in err and "Traceback" not in err
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["complete"] is False
+    finished = sorted(r for entry in man["finished"] for r in entry["runs"])
+    assert 2 <= len(finished) < 10
+    assert not (out / "episodes.csv").exists()
+    assert not [p for p in out.rglob("*") if p.name.endswith(".tmp") or ".tmp." in p.name]
+
+    r = run_cli("run", *ARGS, "--out", out, "--resume")
+    assert r.returncode == 0, r.stderr
+    for name in OUTPUTS:
+        assert (out / name).read_bytes() == (ref / name).read_bytes(), name
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["complete"] is True and man["resumed"] is True
+    assert not partial.exists()
+
+
+def test_resume_refuses_another_scenario_or_a_finished_run(tmp_path):
+    out = tmp_path / "out"
+    small = ["--runs", "2", "--episodes", "2", "--steps", "20", "--grid", "12", "--quiet"]
+    assert run_cli("run", *small, "--resume", "--out", out).returncode == 2  # nothing to resume
+    assert run_cli("run", *small, "--out", out).returncode == 0
+    r = run_cli("run", *small, "--resume", "--out", out)
+    assert r.returncode == 2 and "nothing to resume" in r.stderr
+    # An interrupted run's manifest, but another scenario on the command line.
+    man = json.loads((out / "manifest.json").read_text())
+    man["complete"] = False
+    man["finished"] = []
+    (out / "manifest.json").write_text(json.dumps(man))
+    r = run_cli("run", *small[:-1], "--seed", "9", "--quiet", "--resume", "--out", out)
+    assert r.returncode == 2 and "scenario: differs" in r.stderr

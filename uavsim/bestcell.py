@@ -1,0 +1,95 @@
+"""Does each UAV's greedy policy lead to the best cell of its region? (beyond the paper)
+
+At the end of every episode, :class:`BestCellObserver` follows each UAV's
+greedy policy (``agent.greedy``, ties to the lowest action index) from its
+post-allocation start cell and compares where it comes to rest with the
+brute-force best cell of its region: the argmax of the UAV's rate map (for the
+relay, with this episode's fading draw). It also records the throughput gap
+
+    gap_i = 1 - (sum_t r_i(t)) / (T * max_s map_i(s)),
+
+the share of the best-cell bound a UAV missed in the episode (by moving,
+exploring, starting away from the best cell or dying).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .hookspec import hookimpl
+from .topology import STAY
+
+#: Rates within this relative tolerance of the maximum count as the best cell (ties).
+TIE_RTOL = 1e-12
+
+
+def follow_greedy(greedy, next_state: np.ndarray, start) -> tuple[np.ndarray, np.ndarray]:
+    """Follow ``greedy(state) -> action`` from ``start`` ``(lanes, uavs)`` for at most S steps.
+
+    A walk stops when the policy says Stay (it *settles* there) or when its next
+    state was visited before (a cycle: it never comes to rest). With S states a
+    walk cannot take more than S steps without one of the two. Returns the
+    state where each walk stopped and whether it settled, both ``(lanes, uavs)``.
+    """
+    state = np.array(start, dtype=np.int64)
+    n_states = next_state.shape[0]
+    li, ui = np.indices(state.shape)
+    visited = np.zeros(state.shape + (n_states,), dtype=bool)
+    visited[li, ui, state] = True
+    active = np.ones(state.shape, dtype=bool)
+    settled = np.zeros(state.shape, dtype=bool)
+    for _ in range(n_states):
+        if not active.any():
+            break
+        action = np.asarray(greedy(state), dtype=np.int64)
+        stays = active & (action == STAY)
+        settled |= stays
+        active &= ~stays
+        nxt = next_state[state, action]
+        active &= ~visited[li, ui, nxt]  # a repeat ends the walk where it is
+        state = np.where(active, nxt, state)
+        visited[li, ui, state] |= active
+    return state, settled
+
+
+def best_cell_check(greedy, next_state, start, maps) -> dict[str, np.ndarray]:
+    """Greedy walk vs brute force for every UAV of every lane; ``maps`` is ``(lanes, uavs, S)``."""
+    final, settled = follow_greedy(greedy, next_state, start)
+    li, ui = np.indices(final.shape)
+    best = maps.max(axis=2)
+    at = maps[li, ui, final]
+    reached = settled & (at >= best * (1.0 - TIE_RTOL))
+    return {"final": final, "settled": settled, "reached": reached, "best_rate": best, "final_rate": at}
+
+
+class BestCellObserver:
+    """An observer plugin: per (mode, run, episode), the greedy check and the throughput gap per UAV."""
+
+    FIELDS = ("reached", "settled", "best_rate", "final_rate", "start_rate", "worst_rate", "ties", "gap")
+
+    def __init__(self) -> None:
+        self.data: dict[tuple[str, int, int], dict[str, np.ndarray]] = {}
+
+    @hookimpl
+    def uavsim_episode_end(self, batch, episode, record):
+        maps = batch.maps
+        out = best_cell_check(batch.agent.greedy, batch.next_state, batch.start_state, maps)
+        li, ui = np.indices(batch.start_state.shape)
+        out["start_rate"] = maps[li, ui, batch.start_state]
+        out["worst_rate"] = maps.min(axis=2)
+        out["ties"] = (maps >= out["best_rate"][..., None] * (1.0 - TIE_RTOL)).sum(axis=2)
+        bound = batch.steps * out["best_rate"]
+        out["gap"] = 1.0 - np.divide(record.throughput, bound, out=np.ones_like(bound), where=bound > 0)
+        for lane, run in enumerate(batch.runs):
+            self.data[(batch.label, int(run), int(episode))] = {k: np.array(out[k][lane]) for k in self.FIELDS}
+
+    def array(self, label: str, name: str) -> np.ndarray:
+        """``(runs, episodes, uavs)`` of one field for mode ``label``."""
+        keys = [k for k in self.data if k[0] == label]
+        runs = sorted({k[1] for k in keys})
+        eps = sorted({k[2] for k in keys})
+        uavs = len(self.data[keys[0]][name])
+        out = np.empty((len(runs), len(eps), uavs), dtype=float)
+        for k in keys:
+            out[runs.index(k[1]), eps.index(k[2])] = self.data[k][name]
+        return out

@@ -1,0 +1,268 @@
+"""Dynamic scenarios: events, the dynamicity level and re-allocation (SPEC 8, Algorithm 1).
+
+A scenario is *dynamic* when it has ``[[events]]``, a ``disaster.model`` or
+``dynamics.check_every > 0``. Then, on the batch's SimPy environment:
+
+* :func:`scheduled_events` applies each event at its slot (fixed ``time``, or
+  times drawn up front from the run's event stream for a ``rate``);
+* :func:`disaster` steps the disaster model every ``disaster.every`` slots and
+  sets the lane's region priorities from it;
+* :func:`monitor` checks the dynamicity level every ``check_every`` slots
+  (with ``check_every = 0`` the episode process checks at every episode start);
+* a relay that dies or fails is replaced at once (:func:`replace_relays`).
+
+Events happen at the *start* of their slot, after the previous slot has ended
+(they are scheduled with a priority after the slot's own events).
+
+**The dynamicity level** of a lane is computed from what changed since its
+last allocation::
+
+    level = w_priority     * TV(p_now, p_then)
+          + w_displacement * (|PT_now - PT_then| + |PR_now - PR_then|) / grid diagonal
+          + w_fleet        * (UAVs failed, depleted or joined) / UAVs allocated
+
+with ``TV`` the total-variation distance between the normalised priority maps
+(half the L1 distance, in [0, 1]). Above ``dynamics.tau`` the emergency centre
+allocates the lane again, with the strategies in force, from the UAVs'
+current positions and energies.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import simpy
+
+from . import fleet
+from . import rng as streams
+from .channel import distance
+
+#: SimPy priority of dynamic events: after a slot's own events at the same time.
+LATE = 2
+
+
+def is_dynamic(s: dict) -> bool:
+    return bool(s["events"]) or s["disaster"]["model"] is not None or s["dynamics"]["check_every"] > 0
+
+
+def late(env: simpy.Environment, delay: float) -> simpy.Event:
+    """A timeout that fires after the events SimPy already holds for the same time."""
+    ev = simpy.Event(env)
+    ev._ok = True  # what simpy.Timeout does, with another priority
+    ev._value = None
+    env.schedule(ev, LATE, delay)
+    return ev
+
+
+def total_variation(p, q) -> float:
+    """Total-variation distance between two non-negative maps, each normalised to sum 1."""
+    p, q = np.asarray(p, dtype=float), np.asarray(q, dtype=float)
+    ps, qs = p.sum(), q.sum()
+    p = p / ps if ps > 0 else np.full_like(p, 1.0 / len(p))
+    q = q / qs if qs > 0 else np.full_like(q, 1.0 / len(q))
+    return 0.5 * float(np.abs(p - q).sum())
+
+
+def dynamicity(b, lane: int) -> float:
+    """The dynamicity level of ``lane`` since its last allocation (see the module docstring)."""
+    d = b.scenario["dynamics"]
+    then_priority, then_nodes = b.baseline[lane]
+    l1, l2 = b.world.regions.grid
+    moved = sum(float(distance(b.nodes[lane][k], then_nodes[k])) for k in ("pt", "pr"))
+    allocated = max(1, int((b.allocations[lane].region >= 0).sum()))
+    return float(d["w_priority"] * total_variation(b.priority[lane], then_priority)
+                 + d["w_displacement"] * moved / float(np.hypot(l1, l2))
+                 + d["w_fleet"] * int(b.fleet_changes[lane]) / allocated)
+
+
+def reallocate(b, lane: int, time: float) -> None:
+    """Allocate ``lane`` again now; the UAVs fly to their new regions (SPEC 8)."""
+    b.allocate_lane(lane, time)
+    b.agent.allocate(b.region.copy())
+    b.apply_fading([lane])
+    # What the UAVs did before the flight is no transition to learn from in their new regions.
+    b.B[fleet.WAS_ALIVE, lane] = False
+    b.B[fleet.MOVED, lane] = False
+    b.prev_rate[lane] = fleet.start_rates(b.maps[lane:lane + 1], b.state[lane:lane + 1])[0]
+    fleet.relay_phase(b.F, b.B, b.I, b.relay, b.tx_cost, b.spectrum)
+    b.hook.uavsim_allocation(batch=b, time=time, allocations=[b.allocations[lane]])
+
+
+def check(b, lane: int, time: float, kind: str = "check", details: str = "") -> bool:
+    """Log the level of ``lane``; re-allocate if it exceeds ``tau`` (Algorithm 1). Returns whether it did."""
+    level = dynamicity(b, lane)
+    again = bool(level > b.scenario["dynamics"]["tau"])
+    if again:
+        reallocate(b, lane, time)
+    b.sink.add_event(b.label, (time, b.runs[lane], kind, details, level, again))
+    return again
+
+
+def check_all(b, time: float) -> None:
+    for lane in range(b.lanes):
+        check(b, lane, time)
+
+
+def replace_relays(b, time: float, lanes) -> None:
+    """A dead relay always triggers the choice of a new relay: allocate those lanes again at once."""
+    for lane in sorted(set(int(x) for x in lanes)):
+        r = b.relay[lane]
+        if r >= 0 and not b.alive[lane, r] and b.candidates(lane).any():
+            level = dynamicity(b, lane)
+            reallocate(b, lane, time)
+            b.sink.add_event(b.label, (time, b.runs[lane], "relay_replaced", f"uav {r}", level, True))
+
+
+# -- events -------------------------------------------------------------------
+
+def event_times(s: dict, runs) -> list[list[tuple[int, int, dict]]]:
+    """For every lane, its events as ``(slot, order, event)``: fixed times, and rate events drawn up front."""
+    end = s["episodes"] * s["steps"]
+    out = []
+    for run in runs:
+        g = streams.run_stream(s["seed"], run, streams.EVENT_TIMES)
+        mine = []
+        for k, ev in enumerate(s["events"]):
+            if "time" in ev:
+                mine.append((int(ev["time"]), k, ev))
+            elif ev["rate"] > 0:
+                t = -1
+                while True:  # a Bernoulli process: geometric gaps
+                    t += int(g.geometric(ev["rate"]))
+                    if t >= end:
+                        break
+                    mine.append((t, k, ev))
+        out.append(sorted(mine, key=lambda x: (x[0], x[1])))
+    return out
+
+
+def scheduled_events(env: simpy.Environment, b, per_lane) -> simpy.events.ProcessGenerator:
+    """Apply every lane's events at their slots."""
+    merged = sorted((t, lane, k, ev) for lane, evs in enumerate(per_lane) for t, k, ev in evs)
+    for t, lane, _, ev in merged:
+        if t > env.now:
+            yield late(env, t - env.now)
+        apply_event(b, lane, env.now, ev)
+
+
+def apply_event(b, lane: int, time: float, ev: dict) -> None:
+    """Change the world of ``lane`` as ``ev`` says, and log it."""
+    g = b.event_streams[lane]
+    kind = ev["kind"]
+    relay_lost = False
+    if kind in ("move_pt", "move_pr"):
+        node = kind[-2:]
+        l1, l2 = b.world.regions.grid
+        to = np.array(ev["to"], dtype=float) if "to" in ev else np.array([g.uniform(0, l1), g.uniform(0, l2), 0.0])
+        b.nodes[lane][node] = to
+        details = f"{node.upper()} to ({to[0]:g}, {to[1]:g}, {to[2]:g})"
+        refresh_relay(b, lane)
+    elif kind == "priority":
+        b.priority[lane] = np.array(ev["map"], dtype=float)
+        details = "priority map set"
+    elif kind == "uav_failure":
+        who = ev.get("uav", "random")
+        live = np.flatnonzero(b.joined[lane] & ~b.failed[lane])
+        if who == "relay":
+            u = int(b.relay[lane])
+        elif who == "random":
+            u = int(g.choice(live)) if len(live) else -1
+        else:
+            u = int(who)
+        if u < 0 or b.failed[lane, u] or not b.joined[lane, u]:
+            b.sink.add_event(b.label, (time, b.runs[lane], kind, f"uav {u} (none to fail)", dynamicity(b, lane), False))
+            return
+        b.failed[lane, u] = True
+        b.alive[lane, u] = False
+        b.start_alive[lane, u] = False
+        b.fleet_changes[lane] += 1
+        relay_lost = u == b.relay[lane]
+        details = f"uav {u}" + (" (the relay)" if relay_lost else "")
+        fleet.relay_phase(b.F, b.B, b.I, b.relay, b.tx_cost, b.spectrum)
+    elif kind == "uav_join":
+        waiting = np.flatnonzero(~b.joined[lane])
+        u = int(waiting[0])
+        l1, l2 = b.world.regions.grid
+        cell = ev.get("cell") or [int(g.integers(l1)), int(g.integers(l2))]
+        lo, hi = b.scenario["uav"]["energy_min"], b.scenario["uav"]["energy_max"]
+        energy = float(ev["energy"]) if "energy" in ev else float(g.uniform(lo, hi))
+        b.joined[lane, u] = True
+        b.home[lane, u] = cell
+        b.energy[lane, u] = energy
+        b.start_energy[lane, u] = energy
+        b.fleet_changes[lane] += 1
+        details = f"uav {u} at ({cell[0]}, {cell[1]}) with {energy:g} J"
+    else:  # validated away; kept so that a new kind cannot pass silently
+        raise ValueError(f"unknown event kind {kind!r}")
+    if relay_lost:
+        level = dynamicity(b, lane)
+        b.sink.add_event(b.label, (time, b.runs[lane], kind, details, level, False))
+        replace_relays(b, time, [lane])
+        return
+    # Events change the world; the emergency centre reacts at its next check (or at once to a lost relay).
+    b.sink.add_event(b.label, (time, b.runs[lane], kind, details, dynamicity(b, lane), False))
+
+
+def refresh_relay(b, lane: int) -> None:
+    """PT or PR moved: the relay's rate map follows (the primary region changes only with an allocation)."""
+    from .ratemap import relay_snrs
+
+    r = b.relay[lane]
+    if r < 0:
+        return
+    b.relay_snr[:, lane] = relay_snrs(b.world.regions, int(b.region[lane, r]), b.world.radio,
+                                      b.nodes[lane]["pt"], b.nodes[lane]["pr"])
+    if b.scenario["radio"]["fading"] == "none":
+        from .channel import relay_rate
+
+        b.maps[lane, r] = relay_rate(b.relay_snr[0, lane], b.relay_snr[1, lane])
+    else:
+        b.apply_fading([lane])
+
+
+# -- processes ----------------------------------------------------------------
+
+def disaster(env: simpy.Environment, b, every: int) -> simpy.events.ProcessGenerator:
+    """Step every lane's disaster model every ``every`` slots; it sets the region priorities."""
+    while True:
+        yield late(env, every)
+        for lane, model in enumerate(b.disasters):
+            b.priority[lane] = model.step()
+
+
+def monitor(env: simpy.Environment, b, every: int) -> simpy.events.ProcessGenerator:
+    """Check the dynamicity level of every lane every ``every`` slots."""
+    while True:
+        yield late(env, every)
+        check_all(b, env.now)
+
+
+def prepare(b) -> None:
+    """Before the first allocation: each lane's event stream, and its disaster with the priorities it sets."""
+    s = b.scenario
+    b.event_streams = [streams.run_stream(s["seed"], r, streams.EVENTS) for r in b.runs]
+    b.disasters = []
+    if s["disaster"]["model"] is not None:
+        params = s["plugin"].get(s["disaster"]["model"], {})
+        b.disasters = [b.chosen.disaster(params, b.world.regions, streams.run_stream(s["seed"], r, streams.DISASTER))
+                       for r in b.runs]
+        for lane, model in enumerate(b.disasters):
+            b.priority[lane] = model.priority()
+
+
+def depleted(b, time: float, lanes, uavs) -> None:
+    """Battery depletions in a dynamic scenario count as fleet changes; a dead relay is replaced."""
+    for lane in lanes:
+        b.fleet_changes[lane] += 1
+    replace_relays(b, time, [lane for lane, u in zip(lanes, uavs) if u == b.relay[lane]])
+
+
+def start(env: simpy.Environment, b) -> None:
+    """Start the dynamic processes of a batch (after its first allocation)."""
+    s = b.scenario
+    if s["events"]:
+        # Drawn from a stream of their own, so random events never shift the other draws.
+        env.process(scheduled_events(env, b, event_times(s, b.runs)))
+    if s["disaster"]["model"] is not None:
+        env.process(disaster(env, b, s["disaster"]["every"]))
+    if s["dynamics"]["check_every"] > 0:
+        env.process(monitor(env, b, s["dynamics"]["check_every"]))

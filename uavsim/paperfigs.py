@@ -1,0 +1,230 @@
+"""The figures of ``uavsim reproduce``: curves over episodes and the topology views.
+
+Every figure is written three times: ``STEM.png`` (200 dpi), ``STEM.pdf`` and
+``STEM.csv`` with the data it plots. Sized for one column of a two-column
+paper (3.5 x 2.6 in), matplotlib with the Agg backend.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+from .figures import mean_band
+from .output import atomic_savefig, atomic_write_text
+
+SIZE = (3.5, 2.6)  # inches: one column
+DPI = 200
+#: The paper's colours: emergency centre red, primary users blue, UAVs green.
+EC_COLOUR, PRIMARY_COLOUR, UAV_COLOUR = "#d62728", "#1f4fd6", "#2ca02c"
+RC = {
+    "font.size": 7, "axes.labelsize": 7, "axes.titlesize": 7, "xtick.labelsize": 6.5, "ytick.labelsize": 6.5,
+    "legend.fontsize": 6, "legend.title_fontsize": 6, "lines.linewidth": 1.1, "axes.linewidth": 0.6,
+    "grid.linewidth": 0.4, "pdf.fonttype": 42, "savefig.bbox": "tight", "savefig.pad_inches": 0.03,
+}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+@contextmanager
+def _figure(projection=None, size=SIZE):
+    plt = _plt()
+    with plt.rc_context(RC):
+        fig = plt.figure(figsize=size)
+        ax = fig.add_subplot(projection=projection)
+        try:
+            yield fig, ax
+        finally:
+            plt.close(fig)
+
+
+def _save(fig, out: Path, stem: str, rows: list[list], header: list[str]) -> list[str]:
+    atomic_savefig(fig, out / f"{stem}.png", dpi=DPI)
+    atomic_savefig(fig, out / f"{stem}.pdf")
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    w.writerows(rows)
+    atomic_write_text(out / f"{stem}.csv", buf.getvalue())
+    return [f"{stem}.png", f"{stem}.pdf", f"{stem}.csv"]
+
+
+def _num(v) -> str:
+    return repr(float(v))
+
+
+def curves(out: Path, stem: str, series: list[tuple[str, np.ndarray]], ylabel: str, *, scale: float = 1.0,
+           ylim=None, clip=(-np.inf, np.inf), inset: list[str] | None = None) -> list[str]:
+    """One line per series over episodes: the mean over runs with a Student-t 95% band.
+
+    ``series`` holds ``(label, values)`` with ``values`` of shape ``(runs, episodes)``;
+    the plot shows ``values * scale``, the CSV the unscaled values (mean, band, every run).
+    ``clip`` bounds the drawn band (in plotted units) where the quantity itself is bounded;
+    ``inset`` names series to show again, zoomed, in an inset (when one series dwarfs the others).
+    A single series keeps its legend inside the axes, several get theirs below.
+    """
+    rows, drawn = [], []
+    runs = series[0][1].shape[0]
+    with _figure(size=SIZE if len(series) == 1 else (SIZE[0], SIZE[1] + 0.45)) as (fig, ax):
+        for label, values in series:
+            mean, half = mean_band(values)
+            x = np.arange(1, len(mean) + 1)
+            lo, hi = np.clip((mean - half) * scale, *clip), np.clip((mean + half) * scale, *clip)
+            line, = ax.plot(x, mean * scale, label=label)
+            ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2, linewidth=0)
+            drawn.append((label, x, mean * scale, lo, hi, line.get_color()))
+            for e in range(len(mean)):
+                rows.append([label, e + 1, _num(mean[e]), _num(mean[e] - half[e]), _num(mean[e] + half[e]),
+                             *(_num(v) for v in values[:, e])])
+        ax.set_xlabel("episode")
+        ax.set_ylabel(ylabel)
+        ax.set_xlim(1, max(2, len(x)))
+        if ylim is not None:
+            ax.set_ylim(*ylim)
+        ax.grid(True, alpha=0.3)
+        title = f"mean of {runs} runs, 95% CI band"
+        if len(series) == 1:
+            ax.legend(loc="best", title=title, framealpha=0.85, handlelength=1.5, borderaxespad=0.3)
+        else:
+            longest = max(len(label) for label, _ in series)
+            ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=3 if longest <= 14 else 2,
+                      title=title, frameon=False, handlelength=1.4, columnspacing=0.8, handletextpad=0.4)
+        if inset:
+            ins = ax.inset_axes([0.13, 0.22, 0.84, 0.5])
+            for label, x, m, lo, hi, colour in drawn:
+                if label in inset:
+                    ins.plot(x, m, color=colour, linewidth=0.9)
+                    ins.fill_between(x, lo, hi, color=colour, alpha=0.2, linewidth=0)
+            ins.set_xlim(ax.get_xlim())
+            ins.tick_params(labelsize=5.5, pad=1)
+            ins.grid(True, alpha=0.3)
+            ins.set_title("zoom: " + ", ".join(lab.split(":")[0] for lab in inset), fontsize=5.5, pad=2)
+        header = ["series", "episode", "mean", "ci95_low", "ci95_high", *(f"run_{r}" for r in range(runs))]
+        return _save(fig, out, stem, rows, header)
+
+
+# ----------------------------------------------------------------------------- topology
+
+def _region_borders(ax, regions, z=None) -> None:
+    (l1, l2), (mx, my) = regions.grid, regions.split
+    r1, r2 = regions.shape
+    style = dict(color="0.55", linewidth=0.6, linestyle="--")
+    for i in range(mx + 1):
+        xs, ys = [i * r1, i * r1], [0, l2]
+        ax.plot(xs, ys, *([[z, z]] if z is not None else []), **style)
+    for j in range(my + 1):
+        xs, ys = [0, l1], [j * r2, j * r2]
+        ax.plot(xs, ys, *([[z, z]] if z is not None else []), **style)
+
+
+def _node_rows(nodes, cells, h_uav, relay=None, region=None) -> list[list]:
+    rows = [["EC", "emergency centre", *map(_num, nodes["ec"]), "", ""],
+            ["PT", "primary transmitter", *map(_num, nodes["pt"]), "", ""],
+            ["PR", "primary receiver", *map(_num, nodes["pr"]), "", ""]]
+    for u, (x, y) in enumerate(np.asarray(cells)):
+        role = "" if relay is None else ("relay" if u == relay else "sensing")
+        reg = "" if region is None else int(region[u])
+        rows.append([f"UAV {u}", "UAV", _num(x), _num(y), _num(h_uav), role, reg])
+    return rows
+
+
+NODE_HEADER = ["node", "kind", "x_cells", "y_cells", "z_cells", "role", "region"]
+
+
+def topology_3d(out: Path, stem: str, regions, nodes, cells, h_uav: float) -> list[str]:
+    """3-D view before region assignment: the ground grid with its regions, PT/PR, EC and UAVs at altitude."""
+    cells = np.asarray(cells, dtype=float)
+    with _figure(projection="3d", size=(3.5, 3.0)) as (fig, ax):
+        _region_borders(ax, regions, z=0.0)
+        for key, marker in (("pt", "^"), ("pr", "v")):
+            ax.scatter(*nodes[key], color=PRIMARY_COLOUR, marker=marker, s=22, depthshade=False,
+                       label="primary " + ("transmitter" if key == "pt" else "receiver"))
+        ax.scatter(*nodes["ec"], color=EC_COLOUR, marker="s", s=22, depthshade=False, label="emergency centre")
+        ax.scatter(cells[:, 0], cells[:, 1], np.full(len(cells), h_uav), color=UAV_COLOUR, marker="o", s=16,
+                   depthshade=False, label="UAV")
+        for u, (x, y) in enumerate(cells):
+            ax.plot([x, x], [y, y], [0, h_uav], color=UAV_COLOUR, linewidth=0.5, alpha=0.6)
+            ax.text(x, y, h_uav * 1.12, f"{u}", fontsize=5.5, color="0.15")
+        ax.set_xlabel("x (cells)", labelpad=-6)
+        ax.set_ylabel("y (cells)", labelpad=-6)
+        ax.set_zlabel("altitude (cells)", labelpad=-7)
+        ax.tick_params(pad=-3, labelsize=5.5)
+        ax.set_xlim(0, max(regions.grid[0], nodes["ec"][0]) + 1)
+        ax.set_ylim(0, regions.grid[1])
+        ax.set_zlim(0, h_uav * 1.3)
+        ax.view_init(elev=24, azim=-60)
+        ax.legend(loc="upper left", fontsize=5.5, ncol=2, bbox_to_anchor=(0.0, 1.02), frameon=False)
+        return _save(fig, out, stem, _node_rows(nodes, cells, h_uav), NODE_HEADER)
+
+
+def topology_2d(out: Path, stem: str, regions, nodes, cells, h_uav: float, after=None) -> list[str]:
+    """Top view with region borders; ``after`` = (allocation cells, region per UAV, relay) for the assigned view.
+
+    Before: the UAVs' initial cells. After: each UAV at its region's centre, the
+    primary region shaded blue and the sensing regions green, thin arrows from
+    the initial cells.
+    """
+    from matplotlib.patches import Rectangle
+
+    (l1, l2), (r1, r2) = regions.grid, regions.shape
+    cells0 = np.asarray(cells, dtype=float)
+    with _figure(size=(3.5, 3.0)) as (fig, ax):
+        origins = regions.origins()
+        for m, (ox, oy) in enumerate(origins):
+            ax.text(ox + 0.6, oy + r2 - 0.6, f"R{m}", fontsize=5, color="0.5", ha="left", va="top", style="italic")
+        if after is not None:
+            acells, region, relay = np.asarray(after[0], dtype=float), np.asarray(after[1]), int(after[2])
+            for u, m in enumerate(region):
+                if m < 0:  # a UAV without a task
+                    continue
+                colour = PRIMARY_COLOUR if u == relay else UAV_COLOUR
+                ax.add_patch(Rectangle(origins[m], r1, r2, facecolor=colour, alpha=0.10, edgecolor="none",
+                                       label="primary region" if u == relay else
+                                       ("sensing region" if u == min(v for v in range(len(region)) if v != relay)
+                                        else None)))
+            for u in range(len(acells)):
+                ax.annotate("", xy=acells[u], xytext=cells0[u],
+                            arrowprops=dict(arrowstyle="->", color="0.5", linewidth=0.5, shrinkA=2, shrinkB=3))
+            ax.scatter(cells0[:, 0], cells0[:, 1], facecolors="none", edgecolors=UAV_COLOUR, marker="o", s=12,
+                       linewidths=0.6, label="UAV before")
+            sens = np.array([u != relay for u in range(len(acells))])
+            ax.scatter(acells[sens, 0], acells[sens, 1], color=UAV_COLOUR, marker="o", s=18, label="sensing UAV")
+            ax.scatter(acells[~sens, 0], acells[~sens, 1], color=UAV_COLOUR, marker="*", s=55,
+                       edgecolors="k", linewidths=0.4, label="relay UAV")
+            shown = acells
+        else:
+            ax.scatter(cells0[:, 0], cells0[:, 1], color=UAV_COLOUR, marker="o", s=18, label="UAV")
+            shown = cells0
+        for u, (x, y) in enumerate(shown):
+            ax.text(x + 1.0, y + 1.0, f"{u}", fontsize=6, color="0.1", fontweight="bold")
+        _region_borders(ax, regions)
+        ax.scatter(*nodes["pt"][:2], color=PRIMARY_COLOUR, marker="^", s=26, label="primary TX", clip_on=False,
+                   zorder=5)
+        ax.scatter(*nodes["pr"][:2], color=PRIMARY_COLOUR, marker="v", s=26, label="primary RX", zorder=5)
+        ax.scatter(*nodes["ec"][:2], color=EC_COLOUR, marker="s", s=22, label="emergency centre", clip_on=False,
+                   zorder=5)
+        ax.set_xlim(-1, max(l1, nodes["ec"][0]) + 2)
+        ax.set_ylim(-1, l2 + 1)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (cells)")
+        ax.set_ylabel("y (cells)")
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3, frameon=False, handletextpad=0.3,
+                  columnspacing=0.9)
+        if after is None:
+            rows = _node_rows(nodes, cells0, h_uav)
+        else:
+            rows = _node_rows(nodes, cells0, h_uav) + [
+                [f"UAV {u} after", "UAV", _num(x), _num(y), _num(h_uav), "relay" if u == relay else "sensing",
+                 int(region[u])] for u, (x, y) in enumerate(acells)]
+        return _save(fig, out, stem, rows, NODE_HEADER)

@@ -1,0 +1,245 @@
+"""``report.md`` of ``uavsim reproduce``: every figure, its setting, and the paper's statements beside this run.
+
+The quotes are the paper's Simulation section (and one sentence of its
+Conclusion), LaTeX markup written as plain text. Every number next to them is
+computed here from the run; a verdict follows a rule stated with it.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from .figures import mean_band
+from .output import atomic_write_text
+from .topology import Regions
+
+PAPER_MODE_ORDER_CONSUMPTION = ("0", "3", "1", "2", "4")  # least to most energy consumption rate (Part-2)
+
+
+@dataclass
+class Claim:
+    quote: str
+    shows: str
+    verdict: str
+
+
+# ----------------------------------------------------------------------------- small statistics
+
+def ci(v) -> tuple[float, float]:
+    """Mean of per-run values and the half-width of its Student-t 95% interval (0 with one run)."""
+    m, h = mean_band(np.asarray(v, dtype=float).reshape(-1, 1))
+    return float(m[0]), float(h[0])
+
+
+def window(E: int, k: int) -> int:
+    return max(1, min(k, E // 2))
+
+
+def change(v: np.ndarray, k: int = 3) -> dict:
+    """First-k vs last-k episodes of ``v`` ``(runs, episodes)``: means and the paired change with its CI."""
+    k = window(v.shape[1], k)
+    first, last = v[:, :k].mean(axis=1), v[:, -k:].mean(axis=1)
+    d, h = ci(last - first)
+    return {"k": k, "first": float(first.mean()), "last": float(last.mean()), "diff": d, "half": h,
+            "up": d - h > 0 and d != 0, "down": d + h < 0 and d != 0}
+
+
+def direction(c: dict) -> str:
+    return "rises" if c["up"] else "falls" if c["down"] else "no significant change"
+
+
+def f(x: float, digits: int = 3) -> str:
+    """A number with ``digits`` significant digits, thousands separated."""
+    x = float(x)
+    if x == 0 or not np.isfinite(x):
+        return f"{x:g}"
+    decimals = max(0, digits - 1 - int(np.floor(np.log10(abs(x)))))
+    return f"{x:,.{decimals}f}"
+
+
+def pm(c: dict, digits=3, scale=1.0) -> str:
+    return f"{f(c['diff'] * scale, digits)} ± {f(c['half'] * scale, 2)}"
+
+
+def ranking(values: dict[str, float], reverse: bool = True) -> list[str]:
+    return sorted(values, key=lambda m: values[m], reverse=reverse)
+
+
+def order(labels) -> str:
+    return " > ".join(labels)
+
+
+# ----------------------------------------------------------------------------- the sections
+
+def _claims_table(claims: list[Claim], ref: str) -> str:
+    lines = [f"| the paper says ({ref}) | this run shows | verdict |", "|---|---|---|"]
+    for c in claims:
+        lines.append(f"| “{c.quote}” | {c.shows} | **{c.verdict}** |")
+    return "\n".join(lines)
+
+
+def _figure(rep, stem: str, setting: str, claims: list[Claim], ref: str) -> str:
+    from .reproduce import FIGURES
+
+    title = FIGURES[stem]
+    parts = [f"### {title}", "", f"![{title}]({stem}.png)", "",
+             f"*Setting:* {setting} Files: [{stem}.png]({stem}.png) · [{stem}.pdf]({stem}.pdf) · "
+             f"[{stem}.csv]({stem}.csv)", ""]
+    if claims:
+        parts += [_claims_table(claims, ref), ""]
+    return "\n".join(parts)
+
+
+def _setting(rep, modes: str, short: bool = False) -> str:
+    """The setting of a section (in full) or of one of its figures (``short``)."""
+    s = rep.scenario
+    reg = Regions(tuple(s["world"]["grid"]), tuple(s["world"]["regions"]))
+    head = (f"{reg.grid[0]}×{reg.grid[1]} grid, {reg.count} regions of {reg.shape[0]}×{reg.shape[1]} cells "
+            f"({reg.states} states per UAV), {s['uav']['count']} UAVs, {modes}, seed {s['seed']}; "
+            f"{s['runs']} runs × {s['episodes']} episodes × {s['steps']} steps")
+    if short:
+        return (head + "; the other parameters as stated at the top of the section. Line: mean over the "
+                f"{s['runs']} runs; band: Student-t 95% confidence interval of that mean.")
+    return (head + "; SPEC.md defaults "
+            f"(Ψ_move = {s['energy']['move_j']:g} J, ψ_tx = {s['energy']['tx_j']:g} J, "
+            f"α = {s['learning']['alpha']:g}, γ = {s['learning']['gamma']:g}, ε = {s['learning']['epsilon']:g}, "
+            f"β = {s['learning']['beta1']:g}, {s['learning']['beta2']:g}, {s['learning']['beta3']:g}, "
+            f"Rayleigh fading redrawn every episode). Line: mean over the {s['runs']} runs; band: Student-t 95% "
+            f"confidence interval of that mean.")
+
+
+def table_section(rep) -> tuple[str, dict]:
+    rows = rep.table
+    c0 = rows[0]
+    lines = ["## The Table (tab:sim)", "",
+             f"Every column runs mode 0 with 5 UAVs, {c0['runs']} runs × {c0['episodes']} episodes, all runs of a "
+             "column as the lanes of one SimPy loop, in one process, on this machine "
+             f"({rep.machine}). *s/episode* is the column's wall time divided by runs × episodes. The paper's "
+             "times are from an AMD Ryzen 9 3900X running the authors' code. Our state counts are computed from "
+             "the region geometry (`Regions(...).states`), our Q-table sizes as states × 5 actions.", "",
+             "| col | grid | regions | region size | states (ours) | states (paper) | Q-table (ours) | "
+             "Q-table (paper) | steps | s/episode (ours) | s/episode (paper) | speed-up |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['column']} | {r['grid']}×{r['grid']} | {r['regions']} | {r['region_shape'][0]}×"
+                     f"{r['region_shape'][1]} | {r['states']} | {r['paper_states']} | {r['q_table']} | "
+                     f"{r['paper_q_table']} | {r['steps']} | {r['s_per_episode']:.5f} | "
+                     f"{r['paper_s_per_episode']:.5f} | {r['speedup']:.0f}× |")
+    equal = all(r["states"] == r["paper_states"] and r["q_table"] == r["paper_q_table"] for r in rows)
+    ours_total = sum(r["s_per_episode"] for r in rows) * 20 * 40
+    paper_total = sum(r["paper_s_per_episode"] for r in rows) * 20 * 40
+    sp = [r["speedup"] for r in rows]
+    by = {(r["grid"], r["regions"]): r["s_per_episode"] for r in rows}
+    r44 = by[(32, 64)] / by[(64, 256)]
+    r99 = by[(81, 81)] / by[(27, 9)]
+    p44 = 0.25871 / 0.25251
+    p99 = 1.28783 / 1.30856
+    close = lambda x: 0.8 <= x <= 1.25  # noqa: E731
+    caveat = ("" if c0["runs"] == 20 else f" — at {c0['runs']} × {c0['episodes']} a column takes "
+              f"{f(min(r['wall_s'] for r in rows), 2)}–{f(max(r['wall_s'] for r in rows), 2)} s, too short for a "
+              "reliable ratio; `--scale paper` times 20 × 40")
+    claims = [
+        Claim("# of States: 9, 16, 81, 16, 64, 16, 64, 256, 81, 729 … Q-Table Size: 45, 80, 405, 80, 320, 80, "
+              "320, 1280, 405, 3645",
+              "states: " + ", ".join(str(r["states"]) for r in rows) + "; Q-table: "
+              + ", ".join(str(r["q_table"]) for r in rows),
+              "agrees" if equal else "disagrees"),
+        Claim("Simulation parameters and required times for the simulation with 2 UAVs and 6 actions. (caption)",
+              "the Q-table sizes are states × 5, i.e. 5 actions, and the text runs 5 UAVs; we run 5 UAVs with 5 "
+              "actions (SPEC 5, 7)", "the caption contradicts the paper's own Table and text"),
+        Claim("Timing values are calculated using a system with AMD RYZEN 9 3900X CPU @ 3.8GHz … Measured timing "
+              "values are dedicated to each episode and then summed up over all episodes and finally over all "
+              "iterations.",
+              f"speed-up per column {f(min(sp), 2)}×–{f(max(sp), 2)}×; the whole Table at 20 × 40 would take "
+              f"{f(ours_total, 3)} s here at these per-episode times (paper: {f(paper_total / 3600, 3)} h)"
+              + ("" if c0["runs"] == 20 else f" — measured at {c0['runs']} × {c0['episodes']}, where fewer "
+                 "lanes share each slot's fixed cost, so this overestimates our 20 × 40 time"),
+              "faster on every column" if min(sp) > 1 else "slower on some column"),
+        Claim("the region size of 4 × 4 in both grid sizes of 32 × 32 and 64 × 64 has the same total simulation "
+              "time to fill up the Q-table",
+              f"s/episode 32×32/64 regions ÷ 64×64/256 regions = {r44:.2f} (paper {p44:.2f})" + caveat,
+              "agrees (within 25%)" if close(r44) else "disagrees (more than 25% apart)"),
+        Claim("increasing the whole grid size does not necessarily increase the processing time since the "
+              "processing time depends on the number of regions and the regions size",
+              f"9×9 regions, 600 steps: s/episode 81×81 ÷ 27×27 = {r99:.2f} (paper {p99:.2f}); the cost follows "
+              "the steps, the UAVs and the region size, not the grid" + caveat,
+              "agrees (within 25%)" if close(r99) else "disagrees (more than 25% apart)"),
+    ]
+    lines += ["", _claims_table(claims, "Table and its paragraph"), ""]
+    summary = {"table": [{k: r[k] for k in ("column", "grid", "regions", "steps", "states", "paper_states",
+                                             "q_table", "paper_q_table", "s_per_episode", "paper_s_per_episode")}
+                         for r in rows], "table_equal": equal}
+    return "\n".join(lines), summary
+
+
+def topology_section(rep) -> str:
+    t = rep.topology
+    s, reg, n = t["scenario"], t["regions"], t["nodes"]
+    pt = lambda p: "(" + ", ".join(f"{v:g}" for v in p) + ")"  # noqa: E731
+    sens = [u for u in range(len(t["region"])) if u != t["relay"]]
+    setting = (f"{reg.grid[0]}×{reg.grid[1]} grid, {reg.count} regions of {reg.shape[0]}×{reg.shape[1]} cells, "
+               f"5 UAVs, seed {s['seed']}, SPEC.md defaults: the paper's topology figure (64×64, 16 regions), "
+               "not the Part-1 world. Cells and altitudes in cell units (1 cell = "
+               f"{s['world']['cell_m']:g} m); UAVs at altitude {t['h_uav']:g}. The allocation is mode 0's "
+               "(run 0; mode 0's strategies draw nothing at random, so every run has it).")
+    init = "; ".join(f"UAV {u} at {pt(c)} with {e:.0f} J" for u, (c, e) in enumerate(zip(t["cells"], t["energy"])))
+    after = (f"primary region {t['primary']} (nearest to PR), relay UAV {t['relay']} "
+             f"({t['energy_after'][t['relay']]:.0f} J left after {t['hops'][t['relay']]} hops); sensing: "
+             + ", ".join(f"UAV {u} → region {t['region'][u]} ({t['hops'][u]} hops)" for u in sens))
+    nodes_claim = Claim(
+        "First, a pair of ground-based transmitter-receiver as the primary users and an aerial-based emergency "
+        "center (e.g. an HAP) are located in random locations.",
+        f"PT {pt(n['pt'])}, PR {pt(n['pr'])}, EC {pt(n['ec'])}: the fixed positions of the authors' code "
+        "(SPEC 1); `world.nodes = \"random\"` draws them from the seed instead",
+        "differs by design (SPEC 1)")
+    c3d = [nodes_claim,
+           Claim("Figure (a) shows the 3 dimensional topology for all UAVs with a random initialization",
+                 init, "agrees"),
+           Claim("Red, blue, and green nodes specify the emergency, primary, and UAV users, respectively.",
+                 "EC red (square), PT/PR blue (triangles), UAVs green", "agrees")]
+    c2b = [Claim("Figure (b) demonstrates the initial point but in a Z plane.",
+                 "the same initial cells seen from above, region borders dashed, region numbers in the corners",
+                 "agrees")]
+    c2a = [Claim("Finally, Figure (c) shows the 2D topology for the UAV after the emergency center made decision "
+                 "about the region assignments.", after, "agrees"),
+           Claim("Topology in 2D and 3D for 5 UAVs in a 64 × 64 grid size and 16 regions (caption)",
+                 "drawn for 64×64 and 16 regions with 5 UAVs; the primary region is shaded blue and the sensing "
+                 "regions green, the relay is the star", "agrees")]
+    ref = "fig:topology"
+    return "\n".join(["## Topology (fig:topology)", "",
+                      _figure(rep, "topology_3d", setting, c3d, ref),
+                      _figure(rep, "topology_2d_before", setting, c2b, ref),
+                      _figure(rep, "topology_2d_after", setting, c2a, ref)])
+
+
+def write_report(rep, out) -> dict:
+    """Write ``out/report.md``; return the headline numbers for ``summary.json``."""
+    import platform
+
+    rep.machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"
+    sc = rep.scale
+    from .report_parts import beyond_section, part1_section, part2_section
+
+    table, s_table = table_section(rep)
+    p1, s1 = part1_section(rep)
+    p2, s2 = part2_section(rep)
+    bey, s3 = beyond_section(rep)
+    stages = "; ".join(f"{k} {v:.1f} s" for k, v in rep.stages.items())
+    head = [
+        "# uavsim reproduces Shamsoshoara et al., IEEE Access 8 (2020)", "",
+        f"`uavsim reproduce --scale {sc.name}`: **wall time {rep.wall_s:.1f} s** on this machine "
+        f"({rep.machine}; load average {os.getloadavg()[0]:.2f} at the end: wall times grow with other work on "
+        f"the machine); stages: {stages}.", "",
+        f"Scale *{sc.name}*: Part-1 and Part-2 at {sc.runs} runs × {sc.episodes} episodes × {sc.steps} steps "
+        f"(the paper: 20 × 40 × 6000), the Table at {'2 × 4' if sc.table_quick else '20 × 40'} runs × episodes "
+        "per column (the paper: 20 × 40). Every number below is computed by this run; the quotes are the "
+        "paper's Simulation section (LaTeX written as text). A verdict says where this run agrees with the "
+        "paper and where it does not. The data of every figure is in its CSV, the run's rows in "
+        "[episodes.csv](episodes.csv) (all modes) and the headline numbers in [summary.json](summary.json).", "",
+    ]
+    text = "\n".join(head + [table, topology_section(rep), p1, p2, bey])
+    atomic_write_text(out / "report.md", text.rstrip() + "\n")
+    return {**s_table, **s1, **s2, **s3}

@@ -1,0 +1,276 @@
+"""``uavsim reproduce``: the paper's Table, Part-1, Part-2 and topology figures, and a report.
+
+Everything runs with SPEC.md defaults (seed 1). ``--scale paper`` is the
+paper's schedule (20 runs x 40 episodes x 6000 steps, the Table at 20 x 40);
+``--scale quick`` keeps the paper's grid, episodes and steps with fewer runs,
+and times the Table at 2 runs x 4 episodes per column. Every figure is written
+as PNG, PDF and the CSV of its data; ``report.md`` puts each of the paper's
+statements next to what the run shows (:mod:`uavsim.report`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .api import compare, open_session
+from .bench import UAVS, compile_kernels, run_table
+from .bestcell import BestCellObserver
+from .engine import Batch, build_world, choose
+from .figures import per_episode
+from .output import atomic_write_json
+from .results import Results
+from .topology import Regions
+
+
+@dataclass(frozen=True)
+class Scale:
+    name: str
+    runs: int
+    episodes: int
+    steps: int
+    table_quick: bool  # the Table at 2 runs x 4 episodes per column instead of 20 x 40
+
+
+SCALES = {
+    "paper": Scale("paper", 20, 40, 6000, False),
+    "quick": Scale("quick", 5, 40, 6000, True),
+}
+#: The paper's Part-1/Part-2 setting (SPEC 7) and its topology figure's setting (64x64, 16 regions).
+PART1_WORLD = {"grid": 81, "regions": 9}
+TOPOLOGY_WORLD = {"grid": 64, "regions": 16}
+MODES = ("0", "1", "2", "3", "4")
+MODE_NAMES = {"0": "proposed", "1": "random UAVs", "2": "random regions+UAVs", "3": "random regions",
+              "4": "random walk"}
+#: The paper's Table rows "# of States" and "Q-Table Size" (tab:sim), to compare ours with.
+PAPER_STATES = (9, 16, 81, 16, 64, 16, 64, 256, 81, 729)
+PAPER_QTABLE = (45, 80, 405, 80, 320, 80, 320, 1280, 405, 3645)
+ACTIONS = 5
+
+#: Every figure: stem -> title. Order = order in the report.
+FIGURES = {
+    "topology_3d": "3-D topology before region assignment",
+    "topology_2d_before": "2-D topology before region assignment",
+    "topology_2d_after": "2-D topology after region assignment",
+    "part1_sum_throughput": "Part-1: normalised sum throughput",
+    "part1_reward": "Part-1: accumulated reward per UAV",
+    "part1_moves": "Part-1: moves per UAV",
+    "part1_lifetime": "Part-1: lifetime (successful transmissions) per UAV",
+    "part1_consumption_rate": "Part-1: energy consumption rate per UAV",
+    "part2_sum_throughput": "Part-2: sum throughput per mode",
+    "part2_network_lifetime": "Part-2: network lifetime (the relay's) per mode",
+    "part2_consumption_rate": "Part-2: energy consumption rate per mode",
+    "beyond_best_cell_share": "Beyond the paper: greedy policy at the best cell",
+    "beyond_best_cell_gap": "Beyond the paper: throughput gap to the best cells",
+}
+
+
+@dataclass
+class Reproduction:
+    """Everything the figures and the report are made from."""
+
+    scale: Scale
+    scenario: dict  # Part-1/Part-2 scenario, resolved
+    results: Results  # modes 0..4, runs x episodes x UAVs
+    best: BestCellObserver  # greedy check of mode 0
+    table: list[dict]
+    topology: dict  # the paper's topology figure: 64x64, 16 regions
+    stages: dict = field(default_factory=dict)
+    wall_s: float = 0.0
+    machine: str = ""
+    files: list[str] = field(default_factory=list)
+
+
+def part1_scenario(scale: Scale) -> dict:
+    return {"name": f"reproduce-part1-{scale.name}", "mode": 0, "runs": scale.runs, "episodes": scale.episodes,
+            "steps": scale.steps, "world": dict(PART1_WORLD), "uav": {"count": UAVS}}
+
+
+def table_rows(table: list[dict]) -> list[dict]:
+    """The Table's columns with our state counts and Q-table sizes beside the paper's."""
+    rows = []
+    for col, paper_states, paper_q in zip(table, PAPER_STATES, PAPER_QTABLE):
+        side = int(round(np.sqrt(col["regions"])))
+        reg = Regions(grid=(col["grid"], col["grid"]), split=(side, side))
+        rows.append({**col, "region_shape": reg.shape, "states": reg.states, "q_table": reg.states * ACTIONS,
+                     "paper_states": paper_states, "paper_q_table": paper_q})
+    return rows
+
+
+def allocation(world_overrides: dict) -> dict:
+    """Topology and the mode-0 allocation of run 0 for a world (what the topology figures draw)."""
+    sess = open_session({"world": world_overrides, "uav": {"count": UAVS}, "runs": 1})
+    s = sess.scenario
+    world = build_world(s)
+    chosen = choose(sess.registry, s, sess.source)
+    b = Batch(s, world, chosen, [0], sess.pm.hook, Results(s, labels=[chosen.label]))
+    a = b.allocate()[0]
+    return {"scenario": s, "regions": world.regions, "nodes": world.nodes, "cells": world.cells,
+            "energy": world.energy, "h_uav": s["world"]["h_uav"], "after_cells": a.cells, "region": a.region,
+            "relay": int(a.relay), "primary": int(a.primary), "hops": a.hops, "energy_after": a.energy_after}
+
+
+def simulate_all(scale: Scale, stage) -> tuple[dict, Results, BestCellObserver]:
+    """Modes 0-4 on the Part-1 world, with the greedy-policy check on every episode.
+
+    One process (``jobs=1``): the observer must see every episode, and
+    observers of worker processes stay in the workers.
+    """
+    sess = open_session(part1_scenario(scale), source="<reproduce part1>")
+    best = BestCellObserver()
+    sess.pm.register(best, name="uavsim.reproduce.bestcell")
+    with stage("Part-1 and Part-2: modes 0-4 with the greedy-policy check"):
+        res = compare(session=sess, modes=tuple(int(m) for m in MODES), jobs=1)
+    return sess.scenario, res, best
+
+
+def _stage_timer(rep_stages: dict, progress):
+    @contextmanager
+    def stage(name: str):
+        if progress:
+            progress(f"{name} ...")
+        t0 = time.perf_counter()
+        yield
+        rep_stages[name] = time.perf_counter() - t0
+        if progress:
+            progress(f"{name}: {rep_stages[name]:.1f} s")
+
+    return stage
+
+
+# ----------------------------------------------------------------------------- figures
+
+def relay_of(res: Results, label: str = "0") -> np.ndarray:
+    """The relay UAV of every run ``(runs,)`` (the allocation is per run and fixed over its episodes)."""
+    role = res.column("role", label)
+    return np.argmax(role[:, 0, :] == "relay", axis=1)
+
+
+def uav_labels(res: Results, label: str = "0") -> list[str]:
+    relay = relay_of(res, label)
+    runs = len(relay)
+    out = []
+    for u in range(res.column("throughput", label).shape[2]):
+        n = int((relay == u).sum())
+        out.append(f"UAV {u}" + ("" if n == 0 else " (relay)" if n == runs else f" (relay in {n}/{runs} runs)"))
+    return out
+
+
+def normalised_sum_throughput(rep: Reproduction) -> np.ndarray:
+    """``(runs, episodes)``: sum throughput over the best-cell bound ``T * sum_i max_s map_i(s)``."""
+    thr = rep.results.column("throughput", "0").sum(axis=2)
+    bound = rep.scenario["steps"] * rep.best.array("0", "best_rate").sum(axis=2)
+    return thr / bound
+
+
+def write_figures(rep: Reproduction, out: Path) -> list[str]:
+    from . import paperfigs as pf
+
+    files = []
+    t = rep.topology
+    files += pf.topology_3d(out, "topology_3d", t["regions"], t["nodes"], t["cells"], t["h_uav"])
+    files += pf.topology_2d(out, "topology_2d_before", t["regions"], t["nodes"], t["cells"], t["h_uav"])
+    files += pf.topology_2d(out, "topology_2d_after", t["regions"], t["nodes"], t["cells"], t["h_uav"],
+                            after=(t["after_cells"], t["region"], t["relay"]))
+    res = rep.results
+    files += pf.curves(out, "part1_sum_throughput", [("sum over the 5 UAVs", normalised_sum_throughput(rep))],
+                       "sum throughput (% of best-cell bound)", scale=100.0, clip=(0, 100))
+    names = uav_labels(res)
+    per_uav = [
+        ("part1_reward", "reward", "accumulated reward (Σβ per episode)", 1.0),
+        ("part1_moves", "moves", "moves per episode (count)", 1.0),
+        ("part1_lifetime", "lifetime", "lifetime (10³ successful transmissions)", 1e-3),
+        ("part1_consumption_rate", "consumption_rate", "energy consumption rate (J/slot)", 1.0),
+    ]
+    for stem, col, ylabel, scale in per_uav:
+        values = res.column(col, "0")
+        files += pf.curves(out, stem, [(names[u], values[:, :, u]) for u in range(values.shape[2])], ylabel,
+                           scale=scale)
+    per_mode = [
+        ("part2_sum_throughput", "throughput", "sum throughput (10³ bit/s/Hz·slot)", 1e-3, None),
+        ("part2_network_lifetime", "lifetime", "network lifetime (10³ relay transmissions)", 1e-3, None),
+        ("part2_consumption_rate", "consumption_rate", "energy consumption rate (J/slot)", 1.0, ("0", "1", "2", "3")),
+    ]
+    for stem, metric, ylabel, scale, zoom in per_mode:
+        label = {m: f"mode {m}: {MODE_NAMES[m]}" for m in res.labels}
+        series = [(label[m], per_episode(res, m, metric)) for m in res.labels]
+        inset = [label[m] for m in zoom if m in label] if zoom else None
+        files += pf.curves(out, stem, series, ylabel, scale=scale, inset=inset)
+    reached = rep.best.array("0", "reached")
+    files += pf.curves(out, "beyond_best_cell_share", [("all 5 UAVs", reached.mean(axis=2))],
+                       "greedy policy at best cell (% of UAVs)", scale=100.0, ylim=(-3, 103), clip=(0, 100))
+    gap = rep.best.array("0", "gap")
+    files += pf.curves(out, "beyond_best_cell_gap", [(names[u], gap[:, :, u]) for u in range(gap.shape[2])],
+                       "throughput gap to best cell (%)", scale=100.0, clip=(0, 100))
+    return files
+
+
+# ----------------------------------------------------------------------------- the whole thing
+
+def run_reproduce(scale: str | Scale, out, progress=None) -> dict:
+    """Run everything at ``scale`` (``"paper"`` or ``"quick"``), write figures and ``out/report.md``.
+
+    ``progress(message)`` is told when each stage starts and ends. Returns the
+    summary also written to ``out/summary.json``.
+    """
+    from .report import write_report
+
+    sc = SCALES[scale] if isinstance(scale, str) else scale
+    out = Path(out)
+    t0 = time.perf_counter()
+    stages: dict = {}
+    stage = _stage_timer(stages, progress)
+    with stage("compile (or load) the slot kernels"):
+        compile_kernels()
+    scenario, res, best = simulate_all(sc, stage)
+    with stage(f"Table: 10 columns at {'2 x 4' if sc.table_quick else '20 x 40'} runs x episodes"):
+        table = table_rows(run_table(quick=sc.table_quick))
+    with stage("topology and allocation (64x64, 16 regions)"):
+        topo = allocation(TOPOLOGY_WORLD)
+    rep = Reproduction(sc, scenario, res, best, table, topo, stages)
+    with stage("figures"):
+        files = write_figures(rep, out)
+    res.save_csv(out / "episodes.csv")
+    rep.files = files + ["episodes.csv"]
+    rep.wall_s = time.perf_counter() - t0
+    summary = write_report(rep, out)
+    summary.update({
+        "uavsim_version": __version__, "scale": sc.name, "python": platform.python_version(),
+        "machine": platform.platform(), "wall_s": rep.wall_s, "stages_s": stages,
+        "figures": list(FIGURES), "files": rep.files + ["report.md", "summary.json"],
+    })
+    atomic_write_json(out / "summary.json", summary)
+    return summary
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scale", choices=sorted(SCALES), default="quick",
+                   help="quick (default): the paper's setting with 5 runs, the Table at 2 x 4 runs x episodes; "
+                        "paper: 20 runs, the Table at 20 x 40")
+    p.add_argument("--out", default="reproduce", help="output folder (default: ./reproduce)")
+    p.add_argument("--quiet", action="store_true", help="no progress messages")
+
+
+def main(args) -> int:
+    """The ``reproduce`` sub-command (``args`` from :func:`add_arguments`)."""
+    quiet = getattr(args, "quiet", False)
+    say = None if quiet else (lambda msg: print(f"uavsim reproduce: {msg}", file=sys.stderr, flush=True))
+    summary = run_reproduce(args.scale, args.out, say)
+    if not quiet:
+        print(f"wrote report.md and {len(summary['files']) - 1} other files to {args.out} "
+              f"({summary['wall_s']:.1f} s, scale {summary['scale']})")
+    return 0
+
+
+if __name__ == "__main__":  # python -m uavsim.reproduce [--scale ...]
+    parser = argparse.ArgumentParser(prog="uavsim reproduce")
+    add_arguments(parser)
+    sys.exit(main(parser.parse_args()))

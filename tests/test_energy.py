@@ -109,7 +109,7 @@ class Lanes:
         spectrum = np.zeros(len(relay), dtype=bool)
         fleet.relay_phase(self.F, self.B, self.I, np.asarray(relay, dtype=np.int64), float(tx_cost), spectrum)
         deaths = fleet.sensing_phase(np.asarray(maps, dtype=float), self.I, self.B, self.F, spectrum,
-                                     float(tx_cost), t, slots_75)
+                                     float(tx_cost), slots_75, t)
         return spectrum, deaths
 
 

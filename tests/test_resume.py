@@ -9,7 +9,7 @@ from pathlib import Path
 
 from conftest import run_cli
 
-ARGS = ["--runs", "10", "--episodes", "20", "--steps", "600", "--grid", "27", "--batch", "1", "--quiet"]
+ARGS = ["--runs", "24", "--episodes", "20", "--steps", "600", "--grid", "27", "--batch", "1", "--quiet"]
 OUTPUTS = ("episodes.csv", "events.csv", "allocations.csv")
 
 
@@ -29,8 +29,9 @@ def test_sigterm_leaves_complete_files_and_resume_gives_the_same_bytes(tmp_path)
             return 0
 
     deadline = time.time() + 120
-    while time.time() < deadline and finished_runs() < 2:
+    while time.time() < deadline and finished_runs() < 2 and proc.poll() is None:
         time.sleep(0.005)
+    assert proc.poll() is None, "the run ended before it could be interrupted"
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 128 + signal.SIGTERM, err
@@ -38,7 +39,7 @@ def test_sigterm_leaves_complete_files_and_resume_gives_the_same_bytes(tmp_path)
     man = json.loads((out / "manifest.json").read_text())
     assert man["complete"] is False
     finished = sorted(r for entry in man["finished"] for r in entry["runs"])
-    assert 2 <= len(finished) < 10
+    assert 2 <= len(finished) < 24
     assert not (out / "episodes.csv").exists()
     assert not [p for p in out.rglob("*") if p.name.endswith(".tmp") or ".tmp." in p.name]
 

@@ -5,11 +5,12 @@
 (the console script, in a subprocess); a few also through ``uavsim run`` and ``uavsim compare``,
 which must refuse them before they create any output.
 
+The inputs a text file of the corpus cannot hold (empty, binary, not UTF-8, a directory, a
+missing file, a device) are written by the tests and go through the real ``uavsim validate`` too.
+
 A CLI process costs about half a second (the interpreter and the imports; none of them
 simulates), so they are started in parallel, and the rest goes through the same
-:func:`uavsim.cli.main` in-process: the inputs a text file of the corpus cannot hold (empty,
-binary, not UTF-8, a directory, a missing file; ``test_cli.py`` sends some of them through the
-real ``uavsim run``), the command-line overrides, and further checks of the schema.
+:func:`uavsim.cli.main` in-process: the command-line overrides and further checks of the schema.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ SCENARIOS = Path(__file__).parent.parent / "scenarios"
 PREFIX = "# expect: "
 
 # Inputs that cannot live in a text file of the corpus: name -> (bytes to write, expected message).
-# ``None`` is a missing file, ``"dir"`` a directory.
+# ``None`` is a missing file, ``"dir"`` a directory, ``"device"`` /dev/null.
 GENERATED = {
     "empty.toml": (b"", "empty file"),
     "blank.toml": (b" \n\t\n", "empty file"),
@@ -41,6 +42,7 @@ GENERATED = {
     "utf16.toml": ("runs = 3\n".encode("utf-16"), "binary file, not TOML"),
     "missing.toml": (None, "no such file"),
     "folder.toml": ("dir", "is a directory"),
+    "null": ("device", "not a regular file"),
 }
 
 # More scenarios, checked in-process: TOML text -> expected message.
@@ -117,6 +119,21 @@ def validated() -> dict:
     return dict(zip([p.name for p in CORPUS], _parallel([("validate", p) for p in CORPUS])))
 
 
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory) -> dict:
+    """``uavsim validate PATH`` for every input of GENERATED, in parallel: name -> (path, CompletedProcess)."""
+    folder = tmp_path_factory.mktemp("generated")
+    paths = {}
+    for name, (content, _) in GENERATED.items():
+        path = paths[name] = Path(os.devnull) if content == "device" else folder / name
+        if content == "dir":
+            path.mkdir()
+        elif isinstance(content, bytes):
+            path.write_bytes(content)
+    results = _parallel([("validate", paths[name]) for name in GENERATED])
+    return {name: (paths[name], r) for name, r in zip(GENERATED, results)}
+
+
 def _main(capsys, *args) -> subprocess.CompletedProcess:
     """``uavsim ARGS`` in this process (leaving its signal handlers as they were)."""
     handler = signal.getsignal(signal.SIGTERM)
@@ -153,14 +170,9 @@ def test_validate_refuses_every_corpus_file(validated, name):
 
 
 @pytest.mark.parametrize("name", list(GENERATED))
-def test_validate_refuses_files_that_are_not_toml_text(tmp_path, capsys, name):
-    content, needle = GENERATED[name]
-    path = tmp_path / name
-    if content == "dir":
-        path.mkdir()
-    elif content is not None:
-        path.write_bytes(content)
-    refused(_main(capsys, "validate", path), path, needle)
+def test_validate_refuses_files_that_are_not_toml_text(generated, name):
+    path, r = generated[name]
+    refused(r, path, f"{path}: {GENERATED[name][1]}")
 
 
 @pytest.mark.parametrize("args, needle", COMMAND_LINE, ids=[" ".join(a) for a, _ in COMMAND_LINE])
@@ -211,7 +223,7 @@ def test_validate_accepts_a_valid_scenario():
 def test_open_session_checks_every_name_before_simulating():
     with pytest.raises(ScenarioError) as e:
         open_session(None, modes=[0, 3, 9])
-    assert (e.value.source, e.value.key) == ("<command line>", "modes")
+    assert (e.value.source, e.value.key) == ("<command line>", "--modes")
     assert "mode 9 is not defined by any plugin (available: 0, 1, 2, 3, 4)" in str(e.value)
     with pytest.raises(ScenarioError, match="requested twice"):
         open_session(None, modes=[0, 0])

@@ -98,12 +98,12 @@ def _check_names(registry, s: dict, src: str, overrides: dict, modes: Sequence[i
     seen = set()
     for m in modes:
         if isinstance(m, bool) or not isinstance(m, int):
-            raise ScenarioError(CMDLINE, "modes", f"expected integer modes, got {m!r}")
+            raise ScenarioError(CMDLINE, "--modes", f"expected integer modes, got {m!r}")
         if m in seen:
-            raise ScenarioError(CMDLINE, "modes", f"mode {m} is requested twice")
+            raise ScenarioError(CMDLINE, "--modes", f"mode {m} is requested twice")
         seen.add(m)
         if m not in registry.modes:
-            raise ScenarioError(CMDLINE, "modes", f"mode {m} is not defined by any plugin (available: {avail})")
+            raise ScenarioError(CMDLINE, "--modes", f"mode {m} is not defined by any plugin (available: {avail})")
 
 
 @dataclass(frozen=True)

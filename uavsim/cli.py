@@ -45,10 +45,17 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="also write trace.csv: every UAV in every slot (large; needs --jobs 1)")
 
 
+class _Parser(argparse.ArgumentParser):
+    """Bad options end like any bad input: one line naming the option, exit code 2."""
+
+    def error(self, message):
+        self.exit(EXIT_USAGE, f"uavsim: error: <command line>: {message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="uavsim", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="uavsim", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"uavsim {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="run one scenario and write episodes.csv and manifest.json")
     _common(run)
     run.add_argument("--mode", type=int, help="strategy preset 0..4 (SPEC 7)")
@@ -95,28 +102,24 @@ def _progress(total: int, quiet: bool):
 def _cmd_simulate(args, is_compare: bool) -> int:
     sets = _sets(args.set)
     mode = None if is_compare else args.mode
+    requested = None
+    if is_compare:
+        try:
+            requested = [int(m) for m in args.modes.split(",") if m.strip()]
+        except ValueError:
+            raise ScenarioError("<command line>", "--modes", f"expected comma-separated integers, got {args.modes!r}")
+        if not requested or len(set(requested)) != len(requested):
+            raise ScenarioError("<command line>", "--modes", f"expected distinct modes, got {args.modes!r}")
     sess = open_session(args.scenario, overrides_from(args.runs, args.episodes, args.steps, args.grid,
                                                       args.regions, args.uavs, args.seed, mode, sets),
-                        args.plugins)
+                        args.plugins, modes=requested)
     s = sess.scenario
     out = Path(args.out)
     for name in ("batch", "jobs"):
         value = getattr(args, name)
         if value is not None and value < 1:
             raise ScenarioError("<command line>", f"--{name}", f"must be >= 1, got {value}")
-    if is_compare:
-        try:
-            modes = [int(m) for m in args.modes.split(",") if m.strip()]
-        except ValueError:
-            raise ScenarioError("<command line>", "--modes", f"expected comma-separated integers, got {args.modes!r}")
-        if not modes or len(set(modes)) != len(modes):
-            raise ScenarioError("<command line>", "--modes", f"expected distinct modes, got {args.modes!r}")
-        for m in modes:
-            if m not in sess.registry.modes:
-                raise ScenarioError("<command line>", "--modes",
-                                    f"mode {m} is not defined (available: {', '.join(map(str, sorted(sess.registry.modes)))})")
-    else:
-        modes = [s["mode"]]
+    modes = requested if is_compare else [s["mode"]]
     if args.trace and args.resume:
         raise ScenarioError("<command line>", "--trace", "cannot be resumed: run again without --resume")
     if args.trace and args.jobs != 1:

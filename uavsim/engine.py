@@ -188,6 +188,11 @@ class Batch:
         self.slots_75 = metrics.slots_75(self.steps)
         self.reward = self.chosen.reward
         self.learn_act = self._learn_then_act
+        # The slot kernels with the arrays they always work on bound once (the arrays change in place).
+        self.sensing_phase = partial(fleet.sensing_phase, self.maps, self.I, self.B, self.F, self.spectrum,
+                                     self.tx_cost, self.slots_75)
+        self.end_slot = partial(fleet.end_slot, self.I, self.B, self.F, self.available, self.next_state,
+                                self.move_cost, self.relay, self.tx_cost, self.spectrum)
 
     def _learn_then_act(self, t, state, action, reward, next_state, mask, alive):
         self.agent.learn(t, state, action, reward, next_state, mask)
@@ -345,7 +350,7 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
     yield b.half_slot()  # first half: PT -> relay -> PR, where the relay serves
 
     yield b.half_slot()  # second half: sensing UAVs in turn, UAV i for lambda_i / 2
-    died = fleet.sensing_phase(b.maps, b.I, b.B, b.F, b.spectrum, b.tx_cost, t, b.slots_75)
+    died = b.sensing_phase(t)
     if b.dynamic:
         b.timeline[int(env.now) - 1] = b.rate.sum(axis=1)
     # End of the slot: rewards, learning, and each UAV's next action and move.
@@ -360,8 +365,7 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
             bad, died_moving = fleet.start_slot(b.I, b.B, b.F, action, b.available, b.next_state,
                                                 b.move_cost, b.relay, b.tx_cost, b.spectrum)
         else:
-            bad, died_moving = fleet.end_slot(b.I, b.B, b.F, reward, action, b.available, b.next_state,
-                                              b.move_cost, b.relay, b.tx_cost, b.spectrum)
+            bad, died_moving = b.end_slot(reward, action)
         if bad:
             b.check(bad, 0)
         died += died_moving

@@ -115,7 +115,7 @@ def relay_phase(F, B, I, relay, tx_cost, spectrum):
 
 
 @jit
-def sensing_phase(maps, I, B, F, spectrum, tx_cost, t, slots_75):
+def sensing_phase(maps, I, B, F, spectrum, tx_cost, slots_75, t):
     """Second half-slot and the slot's end: transmissions, their energy, each UAV's rate ``r_i(t)``.
 
     The relay sent if it served; a sensing UAV sends when its lane has spectrum
@@ -175,8 +175,11 @@ def start_slot(I, B, F, action, available, next_state, move_cost, relay, tx_cost
 
 
 @jit
-def end_slot(I, B, F, reward, action, available, next_state, move_cost, relay, tx_cost, spectrum):
-    """The slot's end (SPEC 6): settle the rewards (:func:`add_reward`), then start the next slot."""
+def end_slot(I, B, F, available, next_state, move_cost, relay, tx_cost, spectrum, reward, action):
+    """The slot's end (SPEC 6): settle the rewards (:func:`add_reward`), then start the next slot.
+
+    (The arguments that change every slot come last, so that the others can be bound once.)
+    """
     add_reward(reward, B, F)
     return start_slot(I, B, F, action, available, next_state, move_cost, relay, tx_cost, spectrum)
 

@@ -45,6 +45,8 @@ def load_module_plugin(pm: pluggy.PluginManager, name: str) -> None:
         module = importlib.import_module(name)
     except ImportError as exc:
         raise PluginError(f"plugin {name!r} could not be imported: {exc}") from exc
+    except Exception as exc:  # the plugin's own code failed: say so on one line
+        raise PluginError(f"plugin {name!r} failed while importing: {type(exc).__name__}: {exc}") from exc
     if pm.is_registered(module):
         return
     pm.register(module, name=name)

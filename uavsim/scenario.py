@@ -265,6 +265,9 @@ def _merge(schema: dict, base: dict, given: dict, source: str, prefix: str = "")
             reason = spec.check(value)
             if reason:
                 raise ScenarioError(source, key, f"{reason}, got {v!r}")
+        if spec.kind == "table" and isinstance(base.get(k), dict):
+            # [plugin.*] settings merge: an override of one parameter keeps the others.
+            value = deep_update(copy.deepcopy(base[k]), value)
         base[k] = value
 
 
@@ -367,6 +370,10 @@ def check_events(s: dict, source: str) -> None:
                 raise ScenarioError(source, f"{where}.{key}", f"unknown key for a {kind} event{hint}")
         if ("time" in ev) == ("rate" in ev):
             raise ScenarioError(source, where, "needs exactly one of 'time' (a slot) or 'rate' (per slot)")
+        if kind == "uav_join" and "rate" in ev:
+            raise ScenarioError(source, f"{where}.rate", "a uav_join needs a fixed 'time' (each join adds one UAV)")
+        if kind == "priority" and "map" not in ev:
+            raise ScenarioError(source, f"{where}.map", "a priority event needs the new map (one value per region)")
         if "time" in ev:
             t = ev["time"]
             if isinstance(t, bool) or not isinstance(t, int):
@@ -401,7 +408,8 @@ def check_events(s: dict, source: str) -> None:
                 if not ok or not (0 <= v[0] < grid[0] and 0 <= v[1] < grid[1]):
                     raise ScenarioError(source, f"{where}.{key}", f"must be a cell [x, y] of the grid, got {v!r}")
             elif kind_of == "uav":
-                n = s["uav"]["count"]
+                # UAVs that join later take the indices after the initial fleet.
+                n = s["uav"]["count"] + sum(1 for e in s["events"] if e.get("kind") == "uav_join")
                 if not (v in ("relay", "random") or (isinstance(v, int) and not isinstance(v, bool) and 0 <= v < n)):
                     raise ScenarioError(source, f"{where}.{key}", f"must be a UAV index 0..{n - 1}, 'relay' or "
                                         f"'random', got {v!r}")
@@ -486,8 +494,9 @@ def nest(dotted: str, value) -> dict:
 
 
 def deep_update(base: dict, extra: dict) -> dict:
+    """Merge nested dicts: ``extra``'s leaves replace ``base``'s, other keys stay."""
     for k, v in extra.items():
-        if isinstance(v, dict) and isinstance(base.get(k), dict) and k != "plugin":
+        if isinstance(v, dict) and isinstance(base.get(k), dict):
             deep_update(base[k], v)
         else:
             base[k] = v

@@ -86,9 +86,60 @@ def q_update(q, available, state, action, reward, next_state, mask, alpha, gamma
 
 @jit
 def learn_then_act(q, available, alpha, gamma, u, epsilon, out, t, state, action, reward, next_state, mask, alive):
-    """:func:`q_update` for slot ``t``, then :func:`epsilon_greedy` for slot ``t + 1``, in one pass."""
-    q_update(q, available, state, action, reward, next_state, mask, alpha, gamma)
-    return epsilon_greedy(q, available, next_state, u, t + 1, epsilon, out)
+    """:func:`q_update` for slot ``t``, then :func:`epsilon_greedy` for slot ``t + 1``, in one pass.
+
+    Both read the row of ``Q(s', .)``: its maximum (and how many actions reach
+    it) is found once per UAV, and again only when the update changed that row
+    (the UAV stayed, ``s == s'``). The results equal the two functions called
+    one after the other.
+    """
+    lanes, uavs = state.shape
+    for i in range(lanes):
+        for n in range(uavs):
+            s2 = next_state[i, n]
+            av = available[s2]
+            row = q[i, n, s2]
+            best = -np.inf
+            ties = 0
+            for a in range(5):
+                if av[a]:
+                    v = row[a]
+                    if v > best:
+                        best = v
+                        ties = 1
+                    elif v == best:
+                        ties += 1
+            if mask[i, n]:
+                s, a0 = state[i, n], action[i, n]
+                q[i, n, s, a0] = (1.0 - alpha) * q[i, n, s, a0] + alpha * (reward[i, n] + gamma * best)
+                if s == s2:
+                    best = -np.inf
+                    ties = 0
+                    for a in range(5):
+                        if av[a]:
+                            v = row[a]
+                            if v > best:
+                                best = v
+                                ties = 1
+                            elif v == best:
+                                ties += 1
+            x = u[i, t + 1, n]
+            explore = x < epsilon
+            if explore:
+                ties = 0
+                for a in range(5):
+                    ties += av[a]
+                x = x / epsilon
+            else:
+                x = (x - epsilon) / (1.0 - epsilon)
+            k = min(int(x * ties), ties - 1)
+            for a in range(5):
+                if av[a] and (explore or row[a] == best):
+                    if k == 0:
+                        out[i, n] = a
+                        break
+                    k -= 1
+    return out
 
 
 @jit

@@ -66,3 +66,34 @@ def test_resume_refuses_another_scenario_or_a_finished_run(tmp_path):
     (out / "manifest.json").write_text(json.dumps(man))
     r = run_cli("run", *small[:-1], "--seed", "9", "--quiet", "--resume", "--out", out)
     assert r.returncode == 2 and "scenario: differs" in r.stderr
+
+
+def test_interrupted_compare_resumes_to_the_same_outputs(tmp_path):
+    """In-process: a progress callback interrupts a comparison half-way, as Ctrl-C would."""
+    import pytest
+
+    import uavsim
+    from uavsim.checkpoint import Checkpoint
+
+    s = {"runs": 3, "episodes": 3, "steps": 30, "world": {"grid": 12, "regions": 9}}
+    ref = uavsim.compare(s, modes=(0, 2, 4))
+    sess = uavsim.open_session(s)
+    ident = {"command": "compare", "modes": [0, 2, 4], "scenario": sess.scenario}
+    ck = Checkpoint(tmp_path, ident, {"scenario": sess.scenario}, resume=False)
+    seen = []
+
+    def stop_after_two_units(n):
+        seen.append(n)
+        if len(seen) == 2 * 3 + 1:  # two runs of three episodes done, the third under way
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        uavsim.compare(session=sess, modes=(0, 2, 4), batch_size=1, progress=stop_after_two_units, checkpoint=ck)
+    man = json.loads((tmp_path / "manifest.json").read_text())
+    assert man["complete"] is False and [e["runs"] for e in man["finished"]] == [[0], [1]]
+
+    again = Checkpoint(tmp_path, ident, {"scenario": sess.scenario}, resume=True)
+    res = uavsim.compare(session=uavsim.open_session(s), modes=(0, 2, 4), batch_size=1, checkpoint=again)
+    assert res.csv_text() == ref.csv_text()
+    assert res._ordered(res.allocations) == ref._ordered(ref.allocations)
+    assert res._ordered(res.events) == ref._ordered(ref.events)

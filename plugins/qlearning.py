@@ -85,6 +85,22 @@ def q_update(q, available, state, action, reward, next_state, mask, alpha, gamma
 
 
 @jit
+def best_available(row, av):
+    """``(max, count)`` of ``row`` over the available actions ``av``."""
+    best = -np.inf
+    ties = 0
+    for a in range(5):
+        if av[a]:
+            v = row[a]
+            if v > best:
+                best = v
+                ties = 1
+            elif v == best:
+                ties += 1
+    return best, ties
+
+
+@jit
 def learn_then_act(q, available, alpha, gamma, u, epsilon, out, t, state, action, reward, next_state, mask, alive):
     """:func:`q_update` for slot ``t``, then :func:`epsilon_greedy` for slot ``t + 1``, in one pass.
 
@@ -99,30 +115,12 @@ def learn_then_act(q, available, alpha, gamma, u, epsilon, out, t, state, action
             s2 = next_state[i, n]
             av = available[s2]
             row = q[i, n, s2]
-            best = -np.inf
-            ties = 0
-            for a in range(5):
-                if av[a]:
-                    v = row[a]
-                    if v > best:
-                        best = v
-                        ties = 1
-                    elif v == best:
-                        ties += 1
+            best, ties = best_available(row, av)
             if mask[i, n]:
                 s, a0 = state[i, n], action[i, n]
                 q[i, n, s, a0] = (1.0 - alpha) * q[i, n, s, a0] + alpha * (reward[i, n] + gamma * best)
                 if s == s2:
-                    best = -np.inf
-                    ties = 0
-                    for a in range(5):
-                        if av[a]:
-                            v = row[a]
-                            if v > best:
-                                best = v
-                                ties = 1
-                            elif v == best:
-                                ties += 1
+                    best, ties = best_available(row, av)
             x = u[i, t + 1, n]
             explore = x < epsilon
             if explore:

@@ -14,7 +14,6 @@ from pathlib import Path
 from . import __version__
 from .api import compare, manifest, open_session, overrides_from, simulate
 from .controller import StrategyError
-from .output import atomic_write_json
 from .pluginmanager import PluginError, build_registry, make_plugin_manager
 from .registry import EXTENSION_POINTS
 from .scenario import ScenarioError, parse_value

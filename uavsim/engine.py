@@ -23,12 +23,11 @@ from typing import Any, Callable
 import numpy as np
 import simpy
 
+from . import dynamics, fleet, metrics
 from . import rng as streams
-from .controller import Allocation, StrategyError, allocate
-from . import dynamics, fleet
-from .fleet import MobilitySpec, SlotView, start_rates
-from . import metrics
 from .channel import relay_rate
+from .controller import Allocation, StrategyError, allocate
+from .fleet import MobilitySpec, SlotView, start_rates
 from .ratemap import Radio, lane_maps, relay_snrs
 from .registry import EXTENSION_POINTS, Situation, StrategyRegistry
 from .scenario import ScenarioError
@@ -265,7 +264,6 @@ class Batch:
     def allocate(self) -> list[Allocation]:
         """The emergency centre's first allocation, for every lane, at time 0."""
         out = [self.allocate_lane(lane, 0.0, first=True) for lane in range(self.lanes)]
-        self.fade_redraws = 0
         self.agent.allocate(self.region.copy())
         return out
 

@@ -78,8 +78,9 @@ def uavsim_allocation(batch, time, allocations):
     """The emergency centre has (re-)allocated tasks and regions.
 
     ``batch`` is the :class:`uavsim.engine.Batch` being simulated, ``time`` the
-    simulation time, ``allocations`` a list (one per lane) of
-    :class:`uavsim.controller.Allocation`.
+    simulation time, ``allocations`` a list of :class:`uavsim.controller.Allocation`:
+    one per lane at time 0, and one for each lane allocated again later (in
+    dynamic scenarios). ``batch.allocations[lane]`` always holds a lane's current one.
     """
 
 

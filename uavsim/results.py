@@ -9,11 +9,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .metrics import COLUMNS, EpisodeRecord
+from .output import atomic_write
 
 #: Columns of ``allocations.csv`` and ``events.csv``.
 ALLOCATION_COLUMNS = ("mode", "time", "run", "uav", "role", "region", "energy", "hops")
 EVENT_COLUMNS = ("mode", "time", "run", "kind", "details", "dynamicity", "reallocated")
-from .output import atomic_write
 
 
 def _cell(v) -> str:

@@ -195,3 +195,7 @@ def test_bench_quick_json_reports_every_column():
         (9, 9, 75), (16, 16, 125), (27, 9, 600), (32, 64, 125), (32, 16, 500), (64, 256, 125), (64, 64, 500),
         (64, 16, 2000), (81, 81, 600), (81, 9, 6000)]
     assert all(c["s_per_episode"] > 0 and c["ns_per_uav_step"] > 0 for c in d["columns"])
+    r = run_cli("bench", "--quick", "--json", "--no-scaling", "--jobs", "2")
+    assert r.returncode == 0, r.stderr
+    d2 = json.loads(r.stdout)
+    assert d2["jobs"] == 2 and len(d2["columns"]) == 10 and all(c["wall_s"] > 0 for c in d2["columns"])

@@ -165,11 +165,13 @@ def _work(unit: Unit):
 
 
 def _execute(sess: Session, modes: list[tuple[str, dict]], results: Results, progress, batch_size, jobs,
-             checkpoint=None) -> None:
+             checkpoint=None, only_runs=None) -> None:
     done = checkpoint.done_runs() if checkpoint is not None else {}
     if checkpoint is not None:
         checkpoint.load_into(results)
-    todo = [(label, s, [r for r in range(s["runs"]) if r not in done.get(label, set())]) for label, s in modes]
+    wanted = set(range(max(s["runs"] for _, s in modes))) if only_runs is None else set(only_runs)
+    todo = [(label, s, [r for r in range(s["runs"]) if r in wanted and r not in done.get(label, set())])
+            for label, s in modes]
     units = _units(todo, batch_size, jobs)
 
     def finish(unit: Unit, payload) -> None:
@@ -214,19 +216,21 @@ def _progress_or_nothing(progress):
 def simulate(scenario=None, *, mode=None, runs=None, episodes=None, steps=None, grid=None, regions=None,
              uavs=None, seed=None, sets: dict | None = None, plugins: Sequence[str] = (),
              progress: Callable[[int], None] | None = None, batch_size: int | None = None,
-             jobs: int = 1, session: Session | None = None, checkpoint=None) -> Results:
+             jobs: int = 1, session: Session | None = None, checkpoint=None, only_runs=None) -> Results:
     """Simulate one scenario with one strategy set; ``scenario`` is a TOML path, a dict or ``None``.
 
     ``batch_size`` is the most runs that share one SimPy loop (default: all),
     ``jobs`` how many processes share the runs. Neither changes the results.
     With ``jobs > 1`` observer hooks run in the worker processes.
+    ``only_runs`` simulates just those run indices (each exactly as in the full set).
     """
     sess = session or open_session(scenario, overrides_from(runs, episodes, steps, grid, regions, uavs, seed,
                                                             mode, sets), plugins)
     t0 = time.perf_counter()
     res = Results(sess.scenario)
     label = _register_mode(sess, sess.scenario, res)
-    _execute(sess, [(label, sess.scenario)], res, _progress_or_nothing(progress), batch_size, jobs, checkpoint)
+    _execute(sess, [(label, sess.scenario)], res, _progress_or_nothing(progress), batch_size, jobs, checkpoint,
+             only_runs)
     res.wall_s = time.perf_counter() - t0
     res.session = sess
     return res

@@ -2,7 +2,7 @@
 
 Every column runs mode 0 with 5 UAVs, 20 runs x 40 episodes (``--quick``:
 2 x 4), all runs of a column as lanes of one SimPy loop, in this one process
-(``--jobs J``: the runs of each column split over J processes).
+(``--jobs J``: J processes share the work; see :func:`run_table`).
 The one-time compilation of the slot kernels (cached on disk by numba) is
 timed apart as ``compile_s``.
 """
@@ -43,23 +43,67 @@ def compile_kernels() -> float:
 
 
 def peak_rss_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux reports KiB
+    """Peak resident memory of this process plus the largest of its finished workers, in MB."""
+    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    workers = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return (own + workers) / 1024.0  # Linux reports KiB
+
+
+def _column(i: int, wall: float, runs: int, episodes: int) -> dict:
+    grid, regions, steps, paper = TABLE[i - 1]
+    per_episode = wall / (runs * episodes)
+    return {
+        "column": i, "grid": grid, "regions": regions, "steps": steps, "runs": runs, "episodes": episodes,
+        "wall_s": wall, "s_per_episode": per_episode, "paper_s_per_episode": paper,
+        "speedup": paper / per_episode,
+        "ns_per_uav_step": wall / (runs * episodes * steps * UAVS) * 1e9,
+    }
+
+
+def _timed_runs(job) -> float:
+    """In a worker: simulate some runs of one column, return the seconds it took."""
+    grid, regions, steps, runs, episodes, only = job
+    t0 = time.perf_counter()
+    simulate(column_scenario(grid, regions, steps, runs, episodes), only_runs=only)
+    return time.perf_counter() - t0
 
 
 def run_table(quick: bool = False, progress=None, jobs: int = 1) -> list[dict]:
+    """Time every column; with ``jobs > 1`` the work is shared by that many processes.
+
+    In parallel, the costliest column (81x81, 9 regions) comes first with its
+    runs split over the processes (its wall time is that of the slowest part),
+    then the other columns run whole, side by side, each timed in its process.
+    """
     runs, episodes = (2, 4) if quick else (20, 40)
-    out = []
-    for i, (grid, regions, steps, paper) in enumerate(TABLE, 1):
-        wall = _timed(column_scenario(grid, regions, steps, runs, episodes), jobs)
-        per_episode = wall / (runs * episodes)
-        out.append({
-            "column": i, "grid": grid, "regions": regions, "steps": steps, "runs": runs, "episodes": episodes,
-            "wall_s": wall, "s_per_episode": per_episode, "paper_s_per_episode": paper,
-            "speedup": paper / per_episode,
-            "ns_per_uav_step": wall / (runs * episodes * steps * UAVS) * 1e9,
-        })
-        if progress:
-            progress(out[-1])
+    if jobs <= 1:
+        out = []
+        for i, (grid, regions, steps, _) in enumerate(TABLE, 1):
+            out.append(_column(i, _timed(column_scenario(grid, regions, steps, runs, episodes)), runs, episodes))
+            if progress:
+                progress(out[-1])
+        return out
+    import multiprocessing as mp
+
+    from .api import _worker_init
+
+    cost = [steps for _, _, steps, _ in TABLE]  # a slot costs about the same in every column
+    big = max(range(len(TABLE)), key=lambda k: cost[k])
+    walls: dict[int, float] = {}
+    with mp.get_context("fork").Pool(jobs, initializer=_worker_init) as pool:
+        g, m, steps, _ = TABLE[big]
+        parts = [tuple(range(runs))[k::jobs] for k in range(jobs)]
+        t0 = time.perf_counter()
+        pool.map(_timed_runs, [(g, m, steps, runs, episodes, part) for part in parts if part], chunksize=1)
+        walls[big] = time.perf_counter() - t0
+        rest = sorted((k for k in range(len(TABLE)) if k != big), key=lambda k: -cost[k])
+        jobs_rest = [(*TABLE[k][:3], runs, episodes, None) for k in rest]
+        for k, wall in zip(rest, pool.map(_timed_runs, jobs_rest, chunksize=1)):
+            walls[k] = wall
+    out = [_column(k + 1, walls[k], runs, episodes) for k in range(len(TABLE))]
+    if progress:
+        for col in out:
+            progress(col)
     return out
 
 
@@ -76,7 +120,7 @@ def scaling() -> dict:
 
 
 def bench(quick: bool = False, progress=None, with_scaling: bool = True, jobs: int = 1) -> dict:
-    compile_s = compile_kernels()
+    compile_s = compile_kernels()  # before any fork: workers inherit the loaded kernels
     t0 = time.perf_counter()
     columns = run_table(quick, progress, jobs)
     total = time.perf_counter() - t0
@@ -97,7 +141,7 @@ def format_table(result: dict) -> str:
             f"{c['paper_s_per_episode']:.3f}", f"{c['speedup']:.0f}x", f"{c['ns_per_uav_step']:.0f}")))
     c0 = result["columns"][0]
     lines.append("")
-    where = "in one process" if result.get("jobs", 1) == 1 else f"runs split over {result['jobs']} processes"
+    where = "in one process" if result.get("jobs", 1) == 1 else f"shared by {result['jobs']} processes"
     lines.append(f"total: {result['total_s']:.2f} s {where} for {c0['runs']} runs x {c0['episodes']} episodes per column "
                  f"(paper: {result['paper_total_s'] / 3600:.2f} h for 20 x 40); compile/load: "
                  f"{result['compile_s']:.2f} s; peak RSS {result['peak_rss_mb']:.0f} MB")

@@ -65,7 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     bch.add_argument("--quick", action="store_true", help="2 runs x 4 episodes per column instead of 20 x 40")
     bch.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     bch.add_argument("--no-scaling", action="store_true", help="skip the 10x steps/runs/UAVs scaling check")
-    bch.add_argument("--jobs", type=int, default=1, help="split each column's runs over J processes (default 1)")
+    bch.add_argument("--jobs", type=int, default=1, help="share the work among J processes (default 1: all in one)")
     plg = sub.add_parser("plugins", help="list every registered strategy and mode")
     plg.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE")
     val = sub.add_parser("validate", help="check a scenario, its overrides and plugin names without simulating")

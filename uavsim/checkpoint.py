@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .output import atomic_write, atomic_write_json
+from .output import _signals_held, atomic_write, atomic_write_json
 from .scenario import ScenarioError
 
 
@@ -97,8 +97,12 @@ class Checkpoint:
             entry["timeline"] = stem + ".npz"
             path = self.folder / entry["timeline"]
             tmp = path.with_name("." + path.name + ".tmp.npz")
-            np.savez(tmp, **{f"r{run}": series for run, series in timeline})
-            tmp.replace(path)
+            with _signals_held():
+                try:
+                    np.savez(tmp, **{f"r{run}": series for run, series in timeline})
+                    tmp.replace(path)
+                finally:
+                    tmp.unlink(missing_ok=True)
         self.finished.append(entry)
         self.write_manifest(False)
 

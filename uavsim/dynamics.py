@@ -34,7 +34,8 @@ import simpy
 
 from . import fleet
 from . import rng as streams
-from .channel import distance
+from .channel import distance, relay_rate
+from .ratemap import relay_snrs
 
 #: SimPy priority of dynamic events: after a slot's own events at the same time.
 LATE = 2
@@ -191,7 +192,7 @@ def apply_event(b, lane: int, time: float, ev: dict) -> None:
         b.start_energy[lane, u] = energy
         b.fleet_changes[lane] += 1
         details = f"uav {u} at ({cell[0]}, {cell[1]}) with {energy:g} J"
-    else:  # validated away; kept so that a new kind cannot pass silently
+    else:  # refused when the scenario is loaded; a new kind must not pass silently here
         raise ValueError(f"unknown event kind {kind!r}")
     if relay_lost:
         level = dynamicity(b, lane)
@@ -204,16 +205,12 @@ def apply_event(b, lane: int, time: float, ev: dict) -> None:
 
 def refresh_relay(b, lane: int) -> None:
     """PT or PR moved: the relay's rate map follows (the primary region changes only with an allocation)."""
-    from .ratemap import relay_snrs
-
     r = b.relay[lane]
     if r < 0:
         return
     b.relay_snr[:, lane] = relay_snrs(b.world.regions, int(b.region[lane, r]), b.world.radio,
                                       b.nodes[lane]["pt"], b.nodes[lane]["pr"])
     if b.scenario["radio"]["fading"] == "none":
-        from .channel import relay_rate
-
         b.maps[lane, r] = relay_rate(b.relay_snr[0, lane], b.relay_snr[1, lane])
     else:
         b.apply_fading([lane])

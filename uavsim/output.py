@@ -34,17 +34,16 @@ def _signals_held():
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
-def atomic_write(path: str | Path, write) -> None:
-    """Create ``path`` by calling ``write(file)`` on a temporary file, then renaming it."""
+@contextlib.contextmanager
+def _replacing(path: str | Path, suffix: str):
+    """Yield a temporary path beside ``path``; rename it to ``path`` on success, remove it on failure."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with _signals_held():
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
+        os.close(fd)
         try:
-            with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
-                write(f)
-                f.flush()
-                os.fsync(f.fileno())
+            yield tmp
             os.replace(tmp, path)
         except BaseException:
             try:
@@ -52,6 +51,15 @@ def atomic_write(path: str | Path, write) -> None:
             except FileNotFoundError:
                 pass
             raise
+
+
+def atomic_write(path: str | Path, write) -> None:
+    """Create ``path`` by calling ``write(file)`` on a temporary file, then renaming it."""
+    with _replacing(path, ".tmp") as tmp:
+        with open(tmp, "w", encoding="utf-8", newline="") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
@@ -65,16 +73,5 @@ def atomic_write_json(path: str | Path, obj) -> None:
 def atomic_savefig(fig, path: str | Path, **kwargs) -> None:
     """Save a matplotlib figure atomically (the format follows ``path``'s suffix)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with _signals_held():
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
-        os.close(fd)
-        try:
-            fig.savefig(tmp, format=path.suffix.lstrip("."), **kwargs)
-            os.replace(tmp, path)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except FileNotFoundError:
-                pass
-            raise
+    with _replacing(path, path.suffix) as tmp:
+        fig.savefig(tmp, format=path.suffix.lstrip("."), **kwargs)

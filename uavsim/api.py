@@ -12,7 +12,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Iterable, Sequence
 
-from . import __version__
+from . import __version__, interrupt
 from .engine import Batch, build_world, choose, run_batch, strategy_names
 from .pluginmanager import build_registry, make_plugin_manager
 from .results import Results
@@ -182,6 +182,7 @@ def _execute(sess: Session, modes: list[tuple[str, dict]], results: Results, pro
     if jobs <= 1 or len(units) <= 1:
         for unit in units:
             finish(unit, _simulate_unit(sess, unit, progress))
+            interrupt.check()
         return
     import multiprocessing as mp
 
@@ -201,6 +202,7 @@ def _execute(sess: Session, modes: list[tuple[str, dict]], results: Results, pro
                     else:
                         still.append((unit, job))
                 pending = still
+                interrupt.check()
                 if pending:
                     pending[0][1].wait(0.05)
             while not queue.empty():

@@ -7,11 +7,10 @@ exit code 2, before any simulation starts.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from pathlib import Path
 
-from . import __version__
+from . import __version__, interrupt
 from .api import compare, manifest, open_session, overrides_from, simulate
 from .controller import StrategyError
 from .pluginmanager import PluginError, build_registry, make_plugin_manager
@@ -222,19 +221,10 @@ def _cmd_bench(args) -> int:
     return 0
 
 
-_signal_seen: dict = {}
-
-
-def _on_sigterm(number, frame):
-    # SIGTERM ends a run the way Ctrl-C does: unwinding, so that no half-written file stays.
-    _signal_seen["number"] = number
-    raise KeyboardInterrupt
-
-
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    signal.signal(signal.SIGTERM, _on_sigterm)
+    interrupt.install()  # Ctrl-C and SIGTERM unwind at safe points: no half-written file stays
     try:
         if args.command == "plugins":
             return _cmd_plugins(args)
@@ -259,7 +249,7 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("uavsim: interrupted; only complete files were written, and manifest.json lists the "
               "finished runs: continue with --resume", file=sys.stderr)
-        return 128 + _signal_seen.get("number", signal.SIGINT)
+        return interrupt.exit_code()
 
 
 if __name__ == "__main__":

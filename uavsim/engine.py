@@ -23,7 +23,7 @@ from typing import Any, Callable
 import numpy as np
 import simpy
 
-from . import dynamics, fleet, metrics
+from . import dynamics, fleet, interrupt, metrics
 from . import rng as streams
 from .channel import relay_rate
 from .controller import Allocation, StrategyError, allocate
@@ -336,6 +336,7 @@ def episode(env: simpy.Environment, b: Batch, e: int):
                                     b.failed)
     b.hook.uavsim_episode_end(batch=b, episode=e, record=record)
     b.progress(b.lanes)
+    interrupt.check()
 
 
 def slot(env: simpy.Environment, b: Batch, t: int, action):

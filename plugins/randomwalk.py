@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import partial
+
 import numba
 import numpy as np
 
@@ -19,6 +21,12 @@ def walk(available, state, u, t, out):
     return out
 
 
+@numba.njit(cache=True, nogil=True)
+def walk_next(available, u, out, t, state, action, reward, next_state, mask, alive):
+    """The fast path of ``learn`` (nothing) then ``act(t + 1, next_state)``."""
+    return walk(available, next_state, u, t + 1, out)
+
+
 class RandomWalk:
     def __init__(self, spec) -> None:
         self.spec = spec
@@ -30,6 +38,8 @@ class RandomWalk:
 
     def begin_episode(self, episode, streams, steps) -> None:
         self.u = streams.uniform(steps, self.spec.uavs, out=self.u)
+        # The per-slot fast path (see uavsim.fusion), its fixed arguments bound once per episode.
+        self.learn_act = partial(walk_next, self.spec.available, self.u, self.actions)
 
     def act(self, t, state, alive):
         return walk(self.spec.available, state, self.u, t, self.actions)

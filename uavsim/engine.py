@@ -23,7 +23,7 @@ from typing import Any, Callable
 import numpy as np
 import simpy
 
-from . import dynamics, fleet, interrupt, metrics
+from . import dynamics, fleet, fusion, interrupt, metrics
 from . import rng as streams
 from .channel import relay_rate
 from .controller import Allocation, StrategyError, allocate
@@ -187,6 +187,7 @@ class Batch:
         self.slots_75 = metrics.slots_75(self.steps)
         self.reward = self.chosen.reward
         self.learn_act = self._learn_then_act
+        self.slot_end = None  # the fused slot end, set at each episode's start
         # The slot kernels with the arrays they always work on bound once (the arrays change in place).
         self.sensing_phase = partial(fleet.sensing_phase, self.maps, self.I, self.B, self.F, self.spectrum,
                                      self.tx_cost, self.slots_75)
@@ -196,6 +197,15 @@ class Batch:
     def _learn_then_act(self, t, state, action, reward, next_state, mask, alive):
         self.agent.learn(t, state, action, reward, next_state, mask)
         return self.agent.act(t + 1, next_state, alive)
+
+    def fused_slot_end(self):
+        """The slot's end as one compiled call with the batch's arrays bound, or None (see :mod:`uavsim.fusion`)."""
+        fused = fusion.fuse(self.reward, self.learn_act)
+        if fused is None:
+            return None
+        kernel, reward_args, mobility_args = fused
+        return partial(kernel, self.maps, self.I, self.B, self.F, self.spectrum, self.tx_cost, self.slots_75,
+                       self.available, self.next_state, self.move_cost, self.relay, reward_args, mobility_args)
 
     def check(self, bad: int, deaths: int) -> int:
         """Refuse a mobility strategy that leaves the region; pass the number of deaths on."""
@@ -319,6 +329,7 @@ def episode(env: simpy.Environment, b: Batch, e: int):
     b.agent.begin_episode(e, b.mobility_streams, b.steps)
     # A mobility agent may fuse learning from slot t with choosing the actions of t + 1.
     b.learn_act = getattr(b.agent, "learn_act", None) or b._learn_then_act
+    b.slot_end = None if b.trace else b.fused_slot_end()
     b.hook.uavsim_episode_start(batch=b, episode=e)
     coherence = b.scenario["radio"]["coherence_slots"] or b.steps
     b.redraw_fading()
@@ -349,6 +360,16 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
     yield b.half_slot()  # first half: PT -> relay -> PR, where the relay serves
 
     yield b.half_slot()  # second half: sensing UAVs in turn, UAV i for lambda_i / 2
+    if b.slot_end is not None and t + 1 < b.steps:
+        # The same calls as below, compiled into one (uavsim.fusion).
+        died, bad, action = b.slot_end(t, action)
+        if b.dynamic:
+            b.timeline[int(env.now) - 1] = b.rate.sum(axis=1)
+        if bad:
+            b.check(bad, 0)
+        if died:
+            depleted(env, b)
+        return action
     died = b.sensing_phase(t)
     if b.dynamic:
         b.timeline[int(env.now) - 1] = b.rate.sum(axis=1)

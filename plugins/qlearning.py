@@ -85,13 +85,17 @@ def q_update(q, available, state, action, reward, next_state, mask, alpha, gamma
 
 
 @jit
-def best_available(row, av):
-    """``(max, count)`` of ``row`` over the available actions ``av``."""
+def best_available(q, i, n, s, available):
+    """``(max, count)`` of ``Q(s, .)`` of UAV ``n`` of lane ``i`` over the actions available in ``s``.
+
+    (Scalar indexing only: an array view per call would cost reference
+    counting in the innermost loop.)
+    """
     best = -np.inf
     ties = 0
     for a in range(5):
-        if av[a]:
-            v = row[a]
+        if available[s, a]:
+            v = q[i, n, s, a]
             if v > best:
                 best = v
                 ties = 1
@@ -113,26 +117,24 @@ def learn_then_act(q, available, alpha, gamma, u, epsilon, out, t, state, action
     for i in range(lanes):
         for n in range(uavs):
             s2 = next_state[i, n]
-            av = available[s2]
-            row = q[i, n, s2]
-            best, ties = best_available(row, av)
+            best, ties = best_available(q, i, n, s2, available)
             if mask[i, n]:
                 s, a0 = state[i, n], action[i, n]
                 q[i, n, s, a0] = (1.0 - alpha) * q[i, n, s, a0] + alpha * (reward[i, n] + gamma * best)
                 if s == s2:
-                    best, ties = best_available(row, av)
+                    best, ties = best_available(q, i, n, s2, available)
             x = u[i, t + 1, n]
             explore = x < epsilon
             if explore:
                 ties = 0
                 for a in range(5):
-                    ties += av[a]
+                    ties += available[s2, a]
                 x = x / epsilon
             else:
                 x = (x - epsilon) / (1.0 - epsilon)
             k = min(int(x * ties), ties - 1)
             for a in range(5):
-                if av[a] and (explore or row[a] == best):
+                if available[s2, a] and (explore or q[i, n, s2, a] == best):
                     if k == 0:
                         out[i, n] = a
                         break

@@ -181,7 +181,7 @@ class Batch:
         self.energy, self.rate, self.prev_rate = self.F[fleet.ENERGY], self.F[fleet.RATE], self.F[fleet.PREV_RATE]
         self.alive, self.moved, self.sent = self.B[fleet.ALIVE], self.B[fleet.MOVED], self.B[fleet.SENT]
         self.is_relay = self.B[fleet.IS_RELAY]
-        self.state, self.before = self.I[fleet.STATE], self.I[fleet.BEFORE]
+        self.state, self.before, self.action = self.I[fleet.STATE], self.I[fleet.BEFORE], self.I[fleet.ACTION]
         self.learns = self.B[fleet.LEARNS]
         self.spectrum = np.zeros(self.lanes, dtype=bool)
         self.slots_75 = metrics.slots_75(self.steps)
@@ -336,6 +336,7 @@ def episode(env: simpy.Environment, b: Batch, e: int):
     # r(t-1) of the first slot is the rate at the episode's start cell (SPEC 5).
     b.prev_rate[:] = start_rates(b.maps, b.state)
     action = b.agent.act(0, b.state, b.alive)
+    b.action[:] = action
     if b.check(*fleet.start_slot(b.I, b.B, b.F, action, b.available, b.next_state, b.move_cost,
                                  b.relay, b.tx_cost, b.spectrum)):
         depleted(env, b)
@@ -362,7 +363,8 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
     yield b.half_slot()  # second half: sensing UAVs in turn, UAV i for lambda_i / 2
     if b.slot_end is not None and t + 1 < b.steps:
         # The same calls as below, compiled into one (uavsim.fusion).
-        died, bad, action = b.slot_end(t, action)
+        died, bad = b.slot_end(t)
+        action = b.action
         if b.dynamic:
             b.timeline[int(env.now) - 1] = b.rate.sum(axis=1)
         if bad:

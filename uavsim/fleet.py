@@ -54,13 +54,14 @@ class SlotView:
 # Rows of the float stack F, the bool stack B and the int stack I:
 ENERGY, RATE, PREV_RATE, THROUGHPUT, REWARD, ENERGY_75 = range(6)
 ALIVE, WAS_ALIVE, MOVED, DIED, SENT, LEARNS, IS_RELAY = range(7)
-STATE, BEFORE, MOVES, TRANSMISSIONS, FLIGHT = range(5)  # FLIGHT: slots left flying to a new region
+# ACTION: the actions the slot starts with; FLIGHT: slots left flying to a new region.
+STATE, BEFORE, ACTION, MOVES, TRANSMISSIONS, FLIGHT = range(6)
 
 
 def stacks(lanes: int, uavs: int):
     """Zeroed ``(F, B, I)`` stacks for a batch."""
     return (np.zeros((6, lanes, uavs)), np.zeros((7, lanes, uavs), dtype=np.bool_),
-            np.zeros((5, lanes, uavs), dtype=np.int64))
+            np.zeros((6, lanes, uavs), dtype=np.int64))
 
 
 @jit

@@ -47,19 +47,22 @@ ENABLED = True
 
 
 def _slot_end(maps, I, B, F, spectrum, tx_cost, slots_75, available, next_state, move_cost, relay,
-              reward_args, mobility_args, t, action):
+              reward_args, mobility_args, t):
     """Sensing half, reward, learn-then-act and the next slot's start for every lane (SPEC 6).
 
     ``reward_kernel`` and ``mobility_kernel`` are globals of each fused copy
-    of this function (see :func:`slot_end`). Returns ``(deaths, bad, action)``.
+    of this function (see :func:`slot_end`). The slot's actions are read
+    from, and the next slot's written to, ``I[ACTION]`` (returning an array
+    would cost a Python call per slot). Returns ``(deaths, bad)``.
     """
     died = fleet.sensing_phase(maps, I, B, F, spectrum, tx_cost, slots_75, t)
     reward = reward_kernel(*(reward_args + (F[fleet.RATE], F[fleet.PREV_RATE], B[fleet.MOVED])))  # noqa: F821
-    action = mobility_kernel(*(mobility_args + (t, I[fleet.BEFORE], action, reward, I[fleet.STATE],  # noqa: F821
-                                                B[fleet.LEARNS], B[fleet.ALIVE])))
+    action = mobility_kernel(*(mobility_args + (t, I[fleet.BEFORE], I[fleet.ACTION], reward,  # noqa: F821
+                                                I[fleet.STATE], B[fleet.LEARNS], B[fleet.ALIVE])))
+    I[fleet.ACTION] = action
     bad, died_moving = fleet.end_slot(I, B, F, available, next_state, move_cost, relay, tx_cost, spectrum, reward,
                                       action)
-    return died + died_moving, bad, action
+    return died + died_moving, bad
 
 
 def compiled(fn):
@@ -101,8 +104,9 @@ def fuse(reward, learn_act):
     """``(kernel, reward_args, mobility_args)`` for the slot's end, or None unless both strategies are compiled.
 
     ``kernel(maps, I, B, F, spectrum, tx_cost, slots_75, available, next_state,
-    move_cost, relay, reward_args, mobility_args, t, action)`` returns
-    ``(deaths, bad, action)``, as the unfused calls would.
+    move_cost, relay, reward_args, mobility_args, t)`` returns ``(deaths,
+    bad)`` and leaves the next actions in ``I[ACTION]``, as the unfused calls
+    would.
     """
     if not ENABLED:
         return None

@@ -188,6 +188,7 @@ class Batch:
         self.reward = self.chosen.reward
         self.learn_act = self._learn_then_act
         self.slot_end = None  # the fused slot end, set at each episode's start
+        self._maps_memo: dict = {}
         # The slot kernels with the arrays they always work on bound once (the arrays change in place).
         self.sensing_phase = partial(fleet.sensing_phase, self.maps, self.I, self.B, self.F, self.spectrum,
                                      self.tx_cost, self.slots_75)
@@ -251,10 +252,7 @@ class Batch:
         self.start_state[lane] = state_of(local, w.regions.shape)
         self.start_energy[lane] = a.energy_after
         self.start_alive[lane] = a.alive & ~self.failed[lane]
-        self.maps[lane] = lane_maps(w.regions, w.radio, self.nodes[lane], self.priority[lane], a.region, a.relay,
-                                    (1.0, 1.0))
-        self.relay_snr[:, lane] = relay_snrs(w.regions, int(a.region[a.relay]), w.radio, self.nodes[lane]["pt"],
-                                             self.nodes[lane]["pr"]) if a.relay >= 0 else 0.0
+        self.maps[lane], self.relay_snr[:, lane] = self.rate_maps(lane, a)
         # The UAVs are now where the allocation put them, with what the flight left them.
         self.state[lane] = self.start_state[lane]
         self.energy[lane] = self.start_energy[lane]
@@ -270,6 +268,24 @@ class Batch:
             self.sink.add_allocation(self.label, (time, self.runs[lane], int(u), role, int(a.region[u]),
                                                   float(a.energy_after[u]), int(a.hops[u])))
         return a
+
+    def rate_maps(self, lane: int, a: Allocation) -> tuple[np.ndarray, np.ndarray]:
+        """The lane's rate maps and its relay's unfaded SNRs under allocation ``a``.
+
+        Lanes share the world, so lanes with the same allocation, nodes and
+        priorities (every run of a deterministic mode) share one computation.
+        """
+        w, nodes = self.world, self.nodes[lane]
+        key = (a.region.tobytes(), int(a.relay), self.priority[lane].tobytes(),
+               *(nodes[k].tobytes() for k in sorted(nodes)))
+        if key not in self._maps_memo:
+            if len(self._maps_memo) >= 64:  # dynamic scenarios: nodes and priorities keep changing
+                self._maps_memo.clear()
+            maps = lane_maps(w.regions, w.radio, nodes, self.priority[lane], a.region, a.relay, (1.0, 1.0))
+            snrs = relay_snrs(w.regions, int(a.region[a.relay]), w.radio, nodes["pt"], nodes["pr"]) \
+                if a.relay >= 0 else 0.0
+            self._maps_memo[key] = (maps, snrs)
+        return self._maps_memo[key]
 
     def allocate(self) -> list[Allocation]:
         """The emergency centre's first allocation, for every lane, at time 0."""

@@ -9,7 +9,9 @@ plugin registered here.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib
+import importlib.metadata
 from typing import Iterable
 
 import pluggy
@@ -29,12 +31,20 @@ def make_plugin_manager(extra: Iterable[str] = (), entry_points: bool = True) ->
     pm.register(metrics, name="uavsim.metrics")
     if entry_points:
         try:
-            pm.load_setuptools_entrypoints(hookspec.PROJECT)
+            for ep in _entry_points():
+                if pm.get_plugin(ep.name) is None and not pm.is_blocked(ep.name):
+                    pm.register(ep.load(), name=ep.name)
         except Exception as exc:  # a broken third-party package must not look like our bug
             raise PluginError(f"loading entry-point plugins of group 'uavsim' failed: {exc}") from exc
     for name in extra:
         load_module_plugin(pm, name)
     return pm
+
+
+@functools.lru_cache(maxsize=1)
+def _entry_points() -> tuple:
+    """The installed ``uavsim`` entry points, looked up once per process (the scan reads every package's metadata)."""
+    return tuple(importlib.metadata.entry_points(group=hookspec.PROJECT))
 
 
 def load_module_plugin(pm: pluggy.PluginManager, name: str) -> None:

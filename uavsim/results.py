@@ -23,13 +23,11 @@ def _cell(v) -> str:
     return str(v)
 
 
-def role(r: EpisodeRecord, lane: int, u: int) -> str:
-    """``relay`` or ``sensing``; in dynamic scenarios also ``idle`` (no task) or ``failed``."""
-    if r.is_relay[lane, u]:
-        return "relay"
-    if r.region[lane, u] >= 0:
-        return "sensing"
-    return "failed" if r.failed is not None and r.failed[lane, u] else "idle"
+def roles_of(r: EpisodeRecord) -> np.ndarray:
+    """Each UAV's role, ``(lanes, uavs)``: ``relay`` or ``sensing``; in dynamic scenarios also ``idle`` (no task)
+    or ``failed``."""
+    failed = r.failed if r.failed is not None else np.zeros(r.is_relay.shape, dtype=bool)
+    return np.where(r.is_relay, "relay", np.where(r.region >= 0, "sensing", np.where(failed, "failed", "idle")))
 
 
 def _time(t):
@@ -84,23 +82,25 @@ class Results:
     def add(self, label: str, r: EpisodeRecord) -> None:
         li = self.index(label)
         lanes, uavs = r.is_relay.shape
-        for lane in range(lanes):
-            run = int(r.runs[lane])
-            for u in range(uavs):
-                self.rows[(li, run, r.episode, u)] = (
-                    label, run, r.episode, u,
-                    role(r, lane, u),
-                    int(r.region[lane, u]), float(r.throughput[lane, u]), float(r.reward[lane, u]),
-                    int(r.moves[lane, u]), int(r.transmissions[lane, u]), float(r.energy_start[lane, u]),
-                    float(r.energy_75[lane, u]), float(r.energy_end[lane, u]),
-                    float(r.consumption_rate[lane, u]), int(r.lifetime[lane, u]),
-                )
+        # Whole columns to Python lists at once: a conversion per value would cost more than the episode.
+        run = np.repeat(np.asarray(r.runs, dtype=np.int64), uavs).tolist()
+        uav = np.tile(np.arange(uavs), lanes).tolist()
+        ints = [np.asarray(c, dtype=np.int64).ravel().tolist() for c in (r.region, r.moves, r.transmissions,
+                                                                        r.lifetime)]
+        floats = [np.asarray(c, dtype=np.float64).ravel().tolist()
+                  for c in (r.throughput, r.reward, r.energy_start, r.energy_75, r.energy_end, r.consumption_rate)]
+        roles = roles_of(r).ravel().tolist()
+        e = r.episode
+        self.rows.update(
+            ((li, ru, e, u), (label, ru, e, u, ro, rg, th, rw, mv, tx, e0, e75, e1, cr, lt))
+            for ru, u, ro, rg, th, rw, mv, tx, e0, e75, e1, cr, lt
+            in zip(run, uav, roles, ints[0], floats[0], floats[1], ints[1], ints[2], *floats[2:], ints[3])
+        )
 
     def add_rows(self, label: str, rows, allocations=(), events=(), timeline=()) -> None:
         """Rows computed elsewhere (a worker process) for mode ``label``."""
         li = self.labels.index(label)
-        for row in rows:
-            self.rows[(li, row[1], row[2], row[3])] = tuple(row)
+        self.rows.update(((li, row[1], row[2], row[3]), tuple(row)) for row in rows)
         for row in allocations:
             self.add_allocation(label, tuple(row[1:]))
         for row in events:

@@ -190,7 +190,8 @@ def test_bench_quick_json_reports_every_column():
     r = run_cli("bench", "--quick", "--json", "--no-scaling")
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
-    assert {"total_s", "compile_s", "columns", "peak_rss_mb"} <= set(d)
+    assert {"total_s", "compile_s", "columns", "peak_rss_mb", "host_reference_s"} <= set(d)
+    assert 0 < d["host_reference_s"] < 10
     assert [(c["grid"], c["regions"], c["steps"]) for c in d["columns"]] == [
         (9, 9, 75), (16, 16, 125), (27, 9, 600), (32, 64, 125), (32, 16, 500), (64, 256, 125), (64, 64, 500),
         (64, 16, 2000), (81, 81, 600), (81, 9, 6000)]

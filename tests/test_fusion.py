@@ -61,3 +61,27 @@ def test_the_fused_kernel_is_named_after_its_strategies_sources(tmp_path):
     assert a is fusion.slot_end(rate_change_kernel, rate_change_kernel)  # built once per process
     assert a.py_func.__name__.startswith("slot_end_")
     assert a.py_func.__name__ == f"slot_end_{fusion._source_hash(rate_change_kernel, rate_change_kernel)}"
+
+
+def test_a_third_party_compiled_reward_is_fused_and_changes_nothing(monkeypatch, unfused):
+    import rate_difference
+
+    built = []
+    real = fusion.slot_end
+    monkeypatch.setattr(fusion, "slot_end", lambda r, m: built.append((r, m)) or real(r, m))
+    s = {"runs": 3, "episodes": 2, "steps": 30, "world": {"grid": 12, "regions": 9},
+         "strategies": {"reward": "rate-difference"}, "plugin": {"rate-difference": {"scale": 2.0}}}
+    fused = uavsim.simulate(s, plugins=["rate_difference"])
+    assert {r for r, _ in built} == {rate_difference.rate_difference_kernel}
+    plain = unfused(uavsim.simulate, s, plugins=["rate_difference"])
+    assert fused.rows == plain.rows
+    assert fused.rows != uavsim.simulate({**s, "strategies": {}}).rows  # the reward was really used
+
+
+def test_a_plain_python_reward_runs_unfused_with_the_same_results(monkeypatch):
+    s = {"runs": 2, "episodes": 2, "steps": 30, "world": {"grid": 12, "regions": 9},
+         "strategies": {"reward": "rate-difference"}}
+    fused = uavsim.simulate(s, plugins=["rate_difference"])
+    monkeypatch.setattr(fusion, "slot_end", lambda r, m: pytest.fail("a lambda reward must not be fused"))
+    s["strategies"]["reward"] = "rate-difference-numpy"
+    assert fused.rows == uavsim.simulate(s, plugins=["rate_difference"]).rows

@@ -34,6 +34,22 @@ def _timed(scenario: dict, jobs: int = 1) -> float:
     return time.perf_counter() - t0
 
 
+def host_reference() -> float:
+    """Seconds for a fixed pure-Python loop (best of 3): how fast the host is at the moment of the run.
+
+    This machine's speed varies with the load on its host; the reference puts
+    a run's timings in context (it is about 0.03 s on a quiet host).
+    """
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        total = 0
+        for k in range(1_000_000):
+            total += k
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def compile_kernels() -> float:
     """Compile (or load from numba's disk cache) every slot kernel; return the seconds it took."""
     t0 = time.perf_counter()
@@ -121,10 +137,12 @@ def scaling() -> dict:
 
 def bench(quick: bool = False, progress=None, with_scaling: bool = True, jobs: int = 1) -> dict:
     compile_s = compile_kernels()  # before any fork: workers inherit the loaded kernels
+    reference = host_reference()
     t0 = time.perf_counter()
     columns = run_table(quick, progress, jobs)
     total = time.perf_counter() - t0
-    result = {"quick": quick, "jobs": jobs, "compile_s": compile_s, "total_s": total, "columns": columns}
+    result = {"quick": quick, "jobs": jobs, "compile_s": compile_s, "total_s": total, "columns": columns,
+              "host_reference_s": (reference + host_reference()) / 2}
     result["paper_total_s"] = sum(c["paper_s_per_episode"] for c in columns) * 20 * 40
     result["peak_rss_mb"] = peak_rss_mb()
     if with_scaling:
@@ -145,6 +163,8 @@ def format_table(result: dict) -> str:
     lines.append(f"total: {result['total_s']:.2f} s {where} for {c0['runs']} runs x {c0['episodes']} episodes per column "
                  f"(paper: {result['paper_total_s'] / 3600:.2f} h for 20 x 40); compile/load: "
                  f"{result['compile_s']:.2f} s; peak RSS {result['peak_rss_mb']:.0f} MB")
+    lines.append(f"host reference: {result['host_reference_s']:.3f} s for a pure-Python loop of 1M additions "
+                 "(before and after the Table; the host's speed varies)")
     if "scaling" in result:
         s = result["scaling"]
         lines.append(f"scaling (81x81, 81 regions): 10x steps {s['steps_x10']:.2f}x time, 10x runs "

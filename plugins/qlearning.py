@@ -86,22 +86,25 @@ def q_update(q, available, state, action, reward, next_state, mask, alpha, gamma
 
 @jit
 def best_available(q, i, n, s, available):
-    """``(max, count)`` of ``Q(s, .)`` of UAV ``n`` of lane ``i`` over the actions available in ``s``.
+    """``(max, count, first)`` of ``Q(s, .)`` of UAV ``n`` of lane ``i`` over the actions available in ``s``:
+    the maximum, how many actions reach it, and the first that does.
 
     (Scalar indexing only: an array view per call would cost reference
     counting in the innermost loop.)
     """
     best = -np.inf
     ties = 0
+    first = -1
     for a in range(5):
         if available[s, a]:
             v = q[i, n, s, a]
             if v > best:
                 best = v
                 ties = 1
+                first = a
             elif v == best:
                 ties += 1
-    return best, ties
+    return best, ties, first
 
 
 @jit
@@ -110,21 +113,25 @@ def learn_then_act(q, available, alpha, gamma, u, epsilon, out, t, state, action
 
     Both read the row of ``Q(s', .)``: its maximum (and how many actions reach
     it) is found once per UAV, and again only when the update changed that row
-    (the UAV stayed, ``s == s'``). The results equal the two functions called
-    one after the other.
+    (the UAV stayed, ``s == s'``). A greedy step with a single best action
+    takes it without a second pass. The results equal the two functions
+    called one after the other.
     """
     lanes, uavs = state.shape
     for i in range(lanes):
         for n in range(uavs):
             s2 = next_state[i, n]
-            best, ties = best_available(q, i, n, s2, available)
+            best, ties, first = best_available(q, i, n, s2, available)
             if mask[i, n]:
                 s, a0 = state[i, n], action[i, n]
                 q[i, n, s, a0] = (1.0 - alpha) * q[i, n, s, a0] + alpha * (reward[i, n] + gamma * best)
                 if s == s2:
-                    best, ties = best_available(q, i, n, s2, available)
+                    best, ties, first = best_available(q, i, n, s2, available)
             x = u[i, t + 1, n]
             explore = x < epsilon
+            if not explore and ties == 1:
+                out[i, n] = first
+                continue
             if explore:
                 ties = 0
                 for a in range(5):

@@ -29,6 +29,9 @@ A strategy is offered by a plugin's ``uavsim_strategies`` hook as a
 Allocation strategies see one lane (one run) at a time; they run once per
 (re-)allocation, never in the slot loop. ``mobility`` and ``reward`` see whole
 batches and run every slot: they must be vectorised over lanes and UAVs.
+When the reward and the agent's ``learn_act`` are both ``functools.partial``
+objects of module-level ``numba.njit`` functions, the engine compiles them
+into one call per slot with its own kernels (:mod:`uavsim.fusion`).
 """
 
 from __future__ import annotations

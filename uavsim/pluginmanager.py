@@ -62,26 +62,23 @@ def load_module_plugin(pm: pluggy.PluginManager, name: str) -> None:
     pm.register(module, name=name)
 
 
+def _offered(hook, kind: type, add) -> None:
+    """Hand each ``kind`` object that ``hook``'s implementations return to ``add``, with its plugin's name."""
+    for impl in hook.get_hookimpls():
+        for item in impl.function() or []:
+            if not isinstance(item, kind):
+                raise PluginError(f"plugin {impl.plugin_name!r}: {hook.name} must return {kind.__name__} objects")
+            try:
+                add(dataclasses.replace(item, plugin=impl.plugin_name))
+            except ValueError as exc:
+                raise PluginError(str(exc)) from None
+
+
 def build_registry(pm: pluggy.PluginManager) -> StrategyRegistry:
     """Ask every plugin for its strategies and modes, remembering who offered what."""
     registry = StrategyRegistry()
-    for impl in pm.hook.uavsim_strategies.get_hookimpls():
-        offered = impl.function() or []
-        for strategy in offered:
-            if not isinstance(strategy, Strategy):
-                raise PluginError(f"plugin {impl.plugin_name!r}: uavsim_strategies must return Strategy objects")
-            try:
-                registry.add(dataclasses.replace(strategy, plugin=impl.plugin_name))
-            except ValueError as exc:
-                raise PluginError(str(exc)) from None
-    for impl in pm.hook.uavsim_disaster_models.get_hookimpls():
-        for model in impl.function() or []:
-            if not isinstance(model, DisasterModel):
-                raise PluginError(f"plugin {impl.plugin_name!r}: uavsim_disaster_models must return DisasterModel objects")
-            try:
-                registry.add_disaster(dataclasses.replace(model, plugin=impl.plugin_name))
-            except ValueError as exc:
-                raise PluginError(str(exc)) from None
+    _offered(pm.hook.uavsim_strategies, Strategy, registry.add)
+    _offered(pm.hook.uavsim_disaster_models, DisasterModel, registry.add_disaster)
     for impl in pm.hook.uavsim_modes.get_hookimpls():
         try:
             registry.add_modes(impl.function() or {}, impl.plugin_name)

@@ -56,6 +56,10 @@ class Wildfire:
     def burning(self) -> np.ndarray:
         return self.age > 0
 
+    def hazard(self) -> np.ndarray:
+        """The fire on the grid ``(L1, L2)``: 1 burning, -1 burnt out, 0 untouched (for ``uavsim animate``)."""
+        return np.sign(self.age)
+
     def priority(self) -> np.ndarray:
         r1, r2 = self.regions.shape
         mx, my = self.regions.split

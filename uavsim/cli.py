@@ -57,6 +57,10 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run one scenario and write episodes.csv and manifest.json")
     _common(run)
     run.add_argument("--mode", type=int, help="strategy preset 0..4 (SPEC 7)")
+    run.add_argument("--positions", action="store_true",
+                     help="also write positions.npz: every UAV's cell and role every K slots, for `uavsim animate`")
+    run.add_argument("--every", type=int, default=None, metavar="K",
+                     help="with --positions: record every K slots (default 10)")
     cmp_ = sub.add_parser("compare", help="run several modes on the same topology and seed, with figures")
     _common(cmp_)
     cmp_.add_argument("--modes", default="0,1,2,3,4", help="comma-separated modes (default: 0,1,2,3,4)")
@@ -73,6 +77,10 @@ def build_parser() -> argparse.ArgumentParser:
         val.add_argument(opt, type=int, help="as for run")
     val.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as for run (repeatable)")
     val.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE", help="as for run")
+    ani = sub.add_parser("animate", help="one run of an output folder as a GIF or MP4 (needs run --positions)")
+    from .animate import add_arguments as animate_arguments
+
+    animate_arguments(ani)
     rep = sub.add_parser("reproduce", help="the paper's Table and figures, and report.md comparing them with the paper")
     from .reproduce import add_arguments as reproduce_arguments
 
@@ -126,6 +134,9 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     from .checkpoint import Checkpoint
 
     identity = {"command": command, "modes": modes, "scenario": s}
+    every = _positions_every(args)
+    if every is not None:
+        identity["positions"] = every  # only then: without --positions the manifest is as before
     checkpoint = Checkpoint(out, identity, {"uavsim_version": __version__, "command": command,
                                             "source": sess.source, "seed": s["seed"], "scenario": s},
                             resume=args.resume)
@@ -135,6 +146,10 @@ def _cmd_simulate(args, is_compare: bool) -> int:
 
         trace = SlotTrace(out / "trace.csv")
         sess.pm.register(trace, name="uavsim.trace")
+    if every is not None:
+        from .positions import PositionRecord
+
+        sess.pm.register(PositionRecord(out, every), name="uavsim.positions")
     done = sum(len(r) for r in checkpoint.done_runs().values())
     bar, tick = _progress(s["runs"] * s["episodes"] * len(modes), args.quiet)
     bar.update(done * s["episodes"])
@@ -159,6 +174,10 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     res.save_table(out / "events.csv", "events")
     res.save_table(out / "allocations.csv", "allocations")
     outputs += ["events.csv", "allocations.csv"]
+    if every is not None:
+        from .positions import merge
+
+        outputs.append(merge(out, res.labels[0], range(s["runs"]), every, s))
     from .figures import compare_figures, timeline_figure
 
     if is_compare:
@@ -170,6 +189,18 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     if not args.quiet:
         print(f"wrote {', '.join(outputs)} and manifest.json to {out} ({res.wall_s:.1f} s)")
     return 0
+
+
+def _positions_every(args) -> int | None:
+    """``K`` of ``run --positions --every K``, or None without ``--positions``."""
+    positions, every = getattr(args, "positions", False), getattr(args, "every", None)
+    if every is not None and not positions:
+        raise ScenarioError("<command line>", "--every", "needs --positions")
+    if not positions:
+        return None
+    if every is not None and every < 1:
+        raise ScenarioError("<command line>", "--every", f"must be >= 1, got {every}")
+    return every or 10
 
 
 def _cmd_validate(args) -> int:
@@ -232,6 +263,10 @@ def main(argv=None) -> int:
             return _cmd_bench(args)
         if args.command == "validate":
             return _cmd_validate(args)
+        if args.command == "animate":
+            from .animate import main as animate_main
+
+            return animate_main(args)
         if args.command == "reproduce":
             from .reproduce import main as reproduce_main
 

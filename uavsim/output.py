@@ -75,3 +75,14 @@ def atomic_savefig(fig, path: str | Path, **kwargs) -> None:
     path = Path(path)
     with _replacing(path, path.suffix) as tmp:
         fig.savefig(tmp, format=path.suffix.lstrip("."), **kwargs)
+
+
+def atomic_savez(path: str | Path, arrays: dict) -> None:
+    """Save numpy arrays as a compressed ``.npz`` atomically (no pickled objects)."""
+    import numpy as np
+
+    with _replacing(path, ".npz") as tmp:
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **arrays)
+            f.flush()
+            os.fsync(f.fileno())

@@ -70,6 +70,9 @@ class DisasterModel:
     the current priority of every region ``(M,)``, and ``step()``, which
     advances the hazard by one step (``disaster.every`` slots) drawing from
     ``rng`` (the run's disaster stream) and returns the new priorities.
+    It may also offer ``hazard()``, the hazard on the grid ``(L1, L2)``: 1 where
+    it is active, -1 where it has passed, 0 elsewhere; ``run --positions``
+    records it for ``uavsim animate``.
     """
 
     name: str

@@ -1,0 +1,319 @@
+"""``uavsim animate``: one run of an output folder as a GIF or MP4, from its ``positions.npz``.
+
+Each frame shows the grid with the regions shaded by priority and the hazard
+on top (a wildfire's burning and burnt-out cells), PT, PR and the EC, every
+UAV at its cell with its role (the relay linked to PT and PR), re-allocation
+flights as they happen, a clock in slots and episodes, and the sum throughput
+so far in a small inset.
+
+Speed: the static parts (axes, ticks, borders, legend, colour bar) are drawn
+once; each frame restores that background and draws only the artists that
+change (blitting on the Agg canvas). The writers take the canvas as it is
+instead of redrawing the whole figure, which is what made frames slow.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from . import interrupt, style
+from .outfolder import CMDLINE, episode_range, read_manifest
+from .positions import FILE, FLIGHT_COLUMNS, ROLES
+from .scenario import ScenarioError
+
+SIZE, DPI, FPS = (5.6, 4.4), 100, 10  # 560 x 440 pixels: even sides, as H.264 wants
+
+
+def add_arguments(p) -> None:
+    p.add_argument("folder", metavar="OUT", help="output folder of `uavsim run --positions`")
+    p.add_argument("--run", type=int, default=0, help="the run to show (default 0)")
+    p.add_argument("--episodes", metavar="A:B", help="episodes A to B-1, counted from 0 (default: all)")
+    p.add_argument("--every", type=int, default=1, metavar="K", help="show every K-th recorded frame (default 1)")
+    p.add_argument("--out", metavar="FILE", help="FILE.gif or FILE.mp4 (default: OUT/animation-run-R.gif)")
+    p.add_argument("--fps", type=int, default=FPS, help=f"frames per second (default {FPS})")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+class Record:
+    """The positions of one run, as recorded by ``run --positions``."""
+
+    def __init__(self, folder: Path, run: int) -> None:
+        path = folder / FILE
+        if not path.is_file():
+            raise ScenarioError(str(folder), FILE, "missing: make it with `uavsim run ... --positions`")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                self.meta = json.loads(str(z["meta"]))
+                runs = self.meta["runs"]
+                if run not in runs:
+                    raise ScenarioError(CMDLINE, "--run", f"run {run} is not in {path} (runs {_span(runs)})")
+                arrays = {k[len(f"run{run}_"):]: z[k] for k in z.files if k.startswith(f"run{run}_")}
+        except ScenarioError:
+            raise
+        except (OSError, ValueError, KeyError) as exc:
+            raise ScenarioError(str(path), "", f"unreadable positions record ({exc})") from None
+        self.run = run
+        for key, value in arrays.items():
+            setattr(self, key, value)
+        self.hazard = arrays.get("hazard")
+        self.flights = arrays["flights"].reshape(-1, len(FLIGHT_COLUMNS))
+
+
+def _span(runs) -> str:
+    return f"{min(runs)}-{max(runs)}" if list(runs) == list(range(min(runs), max(runs) + 1)) else \
+        ", ".join(map(str, runs))
+
+
+def _writer(path: Path, fps: int):
+    """A writer that takes the frame already drawn on the canvas: PillowWriter for GIF, FFMpegWriter for MP4."""
+    from matplotlib.animation import FFMpegWriter, PillowWriter
+    from PIL import Image
+
+    def canvas_image(fig):
+        return Image.frombuffer("RGBA", fig.canvas.get_width_height(), bytes(fig.canvas.buffer_rgba()),
+                                "raw", "RGBA", 0, 1)
+
+    class CanvasGIF(PillowWriter):
+        def grab_frame(self, **savefig_kwargs):
+            # A paletted frame is a quarter of an RGBA one; GIF needs the palette anyway.
+            self._frames.append(canvas_image(self.fig).convert("RGB").quantize(
+                256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE))
+
+    class CanvasMP4(FFMpegWriter):
+        def grab_frame(self, **savefig_kwargs):
+            self._proc.stdin.write(bytes(self.fig.canvas.buffer_rgba()))
+
+    if path.suffix.lower() == ".gif":
+        return CanvasGIF(fps=fps)
+    writer = CanvasMP4(fps=fps, codec="h264")
+    writer.frame_format = "rgba"
+    return writer
+
+
+def check_out(path: Path) -> None:
+    from matplotlib.animation import FFMpegWriter
+
+    suffix = path.suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise ScenarioError(CMDLINE, "--out", f"unknown format {path.suffix or '(none)'!r}: give FILE.gif or FILE.mp4")
+    if suffix == ".mp4" and not FFMpegWriter.isAvailable():
+        raise ScenarioError(CMDLINE, "--out", "MP4 needs ffmpeg, which is not installed here: install it, "
+                            "or write FILE.gif")
+    if not path.parent.is_dir():
+        raise ScenarioError(CMDLINE, "--out", f"no folder {str(path.parent)!r}")
+
+
+class Scene:
+    """The figure of a run: static background once, then the artists that change, frame by frame."""
+
+    def __init__(self, rec: Record, frames: np.ndarray, manifest: dict) -> None:
+        from matplotlib.collections import LineCollection
+        from matplotlib.colors import Normalize, to_rgba
+        from matplotlib.lines import Line2D
+
+        pyplot = style.plt()
+        self.rec, self.frames = rec, frames
+        m = rec.meta
+        (l1, l2), (mx, my) = m["grid"], m["regions"]
+        r1, r2 = l1 // mx, l2 // my
+        self.steps, self.episodes = m["steps"], m["episodes"]
+        with pyplot.rc_context(style.rc()):
+            fig = self.fig = pyplot.figure(figsize=SIZE, dpi=DPI)
+            ax = self.ax = fig.add_axes([0.07, 0.09, 0.60, 0.78])
+            ins = self.ins = fig.add_axes([0.74, 0.12, 0.23, 0.24])
+            cax = fig.add_axes([0.74, 0.47, 0.23, 0.025])
+        # Regions and cells: the UAV at cell (x, y) stands at the point (x, y), as in the channel model.
+        cell_region = (np.arange(l1)[:, None] // r1) * my + np.arange(l2)[None, :] // r2
+        self.cell_region = cell_region.T  # rows are y for imshow
+        self.hazard = None if rec.hazard is None else rec.hazard[:, :, :].transpose(0, 2, 1)
+        self.cmap = pyplot.get_cmap("Blues")
+        top = float(rec.priority[frames].max()) or 1.0
+        self.norm = Normalize(0.0, top)
+        fire, burnt = (np.array(to_rgba(c)) for c in (style.FIRE_COLOUR, style.BURNT_COLOUR))
+        self.fire, self.burnt = fire, burnt
+        anim = dict(animated=True)
+        self.image = ax.imshow(np.zeros((l2, l1, 4)), origin="lower", extent=(-0.5, l1 - 0.5, -0.5, l2 - 0.5),
+                               interpolation="nearest", zorder=0, **anim)
+        # Borders and region names go over the image, so they are redrawn with it.
+        grid_lines = [ax.axvline(i * r1 - 0.5, color="0.35", linewidth=0.6, linestyle="--", **anim)
+                      for i in range(mx + 1)]
+        grid_lines += [ax.axhline(j * r2 - 0.5, color="0.35", linewidth=0.6, linestyle="--", **anim)
+                       for j in range(my + 1)]
+        grid_lines += [ax.text(k // my * r1 + 0.1, (k % my + 1) * r2 - 1.3, f"R{k}", fontsize=6, color="0.3",
+                               style="italic", **anim) for k in range(mx * my)]
+        nodes = rec.nodes[frames]
+        xs = np.concatenate([[-0.5, l1 - 0.5], nodes[:, :, 0].ravel()])
+        ys = np.concatenate([[-0.5, l2 - 0.5], nodes[:, :, 1].ravel()])
+        ax.set_xlim(xs.min() - 1.0, xs.max() + 1.0)
+        ax.set_ylim(ys.min() - 1.0, ys.max() + 1.0)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (cells)")
+        ax.set_ylabel("y (cells)")
+        label = f"mode {m['mode']}"
+        fig.text(0.07, 0.955, f"{m['name']}: {label}, run {rec.run}", fontsize=8, fontweight="bold")
+        self.clock = fig.text(0.07, 0.905, "", fontsize=8, **anim)
+        # Nodes, the relay link, flights, UAVs: one artist per kind, data set per frame.
+        self.link, = ax.plot([], [], color=style.PRIMARY_COLOUR, linewidth=0.8, linestyle=":", zorder=2, **anim)
+        self.paths = LineCollection([], colors="k", linewidths=0.9, linestyles="--", zorder=3, **anim)
+        ax.add_collection(self.paths)
+        node = dict(markersize=8, markeredgecolor="white", markeredgewidth=0.8, linestyle="none", zorder=5, **anim)
+        self.pt, = ax.plot([], [], marker="^", color=style.PRIMARY_COLOUR, **node)
+        self.pr, = ax.plot([], [], marker="v", color=style.PRIMARY_COLOUR, **node)
+        self.ec, = ax.plot([], [], marker="s", color=style.EC_COLOUR, clip_on=False, **node)
+        uav = dict(linestyle="none", zorder=6, markeredgecolor="k", markeredgewidth=0.7, **anim)
+        self.marks = {
+            "sensing": ax.plot([], [], marker="o", markersize=7, color=style.UAV_COLOUR, **uav)[0],
+            "relay": ax.plot([], [], marker="*", markersize=12, color=style.YELLOW, **uav)[0],
+            "idle": ax.plot([], [], marker="o", markersize=7, markerfacecolor="white", **uav)[0],
+            "down": ax.plot([], [], marker="X", markersize=7, color="0.55", **uav)[0],
+        }
+        self.labels = [ax.text(0, 0, str(u), fontsize=6, fontweight="bold", zorder=7, **anim)
+                       for u in range(rec.cells.shape[1])]
+        # The inset: sum throughput per slot (mean over the recording window) so far.
+        t = rec.time[frames]
+        ins.set_xlim(t[0] - 1, t[-1] + 1)
+        hi = float(rec.sum_rate[frames].max())
+        ins.set_ylim(0, hi * 1.08 if hi > 0 else 1.0)
+        ins.set_title("sum throughput per slot", fontsize=6, pad=2)
+        ins.set_xlabel("mission slot", fontsize=6, labelpad=1)
+        ins.tick_params(labelsize=5.5, pad=1)
+        ins.grid(True, alpha=0.3)
+        self.curve, = ins.plot([], [], color=style.mode_colour(m["mode"]), linewidth=1.0, **anim)
+        sm = pyplot.cm.ScalarMappable(norm=self.norm, cmap=self.cmap)
+        bar = fig.colorbar(sm, cax=cax, orientation="horizontal")
+        bar.set_label("region priority" + (" (base + share on fire)" if m["disaster"] == "wildfire" else ""),
+                      fontsize=6)
+        bar.ax.tick_params(labelsize=5.5)
+        proxies = [
+            Line2D([], [], marker="o", color=style.UAV_COLOUR, markeredgecolor="k", linestyle="none", label="sensing UAV"),
+            Line2D([], [], marker="*", color=style.YELLOW, markeredgecolor="k", markersize=10, linestyle="none",
+                   label="relay UAV"),
+            Line2D([], [], marker="o", markerfacecolor="white", markeredgecolor="k", linestyle="none",
+                   label="idle UAV"),
+            Line2D([], [], marker="X", color="0.55", markeredgecolor="k", linestyle="none", label="failed / dead"),
+            Line2D([], [], color="k", linestyle="--", linewidth=0.9, label="re-allocation flight"),
+            Line2D([], [], marker="^", color=style.PRIMARY_COLOUR, linestyle="none", label="PT"),
+            Line2D([], [], marker="v", color=style.PRIMARY_COLOUR, linestyle="none", label="PR"),
+            Line2D([], [], marker="s", color=style.EC_COLOUR, linestyle="none", label="EC"),
+        ]
+        if self.hazard is not None:
+            proxies += [Line2D([], [], marker="s", color=fire, linestyle="none", label="burning"),
+                        Line2D([], [], marker="s", color=burnt, linestyle="none", label="burnt out")]
+        fig.legend(handles=proxies, loc="upper left", bbox_to_anchor=(0.73, 0.90), fontsize=6, frameon=False,
+                   ncol=1, handletextpad=0.3, borderaxespad=0.0, labelspacing=0.35)
+        self.dynamic = [self.image, *grid_lines, self.link, self.paths, self.pt, self.pr, self.ec, *self.marks.values(),
+                        *self.labels, self.clock, self.curve]
+        fig.canvas.draw()
+        self.background = fig.canvas.copy_from_bbox(fig.bbox)
+        self.stride = int(np.median(np.diff(rec.time[frames]))) if len(frames) > 1 else m["every"]
+
+    def positions(self, i: int) -> tuple[np.ndarray, list]:
+        """Where each UAV is drawn in frame ``i``, and the flight paths shown."""
+        rec, t = self.rec, int(self.rec.time[i])
+        pos = rec.cells[i].astype(float)
+        segments = []
+        for time, u, fx, fy, tx, ty, slots in rec.flights:
+            if not time < t <= time + max(slots, 2 * self.stride):
+                continue
+            segments.append([(fx, fy), (tx, ty)])
+            left = int(rec.flight[i, u])
+            if slots and left:  # still on its way: part of the flight done
+                done = (slots - left) / slots
+                pos[u] = (fx + (tx - fx) * done, fy + (ty - fy) * done)
+        return pos, segments
+
+    def draw(self, k: int) -> None:
+        """Frame ``k`` of the selection onto the canvas."""
+        rec, i = self.rec, int(self.frames[k])
+        fig = self.fig
+        fig.canvas.restore_region(self.background)
+        rgba = self.cmap(0.05 + 0.6 * self.norm(rec.priority[i]))[self.cell_region]
+        if self.hazard is not None:
+            h = self.hazard[i]
+            rgba[h > 0] = self.fire
+            rgba[h < 0] = 0.45 * rgba[h < 0] + 0.55 * self.burnt  # burnt out: the priority still shows
+        self.image.set_data(rgba)
+        pos, segments = self.positions(i)
+        role, alive = rec.role[i], rec.alive[i]
+        names = np.array(ROLES)[role]
+        down = (names == "failed") | ((names != "absent") & (names != "idle") & ~alive)
+        kinds = {"sensing": (names == "sensing") & ~down, "relay": (names == "relay") & ~down,
+                 "idle": (names == "idle") & ~down, "down": down}
+        for kind, mask in kinds.items():
+            self.marks[kind].set_data(pos[mask, 0], pos[mask, 1])
+        for u, text in enumerate(self.labels):
+            text.set_visible(names[u] != "absent")
+            text.set_position((pos[u, 0] + 0.6, pos[u, 1] + 0.6))
+        pt, pr, ec = rec.nodes[i]
+        self.pt.set_data([pt[0]], [pt[1]])
+        self.pr.set_data([pr[0]], [pr[1]])
+        self.ec.set_data([ec[0]], [ec[1]])
+        relay = np.flatnonzero(kinds["relay"])
+        if len(relay):
+            r = pos[relay[0]]
+            self.link.set_data([pt[0], r[0], pr[0]], [pt[1], r[1], pr[1]])
+        else:
+            self.link.set_data([], [])
+        self.paths.set_segments(segments)
+        t = int(rec.time[i])
+        e = (t - 1) // self.steps
+        self.clock.set_text(f"episode {e + 1}/{self.episodes}   slot {t - e * self.steps}/{self.steps}   "
+                            f"(mission slot {t})")
+        upto = self.frames[:k + 1]
+        self.curve.set_data(rec.time[upto], rec.sum_rate[upto])
+        for artist in self.dynamic:
+            fig.draw_artist(artist)
+
+
+def animate(folder, run: int = 0, episodes: str | None = None, every: int = 1, out=None, fps: int = FPS,
+            progress: bool = False) -> Path:
+    """Write the animation of ``run`` of ``folder``; return its path."""
+    from tqdm import tqdm
+
+    folder = Path(folder)
+    manifest = read_manifest(folder)
+    if every < 1:
+        raise ScenarioError(CMDLINE, "--every", f"must be >= 1, got {every}")
+    if fps < 1:
+        raise ScenarioError(CMDLINE, "--fps", f"must be >= 1, got {fps}")
+    path = Path(out) if out is not None else folder / f"animation-run-{run}.gif"
+    check_out(path)
+    rec = Record(folder, run)
+    lo, hi = episode_range(episodes, rec.meta["episodes"])
+    steps = rec.meta["steps"]
+    frames = np.flatnonzero((rec.time > lo * steps) & (rec.time <= hi * steps))[::every]
+    if len(frames) == 0:
+        raise ScenarioError(CMDLINE, "--episodes", f"no recorded frame in episodes {lo}:{hi} (recorded every "
+                            f"{rec.meta['every']} slots)")
+    scene = Scene(rec, frames, manifest)
+    writer = _writer(path, fps)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        writer.setup(scene.fig, tmp, dpi=DPI)
+        for k in tqdm(range(len(frames)), unit="frame", leave=False, disable=not progress):
+            scene.draw(k)
+            writer.grab_frame()
+            interrupt.check()
+        writer.finish()
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    finally:
+        style.plt().close(scene.fig)
+    return path
+
+
+def main(args) -> int:
+    path = animate(args.folder, args.run, args.episodes, args.every, args.out, args.fps,
+                   progress=not args.quiet and sys.stderr.isatty())
+    if not args.quiet:
+        print(f"wrote {path}")
+    return 0

@@ -77,6 +77,10 @@ def build_parser() -> argparse.ArgumentParser:
         val.add_argument(opt, type=int, help="as for run")
     val.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as for run (repeatable)")
     val.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE", help="as for run")
+    plt_ = sub.add_parser("plot", help="redraw every figure of a run or compare folder from its files")
+    from .redraw import add_arguments as plot_arguments
+
+    plot_arguments(plt_)
     ani = sub.add_parser("animate", help="one run of an output folder as a GIF or MP4 (needs run --positions)")
     from .animate import add_arguments as animate_arguments
 
@@ -181,8 +185,8 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     from .figures import compare_figures, timeline_figure
 
     if is_compare:
-        outputs += compare_figures(res, out)
-    outputs += timeline_figure(res, out)
+        outputs += compare_figures(res, out)  # PNG and PDF, as reproduce writes them
+    outputs += timeline_figure(res, out, ("png", "pdf") if is_compare else ("png",))
     final = manifest(res, True, outputs, command)
     final["resumed"] = bool(args.resume)
     checkpoint.close(final)
@@ -263,6 +267,10 @@ def main(argv=None) -> int:
             return _cmd_bench(args)
         if args.command == "validate":
             return _cmd_validate(args)
+        if args.command == "plot":
+            from .redraw import main as plot_main
+
+            return plot_main(args)
         if args.command == "animate":
             from .animate import main as animate_main
 

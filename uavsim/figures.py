@@ -1,12 +1,21 @@
-"""Figures: one line per mode over episodes, mean over runs with a 95% band."""
+"""Figures over episodes and over mission time, each with the CSV of what it draws.
+
+Every figure is made from a table, and the table is written beside it as
+``STEM.csv``: ``compare`` and ``reproduce`` compute the table from their
+results, ``uavsim plot`` from the files of an output folder, and both draw it
+with the same function (in the house style of :mod:`uavsim.style`).
+"""
 
 from __future__ import annotations
 
+import csv
+import io
 from pathlib import Path
 
 import numpy as np
 
-from .output import atomic_savefig
+from . import style
+from .output import atomic_write_text
 from .results import Results
 
 
@@ -43,69 +52,125 @@ def per_episode(res: Results, label: str, metric: str) -> np.ndarray:
     raise ValueError(metric)
 
 
+def _num(v) -> str:
+    return repr(float(v))
+
+
+def write_table(out: Path, stem: str, header, rows) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    w.writerows(rows)
+    atomic_write_text(Path(out) / f"{stem}.csv", buf.getvalue())
+    return f"{stem}.csv"
+
+
+# ----------------------------------------------------------------------------- curves over episodes
+
+def curve_table(series: list[tuple[str, np.ndarray]]) -> tuple[list[str], list[list]]:
+    """Header and rows of a curve figure: per series and episode, the mean over runs, its 95% band, every run."""
+    runs = series[0][1].shape[0]
+    rows = []
+    for label, values in series:
+        mean, half = mean_band(values)
+        for e in range(len(mean)):
+            rows.append([label, e + 1, _num(mean[e]), _num(mean[e] - half[e]), _num(mean[e] + half[e]),
+                         *(_num(v) for v in values[:, e])])
+    return ["series", "episode", "mean", "ci95_low", "ci95_high", *(f"run_{r}" for r in range(runs))], rows
+
+
+def curves(out: Path, stem: str, series: list[tuple[str, np.ndarray]], ylabel: str, *, scale: float = 1.0,
+           ylim=None, clip=(-np.inf, np.inf), inset: list[str] | None = None, modes: bool = False,
+           formats=("png", "pdf")) -> list[str]:
+    """One line per series over episodes: the mean over runs with a Student-t 95% band.
+
+    ``series`` holds ``(label, values)`` with ``values`` of shape ``(runs, episodes)``;
+    the plot shows ``values * scale``, the CSV the unscaled values (mean, band, every run).
+    ``clip`` bounds the drawn band (in plotted units) where the quantity itself is bounded;
+    ``inset`` names series to show again, zoomed, in an inset (when one series dwarfs the others);
+    ``modes``: the series are modes, and take the modes' colours and dashes.
+    A single series keeps its legend inside the axes, several get theirs below.
+    """
+    header, rows = curve_table(series)
+    runs = series[0][1].shape[0]
+    drawn = []
+    size = style.COLUMN if len(series) == 1 else (style.COLUMN[0], style.COLUMN[1] + 0.45)
+    with style.figure(size=size) as (fig, ax):
+        for label, values in series:
+            mean, half = mean_band(values)
+            x = np.arange(1, len(mean) + 1)
+            lo, hi = np.clip((mean - half) * scale, *clip), np.clip((mean + half) * scale, *clip)
+            look = {"color": style.mode_colour(label), "linestyle": style.mode_dash(label)} if modes else {}
+            line, = ax.plot(x, mean * scale, label=label, **look)
+            ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2, linewidth=0)
+            drawn.append((label, x, mean * scale, lo, hi, line.get_color(), line.get_linestyle()))
+        ax.set_xlabel("episode")
+        ax.set_ylabel(ylabel)
+        ax.set_xlim(1, max(2, len(x)))
+        if ylim is not None:
+            ax.set_ylim(*ylim)
+        ax.grid(True, alpha=0.3)
+        title = f"mean of {runs} runs, 95% CI band"
+        if len(series) == 1:
+            ax.legend(loc="best", title=title, framealpha=0.85, handlelength=1.5, borderaxespad=0.3)
+        else:
+            longest = max(len(label) for label, _ in series)
+            ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=3 if longest <= 14 else 2,
+                      title=title, frameon=False, handlelength=1.4, columnspacing=0.8, handletextpad=0.4)
+        if inset:
+            ins = ax.inset_axes([0.13, 0.22, 0.84, 0.5])
+            for label, x, m, lo, hi, colour, dash in drawn:
+                if label in inset:
+                    ins.plot(x, m, color=colour, linestyle=dash, linewidth=0.9)
+                    ins.fill_between(x, lo, hi, color=colour, alpha=0.2, linewidth=0)
+            ins.set_xlim(ax.get_xlim())
+            ins.tick_params(labelsize=5.5, pad=1)
+            ins.grid(True, alpha=0.3)
+            ins.set_title("zoom: " + ", ".join(lab.split(":")[0] for lab in inset), fontsize=5.5, pad=2)
+        files = style.save(fig, out, stem, formats)
+    return files + [write_table(out, stem, header, rows)]
+
+
+#: The figures of a comparison: metric -> (file stem, y label).
 COMPARE_FIGURES = {
-    "throughput": ("sum_throughput.png", "Sum throughput per episode (bit/s/Hz x slots)"),
-    "lifetime": ("network_lifetime.png", "Network lifetime: relay transmissions"),
-    "consumption_rate": ("energy_consumption_rate.png", "Energy consumption rate (J/slot)"),
+    "throughput": ("sum_throughput", "sum throughput per episode (bit/s/Hz·slot)"),
+    "lifetime": ("network_lifetime", "network lifetime (relay transmissions)"),
+    "consumption_rate": ("energy_consumption_rate", "energy consumption rate (J/slot)"),
 }
 
 
-def compare_figures(res: Results, out: Path) -> list[str]:
-    """Write the three Part-2 figures of a comparison into ``out``; return their file names."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    runs = res.scenario["runs"]
+def compare_figures(res: Results, out: Path, formats=("png", "pdf"), metrics=None, labels=None) -> list[str]:
+    """The Part-2 figures of a comparison (one line per mode over the episodes), each with its CSV."""
     written = []
-    for metric, (fname, ylabel) in COMPARE_FIGURES.items():
-        fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
-        for label in res.labels:
-            values = per_episode(res, label, metric)
-            mean, half = mean_band(values)
-            x = np.arange(1, len(mean) + 1)
-            line, = ax.plot(x, mean, label=f"mode {label}", linewidth=1.6)
-            ax.fill_between(x, mean - half, mean + half, color=line.get_color(), alpha=0.2, linewidth=0)
-        ax.set_xlabel("episode")
-        ax.set_ylabel(ylabel)
-        w = res.scenario["world"]
-        ax.set_title(f"{w['grid'][0]}x{w['grid'][1]} grid, {w['regions'][0] * w['regions'][1]} regions, "
-                     f"{res.scenario['uav']['count']} UAVs; mean of {runs} runs, 95% band", fontsize=9)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8, ncol=min(5, len(res.labels)))
-        fig.tight_layout()
-        atomic_savefig(fig, out / fname)
-        plt.close(fig)
-        written.append(fname)
+    for metric, (stem, ylabel) in COMPARE_FIGURES.items():
+        if metrics is None or metric in metrics:
+            series = [(f"mode {label}", per_episode(res, label, metric)) for label in labels or res.labels]
+            written += curves(out, stem, series, ylabel, modes=True, formats=formats)
     return written
 
 
-def timeline_figure(res: Results, out: Path) -> list[str]:
-    """Sum throughput over mission time for each mode, with the re-allocation moments marked.
+# ----------------------------------------------------------------------------- sum throughput over time
 
-    Slots are averaged in windows (about 400 points in all), then over runs
-    with a 95% band. A dotted line marks every moment at which some run was
-    re-allocated; the darker, the more runs.
-    """
-    import matplotlib
+TIMELINE = "throughput_over_time"
+TIMELINE_HEADER = ["mode", "slot_start", "slot_end", "mean_sum_throughput", "band_95", "runs_reallocated"]
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    from .output import atomic_write_text
-
-    labels = [lab for lab in res.labels if any(k[0] == lab for k in res.timeline)]
-    if not labels:
-        return []
-    fig, ax = plt.subplots(figsize=(7.0, 3.6), dpi=130)
-    lines = ["mode,slot_start,slot_end,mean_sum_throughput,band_95,runs_reallocated"]
-    realloc = {}
-    for row in res.allocations.values():
-        label, time, run = row[0], row[1], row[2]
+def reallocation_moments(allocation_rows) -> dict[str, dict[int, set]]:
+    """``{mode: {time: runs re-allocated then}}`` from rows of ``allocations.csv`` (time 0 is the first allocation)."""
+    out: dict = {}
+    for row in allocation_rows:
+        label, time, run = str(row[0]), int(row[1]), int(row[2])
         if time > 0:
-            realloc.setdefault(label, {}).setdefault(time, set()).add(run)
-    for label in labels:
+            out.setdefault(label, {}).setdefault(time, set()).add(run)
+    return out
+
+
+def timeline_table(res: Results) -> list[list]:
+    """Rows of ``throughput_over_time.csv``: per mode, slots averaged in windows (about 400 in all), then over
+    runs with a 95% band, and how many re-allocations fall in each window."""
+    realloc = reallocation_moments(res.allocations.values())
+    rows = []
+    for label in [lab for lab in res.labels if any(k[0] == lab for k in res.timeline)]:
         runs = sorted(r for (lab, r) in res.timeline if lab == label)
         series = np.stack([res.timeline[(label, r)] for r in runs])
         total = series.shape[1]
@@ -113,27 +178,45 @@ def timeline_figure(res: Results, out: Path) -> list[str]:
         n = total // width
         windows = series[:, : n * width].reshape(len(runs), n, width).mean(axis=2)
         mean, half = mean_band(windows)
-        x = np.arange(n) * width + width / 2
-        line, = ax.plot(x, mean, linewidth=1.3, label=f"mode {label}")
-        ax.fill_between(x, mean - half, mean + half, color=line.get_color(), alpha=0.2, linewidth=0)
         moments = realloc.get(label, {})
-        for time, who in sorted(moments.items()):
-            ax.axvline(time, color=line.get_color(), linestyle=":", linewidth=0.9,
-                       alpha=0.25 + 0.75 * len(who) / len(runs))
         for i in range(n):
             lo, hi = i * width, (i + 1) * width
             count = sum(len(w) for t, w in moments.items() if lo <= t < hi)
-            lines.append(f"{label},{lo},{hi},{mean[i]!r},{half[i]!r},{count}")
-    steps = res.scenario["steps"]
-    for e in range(1, res.scenario["episodes"]):
-        ax.axvline(e * steps, color="0.85", linewidth=0.5, zorder=0)
-    ax.set_xlabel("mission time (slots; grey lines: episode starts)")
-    ax.set_ylabel("sum throughput per slot (bit/s/Hz)")
-    ax.set_title(f"{res.scenario['name']}: mean of {len(runs)} runs, 95% band; dotted: re-allocations", fontsize=9)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    atomic_savefig(fig, out / "throughput_over_time.png")
-    plt.close(fig)
-    atomic_write_text(out / "throughput_over_time.csv", "\n".join(lines) + "\n")
-    return ["throughput_over_time.png", "throughput_over_time.csv"]
+            rows.append([label, lo, hi, _num(mean[i]), _num(half[i]), count])
+    return rows
+
+
+def timeline_plot(out: Path, rows: list[list], moments: dict, scenario: dict, formats=("png",)) -> list[str]:
+    """Sum throughput over mission time for each mode (``rows`` of :func:`timeline_table`), the re-allocation
+    moments dotted: the darker, the more runs."""
+    runs = scenario["runs"]
+    with style.figure(size=(style.COLUMN[0], style.COLUMN[1] + 0.2)) as (fig, ax):
+        labels = list(dict.fromkeys(str(r[0]) for r in rows))
+        for label in labels:
+            mine = [r for r in rows if str(r[0]) == label]
+            x = np.array([(int(r[1]) + int(r[2])) / 2 for r in mine])
+            mean = np.array([float(r[3]) for r in mine])
+            half = np.array([float(r[4]) for r in mine])
+            colour = style.mode_colour(label)
+            ax.plot(x, mean, linewidth=0.9, color=colour, label=f"mode {label}")
+            ax.fill_between(x, mean - half, mean + half, color=colour, alpha=0.2, linewidth=0)
+            for time, who in sorted(moments.get(label, {}).items()):
+                ax.axvline(time, color=colour, linestyle=":", linewidth=0.7, alpha=0.25 + 0.75 * len(who) / runs)
+        steps = scenario["steps"]
+        for e in range(1, scenario["episodes"]):
+            ax.axvline(e * steps, color="0.85", linewidth=0.5, zorder=0)
+        ax.set_xlabel("mission time (slots; grey: episode starts)")
+        ax.set_ylabel("sum throughput per slot (bit/s/Hz)")
+        ax.set_title(f"{scenario['name']}: mean of {runs} runs, 95% band\ndotted: re-allocations (darker: more runs)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", framealpha=0.85)
+        return style.save(fig, out, TIMELINE, formats)
+
+
+def timeline_figure(res: Results, out: Path, formats=("png",)) -> list[str]:
+    """The sum throughput over mission time of a dynamic scenario, and its CSV; nothing for a static one."""
+    rows = timeline_table(res)
+    if not rows:
+        return []
+    files = timeline_plot(out, rows, reallocation_moments(res.allocations.values()), res.scenario, formats)
+    return files + [write_table(out, TIMELINE, TIMELINE_HEADER, rows)]

@@ -1,117 +1,34 @@
 """The figures of ``uavsim reproduce``: curves over episodes and the topology views.
 
 Every figure is written three times: ``STEM.png`` (200 dpi), ``STEM.pdf`` and
-``STEM.csv`` with the data it plots. Sized for one column of a two-column
-paper (3.5 x 2.6 in), matplotlib with the Agg backend.
+``STEM.csv`` with the data it plots, in the house style of :mod:`uavsim.style`
+(one column of a two-column paper). The curves over episodes are
+:func:`uavsim.figures.curves`, shared with ``compare`` and ``plot``.
 """
 
 from __future__ import annotations
 
-import csv
-import io
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
-from .figures import mean_band
-from .output import atomic_savefig, atomic_write_text
+from . import style
+from .figures import curves, write_table
 
-SIZE = (3.5, 2.6)  # inches: one column
-DPI = 200
-#: The paper's colours: emergency centre red, primary users blue, UAVs green.
-EC_COLOUR, PRIMARY_COLOUR, UAV_COLOUR = "#d62728", "#1f4fd6", "#2ca02c"
-RC = {
-    "font.size": 7, "axes.labelsize": 7, "axes.titlesize": 7, "xtick.labelsize": 6.5, "ytick.labelsize": 6.5,
-    "legend.fontsize": 6, "legend.title_fontsize": 6, "lines.linewidth": 1.1, "axes.linewidth": 0.6,
-    "grid.linewidth": 0.4, "pdf.fonttype": 42, "savefig.bbox": "tight", "savefig.pad_inches": 0.03,
-}
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-@contextmanager
-def _figure(projection=None, size=SIZE):
-    plt = _plt()
-    with plt.rc_context(RC):
-        fig = plt.figure(figsize=size)
-        ax = fig.add_subplot(projection=projection)
-        try:
-            yield fig, ax
-        finally:
-            plt.close(fig)
+SIZE = style.COLUMN
+EC_COLOUR, PRIMARY_COLOUR, UAV_COLOUR = style.EC_COLOUR, style.PRIMARY_COLOUR, style.UAV_COLOUR
+_figure = style.figure
 
 
 def _save(fig, out: Path, stem: str, rows: list[list], header: list[str]) -> list[str]:
-    atomic_savefig(fig, out / f"{stem}.png", dpi=DPI)
-    atomic_savefig(fig, out / f"{stem}.pdf")
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
-    w.writerows(rows)
-    atomic_write_text(out / f"{stem}.csv", buf.getvalue())
-    return [f"{stem}.png", f"{stem}.pdf", f"{stem}.csv"]
+    return style.save(fig, out, stem, ("png", "pdf")) + [write_table(out, stem, header, rows)]
 
 
 def _num(v) -> str:
     return repr(float(v))
 
 
-def curves(out: Path, stem: str, series: list[tuple[str, np.ndarray]], ylabel: str, *, scale: float = 1.0,
-           ylim=None, clip=(-np.inf, np.inf), inset: list[str] | None = None) -> list[str]:
-    """One line per series over episodes: the mean over runs with a Student-t 95% band.
-
-    ``series`` holds ``(label, values)`` with ``values`` of shape ``(runs, episodes)``;
-    the plot shows ``values * scale``, the CSV the unscaled values (mean, band, every run).
-    ``clip`` bounds the drawn band (in plotted units) where the quantity itself is bounded;
-    ``inset`` names series to show again, zoomed, in an inset (when one series dwarfs the others).
-    A single series keeps its legend inside the axes, several get theirs below.
-    """
-    rows, drawn = [], []
-    runs = series[0][1].shape[0]
-    with _figure(size=SIZE if len(series) == 1 else (SIZE[0], SIZE[1] + 0.45)) as (fig, ax):
-        for label, values in series:
-            mean, half = mean_band(values)
-            x = np.arange(1, len(mean) + 1)
-            lo, hi = np.clip((mean - half) * scale, *clip), np.clip((mean + half) * scale, *clip)
-            line, = ax.plot(x, mean * scale, label=label)
-            ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2, linewidth=0)
-            drawn.append((label, x, mean * scale, lo, hi, line.get_color()))
-            for e in range(len(mean)):
-                rows.append([label, e + 1, _num(mean[e]), _num(mean[e] - half[e]), _num(mean[e] + half[e]),
-                             *(_num(v) for v in values[:, e])])
-        ax.set_xlabel("episode")
-        ax.set_ylabel(ylabel)
-        ax.set_xlim(1, max(2, len(x)))
-        if ylim is not None:
-            ax.set_ylim(*ylim)
-        ax.grid(True, alpha=0.3)
-        title = f"mean of {runs} runs, 95% CI band"
-        if len(series) == 1:
-            ax.legend(loc="best", title=title, framealpha=0.85, handlelength=1.5, borderaxespad=0.3)
-        else:
-            longest = max(len(label) for label, _ in series)
-            ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=3 if longest <= 14 else 2,
-                      title=title, frameon=False, handlelength=1.4, columnspacing=0.8, handletextpad=0.4)
-        if inset:
-            ins = ax.inset_axes([0.13, 0.22, 0.84, 0.5])
-            for label, x, m, lo, hi, colour in drawn:
-                if label in inset:
-                    ins.plot(x, m, color=colour, linewidth=0.9)
-                    ins.fill_between(x, lo, hi, color=colour, alpha=0.2, linewidth=0)
-            ins.set_xlim(ax.get_xlim())
-            ins.tick_params(labelsize=5.5, pad=1)
-            ins.grid(True, alpha=0.3)
-            ins.set_title("zoom: " + ", ".join(lab.split(":")[0] for lab in inset), fontsize=5.5, pad=2)
-        header = ["series", "episode", "mean", "ci95_low", "ci95_high", *(f"run_{r}" for r in range(runs))]
-        return _save(fig, out, stem, rows, header)
+__all__ = ["curves", "topology_2d", "topology_3d"]
 
 
 # ----------------------------------------------------------------------------- topology
@@ -119,13 +36,13 @@ def curves(out: Path, stem: str, series: list[tuple[str, np.ndarray]], ylabel: s
 def _region_borders(ax, regions, z=None) -> None:
     (l1, l2), (mx, my) = regions.grid, regions.split
     r1, r2 = regions.shape
-    style = dict(color="0.55", linewidth=0.6, linestyle="--")
+    look = dict(color="0.55", linewidth=0.6, linestyle="--")
     for i in range(mx + 1):
         xs, ys = [i * r1, i * r1], [0, l2]
-        ax.plot(xs, ys, *([[z, z]] if z is not None else []), **style)
+        ax.plot(xs, ys, *([[z, z]] if z is not None else []), **look)
     for j in range(my + 1):
         xs, ys = [0, l1], [j * r2, j * r2]
-        ax.plot(xs, ys, *([[z, z]] if z is not None else []), **style)
+        ax.plot(xs, ys, *([[z, z]] if z is not None else []), **look)
 
 
 def _node_rows(nodes, cells, h_uav, relay=None, region=None) -> list[list]:
@@ -145,7 +62,7 @@ NODE_HEADER = ["node", "kind", "x_cells", "y_cells", "z_cells", "role", "region"
 def topology_3d(out: Path, stem: str, regions, nodes, cells, h_uav: float) -> list[str]:
     """3-D view before region assignment: the ground grid with its regions, PT/PR, EC and UAVs at altitude."""
     cells = np.asarray(cells, dtype=float)
-    with _figure(projection="3d", size=(3.5, 3.0)) as (fig, ax):
+    with _figure(size=(3.5, 3.0), projection="3d") as (fig, ax):
         _region_borders(ax, regions, z=0.0)
         for key, marker in (("pt", "^"), ("pr", "v")):
             ax.scatter(*nodes[key], color=PRIMARY_COLOUR, marker=marker, s=22, depthshade=False,

@@ -203,7 +203,7 @@ def write_figures(rep: Reproduction, out: Path) -> list[str]:
         label = {m: f"mode {m}: {MODE_NAMES[m]}" for m in res.labels}
         series = [(label[m], per_episode(res, m, metric)) for m in res.labels]
         inset = [label[m] for m in zoom if m in label] if zoom else None
-        files += pf.curves(out, stem, series, ylabel, scale=scale, inset=inset)
+        files += pf.curves(out, stem, series, ylabel, scale=scale, inset=inset, modes=True)
     reached = rep.best.array("0", "reached")
     files += pf.curves(out, "beyond_best_cell_share", [("all 5 UAVs", reached.mean(axis=2))],
                        "greedy policy at best cell (% of UAVs)", scale=100.0, ylim=(-3, 103), clip=(0, 100))

@@ -1,0 +1,7 @@
+"""``python -m uavsim ...``: the same as the ``uavsim`` command."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

@@ -24,6 +24,7 @@ import numpy as np
 
 from . import interrupt, style
 from .outfolder import CMDLINE, episode_range, read_manifest
+from .output import replacing
 from .positions import FILE, FLIGHT_COLUMNS, ROLES
 from .scenario import ScenarioError
 
@@ -35,7 +36,8 @@ def add_arguments(p) -> None:
     p.add_argument("--run", type=int, default=0, help="the run to show (default 0)")
     p.add_argument("--episodes", metavar="A:B", help="episodes A to B-1, counted from 0 (default: all)")
     p.add_argument("--every", type=int, default=1, metavar="K", help="show every K-th recorded frame (default 1)")
-    p.add_argument("--out", metavar="FILE", help="FILE.gif or FILE.mp4 (default: OUT/animation-run-R.gif)")
+    p.add_argument("--out", metavar="FILE", help="FILE.gif, FILE.mp4 (needs ffmpeg) or FILE.png (the last frame "
+                   "as a still; default: OUT/animation-run-R.gif)")
     p.add_argument("--fps", type=int, default=FPS, help=f"frames per second (default {FPS})")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -70,14 +72,18 @@ def _span(runs) -> str:
         ", ".join(map(str, runs))
 
 
+def canvas_image(fig):
+    """What the canvas holds now, as a Pillow image."""
+    from PIL import Image
+
+    return Image.frombuffer("RGBA", fig.canvas.get_width_height(), bytes(fig.canvas.buffer_rgba()), "raw", "RGBA",
+                            0, 1)
+
+
 def _writer(path: Path, fps: int):
     """A writer that takes the frame already drawn on the canvas: PillowWriter for GIF, FFMpegWriter for MP4."""
     from matplotlib.animation import FFMpegWriter, PillowWriter
     from PIL import Image
-
-    def canvas_image(fig):
-        return Image.frombuffer("RGBA", fig.canvas.get_width_height(), bytes(fig.canvas.buffer_rgba()),
-                                "raw", "RGBA", 0, 1)
 
     class CanvasGIF(PillowWriter):
         def grab_frame(self, **savefig_kwargs):
@@ -100,8 +106,9 @@ def check_out(path: Path) -> None:
     from matplotlib.animation import FFMpegWriter
 
     suffix = path.suffix.lower()
-    if suffix not in (".gif", ".mp4"):
-        raise ScenarioError(CMDLINE, "--out", f"unknown format {path.suffix or '(none)'!r}: give FILE.gif or FILE.mp4")
+    if suffix not in (".gif", ".mp4", ".png"):
+        raise ScenarioError(CMDLINE, "--out", f"unknown format {path.suffix or '(none)'!r}: give FILE.gif, "
+                            "FILE.mp4 or FILE.png (one still)")
     if suffix == ".mp4" and not FFMpegWriter.isAvailable():
         raise ScenarioError(CMDLINE, "--out", "MP4 needs ffmpeg, which is not installed here: install it, "
                             "or write FILE.gif")
@@ -292,6 +299,14 @@ def animate(folder, run: int = 0, episodes: str | None = None, every: int = 1, o
         raise ScenarioError(CMDLINE, "--episodes", f"no recorded frame in episodes {lo}:{hi} (recorded every "
                             f"{rec.meta['every']} slots)")
     scene = Scene(rec, frames, manifest)
+    if path.suffix.lower() == ".png":  # a still: the selection's last frame
+        try:
+            scene.draw(len(frames) - 1)
+            with replacing(path, ".png") as tmp:
+                canvas_image(scene.fig).save(tmp, format="PNG", optimize=True)
+        finally:
+            style.plt().close(scene.fig)
+        return path
     writer = _writer(path, fps)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
     os.close(fd)

@@ -53,6 +53,11 @@ def _replacing(path: str | Path, suffix: str):
             raise
 
 
+def replacing(path: str | Path, suffix: str):
+    """``with replacing(path, ".png") as tmp:`` write ``tmp``; it becomes ``path`` only if the block succeeds."""
+    return _replacing(path, suffix)
+
+
 def atomic_write(path: str | Path, write) -> None:
     """Create ``path`` by calling ``write(file)`` on a temporary file, then renaming it."""
     with _replacing(path, ".tmp") as tmp:

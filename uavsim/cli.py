@@ -290,6 +290,9 @@ def main(argv=None) -> int:
         sys.stderr.close()
         return 0
     except KeyboardInterrupt:
+        if args.command in ("plot", "animate"):  # they simulate nothing: there is nothing to resume
+            print("uavsim: interrupted; no half-written file was left", file=sys.stderr)
+            return interrupt.exit_code()
         print("uavsim: interrupted; only complete files were written, and manifest.json lists the "
               "finished runs: continue with --resume", file=sys.stderr)
         return interrupt.exit_code()

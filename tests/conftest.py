@@ -23,6 +23,31 @@ def run_cli(*args, cwd=None, env_extra=None):
                           capture_output=True, text=True, timeout=600)
 
 
+def run_on_terminal(*args) -> tuple[int, bytes]:
+    """Run ``uavsim`` with stderr on a pseudo-terminal 100 columns wide; return its exit code and what it drew."""
+    import fcntl
+    import struct
+    import termios
+
+    master, slave = os.openpty()
+    # A fresh pty has no width, and tqdm would draw a bar of width 0.
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 30, 100, 0, 0))
+    script = Path(sys.executable).parent / "uavsim"
+    proc = subprocess.run([str(script), *map(str, args)], stderr=slave, stdout=subprocess.PIPE, timeout=300)
+    os.close(slave)
+    seen = b""
+    while True:
+        try:
+            chunk = os.read(master, 65536)
+        except OSError:
+            break
+        if not chunk:
+            break
+        seen += chunk
+    os.close(master)
+    return proc.returncode, seen
+
+
 @pytest.fixture
 def small():
     import copy

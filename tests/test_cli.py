@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import run_cli
+from conftest import run_cli, run_on_terminal
 from uavsim.metrics import COLUMNS
 
 SMALL = ["--runs", "2", "--episodes", "3", "--steps", "30", "--grid", "12", "--quiet"]
@@ -134,33 +134,9 @@ def test_scenario_files_in_the_repository_are_valid():
 
 
 def test_progress_bar_on_a_terminal(tmp_path):
-    import os
-    import subprocess
-    import sys
-
-    import fcntl
-    import struct
-    import termios
-
-    master, slave = os.openpty()
-    # A terminal 100 columns wide (a fresh pty has none, and tqdm would draw a bar of width 0).
-    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 30, 100, 0, 0))
-    script = Path(sys.executable).parent / "uavsim"
     args = [a for a in SMALL if a != "--quiet"]
-    proc = subprocess.run([str(script), "run", *args, "--out", str(tmp_path)], stderr=slave,
-                          stdout=subprocess.PIPE, timeout=300)
-    os.close(slave)
-    seen = b""
-    while True:
-        try:
-            chunk = os.read(master, 65536)
-        except OSError:
-            break
-        if not chunk:
-            break
-        seen += chunk
-    os.close(master)
-    assert proc.returncode == 0
+    returncode, seen = run_on_terminal("run", *args, "--out", tmp_path)
+    assert returncode == 0
     assert b"0/6 [" in seen and b"episode/s" in seen  # a bar over 2 runs x 3 episodes
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from conftest import run_cli
+from conftest import run_cli, run_on_terminal
 
 ROOT = Path(__file__).resolve().parents[1]
 FIRE = [str(ROOT / "scenarios" / "dynamic-wildfire.toml"), "--runs", "3", "--episodes", "3", "--steps", "40",
@@ -106,6 +106,13 @@ def test_animate_writes_a_gif_of_the_chosen_frames(fire, tmp_path):
     assert r.returncode == 0, r.stderr
     with Image.open(out) as im:
         assert im.n_frames == 10 and im.size == (560, 440)
+
+
+def test_animate_shows_a_progress_bar_on_a_terminal(fire, tmp_path):
+    _, rec = fire
+    returncode, seen = run_on_terminal("animate", rec, "--every", "3", "--out", tmp_path / "a.gif")
+    assert returncode == 0
+    assert b"0/10 [" in seen and b"frame/s" in seen
 
 
 def test_animate_mp4_needs_ffmpeg(fire, tmp_path):

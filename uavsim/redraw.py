@@ -68,8 +68,9 @@ def load_results(folder: Path, manifest: dict) -> Results:
     res = Results(manifest["scenario"], labels=[str(m["mode"]) for m in manifest.get("modes", [])])
     for n, row in enumerate(_rows(path, COLUMNS), start=2):
         try:
+            # COLUMNS come first; columns added after them are not drawn.
             values = tuple(v if c in ("mode", "role") else int(v) if c in _INTS else _float(v)
-                           for c, v in zip(COLUMNS, row, strict=True))
+                           for c, v in zip(COLUMNS, row[:len(COLUMNS)], strict=True))
         except (ValueError, AttributeError):
             raise ScenarioError(str(path), f"line {n}", "not a row of uavsim's episodes.csv") from None
         if values[0] not in res.labels:

@@ -220,3 +220,20 @@ def test_tutorials_are_stored_without_outputs():
         nbformat.validate(nb)
         code = [c for c in nb.cells if c.cell_type == "code"]
         assert code and all(c.outputs == [] and c.execution_count is None for c in code), book.name
+
+
+def test_damaged_files_are_refused_naming_them(fire, tmp_path):
+    _, rec = fire
+    folder = tmp_path / "damaged"
+    shutil.copytree(rec, folder)
+    (folder / "positions.npz").write_bytes(b"not a zip file")
+    lines = (folder / "episodes.csv").read_text().splitlines()
+    lines[1] = lines[1].replace(",relay,", ",relay,x").replace(",sensing,", ",sensing,x")
+    (folder / "episodes.csv").write_text("\n".join(lines) + "\n")
+    before = listing(folder)
+    r = run_cli("animate", folder)
+    assert r.returncode == 2 and r.stderr.startswith(f"uavsim: error: {folder}/positions.npz: unreadable positions")
+    r = run_cli("plot", folder, "--metrics", "throughput")
+    assert r.returncode == 2 and r.stderr == f"uavsim: error: {folder}/episodes.csv: line 2: not a row of " \
+        "uavsim's episodes.csv\n"
+    assert listing(folder) == before

@@ -116,13 +116,34 @@ def check_out(path: Path) -> None:
         raise ScenarioError(CMDLINE, "--out", f"no folder {str(path.parent)!r}")
 
 
+def legend_handles(hazard: bool, fire, burnt) -> list:
+    """What the markers and colours of a frame mean."""
+    from matplotlib.lines import Line2D
+
+    handles = [
+        Line2D([], [], marker="o", color=style.UAV_COLOUR, markeredgecolor="k", linestyle="none", label="sensing UAV"),
+        Line2D([], [], marker="*", color=style.YELLOW, markeredgecolor="k", markersize=10, linestyle="none",
+               label="relay UAV"),
+        Line2D([], [], marker="o", markerfacecolor="white", markeredgecolor="k", linestyle="none",
+               label="idle UAV"),
+        Line2D([], [], marker="X", color="0.55", markeredgecolor="k", linestyle="none", label="failed / dead"),
+        Line2D([], [], color="k", linestyle="--", linewidth=0.9, label="re-allocation flight"),
+        Line2D([], [], marker="^", color=style.PRIMARY_COLOUR, linestyle="none", label="PT"),
+        Line2D([], [], marker="v", color=style.PRIMARY_COLOUR, linestyle="none", label="PR"),
+        Line2D([], [], marker="s", color=style.EC_COLOUR, linestyle="none", label="EC"),
+    ]
+    if hazard:
+        handles += [Line2D([], [], marker="s", color=fire, linestyle="none", label="burning"),
+                    Line2D([], [], marker="s", color=burnt, linestyle="none", label="burnt out")]
+    return handles
+
+
 class Scene:
     """The figure of a run: static background once, then the artists that change, frame by frame."""
 
-    def __init__(self, rec: Record, frames: np.ndarray, manifest: dict) -> None:
+    def __init__(self, rec: Record, frames: np.ndarray) -> None:
         from matplotlib.collections import LineCollection
         from matplotlib.colors import Normalize, to_rgba
-        from matplotlib.lines import Line2D
 
         pyplot = style.plt()
         self.rec, self.frames = rec, frames
@@ -194,24 +215,10 @@ class Scene:
         self.curve, = ins.plot([], [], color=style.mode_colour(m["mode"]), linewidth=1.0, **anim)
         sm = pyplot.cm.ScalarMappable(norm=self.norm, cmap=self.cmap)
         bar = fig.colorbar(sm, cax=cax, orientation="horizontal")
-        bar.set_label("region priority" + (" (base + share on fire)" if m["disaster"] == "wildfire" else ""),
+        bar.set_label("region priority" + (f" (set by the {m['disaster']} model)" if m["disaster"] else ""),
                       fontsize=6)
         bar.ax.tick_params(labelsize=5.5)
-        proxies = [
-            Line2D([], [], marker="o", color=style.UAV_COLOUR, markeredgecolor="k", linestyle="none", label="sensing UAV"),
-            Line2D([], [], marker="*", color=style.YELLOW, markeredgecolor="k", markersize=10, linestyle="none",
-                   label="relay UAV"),
-            Line2D([], [], marker="o", markerfacecolor="white", markeredgecolor="k", linestyle="none",
-                   label="idle UAV"),
-            Line2D([], [], marker="X", color="0.55", markeredgecolor="k", linestyle="none", label="failed / dead"),
-            Line2D([], [], color="k", linestyle="--", linewidth=0.9, label="re-allocation flight"),
-            Line2D([], [], marker="^", color=style.PRIMARY_COLOUR, linestyle="none", label="PT"),
-            Line2D([], [], marker="v", color=style.PRIMARY_COLOUR, linestyle="none", label="PR"),
-            Line2D([], [], marker="s", color=style.EC_COLOUR, linestyle="none", label="EC"),
-        ]
-        if self.hazard is not None:
-            proxies += [Line2D([], [], marker="s", color=fire, linestyle="none", label="burning"),
-                        Line2D([], [], marker="s", color=burnt, linestyle="none", label="burnt out")]
+        proxies = legend_handles(self.hazard is not None, fire, burnt)
         fig.legend(handles=proxies, loc="upper left", bbox_to_anchor=(0.73, 0.90), fontsize=6, frameon=False,
                    ncol=1, handletextpad=0.3, borderaxespad=0.0, labelspacing=0.35)
         self.dynamic = [self.image, *grid_lines, self.link, self.paths, self.pt, self.pr, self.ec, *self.marks.values(),
@@ -284,7 +291,7 @@ def animate(folder, run: int = 0, episodes: str | None = None, every: int = 1, o
     from tqdm import tqdm
 
     folder = Path(folder)
-    manifest = read_manifest(folder)
+    read_manifest(folder)  # a finished run's folder
     if every < 1:
         raise ScenarioError(CMDLINE, "--every", f"must be >= 1, got {every}")
     if fps < 1:
@@ -298,7 +305,7 @@ def animate(folder, run: int = 0, episodes: str | None = None, every: int = 1, o
     if len(frames) == 0:
         raise ScenarioError(CMDLINE, "--episodes", f"no recorded frame in episodes {lo}:{hi} (recorded every "
                             f"{rec.meta['every']} slots)")
-    scene = Scene(rec, frames, manifest)
+    scene = Scene(rec, frames)
     if path.suffix.lower() == ".png":  # a still: the selection's last frame
         try:
             scene.draw(len(frames) - 1)

@@ -215,7 +215,7 @@ class Scene:
         self.curve, = ins.plot([], [], color=style.mode_colour(m["mode"]), linewidth=1.0, **anim)
         sm = pyplot.cm.ScalarMappable(norm=self.norm, cmap=self.cmap)
         bar = fig.colorbar(sm, cax=cax, orientation="horizontal")
-        bar.set_label("region priority" + (f" (set by the {m['disaster']} model)" if m["disaster"] else ""),
+        bar.set_label("region priority" + (f" (from the {m['disaster']})" if m["disaster"] else ""),
                       fontsize=6)
         bar.ax.tick_params(labelsize=5.5)
         proxies = legend_handles(self.hazard is not None, fire, burnt)

@@ -32,7 +32,6 @@ FILE = "positions.npz"
 ROLES = ("absent", "idle", "sensing", "relay", "failed")
 #: Columns of a run's ``flights`` array: one row per UAV flown by an allocation.
 FLIGHT_COLUMNS = ("time", "uav", "from_x", "from_y", "to_x", "to_y", "slots")
-FIELDS = ("time", "cells", "role", "alive", "flight", "priority", "nodes", "sum_rate", "hazard")
 
 
 def _part(out: Path, label: str, run: int) -> Path:
@@ -58,16 +57,29 @@ class PositionRecord:
             self.last_cells[lane] = self._cells(batch)[lane]
 
     def _begin(self, batch) -> None:
-        n = batch.lanes
+        n, uavs = batch.lanes, batch.uavs
         self.batch = batch
         self.local = local_cells(batch.world.regions.shape)
         self.origins = batch.world.regions.origins()
-        self.frames = [{k: [] for k in FIELDS} for _ in range(n)]
+        # Every frame's arrays allocated once, lanes first: a frame is a few slice assignments.
+        count = batch.scenario["episodes"] * batch.steps // self.every
+        grid = tuple(batch.world.regions.grid)
+        self.frames = {
+            "time": np.zeros(count, dtype=np.int32), "cells": np.zeros((n, count, uavs, 2), dtype=np.int16),
+            "role": np.zeros((n, count, uavs), dtype=np.int8), "alive": np.zeros((n, count, uavs), dtype=bool),
+            "flight": np.zeros((n, count, uavs), dtype=np.int16),
+            "priority": np.zeros((n, count, batch.priority.shape[1]), dtype=np.float32),
+            "nodes": np.zeros((n, count, 3, 3), dtype=np.float32), "sum_rate": np.zeros((n, count)),
+        }
+        self.hazards = [m.hazard for m in getattr(batch, "disasters", []) if hasattr(m, "hazard")]
+        if self.hazards:
+            self.frames["hazard"] = np.zeros((n, count, *grid), dtype=np.int8)
+        self.frame = 0
         self.flights = [[] for _ in range(n)]
         self.rate_sum = np.zeros(n)
         self.rate_slots = 0
         # Where the UAVs stood before the first allocation: their initial draw (joiners: nowhere yet).
-        self.last_cells = np.zeros((n, batch.uavs, 2), dtype=np.int64)
+        self.last_cells = np.zeros((n, uavs, 2), dtype=np.int64)
         self.last_cells[:, :len(batch.world.cells)] = batch.world.cells
 
     def _cells(self, batch) -> np.ndarray:
@@ -82,21 +94,19 @@ class PositionRecord:
         cells = self.last_cells = self._cells(batch)  # where a re-allocation flight would start
         if done % self.every:
             return
-        role = np.select([~batch.joined, batch.is_relay, batch.region >= 0, batch.failed], [0, 3, 2, 4], 1)
-        hazards = [getattr(m, "hazard", None) for m in getattr(batch, "disasters", [])]
-        for lane in range(batch.lanes):
-            f = self.frames[lane]
-            f["time"].append(done)
-            f["cells"].append(cells[lane].astype(np.int16))
-            f["role"].append(role[lane].astype(np.int8))
-            f["alive"].append(batch.alive[lane].copy())
-            f["flight"].append(batch.I[fleet.FLIGHT, lane].astype(np.int16))
-            f["priority"].append(batch.priority[lane].astype(np.float32))
-            nodes = batch.nodes[lane]
-            f["nodes"].append(np.stack([nodes["pt"], nodes["pr"], nodes["ec"]]).astype(np.float32))
-            f["sum_rate"].append(self.rate_sum[lane] / self.rate_slots)
-            if hazards and hazards[lane] is not None:
-                f["hazard"].append(np.asarray(hazards[lane](), dtype=np.int8))
+        f, k = self.frames, self.frame
+        f["time"][k] = done
+        f["cells"][:, k] = cells
+        f["role"][:, k] = np.select([~batch.joined, batch.is_relay, batch.region >= 0, batch.failed], [0, 3, 2, 4], 1)
+        f["alive"][:, k] = batch.alive
+        f["flight"][:, k] = batch.I[fleet.FLIGHT]
+        f["priority"][:, k] = batch.priority
+        for lane, nodes in enumerate(batch.nodes):
+            f["nodes"][lane, k] = (nodes["pt"], nodes["pr"], nodes["ec"])
+        f["sum_rate"][:, k] = self.rate_sum / self.rate_slots
+        for lane, hazard in enumerate(self.hazards):
+            f["hazard"][lane, k] = hazard()
+        self.frame += 1
         self.rate_sum[:] = 0.0
         self.rate_slots = 0
 
@@ -105,8 +115,7 @@ class PositionRecord:
         if episode + 1 < batch.scenario["episodes"]:
             return
         for lane, run in enumerate(batch.runs):
-            f = self.frames[lane]
-            arrays = {k: np.asarray(v) for k, v in f.items() if v}
+            arrays = {k: (v if k == "time" else v[lane]) for k, v in self.frames.items()}
             arrays["flights"] = np.asarray(self.flights[lane], dtype=np.int64).reshape(-1, len(FLIGHT_COLUMNS))
             atomic_savez(_part(self.out, batch.label, run), arrays)
 

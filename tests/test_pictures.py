@@ -237,3 +237,16 @@ def test_damaged_files_are_refused_naming_them(fire, tmp_path):
     assert r.returncode == 2 and r.stderr == f"uavsim: error: {folder}/episodes.csv: line 2: not a row of " \
         "uavsim's episodes.csv\n"
     assert listing(folder) == before
+
+
+def test_curve_table_holds_the_mean_its_student_t_band_and_every_run():
+    from uavsim.figures import curve_table
+
+    header, rows = curve_table([("mode 0", np.array([[1.0, 2.0], [3.0, 6.0]]))])
+    assert header == ["series", "episode", "mean", "ci95_low", "ci95_high", "run_0", "run_1"]
+    # Two runs: mean 2 and 4; standard errors 1 and 2; t(0.975, 1 dof) = 12.7062047...
+    t = 12.706204736174698
+    expected = [["mode 0", 1, 2.0, 2.0 - t, 2.0 + t, 1.0, 3.0], ["mode 0", 2, 4.0, 4.0 - 2 * t, 4.0 + 2 * t, 2.0, 6.0]]
+    for row, want in zip(rows, expected, strict=True):
+        assert row[:2] == want[:2]
+        assert [float(v) for v in row[2:]] == pytest.approx(want[2:], rel=1e-12)

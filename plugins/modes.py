@@ -3,7 +3,7 @@
 from uavsim import hookimpl
 
 _PROPOSED = {
-    "primary_region": "nearest-receiver",
+    "primary_region": "best-throughput",
     "sensing_regions": "priority",
     "relay": "max-residual-energy",
     "sensing_allocation": "bipartite",

@@ -14,6 +14,16 @@ def nearest_receiver(sit) -> int:
     return int(np.argmin(distance(cell_points(sit.region_centres, sit.h_uav), sit.pr)))
 
 
+def best_throughput(sit) -> int:
+    """The region whose centre gives the highest unfaded relay rate R_PU (SPEC 4.2, eq:searchprimary).
+
+    The paper's "search algorithm which picks the best region for the primary
+    network based on the throughput metric": one rate per region, O(M).
+    ``np.argmax`` takes the first maximum, so ties go to the lower index.
+    """
+    return int(np.argmax(sit.rates.relay_rate(sit.region_centres)))
+
+
 def random_primary(sit) -> int:
     """A uniformly random region, from the run's allocation stream."""
     return int(sit.rng.integers(len(sit.region_centres)))
@@ -34,6 +44,8 @@ def random_sensing(sit, primary: int, count: int) -> list[int]:
 @hookimpl
 def uavsim_strategies():
     return [
+        Strategy("primary_region", "best-throughput", lambda p: best_throughput,
+                 "region whose centre gives the highest unfaded relay rate R_PU (SPEC 4.2)"),
         Strategy("primary_region", "nearest-receiver", lambda p: nearest_receiver,
                  "region whose centre is nearest to the primary receiver"),
         Strategy("primary_region", "random", lambda p: random_primary, "uniformly random region"),

@@ -28,7 +28,7 @@ from . import rng as streams
 from .channel import relay_rate
 from .controller import Allocation, StrategyError, allocate
 from .fleet import MobilitySpec, SlotView, start_rates
-from .ratemap import Radio, lane_maps, relay_snrs
+from .ratemap import Radio, RateModel, lane_maps, relay_snrs
 from .registry import EXTENSION_POINTS, Situation, StrategyRegistry
 from .scenario import ScenarioError
 from .topology import (Regions, action_tables, default_nodes, draw_fleet, ec_priority, local_cells,
@@ -241,6 +241,7 @@ class Batch:
             pt=self.nodes[lane]["pt"], pr=self.nodes[lane]["pr"], ec=self.nodes[lane]["ec"], h_uav=w.radio.h_uav,
             flight_cost=s["energy"]["flight_j"], rng=self.allocation_streams[lane],
             current_region=None if first else self.region[lane].copy(),
+            rates=RateModel(w.radio, *(self.nodes[lane][k].copy() for k in ("pt", "pr", "ec"))),
         )
         a = allocate(sit, self.chosen)
         self.region[lane] = a.region

@@ -36,12 +36,55 @@ class Radio:
                    r["path_loss_exponent"], w["cell_m"], w["h_uav"])
 
 
+def _snr_at(radio: Radio, power: float, points, node) -> np.ndarray:
+    """SNR ``P |h|^2 / sigma^2`` of the link between 3-D ``points`` and ``node`` (SPEC 2)."""
+    return snr(power, path_gain(distance(points, node), radio.cell_m, radio.exponent), radio.noise)
+
+
+def relay_snrs_at(radio: Radio, cells, pt, pr) -> tuple[np.ndarray, np.ndarray]:
+    """Unfaded SNRs ``(g1, g2)`` of PT -> relay and relay -> PR for a relay over ``cells`` ``(..., 2)``."""
+    pts = cell_points(cells, radio.h_uav)
+    return _snr_at(radio, radio.p_pt, pts, pt), _snr_at(radio, radio.p_uav, pts, pr)
+
+
+def sensing_rate_at(radio: Radio, cells, ec, share=1.0) -> np.ndarray:
+    """R_SE (eq:R_SE) of a sensing UAV over ``cells`` ``(..., 2)`` with time share ``share``."""
+    return sensing_rate(share, _snr_at(radio, radio.p_uav, cell_points(cells, radio.h_uav), ec))
+
+
+@dataclass(frozen=True)
+class RateModel:
+    """The scenario's rates at any cells, for the emergency centre (eq:R_PU, eq:R_SE).
+
+    ``cells`` is any integer array ``(..., 2)`` of grid cells; the UAV hovers
+    over them at ``radio.h_uav``, and every method returns one value per cell,
+    shape ``(...)``. The channel is the unfaded one: the centre plans without
+    knowing the fading draws (SPEC 4.2). The nodes are those at the moment of
+    the allocation, so a re-allocation after PT or PR moved sees them moved.
+    """
+
+    radio: Radio
+    pt: np.ndarray  # (3,) primary transmitter, cell units
+    pr: np.ndarray  # (3,) primary receiver
+    ec: np.ndarray  # (3,) emergency centre
+
+    def relay_snrs(self, cells) -> tuple[np.ndarray, np.ndarray]:
+        """Unfaded SNRs ``(g1, g2)`` of PT -> relay and relay -> PR for a relay over ``cells``."""
+        return relay_snrs_at(self.radio, cells, self.pt, self.pr)
+
+    def relay_rate(self, cells, fade=(1.0, 1.0)) -> np.ndarray:
+        """R_PU (eq:R_PU) of a relay over ``cells``; ``fade`` multiplies ``|h|^2`` of the two links."""
+        g1, g2 = self.relay_snrs(cells)
+        return relay_rate(fade[0] * g1, fade[1] * g2)
+
+    def sensing_rate(self, cells, share=1.0) -> np.ndarray:
+        """R_SE (eq:R_SE) of a sensing UAV over ``cells`` with time share ``share`` (1: the whole second half)."""
+        return sensing_rate_at(self.radio, cells, self.ec, share)
+
+
 def relay_snrs(regions: Regions, region: int, radio: Radio, pt, pr) -> tuple[np.ndarray, np.ndarray]:
     """Unfaded SNRs ``(g1, g2)`` of PT -> relay and relay -> PR at every cell of ``region``."""
-    pts = cell_points(regions.cells(region), radio.h_uav)
-    g1 = snr(radio.p_pt, path_gain(distance(pts, pt), radio.cell_m, radio.exponent), radio.noise)
-    g2 = snr(radio.p_uav, path_gain(distance(pts, pr), radio.cell_m, radio.exponent), radio.noise)
-    return g1, g2
+    return relay_snrs_at(radio, regions.cells(region), pt, pr)
 
 
 def relay_snr_maps(regions: Regions, radio: Radio, pt, pr, wanted) -> tuple[np.ndarray, np.ndarray]:
@@ -63,8 +106,7 @@ def relay_map(regions: Regions, region: int, radio: Radio, pt, pr, fade=(1.0, 1.
 
 def sensing_map(regions: Regions, region: int, radio: Radio, ec, share: float) -> np.ndarray:
     """R_SE_i (eq:R_SE) at every cell of ``region`` for a UAV with time share ``share``."""
-    pts = cell_points(regions.cells(region), radio.h_uav)
-    return sensing_rate(share, snr(radio.p_uav, path_gain(distance(pts, ec), radio.cell_m, radio.exponent), radio.noise))
+    return sensing_rate_at(radio, regions.cells(region), ec, share)
 
 
 def lane_maps(regions: Regions, radio: Radio, nodes: dict, priority, region, relay: int, fade) -> np.ndarray:

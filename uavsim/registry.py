@@ -37,9 +37,14 @@ into one call per slot with its own kernels (:mod:`uavsim.fusion`).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable, Protocol
+from typing import TYPE_CHECKING, Any, Callable, Protocol
 
 import numpy as np
+
+from .topology import local_cells
+
+if TYPE_CHECKING:  # the engine fills it in; the registry itself needs no physics
+    from .ratemap import RateModel
 
 EXTENSION_POINTS: dict[str, str] = {
     "primary_region": "region served by the relay UAV",
@@ -85,6 +90,12 @@ class Situation:
     Positions are cell coordinates ``(x, y)``; ``energy`` is in joules.
     ``rng`` is the lane's allocation stream: random strategies must draw from
     it and from nothing else, so that a run never depends on other runs.
+
+    ``rates`` is the scenario's rate model (:class:`uavsim.ratemap.RateModel`,
+    set by the engine): ``rates.relay_rate(cells)`` is R_PU (eq:R_PU) and
+    ``rates.sensing_rate(cells, share)`` is R_SE (eq:R_SE) of a UAV hovering
+    over each of ``cells`` (any ``(..., 2)`` array), unfaded, with the nodes
+    where they are now. ``region_cells(r)`` gives every cell of region ``r``.
     """
 
     region_centres: np.ndarray  # (M, 2) int, centre cell of each region
@@ -100,12 +111,18 @@ class Situation:
     flight_cost: float  # Psi_flight, J per hop
     rng: np.random.Generator
     current_region: np.ndarray | None = None  # (N,) region each UAV serves now (-1: none); None at the start
+    rates: "RateModel | None" = None  # the scenario's rates at any cells (eq:R_PU, eq:R_SE)
 
     def hops(self, uavs, regions) -> np.ndarray:
         """Manhattan hops from each UAV in ``uavs`` to each region centre: ``(len(uavs), len(regions))``."""
         p = self.positions[np.asarray(uavs)][:, None, :]
         c = self.region_centres[np.asarray(regions)][None, :, :]
         return np.abs(p - c).sum(axis=2)
+
+    def region_cells(self, region: int) -> np.ndarray:
+        """Every cell of ``region``, ``(R1*R2, 2)``, in state order (``s = lx * R2 + ly``)."""
+        r1, r2 = self.region_shape
+        return self.region_centres[region] - np.array([r1 // 2, r2 // 2]) + local_cells(self.region_shape)
 
 
 class Mobility(Protocol):

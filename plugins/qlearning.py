@@ -164,11 +164,26 @@ def greedy_first(q, available, state, out):
     return out
 
 
-class QLearning:
-    """epsilon-greedy tabular Q-learning for a batch of lanes."""
+def epsilon_schedule(epsilon: float, decay: float, floor: float, episode: int) -> float:
+    """Exploration in episode ``episode`` of a run (SPEC 5): ``max(floor, epsilon * decay^episode)``.
 
-    def __init__(self, spec, alpha: float, gamma: float, epsilon: float) -> None:
+    With ``decay = 1`` (the default, the paper's constant epsilon) it is
+    ``epsilon`` exactly, so runs without decay keep every byte.
+    """
+    return max(float(floor), float(epsilon) * float(decay) ** int(episode))
+
+
+class QLearning:
+    """epsilon-greedy tabular Q-learning for a batch of lanes.
+
+    epsilon is fixed for an episode (:func:`epsilon_schedule`), so it reaches
+    the compiled kernels as one more bound scalar: the fast path is unchanged.
+    """
+
+    def __init__(self, spec, alpha: float, gamma: float, epsilon: float, epsilon_decay: float = 1.0,
+                 epsilon_min: float = 0.0) -> None:
         self.spec, self.alpha, self.gamma, self.epsilon = spec, float(alpha), float(gamma), float(epsilon)
+        self.base_epsilon, self.epsilon_decay, self.epsilon_min = self.epsilon, float(epsilon_decay), float(epsilon_min)
         self.q = np.zeros((spec.lanes, spec.uavs, spec.available.shape[0], 5))
         self.actions = np.zeros((spec.lanes, spec.uavs), dtype=np.int64)
         self.region = None
@@ -187,6 +202,7 @@ class QLearning:
         self.region = region.copy()
 
     def begin_episode(self, episode, streams, steps) -> None:
+        self.epsilon = epsilon_schedule(self.base_epsilon, self.epsilon_decay, self.epsilon_min, episode)
         # One draw per lane per episode: a uniform for every slot and UAV (see epsilon_greedy).
         self.u = streams.uniform(steps, self.spec.uavs, out=self.u)
         # The per-slot fast path, its fixed arguments bound once per episode.
@@ -213,10 +229,11 @@ class QLearning:
 
 
 def make(params):
-    return lambda spec: QLearning(spec, params["alpha"], params["gamma"], params["epsilon"])
+    return lambda spec: QLearning(spec, params["alpha"], params["gamma"], params["epsilon"],
+                                  params.get("epsilon_decay", 1.0), params.get("epsilon_min", 0.0))
 
 
 @hookimpl
 def uavsim_strategies():
     return [Strategy("mobility", "q-learning", make,
-                     "epsilon-greedy tabular Q-learning per UAV (alpha, gamma, epsilon from [learning])")]
+                     "epsilon-greedy tabular Q-learning per UAV (alpha, gamma, epsilon and its decay from [learning])")]

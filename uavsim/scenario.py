@@ -61,6 +61,10 @@ def _alpha(v):
     return None if 0 < v <= 1 else "must be in (0, 1]"
 
 
+def _decay(v):
+    return None if 0 < v <= 1 else "must be in (0, 1]"
+
+
 def _gamma(v):
     return None if 0 <= v < 1 else "must be in [0, 1)"
 
@@ -121,6 +125,9 @@ SCHEMA: dict[str, Any] = {
         "alpha": Key("float", 0.1, "learning rate", "", _alpha),
         "gamma": Key("float", 0.3, "discount factor", "", _gamma),
         "epsilon": Key("float", 0.1, "exploration probability", "", _unit),
+        "epsilon_decay": Key("float", 1.0, "per-episode factor: epsilon_e = max(epsilon_min, epsilon * "
+                             "epsilon_decay^e); 1 = constant (the paper)", "", _decay),
+        "epsilon_min": Key("float", 0.0, "floor of the decaying epsilon, in [0, epsilon]", "", _unit),
         "beta1": Key("float", 1.0, "reward: moved and the rate rose"),
         "beta2": Key("float", 0.0, "reward: stayed"),
         "beta3": Key("float", -1.0, "reward: moved and the rate did not rise"),
@@ -284,6 +291,10 @@ def _check_whole(s: dict, source: str) -> None:
                             f"{m} regions are fewer than the {n} UAVs need (one region per UAV)")
     if s["uav"]["energy_min"] > s["uav"]["energy_max"]:
         raise ScenarioError(source, "uav.energy_min", "must not exceed uav.energy_max")
+    learn = s["learning"]
+    if learn["epsilon_min"] > learn["epsilon"]:
+        raise ScenarioError(source, "learning.epsilon_min",
+                            f"must not exceed learning.epsilon ({learn['epsilon']:g}), got {learn['epsilon_min']!r}")
     pmap = s["priority"]["map"]
     if pmap is not None:
         if len(pmap) != m:

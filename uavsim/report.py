@@ -12,8 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .figures import mean_band
 from .output import atomic_write_text
+# The small statistics live in uavsim.stats (other paper-layer modules use them without importing
+# the report); report_parts imports them from here.
+from .stats import ci, change, direction, f, pm, window  # noqa: F401
 from .topology import Regions
 
 PAPER_MODE_ORDER_CONSUMPTION = ("0", "3", "1", "2", "4")  # least to most energy consumption rate (Part-2)
@@ -24,44 +26,6 @@ class Claim:
     quote: str
     shows: str
     verdict: str
-
-
-# ----------------------------------------------------------------------------- small statistics
-
-def ci(v) -> tuple[float, float]:
-    """Mean of per-run values and the half-width of its Student-t 95% interval (0 with one run)."""
-    m, h = mean_band(np.asarray(v, dtype=float).reshape(-1, 1))
-    return float(m[0]), float(h[0])
-
-
-def window(E: int, k: int) -> int:
-    return max(1, min(k, E // 2))
-
-
-def change(v: np.ndarray, k: int = 3) -> dict:
-    """First-k vs last-k episodes of ``v`` ``(runs, episodes)``: means and the paired change with its CI."""
-    k = window(v.shape[1], k)
-    first, last = v[:, :k].mean(axis=1), v[:, -k:].mean(axis=1)
-    d, h = ci(last - first)
-    return {"k": k, "first": float(first.mean()), "last": float(last.mean()), "diff": d, "half": h,
-            "up": d - h > 0 and d != 0, "down": d + h < 0 and d != 0}
-
-
-def direction(c: dict) -> str:
-    return "rises" if c["up"] else "falls" if c["down"] else "no significant change"
-
-
-def f(x: float, digits: int = 3) -> str:
-    """A number with ``digits`` significant digits, thousands separated."""
-    x = float(x)
-    if x == 0 or not np.isfinite(x):
-        return f"{x:g}"
-    decimals = max(0, digits - 1 - int(np.floor(np.log10(abs(x)))))
-    return f"{x:,.{decimals}f}"
-
-
-def pm(c: dict, digits=3, scale=1.0) -> str:
-    return f"{f(c['diff'] * scale, digits)} ± {f(c['half'] * scale, 2)}"
 
 
 def ranking(values: dict[str, float], reverse: bool = True) -> list[str]:
@@ -240,6 +204,7 @@ def write_report(rep, out) -> dict:
         "paper and where it does not. The data of every figure is in its CSV, the run's rows in "
         "[episodes.csv](episodes.csv) (all modes) and the headline numbers in [summary.json](summary.json).", "",
     ]
-    text = "\n".join(head + [table, topology_section(rep), p1, p2, bey])
+    text = "\n".join(head + [table, topology_section(rep), p1, p2, bey]
+                     + ([rep.sensitivity.section()] if rep.sensitivity is not None else []))
     atomic_write_text(out / "report.md", text.rstrip() + "\n")
     return {**s_table, **s1, **s2, **s3}

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from .figures import per_episode
+from .stats import paired as _paired
 from .report import (PAPER_MODE_ORDER_CONSUMPTION, Claim, _figure, _setting, change, ci, direction, f, order, pm,
                      ranking)
 
@@ -158,12 +159,6 @@ def _role_throughput(res, label: str, w: int) -> tuple[float, float]:
     thr, role = res.column("throughput", label)[:, -w:], res.column("role", label)[:, -w:]
     relay = np.where(role == "relay", thr, 0.0).sum(axis=2)
     return float(relay.mean()), float((thr.sum(axis=2) - relay).mean())
-
-
-def _paired(a: np.ndarray, b: np.ndarray) -> tuple[float, float, bool]:
-    """``b - a`` of per-run values: mean, 95% half-width, and whether the interval excludes 0."""
-    d, h = ci(b - a)
-    return d, h, abs(d) > h and d != 0
 
 
 def part2_section(rep) -> tuple[str, dict]:

@@ -28,6 +28,7 @@ from .engine import Batch, build_world, choose
 from .figures import per_episode
 from .output import atomic_write_json
 from .results import Results
+from .sensitivity import run_sensitivity
 from .topology import Regions
 
 
@@ -87,6 +88,7 @@ class Reproduction:
     wall_s: float = 0.0
     machine: str = ""
     files: list[str] = field(default_factory=list)
+    sensitivity: object = None  # uavsim.sensitivity.Sensitivity: the paper's open choices
 
 
 def part1_scenario(scale: Scale) -> dict:
@@ -231,15 +233,18 @@ def run_reproduce(scale: str | Scale, out, progress=None) -> dict:
     with stage("compile (or load) the slot kernels"):
         compile_kernels()
     scenario, res, best = simulate_all(sc, stage)
+    with stage("the paper's open choices: the settings again"):
+        sens = run_sensitivity(part1_scenario(sc), res, best)
     with stage(f"Table: 10 columns at {'2 x 4' if sc.table_quick else '20 x 40'} runs x episodes"):
         table = table_rows(run_table(quick=sc.table_quick))
     with stage("topology and allocation (64x64, 16 regions)"):
         topo = allocation(TOPOLOGY_WORLD)
-    rep = Reproduction(sc, scenario, res, best, table, topo, stages)
+    rep = Reproduction(sc, scenario, res, best, table, topo, stages, sensitivity=sens)
     with stage("figures"):
         files = write_figures(rep, out)
     res.save_csv(out / "episodes.csv")
-    rep.files = files + ["episodes.csv"]
+    sens.write_csv(out / "sensitivity.csv")
+    rep.files = files + ["episodes.csv", "sensitivity.csv"]
     rep.wall_s = time.perf_counter() - t0
     summary = write_report(rep, out)
     summary.update({

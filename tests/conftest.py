@@ -28,3 +28,12 @@ def small():
     import copy
 
     return copy.deepcopy(SMALL)
+
+
+@pytest.fixture(scope="session")
+def quick(tmp_path_factory):
+    """One real ``uavsim reproduce --scale quick`` for the whole session (test_reproduce, test_sensitivity)."""
+    out = tmp_path_factory.mktemp("reproduce")
+    r = run_cli("reproduce", "--scale", "quick", "--out", out)
+    assert r.returncode == 0, r.stderr
+    return out, r

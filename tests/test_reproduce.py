@@ -26,14 +26,7 @@ EXPECTED = {
 }
 
 
-# --------------------------------------------------------------------------- the command, run once
-
-@pytest.fixture(scope="module")
-def quick(tmp_path_factory):
-    out = tmp_path_factory.mktemp("reproduce")
-    r = run_cli("reproduce", "--scale", "quick", "--out", out)
-    assert r.returncode == 0, r.stderr
-    return out, r
+# The command runs once per test session: the ``quick`` fixture is in conftest.py (test_sensitivity shares it).
 
 
 def test_every_figure_is_written_as_png_pdf_and_csv(quick):

@@ -270,8 +270,8 @@ CLAIMS = (
           "learnt, so only a decaying ε lets the moves fall."),
     Claim("part1_moves_2000_500", "fig:movement", "At the early episodes, most UAVs took around 2000",
           moves_2000_500,
-          "exploration alone makes about 0.8·ε·T moves per episode (four of the five actions move), 480 at "
-          "ε = 0.1 and T = 6000, and a settled UAV makes few others: 2000 early would need ε near 0.4."),
+          "exploration makes about 0.8·ε·T random moves per episode (four of the five actions move; 480 at "
+          "ε = 0.1 and T = 6000) and a settled UAV about as many moves back, about 1000 in all."),
     Claim("part1_lifetime_rises", "fig:lifetime", "at the early episodes, because of more movements",
           lifetime_rises,
           "lifetime = transmissions + ⌊energy left / ψ_tx⌋ rises only if a UAV spends less on moves in later "

@@ -13,6 +13,7 @@ from scipy.optimize import linear_sum_assignment
 from uavsim.controller import StrategyError, allocate
 from uavsim.engine import build_world, choose
 from uavsim.pluginmanager import build_registry, make_plugin_manager
+from uavsim.ratemap import Radio, RateModel
 from uavsim.registry import Situation
 from uavsim.scenario import load
 from uavsim.topology import Regions, default_nodes, ec_priority
@@ -46,6 +47,8 @@ def situation(grid=(12, 12), split=(3, 3), n=5, seed=0, energy=None, positions=N
         alive=np.ones(n, bool) if alive is None else np.asarray(alive, bool),
         pt=nodes["pt"], pr=nodes["pr"] if pr is None else np.asarray(pr, float), ec=nodes["ec"], h_uav=h,
         flight_cost=flight_cost, rng=np.random.default_rng(rng_seed),
+        rates=RateModel(Radio.from_scenario(load({})), nodes["pt"], nodes["pr"] if pr is None else np.asarray(pr, float),
+                        nodes["ec"]),
     )
 
 
@@ -207,6 +210,7 @@ from uavsim.controller import allocate
 from uavsim.engine import build_world, choose
 from uavsim.pluginmanager import build_registry, make_plugin_manager
 from uavsim.registry import Situation
+from uavsim.ratemap import RateModel
 from uavsim.scenario import load
 from uavsim_plugins.allocation import bipartite
 
@@ -219,7 +223,7 @@ for seed in range(1, 13):
     sit = Situation(region_centres=w.regions.centres(), region_shape=w.regions.shape, priority=w.priority,
                     positions=w.cells, energy=w.energy, alive=np.ones(5, bool), pt=w.nodes["pt"],
                     pr=w.nodes["pr"], ec=w.nodes["ec"], h_uav=w.radio.h_uav, flight_cost=10.0,
-                    rng=np.random.default_rng(0))
+                    rng=np.random.default_rng(0), rates=RateModel(w.radio, w.nodes["pt"], w.nodes["pr"], w.nodes["ec"]))
     alloc.append([int(r) for r in allocate(sit, choose(registry, s)).region])
 print(json.dumps({"ties": {str(k): v for k, v in ties.items()}, "alloc": alloc}))
 """
@@ -395,15 +399,16 @@ def test_allocate_mode0_is_the_proposed_scheme(registry):
     for k in range(30):
         sit = situation(grid=(27, 27), split=(3, 3), n=5, seed=k)
         a = allocate(sit, chosen)
-        # primary: nearest PR (default PR (20.25, 13.5, 0) -> centre (22, 13), region 7)
-        assert a.primary == 7
-        # relay: brute-force argmax of E - hops * Psi to (22, 13)
-        w = [sit.energy[u] - manhattan(sit.positions[u], (22, 13)) * PSI for u in range(5)]
+        # primary: best unfaded R_PU at the centres (SPEC 4.2; test_primary_region checks it by hand):
+        # with PT (0, 13.5, 0) and PR (20.25, 13.5, 0) it is region 1, centre (4, 13), beside PT
+        assert a.primary == 1
+        # relay: brute-force argmax of E - hops * Psi to (4, 13)
+        w = [sit.energy[u] - manhattan(sit.positions[u], (4, 13)) * PSI for u in range(5)]
         assert a.relay == int(np.argmax(w))
         sensing = [u for u in range(5) if u != a.relay]
-        # sensing regions: the 4 of highest priority other than 7
+        # sensing regions: the 4 of highest priority other than 1
         p = sit.priority
-        top = sorted((r for r in range(9) if r != 7), key=lambda r: (-p[r], r))[:4]
+        top = sorted((r for r in range(9) if r != 1), key=lambda r: (-p[r], r))[:4]
         assert sorted(a.region[sensing]) == sorted(top)
         # sensing allocation: maximum total residual energy over all 24 assignments
         wm = weight_matrix(sit, sensing, top)
@@ -432,7 +437,8 @@ def test_allocate_world_from_scenario(registry):
     sit = Situation(region_centres=world.regions.centres(), region_shape=world.regions.shape,
                     priority=world.priority, positions=world.cells, energy=world.energy,
                     alive=np.ones(5, bool), pt=world.nodes["pt"], pr=world.nodes["pr"], ec=world.nodes["ec"],
-                    h_uav=world.radio.h_uav, flight_cost=s["energy"]["flight_j"], rng=np.random.default_rng(0))
+                    h_uav=world.radio.h_uav, flight_cost=s["energy"]["flight_j"], rng=np.random.default_rng(0),
+                    rates=RateModel(world.radio, world.nodes["pt"], world.nodes["pr"], world.nodes["ec"]))
     a = allocate(sit, choose(registry, s))
     _check_allocation(sit, a, 5)
     np.testing.assert_allclose(a.energy_after, world.energy - a.hops * 10.0)

@@ -100,7 +100,10 @@ def test_relay_failure_is_replaced_at_once(tmp_path):
 
 
 def test_moving_receiver_triggers_reallocation_at_the_next_check():
-    s = {**BASE, "dynamics": {"tau": 0.1}, "events": [{"kind": "move_pr", "time": 60, "to": [1.0, 11.0, 0.0]}]}
+    # nearest-receiver: the new primary region is then known without computing rates
+    # (test_primary_region checks best-throughput after a move).
+    s = {**BASE, "dynamics": {"tau": 0.1}, "events": [{"kind": "move_pr", "time": 60, "to": [1.0, 11.0, 0.0]}],
+         "strategies": {"primary_region": "nearest-receiver"}}
     res = uavsim.simulate(s)
     checks = [r for r in res.events.values() if r[3] == "check"]
     # Episode starts at 50, 100, 150: no change at 50, the move at 60 seen at 100 (and nothing after).

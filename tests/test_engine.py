@@ -12,11 +12,11 @@ from uavsim.scenario import load
 
 #: SPEC section 7, the modes table.
 SPEC_MODES = {
-    0: ("nearest-receiver", "priority", "max-residual-energy", "bipartite", "q-learning"),
-    1: ("nearest-receiver", "priority", "random", "random", "q-learning"),
+    0: ("best-throughput", "priority", "max-residual-energy", "bipartite", "q-learning"),
+    1: ("best-throughput", "priority", "random", "random", "q-learning"),
     2: ("random", "random", "random", "random", "q-learning"),
     3: ("random", "random", "max-residual-energy", "bipartite", "q-learning"),
-    4: ("nearest-receiver", "priority", "max-residual-energy", "bipartite", "random-walk"),
+    4: ("best-throughput", "priority", "max-residual-energy", "bipartite", "random-walk"),
 }
 POINTS = ("primary_region", "sensing_regions", "relay", "sensing_allocation", "mobility")
 

@@ -150,7 +150,7 @@ def topology_section(rep) -> str:
                f"{s['world']['cell_m']:g} m); UAVs at altitude {t['h_uav']:g}. The allocation is mode 0's "
                "(run 0; mode 0's strategies draw nothing at random, so every run has it).")
     init = "; ".join(f"UAV {u} at {pt(c)} with {e:.0f} J" for u, (c, e) in enumerate(zip(t["cells"], t["energy"])))
-    after = (f"primary region {t['primary']} (nearest to PR), relay UAV {t['relay']} "
+    after = (f"primary region {t['primary']} (best unfaded R_PU at its centre), relay UAV {t['relay']} "
              f"({t['energy_after'][t['relay']]:.0f} J left after {t['hops'][t['relay']]} hops); sensing: "
              + ", ".join(f"UAV {u} → region {t['region'][u]} ({t['hops'][u]} hops)" for u in sens))
     nodes_claim = Claim(

@@ -313,8 +313,8 @@ CLAIMS = (
           "the primary region sets the relay's flight, and thereby its energy at the start of every episode."),
     Claim("part2_consumption_order", "fig:Modes_energyconsump", "the proposed method (case 0) has the least",
           consumption_order,
-          "ψ_tx is the same in every mode, so modes 0–3 differ only through moves and deaths, by less than the "
-          "runs' spread; the random walk (mode 4) moves most."),
+          "ψ_tx is the same in every mode, so the modes differ only through moves and deaths; the random walk "
+          "(mode 4) moves most."),
     Claim("beyond_greedy_at_best_cell", "Conclusion", "The simulation results show that after a certain",
           greedy_at_best_cell,
           "a greedy walk that meets two cells of equal best Q-value can cycle between them instead of resting, "

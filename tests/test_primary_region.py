@@ -248,3 +248,16 @@ def test_example_plugin_uses_the_rate_model(tmp_path):
                 "--out", tmp_path, "--quiet")
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "episodes.csv").read_text().count("custom") > 0
+
+
+def test_plugins_lists_best_throughput_and_the_modes_use_it():
+    r = run_cli("plugins")
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert any(line.split()[:2] == ["primary_region", "best-throughput"] for line in lines)
+    assert any(line.split()[:2] == ["primary_region", "nearest-receiver"] for line in lines)
+    modes = {line.split()[0]: line for line in lines if line.startswith("  ")}
+    for m in ("0", "1", "4"):
+        assert "primary_region=best-throughput" in modes[m]
+    for m in ("2", "3"):
+        assert "primary_region=random" in modes[m]

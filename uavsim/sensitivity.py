@@ -25,6 +25,7 @@ from .api import compare, open_session, simulate
 from .bestcell import BestCellObserver
 from .figures import per_episode
 from .output import atomic_write
+from .scenario import deep_update, nest
 from .stats import change, ci, f, paired, pm
 
 PAPER_CONSUMPTION_ORDER = ("0", "3", "1", "2", "4")  # least to most (Part-2)
@@ -336,8 +337,6 @@ def _observed(base: dict, overrides: dict):
 
 def run_setting(setting: Setting, base: dict, default: Outcome) -> Outcome:
     """Modes 0-4 under ``setting``; modes it does not change keep the default outcome's runs."""
-    from .scenario import deep_update, nest
-
     overrides: dict = {}
     for key, value in setting.sets.items():
         deep_update(overrides, nest(key, value))

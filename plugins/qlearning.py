@@ -220,3 +220,15 @@ def make(params):
 def uavsim_strategies():
     return [Strategy("mobility", "q-learning", make,
                      "epsilon-greedy tabular Q-learning per UAV (alpha, gamma, epsilon from [learning])")]
+
+
+@hookimpl
+def uavsim_addparameters(parameters):
+    # shared="learning": the keys may also be given in the [learning] table, where they lived before.
+    add = parameters.add
+    add("q-learning", "alpha", "float", 0.1, "learning rate (eq:Qupdate)", low=0, high=1, low_open=True,
+        interval=True, shared="learning")
+    add("q-learning", "gamma", "float", 0.3, "discount factor (eq:Qupdate)", low=0, high=1, high_open=True,
+        interval=True, shared="learning")
+    add("q-learning", "epsilon", "float", 0.1, "exploration probability (eq:epsgreedy)", low=0, high=1,
+        interval=True, shared="learning")

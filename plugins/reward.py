@@ -38,6 +38,19 @@ def rate_change(beta1: float, beta2: float, beta3: float):
     return partial(rate_change_kernel, float(beta1), float(beta2), float(beta3), RELATIVE_TOLERANCE)
 
 
+#: Rewards stay small enough that a run's sum, and Q-values up to beta / (1 - gamma), are finite and exact.
+MAX_REWARD = 1e6
+
+
+@hookimpl
+def uavsim_addparameters(parameters):
+    for name, default, doc in (("beta1", 1.0, "reward: moved and the rate rose (eq:reward)"),
+                               ("beta2", 0.0, "reward: stayed (eq:reward)"),
+                               ("beta3", -1.0, "reward: moved and the rate did not rise (eq:reward)")):
+        parameters.add("rate-change", name, "float", default, doc, low=-MAX_REWARD, high=MAX_REWARD, interval=True,
+                       shared="learning")
+
+
 @hookimpl
 def uavsim_strategies():
     return [Strategy("reward", "rate-change", lambda p: rate_change(p["beta1"], p["beta2"], p["beta3"]),

@@ -26,9 +26,20 @@ from __future__ import annotations
 import numpy as np
 
 from uavsim import DisasterModel, ScenarioError, hookimpl
+from uavsim.params import show
 
-DEFAULTS = {"ignitions": None, "spread": 0.15, "wind": [0.0, 0.0], "wind_bias": 0.0, "burn_steps": 20,
-            "base": 0.01}
+#: The ``[plugin.wildfire]`` keys: name -> (kind, default, doc, bounds), declared in :func:`uavsim_addparameters`.
+PARAMETERS = {
+    "ignitions": ("cells", None, "cells [[x, y], ...] on fire at the start (default: one random cell)", {}),
+    "spread": ("float", 0.15, "probability per step that fire crosses to a neighbour",
+               {"low": 0, "high": 1, "interval": True}),
+    "wind": ("vector", [0.0, 0.0], "wind direction [wx, wy] (any length; [0, 0]: none)",
+             {"low": -1e6, "high": 1e6, "interval": True}),
+    "wind_bias": ("float", 0.0, "how much the wind favours spreading downwind", {"low": 0, "high": 1, "interval": True}),
+    "burn_steps": ("int", 20, "steps a cell burns before it is burnt out (0: never)", {"low": 0, "high": 2**31}),
+    "base": ("float", 0.01, "priority of a region with no fire", {"low": 0, "high": 1e6}),
+}
+DEFAULTS = {k: v[1] for k, v in PARAMETERS.items()}
 # Neighbour offsets in the order Up, Down, Left, Right (as the actions).
 _DIRS = np.array([[0, 1], [0, -1], [-1, 0], [1, 0]])
 
@@ -82,38 +93,19 @@ class Wildfire:
 
 
 def check(params: dict, grid, source: str) -> None:
-    """Refuse invalid wildfire parameters with the key and the reason."""
-    unknown = set(params) - set(DEFAULTS)
-    if unknown:
-        raise ScenarioError(source, f"plugin.wildfire.{sorted(unknown)[0]}",
-                            f"unknown key (valid: {', '.join(DEFAULTS)})")
-    p = {**DEFAULTS, **params}
-
-    def number(key, lo=None, hi=None):
-        v = p[key]
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ScenarioError(source, f"plugin.wildfire.{key}", f"must be a number, got {v!r}")
-        if (lo is not None and v < lo) or (hi is not None and v > hi):
-            rng = f"[{lo}, {hi}]" if hi is not None else f">= {lo}"
-            raise ScenarioError(source, f"plugin.wildfire.{key}", f"must be in {rng}, got {v!r}")
-
-    number("spread", 0, 1)
-    number("wind_bias", 0, 1)
-    number("base", 0)
-    if isinstance(p["burn_steps"], bool) or not isinstance(p["burn_steps"], int) or p["burn_steps"] < 0:
-        raise ScenarioError(source, "plugin.wildfire.burn_steps", f"must be an integer >= 0, got {p['burn_steps']!r}")
-    w = p["wind"]
-    if not (isinstance(w, list) and len(w) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                                         for x in w)):
-        raise ScenarioError(source, "plugin.wildfire.wind", f"must be [wx, wy], got {w!r}")
-    ign = p["ignitions"]
+    """Ignitions must lie on the grid (types and ranges are checked from the declarations)."""
+    ign = params.get("ignitions")
     if ign is not None:
-        ok = isinstance(ign, list) and ign and all(
-            isinstance(c, list) and len(c) == 2 and all(isinstance(x, int) and not isinstance(x, bool) for x in c)
-            and 0 <= c[0] < grid[0] and 0 <= c[1] < grid[1] for c in ign)
+        ok = ign and all(0 <= c[0] < grid[0] and 0 <= c[1] < grid[1] for c in ign)
         if not ok:
             raise ScenarioError(source, "plugin.wildfire.ignitions",
-                                f"must be a non-empty list of grid cells [[x, y], ...], got {ign!r}")
+                                f"must be a non-empty list of grid cells [[x, y], ...], got {show(ign)}")
+
+
+@hookimpl
+def uavsim_addparameters(parameters):
+    for name, (kind, default, doc, bounds) in PARAMETERS.items():
+        parameters.add("wildfire", name, kind, default, doc, **bounds)
 
 
 @hookimpl

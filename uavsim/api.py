@@ -14,7 +14,8 @@ from typing import Callable, Iterable, Sequence
 
 from . import __version__, interrupt
 from .engine import Batch, build_world, choose, run_batch, strategy_names
-from .pluginmanager import build_registry, make_plugin_manager
+from .params import show
+from .pluginmanager import build_registry, make_plugin_manager, missing_plugins
 from .results import Results
 from .scenario import ScenarioError, apply_overrides, deep_update, is_module_name, load, nest
 
@@ -45,28 +46,43 @@ def overrides_from(runs=None, episodes=None, steps=None, grid=None, regions=None
 
 def open_session(scenario=None, overrides: dict | None = None, plugins: Iterable[str] = (),
                  source: str | None = None, modes: Sequence[int] | None = None) -> Session:
-    """Load the scenario, apply overrides, load plugins and let them check the scenario.
+    """Load the plugins, then the scenario, apply overrides and let the plugins check the scenario.
 
+    Code comes only from the entry points and ``plugins`` (``-p``): the
+    scenario's own ``plugins`` key names modules that must already be
+    registered, and is refused otherwise (a data file never runs code).
     Every name the scenario uses (its mode, ``strategies.<point>``,
     ``disaster.model``) and every mode in ``modes`` (those a comparison will
     run) must be offered by a loaded plugin: a :class:`ScenarioError` is raised
     here, before anything is simulated.
     """
-    s = load(scenario)
-    src = source or (str(scenario) if scenario is not None and not isinstance(scenario, dict)
-                     else "<default scenario>" if scenario is None else "<dict>")
-    if overrides:
-        s = apply_overrides(s, overrides)
     plugins = list(plugins)
     for name in plugins:
         if not is_module_name(name):
-            raise ScenarioError(CMDLINE, "-p", f"{name!r} is not a module name (like 'package.module')")
-    names = list(dict.fromkeys([*s["plugins"], *plugins]))
-    pm = make_plugin_manager(names)
+            raise ScenarioError(CMDLINE, "-p", f"{show(name)} is not a module name (like 'package.module')")
+    pm = make_plugin_manager(list(dict.fromkeys(plugins)))
     registry = build_registry(pm)
+    s = load(scenario, registry)
+    src = source or (str(scenario) if scenario is not None and not isinstance(scenario, dict)
+                     else "<default scenario>" if scenario is None else "<dict>")
+    if overrides:
+        s = apply_overrides(s, overrides, registry=registry)
+    missing = missing_plugins(pm, s["plugins"])
+    if missing:
+        origin = CMDLINE if "plugins" in (overrides or {}) else src
+        raise ScenarioError(origin, "plugins", f"not registered: {', '.join(map(show, missing))}; a scenario never "
+                            "imports code: pass " + " ".join(f"-p {m}" for m in missing)
+                            + " (or install it through the 'uavsim' entry-point group)")
     _check_names(registry, s, src, overrides or {}, modes)
-    pm.hook.uavsim_configure(scenario=s, source=src)
-    return Session(s, src, pm, registry, names)
+    for impl in pm.hook.uavsim_configure.get_hookimpls():
+        try:
+            impl.function(*[{"scenario": s, "source": src}[a] for a in impl.argnames])
+        except ScenarioError:
+            raise
+        except BaseException as exc:  # the plugin's own check failed: say which, where
+            raise ScenarioError(src, f"plugin {impl.plugin_name}",
+                                f"uavsim_configure failed: {type(exc).__name__}: {show(str(exc), 200)}") from None
+    return Session(s, src, pm, registry, list(dict.fromkeys([*s["plugins"], *plugins])))
 
 
 CMDLINE = "<command line>"  # the source of overrides, as in :func:`uavsim.scenario.apply_overrides`
@@ -104,6 +120,10 @@ def _check_names(registry, s: dict, src: str, overrides: dict, modes: Sequence[i
         seen.add(m)
         if m not in registry.modes:
             raise ScenarioError(CMDLINE, "--modes", f"mode {m} is not defined by any plugin (available: {avail})")
+        try:
+            strategy_names(registry, {**s, "mode": m, "strategies": {p: None for p in s["strategies"]}}, CMDLINE)
+        except ScenarioError as exc:
+            raise ScenarioError(CMDLINE, "--modes", exc.reason) from None
 
 
 @dataclass(frozen=True)
@@ -254,7 +274,7 @@ def compare(scenario=None, *, modes: Sequence[int] = (0, 1, 2, 3, 4), runs=None,
     res = Results(sess.scenario)
     planned = []
     for m in modes:
-        s = apply_overrides(sess.scenario, {"mode": int(m)})
+        s = apply_overrides(sess.scenario, {"mode": int(m)}, registry=sess.registry)
         s["strategies"] = {p: None for p in s["strategies"]}
         planned.append((_register_mode(sess, s, res), s))
     _execute(sess, planned, res, _progress_or_nothing(progress), batch_size, jobs, checkpoint)

@@ -84,9 +84,11 @@ def _sets(items) -> dict:
     out = {}
     for item in items:
         key, eq, value = item.partition("=")
+        if any(c in item for c in "\r\n"):
+            raise ScenarioError("<command line>", "--set", "a value must be on one line")
         if not eq or not key.strip():
             raise ScenarioError("<command line>", "--set", f"expected KEY=VALUE, got {item!r}")
-        out[key.strip()] = parse_value(value.strip())
+        out[key.strip()] = parse_value(value.strip(), key.strip())
     return out
 
 

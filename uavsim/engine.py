@@ -30,7 +30,7 @@ from .controller import Allocation, StrategyError, allocate
 from .fleet import MobilitySpec, SlotView, start_rates
 from .ratemap import Radio, lane_maps, relay_snrs
 from .registry import EXTENSION_POINTS, Situation, StrategyRegistry
-from .scenario import ScenarioError
+from .scenario import ScenarioError, parameters_for
 from .topology import (Regions, action_tables, default_nodes, draw_fleet, ec_priority, local_cells,
                        random_nodes, state_of)
 
@@ -86,6 +86,12 @@ def strategy_names(registry: StrategyRegistry, s: dict, source: str = "<scenario
         avail = ", ".join(map(str, sorted(registry.modes))) or "none"
         raise ScenarioError(source, "mode", f"mode {mode} is not defined by any plugin (available: {avail})")
     preset = registry.modes[mode]
+    for point in EXTENSION_POINTS:
+        if preset[point] not in registry.names(point):
+            # A plugin's mode may name a strategy that no loaded plugin offers.
+            raise ScenarioError(source, "mode", f"mode {mode} (from plugin {registry.mode_plugin[mode]!r}) names "
+                                f"{point} strategy {preset[point]!r}, which no loaded plugin offers "
+                                f"(available: {', '.join(registry.names(point)) or 'none'})")
     names = dict(preset)
     for point, name in s["strategies"].items():
         if name is None:
@@ -103,9 +109,8 @@ def choose(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> C
     impl, plugins = {}, {}
     for point in EXTENSION_POINTS:
         strat = registry.get(point, names[point])
-        params = dict(s["plugin"].get(names[point], {}))
-        if point in ("mobility", "reward"):
-            params = {**s["learning"], **params}
+        # Declared defaults, then (mobility, reward) the [learning] table, then [plugin.NAME].
+        params = parameters_for(registry, names[point], s, learning=point in ("mobility", "reward"))
         impl[point] = strat.factory(params)
         plugins[point] = strat.plugin
     model = s["disaster"]["model"]

@@ -9,8 +9,8 @@ offer, then calls the ones the scenario chose.
 Two kinds of hooks:
 
 * registration hooks (``uavsim_strategies``, ``uavsim_modes``,
-  ``uavsim_disaster_models``) declare what a plugin offers; they are called
-  once per plugin manager;
+  ``uavsim_disaster_models``, ``uavsim_addparameters``) declare what a plugin
+  offers; they are called once per plugin manager;
 * observation hooks (``uavsim_configure``, ``uavsim_allocation``,
   ``uavsim_episode_start``, ``uavsim_slot_end``, ``uavsim_uav_depleted``,
   ``uavsim_episode_end``) let collectors watch a simulation without changing
@@ -23,7 +23,12 @@ together): shape ``(lanes, uavs)`` unless stated otherwise.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import pluggy
+
+if TYPE_CHECKING:
+    from .params import ParameterSet
 
 PROJECT = "uavsim"
 
@@ -59,6 +64,28 @@ def uavsim_disaster_models():
 
     A disaster model evolves a hazard on the grid and sets every region's
     priority from it; the scenario's ``disaster.model`` names the one in force.
+    """
+
+
+@hookspec
+def uavsim_addparameters(parameters: "ParameterSet") -> None:
+    """Declare the scenario keys of this plugin's strategies, as pytest's ``pytest_addoption`` declares options.
+
+    Call ``parameters.add(owner, name, kind, default, doc, low=..., high=...)``
+    (:meth:`uavsim.params.ParameterSet.add`) once per key. ``owner`` is the
+    strategy or disaster model the key belongs to: its table is
+    ``[plugin.<owner>]``. ``kind`` is ``int``, ``float``, ``str``, ``bool``,
+    ``floats``, ``strings``, ``cells``, ``vector`` or ``point``; every number
+    needs ``low`` and ``high`` (``low_open``/``high_open`` make them strict,
+    ``interval=True`` quotes the whole interval in messages, ``zero_or_low``
+    also allows 0). ``doc`` is one line. ``relation(value, table)`` checks a
+    key against the others of its table (return a reason, or None), e.g.
+    ``lambda v, t: None if v <= t["epsilon"] else "must not exceed epsilon"``.
+    ``shared="learning"`` also accepts the key in the core ``[learning]``
+    table. ``validate`` then checks every ``[plugin.<owner>]`` key exactly
+    like a core key, refuses undeclared ones ("did you mean"), and the
+    strategy's factory receives the declared defaults filled in.
+    ``uavsim plugins`` lists the declarations.
     """
 
 

@@ -1,9 +1,15 @@
-"""Finding plugins: the ``uavsim`` entry-point group, ``-p module`` and scenarios.
+"""Finding plugins: the ``uavsim`` entry-point group and ``-p module``; never a scenario.
 
 As in pytest, uavsim's own features are plugins on the hooks it offers to
 others: the built-in strategies arrive through the entry-point group like any
 third-party package, and the per-episode metrics collector is an internal
 plugin registered here.
+
+Trust: code is imported only from the entry points installed in the
+environment and from ``-p`` on the command line. A scenario's ``plugins`` key
+only names modules that must already be registered (see
+:func:`missing_plugins`). Every failure of a plugin (import, registration, a
+registration hook) is a :class:`PluginError` naming where the plugin came from.
 """
 
 from __future__ import annotations
@@ -17,28 +23,52 @@ from typing import Iterable
 import pluggy
 
 from . import hookspec, metrics
+from .params import ScenarioError
 from .registry import DisasterModel, Strategy, StrategyRegistry
 
+CMDLINE = "<command line>"
+ENTRY_POINTS = "<entry point>"
 
-class PluginError(Exception):
-    """A plugin could not be loaded or offers something inconsistent."""
+
+class PluginError(ScenarioError):
+    """A plugin could not be loaded or offers something inconsistent (``source: key: reason``)."""
+
+
+def _failure(exc: BaseException) -> str:
+    if isinstance(exc, SystemExit):
+        return f"called sys.exit({exc.code!r})"
+    if isinstance(exc, KeyboardInterrupt):
+        return "raised KeyboardInterrupt"
+    return f"{type(exc).__name__}: {exc}"
 
 
 def make_plugin_manager(extra: Iterable[str] = (), entry_points: bool = True) -> pluggy.PluginManager:
-    """A plugin manager with the hookspecs, entry-point plugins and the modules ``extra``."""
+    """A plugin manager with the hookspecs, entry-point plugins and the modules ``extra`` (``-p``)."""
     pm = pluggy.PluginManager(hookspec.PROJECT)
     pm.add_hookspecs(hookspec)
+    pm.origins = {"uavsim.metrics": ("<uavsim>", "uavsim.metrics")}  # plugin name -> (source, key) for messages
     pm.register(metrics, name="uavsim.metrics")
     if entry_points:
-        try:
-            for ep in _entry_points():
-                if pm.get_plugin(ep.name) is None and not pm.is_blocked(ep.name):
-                    pm.register(ep.load(), name=ep.name)
-        except Exception as exc:  # a broken third-party package must not look like our bug
-            raise PluginError(f"loading entry-point plugins of group 'uavsim' failed: {exc}") from exc
+        for ep in _entry_points():
+            if pm.get_plugin(ep.name) is not None or pm.is_blocked(ep.name):
+                continue
+            origin = (ENTRY_POINTS, ep.name)
+            try:
+                plugin = ep.load()
+            except BaseException as exc:  # a broken third-party package must not look like our bug
+                raise PluginError(*origin, f"failed while importing {ep.value!r}: {_failure(exc)}") from None
+            _register(pm, plugin, ep.name, origin)
     for name in extra:
         load_module_plugin(pm, name)
     return pm
+
+
+def _register(pm: pluggy.PluginManager, plugin, name: str, origin: tuple[str, str]) -> None:
+    try:
+        pm.register(plugin, name=name)
+    except Exception as exc:  # pluggy refuses a malformed hook implementation
+        raise PluginError(*origin, f"cannot be registered: {_failure(exc)}") from None
+    pm.origins[name] = origin
 
 
 @functools.lru_cache(maxsize=1)
@@ -51,37 +81,89 @@ def load_module_plugin(pm: pluggy.PluginManager, name: str) -> None:
     """Import the module ``name`` and register it (``-p name``); idempotent."""
     if pm.get_plugin(name) is not None or pm.is_blocked(name):
         return
+    origin = (CMDLINE, f"-p {name}")
     try:
         module = importlib.import_module(name)
     except ImportError as exc:
-        raise PluginError(f"plugin {name!r} could not be imported: {exc}") from exc
-    except Exception as exc:  # the plugin's own code failed: say so on one line
-        raise PluginError(f"plugin {name!r} failed while importing: {type(exc).__name__}: {exc}") from exc
+        raise PluginError(*origin, f"could not be imported: {exc}") from None
+    except BaseException as exc:  # the plugin's own code failed, exited or raised KeyboardInterrupt
+        raise PluginError(*origin, f"failed while importing: {_failure(exc)}") from None
     if pm.is_registered(module):
         return
-    pm.register(module, name=name)
+    _register(pm, module, name, origin)
 
 
-def _offered(hook, kind: type, add) -> None:
+def registered_modules(pm: pluggy.PluginManager) -> set[str]:
+    """Names under which plugins are registered, and the modules they are."""
+    out = set()
+    for name, plugin in pm.list_name_plugin():
+        out.add(name)
+        module = getattr(plugin, "__name__", None)
+        if isinstance(module, str):
+            out.add(module)
+    return out
+
+
+def missing_plugins(pm: pluggy.PluginManager, wanted: Iterable[str]) -> list[str]:
+    """The modules of ``wanted`` (a scenario's ``plugins``) that are not registered. Nothing is imported."""
+    have = registered_modules(pm)
+    return [name for name in wanted if name not in have]
+
+
+def _call(pm, impl, hook: str, **kwargs):
+    try:
+        return impl.function(*[kwargs[a] for a in impl.argnames])
+    except BaseException as exc:
+        origin = pm.origins.get(impl.plugin_name, (ENTRY_POINTS, impl.plugin_name))
+        raise PluginError(*origin, f"{hook} failed: {_failure(exc)}") from None
+
+
+def _offered(pm, hook, kind: type, add) -> None:
     """Hand each ``kind`` object that ``hook``'s implementations return to ``add``, with its plugin's name."""
     for impl in hook.get_hookimpls():
-        for item in impl.function() or []:
+        origin = pm.origins.get(impl.plugin_name, (ENTRY_POINTS, impl.plugin_name))
+        items = _call(pm, impl, hook.name) or []
+        if not isinstance(items, (list, tuple)):
+            raise PluginError(*origin, f"{hook.name} must return a list of {kind.__name__} objects")
+        for item in items:
             if not isinstance(item, kind):
-                raise PluginError(f"plugin {impl.plugin_name!r}: {hook.name} must return {kind.__name__} objects")
+                raise PluginError(*origin, f"{hook.name} must return {kind.__name__} objects")
             try:
                 add(dataclasses.replace(item, plugin=impl.plugin_name))
             except ValueError as exc:
-                raise PluginError(str(exc)) from None
+                raise PluginError(*origin, str(exc)) from None
 
 
 def build_registry(pm: pluggy.PluginManager) -> StrategyRegistry:
-    """Ask every plugin for its strategies and modes, remembering who offered what."""
+    """Ask every plugin for its strategies, modes and parameters, remembering who offered what."""
     registry = StrategyRegistry()
-    _offered(pm.hook.uavsim_strategies, Strategy, registry.add)
-    _offered(pm.hook.uavsim_disaster_models, DisasterModel, registry.add_disaster)
+    _offered(pm, pm.hook.uavsim_strategies, Strategy, registry.add)
+    _offered(pm, pm.hook.uavsim_disaster_models, DisasterModel, registry.add_disaster)
     for impl in pm.hook.uavsim_modes.get_hookimpls():
+        origin = pm.origins.get(impl.plugin_name, (ENTRY_POINTS, impl.plugin_name))
+        modes = _call(pm, impl, "uavsim_modes") or {}
+        if not isinstance(modes, dict):
+            raise PluginError(*origin, "uavsim_modes must return a dict {mode number: preset}")
         try:
-            registry.add_modes(impl.function() or {}, impl.plugin_name)
+            registry.add_modes(modes, impl.plugin_name)
+        except (ValueError, TypeError) as exc:
+            raise PluginError(*origin, str(exc)) from None
+    for impl in pm.hook.uavsim_addparameters.get_hookimpls():
+        before = set(registry.parameters.owners)
+        try:
+            impl.function(*[registry.parameters for _ in impl.argnames])
         except ValueError as exc:
-            raise PluginError(str(exc)) from None
+            raise PluginError(*pm.origins.get(impl.plugin_name, (ENTRY_POINTS, impl.plugin_name)),
+                              f"uavsim_addparameters: {exc}") from None
+        except BaseException as exc:
+            raise PluginError(*pm.origins.get(impl.plugin_name, (ENTRY_POINTS, impl.plugin_name)),
+                              f"uavsim_addparameters failed: {_failure(exc)}") from None
+        for owner in set(registry.parameters.owners) - before:
+            registry.parameters.plugin_of[owner] = impl.plugin_name
     return registry
+
+
+@functools.lru_cache(maxsize=1)
+def default_registry() -> StrategyRegistry:
+    """The registry of the installed (entry-point) plugins, for scenarios resolved without a session."""
+    return build_registry(make_plugin_manager())

@@ -41,6 +41,8 @@ from typing import Any, Callable, Protocol
 
 import numpy as np
 
+from .params import ParameterSet
+
 EXTENSION_POINTS: dict[str, str] = {
     "primary_region": "region served by the relay UAV",
     "sensing_regions": "regions served by the sensing UAVs",
@@ -140,6 +142,11 @@ class StrategyRegistry:
         self.modes: dict[int, dict[str, str]] = {}
         self.mode_plugin: dict[int, str] = {}
         self.disasters: dict[str, DisasterModel] = {}
+        self.parameters = ParameterSet()  # what plugins declared through uavsim_addparameters
+
+    def table_names(self) -> set[str]:
+        """Names a ``[plugin.NAME]`` table may have: every strategy, disaster model and declaring owner."""
+        return ({s.name for s in self} | set(self.disasters) | set(self.parameters.owners))
 
     def add_disaster(self, model: "DisasterModel") -> None:
         if model.name in self.disasters:
@@ -170,6 +177,10 @@ class StrategyRegistry:
 
     def add_modes(self, modes: dict, plugin: str) -> None:
         for number, preset in modes.items():
+            if isinstance(number, bool) or not isinstance(number, int) or not 0 <= number <= 10**6:
+                raise ValueError(f"mode {number!r} of {plugin!r} is not an integer in [0, 1e6]")
+            if not isinstance(preset, dict) or not all(isinstance(v, str) for v in preset.values()):
+                raise ValueError(f"mode {number} of {plugin!r} must map extension points to strategy names")
             if number in self.modes:
                 raise ValueError(
                     f"mode {number} is defined by both {self.mode_plugin[number]!r} and {plugin!r}"

@@ -11,58 +11,42 @@ from __future__ import annotations
 import copy
 import difflib
 import math
+import sys
 import tomllib
-from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
+from .params import Key, ParameterSet, ScenarioError, coerce, number_text, show
 from .registry import EXTENSION_POINTS
 
 
-def _one_line(text: str) -> str:
-    """``text`` with every non-printable character escaped, so that a message stays on one line."""
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
+#: Bounds in which the model's arithmetic is exact and finite (README "Bounds" derives them).
+MAX_SIDE = 100_000  # grid side, cells: coordinates and hop counts stay small integers
+MAX_UAVS = 100_000
+MAX_RUNS = 10**6
+MAX_EPISODES = 10**6
+MAX_STEPS = 10**9
+MAX_MISSION = 2**40  # episodes x steps: slot times t and t + 1/2 are exact doubles (< 2^52)
+MAX_SEED = 2**64 - 1
+MAX_MODE = 10**6
+MAX_ENERGY = 1e9  # J; with tx_j >= 1e-6 a lifetime E / psi_tx < 2^53 is an exact integer
+MIN_TX = 1e-6  # J per transmission
+MAX_COST = 1e9  # J per hop or move
+MAX_POWER = 1e9  # mW
+MIN_NOISE, MAX_NOISE = 1e-9, 1e9  # nW: with the powers, an SNR stays below 1e90
+MAX_COORD = 1e6  # cells, for every node coordinate
+MIN_NODE_DISTANCE = 1e-3  # cells from any UAV cell at the UAVs' altitude: the path gain stays finite
+MAX_WEIGHT = 1e6  # priorities, dynamicity weights and thresholds, rewards
+MAX_NAME = 256  # characters of ``name``
+MAX_PLUGINS = 100
+MAX_EVENTS = 10_000
+MAX_FILE_BYTES = 1 << 20  # a scenario file larger than 1 MiB is refused unread
+MAX_DEPTH = 16  # tables and lists nested deeper than this are refused
 
 
-class ScenarioError(ValueError):
-    """An invalid scenario: ``source: key: reason``, always on one line."""
-
-    def __init__(self, source: str, key: str, reason: str) -> None:
-        self.source, self.key, self.reason = source, key, reason
-        where = f"{_one_line(source)}: {_one_line(key)}" if key else _one_line(source)
-        super().__init__(f"{where}: {_one_line(reason)}")
-
-
-@dataclass(frozen=True)
-class Key:
-    """One scenario key: its type, default, unit, description and range check."""
-
-    kind: str  # int, float, str, bool, pair, point, floats, strings, table
-    default: Any
-    doc: str
-    unit: str = ""
-    check: Callable[[Any], str | None] | None = None
-
-
-def _positive(v):
-    return None if v > 0 else "must be > 0"
-
-
-def _nonneg(v):
-    return None if v >= 0 else "must be >= 0"
-
-
-def _unit(v):
-    return None if 0 <= v <= 1 else "must be in [0, 1]"
-
-
-def _alpha(v):
-    return None if 0 < v <= 1 else "must be in (0, 1]"
-
-
-def _gamma(v):
-    return None if 0 <= v < 1 else "must be in [0, 1)"
+def _bounded(kind, default, doc, unit="", low=None, high=None, **kw) -> Key:
+    return Key(kind, default, doc, unit, low=low, high=high, **kw)
 
 
 def _one_of(*options):
@@ -72,75 +56,85 @@ def _one_of(*options):
     return check
 
 
-def _pair_positive(v):
-    return None if all(x > 0 for x in v) else "must be positive"
-
-
 SCHEMA: dict[str, Any] = {
-    "name": Key("str", "default", "label written to the manifest"),
-    "seed": Key("int", 1, "the scenario's single seed (topology and every run's streams)", check=_nonneg),
-    "mode": Key("int", 0, "preset of strategies (SPEC 7); keys under [strategies] override it", check=_nonneg),
-    "runs": Key("int", 5, "independent runs (the paper's iterations)", check=_positive),
-    "episodes": Key("int", 40, "episodes per run", check=_positive),
-    "steps": Key("int", 600, "slots per episode", "slots", _positive),
-    "plugins": Key("strings", [], "extra plugin modules to import and register (like -p)"),
+    "name": Key("str", "default", "label written to the manifest and the figures' titles", max_items=MAX_NAME),
+    "seed": _bounded("int", 1, "the scenario's single seed (topology and every run's streams)", low=0,
+                     high=MAX_SEED),
+    "mode": _bounded("int", 0, "preset of strategies (SPEC 7); keys under [strategies] override it", low=0,
+                     high=MAX_MODE),
+    "runs": _bounded("int", 5, "independent runs (the paper's iterations)", low=0, low_open=True, high=MAX_RUNS),
+    "episodes": _bounded("int", 40, "episodes per run", low=0, low_open=True, high=MAX_EPISODES),
+    "steps": _bounded("int", 600, "slots per episode", "slots", low=0, low_open=True, high=MAX_STEPS),
+    "plugins": Key("strings", [], "plugin modules the scenario needs; they must be registered already "
+                   "(entry points or -p): a scenario never imports code", max_items=MAX_PLUGINS),
     "world": {
-        "grid": Key("pair", [27, 27], "grid side G or [L1, L2]", "cells", _pair_positive),
-        "regions": Key("pair", [3, 3], "number of regions M (a perfect square) or [Mx, My]", "", _pair_positive),
-        "cell_m": Key("float", 1.0, "cell edge", "m", _positive),
-        "h_uav": Key("float", 10.0, "UAV altitude", "cells", _nonneg),
+        "grid": _bounded("pair", [27, 27], "grid side G or [L1, L2]", "cells", low=0, low_open=True, high=MAX_SIDE),
+        "regions": _bounded("pair", [3, 3], "number of regions M (a perfect square) or [Mx, My]", low=0,
+                            low_open=True, high=MAX_SIDE),
+        "cell_m": _bounded("float", 1.0, "cell edge", "m", low=1e-3, high=1e4),
+        "h_uav": _bounded("float", 10.0, "UAV altitude", "cells", low=0, high=1e5),
         "nodes": Key("str", "default", "placement of PT, PR, EC: 'default' (authors' code) or 'random' (from the seed)",
                      check=_one_of("default", "random")),
-        "pt": Key("point", None, "primary transmitter [x, y, z]; overrides 'nodes'", "cells"),
-        "pr": Key("point", None, "primary receiver [x, y, z]; overrides 'nodes'", "cells"),
-        "ec": Key("point", None, "emergency centre [x, y, z]; overrides 'nodes'", "cells"),
+        "pt": _bounded("point", None, "primary transmitter [x, y, z]; overrides 'nodes'", "cells", low=-MAX_COORD,
+                       high=MAX_COORD, interval=True),
+        "pr": _bounded("point", None, "primary receiver [x, y, z]; overrides 'nodes'", "cells", low=-MAX_COORD,
+                       high=MAX_COORD, interval=True),
+        "ec": _bounded("point", None, "emergency centre [x, y, z]; overrides 'nodes'", "cells", low=-MAX_COORD,
+                       high=MAX_COORD, interval=True),
     },
     "uav": {
-        "count": Key("int", 5, "number of UAVs N (one relays, N-1 sense)", check=lambda v: None if v >= 2 else "must be >= 2"),
-        "energy_min": Key("float", 4000.0, "lower bound of the initial energy draw", "J", _nonneg),
-        "energy_max": Key("float", 5000.0, "upper bound of the initial energy draw", "J", _nonneg),
+        "count": _bounded("int", 5, "number of UAVs N (one relays, N-1 sense)", low=2, high=MAX_UAVS),
+        "energy_min": _bounded("float", 4000.0, "lower bound of the initial energy draw", "J", low=0, high=MAX_ENERGY),
+        "energy_max": _bounded("float", 5000.0, "upper bound of the initial energy draw", "J", low=0, high=MAX_ENERGY),
     },
     "radio": {
-        "p_pt_mw": Key("float", 10.0, "primary transmitter power P_PT", "mW", _nonneg),
-        "p_uav_mw": Key("float", 20.0, "UAV transmit power P_U", "mW", _nonneg),
-        "noise_nw": Key("float", 1.0, "noise power sigma^2 at every receiver", "nW", _positive),
-        "path_loss_exponent": Key("float", 2.0, "path-loss exponent n in |h|^2 = d^-n", "", _positive),
+        "p_pt_mw": _bounded("float", 10.0, "primary transmitter power P_PT", "mW", low=0, high=MAX_POWER),
+        "p_uav_mw": _bounded("float", 20.0, "UAV transmit power P_U", "mW", low=0, high=MAX_POWER),
+        "noise_nw": _bounded("float", 1.0, "noise power sigma^2 at every receiver", "nW", low=MIN_NOISE,
+                             high=MAX_NOISE),
+        "path_loss_exponent": _bounded("float", 2.0, "path-loss exponent n in |h|^2 = d^-n", "", low=0.1, high=10.0),
         "fading": Key("str", "rayleigh", "slow Rayleigh fading on PT-relay and relay-PR: 'rayleigh' or 'none'",
                       check=_one_of("rayleigh", "none")),
-        "coherence_slots": Key("int", 0, "slots a fading draw lasts; 0 = one episode", "slots", _nonneg),
+        "coherence_slots": _bounded("int", 0, "slots a fading draw lasts; 0 = one episode", "slots", low=0,
+                                    high=MAX_MISSION),
     },
     "energy": {
-        "flight_j": Key("float", 10.0, "Psi_flight, energy per hop of a flight between regions", "J/hop", _nonneg),
-        "move_j": Key("float", 1.0, "Psi_move, energy per RL move inside a region", "J/move", _nonneg),
-        "tx_j": Key("float", 0.5, "psi_tx, energy per transmission (one per slot)", "J/slot", _positive),
+        "flight_j": _bounded("float", 10.0, "Psi_flight, energy per hop of a flight between regions", "J/hop", low=0,
+                             high=MAX_COST),
+        "move_j": _bounded("float", 1.0, "Psi_move, energy per RL move inside a region", "J/move", low=0,
+                           high=MAX_COST),
+        "tx_j": _bounded("float", 0.5, "psi_tx, energy per transmission (one per slot)", "J/slot", low=MIN_TX,
+                         high=MAX_COST),
     },
     "priority": {
-        "map": Key("floats", None, "priority of each region (M values >= 0); default 1/distance to the EC"),
+        "map": _bounded("floats", None, "priority of each region (M values >= 0); default 1/distance to the EC",
+                        low=0, high=MAX_WEIGHT),
     },
-    "learning": {
-        "alpha": Key("float", 0.1, "learning rate", "", _alpha),
-        "gamma": Key("float", 0.3, "discount factor", "", _gamma),
-        "epsilon": Key("float", 0.1, "exploration probability", "", _unit),
-        "beta1": Key("float", 1.0, "reward: moved and the rate rose"),
-        "beta2": Key("float", 0.0, "reward: stayed"),
-        "beta3": Key("float", -1.0, "reward: moved and the rate did not rise"),
-    },
+    # The learning strategies' parameters (alpha, gamma, epsilon, beta1..3) are declared by their plugins
+    # (uavsim_addparameters, shared="learning"); this table is checked against those declarations.
+    "learning": Key("table", {}, "parameters shared by the learning strategies (declared by their plugins)"),
     "dynamics": {
-        "tau": Key("float", 0.2, "re-allocation threshold on the dynamicity level", "", _nonneg),
-        "check_every": Key("int", 0, "slots between dynamicity checks; 0 = at every episode start", "slots", _nonneg),
-        "speed": Key("float", 0.0, "cells per slot of a flight to a new region; 0 = instantaneous", "cells/slot",
-                     _nonneg),
-        "w_priority": Key("float", 1.0, "weight of the priority-map change (total-variation distance)", "", _nonneg),
-        "w_displacement": Key("float", 1.0, "weight of PT/PR displacement (cells / grid diagonal)", "", _nonneg),
-        "w_fleet": Key("float", 1.0, "weight of fleet changes (failures and joins / N)", "", _nonneg),
+        "tau": _bounded("float", 0.2, "re-allocation threshold on the dynamicity level", "", low=0, high=MAX_WEIGHT),
+        "check_every": _bounded("int", 0, "slots between dynamicity checks; 0 = at every episode start", "slots",
+                                low=0, high=MAX_MISSION),
+        "speed": _bounded("float", 0.0, "cells per slot of a flight to a new region; 0 = instantaneous", "cells/slot",
+                          low=1e-3, high=1e6, zero_or_low=True),
+        "w_priority": _bounded("float", 1.0, "weight of the priority-map change (total-variation distance)", "",
+                               low=0, high=MAX_WEIGHT),
+        "w_displacement": _bounded("float", 1.0, "weight of PT/PR displacement (cells / grid diagonal)", "", low=0,
+                                   high=MAX_WEIGHT),
+        "w_fleet": _bounded("float", 1.0, "weight of fleet changes (failures and joins / N)", "", low=0,
+                            high=MAX_WEIGHT),
     },
     "disaster": {
         "model": Key("str", None, "disaster model plugin that sets the region priorities, e.g. 'wildfire'"),
-        "every": Key("int", 10, "slots between two steps of the disaster model", "slots", _positive),
+        "every": _bounded("int", 10, "slots between two steps of the disaster model", "slots", low=0, low_open=True,
+                          high=MAX_MISSION),
     },
-    "events": Key("events", [], "scheduled or random events, one [[events]] table each"),
+    "events": Key("events", [], "scheduled or random events, one [[events]] table each", max_items=MAX_EVENTS),
     "strategies": {point: Key("str", None, f"strategy for {doc}") for point, doc in EXTENSION_POINTS.items()},
-    "plugin": Key("table", {}, "free-form settings for plugins, one table per plugin"),
+    "plugin": Key("table", {}, "parameters of strategies and disaster models, one [plugin.NAME] table each "
+                  "(declared by their plugins)"),
 }
 
 
@@ -153,74 +147,6 @@ def defaults() -> dict:
     return walk(SCHEMA)
 
 
-def _type_name(kind: str) -> str:
-    return {
-        "int": "an integer", "float": "a number", "str": "a string", "bool": "true or false",
-        "pair": "a positive integer or a list of two", "point": "a list of three numbers [x, y, z]",
-        "floats": "a list of numbers", "strings": "a list of strings", "table": "a table",
-        "events": "a list of [[events]] tables",
-    }[kind]
-
-
-def _coerce(kind: str, value: Any, key: str):
-    """Return the value in canonical form, or raise ValueError with a reason."""
-    bad = ValueError(f"must be {_type_name(kind)}, got {type(value).__name__} {value!r}")
-    if kind == "int":
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise bad
-        return value
-    if kind == "float":
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise bad
-        if not math.isfinite(value):
-            raise ValueError(f"must be finite, got {value!r}")
-        return float(value)
-    if kind == "str":
-        if not isinstance(value, str):
-            raise bad
-        return value
-    if kind == "pair":
-        if isinstance(value, int) and not isinstance(value, bool):
-            if value <= 0:
-                raise ValueError(f"must be positive, got {value!r}")
-            if key == "regions":
-                side = math.isqrt(value) if value > 0 else 0
-                if side * side != value:
-                    raise ValueError(f"{value} regions is not a perfect square; give [Mx, My] instead")
-                return [side, side]
-            return [value, value]
-        if (isinstance(value, list) and len(value) == 2
-                and all(isinstance(x, int) and not isinstance(x, bool) for x in value)):
-            return list(value)
-        raise bad
-    if kind == "point":
-        if value is None:
-            return None
-        if (isinstance(value, list) and len(value) == 3
-                and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value)):
-            return [float(x) for x in value]
-        raise bad
-    if kind == "floats":
-        if value is None:
-            return None
-        if isinstance(value, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value):
-            return [float(x) for x in value]
-        raise bad
-    if kind == "strings":
-        if isinstance(value, list) and all(isinstance(x, str) for x in value):
-            return list(value)
-        raise bad
-    if kind == "table":
-        if isinstance(value, dict):
-            return copy.deepcopy(value)
-        raise bad
-    if kind == "events":
-        if isinstance(value, list) and all(isinstance(e, dict) for e in value):
-            return copy.deepcopy(value)
-        raise bad
-    raise AssertionError(kind)
-
-
 def _leaf_keys(schema: dict, prefix: str = "") -> list[str]:
     """Every dotted key of ``schema``: ``["name", ..., "world.grid", ...]``."""
     out = []
@@ -229,46 +155,120 @@ def _leaf_keys(schema: dict, prefix: str = "") -> list[str]:
     return out
 
 
-def _unknown_key_hint(k: str, schema: dict, prefix: str) -> str:
+def _unknown_key_hint(k: str, names, prefix: str, leaves=()) -> str:
     """`` (did you mean 'x'?)``: the nearest key at this level, else a key of that name elsewhere."""
-    near = difflib.get_close_matches(k, list(schema), n=1)
+    names = list(names)
+    if "." in k and k in leaves:
+        # ``"world.grid" = 9``: a quoted key is one name, not a path.
+        return f" (a quoted key is one name: write {k} = ... without quotes)"
+    near = difflib.get_close_matches(k, names, n=1)
     if near:
         return f" (did you mean '{prefix}{near[0]}'?)"
     # A key put in the wrong table (``alpha`` at the top level): offer the dotted key it resembles.
-    leaves = _leaf_keys(SCHEMA)
     by_last = {}
     for dotted in leaves:
         by_last.setdefault(dotted.rsplit(".", 1)[-1], dotted)
     near = difflib.get_close_matches(k, list(by_last), n=1, cutoff=0.8)
-    if near:
+    if near and by_last[near[0]] != prefix + near[0]:
         return f" (did you mean '{by_last[near[0]]}'?)"
-    return f" (valid: {', '.join(prefix + name for name in schema)})"
+    return f" (valid: {', '.join(prefix + name for name in names)})" if names else ""
 
 
-def _merge(schema: dict, base: dict, given: dict, source: str, prefix: str = "") -> None:
+def _checked(spec: Key, v, key: str, source: str, name: str = ""):
+    """``v`` coerced to ``spec``'s kind and inside its range, or a :class:`ScenarioError`."""
+    try:
+        value = spec.coerce(v, name or key.rsplit(".", 1)[-1])
+    except ValueError as exc:
+        raise ScenarioError(source, key, str(exc)) from None
+    reason = spec.problem(value)
+    if reason:
+        raise ScenarioError(source, key, f"{reason}, got {show(v)}")
+    return value
+
+
+def _merge(schema: dict, base: dict, given: dict, source: str, prefix: str = "", leaves=()) -> None:
     if not isinstance(given, dict):
         raise ScenarioError(source, prefix.rstrip(".") or "(top level)",
-                            f"must be a table, got {type(given).__name__} {given!r}")
+                            f"must be a table, got {type(given).__name__} {show(given)}")
     for k, v in given.items():
         key = prefix + k
         if k not in schema:
-            raise ScenarioError(source, key, f"unknown key{_unknown_key_hint(k, schema, prefix)}")
+            raise ScenarioError(source, key, f"unknown key{_unknown_key_hint(k, schema, prefix, leaves)}")
         spec = schema[k]
         if isinstance(spec, dict):
-            _merge(spec, base[k], v, source, key + ".")
+            _merge(spec, base[k], v, source, key + ".", leaves)
             continue
-        try:
-            value = _coerce(spec.kind, v, k)
-        except ValueError as exc:
-            raise ScenarioError(source, key, str(exc)) from None
-        if spec.check is not None and value is not None:
-            reason = spec.check(value)
-            if reason:
-                raise ScenarioError(source, key, f"{reason}, got {v!r}")
+        value = _checked(spec, v, key, source, k)
         if spec.kind == "table" and isinstance(base.get(k), dict):
-            # [plugin.*] settings merge: an override of one parameter keeps the others.
+            # [plugin.*] and [learning] settings merge: an override of one parameter keeps the others.
             value = deep_update(copy.deepcopy(base[k]), value)
         base[k] = value
+
+
+def check_parameters(s: dict, source: str, registry) -> None:
+    """``[learning]`` and every ``[plugin.NAME]`` table against what the plugins declared.
+
+    The same checks as the core keys: type, range, "did you mean". Missing
+    ``[learning]`` keys take their declared defaults, so that the learning
+    strategies find them there as before.
+    """
+    declared: ParameterSet = registry.parameters
+    shared = declared.shared("learning")
+    learning = s["learning"]
+    for k in list(learning):
+        if k not in shared:
+            raise ScenarioError(source, f"learning.{k}",
+                                f"unknown key{_unknown_key_hint(k, shared, 'learning.', _all_leaves(registry))}")
+        learning[k] = _checked(shared[k][1], learning[k], f"learning.{k}", source)
+    for k, (_, spec) in shared.items():
+        learning.setdefault(k, copy.deepcopy(spec.default))
+    known = registry.table_names()
+    for name, table in s["plugin"].items():
+        if not isinstance(table, dict):
+            raise ScenarioError(source, f"plugin.{name}",
+                                f"must be a table of parameters ([plugin.{name}]), got "
+                                f"{type(table).__name__} {show(table)}")
+        if name not in known:
+            near = difflib.get_close_matches(name, sorted(known), n=1)
+            hint = f" (did you mean 'plugin.{near[0]}'?)" if near else f" (known: {', '.join(sorted(known))})"
+            raise ScenarioError(source, f"plugin.{name}", f"no strategy or disaster model named {name!r}{hint}")
+        keys = declared.owners.get(name, {})
+        for k in list(table):
+            if k not in keys:
+                hint = _unknown_key_hint(k, keys, f"plugin.{name}.") if keys else \
+                    f" ({name} declares no parameters)"
+                raise ScenarioError(source, f"plugin.{name}.{k}", f"unknown key{hint}")
+            table[k] = _checked(keys[k], table[k], f"plugin.{name}.{k}", source)
+    for owner, keys in declared.owners.items():
+        given = s["plugin"].get(owner, {})
+        effective = {k: spec.default for k, spec in keys.items()}
+        effective.update({k: learning[k] for k, spec in keys.items() if spec.shared == "learning" and k in learning})
+        effective.update(given)
+        for k, spec in keys.items():
+            if spec.relation is None or effective[k] is None:
+                continue
+            reason = spec.relation(effective[k], effective)
+            if reason:
+                where = f"plugin.{owner}.{k}" if k in given or spec.shared != "learning" else f"learning.{k}"
+                raise ScenarioError(source, where, f"{reason}, got {show(effective[k])}")
+
+
+def parameters_for(registry, name: str, s: dict, learning: bool) -> dict:
+    """What the factory of strategy ``name`` receives: its declared defaults, then (for the learning
+    strategies) the whole ``[learning]`` table, then its own ``[plugin.NAME]`` table."""
+    keys = registry.parameters.owners.get(name, {})
+    params = {k: copy.deepcopy(spec.default) for k, spec in keys.items()}
+    if learning:
+        params.update(s["learning"])
+    else:
+        params.update({k: s["learning"][k] for k, spec in keys.items() if spec.shared == "learning"
+                       and k in s["learning"]})
+    params.update(s["plugin"].get(name, {}))
+    return params
+
+
+def _all_leaves(registry) -> list[str]:
+    return _leaf_keys(SCHEMA) + [f"learning.{k}" for k in registry.parameters.shared("learning")]
 
 
 def _check_whole(s: dict, source: str) -> None:
@@ -282,6 +282,10 @@ def _check_whole(s: dict, source: str) -> None:
     if m < n:
         raise ScenarioError(source, "world.regions",
                             f"{m} regions are fewer than the {n} UAVs need (one region per UAV)")
+    mission = s["episodes"] * s["steps"]
+    if mission > MAX_MISSION:
+        raise ScenarioError(source, "steps", f"episodes x steps = {mission} slots exceeds {MAX_MISSION} (2^40): "
+                            "slot times would no longer be exact")
     if s["uav"]["energy_min"] > s["uav"]["energy_max"]:
         raise ScenarioError(source, "uav.energy_min", "must not exceed uav.energy_max")
     pmap = s["priority"]["map"]
@@ -291,6 +295,8 @@ def _check_whole(s: dict, source: str) -> None:
         if any(p < 0 for p in pmap):
             raise ScenarioError(source, "priority.map", "priorities must be >= 0")
     h = w["h_uav"]
+    if 0 < h < MIN_NODE_DISTANCE:
+        raise ScenarioError(source, "world.h_uav", f"must be 0 or >= {MIN_NODE_DISTANCE}, got {show(h)}")
     for node in ("pt", "pr", "ec"):
         reason = _at_uav_cell(w[node], (l1, l2), h)
         if reason:
@@ -306,17 +312,12 @@ def _check_whole(s: dict, source: str) -> None:
                             "place world.pt and world.pr explicitly to fly at altitude 0")
     for k, name in enumerate(s["plugins"]):
         if not is_module_name(name):
-            raise ScenarioError(source, f"plugins[{k}]", f"{name!r} is not a module name (like 'package.module')")
-    for name, params in s["plugin"].items():
-        if not isinstance(params, dict):
-            raise ScenarioError(source, f"plugin.{name}",
-                                f"must be a table of parameters ([plugin.{name}]), got "
-                                f"{type(params).__name__} {params!r}")
+            raise ScenarioError(source, f"plugins[{k}]", f"{show(name)} is not a module name (like 'package.module')")
 
 
 def is_module_name(name) -> bool:
     """Whether ``name`` can be imported as an absolute module name (``a.b.c``)."""
-    return isinstance(name, str) and all(part.isidentifier() for part in name.split("."))
+    return isinstance(name, str) and len(name) <= 200 and all(part.isidentifier() for part in name.split("."))
 
 
 def _num(x: float) -> str:
@@ -324,14 +325,23 @@ def _num(x: float) -> str:
 
 
 def _at_uav_cell(p, grid, h_uav: float) -> str | None:
-    """Why a node at ``p`` cannot be used: exactly at a UAV cell at the UAVs' altitude (distance 0)."""
-    if p is None or p[2] != h_uav or not (float(p[0]).is_integer() and float(p[1]).is_integer()):
+    """Why a node at ``p`` cannot be used: at, or within 1e-3 cells of, a UAV cell at the UAVs' altitude.
+
+    The path gain ``(d cell_m)^-n`` is then infinite, or beyond what the rates can hold.
+    """
+    if p is None:
         return None
-    if not (0 <= p[0] < grid[0] and 0 <= p[1] < grid[1]):
+    cx, cy = min(max(round(p[0]), 0), grid[0] - 1), min(max(round(p[1]), 0), grid[1] - 1)
+    d = math.sqrt((p[0] - cx) ** 2 + (p[1] - cy) ** 2 + (p[2] - h_uav) ** 2)
+    if d >= MIN_NODE_DISTANCE:
         return None
     what = "a ground node" if h_uav == 0 else "a node"
-    return (f"{what} at [{_num(p[0])}, {_num(p[1])}, {_num(p[2])}] is exactly at the UAV cell "
-            f"({int(p[0])}, {int(p[1])}) at altitude world.h_uav = {_num(h_uav)}: distance 0")
+    where = f"{what} at [{_num(p[0])}, {_num(p[1])}, {_num(p[2])}]"
+    if d == 0:
+        return (f"{where} is exactly at the UAV cell ({cx}, {cy}) at altitude world.h_uav = {_num(h_uav)}: "
+                "distance 0")
+    return (f"{where} is {d:.3g} cells from the UAV cell ({cx}, {cy}) at altitude world.h_uav = {_num(h_uav)}: "
+            f"must be >= {MIN_NODE_DISTANCE}")
 
 
 #: Event kinds and their keys (besides ``kind``, ``time`` and ``rate``): key -> schema kind.
@@ -342,11 +352,8 @@ EVENT_KINDS: dict[str, dict[str, str]] = {
     "uav_join": {"cell": "cell", "energy": "float"},  # a new UAV appears (default: random cell, energy)
     "priority": {"map": "floats"},  # the region priorities change to ``map``
 }
-EVENT_DOC = {
-    "kind": "one of " + ", ".join(EVENT_KINDS),
-    "time": "slot of the mission (episode * steps + slot) at which it happens",
-    "rate": "instead of time: probability per slot, drawn from the run's stream",
-}
+_EVENT_ENERGY = Key("float", None, "energy of a joining UAV", "J", low=0, high=MAX_ENERGY)
+_EVENT_RATE = Key("float", None, "probability per slot", low=0, high=1, interval=True)
 
 
 def check_events(s: dict, source: str) -> None:
@@ -357,11 +364,11 @@ def check_events(s: dict, source: str) -> None:
     for k, ev in enumerate(s["events"]):
         where = f"events[{k}]"
         kind = ev.get("kind")
-        if kind not in EVENT_KINDS:
+        if not isinstance(kind, str) or kind not in EVENT_KINDS:
             near = difflib.get_close_matches(str(kind), list(EVENT_KINDS), n=1)
             hint = f" (did you mean '{near[0]}'?)" if near else ""
             raise ScenarioError(source, f"{where}.kind",
-                                f"unknown event kind {kind!r}{hint}; known: {', '.join(EVENT_KINDS)}")
+                                f"unknown event kind {show(kind)}{hint}; known: {', '.join(EVENT_KINDS)}")
         allowed = {"kind", "time", "rate", *EVENT_KINDS[kind]}
         for key in ev:
             if key not in allowed:
@@ -377,20 +384,21 @@ def check_events(s: dict, source: str) -> None:
         if "time" in ev:
             t = ev["time"]
             if isinstance(t, bool) or not isinstance(t, int):
-                raise ScenarioError(source, f"{where}.time", f"must be an integer slot, got {t!r}")
+                raise ScenarioError(source, f"{where}.time", f"must be an integer slot, got {show(t)}")
             if not 0 <= t < end:
                 raise ScenarioError(source, f"{where}.time",
-                                    f"slot {t} is outside the schedule (0 .. {end - 1} = episodes x steps - 1)")
+                                    f"slot {show(t)} is outside the schedule (0 .. {end - 1} = episodes x steps - 1)")
         else:
             r = ev["rate"]
             if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0 <= r <= 1:
-                raise ScenarioError(source, f"{where}.rate", f"must be a probability in [0, 1], got {r!r}")
+                raise ScenarioError(source, f"{where}.rate", f"must be a probability in [0, 1], got {show(r)}")
+            ev["rate"] = _checked(_EVENT_RATE, r, f"{where}.rate", source)
         for key, kind_of in EVENT_KINDS[kind].items():
             if key not in ev:
                 continue
             v = ev[key]
             if kind_of == "point":
-                ev[key] = _coerce_or_raise("point", v, source, f"{where}.{key}")
+                ev[key] = _checked(SCHEMA["world"]["pt"], v, f"{where}.{key}", source)
                 reason = _at_uav_cell(ev[key], grid, s["world"]["h_uav"])
                 if reason:
                     raise ScenarioError(source, f"{where}.{key}", reason)
@@ -398,37 +406,81 @@ def check_events(s: dict, source: str) -> None:
                 ev[key] = _coerce_or_raise("floats", v, source, f"{where}.{key}")
                 if len(ev[key]) != m or any(p < 0 for p in ev[key]):
                     raise ScenarioError(source, f"{where}.{key}", f"needs {m} priorities >= 0 (one per region)")
+                if any(p > MAX_WEIGHT for p in ev[key]):
+                    raise ScenarioError(source, f"{where}.{key}", f"priorities must be <= {number_text(MAX_WEIGHT)}")
             elif kind_of == "float":
-                ev[key] = _coerce_or_raise("float", v, source, f"{where}.{key}")
-                if ev[key] < 0:
-                    raise ScenarioError(source, f"{where}.{key}", f"must be >= 0, got {v!r}")
+                ev[key] = _checked(_EVENT_ENERGY, v, f"{where}.{key}", source)
             elif kind_of == "cell":
                 ok = (isinstance(v, list) and len(v) == 2 and all(isinstance(x, int) and not isinstance(x, bool)
                                                                    for x in v))
                 if not ok or not (0 <= v[0] < grid[0] and 0 <= v[1] < grid[1]):
-                    raise ScenarioError(source, f"{where}.{key}", f"must be a cell [x, y] of the grid, got {v!r}")
+                    raise ScenarioError(source, f"{where}.{key}", f"must be a cell [x, y] of the grid, got {show(v)}")
             elif kind_of == "uav":
                 # UAVs that join later take the indices after the initial fleet.
                 n = s["uav"]["count"] + sum(1 for e in s["events"] if e.get("kind") == "uav_join")
                 if not (v in ("relay", "random") or (isinstance(v, int) and not isinstance(v, bool) and 0 <= v < n)):
                     raise ScenarioError(source, f"{where}.{key}", f"must be a UAV index 0..{n - 1}, 'relay' or "
-                                        f"'random', got {v!r}")
+                                        f"'random', got {show(v)}")
 
 
 def _coerce_or_raise(kind: str, value, source: str, key: str):
     try:
-        return _coerce(kind, value, key)
+        return coerce(kind, value, key)
     except ValueError as exc:
         raise ScenarioError(source, key, str(exc)) from None
 
 
-def resolve(given: dict | None = None, source: str = "<dict>", base: dict | None = None) -> dict:
-    """Check ``given`` against the schema and fill in defaults (from ``base`` if given)."""
+def _default_registry():
+    from .pluginmanager import default_registry  # the installed plugins' declarations, built once
+
+    return default_registry()
+
+
+def resolve(given: dict | None = None, source: str = "<dict>", base: dict | None = None, registry=None) -> dict:
+    """Check ``given`` against the schema and fill in defaults (from ``base`` if given).
+
+    ``registry`` (a :class:`uavsim.registry.StrategyRegistry`) supplies the
+    plugins' parameter declarations; by default those of the installed plugins.
+    """
+    registry = registry if registry is not None else _default_registry()
     s = copy.deepcopy(base) if base is not None else defaults()
-    _merge(SCHEMA, s, given or {}, source)
+    _merge(SCHEMA, s, given or {}, source, leaves=_all_leaves(registry))
+    check_parameters(s, source, registry)
     _check_whole(s, source)
     check_events(s, source)
     return s
+
+
+def _depth(value, level: int = 0) -> int:
+    """How deeply tables and lists nest in ``value`` (without recursion: the input may be hostile)."""
+    deepest, todo = level, [(value, level)]
+    while todo:
+        v, d = todo.pop()
+        deepest = max(deepest, d)
+        if deepest > MAX_DEPTH:
+            return deepest
+        if isinstance(v, dict):
+            todo += [(x, d + 1) for x in v.values()]
+        elif isinstance(v, list):
+            todo += [(x, d + 1) for x in v]
+    return deepest
+
+
+def parse_toml(text: str, source: str, key: str = "") -> dict:
+    """``tomllib.loads`` with every way it can fail, including its limits, as a :class:`ScenarioError`."""
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(source, key, f"malformed TOML ({exc})") from None
+    except RecursionError:
+        raise ScenarioError(source, key, f"malformed TOML (nested more than {MAX_DEPTH} levels deep)") from None
+    except ValueError as exc:  # an integer beyond Python's digit limit for int(str)
+        raise ScenarioError(source, key, f"malformed TOML (an integer of more than "
+                            f"{sys.get_int_max_str_digits()} digits)" if "digits" in str(exc)
+                            else f"malformed TOML ({show(str(exc), 120)})") from None
+    if _depth(doc) > MAX_DEPTH:
+        raise ScenarioError(source, key, f"malformed TOML (nested more than {MAX_DEPTH} levels deep)")
+    return doc
 
 
 def read_toml(path: str | Path) -> dict:
@@ -442,6 +494,8 @@ def read_toml(path: str | Path) -> dict:
     if not p.is_file():
         raise ScenarioError(src, "", "not a regular file")
     try:
+        if p.stat().st_size > MAX_FILE_BYTES:
+            raise ScenarioError(src, "", f"larger than {MAX_FILE_BYTES // 1024} KiB: not a scenario file")
         raw = p.read_bytes()
     except OSError as exc:
         raise ScenarioError(src, "", f"cannot be read ({exc.strerror})") from None
@@ -453,33 +507,42 @@ def read_toml(path: str | Path) -> dict:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise ScenarioError(src, "", "not UTF-8 text, not TOML") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(src, "", f"malformed TOML ({exc})") from None
+    return parse_toml(text, src)
 
 
-def default_scenario() -> dict:
+def default_scenario(registry=None) -> dict:
     """The embedded default scenario (the paper's Part-1 setting, scaled down)."""
     text = resources.files("uavsim").joinpath("default.toml").read_text(encoding="utf-8")
-    return resolve(tomllib.loads(text), "<default scenario>")
+    return resolve(tomllib.loads(text), "<default scenario>", registry=registry)
 
 
-def load(scenario: str | Path | dict | None = None) -> dict:
+def load(scenario: str | Path | dict | None = None, registry=None) -> dict:
     """Resolve a scenario from a TOML path, a dict, or ``None`` (the default)."""
     if scenario is None:
-        return default_scenario()
+        return default_scenario(registry)
     if isinstance(scenario, dict):
-        return resolve(scenario, "<dict>")
-    return resolve(read_toml(scenario), str(scenario))
+        if _depth(scenario) > MAX_DEPTH:
+            raise ScenarioError("<dict>", "", f"nested more than {MAX_DEPTH} levels deep")
+        return resolve(scenario, "<dict>", registry=registry)
+    return resolve(read_toml(scenario), str(scenario), registry=registry)
 
 
-def parse_value(text: str):
-    """A command-line value as TOML (``32``, ``[4, 4]``, ``true``), else as a plain string."""
+def parse_value(text: str, key: str = "--set"):
+    """A command-line value as TOML (``32``, ``[4, 4]``, ``true``), else as a plain string.
+
+    A value must be one line: ``runs=1\\nsteps=0`` would otherwise hide ``steps``.
+    """
+    if any(c in text for c in "\r\n"):
+        raise ScenarioError("<command line>", key, "a value must be on one line")
     try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
+        doc = parse_toml(f"v = {text}", "<command line>", key)
+    except ScenarioError as exc:
+        if exc.reason.startswith("malformed TOML (") and "nested" not in exc.reason and "digits" not in exc.reason:
+            return text  # not TOML: a plain string (``--set name=storm``)
+        raise
+    if list(doc) != ["v"]:
         return text
+    return doc["v"]
 
 
 def nest(dotted: str, value) -> dict:
@@ -489,6 +552,8 @@ def nest(dotted: str, value) -> dict:
     parts = dotted.split(".")
     for part in parts[:-1]:
         node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise ScenarioError("<command line>", dotted, "sets a key inside a value that is not a table")
     node[parts[-1]] = value
     return out
 
@@ -503,6 +568,6 @@ def deep_update(base: dict, extra: dict) -> dict:
     return base
 
 
-def apply_overrides(scenario: dict, overrides: dict, source: str = "<command line>") -> dict:
+def apply_overrides(scenario: dict, overrides: dict, source: str = "<command line>", registry=None) -> dict:
     """Apply nested ``overrides`` to a resolved scenario, checking them like a file."""
-    return resolve(overrides, source, base=scenario)
+    return resolve(overrides, source, base=scenario, registry=registry)

@@ -172,6 +172,10 @@ def _simulate_unit(sess: Session, unit: Unit, progress):
 _WORKER: dict = {}  # what a forked worker inherits: the session and the progress queue
 
 
+class WorkerDied(RuntimeError):
+    """A worker process ended without finishing its unit (killed, out of memory, crashed)."""
+
+
 def _worker_init() -> None:
     import signal
 
@@ -204,30 +208,54 @@ def _execute(sess: Session, modes: list[tuple[str, dict]], results: Results, pro
             finish(unit, _simulate_unit(sess, unit, progress))
             interrupt.check()
         return
-    import multiprocessing as mp
+    _pool(sess, units, min(jobs, len(units)), progress, finish)
 
-    ctx = mp.get_context("fork")  # workers inherit the loaded plugins and compiled kernels
+
+def _pool(sess: Session, units: list[Unit], workers: int, progress, finish) -> None:
+    """The units on a ``ProcessPoolExecutor`` of forked workers (they inherit the plugins and compiled kernels).
+
+    A worker that dies breaks the pool: the parent notices at once
+    (``BrokenProcessPool``) and stops with :class:`WorkerDied`; the units
+    finished before are kept for ``--resume``.
+    """
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    ctx = mp.get_context("fork")
     _WORKER.update(session=sess, queue=ctx.SimpleQueue())
     queue = _WORKER["queue"]
+    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init)
     try:
-        with ctx.Pool(min(jobs, len(units)), initializer=_worker_init) as pool:
-            pending = [(unit, pool.apply_async(_work, (unit,))) for unit in units]
-            while pending:
-                while not queue.empty():
-                    progress(queue.get())
-                still = []
-                for unit, job in pending:
-                    if job.ready():
-                        finish(unit, job.get())
-                    else:
-                        still.append((unit, job))
-                pending = still
-                interrupt.check()
-                if pending:
-                    pending[0][1].wait(0.05)
+        pending = {pool.submit(_work, unit): unit for unit in units}
+        # The executor starts its processes lazily; register them so that a forced exit ends them too.
+        interrupt.children.update(p.pid for p in (pool._processes or {}).values())
+        while pending:
+            ready, _ = wait(pending, timeout=0.05, return_when=FIRST_COMPLETED)
+            interrupt.children.update(p.pid for p in (pool._processes or {}).values())
             while not queue.empty():
                 progress(queue.get())
+            for future in ready:
+                unit = pending.pop(future)
+                try:
+                    payload = future.result()
+                except BrokenProcessPool:
+                    raise WorkerDied(f"a worker process died while simulating mode {unit.label}, runs "
+                                     f"{list(unit.runs)} (killed, or out of memory)") from None
+                finish(unit, payload)
+            interrupt.check()
+        while not queue.empty():
+            progress(queue.get())
     finally:
+        # On an error or Ctrl-C, end the workers now rather than letting them finish their units.
+        processes = list((pool._processes or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for p in processes:
+            if p.is_alive():
+                p.kill()
+        for p in processes:
+            p.join(timeout=2)
+        interrupt.children.difference_update(p.pid for p in processes)
         _WORKER.clear()
 
 

@@ -9,18 +9,37 @@ loads the finished runs and simulates the rest; since a run never depends on
 the runs computed with it, the outputs are byte for byte those of an
 uninterrupted command. When everything is written, ``.partial/`` is removed
 and the manifest says ``"complete": true``.
+
+Checkpoints cannot lie: the manifest records each unit file's SHA-256, and
+``--resume`` validates the manifest's content (a JSON object from uavsim,
+``finished`` entries naming a known mode, distinct runs in range, and exactly
+the file name uavsim gives that unit, so nothing outside ``DIR/.partial/``
+is ever read). A unit whose checksum or content does not match is dropped
+with a one-line warning and its runs are simulated again.
+
+One writer per folder: :func:`lock_out` takes an exclusive ``fcntl.flock`` on
+``DIR/.uavsim.lock`` for the life of the process; a second process gets a
+one-line error at once.
 """
 
 from __future__ import annotations
 
+import errno
+import fcntl
+import hashlib
 import json
+import os
 import shutil
+import sys
 from pathlib import Path
 
 import numpy as np
 
-from .output import _signals_held, atomic_write, atomic_write_json
-from .scenario import ScenarioError
+from .output import OutputError, _signals_held, atomic_write_text, atomic_write_json, file_mode
+from .params import ScenarioError, show
+
+CMDLINE = "<command line>"
+LOCK = ".uavsim.lock"
 
 
 def _plain(value):
@@ -30,41 +49,182 @@ def _plain(value):
     raise TypeError(f"cannot keep {type(value).__name__} in a checkpoint")
 
 
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def prepare_out(out: Path, outputs=()) -> None:
+    """Refuse an output folder that cannot be one, before anything runs: exit 2 with the reason.
+
+    ``outputs`` are file names the command will write: none may be a folder.
+    """
+    out = Path(out)
+    for parent in [out, *out.parents]:
+        if parent.exists() and not parent.is_dir():
+            where = "is a file" if parent == out else f"lies below {parent}, which is a file"
+            raise ScenarioError(CMDLINE, "--out", f"{out} {where}, not a folder")
+        if parent.exists():
+            break
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ScenarioError(CMDLINE, "--out", f"cannot create {out} ({exc.strerror})") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise ScenarioError(CMDLINE, "--out", f"cannot write in {out} (permission denied)")
+    for name in outputs:
+        if (out / name).is_dir():
+            raise ScenarioError(CMDLINE, "--out", f"{out / name} is a folder, where uavsim writes a file")
+
+
+_HELD: dict[str, object] = {}  # lock files this process holds, by real path: taking one again is a no-op
+
+
+def lock_out(out: Path):
+    """Take the exclusive lock of ``out`` for this process (released when it ends); return the open file."""
+    path = Path(out) / LOCK
+    key = os.path.realpath(path)
+    if key in _HELD:
+        return _HELD[key]
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, file_mode())
+    except OSError as exc:
+        raise ScenarioError(CMDLINE, "--out", f"cannot create the lock file {path} ({exc.strerror})") from None
+    f = os.fdopen(fd, "r+")
+    try:
+        fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as exc:
+        if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+            raise
+        holder = f.read().strip()[:20]
+        f.close()
+        raise ScenarioError(CMDLINE, "--out", f"{out} is being written by another uavsim process"
+                            f"{f' (pid {holder})' if holder.isdigit() else ''}; wait for it or choose "
+                            "another --out") from None
+    try:
+        f.seek(0)
+        f.truncate()
+        f.write(str(os.getpid()))
+        f.flush()
+    except OSError:
+        pass  # the lock is what counts; the pid is only for the message
+    _HELD[key] = f
+    return f
+
+
 class Checkpoint:
     """The finished units of one output folder."""
 
-    def __init__(self, out: Path, identity: dict, manifest: dict, resume: bool) -> None:
+    def __init__(self, out: Path, identity: dict, manifest: dict, resume: bool, outputs=()) -> None:
         self.out = Path(out)
         self.folder = self.out / ".partial"
         self.identity = json.loads(json.dumps(identity))  # as it will read back from JSON
         self.manifest = manifest
         self.finished: list[dict] = []
-        self.saved: list[dict] = []
+        prepare_out(self.out, [*outputs, "manifest.json"])
+        self.lock = lock_out(self.out)
+        if self.folder.exists() and not self.folder.is_dir():
+            raise ScenarioError(CMDLINE, "--out", f"{self.folder} is a file, where uavsim keeps finished runs; "
+                                "remove it")
         if resume:
             self._resume()
         elif self.folder.exists():
             shutil.rmtree(self.folder)  # a fresh start: an older interrupted attempt is dropped
-        self.folder.mkdir(parents=True, exist_ok=True)
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ScenarioError(CMDLINE, "--out", f"cannot create {self.folder} ({exc.strerror})") from None
         self.write_manifest(False)
 
+    # -- resuming -------------------------------------------------------------
     def _resume(self) -> None:
         path = self.out / "manifest.json"
+        src = str(path)
         if not path.exists():
-            raise ScenarioError(str(path), "", "no manifest to resume from (run without --resume first)")
+            raise ScenarioError(src, "", "no manifest to resume from (run without --resume first)")
         try:
-            old = json.loads(path.read_text())
-        except (OSError, ValueError) as exc:
-            raise ScenarioError(str(path), "", f"unreadable manifest ({exc})") from None
-        if old.get("complete"):
-            raise ScenarioError(str(path), "complete", "the run finished already: nothing to resume")
+            old = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError, RecursionError) as exc:
+            raise ScenarioError(src, "", f"unreadable manifest ({show(str(exc), 120)})") from None
+        if not isinstance(old, dict):
+            raise ScenarioError(src, "", f"not a uavsim manifest (a JSON object), got {type(old).__name__}")
+        if old.get("complete") is True:
+            raise ScenarioError(src, "complete", "the run finished already: nothing to resume")
+        if old.get("complete") is not False:
+            raise ScenarioError(src, "complete", f"must be true or false, got {show(old.get('complete'))}")
+        ident = old.get("identity")
+        if not isinstance(ident, dict):
+            raise ScenarioError(src, "identity", f"must be an object, got {show(ident)}")
         for key, value in self.identity.items():
-            if old.get("identity", {}).get(key) != value:
-                raise ScenarioError(str(path), key, "differs from the interrupted run's; "
+            if ident.get(key) != value:
+                raise ScenarioError(src, key, "differs from the interrupted run's; "
                                     "resume with the same scenario, options and modes")
-        for entry in old.get("finished", []):
-            unit = self.folder / entry["file"]
-            if unit.exists():
-                self.finished.append(entry)
+        finished = old.get("finished", [])
+        if not isinstance(finished, list):
+            raise ScenarioError(src, "finished", f"must be a list, got {show(finished)}")
+        seen: dict[str, set] = {}
+        for k, entry in enumerate(finished):
+            reason = self._bad_entry(entry, seen)
+            if reason:
+                raise ScenarioError(src, f"finished[{k}]", reason)
+            bad = self._bad_unit(entry)
+            if bad:
+                print(f"uavsim: warning: {self.folder / entry['file']}: {bad}; its runs are simulated again",
+                      file=sys.stderr)
+                continue
+            self.finished.append(entry)
+
+    def _bad_entry(self, entry, seen: dict) -> str | None:
+        """Why a ``finished`` entry of the manifest cannot be one uavsim wrote, or None."""
+        if not isinstance(entry, dict):
+            return f"must be an object, got {show(entry)}"
+        labels = [str(m) for m in self.identity.get("modes", [])]
+        mode, runs = entry.get("mode"), entry.get("runs")
+        if not isinstance(mode, str) or (labels and mode not in labels and mode != "custom"):
+            return f"mode: not a mode of this command, got {show(mode)}"
+        total = self.identity["scenario"]["runs"]
+        if (not isinstance(runs, list) or not runs or not all(isinstance(r, int) and not isinstance(r, bool)
+                                                             and 0 <= r < total for r in runs)
+                or runs != sorted(set(runs))):
+            return f"runs: must be distinct sorted run indices in 0 .. {total - 1}, got {show(runs)}"
+        if seen.setdefault(mode, set()) & set(runs):
+            return f"runs: {show(runs)} overlap another entry's"
+        seen[mode].update(runs)
+        stem = unit_stem(mode, runs)
+        if entry.get("file") != stem + ".json":
+            return f"file: must be {stem + '.json'!r}, got {show(entry.get('file'))}"
+        if "timeline" in entry and entry["timeline"] != stem + ".npz":
+            return f"timeline: must be {stem + '.npz'!r}, got {show(entry.get('timeline'))}"
+        for key in ("sha256", "timeline_sha256"):
+            if key in entry and not (isinstance(entry[key], str) and len(entry[key]) == 64):
+                return f"{key}: must be a SHA-256 in hex, got {show(entry[key])}"
+        if "sha256" not in entry:
+            return "sha256: missing"
+        return None
+
+    def _bad_unit(self, entry: dict) -> str | None:
+        """Why a unit's files do not hold what the manifest says, or None."""
+        for name, key in (("file", "sha256"), ("timeline", "timeline_sha256")):
+            if name not in entry:
+                continue
+            path = self.folder / entry[name]
+            if not path.is_file():
+                return "missing"
+            if _sha256(path) != entry.get(key):
+                return "checksum differs from the manifest's (the file was changed)"
+        try:
+            data = json.loads((self.folder / entry["file"]).read_text(encoding="utf-8"))
+        except (OSError, ValueError, RecursionError):
+            return "not valid JSON"
+        if not isinstance(data, dict) or not all(isinstance(data.get(k), list) for k in ("rows", "allocations",
+                                                                                          "events")):
+            return "not a unit file"
+        if {r[1] for r in data["rows"] if isinstance(r, list) and len(r) > 1} != set(entry["runs"]):
+            return "its rows are not those of the runs the manifest lists"
+        return None
 
     def done_runs(self) -> dict[str, set[int]]:
         """Runs already finished, by mode label."""
@@ -76,23 +236,25 @@ class Checkpoint:
     def load_into(self, results) -> None:
         """Put the finished units' rows into ``results``."""
         for entry in self.finished:
-            data = json.loads((self.folder / entry["file"]).read_text())
+            data = json.loads((self.folder / entry["file"]).read_text(encoding="utf-8"))
             timeline = []
             if entry.get("timeline"):
-                with np.load(self.folder / entry["timeline"]) as z:
+                with np.load(self.folder / entry["timeline"], allow_pickle=False) as z:
                     timeline = [(int(k[1:]), z[k]) for k in sorted(z.files, key=lambda k: int(k[1:]))]
             results.add_rows(entry["mode"], [tuple(r) for r in data["rows"]],
                              [tuple(r) for r in data["allocations"]], [tuple(r) for r in data["events"]],
                              timeline)
 
+    # -- saving ---------------------------------------------------------------
     def save(self, label: str, runs, payload) -> None:
-        """Keep a finished unit, then record it in the manifest."""
+        """Keep a finished unit, then record it (with its checksums) in the manifest."""
         rows, allocations, events, timeline = payload
-        stem = f"mode-{label}-runs-{min(runs)}-{max(runs)}"
-        entry = {"mode": label, "runs": sorted(int(r) for r in runs), "file": stem + ".json"}
-        atomic_write(self.folder / entry["file"],
-                     lambda f: json.dump({"rows": rows, "allocations": allocations, "events": events}, f,
-                                         default=_plain))
+        runs = sorted(int(r) for r in runs)
+        stem = unit_stem(label, runs)
+        entry = {"mode": label, "runs": runs, "file": stem + ".json"}
+        text = json.dumps({"rows": rows, "allocations": allocations, "events": events}, default=_plain)
+        atomic_write_text(self.folder / entry["file"], text)
+        entry["sha256"] = hashlib.sha256(text.encode("utf-8")).hexdigest()
         if timeline:
             entry["timeline"] = stem + ".npz"
             path = self.folder / entry["timeline"]
@@ -100,7 +262,11 @@ class Checkpoint:
             with _signals_held():
                 try:
                     np.savez(tmp, **{f"r{run}": series for run, series in timeline})
+                    os.chmod(tmp, file_mode())
+                    entry["timeline_sha256"] = _sha256(tmp)
                     tmp.replace(path)
+                except OSError as exc:
+                    raise OutputError(path, exc) from None
                 finally:
                     tmp.unlink(missing_ok=True)
         self.finished.append(entry)
@@ -116,3 +282,8 @@ class Checkpoint:
         """Everything is written: the final manifest, and no partial files."""
         self.write_manifest(True, manifest)
         shutil.rmtree(self.folder, ignore_errors=True)
+
+
+def unit_stem(label: str, runs) -> str:
+    """The file name (without suffix) of a unit: derived from its mode and runs, never taken from a file."""
+    return f"mode-{label}-runs-{min(runs)}-{max(runs)}"

@@ -11,31 +11,55 @@ import sys
 from pathlib import Path
 
 from . import __version__, interrupt
-from .api import compare, manifest, open_session, overrides_from, simulate
+from .api import WorkerDied, compare, manifest, open_session, overrides_from, simulate
 from .controller import StrategyError
+from .output import OutputError
 from .pluginmanager import PluginError, build_registry, make_plugin_manager
+from .results import ResultError
 from .registry import EXTENSION_POINTS
 from .scenario import ScenarioError, parse_value
 
 EXIT_USAGE = 2
 
 
+def _integer(text: str) -> int:
+    """An integer option; a thousand-digit number is refused without quoting it back."""
+    text = text.strip()
+    if len(text) > 24:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {len(text)} characters")
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+
+
+def _size(text: str) -> int:
+    from .budget import parse_size
+
+    try:
+        return parse_size(text)
+    except (ValueError, IndexError):
+        raise argparse.ArgumentTypeError(f"expected a size such as 4G, 512M or bytes, got {text[:30]!r}") from None
+
+
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", nargs="?", help="scenario TOML file (default: the embedded default scenario)")
-    p.add_argument("--runs", type=int, help="independent runs")
-    p.add_argument("--episodes", type=int, help="episodes per run")
-    p.add_argument("--steps", type=int, help="slots per episode")
-    p.add_argument("--grid", type=int, help="grid side G (G x G cells)")
-    p.add_argument("--regions", type=int, help="number of regions M (a perfect square)")
-    p.add_argument("--uavs", type=int, help="number of UAVs N")
-    p.add_argument("--seed", type=int, help="the scenario's seed")
+    p.add_argument("--runs", type=_integer, help="independent runs")
+    p.add_argument("--episodes", type=_integer, help="episodes per run")
+    p.add_argument("--steps", type=_integer, help="slots per episode")
+    p.add_argument("--grid", type=_integer, help="grid side G (G x G cells)")
+    p.add_argument("--regions", type=_integer, help="number of regions M (a perfect square)")
+    p.add_argument("--uavs", type=_integer, help="number of UAVs N")
+    p.add_argument("--seed", type=_integer, help="the scenario's seed")
+    p.add_argument("--max-memory", type=_size, default=None, metavar="SIZE",
+                   help="refuse a command estimated to need more memory (default: 75%% of the machine's RAM)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="set any scenario key, e.g. --set learning.alpha=0.2 (repeatable)")
     p.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE",
                    help="import MODULE and register it as a plugin (repeatable)")
     p.add_argument("--out", default="out", help="output folder (default: ./out)")
-    p.add_argument("--batch", type=int, default=None, help="most runs per SimPy loop (default: all; never changes results)")
-    p.add_argument("--jobs", type=int, default=1, help="worker processes sharing the runs (default 1; never changes results)")
+    p.add_argument("--batch", type=_integer, default=None, help="most runs per SimPy loop (default: all; never changes results)")
+    p.add_argument("--jobs", type=_integer, default=1, help="worker processes sharing the runs (default 1; never changes results)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted run into the same --out without redoing finished runs")
@@ -56,7 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="run one scenario and write episodes.csv and manifest.json")
     _common(run)
-    run.add_argument("--mode", type=int, help="strategy preset 0..4 (SPEC 7)")
+    run.add_argument("--mode", type=_integer, help="strategy preset 0..4 (SPEC 7)")
     cmp_ = sub.add_parser("compare", help="run several modes on the same topology and seed, with figures")
     _common(cmp_)
     cmp_.add_argument("--modes", default="0,1,2,3,4", help="comma-separated modes (default: 0,1,2,3,4)")
@@ -64,13 +88,14 @@ def build_parser() -> argparse.ArgumentParser:
     bch.add_argument("--quick", action="store_true", help="2 runs x 4 episodes per column instead of 20 x 40")
     bch.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     bch.add_argument("--no-scaling", action="store_true", help="skip the 10x steps/runs/UAVs scaling check")
-    bch.add_argument("--jobs", type=int, default=1, help="share the work among J processes (default 1: all in one)")
+    bch.add_argument("--jobs", type=_integer, default=1, help="share the work among J processes (default 1: all in one)")
     plg = sub.add_parser("plugins", help="list every registered strategy and mode")
     plg.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE")
     val = sub.add_parser("validate", help="check a scenario, its overrides and plugin names without simulating")
     val.add_argument("scenario", nargs="?", help="scenario TOML file (default: the embedded default scenario)")
     for opt in ("--runs", "--episodes", "--steps", "--grid", "--regions", "--uavs", "--seed", "--mode"):
-        val.add_argument(opt, type=int, help="as for run")
+        val.add_argument(opt, type=_integer, help="as for run")
+    val.add_argument("--max-memory", type=_size, default=None, metavar="SIZE", help="as for run")
     val.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as for run (repeatable)")
     val.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE", help="as for run")
     rep = sub.add_parser("reproduce", help="the paper's Table and figures, and report.md comparing them with the paper")
@@ -124,13 +149,17 @@ def _cmd_simulate(args, is_compare: bool) -> int:
         raise ScenarioError("<command line>", "--trace", "cannot be resumed: run again without --resume")
     if args.trace and args.jobs != 1:
         raise ScenarioError("<command line>", "--trace", "needs --jobs 1 (the trace is written by this process)")
+    _budget(sess, args, len(modes), out)
     command = "compare" if is_compare else "run"
     from .checkpoint import Checkpoint
+    from .figures import COMPARE_FIGURES
 
     identity = {"command": command, "modes": modes, "scenario": s}
+    names = ["episodes.csv", "events.csv", "allocations.csv", "trace.csv", "throughput_over_time.png",
+             "throughput_over_time.csv", *(f for f, _ in COMPARE_FIGURES.values())]
     checkpoint = Checkpoint(out, identity, {"uavsim_version": __version__, "command": command,
                                             "source": sess.source, "seed": s["seed"], "scenario": s},
-                            resume=args.resume)
+                            resume=args.resume, outputs=names)
     trace = None
     if args.trace:
         from .trace import SlotTrace
@@ -174,10 +203,30 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     return 0
 
 
+def _budget(sess, args, modes: int, out: Path | None) -> None:
+    """Refuse, before anything runs, what would need more memory than --max-memory or more disk than --out has."""
+    import shutil
+
+    from .budget import check, default_limit, human
+
+    limit = args.max_memory if args.max_memory is not None else default_limit()
+    est = check(sess.scenario, sess.source, limit, modes, getattr(args, "jobs", 1), getattr(args, "batch", None),
+                getattr(args, "trace", False))
+    if out is None:
+        return
+    probe = next((p for p in [out, *out.parents] if p.exists()), None)
+    if probe is not None and probe.is_dir():
+        free = shutil.disk_usage(probe).free
+        if est["output"] > free:
+            raise ScenarioError(sess.source, "disk", f"the outputs need about {human(est['output'])}, more than the "
+                                f"{human(free)} free in {out}")
+
+
 def _cmd_validate(args) -> int:
     """Everything ``run`` checks before it simulates; one ``ok:`` line on success."""
     sess = open_session(args.scenario, overrides_from(args.runs, args.episodes, args.steps, args.grid, args.regions,
                                                       args.uavs, args.seed, args.mode, _sets(args.set)), args.plugins)
+    _budget(sess, args, 1, None)
     s = sess.scenario
     (l1, l2), (mx, my) = s["world"]["grid"], s["world"]["regions"]
     preset = sess.registry.modes[s["mode"]]
@@ -198,6 +247,21 @@ def _cmd_plugins(args) -> int:
     widths = [max(len(r[i]) for r in rows) for i in range(3)]
     for r in rows:
         print("  ".join(r[i].ljust(widths[i]) for i in range(3)) + "  " + r[3])
+    print()
+    print("parameters ([plugin.NAME] tables; those marked 'also [learning]' may be given there too):")
+    declared = reg.parameters.owners
+    owners = [(f"{st.point} {st.name}", st.name) for st in reg]
+    owners += [(f"disaster {name}", name) for name in sorted(reg.disasters)]
+    named = {name for _, name in owners}
+    owners += [(f"plugin {name}", name) for name in sorted(declared) if name not in named]
+    for title, name in owners:
+        keys = declared.get(name, {})
+        print(f"  {title}:" + ("" if keys else " none"))
+        for key_name, key in keys.items():
+            where = ", ".join(x for x in (f"default {key.default!r}" + (f" {key.unit}" if key.unit else ""),
+                                          f"in {key.range_text()}" if key.range_text() else "",
+                                          "also [learning]" if key.shared == "learning" else "") if x)
+            print(f"    plugin.{name}.{key_name}  {key.kind}, {where}: {key.doc}")
     print()
     print("modes:")
     for m in sorted(reg.modes):
@@ -245,10 +309,18 @@ def main(argv=None) -> int:
     except StrategyError as exc:  # a plugin misbehaved mid-run: not the user's input
         print(f"uavsim: strategy error: {exc}", file=sys.stderr)
         return 1
+    except (ResultError, WorkerDied) as exc:  # a fault at run time: finished runs are kept
+        print(f"uavsim: error: {exc}; finished runs are kept: continue with --resume", file=sys.stderr)
+        return 1
+    except OutputError as exc:  # full disk, read-only file system, permissions: the manifest stays valid
+        print(f"uavsim: error: {exc.path}: cannot write ({exc.strerror}); manifest.json lists the finished "
+              "runs: fix this and continue with --resume", file=sys.stderr)
+        return 1
     except BrokenPipeError:  # e.g. `uavsim plugins | head`
         sys.stderr.close()
         return 0
     except KeyboardInterrupt:
+        interrupt.reported()
         print("uavsim: interrupted; only complete files were written, and manifest.json lists the "
               "finished runs: continue with --resume", file=sys.stderr)
         return interrupt.exit_code()

@@ -361,9 +361,13 @@ def episode(env: simpy.Environment, b: Batch, e: int):
     if b.check(*fleet.start_slot(b.I, b.B, b.F, action, b.available, b.next_state, b.move_cost,
                                  b.relay, b.tx_cost, b.spectrum)):
         depleted(env, b)
+    # Look for Ctrl-C / SIGTERM about every million UAV-slots (a few ms), so that a long episode stops soon.
+    poll = max(1, (1 << 20) // max(1, b.lanes * b.uavs))
     for t in range(b.steps):
         if t and t % coherence == 0:
             b.redraw_fading()
+        if not t % poll:
+            interrupt.check()
         action = yield from slot(env, b, t, action)
     record = metrics.episode_record(b.runs, e, b.F, b.B, b.I, b.start_energy, b.region, b.steps, b.tx_cost,
                                     b.failed)

@@ -10,6 +10,14 @@ from .output import atomic_savefig
 from .results import Results
 
 
+def drawn_text(text: str, limit: int = 60) -> str:
+    """A user's text as a figure shows it: cut to ``limit`` characters, ``$`` not read as mathtext."""
+    text = "".join(c if c.isprintable() else " " for c in str(text))
+    if len(text) > limit:
+        text = text[:limit - 1] + "\u2026"
+    return text.replace("\\", "\\\\").replace("$", r"\$")
+
+
 def mean_band(values: np.ndarray, level: float = 0.95):
     """Mean over axis 0 and the half-width of a Student-t confidence interval of that mean.
 
@@ -129,7 +137,7 @@ def timeline_figure(res: Results, out: Path) -> list[str]:
         ax.axvline(e * steps, color="0.85", linewidth=0.5, zorder=0)
     ax.set_xlabel("mission time (slots; grey lines: episode starts)")
     ax.set_ylabel("sum throughput per slot (bit/s/Hz)")
-    ax.set_title(f"{res.scenario['name']}: mean of {len(runs)} runs, 95% band; dotted: re-allocations", fontsize=9)
+    ax.set_title(f"{drawn_text(res.scenario['name'])}: mean of {len(runs)} runs, 95% band; dotted: re-allocations", fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()

@@ -1,21 +1,64 @@
-"""Ctrl-C and SIGTERM, taken at safe points.
+"""Ctrl-C and SIGTERM, taken at safe points, and never more than 2 s late.
 
 A signal handler that raised at once could interrupt numba's own machinery in
 the middle of a compiled call and turn the interruption into an unrelated
 error. The command line therefore only notes the signal here; the engine
-calls :func:`check` between episodes and between units of work, where
-raising ``KeyboardInterrupt`` unwinds cleanly.
+calls :func:`check` between episodes, every few slots and between units of
+work, where raising ``KeyboardInterrupt`` unwinds cleanly.
+
+Some phases have no such point: a numba compilation, a large allocation, a
+figure's layout. A watchdog therefore ends the process :data:`GRACE_S`
+seconds after the signal if it has not unwound by then. It waits for an
+atomic write in progress to finish (:data:`uavsim.output.WRITING`), ends the
+worker processes, and exits with 128 + the signal: the files already written
+are complete, and the manifest lists the finished runs for ``--resume``.
 """
 
 from __future__ import annotations
 
+import os
 import signal
+import sys
+import threading
+import time
 
+GRACE_S = 1.5  # the watchdog's delay: the process is gone within 2 s of the signal
 _seen: dict = {}
+children: set[int] = set()  # worker processes to end with us (pids)
 
 
 def _note(number, frame) -> None:
+    first = "number" not in _seen
     _seen["number"] = number
+    if first:
+        threading.Thread(target=_watchdog, args=(number,), daemon=True, name="uavsim-interrupt").start()
+
+
+def _watchdog(number: int) -> None:
+    from .output import WRITING
+
+    time.sleep(GRACE_S)
+    deadline = time.monotonic() + 0.4
+    while WRITING.is_set() and time.monotonic() < deadline:
+        time.sleep(0.005)
+    end_children()
+    try:
+        if not _seen.get("reported"):
+            sys.stderr.write("uavsim: interrupted; only complete files were written, and manifest.json lists the "
+                             "finished runs: continue with --resume\n")
+        sys.stderr.flush()
+    finally:
+        os._exit(128 + int(number))
+
+
+def end_children() -> None:
+    """SIGKILL the worker processes still registered."""
+    for pid in list(children):
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
+    children.clear()
 
 
 def install() -> None:
@@ -25,10 +68,20 @@ def install() -> None:
     signal.signal(signal.SIGTERM, _note)
 
 
+def requested() -> bool:
+    """Whether a stop was asked for."""
+    return "number" in _seen
+
+
 def check() -> None:
     """Raise ``KeyboardInterrupt`` if a stop was asked for."""
     if "number" in _seen:
         raise KeyboardInterrupt
+
+
+def reported() -> None:
+    """The command has said it was interrupted: the watchdog only ends the process."""
+    _seen["reported"] = True
 
 
 def exit_code() -> int:

@@ -1,7 +1,11 @@
 """Output files, always written atomically (temporary file in the same folder, then rename).
 
 A crash or Ctrl-C therefore never leaves a half-written file behind: either
-the old file (or none) or the complete new one.
+the old file (or none) or the complete new one. The files get the mode the
+umask gives a new file (``0666 & ~umask``), as any other tool writes them,
+not ``mkstemp``'s private 0600. A write that fails (full disk, read-only
+file system, no permission) raises :class:`OutputError`, with the file and
+the reason, after removing its temporary file.
 """
 
 from __future__ import annotations
@@ -15,6 +19,25 @@ import threading
 from pathlib import Path
 
 _STOPS = {signal.SIGINT, signal.SIGTERM}
+
+
+class OutputError(OSError):
+    """An output file could not be written: ``path`` and the system's reason."""
+
+    def __init__(self, path, exc: OSError) -> None:
+        super().__init__(exc.errno, exc.strerror or str(exc))
+        self.path = str(path)
+
+
+def file_mode() -> int:
+    """The mode a new file gets under the current umask (read without changing it for long)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+#: Set while a file is being written and renamed: a forced exit waits for it (see uavsim.interrupt).
+WRITING = threading.Event()
 
 
 @contextlib.contextmanager
@@ -38,19 +61,29 @@ def _signals_held():
 def _replacing(path: str | Path, suffix: str):
     """Yield a temporary path beside ``path``; rename it to ``path`` on success, remove it on failure."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     with _signals_held():
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
-        os.close(fd)
+        WRITING.set()
+        tmp = None
         try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
+            try:
+                os.fchmod(fd, file_mode())
+            finally:
+                os.close(fd)
             yield tmp
             os.replace(tmp, path)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except FileNotFoundError:
-                pass
+        except BaseException as exc:
+            if tmp is not None:
+                try:
+                    os.unlink(tmp)
+                except OSError:
+                    pass
+            if isinstance(exc, OSError) and not isinstance(exc, OutputError):
+                raise OutputError(path, exc) from None
             raise
+        finally:
+            WRITING.clear()
 
 
 def atomic_write(path: str | Path, write) -> None:

@@ -42,8 +42,8 @@ def number_text(x) -> str:
     if "e" in text:  # 1e-06 -> 1e-6, 1e+09 -> 1e9
         mantissa, exponent = text.split("e")
         return f"{mantissa}e{int(exponent)}"
-    if isinstance(x, float) and abs(x) >= 1e6 and x == 10 ** round(math.log10(abs(x))):
-        return f"1e{round(math.log10(abs(x)))}"
+    if isinstance(x, float) and abs(x) >= 1e6 and abs(x) == 10 ** round(math.log10(abs(x))):
+        return f"{'-' if x < 0 else ''}1e{round(math.log10(abs(x)))}"
     return text
 
 

@@ -263,6 +263,10 @@ def main(args) -> int:
     """The ``reproduce`` sub-command (``args`` from :func:`add_arguments`)."""
     quiet = getattr(args, "quiet", False)
     say = None if quiet else (lambda msg: print(f"uavsim reproduce: {msg}", file=sys.stderr, flush=True))
+    from .checkpoint import lock_out, prepare_out
+
+    prepare_out(Path(args.out), ["report.md", "summary.json", "episodes.csv"])  # before the first minute of work
+    lock_out(Path(args.out))
     summary = run_reproduce(args.scale, args.out, say)
     if not quiet:
         print(f"wrote report.md and {len(summary['files']) - 1} other files to {args.out} "

@@ -16,6 +16,18 @@ ALLOCATION_COLUMNS = ("mode", "time", "run", "uav", "role", "region", "energy", 
 EVENT_COLUMNS = ("mode", "time", "run", "kind", "details", "dynamicity", "reallocated")
 
 
+class ResultError(RuntimeError):
+    """A non-finite value in a result: a bug, never written (the command exits 1)."""
+
+
+def _finite(values, what: str, label: str, where: str) -> None:
+    arr = np.asarray(values, dtype=float)
+    if arr.size and not np.isfinite(arr).all():
+        bad = arr.ravel()[~np.isfinite(arr.ravel())][0]
+        raise ResultError(f"{what} of mode {label} is {bad!r} ({where}): a non-finite result is a bug; "
+                          "nothing of it was written")
+
+
 def _cell(v) -> str:
     # repr gives the shortest string that round-trips: stable bytes, no lost digits.
     if isinstance(v, (float, np.floating)):
@@ -57,6 +69,7 @@ class Results:
     def add_allocation(self, label: str, row: tuple) -> None:
         """``row = (time, run, uav, role, region, energy, hops)``."""
         li = self.index(label)
+        _finite([row[5]], "an allocation's energy", label, f"run {row[1]}, time {row[0]}")
         row = (_time(row[0]), *row[1:])
         self.allocations[(li, row[1], len(self.allocations))] = (label, *row)
 
@@ -81,6 +94,8 @@ class Results:
 
     def add(self, label: str, r: EpisodeRecord) -> None:
         li = self.index(label)
+        for name in ("throughput", "reward", "energy_start", "energy_75", "energy_end", "consumption_rate"):
+            _finite(getattr(r, name), name, label, f"runs {list(r.runs)}, episode {r.episode}")
         lanes, uavs = r.is_relay.shape
         # Whole columns to Python lists at once: a conversion per value would cost more than the episode.
         run = np.repeat(np.asarray(r.runs, dtype=np.int64), uavs).tolist()
@@ -106,6 +121,7 @@ class Results:
         for row in events:
             self.add_event(label, tuple(row[1:]))
         for run, series in timeline:
+            _finite(series, "the throughput timeline", label, f"run {run}")
             self.timeline[(label, run)] = series
 
     def sorted_rows(self) -> list[tuple]:

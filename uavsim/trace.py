@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .hookspec import hookimpl
+from .output import file_mode
 from .topology import local_cells
 
 COLUMNS = ("mode", "run", "episode", "slot", "time", "uav", "role", "x", "y", "action", "moved", "sent",
@@ -28,6 +29,7 @@ class SlotTrace:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fd, self.tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
+        os.fchmod(fd, file_mode())  # readable as the umask says, like every output
         self.file = os.fdopen(fd, "w", encoding="utf-8", newline="")
         self.writer = csv.writer(self.file, lineterminator="\n")
         self.writer.writerow(COLUMNS)

@@ -89,7 +89,7 @@ def test_third_party_plugin_from_the_command_line(tmp_path):
     (["--regions", "4", "--grid", "12"], "world.regions: 4 regions are fewer than the 5 UAVs need"),
     (["--mode", "7"], "mode: mode 7 is not defined by any plugin (available: 0, 1, 2, 3, 4)"),
     (["--set", "strategies.mobility=teleport"], "strategies.mobility: no strategy named 'teleport'"),
-    (["-p", "no_such_plugin_module"], "plugin 'no_such_plugin_module' could not be imported"),
+    (["-p", "no_such_plugin_module"], "<command line>: -p no_such_plugin_module: could not be imported"),
     (["--set", "noequals"], "--set: expected KEY=VALUE"),
     (["--jobs", "0"], "--jobs: must be >= 1"),
 ])

@@ -75,7 +75,7 @@ def test_a_third_party_compiled_reward_is_fused_and_changes_nothing(monkeypatch,
     assert {r for r, _ in built} == {rate_difference.rate_difference_kernel}
     plain = unfused(uavsim.simulate, s, plugins=["rate_difference"])
     assert fused.rows == plain.rows
-    assert fused.rows != uavsim.simulate({**s, "strategies": {}}).rows  # the reward was really used
+    assert fused.rows != uavsim.simulate({**s, "strategies": {}, "plugin": {}}).rows  # the reward was really used
 
 
 def test_a_plain_python_reward_runs_unfused_with_the_same_results(monkeypatch):

@@ -35,9 +35,17 @@ def rate_difference_numpy(scale: float):
 def uavsim_strategies():
     return [
         uavsim.Strategy("reward", "rate-difference",
-                        lambda params: partial(rate_difference_kernel, float(params.get("scale", 1.0))),
+                        lambda params: partial(rate_difference_kernel, float(params["scale"])),
                         "scale * (r(t) - r(t-1)), moved or not"),
         uavsim.Strategy("reward", "rate-difference-numpy",
-                        lambda params: rate_difference_numpy(float(params.get("scale", 1.0))),
+                        lambda params: rate_difference_numpy(float(params["scale"])),
                         "rate-difference written with numpy (unfused)"),
     ]
+
+
+@uavsim.hookimpl
+def uavsim_addparameters(parameters):
+    # Declared keys are checked by `uavsim validate` like the core ones; undeclared ones are refused.
+    for owner in ("rate-difference", "rate-difference-numpy"):
+        parameters.add(owner, "scale", "float", 1.0, "reward per unit of rate change", low=-1e6, high=1e6,
+                       interval=True)

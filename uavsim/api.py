@@ -15,7 +15,7 @@ from typing import Callable, Iterable, Sequence
 from . import __version__, interrupt
 from .engine import Batch, build_world, choose, run_batch, strategy_names
 from .params import show
-from .pluginmanager import build_registry, make_plugin_manager, missing_plugins
+from .pluginmanager import _failure, build_registry, make_plugin_manager, missing_plugins
 from .results import Results
 from .scenario import ScenarioError, apply_overrides, deep_update, is_module_name, load, nest
 
@@ -81,7 +81,7 @@ def open_session(scenario=None, overrides: dict | None = None, plugins: Iterable
             raise
         except BaseException as exc:  # the plugin's own check failed: say which, where
             raise ScenarioError(src, f"plugin {impl.plugin_name}",
-                                f"uavsim_configure failed: {type(exc).__name__}: {show(str(exc), 200)}") from None
+                                f"uavsim_configure failed: {_failure(exc)}") from None
     return Session(s, src, pm, registry, list(dict.fromkeys([*s["plugins"], *plugins])))
 
 

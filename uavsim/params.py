@@ -116,7 +116,7 @@ class Key:
         hi = ")" if self.high_open else "]"
         text = f"{lo}{number_text(self.low) if self.low is not None else '-inf'}, " \
                f"{number_text(self.high) if self.high is not None else 'inf'}{hi}"
-        return f"0 or {text}" if self.zero_or_low else text
+        return f"0 or in {text}" if self.zero_or_low else text
 
     def _bound_problem(self, x) -> str | None:
         if self.zero_or_low and x == 0:
@@ -125,7 +125,9 @@ class Key:
         above = self.high is not None and (x > self.high or (self.high_open and x == self.high))
         if not (below or above):
             return None
-        if self.interval or self.zero_or_low:
+        if self.zero_or_low:
+            return f"must be {self.range_text()}"
+        if self.interval:
             return f"must be in {self.range_text()}"
         if below:
             return f"must be {'>' if self.low_open else '>='} {number_text(self.low)}"
@@ -164,7 +166,7 @@ def _finite(x):
         if not math.isfinite(x):
             raise ValueError(f"must be finite, got {x!r}")
         if 0 < abs(x) < SMALLEST_NORMAL:
-            raise ValueError(f"must be 0 or of magnitude >= {SMALLEST_NORMAL!r} (not subnormal), got {x!r}")
+            raise ValueError(f"must not be subnormal (0 < |x| < 2.2e-308), got {x!r}")
     return x
 
 

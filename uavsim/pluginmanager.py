@@ -35,11 +35,13 @@ class PluginError(ScenarioError):
 
 
 def _failure(exc: BaseException) -> str:
+    """What a plugin did wrong, on one short line."""
     if isinstance(exc, SystemExit):
         return f"called sys.exit({exc.code!r})"
     if isinstance(exc, KeyboardInterrupt):
         return "raised KeyboardInterrupt"
-    return f"{type(exc).__name__}: {exc}"
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0][:200] if text else ''}"
 
 
 def make_plugin_manager(extra: Iterable[str] = (), entry_points: bool = True) -> pluggy.PluginManager:

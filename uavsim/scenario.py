@@ -182,7 +182,7 @@ def _checked(spec: Key, v, key: str, source: str, name: str = ""):
         raise ScenarioError(source, key, str(exc)) from None
     reason = spec.problem(value)
     if reason:
-        raise ScenarioError(source, key, f"{reason}, got {show(v)}")
+        raise ScenarioError(source, key, reason if ", got " in reason else f"{reason}, got {show(v)}")
     return value
 
 

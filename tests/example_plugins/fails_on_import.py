@@ -1,0 +1,2 @@
+"""A broken plugin: its import raises."""
+raise RuntimeError("this plugin is broken")

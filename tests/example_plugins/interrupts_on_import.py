@@ -1,0 +1,2 @@
+"""A hostile plugin: it raises KeyboardInterrupt while being imported."""
+raise KeyboardInterrupt

@@ -73,8 +73,6 @@ def prepare_out(out: Path, outputs=()) -> None:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ScenarioError(CMDLINE, "--out", f"cannot create {out} ({exc.strerror})") from None
-    if not os.access(out, os.W_OK | os.X_OK):
-        raise ScenarioError(CMDLINE, "--out", f"cannot write in {out} (permission denied)")
     for name in outputs:
         if (out / name).is_dir():
             raise ScenarioError(CMDLINE, "--out", f"{out / name} is a folder, where uavsim writes a file")

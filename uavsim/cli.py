@@ -182,6 +182,7 @@ def _cmd_simulate(args, is_compare: bool) -> int:
         raise
     finally:
         bar.close()
+    interrupt.check()  # a stop asked for during the last unit: keep the finished runs, write nothing more
     outputs = ["episodes.csv"]
     if trace is not None:
         trace.close()

@@ -23,7 +23,7 @@ class ResultError(RuntimeError):
 def _finite(values, what: str, label: str, where: str) -> None:
     arr = np.asarray(values, dtype=float)
     if arr.size and not np.isfinite(arr).all():
-        bad = arr.ravel()[~np.isfinite(arr.ravel())][0]
+        bad = float(arr.ravel()[~np.isfinite(arr.ravel())][0])
         raise ResultError(f"{what} of mode {label} is {bad!r} ({where}): a non-finite result is a bug; "
                           "nothing of it was written")
 
@@ -95,7 +95,7 @@ class Results:
     def add(self, label: str, r: EpisodeRecord) -> None:
         li = self.index(label)
         for name in ("throughput", "reward", "energy_start", "energy_75", "energy_end", "consumption_rate"):
-            _finite(getattr(r, name), name, label, f"runs {list(r.runs)}, episode {r.episode}")
+            _finite(getattr(r, name), name, label, f"runs {[int(x) for x in r.runs]}, episode {int(r.episode)}")
         lanes, uavs = r.is_relay.shape
         # Whole columns to Python lists at once: a conversion per value would cost more than the episode.
         run = np.repeat(np.asarray(r.runs, dtype=np.int64), uavs).tolist()

@@ -1,0 +1,198 @@
+"""Fuzzing the contract: any scenario gives exit 0 with finite outputs, or exit 2 with one line.
+
+Hypothesis draws scenarios from the schema itself (:data:`uavsim.scenario.SCHEMA` and the
+parameters the plugins declare): mostly values inside each key's range, sometimes hostile ones
+(nan, inf, subnormal, 1e308, out of range, huge integers, wrong types, unknown keys). Each one is
+written as a TOML file and goes through :func:`uavsim.cli.main` (the console script's entry) as
+``uavsim run FILE``, in-process, with a schedule kept tiny so that 500 scenarios take well under
+two minutes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import math
+import shutil
+import signal
+import tempfile
+from pathlib import Path
+
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from uavsim.cli import main
+from uavsim.pluginmanager import default_registry
+from uavsim.scenario import SCHEMA
+
+HOSTILE_NUMBERS = [math.nan, math.inf, -math.inf, 5e-324, 1e-310, 1e308, -1e308, -1.0, 0.0, 10**30, 2**63, True,
+                   "7", [1.0]]
+
+# Small valid values for the keys that set the amount of work (any value of theirs is still fuzzed).
+SMALL_VALUES = {
+    "runs": st.integers(1, 2), "episodes": st.integers(1, 2), "steps": st.integers(1, 20),
+    "world.grid": st.sampled_from([6, 12, [12, 6], [6, 12]]),
+    "world.regions": st.sampled_from([4, 9, [3, 2], [3, 3], [2, 3]]),
+    "uav.count": st.integers(2, 4), "mode": st.integers(0, 4), "seed": st.integers(0, 2**64 - 1),
+    "radio.coherence_slots": st.integers(0, 30), "dynamics.check_every": st.integers(0, 30),
+    "disaster.every": st.integers(1, 30), "name": st.text(max_size=80),
+    "world.nodes": st.sampled_from(["default", "random"]), "radio.fading": st.sampled_from(["rayleigh", "none"]),
+    "disaster.model": st.sampled_from(["wildfire"]), "plugins": st.just([]),
+    "strategies.mobility": st.sampled_from(["q-learning", "random-walk"]),
+    "strategies.sensing_allocation": st.sampled_from(["bipartite", "preference", "random"]),
+    "strategies.relay": st.sampled_from(["max-residual-energy", "random"]),
+    "priority.map": st.lists(st.floats(0, 1e6), min_size=9, max_size=9),
+}
+
+
+def _leaves(schema, prefix=""):
+    for k, v in schema.items():
+        if isinstance(v, dict):
+            yield from _leaves(v, f"{prefix}{k}.")
+        else:
+            yield prefix + k, v
+
+
+def _in_range(key):
+    """Values of ``key``'s kind inside its declared range (its bounds included)."""
+    lo, hi = key.low, key.high
+    if key.kind == "float":
+        lo = 0.0 if lo is None else lo
+        hi = 1e6 if hi is None else hi
+        inner = st.floats(lo, hi, exclude_min=key.low_open, exclude_max=key.high_open, allow_subnormal=False)
+        return st.one_of(inner, st.sampled_from([x for x in (lo, hi) if not (x == lo and key.low_open)
+                                                 and not (x == hi and key.high_open)]))
+    if key.kind == "int":
+        return st.integers(int(lo if lo is not None else 0) + int(key.low_open), int(min(hi or 30, 30)))
+    if key.kind in ("point", "vector"):
+        size = 3 if key.kind == "point" else 2
+        return st.lists(st.floats(-30, 30, allow_subnormal=False), min_size=size, max_size=size)
+    if key.kind == "cells":
+        return st.lists(st.lists(st.integers(0, 11), min_size=2, max_size=2), min_size=1, max_size=3)
+    if key.kind == "floats":
+        return st.lists(st.floats(0, 1e6, allow_subnormal=False), min_size=1, max_size=9)
+    return st.nothing()
+
+
+def value_for(dotted: str, key, hostile: bool):
+    if hostile:
+        return st.sampled_from(HOSTILE_NUMBERS) if key.kind not in ("str", "strings", "table", "events") else \
+            st.sampled_from([5, "", "x" * 300, ["a"], "no such"])
+    return SMALL_VALUES.get(dotted, _in_range(key))
+
+
+CORE = {dotted: key for dotted, key in _leaves(SCHEMA) if key.kind not in ("table", "events")}
+DECLARED = {f"plugin.{owner}.{name}": key for owner, keys in default_registry().parameters.owners.items()
+            for name, key in keys.items()}
+LEARNING = {f"learning.{name}": key for name, (_, key) in default_registry().parameters.shared("learning").items()}
+ALL = {**CORE, **DECLARED, **LEARNING}
+
+EVENT = st.one_of(
+    st.fixed_dictionaries({"kind": st.just("uav_failure"), "time": st.integers(0, 30)},
+                          optional={"uav": st.sampled_from([0, 1, "relay", "random", 9])}),
+    st.fixed_dictionaries({"kind": st.sampled_from(["move_pt", "move_pr"]), "rate": st.floats(0, 1)},
+                          optional={"to": st.lists(st.floats(-20, 20), min_size=3, max_size=3)}),
+    st.fixed_dictionaries({"kind": st.just("uav_join"), "time": st.integers(0, 30)},
+                          optional={"energy": st.sampled_from([0.0, 100.0, 5000.0, math.nan, -1.0])}),
+    st.fixed_dictionaries({"kind": st.just("priority"), "time": st.integers(0, 30),
+                           "map": st.lists(st.floats(0, 10), min_size=4, max_size=9)}),
+)
+
+
+@st.composite
+def scenarios(draw) -> dict:
+    """A nested scenario: tiny schedule keys always, a few other keys, sometimes events or an unknown key."""
+    chosen = ["runs", "episodes", "steps", "world.grid", "world.regions", "uav.count"]
+    chosen += draw(st.lists(st.sampled_from(sorted(ALL)), max_size=6, unique=True))
+    # Hypothesis leans towards the edge cases of every strategy; a plain random stream decides instead
+    # which keys get a hostile value (about one in twelve), so that a good share of scenarios is valid.
+    rnd = draw(st.randoms(use_true_random=True))
+    flat = {k: draw(value_for(k, ALL[k], rnd.random() < 1 / 12)) for k in dict.fromkeys(chosen)}
+    if rnd.random() < 0.1:
+        flat[draw(st.sampled_from(["worlds.grid", "learning.alfa", "plugin.wildfir.spread", "uav.cuont",
+                                   "plugin.random-walk.foo"]))] = 1
+    out: dict = {}
+    for dotted, value in flat.items():
+        node = out
+        parts = dotted.split(".")
+        for part in parts[:-1] if not dotted.startswith("plugin.") else [parts[0], ".".join(parts[1:-1])]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = value
+    if rnd.random() < 0.15:
+        out["events"] = draw(st.lists(EVENT, min_size=1, max_size=2))
+    return out
+
+
+def toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return "nan" if v != v else ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)  # a TOML basic string (JSON's escapes are TOML's)
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{json.dumps(k)} = {toml_value(x)}" for k, x in v.items()) + "}"
+    raise TypeError(v)
+
+
+def toml_text(s: dict) -> str:
+    return "\n".join(f"{json.dumps(k)} = {toml_value(v)}" for k, v in s.items()) + "\n"
+
+
+def _run(path: Path, out: Path) -> tuple[int, str]:
+    err = io.StringIO()
+    handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    try:
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            code = main(["run", str(path), "--quiet", "--out", str(out)])
+    finally:
+        signal.signal(signal.SIGINT, handlers[0])
+        signal.signal(signal.SIGTERM, handlers[1])
+    return code, err.getvalue()
+
+
+SEEN = {"ran": 0, "refused": 0}
+REASONS: list = []
+
+
+@settings(max_examples=500, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(scenarios())
+def test_every_scenario_runs_with_finite_outputs_or_is_refused_on_one_line(s):
+    folder = Path(tempfile.mkdtemp(prefix="uavsim-fuzz-"))
+    try:
+        path = folder / "scenario.toml"
+        path.write_text(toml_text(s), encoding="utf-8")
+        code, err = _run(path, folder / "out")
+        REASONS.append(": ".join(err.split(": ")[3:5])[:70] if code == 2 else str(code))
+        if code == 2:
+            assert err.count("\n") == 1 and err.startswith("uavsim: error: ") and "Traceback" not in err, err
+            assert not (folder / "out").exists() or not (folder / "out" / "episodes.csv").exists()
+            SEEN["refused"] += 1
+            return
+        assert code == 0, (code, err, s)
+        SEEN["ran"] += 1
+        with open(folder / "out" / "episodes.csv", newline="") as f:
+            rows = list(csv.DictReader(f))
+        assert rows
+        for row in rows:
+            for column in ("throughput", "reward", "energy_start", "energy_75", "energy_end", "consumption_rate"):
+                assert math.isfinite(float(row[column])), (column, row)
+            assert abs(int(row["lifetime"])) < 2**53
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def test_the_fuzzer_reaches_both_outcomes():
+    """Runs after the fuzz test (file order): both exits were seen often, so neither side went untested."""
+    if SEEN["ran"] + SEEN["refused"] == 0:
+        import pytest
+
+        pytest.skip("the fuzz test did not run in this session")
+    assert SEEN["ran"] >= 50 and SEEN["refused"] >= 50, SEEN

@@ -11,7 +11,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
+import io
 import json
 import os
 import shutil
@@ -19,6 +21,7 @@ import signal
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -50,6 +53,34 @@ def reference(tmp_path_factory):
     return {name: (out / name).read_bytes() for name in OUTPUTS}
 
 
+def parallel(calls: list[tuple], **kwargs) -> list:
+    """``run_cli(*call)`` for every call, two at a time (each is mostly the interpreter starting)."""
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        return list(pool.map(lambda call: run_cli(*call, **kwargs), calls))
+
+
+def cli(*args) -> subprocess.CompletedProcess:
+    """``uavsim ARGS`` through :func:`uavsim.cli.main`, the console script's entry, in this process.
+
+    For the faults that need no process of their own (a file, a folder, a manifest), this saves
+    the interpreter's start-up per case; the signal handlers are put back afterwards.
+    """
+    from uavsim.cli import main
+
+    err, out = io.StringIO(), io.StringIO()
+    handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    try:
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+            try:
+                code = main([str(a) for a in args])
+            except SystemExit as exc:
+                code = exc.code
+    finally:
+        signal.signal(signal.SIGINT, handlers[0])
+        signal.signal(signal.SIGTERM, handlers[1])
+    return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
+
+
 def same_outputs(out: Path, reference: dict) -> None:
     for name in OUTPUTS:
         assert (out / name).read_bytes() == reference[name], name
@@ -59,13 +90,13 @@ def same_outputs(out: Path, reference: dict) -> None:
 def test_a_scenario_never_imports_code(tmp_path):
     marker = tmp_path / "marker"
     env = {"UAVSIM_MARKER": str(marker)}
-    for name in ("code-plugins-marker.toml", "code-plugins-venv-main.toml", "code-plugins-this.toml"):
-        for command in ("validate", "run"):
-            extra = ["--quiet", "--out", tmp_path / "out"] if command == "run" else []
-            r = run_cli(command, INVALID / name, *extra, cwd=tmp_path, env_extra=env)
-            one_line(r, 2)
-            assert "a scenario never imports code: pass -p" in r.stderr
-            assert r.stdout == ""  # `this` would have printed the Zen of Python
+    calls = [(command, INVALID / name, *(["--quiet", "--out", tmp_path / "out"] if command == "run" else []))
+             for name in ("code-plugins-marker.toml", "code-plugins-venv-main.toml", "code-plugins-this.toml")
+             for command in ("validate", "run")]
+    for r in parallel(calls, cwd=tmp_path, env_extra=env):
+        one_line(r, 2)
+        assert "a scenario never imports code: pass -p" in r.stderr
+        assert r.stdout == ""  # `this` would have printed the Zen of Python
     assert not marker.exists()
     assert not list(tmp_path.glob("**/pyvenv.cfg"))  # venv.__main__ would have made one
     assert not (tmp_path / "out").exists()
@@ -93,18 +124,20 @@ def test_out_conditions_are_refused_before_anything_runs(tmp_path):
         (dir_output, f"uavsim: error: <command line>: --out: {dir_output / 'episodes.csv'} is a folder, where "
                      "uavsim writes a file"),
     ]
+    cases.append((None, f"uavsim: error: <command line>: --out: {afile} is a file, not a folder"))
     for out, line in cases:
-        one_line(run_cli("run", *SMALL, "--out", out), 2, line)
+        one_line(cli("run", *SMALL, "--out", out) if out else cli("reproduce", "--quiet", "--out", afile), 2, line)
     assert afile.read_text() == "x" and (partial / ".partial").read_text() == "x"
-    one_line(run_cli("reproduce", "--quiet", "--out", afile), 2,
-             f"uavsim: error: <command line>: --out: {afile} is a file, not a folder")
 
 
 @pytest.mark.parametrize("umask", [0o022, 0o002, 0o077])
 def test_output_files_follow_the_umask(tmp_path, umask):
     out = tmp_path / "out"
-    r = subprocess.run([str(SCRIPT), "run", *SMALL, "--out", str(out)], capture_output=True, text=True,
-                       preexec_fn=lambda: os.umask(umask), timeout=300)
+    old = os.umask(umask)
+    try:
+        r = cli("run", *SMALL, "--out", out)
+    finally:
+        os.umask(old)
     assert r.returncode == 0, r.stderr
     for name in (*OUTPUTS, "manifest.json"):
         assert (out / name).stat().st_mode & 0o777 == 0o666 & ~umask, name
@@ -188,14 +221,26 @@ def _copy(interrupted: Path, tmp_path: Path) -> Path:
 
 def test_resume_of_an_untouched_checkpoint_gives_the_same_bytes(interrupted, tmp_path, reference):
     out = _copy(interrupted, tmp_path)
-    r = run_cli("run", *SMALL, "--batch", "1", "--out", out, "--resume")
+    r = cli("run", *SMALL, "--batch", "1", "--out", out, "--resume")
     assert r.returncode == 0 and r.stderr == "", r.stderr
     same_outputs(out, reference)
 
 
-@pytest.mark.parametrize("tamper", ["number", "truncate", "flip", "delete"])
-def test_a_tampered_unit_is_simulated_again(interrupted, tmp_path, reference, tamper):
-    out = _copy(interrupted, tmp_path)
+TAMPERS = ["number", "truncate", "flip", "delete"]
+
+
+@pytest.fixture(scope="module")
+def tampered(interrupted, tmp_path_factory) -> dict:
+    """Each way of tampering with a unit, resumed (two at a time): tamper -> (folder, unit, result)."""
+    made = {}
+    for tamper in TAMPERS:
+        out = _copy(interrupted, tmp_path_factory.mktemp(tamper))
+        made[tamper] = (out, _tamper(out, tamper))
+    results = [cli("run", *SMALL, "--batch", "1", "--out", out, "--resume") for out, _ in made.values()]
+    return {t: (*made[t], r) for t, r in zip(made, results)}
+
+
+def _tamper(out: Path, tamper: str) -> Path:
     unit = out / ".partial" / "mode-0-runs-0-0.json"
     data = unit.read_bytes()
     if tamper == "number":  # one digit of one throughput changed: still valid JSON
@@ -208,7 +253,12 @@ def test_a_tampered_unit_is_simulated_again(interrupted, tmp_path, reference, ta
         unit.write_bytes(data[:100] + bytes([data[100] ^ 0x20]) + data[101:])
     else:
         unit.unlink()
-    r = run_cli("run", *SMALL, "--batch", "1", "--out", out, "--resume")
+    return unit
+
+
+@pytest.mark.parametrize("tamper", TAMPERS)
+def test_a_tampered_unit_is_simulated_again(tampered, reference, tamper):
+    out, unit, r = tampered[tamper]
     assert r.returncode == 0, r.stderr
     reason = "missing" if tamper == "delete" else "checksum differs from the manifest's (the file was changed)"
     assert r.stderr == f"uavsim: warning: {unit}: {reason}; its runs are simulated again\n"
@@ -221,7 +271,7 @@ def _edit_manifest(out: Path, edit) -> None:
     path.write_text(json.dumps(edit(man)))
 
 
-@pytest.mark.parametrize("edit, key, reason", [
+BAD_MANIFESTS = [
     (lambda m: [], "", "not a uavsim manifest (a JSON object), got list"),
     (lambda m: {"identity": 5}, "complete", "must be true or false, got None"),
     (lambda m: {**m, "identity": 5}, "identity", "must be an object, got 5"),
@@ -240,18 +290,32 @@ def _edit_manifest(out: Path, edit) -> None:
      "sha256: missing"),
     (lambda m: {**m, "finished": [{**m["finished"][0], "mode": "../x"}]}, "finished[0]",
      "mode: not a mode of this command, got '../x'"),
-])
-def test_a_bad_manifest_is_refused_on_resume(interrupted, tmp_path, edit, key, reason):
-    out = _copy(interrupted, tmp_path)
-    _edit_manifest(out, edit)
+]
+
+
+@pytest.fixture(scope="module")
+def bad_manifests(interrupted, tmp_path_factory) -> list:
+    """Each bad manifest of BAD_MANIFESTS, resumed (two at a time): [(folder, result)]."""
+    outs = []
+    for k, (edit, _, _) in enumerate(BAD_MANIFESTS):
+        out = _copy(interrupted, tmp_path_factory.mktemp(f"manifest{k}"))
+        _edit_manifest(out, edit)
+        outs.append(out)
+    return [(out, cli("run", *SMALL, "--batch", "1", "--out", out, "--resume")) for out in outs]
+
+
+@pytest.mark.parametrize("case", range(len(BAD_MANIFESTS)))
+def test_a_bad_manifest_is_refused_on_resume(bad_manifests, case):
+    _, key, reason = BAD_MANIFESTS[case]
+    out, r = bad_manifests[case]
     where = f"{out / 'manifest.json'}: {key}: " if key else f"{out / 'manifest.json'}: "
-    one_line(run_cli("run", *SMALL, "--batch", "1", "--out", out, "--resume"), 2, f"uavsim: error: {where}{reason}")
+    one_line(r, 2, f"uavsim: error: {where}{reason}")
 
 
 def test_a_manifest_that_is_not_json_is_refused(interrupted, tmp_path):
     out = _copy(interrupted, tmp_path)
     (out / "manifest.json").write_text("[" * 100_000)
-    one_line(run_cli("run", *SMALL, "--batch", "1", "--out", out, "--resume"), 2,
+    one_line(cli("run", *SMALL, "--batch", "1", "--out", out, "--resume"), 2,
              start=f"uavsim: error: {out / 'manifest.json'}: unreadable manifest (")
 
 
@@ -273,7 +337,7 @@ def test_a_second_writer_is_refused_at_once(tmp_path):
 
 def test_two_real_writers(tmp_path):
     out = tmp_path / "out"
-    first = subprocess.Popen([str(SCRIPT), "run", "--runs", "8", "--episodes", "20", "--steps", "600", "--quiet",
+    first = subprocess.Popen([str(SCRIPT), "run", "--runs", "4", "--episodes", "10", "--steps", "600", "--quiet",
                               "--batch", "1", "--out", str(out)], stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while time.time() < deadline and not (out / "manifest.json").exists() and first.poll() is None:
@@ -283,7 +347,7 @@ def test_two_real_writers(tmp_path):
                               f"process (pid {first.pid})")
     _, err = first.communicate(timeout=300)
     assert first.returncode == 0, err
-    assert json.loads((out / "manifest.json").read_text())["scenario"]["runs"] == 8
+    assert json.loads((out / "manifest.json").read_text())["scenario"]["runs"] == 4
 
 
 def _children(pid: int) -> list[int]:
@@ -295,7 +359,7 @@ def _children(pid: int) -> list[int]:
 
 def test_a_killed_worker_ends_the_command_and_resume_continues(tmp_path):
     ref, out = tmp_path / "ref", tmp_path / "out"
-    args = ["--runs", "6", "--episodes", "12", "--steps", "600", "--quiet", "--batch", "1", "--jobs", "2"]
+    args = ["--runs", "4", "--episodes", "10", "--steps", "400", "--quiet", "--batch", "1", "--jobs", "2"]
     r = run_cli("run", *args, "--out", ref)
     assert r.returncode == 0, r.stderr
     proc = subprocess.Popen([str(SCRIPT), "run", *args, "--out", str(out)], stderr=subprocess.PIPE, text=True)

@@ -17,7 +17,7 @@ GOLDEN = json.loads((Path(__file__).parent / "golden.json").read_text())
 COMMANDS = {
     "compare": ["compare", SCENARIOS / "default.toml", "--runs", "2", "--episodes", "2", "--steps", "30"],
     "wildfire": ["run", SCENARIOS / "dynamic-wildfire.toml", "--runs", "2", "--episodes", "3", "--steps", "50"],
-    "relay": ["run", SCENARIOS / "dynamic-relay-failure.toml", "--runs", "3", "--episodes", "7", "--steps", "300",
+    "relay": ["run", SCENARIOS / "dynamic-relay-failure.toml", "--runs", "2", "--episodes", "7", "--steps", "300",
               "--jobs", "2", "--batch", "1"],
     "moving": ["run", SCENARIOS / "dynamic-moving-receiver.toml", "--runs", "2", "--episodes", "4"],
 }

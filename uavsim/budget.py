@@ -9,6 +9,8 @@ simulated together; a unit is the runs of one ``--batch``):
 * the per-episode uniform draws of the mobility agent ``lanes x steps x UAVs``;
 * in dynamic scenarios the per-slot timeline ``episodes x steps x lanes``,
   kept again per run in the results;
+* the emergency centre's weights ``UAVs x regions`` as the bipartite matching's
+  graph (about 400 bytes per edge in networkx);
 * the result rows ``modes x runs x episodes x UAVs`` (about 600 bytes each as
   Python tuples) and, with ``--trace``, nothing more in memory (it streams).
 
@@ -25,6 +27,7 @@ from .params import ScenarioError
 ROW_BYTES = 600  # one episodes.csv row held as a Python tuple
 CSV_ROW_BYTES = 120
 TRACE_ROW_BYTES = 90
+GRAPH_EDGE_BYTES = 400
 
 
 def machine_memory() -> int:
@@ -73,6 +76,8 @@ def estimate(s: dict, modes: int = 1, jobs: int = 1, batch: int | None = None, t
         "slot stacks (lanes x UAVs)": lanes * uavs * 8 * 40,
         "timeline (episodes x steps x lanes)": (episodes * steps * lanes * 8 * 2) if dynamic else 0,
         "regions (M)": mx * my * 8 * 16,
+        # The EC's weights and the bipartite matching's graph (networkx keeps ~400 bytes per edge).
+        "allocation graph (UAVs x regions)": uavs * mx * my * GRAPH_EDGE_BYTES,
     }
     together = max(1, min(jobs, modes * -(-runs // lanes)))
     parts = {k: v * together for k, v in per_unit.items()}

@@ -7,6 +7,7 @@ exit code 2, before any simulation starts.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -320,6 +321,18 @@ def main(argv=None) -> int:
     except BrokenPipeError:  # e.g. `uavsim plugins | head`
         sys.stderr.close()
         return 0
+    except MemoryError:
+        print("uavsim: error: out of memory; lower runs, steps, uav.count or the grid, or --max-memory; finished "
+              "runs are kept: continue with --resume", file=sys.stderr)
+        return 1
+    except Exception as exc:  # a bug: one line, not a traceback (UAVSIM_DEBUG=1 shows it)
+        if os.environ.get("UAVSIM_DEBUG"):
+            raise
+        text = str(exc).strip().splitlines()
+        print(f"uavsim: internal error: {type(exc).__name__}: {text[0][:300] if text else ''} (a bug: please report "
+              "it; UAVSIM_DEBUG=1 shows the traceback); finished runs are kept: continue with --resume",
+              file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         interrupt.reported()
         print("uavsim: interrupted; only complete files were written, and manifest.json lists the "

@@ -340,7 +340,7 @@ def _at_uav_cell(p, grid, h_uav: float) -> str | None:
     if d == 0:
         return (f"{where} is exactly at the UAV cell ({cx}, {cy}) at altitude world.h_uav = {_num(h_uav)}: "
                 "distance 0")
-    return (f"{where} is {d:.3g} cells from the UAV cell ({cx}, {cy}) at altitude world.h_uav = {_num(h_uav)}: "
+    return (f"{where} is {d:.6g} cells from the UAV cell ({cx}, {cy}) at altitude world.h_uav = {_num(h_uav)}: "
             f"must be >= {MIN_NODE_DISTANCE}")
 
 

@@ -9,12 +9,13 @@ __version__ = "0.1.0"
 
 from .api import compare, manifest, open_session, simulate  # noqa: E402
 from .hookspec import hookimpl  # noqa: E402
+from .params import Key, ParameterSet  # noqa: E402
 from .registry import EXTENSION_POINTS, DisasterModel, Situation, Strategy  # noqa: E402
 from .scenario import ScenarioError, load  # noqa: E402
 
 load_scenario = load
 
 __all__ = [
-    "EXTENSION_POINTS", "DisasterModel", "ScenarioError", "Situation", "Strategy", "compare", "hookimpl", "load",
+    "EXTENSION_POINTS", "DisasterModel", "Key", "ParameterSet", "ScenarioError", "Situation", "Strategy", "compare", "hookimpl", "load",
     "load_scenario", "manifest", "open_session", "simulate", "__version__",
 ]

@@ -67,6 +67,26 @@ def test_plugins_lists_every_strategy():
         assert any(line.split()[:2] == [point, name] for line in r.stdout.splitlines())
 
 
+def test_plugins_lists_every_strategys_parameters():
+    r = run_cli("plugins", "-p", "rate_difference")
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    start = lines.index("parameters ([plugin.NAME] tables; those marked 'also [learning]' may be given there too):")
+    section = lines[start + 1:lines.index("modes:")]
+    for expected in ["  mobility random-walk: none", "  mobility q-learning:",
+                     "    plugin.q-learning.alpha  float, default 0.1, in (0, 1], also [learning]: learning rate "
+                     "(eq:Qupdate)",
+                     "    plugin.rate-change.beta3  float, default -1.0, in [-1e6, 1e6], also [learning]: reward: moved "
+                     "and the rate did not rise (eq:reward)",
+                     "    plugin.wildfire.spread  float, default 0.15, in [0, 1]: probability per step that fire "
+                     "crosses to a neighbour",
+                     "    plugin.rate-difference.scale  float, default 1.0, in [-1e6, 1e6]: reward per unit of rate "
+                     "change"]:
+        assert expected in section, expected
+    titles = [line for line in section if line.startswith("  ") and not line.startswith("    ")]
+    assert len(titles) == sum(1 for line in lines[:start] if line[:1] in "prsm" and len(line.split()) > 2) + 1
+
+
 def test_third_party_plugin_from_the_command_line(tmp_path):
     r = run_cli("plugins", "-p", "greedy_allocation")
     assert "greedy_allocation" in r.stdout and "greedy" in r.stdout

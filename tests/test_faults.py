@@ -360,7 +360,7 @@ def _children(pid: int) -> list[int]:
 def test_a_killed_worker_ends_the_command_and_resume_continues(tmp_path):
     ref, out = tmp_path / "ref", tmp_path / "out"
     args = ["--runs", "4", "--episodes", "10", "--steps", "400", "--quiet", "--batch", "1", "--jobs", "2"]
-    r = run_cli("run", *args, "--out", ref)
+    r = run_cli("run", *args[:-2], "--out", ref)  # the reference in one process: --jobs never changes results
     assert r.returncode == 0, r.stderr
     proc = subprocess.Popen([str(SCRIPT), "run", *args, "--out", str(out)], stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120

@@ -200,6 +200,7 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     final = manifest(res, True, outputs, command)
     final["resumed"] = bool(args.resume)
     checkpoint.close(final)
+    interrupt.finished()  # complete: a late signal no longer ends the process with 128 + n
     if not args.quiet:
         print(f"wrote {', '.join(outputs)} and manifest.json to {out} ({res.wall_s:.1f} s)")
     return 0

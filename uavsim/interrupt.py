@@ -38,6 +38,8 @@ def _watchdog(number: int) -> None:
     from .output import WRITING
 
     time.sleep(GRACE_S)
+    if _seen.get("finished"):
+        return  # the command completed (its manifest says so): it exits 0 by itself
     deadline = time.monotonic() + 0.4
     while WRITING.is_set() and time.monotonic() < deadline:
         time.sleep(0.005)
@@ -77,6 +79,11 @@ def check() -> None:
     """Raise ``KeyboardInterrupt`` if a stop was asked for."""
     if "number" in _seen:
         raise KeyboardInterrupt
+
+
+def finished() -> None:
+    """Everything is written: a stop asked for from now on is too late to change anything."""
+    _seen["finished"] = True
 
 
 def reported() -> None:

@@ -104,6 +104,7 @@ COMMAND_LINE = [
     (["-p", ""], "<command line>: -p: '' is not a module name (like 'package.module')"),
     (["--set", "noequals"], "<command line>: --set: expected KEY=VALUE, got 'noequals'"),
     (["--set", "runs=1\nsteps=0"], "<command line>: --set: a value must be on one line"),
+    (["--set", "world..grid=9"], "<command line>: --set: 'world..grid' is not a dotted key like world.grid"),
     (["--set", "mode=" + "9" * 5000], "<command line>: mode: malformed TOML (an integer of more than 4300 digits)"),
     (["--set", "runs=" + "[" * 3000], "<command line>: runs: malformed TOML (nested more than 16 levels deep)"),
     (["--set", "runs=" + "[" * 20 + "]" * 20], "<command line>: runs: malformed TOML (nested more than 16 levels deep)"),

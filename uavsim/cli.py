@@ -113,7 +113,9 @@ def _sets(items) -> dict:
         if any(c in item for c in "\r\n"):
             raise ScenarioError("<command line>", "--set", "a value must be on one line")
         if not eq or not key.strip():
-            raise ScenarioError("<command line>", "--set", f"expected KEY=VALUE, got {item!r}")
+            raise ScenarioError("<command line>", "--set", f"expected KEY=VALUE, got {item[:60]!r}")
+        if not all(part.strip() for part in key.split(".")):
+            raise ScenarioError("<command line>", "--set", f"{key.strip()[:60]!r} is not a dotted key like world.grid")
         out[key.strip()] = parse_value(value.strip(), key.strip())
     return out
 

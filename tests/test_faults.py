@@ -404,6 +404,28 @@ def test_sigterm_takes_effect_within_two_seconds_in_a_long_episode(tmp_path):
     assert json.loads((out / "manifest.json").read_text())["complete"] is False
 
 
+def test_sigterm_takes_effect_within_two_seconds_in_a_phase_without_a_safe_point(tmp_path):
+    """A minute-long allocation: the watchdog ends the process, with the same message and exit code."""
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(EXAMPLES))
+    proc = subprocess.Popen([str(SCRIPT), "run", "--runs", "1", "--episodes", "1", "--steps", "5", "--quiet",
+                             "-p", "slow_allocation", "--set", "strategies.sensing_allocation=slow", "--out", str(out)],
+                            stderr=subprocess.PIPE, text=True, env=env)
+    deadline = time.time() + 120
+    while time.time() < deadline and not (out / "manifest.json").exists() and proc.poll() is None:
+        time.sleep(0.01)
+    time.sleep(0.3)  # inside the allocation
+    assert proc.poll() is None
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert time.monotonic() - t0 < 2.0
+    assert proc.returncode == 128 + signal.SIGTERM
+    assert err == ("uavsim: interrupted; only complete files were written, and manifest.json lists the finished "
+                   "runs: continue with --resume\n")
+    assert json.loads((out / "manifest.json").read_text())["complete"] is False
+
+
 def test_a_non_finite_result_stops_with_exit_1_and_is_never_written(tmp_path):
     out = tmp_path / "out"
     r = run_cli("run", *SMALL, "-p", "nan_reward", "--set", "strategies.reward=nan-reward", "--out", out)

@@ -237,3 +237,21 @@ def make(params):
 def uavsim_strategies():
     return [Strategy("mobility", "q-learning", make,
                      "epsilon-greedy tabular Q-learning per UAV (alpha, gamma, epsilon and its decay from [learning])")]
+
+
+@hookimpl
+def uavsim_addparameters(parameters):
+    # shared="learning": the keys may also be given in the [learning] table, where they lived before.
+    add = parameters.add
+    add("q-learning", "alpha", "float", 0.1, "learning rate (eq:Qupdate)", low=0, high=1, low_open=True,
+        interval=True, shared="learning")
+    add("q-learning", "gamma", "float", 0.3, "discount factor (eq:Qupdate)", low=0, high=1, high_open=True,
+        interval=True, shared="learning")
+    add("q-learning", "epsilon", "float", 0.1, "exploration probability (eq:epsgreedy)", low=0, high=1,
+        interval=True, shared="learning")
+    # SPEC 5's optional schedule: epsilon_e = max(epsilon_min, epsilon * epsilon_decay^e); decay 1 = the paper.
+    add("q-learning", "epsilon_decay", "float", 1.0, "per-episode factor of epsilon; 1 = constant (the paper)",
+        low=0, high=1, low_open=True, interval=True, shared="learning")
+    add("q-learning", "epsilon_min", "float", 0.0, "floor of the decaying epsilon, in [0, epsilon]", low=0, high=1,
+        interval=True, shared="learning",
+        relation=lambda v, table: None if v <= table["epsilon"] else f"must not exceed learning.epsilon ({table['epsilon']:g})")

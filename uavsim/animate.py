@@ -184,7 +184,7 @@ class Scene:
         ax.set_xlabel("x (cells)")
         ax.set_ylabel("y (cells)")
         label = f"mode {m['mode']}"
-        fig.text(0.07, 0.955, f"{m['name']}: {label}, run {rec.run}", fontsize=8, fontweight="bold")
+        fig.text(0.07, 0.955, f"{style.drawn_text(m['name'])}: {label}, run {rec.run}", fontsize=8, fontweight="bold")
         self.clock = fig.text(0.07, 0.905, "", fontsize=8, **anim)
         # Nodes, the relay link, flights, UAVs: one artist per kind, data set per frame.
         self.link, = ax.plot([], [], color=style.PRIMARY_COLOUR, linewidth=0.8, linestyle=":", zorder=2, **anim)

@@ -14,7 +14,8 @@ from typing import Callable, Iterable, Sequence
 
 from . import __version__, interrupt
 from .engine import Batch, build_world, choose, run_batch, strategy_names
-from .pluginmanager import build_registry, make_plugin_manager
+from .params import show
+from .pluginmanager import _failure, build_registry, make_plugin_manager, missing_plugins
 from .results import Results
 from .scenario import ScenarioError, apply_overrides, deep_update, is_module_name, load, nest
 
@@ -45,28 +46,43 @@ def overrides_from(runs=None, episodes=None, steps=None, grid=None, regions=None
 
 def open_session(scenario=None, overrides: dict | None = None, plugins: Iterable[str] = (),
                  source: str | None = None, modes: Sequence[int] | None = None) -> Session:
-    """Load the scenario, apply overrides, load plugins and let them check the scenario.
+    """Load the plugins, then the scenario, apply overrides and let the plugins check the scenario.
 
+    Code comes only from the entry points and ``plugins`` (``-p``): the
+    scenario's own ``plugins`` key names modules that must already be
+    registered, and is refused otherwise (a data file never runs code).
     Every name the scenario uses (its mode, ``strategies.<point>``,
     ``disaster.model``) and every mode in ``modes`` (those a comparison will
     run) must be offered by a loaded plugin: a :class:`ScenarioError` is raised
     here, before anything is simulated.
     """
-    s = load(scenario)
-    src = source or (str(scenario) if scenario is not None and not isinstance(scenario, dict)
-                     else "<default scenario>" if scenario is None else "<dict>")
-    if overrides:
-        s = apply_overrides(s, overrides)
     plugins = list(plugins)
     for name in plugins:
         if not is_module_name(name):
-            raise ScenarioError(CMDLINE, "-p", f"{name!r} is not a module name (like 'package.module')")
-    names = list(dict.fromkeys([*s["plugins"], *plugins]))
-    pm = make_plugin_manager(names)
+            raise ScenarioError(CMDLINE, "-p", f"{show(name)} is not a module name (like 'package.module')")
+    pm = make_plugin_manager(list(dict.fromkeys(plugins)))
     registry = build_registry(pm)
+    s = load(scenario, registry)
+    src = source or (str(scenario) if scenario is not None and not isinstance(scenario, dict)
+                     else "<default scenario>" if scenario is None else "<dict>")
+    if overrides:
+        s = apply_overrides(s, overrides, registry=registry)
+    missing = missing_plugins(pm, s["plugins"])
+    if missing:
+        origin = CMDLINE if "plugins" in (overrides or {}) else src
+        raise ScenarioError(origin, "plugins", f"not registered: {', '.join(map(show, missing))}; a scenario never "
+                            "imports code: pass " + " ".join(f"-p {m}" for m in missing)
+                            + " (or install it through the 'uavsim' entry-point group)")
     _check_names(registry, s, src, overrides or {}, modes)
-    pm.hook.uavsim_configure(scenario=s, source=src)
-    return Session(s, src, pm, registry, names)
+    for impl in pm.hook.uavsim_configure.get_hookimpls():
+        try:
+            impl.function(*[{"scenario": s, "source": src}[a] for a in impl.argnames])
+        except ScenarioError:
+            raise
+        except BaseException as exc:  # the plugin's own check failed: say which, where
+            raise ScenarioError(src, f"plugin {impl.plugin_name}",
+                                f"uavsim_configure failed: {_failure(exc)}") from None
+    return Session(s, src, pm, registry, list(dict.fromkeys([*s["plugins"], *plugins])))
 
 
 CMDLINE = "<command line>"  # the source of overrides, as in :func:`uavsim.scenario.apply_overrides`
@@ -104,6 +120,10 @@ def _check_names(registry, s: dict, src: str, overrides: dict, modes: Sequence[i
         seen.add(m)
         if m not in registry.modes:
             raise ScenarioError(CMDLINE, "--modes", f"mode {m} is not defined by any plugin (available: {avail})")
+        try:
+            strategy_names(registry, {**s, "mode": m, "strategies": {p: None for p in s["strategies"]}}, CMDLINE)
+        except ScenarioError as exc:
+            raise ScenarioError(CMDLINE, "--modes", exc.reason) from None
 
 
 @dataclass(frozen=True)
@@ -152,6 +172,10 @@ def _simulate_unit(sess: Session, unit: Unit, progress):
 _WORKER: dict = {}  # what a forked worker inherits: the session and the progress queue
 
 
+class WorkerDied(RuntimeError):
+    """A worker process ended without finishing its unit (killed, out of memory, crashed)."""
+
+
 def _worker_init() -> None:
     import signal
 
@@ -184,30 +208,54 @@ def _execute(sess: Session, modes: list[tuple[str, dict]], results: Results, pro
             finish(unit, _simulate_unit(sess, unit, progress))
             interrupt.check()
         return
-    import multiprocessing as mp
+    _pool(sess, units, min(jobs, len(units)), progress, finish)
 
-    ctx = mp.get_context("fork")  # workers inherit the loaded plugins and compiled kernels
+
+def _pool(sess: Session, units: list[Unit], workers: int, progress, finish) -> None:
+    """The units on a ``ProcessPoolExecutor`` of forked workers (they inherit the plugins and compiled kernels).
+
+    A worker that dies breaks the pool: the parent notices at once
+    (``BrokenProcessPool``) and stops with :class:`WorkerDied`; the units
+    finished before are kept for ``--resume``.
+    """
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    ctx = mp.get_context("fork")
     _WORKER.update(session=sess, queue=ctx.SimpleQueue())
     queue = _WORKER["queue"]
+    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init)
     try:
-        with ctx.Pool(min(jobs, len(units)), initializer=_worker_init) as pool:
-            pending = [(unit, pool.apply_async(_work, (unit,))) for unit in units]
-            while pending:
-                while not queue.empty():
-                    progress(queue.get())
-                still = []
-                for unit, job in pending:
-                    if job.ready():
-                        finish(unit, job.get())
-                    else:
-                        still.append((unit, job))
-                pending = still
-                interrupt.check()
-                if pending:
-                    pending[0][1].wait(0.05)
+        pending = {pool.submit(_work, unit): unit for unit in units}
+        # The executor starts its processes lazily; register them so that a forced exit ends them too.
+        interrupt.children.update(p.pid for p in (pool._processes or {}).values())
+        while pending:
+            ready, _ = wait(pending, timeout=0.05, return_when=FIRST_COMPLETED)
+            interrupt.children.update(p.pid for p in (pool._processes or {}).values())
             while not queue.empty():
                 progress(queue.get())
+            for future in ready:
+                unit = pending.pop(future)
+                try:
+                    payload = future.result()
+                except BrokenProcessPool:
+                    raise WorkerDied(f"a worker process died while simulating mode {unit.label}, runs "
+                                     f"{list(unit.runs)} (killed, or out of memory)") from None
+                finish(unit, payload)
+            interrupt.check()
+        while not queue.empty():
+            progress(queue.get())
     finally:
+        # On an error or Ctrl-C, end the workers now rather than letting them finish their units.
+        processes = list((pool._processes or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for p in processes:
+            if p.is_alive():
+                p.kill()
+        for p in processes:
+            p.join(timeout=2)
+        interrupt.children.difference_update(p.pid for p in processes)
         _WORKER.clear()
 
 
@@ -254,7 +302,7 @@ def compare(scenario=None, *, modes: Sequence[int] = (0, 1, 2, 3, 4), runs=None,
     res = Results(sess.scenario)
     planned = []
     for m in modes:
-        s = apply_overrides(sess.scenario, {"mode": int(m)})
+        s = apply_overrides(sess.scenario, {"mode": int(m)}, registry=sess.registry)
         s["strategies"] = {p: None for p in s["strategies"]}
         planned.append((_register_mode(sess, s, res), s))
     _execute(sess, planned, res, _progress_or_nothing(progress), batch_size, jobs, checkpoint)

@@ -207,7 +207,7 @@ def timeline_plot(out: Path, rows: list[list], moments: dict, scenario: dict, fo
             ax.axvline(e * steps, color="0.85", linewidth=0.5, zorder=0)
         ax.set_xlabel("mission time (slots; grey: episode starts)")
         ax.set_ylabel("sum throughput per slot (bit/s/Hz)")
-        ax.set_title(f"{scenario['name']}: mean of {runs} runs, 95% band\ndotted: re-allocations (darker: more runs)")
+        ax.set_title(f"{style.drawn_text(scenario['name'])}: mean of {runs} runs, 95% band\ndotted: re-allocations (darker: more runs)")
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", framealpha=0.85)
         return style.save(fig, out, TIMELINE, formats)

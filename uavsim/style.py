@@ -94,3 +94,11 @@ def save(fig, out: Path, stem: str, formats=("png", "pdf")) -> list[str]:
         atomic_savefig(fig, Path(out) / f"{stem}.{fmt}", **({"dpi": DPI} if fmt == "png" else {}))
         names.append(f"{stem}.{fmt}")
     return names
+
+
+def drawn_text(text: str, limit: int = 60) -> str:
+    """A user's text as a figure shows it: cut to ``limit`` characters, ``$`` not read as mathtext."""
+    text = "".join(c if c.isprintable() else " " for c in str(text))
+    if len(text) > limit:
+        text = text[:limit - 1] + "\u2026"
+    return text.replace("\\", "\\\\").replace("$", r"\$")

@@ -6,60 +6,132 @@ a region for each UAV.
 
 from __future__ import annotations
 
-import networkx as nx
+import numba
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from uavsim import Strategy, hookimpl
 
 
-def _optimum(weight: np.ndarray) -> float:
-    """Largest total weight of a perfect matching of the square matrix ``weight``."""
-    if weight.size == 0:
-        return 0.0
-    rows, cols = linear_sum_assignment(weight, maximize=True)
-    return float(weight[rows, cols].sum())
+jit = numba.njit(cache=True, nogil=True)
+
+
+@jit
+def dual_potentials(w, mate, eps):
+    """Column potentials ``d`` that make the optimal matching ``mate`` (row -> column) tight.
+
+    ``u_i = w[i, mate_i] + d[mate_i]`` and ``v_j = -d[j]`` are an optimal dual of
+    the assignment LP: ``d`` are shortest-path distances in the exchange graph
+    (column ``mate_i`` -> column ``j`` costs ``w[i, mate_i] - w[i, j]``), which
+    has no negative cycle because ``mate`` is optimal. Bellman-Ford from a
+    virtual source, relaxing only by more than ``eps`` so that rounding cannot
+    keep it going; it stops after the first pass without change.
+    """
+    k = w.shape[0]
+    d = np.zeros(k)
+    for _ in range(k + 1):
+        changed = False
+        for i in range(k):
+            c = mate[i]
+            base = d[c] + w[i, c]
+            for j in range(k):
+                alt = base - w[i, j]
+                if alt < d[j] - eps:
+                    d[j] = alt
+                    changed = True
+        if not changed:
+            break
+    return d
+
+
+@jit
+def lex_smallest_perfect_matching(tight, mate):
+    """The perfect matching of the graph ``tight`` (rows x columns) that gives row 0 the lowest column,
+    then row 1, and so on; ``mate`` (row -> column) is any perfect matching of it and is changed in place.
+
+    Row ``i`` can move from its column ``c`` to a lower column ``j`` exactly when
+    an alternating cycle runs ``i -> j -> mate(j) -> ... -> c`` through rows
+    and columns not fixed yet. One breadth-first search per candidate finds
+    it; columns it failed from are remembered for the rest of that row.
+    """
+    k = tight.shape[0]
+    owner = np.empty(k, dtype=np.int64)  # column -> row
+    for i in range(k):
+        owner[mate[i]] = i
+    fixed = np.zeros(k, dtype=np.bool_)  # columns fixed to earlier rows
+    seen = np.zeros(k, dtype=np.int64)  # column -> last row whose search reached it (+1)
+    parent = np.empty(k, dtype=np.int64)  # column -> column before it on the search path
+    queue = np.empty(k, dtype=np.int64)
+    for i in range(k):
+        c = mate[i]
+        for j in range(c):
+            if fixed[j] or not tight[i, j] or seen[j] == i + 1:
+                continue
+            # Search from j for an alternating path back to c.
+            seen[j] = i + 1
+            parent[j] = -1
+            head, tail = 0, 1
+            queue[0] = j
+            found = False
+            while head < tail and not found:
+                col = queue[head]
+                head += 1
+                r = owner[col]
+                for nxt in range(k):
+                    if tight[r, nxt] and not fixed[nxt] and seen[nxt] != i + 1:
+                        seen[nxt] = i + 1
+                        parent[nxt] = col
+                        if nxt == c:
+                            found = True
+                            break
+                        queue[tail] = nxt
+                        tail += 1
+            if found:
+                # Rotate the cycle: each row on the path takes the next column, row i takes j.
+                col = c
+                while parent[col] != -1:
+                    prev = parent[col]
+                    r = owner[prev]
+                    mate[r] = col
+                    owner[col] = r
+                    col = prev
+                mate[i] = j
+                owner[j] = i
+                break
+        fixed[mate[i]] = True
+    return mate
 
 
 def bipartite(sit, uavs, regions, weight) -> list[int]:
     """Maximum-weight perfect matching on the complete bipartite graph, the paper's simulation.
 
-    It maximises the total residual energy after the flights. networkx's
-    ``minimum_weight_full_matching`` on the negated weights finds the optimum
-    (it solves it with SciPy's assignment solver: microseconds, where the
-    general blossom ``max_weight_matching`` takes most of a second at 50 UAVs).
-    Integer node labels keep networkx's order, and so the result, independent
-    of Python's string hashing.
+    It maximises the total residual energy after the flights (SciPy's
+    assignment solver). Ties (equal totals are common: hops are integers)
+    break by lower index (SPEC 4): among optimal matchings the one that gives
+    UAV ``uavs[0]`` the lowest region id, then ``uavs[1]``, and so on.
 
-    Ties (equal totals are common: hops are integers) break by lower index
-    (SPEC 4): among optimal matchings the one that gives UAV ``uavs[0]`` the
-    lowest region id, then ``uavs[1]``, and so on.
+    The optimal matchings are exactly the perfect matchings on the edges that
+    an optimal dual makes tight (complementary slackness). So one assignment
+    solve, one dual (:func:`dual_potentials`) and one pass over the tight
+    edges (:func:`lex_smallest_perfect_matching`) give the canonical optimum,
+    instead of re-solving for every (UAV, region) pair. An edge counts as
+    tight when its reduced cost is within ``1e-9 * max(1, k * max|w|)`` of 0:
+    two matchings whose float totals differ by less are the same optimum.
     """
     k = len(uavs)
     if k == 0:  # a lone relay: nothing to match
         return []
-    w = np.asarray(weight, dtype=float)
-    g = nx.Graph()
-    g.add_nodes_from(range(k), bipartite=0)
-    g.add_nodes_from(range(k, 2 * k), bipartite=1)
-    g.add_weighted_edges_from((i, k + j, -float(w[i, j])) for i in range(k) for j in range(k))
-    match = nx.bipartite.minimum_weight_full_matching(g, top_nodes=range(k), weight="weight")
-    best = float(sum(w[i, match[i] - k] for i in range(k)))
-    tol = 1e-9 * max(1.0, float(np.abs(w).max()) * k) if k else 0.0
-    # Canonical optimum: fix UAV after UAV to the lowest region id that still allows the optimum.
-    rows, cols = list(range(k)), list(range(k))
-    out = [None] * k
-    for i in range(k):
-        for j in sorted(cols, key=lambda c: int(regions[c])):
-            rest_rows = [r for r in rows if r != i]
-            rest_cols = [c for c in cols if c != j]
-            if w[i, j] + _optimum(w[np.ix_(rest_rows, rest_cols)]) >= best - tol:
-                out[i] = int(regions[j])
-                rows.remove(i)
-                cols.remove(j)
-                best -= w[i, j]
-                break
-    return out
+    ids = np.asarray(regions, dtype=np.int64)
+    order = np.argsort(ids, kind="stable")  # columns by region id: the lowest column is the lowest id
+    w = np.ascontiguousarray(np.asarray(weight, dtype=float)[:, order])
+    tol = 1e-9 * max(1.0, float(np.abs(w).max()) * k)
+    rows, cols = linear_sum_assignment(w, maximize=True)
+    mate = np.empty(k, dtype=np.int64)
+    mate[rows] = cols
+    d = dual_potentials(w, mate, tol / (4 * k))
+    reduced = (w[np.arange(k), mate] + d[mate])[:, None] - d[None, :] - w
+    mate = lex_smallest_perfect_matching(reduced <= tol, mate)
+    return [int(r) for r in ids[order[mate]]]
 
 
 def preference(sit, uavs, regions, weight) -> list[int]:
@@ -108,7 +180,7 @@ def random_assignment(sit, uavs, regions, weight) -> list[int]:
 def uavsim_strategies():
     return [
         Strategy("sensing_allocation", "bipartite", lambda p: bipartite,
-                 "maximum-weight bipartite matching of UAVs to regions (networkx)"),
+                 "maximum-weight bipartite matching of UAVs to regions (SciPy assignment, lowest-index tie-break)"),
         Strategy("sensing_allocation", "preference", lambda p: preference,
                  "paper's preference lists: deferred acceptance, energy tie-break"),
         Strategy("sensing_allocation", "random", lambda p: random_assignment, "uniformly random assignment"),

@@ -6,6 +6,8 @@ a region for each UAV.
 
 from __future__ import annotations
 
+from collections import deque
+
 import numba
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -143,18 +145,21 @@ def preference(sit, uavs, regions, weight) -> list[int]:
     The result is a stable matching.
     """
     k = len(uavs)
-    energy = np.asarray(sit.energy)[np.asarray(uavs)]
+    energy = np.asarray(sit.energy)[np.asarray(uavs)].tolist()
     ids = np.asarray(regions)
-    prefs = [sorted(range(k), key=lambda j: (-weight[i, j], int(ids[j]))) for i in range(k)]
+    w = np.asarray(weight, dtype=float)
+    # Each row by weight descending, ties to the lower region id (lexsort: the last key is the primary one).
+    prefs = np.lexsort((np.broadcast_to(ids, w.shape), -w), axis=-1).tolist()
+    wl = w.tolist()
 
     def better(i, j, r):  # does region r prefer UAV i to UAV j?
-        return (weight[i, r], energy[i], -i) > (weight[j, r], energy[j], -j)
+        return (wl[i][r], energy[i], -i) > (wl[j][r], energy[j], -j)
 
     holder = [None] * k
     nxt = [0] * k
-    free = list(range(k))
+    free = deque(range(k))
     while free:
-        i = free.pop(0)
+        i = free.popleft()
         r = prefs[i][nxt[i]]
         nxt[i] += 1
         j = holder[r]

@@ -102,3 +102,46 @@ def test_bipartite_at_scale_is_optimal_and_canonical():
     col = {int(r): j for j, r in enumerate(regions)}
     rows, cols = linear_sum_assignment(weight, maximize=True)
     assert sum(weight[i, col[r]] for i, r in enumerate(got)) == pytest.approx(weight[rows, cols].sum(), rel=1e-12)
+
+
+def reference_preference(sit, uavs, regions, weight) -> list[int]:
+    """``preference`` before issue 13 (Python sorts and a list as the queue), copied verbatim."""
+    k = len(uavs)
+    energy = np.asarray(sit.energy)[np.asarray(uavs)]
+    ids = np.asarray(regions)
+    prefs = [sorted(range(k), key=lambda j: (-weight[i, j], int(ids[j]))) for i in range(k)]
+
+    def better(i, j, r):  # does region r prefer UAV i to UAV j?
+        return (weight[i, r], energy[i], -i) > (weight[j, r], energy[j], -j)
+
+    holder = [None] * k
+    nxt = [0] * k
+    free = list(range(k))
+    while free:
+        i = free.pop(0)
+        r = prefs[i][nxt[i]]
+        nxt[i] += 1
+        j = holder[r]
+        if j is None:
+            holder[r] = i
+        elif better(i, j, r):
+            holder[r] = i
+            free.append(j)
+        else:
+            free.append(i)
+    out = [None] * k
+    for r, i in enumerate(holder):
+        out[i] = int(regions[r])
+    return out
+
+
+@settings(max_examples=300, deadline=None)
+@given(tied_instances())
+def test_preference_equals_the_reference_on_tied_instances(case):
+    from types import SimpleNamespace
+
+    from uavsim_plugins.allocation import preference
+
+    uavs, regions, weight = case
+    sit = SimpleNamespace(energy=weight.max(axis=1).round(-2))  # equal energies too: the second tie-break
+    assert preference(sit, uavs, regions, weight) == reference_preference(sit, uavs, regions, weight)

@@ -61,10 +61,13 @@ def build_parser() -> argparse.ArgumentParser:
     _common(cmp_)
     cmp_.add_argument("--modes", default="0,1,2,3,4", help="comma-separated modes (default: 0,1,2,3,4)")
     bch = sub.add_parser("bench", help="time the paper's Table on this machine")
-    bch.add_argument("--quick", action="store_true", help="2 runs x 4 episodes per column instead of 20 x 40")
+    bch.add_argument("--quick", action="store_true", help="2 runs x 4 episodes per column instead of 20 x 40 (--uavs: 2 episodes instead of 10)")
     bch.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     bch.add_argument("--no-scaling", action="store_true", help="skip the 10x steps/runs/UAVs scaling check")
     bch.add_argument("--jobs", type=int, default=1, help="share the work among J processes (default 1: all in one)")
+    bch.add_argument("--uavs", action="store_true",
+                     help="instead: cost against fleet size (5 to 1,000 UAVs, 320x320 grid, 1,024 regions)")
+    bch.add_argument("--out", help="with --uavs: write the log-log figure of time against fleet size here")
     plg = sub.add_parser("plugins", help="list every registered strategy and mode")
     plg.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE")
     val = sub.add_parser("validate", help="check a scenario, its overrides and plugin names without simulating")
@@ -216,8 +219,36 @@ def _cmd_bench(args) -> int:
 
     if args.jobs < 1:
         raise ScenarioError("<command line>", "--jobs", f"must be >= 1, got {args.jobs}")
+    if args.uavs:
+        return _cmd_bench_uavs(args)
     result = bench(quick=args.quick, progress=show, with_scaling=not args.no_scaling, jobs=args.jobs)
     print(json.dumps(result, indent=2) if args.json else format_table(result))
+    return 0
+
+
+def _cmd_bench_uavs(args) -> int:
+    import json
+
+    from .bench import host_reference
+    from .fleetscale import format_uav_table, scaling_figure, uav_scaling
+
+    def show(row):
+        if not args.json:
+            print(f"  {row['uavs']} UAVs: {row['wall_s']:.2f} s, peak RSS {row['peak_rss_mb']:.0f} MB", file=sys.stderr)
+
+    reference = host_reference()
+    rows = uav_scaling(quick=args.quick, progress=show)
+    result = {"uav_scaling": rows, "host_reference_s": (reference + host_reference()) / 2}
+    if args.out:
+        result["figure"] = [str(Path(args.out) / f) for f in scaling_figure(rows, args.out)]
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        print(format_uav_table(rows))
+        print(f"host reference: {result['host_reference_s']:.3f} s for a pure-Python loop of 1M additions "
+              "(before and after; the host's speed varies)")
+        if args.out:
+            print("figure: " + ", ".join(result["figure"]))
     return 0
 
 

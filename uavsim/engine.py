@@ -189,6 +189,7 @@ class Batch:
         self.learn_act = self._learn_then_act
         self.slot_end = None  # the fused slot end, set at each episode's start
         self._maps_memo: dict = {}
+        self._shared_first: dict = {}  # see _first_allocation
         # The slot kernels with the arrays they always work on bound once (the arrays change in place).
         self.sensing_phase = partial(fleet.sensing_phase, self.maps, self.I, self.B, self.F, self.spectrum,
                                      self.tx_cost, self.slots_75)
@@ -242,7 +243,7 @@ class Batch:
             flight_cost=s["energy"]["flight_j"], rng=self.allocation_streams[lane],
             current_region=None if first else self.region[lane].copy(),
         )
-        a = allocate(sit, self.chosen)
+        a = self._first_allocation(sit) if first else allocate(sit, self.chosen)
         self.region[lane] = a.region
         self.relay[lane] = a.relay
         self.is_relay[lane] = np.arange(self.uavs) == a.relay
@@ -267,6 +268,27 @@ class Batch:
                     else "failed" if self.failed[lane, u] else "idle")
             self.sink.add_allocation(self.label, (time, self.runs[lane], int(u), role, int(a.region[u]),
                                                   float(a.energy_after[u]), int(a.hops[u])))
+        return a
+
+    def _first_allocation(self, sit: Situation) -> Allocation:
+        """The allocation at time 0, computed once for all lanes when the strategies drew nothing from the stream.
+
+        At time 0 every lane sees the same world (topology comes from the
+        scenario seed); only its allocation stream differs. Strategies must
+        draw their randomness from that stream and from nothing else, so when
+        the first lane's allocation left its stream untouched, every lane's
+        allocation is that one. (At 1,000 UAVs one allocation costs about
+        0.1 s: 20 runs would repeat it 20 times.)
+        """
+        # Lanes can differ at time 0 (a disaster model sets each lane's priorities from its own stream).
+        key = b"".join(np.ascontiguousarray(x).tobytes() for x in (
+            sit.priority, sit.positions, sit.energy, sit.alive, sit.pt, sit.pr, sit.ec))
+        if key in self._shared_first:
+            return self._shared_first[key]
+        before = sit.rng.bit_generator.state
+        a = allocate(sit, self.chosen)
+        if sit.rng.bit_generator.state == before:
+            self._shared_first[key] = a
         return a
 
     def rate_maps(self, lane: int, a: Allocation) -> tuple[np.ndarray, np.ndarray]:

@@ -114,6 +114,25 @@ def curves(out: Path, stem: str, series: list[tuple[str, np.ndarray]], ylabel: s
         return _save(fig, out, stem, rows, header)
 
 
+def loglog(out: Path, stem: str, x, y, xlabel: str, ylabel: str, slope: float, extra=()) -> list[str]:
+    """``y`` against ``x`` on log-log axes, with the fitted power law ``y ~ x^slope`` dashed.
+
+    ``extra`` holds ``(name, values)`` columns written to the CSV beside ``x`` and ``y``.
+    """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    with _figure() as (fig, ax):
+        ax.loglog(x, y, marker="o", markersize=3, label="measured")
+        fit = np.exp(np.polyval(np.polyfit(np.log(x), np.log(y), 1), np.log(x)))
+        ax.loglog(x, fit, linestyle="--", color="0.4", linewidth=0.8, label=f"fitted slope {slope:.2f}")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(loc="upper left", framealpha=0.85, handlelength=1.5, borderaxespad=0.3)
+        rows = [[_num(a), _num(b), *(_num(v[k]) for _, v in extra)] for k, (a, b) in enumerate(zip(x, y))]
+        return _save(fig, out, stem, rows, [xlabel.replace(" ", "_"), ylabel.replace(" ", "_"),
+                                            *(name for name, _ in extra)])
+
+
 # ----------------------------------------------------------------------------- topology
 
 def _region_borders(ax, regions, z=None) -> None:

@@ -135,6 +135,8 @@ class Results:
         eps = sorted({k[2] for k in keys})
         uavs = sorted({k[3] for k in keys})
         out = np.empty((len(runs), len(eps), len(uavs)), dtype=object if name == "role" else float)
+        # Positions by dict: list.index per row would make this quadratic in the UAVs.
+        at_run, at_ep, at_uav = ({v: i for i, v in enumerate(x)} for x in (runs, eps, uavs))
         for k in keys:
-            out[runs.index(k[1]), eps.index(k[2]), uavs.index(k[3])] = self.rows[k][ci]
+            out[at_run[k[1]], at_ep[k[2]], at_uav[k[3]]] = self.rows[k][ci]
         return out

@@ -1,0 +1,149 @@
+"""``uavsim bench --uavs``: cost against fleet size, each size measured in a fresh process.
+
+Every size runs mode 0 on a 320x320 grid with 1,024 regions of 10x10 cells,
+the same schedule for every size (20 runs as lanes of one SimPy loop). A fresh
+interpreter per size makes its peak resident memory (``ru_maxrss`` of that
+process alone) honest: nothing from a larger size stays allocated.
+
+Three costs are reported apart:
+
+- ``allocation_s``: one lane's allocation by the emergency centre (SPEC 4,
+  ``bipartite`` for ``N - 1`` UAVs), timed on its own;
+- ``s_per_episode``: the whole simulation (every lane's allocation, every
+  slot, the results) over ``runs x episodes``;
+- ``ns_per_uav_step``: the slots alone, from the first episode's start (a
+  ``uavsim_episode_start`` observer, this module registered as a plugin) to
+  the end, over ``runs x episodes x steps x UAVs``.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from .hookspec import hookimpl
+
+SIZES = (5, 50, 100, 500, 1000)
+GRID, REGIONS = 320, 1024
+RUNS, EPISODES, STEPS = 20, 10, 600
+
+_marks: dict = {}
+
+
+@hookimpl
+def uavsim_episode_start(batch, episode):
+    # The first episode starts once every lane is allocated: the slots are timed from here.
+    _marks.setdefault("slots_from", time.perf_counter())
+
+
+def scenario(uavs: int, grid: int = GRID, regions: int = REGIONS, runs: int = RUNS, episodes: int = EPISODES,
+             steps: int = STEPS) -> dict:
+    return {"name": f"fleet-{uavs}", "mode": 0, "runs": runs, "episodes": episodes, "steps": steps,
+            "world": {"grid": grid, "regions": regions}, "uav": {"count": uavs}}
+
+
+def time_allocation(s: dict) -> float:
+    """Seconds for the first allocation of one lane, as the engine makes it."""
+    from .api import open_session
+    from .controller import allocate
+    from .engine import build_world, choose
+    from .registry import Situation
+
+    sess = open_session(s, {}, ())
+    w = build_world(sess.scenario)
+    chosen = choose(sess.registry, sess.scenario)
+    n = sess.scenario["uav"]["count"]
+    sit = Situation(region_centres=w.regions.centres(), region_shape=w.regions.shape, priority=w.priority,
+                    positions=w.cells, energy=w.energy, alive=np.ones(n, bool), pt=w.nodes["pt"],
+                    pr=w.nodes["pr"], ec=w.nodes["ec"], h_uav=w.radio.h_uav,
+                    flight_cost=sess.scenario["energy"]["flight_j"], rng=np.random.default_rng(0))
+    allocate(sit, chosen)  # loads the compiled allocation kernels
+    t0 = time.perf_counter()
+    allocate(sit, chosen)
+    return time.perf_counter() - t0
+
+
+def measure(s: dict) -> dict:
+    """In this process: time one allocation and the whole simulation of ``s``; peak RSS at the end."""
+    import resource
+
+    from .api import simulate
+
+    simulate({**s, "runs": 1, "episodes": 1, "steps": 2})  # load the compiled slot kernels
+    allocation = time_allocation(s)
+    _marks.clear()
+    t0 = time.perf_counter()
+    simulate(s, plugins=[__name__])
+    end = time.perf_counter()
+    uav_steps = s["runs"] * s["episodes"] * s["steps"] * s["uav"]["count"]
+    return {
+        "uavs": s["uav"]["count"], "grid": s["world"]["grid"], "regions": s["world"]["regions"],
+        "steps": s["steps"], "runs": s["runs"], "episodes": s["episodes"], "allocation_s": allocation,
+        "wall_s": end - t0, "s_per_episode": (end - t0) / (s["runs"] * s["episodes"]),
+        "ns_per_uav_step": (end - _marks["slots_from"]) / uav_steps * 1e9,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,  # Linux: KiB
+    }
+
+
+def measure_in_child(s: dict) -> dict:
+    """:func:`measure` in a fresh interpreter: its own peak memory, no state shared with other sizes."""
+    code = "import json, sys; from uavsim.fleetscale import measure; print(json.dumps(measure(json.loads(sys.argv[1]))))"
+    proc = subprocess.run([sys.executable, "-c", code, json.dumps(s)], capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise RuntimeError(f"fleet size {s['uav']['count']} failed: {proc.stderr.strip().splitlines()[-1:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def fitted_slope(x, y) -> float:
+    """Least-squares slope of ``log y`` against ``log x``: the exponent of a power law."""
+    return float(np.polyfit(np.log(np.asarray(x, float)), np.log(np.asarray(y, float)), 1)[0])
+
+
+def uav_scaling(sizes=SIZES, quick: bool = False, progress=None, **overrides) -> list[dict]:
+    """Measure every fleet size (``quick``: 2 episodes instead of 10), each in a fresh process."""
+    episodes = 2 if quick else EPISODES
+    out = []
+    for n in sizes:
+        out.append(measure_in_child(scenario(n, episodes=episodes, **overrides)))
+        if progress:
+            progress(out[-1])
+    return out
+
+
+def format_uav_table(rows: list[dict]) -> str:
+    head = ("UAVs", "grid", "regions", "steps", "alloc s", "s/episode", "ns/UAV-step", "peak RSS MB")
+    lines = ["  ".join(f"{h:>11}" for h in head)]
+    for r in rows:
+        lines.append("  ".join(f"{v:>11}" for v in (
+            r["uavs"], f"{r['grid']}x{r['grid']}", r["regions"], r["steps"], f"{r['allocation_s']:.4f}",
+            f"{r['s_per_episode']:.4f}", f"{r['ns_per_uav_step']:.1f}", f"{r['peak_rss_mb']:.0f}")))
+    r0 = rows[0]
+    lines.append("")
+    lines.append(f"each size in a fresh process, mode 0, {r0['runs']} runs x {r0['episodes']} episodes x "
+                 f"{r0['steps']} steps; fitted slope of s/episode against UAVs (log-log): "
+                 f"{fitted_slope([r['uavs'] for r in rows], [r['s_per_episode'] for r in rows]):.2f}")
+    by = {r["uavs"]: r for r in rows}
+    if 100 in by and 1000 in by:
+        lines.append(f"100 -> 1000 UAVs: {by[1000]['s_per_episode'] / by[100]['s_per_episode']:.1f}x the time, "
+                     f"ns/UAV-step {by[100]['ns_per_uav_step']:.1f} -> {by[1000]['ns_per_uav_step']:.1f}")
+    return "\n".join(lines)
+
+
+def scaling_figure(rows: list[dict], out) -> list[str]:
+    """Log-log figure of seconds per episode against fleet size, with its fitted slope (``out``: a folder)."""
+    from pathlib import Path
+
+    from .paperfigs import loglog
+
+    x = [r["uavs"] for r in rows]
+    y = [r["s_per_episode"] for r in rows]
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    return loglog(out, "uav_scaling", x, y, "UAVs", "seconds per episode", fitted_slope(x, y),
+                  extra=[("ns_per_uav_step", [r["ns_per_uav_step"] for r in rows]),
+                         ("allocation_s", [r["allocation_s"] for r in rows]),
+                         ("peak_rss_mb", [r["peak_rss_mb"] for r in rows])])

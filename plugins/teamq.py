@@ -1,0 +1,297 @@
+"""Team Q-learning: one centralised learner for the whole fleet of a lane (the authors' earlier scheme).
+
+The learner's state is the joint cell of all ``N`` UAVs, its action the joint
+move, its reward the sum of the UAVs' rewards (eq:reward summed over the UAVs
+that learn in the slot). Updates and exploration are those of ``q-learning``
+(eq:Qupdate, eq:epsgreedy) with the same ``alpha``, ``gamma`` and
+``epsilon``; a joint move is available when every UAV's move stays in its
+region, and ties between equal Q-values break uniformly at random.
+
+With ``S = R1 * R2`` cells per region the table has
+
+    states  = S ** N        (joint state: UAV n's cell is digit n in base S)
+    actions = 5 ** N        (joint move: UAV n's action is digit n in base 5)
+
+entries ``states x actions`` per lane (float64), against ``N * S * 5`` for N
+independent learners. A setting whose table (one lane's) would pass
+``plugin.team-q-learning.max_table_mb`` (default 1024 MiB) is refused before
+anything runs. The table is allocated zeroed; the operating system backs only
+the pages that learning touches, but the cap is on the full table.
+
+UAVs of every column take part in the joint state, those without a task or
+dead included (their cell then stays fixed and their part of the move has no
+effect). The table is kept across re-allocations: its states are cells
+inside the regions, whatever the regions are.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import numba
+import numpy as np
+
+from uavsim import ScenarioError, Strategy, hookimpl
+
+NAME = "team-q-learning"
+DEFAULTS = {"max_table_mb": 1024}
+ACTIONS = 5
+
+jit = numba.njit(cache=True, nogil=True)
+
+
+def table_size(cells: int, uavs: int) -> tuple[int, int, int]:
+    """``(states, joint actions, bytes)`` of one lane's table: ``S**N``, ``5**N``, ``8 * S**N * 5**N``."""
+    states, actions = cells ** uavs, ACTIONS ** uavs
+    return states, actions, 8 * states * actions
+
+
+@jit
+def encode(digits, base):
+    """Digit n (UAV n's cell, or its action) is worth ``base ** n``: a joint state or a joint move."""
+    code = 0
+    scale = 1
+    for n in range(digits.shape[0]):
+        code += digits[n] * scale
+        scale *= base
+    return code
+
+
+@jit
+def best_joint(q, available, cells, i, s, local, counts, moves):
+    """``(max, ties, first)`` of ``Q(s, .)`` of lane ``i`` over the joint moves available in joint state ``s``.
+
+    ``local`` gets the UAVs' cells, ``counts``/``moves`` each UAV's available
+    actions; the joint moves are enumerated as an odometer over those.
+    """
+    uavs = local.shape[0]
+    rest = s
+    for n in range(uavs):
+        local[n] = rest % cells
+        rest //= cells
+        c = 0
+        for a in range(ACTIONS):
+            if available[local[n], a]:
+                moves[n, c] = a
+                c += 1
+        counts[n] = c
+    best = -np.inf
+    ties = 0
+    first = -1
+    digit = np.zeros(uavs, dtype=np.int64)
+    while True:
+        code = 0
+        scale = 1
+        for n in range(uavs):
+            code += moves[n, digit[n]] * scale
+            scale *= ACTIONS
+        v = q[i, s, code]
+        if v > best:
+            best = v
+            ties = 1
+            first = code
+        elif v == best:
+            ties += 1
+        n = 0
+        while n < uavs:  # next odometer position
+            digit[n] += 1
+            if digit[n] < counts[n]:
+                break
+            digit[n] = 0
+            n += 1
+        if n == uavs:
+            break
+    return best, ties, first
+
+
+@jit
+def kth_joint(q, i, s, counts, moves, k, explore, best):
+    """The ``k``-th available joint move (odometer order), among all (``explore``) or the greedy ones."""
+    uavs = counts.shape[0]
+    digit = np.zeros(uavs, dtype=np.int64)
+    while True:
+        code = 0
+        scale = 1
+        for n in range(uavs):
+            code += moves[n, digit[n]] * scale
+            scale *= ACTIONS
+        if explore or q[i, s, code] == best:
+            if k == 0:
+                return code
+            k -= 1
+        n = 0
+        while n < uavs:
+            digit[n] += 1
+            if digit[n] < counts[n]:
+                break
+            digit[n] = 0
+            n += 1
+        if n == uavs:
+            return -1
+
+
+@jit
+def choose(q, available, cells, i, s, x, epsilon, out, local, counts, moves):
+    """eq:epsgreedy for lane ``i`` in joint state ``s`` from one uniform ``x`` (see q-learning's epsilon_greedy)."""
+    best, ties, first = best_joint(q, available, cells, i, s, local, counts, moves)
+    explore = x < epsilon
+    if not explore and ties == 1:
+        code = first
+    else:
+        if explore:
+            ties = 1
+            for n in range(counts.shape[0]):
+                ties *= counts[n]
+            x = x / epsilon
+        else:
+            x = (x - epsilon) / (1.0 - epsilon)
+        code = kth_joint(q, i, s, counts, moves, min(int(x * ties), ties - 1), explore, best)
+    for n in range(out.shape[1]):
+        out[i, n] = code % ACTIONS
+        code //= ACTIONS
+
+
+@jit
+def team_act(q, available, cells, u, epsilon, out, t, state):
+    lanes, uavs = state.shape
+    local = np.empty(uavs, dtype=np.int64)
+    counts = np.empty(uavs, dtype=np.int64)
+    moves = np.empty((uavs, ACTIONS), dtype=np.int64)
+    for i in range(lanes):
+        choose(q, available, cells, i, encode(state[i], cells), u[i, t, 0], epsilon, out, local, counts, moves)
+    return out
+
+
+@jit
+def team_update(q, available, cells, alpha, gamma, state, action, reward, next_state, mask):
+    """eq:Qupdate on the joint transition of every lane where some UAV learns; reward = their sum."""
+    lanes, uavs = state.shape
+    local = np.empty(uavs, dtype=np.int64)
+    counts = np.empty(uavs, dtype=np.int64)
+    moves = np.empty((uavs, ACTIONS), dtype=np.int64)
+    for i in range(lanes):
+        r = 0.0
+        learns = False
+        for n in range(uavs):
+            if mask[i, n]:
+                r += reward[i, n]
+                learns = True
+        if not learns:
+            continue
+        s, s2, a = encode(state[i], cells), encode(next_state[i], cells), encode(action[i], ACTIONS)
+        best = best_joint(q, available, cells, i, s2, local, counts, moves)[0]
+        q[i, s, a] = (1.0 - alpha) * q[i, s, a] + alpha * (r + gamma * best)
+
+
+@jit
+def team_learn_then_act(q, available, cells, alpha, gamma, u, epsilon, out, t, state, action, reward, next_state,
+                        mask, alive):
+    """:func:`team_update` for slot ``t``, then :func:`team_act` for slot ``t + 1`` (the engine's fast path)."""
+    team_update(q, available, cells, alpha, gamma, state, action, reward, next_state, mask)
+    return team_act(q, available, cells, u, epsilon, out, t + 1, next_state)
+
+
+@jit
+def team_greedy(q, available, cells, state, out):
+    """The first best joint move in each lane's joint state (deterministic, for analysis)."""
+    lanes, uavs = state.shape
+    local = np.empty(uavs, dtype=np.int64)
+    counts = np.empty(uavs, dtype=np.int64)
+    moves = np.empty((uavs, ACTIONS), dtype=np.int64)
+    for i in range(lanes):
+        code = best_joint(q, available, cells, i, encode(state[i], cells), local, counts, moves)[2]
+        for n in range(uavs):
+            out[i, n] = code % ACTIONS
+            code //= ACTIONS
+    return out
+
+
+class TeamQLearning:
+    """One epsilon-greedy learner per lane over the joint state and move of all its UAVs."""
+
+    def __init__(self, spec, alpha: float, gamma: float, epsilon: float, max_table_mb: float) -> None:
+        self.spec, self.alpha, self.gamma, self.epsilon = spec, float(alpha), float(gamma), float(epsilon)
+        self.cells = spec.available.shape[0]
+        states, actions, size = table_size(self.cells, spec.uavs)
+        if size > max_table_mb * 2**20:  # a backstop: uavsim_configure refuses this before anything runs
+            raise ScenarioError("<scenario>", f"plugin.{NAME}.max_table_mb", refusal(states, actions, size, max_table_mb))
+        self.q = np.zeros((spec.lanes, states, actions))
+        self.actions = np.zeros((spec.lanes, spec.uavs), dtype=np.int64)
+        self.u = None
+
+    def allocate(self, region) -> None:
+        pass  # the table's states are cells inside the regions: it is kept (see the module docstring)
+
+    def begin_episode(self, episode, streams, steps) -> None:
+        self.u = streams.uniform(steps, 1, out=self.u)  # one uniform per lane per slot: one decision
+        self.learn_act = partial(team_learn_then_act, self.q, self.spec.available, self.cells, self.alpha,
+                                 self.gamma, self.u, self.epsilon, self.actions)
+
+    def act(self, t, state, alive):
+        return team_act(self.q, self.spec.available, self.cells, self.u, self.epsilon, self.actions, t,
+                        np.asarray(state, dtype=np.int64))
+
+    def learn(self, t, state, action, reward, next_state, mask):
+        team_update(self.q, self.spec.available, self.cells, self.alpha, self.gamma, state, action, reward,
+                    next_state, mask)
+
+    def learn_act(self, t, state, action, reward, next_state, mask, alive):
+        """Fast path (replaced by a bound partial of the kernel in :meth:`begin_episode`)."""
+        return team_learn_then_act(self.q, self.spec.available, self.cells, self.alpha, self.gamma, self.u,
+                                   self.epsilon, self.actions, t, state, action, reward, next_state, mask, alive)
+
+    def greedy(self, state):
+        state = np.asarray(state, dtype=np.int64)
+        return team_greedy(self.q, self.spec.available, self.cells, state, np.zeros(state.shape, dtype=np.int64))
+
+
+def refusal(states: int, actions: int, size: int, cap) -> str:
+    return (f"{NAME} needs a Q-table of {states:,} joint states x {actions:,} joint moves = "
+            f"{size / 2**20:,.1f} MiB per run, more than max_table_mb = {cap:g}")
+
+
+def check(params: dict, scenario: dict, source: str) -> float:
+    """Refuse invalid ``[plugin.team-q-learning]`` parameters; return the cap in MiB."""
+    unknown = set(params) - set(DEFAULTS) - set(scenario["learning"])
+    if unknown:
+        raise ScenarioError(source, f"plugin.{NAME}.{sorted(unknown)[0]}",
+                            f"unknown key (valid: {', '.join(DEFAULTS)})")
+    cap = params.get("max_table_mb", DEFAULTS["max_table_mb"])
+    if isinstance(cap, bool) or not isinstance(cap, (int, float)) or not cap > 0 or cap != cap or cap == float("inf"):
+        raise ScenarioError(source, f"plugin.{NAME}.max_table_mb", f"must be a number > 0 (MiB), got {cap!r}")
+    return float(cap)
+
+
+def columns(scenario: dict) -> int:
+    """UAV columns of a batch: the fleet plus every UAV that joins later."""
+    return scenario["uav"]["count"] + sum(1 for ev in scenario["events"] if ev["kind"] == "uav_join")
+
+
+def region_cells(scenario: dict) -> int:
+    grid, split = scenario["world"]["grid"], scenario["world"]["regions"]
+    (l1, l2) = (grid, grid) if isinstance(grid, int) else grid
+    if isinstance(split, int):
+        side = int(round(split ** 0.5))
+        split = (side, side)
+    return (l1 // split[0]) * (l2 // split[1])
+
+
+@hookimpl
+def uavsim_configure(scenario, source):
+    params = scenario["plugin"].get(NAME, {})
+    cap = check(params, scenario, source)
+    if scenario["strategies"].get("mobility") == NAME:
+        states, actions, size = table_size(region_cells(scenario), columns(scenario))
+        if size > cap * 2**20:
+            raise ScenarioError(source, f"plugin.{NAME}.max_table_mb", refusal(states, actions, size, cap))
+
+
+def make(params):
+    cap = params.get("max_table_mb", DEFAULTS["max_table_mb"])
+    return lambda spec: TeamQLearning(spec, params["alpha"], params["gamma"], params["epsilon"], cap)
+
+
+@hookimpl
+def uavsim_strategies():
+    return [Strategy("mobility", NAME, make,
+                     "one centralised learner: joint cell of all UAVs, joint move, summed reward (S^N x 5^N table)")]

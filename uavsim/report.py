@@ -227,6 +227,9 @@ def write_report(rep, out) -> dict:
     p1, s1 = part1_section(rep)
     p2, s2 = part2_section(rep)
     bey, s3 = beyond_section(rep)
+    from .scalability import section as scalability_section
+
+    scal, s4 = scalability_section(rep.scalability)
     stages = "; ".join(f"{k} {v:.1f} s" for k, v in rep.stages.items())
     head = [
         "# uavsim reproduces Shamsoshoara et al., IEEE Access 8 (2020)", "",
@@ -240,6 +243,6 @@ def write_report(rep, out) -> dict:
         "paper and where it does not. The data of every figure is in its CSV, the run's rows in "
         "[episodes.csv](episodes.csv) (all modes) and the headline numbers in [summary.json](summary.json).", "",
     ]
-    text = "\n".join(head + [table, topology_section(rep), p1, p2, bey])
+    text = "\n".join(head + [table, topology_section(rep), p1, p2, bey, scal])
     atomic_write_text(out / "report.md", text.rstrip() + "\n")
-    return {**s_table, **s1, **s2, **s3}
+    return {**s_table, **s1, **s2, **s3, **s4}

@@ -87,6 +87,7 @@ class Reproduction:
     wall_s: float = 0.0
     machine: str = ""
     files: list[str] = field(default_factory=list)
+    scalability: dict = field(default_factory=dict)  # uavsim.scalability.run
 
 
 def part1_scenario(scale: Scale) -> dict:
@@ -235,7 +236,9 @@ def run_reproduce(scale: str | Scale, out, progress=None) -> dict:
         table = table_rows(run_table(quick=sc.table_quick))
     with stage("topology and allocation (64x64, 16 regions)"):
         topo = allocation(TOPOLOGY_WORLD)
-    rep = Reproduction(sc, scenario, res, best, table, topo, stages)
+    from . import scalability
+
+    rep = Reproduction(sc, scenario, res, best, table, topo, stages, scalability=scalability.run(sc.name, stage))
     with stage("figures"):
         files = write_figures(rep, out)
     res.save_csv(out / "episodes.csv")

@@ -32,6 +32,7 @@ import numba
 import numpy as np
 
 from uavsim import ScenarioError, Strategy, hookimpl
+from uavsim.engine import batch_uavs
 
 NAME = "team-q-learning"
 DEFAULTS = {"max_table_mb": 1024}
@@ -262,11 +263,6 @@ def check(params: dict, scenario: dict, source: str) -> float:
     return float(cap)
 
 
-def columns(scenario: dict) -> int:
-    """UAV columns of a batch: the fleet plus every UAV that joins later."""
-    return scenario["uav"]["count"] + sum(1 for ev in scenario["events"] if ev["kind"] == "uav_join")
-
-
 def region_cells(scenario: dict) -> int:
     grid, split = scenario["world"]["grid"], scenario["world"]["regions"]
     (l1, l2) = (grid, grid) if isinstance(grid, int) else grid
@@ -281,7 +277,7 @@ def uavsim_configure(scenario, source):
     params = scenario["plugin"].get(NAME, {})
     cap = check(params, scenario, source)
     if scenario["strategies"].get("mobility") == NAME:
-        states, actions, size = table_size(region_cells(scenario), columns(scenario))
+        states, actions, size = table_size(region_cells(scenario), batch_uavs(scenario))
         if size > cap * 2**20:
             raise ScenarioError(source, f"plugin.{NAME}.max_table_mb", refusal(states, actions, size, cap))
 

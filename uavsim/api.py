@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Iterable, Sequence
 
 from . import __version__, interrupt
-from .engine import Batch, build_world, choose, run_batch, strategy_names
+from .engine import LANE_UAVS, Batch, batch_uavs, build_world, choose, run_batch, strategy_names
 from .pluginmanager import build_registry, make_plugin_manager
 from .results import Results
 from .scenario import ScenarioError, apply_overrides, deep_update, is_module_name, load, nest
@@ -131,7 +131,7 @@ def _units(modes: list[tuple[str, dict, list[int]]], batch_size: int | None, job
     busy = [m for m in modes if m[2]]
     for label, s, runs in busy:
         parts = max(1, -(-jobs // len(busy))) if jobs > 1 else 1
-        size = -(-len(runs) // parts)
+        size = min(-(-len(runs) // parts), max(1, LANE_UAVS // batch_uavs(s)))
         if batch_size:
             size = min(size, batch_size)
         out += [Unit(label, s, tuple(runs[i:i + size])) for i in range(0, len(runs), size)]

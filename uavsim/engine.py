@@ -119,6 +119,18 @@ def choose(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> C
     return Chosen(names=names, plugins=plugins, label=label, **impl)
 
 
+#: The most UAVs (lanes x UAVs) one batch holds by default. A slot makes several passes over the
+#: batch's per-UAV arrays (about 300 bytes per UAV); beyond about 2,000 UAVs they fall out of the
+#: core's L2 cache and a UAV-step costs up to twice as much (1,000 UAVs x 20 runs: 85 ns against 50).
+#: Larger fleets therefore run their runs a few at a time, which never changes the results.
+LANE_UAVS = 2048
+
+
+def batch_uavs(s: dict) -> int:
+    """UAV columns of a batch: the fleet, plus every UAV that joins later."""
+    return s["uav"]["count"] + sum(1 for ev in s["events"] if ev["kind"] == "uav_join")
+
+
 @dataclass
 class Batch:
     """The lanes simulated together and their live arrays ``(lanes, uavs)``."""
@@ -137,8 +149,7 @@ class Batch:
         s = self.scenario
         self.label = self.label or self.chosen.label
         # UAVs that join later have their columns from the start, inactive until they join.
-        joins = sum(1 for ev in s["events"] if ev["kind"] == "uav_join")
-        self.lanes, self.uavs = len(self.runs), s["uav"]["count"] + joins
+        self.lanes, self.uavs = len(self.runs), batch_uavs(s)
         self.steps = s["steps"]
         self.move_cost, self.tx_cost = s["energy"]["move_j"], s["energy"]["tx_j"]
         self.available, self.next_state = action_tables(self.world.regions.shape)

@@ -11,9 +11,12 @@ Three costs are reported apart:
   ``bipartite`` for ``N - 1`` UAVs), timed on its own;
 - ``s_per_episode``: the whole simulation (every lane's allocation, every
   slot, the results) over ``runs x episodes``;
-- ``ns_per_uav_step``: the slots alone, from the first episode's start (a
-  ``uavsim_episode_start`` observer, this module registered as a plugin) to
-  the end, over ``runs x episodes x steps x UAVs``.
+- ``ns_per_uav_step``: the slots alone, summed from each episode's start to
+  its end (``uavsim_episode_start`` / ``uavsim_episode_end`` observers, this
+  module registered as a plugin), over ``runs x episodes x steps x UAVs``.
+
+Fleets beyond :data:`uavsim.engine.LANE_UAVS` UAVs per batch run their runs a
+few at a time (one allocation per batch), as every ``uavsim run`` does.
 """
 
 from __future__ import annotations
@@ -36,8 +39,13 @@ _marks: dict = {}
 
 @hookimpl
 def uavsim_episode_start(batch, episode):
-    # The first episode starts once every lane is allocated: the slots are timed from here.
-    _marks.setdefault("slots_from", time.perf_counter())
+    # The slots are timed episode by episode: allocations (one per batch of runs) stay outside.
+    _marks["start"] = time.perf_counter()
+
+
+@hookimpl
+def uavsim_episode_end(batch, episode, record):
+    _marks["slots"] = _marks.get("slots", 0.0) + time.perf_counter() - _marks["start"]
 
 
 def scenario(uavs: int, grid: int = GRID, regions: int = REGIONS, runs: int = RUNS, episodes: int = EPISODES,
@@ -84,7 +92,7 @@ def measure(s: dict) -> dict:
         "uavs": s["uav"]["count"], "grid": s["world"]["grid"], "regions": s["world"]["regions"],
         "steps": s["steps"], "runs": s["runs"], "episodes": s["episodes"], "allocation_s": allocation,
         "wall_s": end - t0, "s_per_episode": (end - t0) / (s["runs"] * s["episodes"]),
-        "ns_per_uav_step": (end - _marks["slots_from"]) / uav_steps * 1e9,
+        "ns_per_uav_step": _marks["slots"] / uav_steps * 1e9,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,  # Linux: KiB
     }
 

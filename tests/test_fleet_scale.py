@@ -1,0 +1,49 @@
+"""Large fleets: batches sized to the cache, the first allocation shared by lanes, and `bench --uavs`."""
+
+from __future__ import annotations
+
+import uavsim
+from uavsim.api import _units
+from uavsim.engine import LANE_UAVS, Batch, build_world, choose
+from uavsim.results import Results
+
+
+def test_large_fleets_run_their_runs_a_few_at_a_time():
+    s = uavsim.load_scenario({"uav": {"count": 1000}, "world": {"grid": 320, "regions": 1024}, "runs": 20})
+    units = _units([("0", s, list(range(20)))], None, 1)
+    assert [u.runs for u in units] == [(2 * k, 2 * k + 1) for k in range(10)]  # 2048 // 1000 = 2 runs each
+    assert LANE_UAVS // 1000 == 2
+    paper = uavsim.load_scenario({"runs": 20})  # 5 UAVs: all 20 runs in one batch, as before
+    assert [u.runs for u in _units([("0", paper, list(range(20)))], None, 1)] == [tuple(range(20))]
+    assert [u.runs for u in _units([("0", s, list(range(20)))], 1, 1)] == [(r,) for r in range(20)]  # --batch 1
+
+
+def _first_allocations(mode: int):
+    sess = uavsim.open_session({"mode": mode, "runs": 4, "uav": {"count": 6}, "world": {"grid": 12, "regions": 9}})
+    s = sess.scenario
+    b = Batch(s, build_world(s), choose(sess.registry, s), [0, 1, 2, 3], sess.pm.hook, Results(s, labels=["x"]))
+    return b.allocate()
+
+
+def test_the_first_allocation_is_shared_only_when_no_strategy_draws():
+    shared = _first_allocations(0)  # deterministic strategies: one computation for all lanes
+    assert all(a is shared[0] for a in shared)
+    own = _first_allocations(2)  # random regions, relay and assignment: every lane its own draw
+    assert len({id(a) for a in own}) == 4
+    assert len({(a.primary, a.relay, tuple(a.region)) for a in own}) > 1
+
+
+def test_fleet_sizes_are_measured_in_fresh_processes_and_plotted(tmp_path):
+    # What `uavsim bench --uavs` does for each size, on small fleets (the full table takes half a minute).
+    from uavsim.fleetscale import format_uav_table, measure_in_child, scaling_figure, scenario
+
+    rows = [measure_in_child(scenario(n, grid=40, regions=16, runs=2, episodes=1, steps=20)) for n in (2, 4, 8)]
+    for r, n in zip(rows, (2, 4, 8)):
+        assert r["uavs"] == n and r["grid"] == 40 and r["regions"] == 16 and r["steps"] == 20
+        assert r["allocation_s"] > 0 and r["s_per_episode"] > 0 and r["ns_per_uav_step"] > 0
+        assert 50 < r["peak_rss_mb"] < 2000
+    assert "fitted slope" in format_uav_table(rows)
+    files = scaling_figure(rows, tmp_path)
+    assert sorted(files) == ["uav_scaling.csv", "uav_scaling.pdf", "uav_scaling.png"]
+    csv = (tmp_path / "uav_scaling.csv").read_text().splitlines()
+    assert csv[0] == "UAVs,seconds_per_episode,ns_per_uav_step,allocation_s,peak_rss_mb" and len(csv) == 4

@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import gc
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Iterable, Sequence
@@ -146,7 +147,13 @@ def _simulate_unit(sess: Session, unit: Unit, progress):
                   list(unit.runs), sess.pm.hook, sink, progress, unit.label)
     run_batch(batch)
     timeline = [(run, series) for (label, run), series in sink.timeline.items()]
-    return (list(sink.rows.values()), sink._ordered(sink.allocations), sink._ordered(sink.events), timeline)
+    out = (list(sink.rows.values()), sink._ordered(sink.allocations), sink._ordered(sink.events), timeline)
+    # The batch is a reference cycle (its processes and kernels point back at it) holding the Q-tables
+    # and rate maps: free it now, not at some later full collection, or every batch of a large fleet
+    # stays in memory. Its objects are young (the collector was off while it ran): a cheap collection.
+    del batch
+    gc.collect(1)
+    return out
 
 
 _WORKER: dict = {}  # what a forked worker inherits: the session and the progress queue

@@ -11,11 +11,14 @@ from uavsim.results import Results
 def test_large_fleets_run_their_runs_a_few_at_a_time():
     s = uavsim.load_scenario({"uav": {"count": 1000}, "world": {"grid": 320, "regions": 1024}, "runs": 20})
     units = _units([("0", s, list(range(20)))], None, 1)
-    assert [u.runs for u in units] == [(2 * k, 2 * k + 1) for k in range(10)]  # 2048 // 1000 = 2 runs each
-    assert LANE_UAVS // 1000 == 2
+    assert [u.runs for u in units] == [(r,) for r in range(20)]  # 1024 // 1000 = 1 run each
+    assert LANE_UAVS // 1000 == 1
+    s500 = uavsim.load_scenario({"uav": {"count": 500}, "world": {"grid": 320, "regions": 1024}, "runs": 5})
+    assert [u.runs for u in _units([("0", s500, list(range(5)))], None, 1)] == [(0, 1), (2, 3), (4,)]
     paper = uavsim.load_scenario({"runs": 20})  # 5 UAVs: all 20 runs in one batch, as before
     assert [u.runs for u in _units([("0", paper, list(range(20)))], None, 1)] == [tuple(range(20))]
-    assert [u.runs for u in _units([("0", s, list(range(20)))], 1, 1)] == [(r,) for r in range(20)]  # --batch 1
+    assert [u.runs for u in _units([("0", paper, list(range(20)))], 7, 1)] == [
+        tuple(range(0, 7)), tuple(range(7, 14)), tuple(range(14, 20))]  # --batch 7
 
 
 def _first_allocations(mode: int):
@@ -28,6 +31,11 @@ def _first_allocations(mode: int):
 def test_the_first_allocation_is_shared_only_when_no_strategy_draws():
     shared = _first_allocations(0)  # deterministic strategies: one computation for all lanes
     assert all(a is shared[0] for a in shared)
+    # and for all batches of a session: 1,000 UAVs run one run per batch
+    sess = uavsim.open_session({"runs": 3, "episodes": 1, "steps": 2, "uav": {"count": 1000},
+                                "world": {"grid": 320, "regions": 1024}})
+    uavsim.simulate(session=sess)
+    assert len(sess.first_allocations) == 1
     own = _first_allocations(2)  # random regions, relay and assignment: every lane its own draw
     assert len({id(a) for a in own}) == 4
     assert len({(a.primary, a.relay, tuple(a.region)) for a in own}) > 1

@@ -29,6 +29,8 @@ class Session:
     pm: object
     registry: object
     plugins: list[str] = field(default_factory=list)
+    #: First allocations no strategy drew for, shared by every batch of the session (see Batch._first_allocation).
+    first_allocations: dict = field(default_factory=dict)
 
 
 def overrides_from(runs=None, episodes=None, steps=None, grid=None, regions=None, uavs=None, seed=None,
@@ -144,7 +146,8 @@ def _simulate_unit(sess: Session, unit: Unit, progress):
     sink = Results(unit.scenario, labels=[unit.label])
     # Fresh strategy objects per unit: nothing learnt leaks between runs.
     batch = Batch(unit.scenario, build_world(unit.scenario), choose(sess.registry, unit.scenario, sess.source),
-                  list(unit.runs), sess.pm.hook, sink, progress, unit.label)
+                  list(unit.runs), sess.pm.hook, sink, progress, unit.label,
+                  first_allocations=sess.first_allocations)
     run_batch(batch)
     timeline = [(run, series) for (label, run), series in sink.timeline.items()]
     out = (list(sink.rows.values()), sink._ordered(sink.allocations), sink._ordered(sink.events), timeline)

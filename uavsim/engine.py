@@ -120,10 +120,11 @@ def choose(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> C
 
 
 #: The most UAVs (lanes x UAVs) one batch holds by default. A slot makes several passes over the
-#: batch's per-UAV arrays (about 300 bytes per UAV); beyond about 2,000 UAVs they fall out of the
-#: core's L2 cache and a UAV-step costs up to twice as much (1,000 UAVs x 20 runs: 85 ns against 50).
-#: Larger fleets therefore run their runs a few at a time, which never changes the results.
-LANE_UAVS = 2048
+#: batch's per-UAV arrays (about 300 bytes per UAV); beyond about 1,000 UAVs they fall out of the
+#: core's L2 cache and a UAV-step costs up to twice as much (1,000 UAVs x 20 runs in one batch: 85 ns,
+#: one run per batch: 40 ns). Larger fleets therefore run their runs a few at a time, which never
+#: changes the results.
+LANE_UAVS = 1024
 
 
 def batch_uavs(s: dict) -> int:
@@ -144,6 +145,7 @@ class Batch:
     progress: Callable[[int], None] = lambda n: None
     label: str = ""
     env: simpy.Environment = field(default_factory=simpy.Environment)
+    first_allocations: dict = field(default_factory=dict)  # see _first_allocation; the session shares one
 
     def __post_init__(self) -> None:
         s = self.scenario
@@ -200,7 +202,6 @@ class Batch:
         self.learn_act = self._learn_then_act
         self.slot_end = None  # the fused slot end, set at each episode's start
         self._maps_memo: dict = {}
-        self._shared_first: dict = {}  # see _first_allocation
         # The slot kernels with the arrays they always work on bound once (the arrays change in place).
         self.sensing_phase = partial(fleet.sensing_phase, self.maps, self.I, self.B, self.F, self.spectrum,
                                      self.tx_cost, self.slots_75)
@@ -282,24 +283,27 @@ class Batch:
         return a
 
     def _first_allocation(self, sit: Situation) -> Allocation:
-        """The allocation at time 0, computed once for all lanes when the strategies drew nothing from the stream.
+        """The allocation at time 0, computed once for all lanes (and batches) when no strategy drew from the stream.
 
-        At time 0 every lane sees the same world (topology comes from the
-        scenario seed); only its allocation stream differs. Strategies must
+        At time 0 every run of a mode sees the same world (topology comes from
+        the scenario seed); only its allocation stream differs. Strategies must
         draw their randomness from that stream and from nothing else, so when
-        the first lane's allocation left its stream untouched, every lane's
-        allocation is that one. (At 1,000 UAVs one allocation costs about
-        0.1 s: 20 runs would repeat it 20 times.)
+        one lane's allocation left its stream untouched, every lane with the
+        same situation gets that allocation. (At 1,000 UAVs one allocation
+        costs about 0.1 s: 20 runs would repeat it 20 times.) The key holds the
+        mode's label, which fixes the strategies and their parameters within a
+        session, and everything the situation holds but the stream.
         """
         # Lanes can differ at time 0 (a disaster model sets each lane's priorities from its own stream).
-        key = b"".join(np.ascontiguousarray(x).tobytes() for x in (
-            sit.priority, sit.positions, sit.energy, sit.alive, sit.pt, sit.pr, sit.ec))
-        if key in self._shared_first:
-            return self._shared_first[key]
+        key = (self.label, sit.flight_cost, sit.h_uav, sit.region_shape, b"".join(
+            np.ascontiguousarray(x).tobytes() for x in (sit.region_centres, sit.priority, sit.positions, sit.energy,
+                                                        sit.alive, sit.pt, sit.pr, sit.ec)))
+        if key in self.first_allocations:
+            return self.first_allocations[key]
         before = sit.rng.bit_generator.state
         a = allocate(sit, self.chosen)
         if sit.rng.bit_generator.state == before:
-            self._shared_first[key] = a
+            self.first_allocations[key] = a
         return a
 
     def rate_maps(self, lane: int, a: Allocation) -> tuple[np.ndarray, np.ndarray]:

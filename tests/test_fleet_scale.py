@@ -43,15 +43,15 @@ def test_the_first_allocation_is_shared_only_when_no_strategy_draws():
 
 def test_fleet_sizes_are_measured_in_fresh_processes_and_plotted(tmp_path):
     # What `uavsim bench --uavs` does for each size, on small fleets (the full table takes half a minute).
-    from uavsim.fleetscale import format_uav_table, measure_in_child, scaling_figure, scenario
+    from uavsim.fleetscale import format_uav_table, scaling_figure, uav_scaling
 
-    rows = [measure_in_child(scenario(n, grid=40, regions=16, runs=2, episodes=1, steps=20)) for n in (2, 4, 8)]
-    for r, n in zip(rows, (2, 4, 8)):
-        assert r["uavs"] == n and r["grid"] == 40 and r["regions"] == 16 and r["steps"] == 20
+    rows = uav_scaling((2, 8), quick=True, rounds=2, grid=40, regions=16, runs=2, steps=20)
+    for r, n in zip(rows, (2, 8)):
+        assert r["uavs"] == n and r["grid"] == 40 and r["regions"] == 16 and r["steps"] == 20 and r["rounds"] == 2
         assert r["allocation_s"] > 0 and r["s_per_episode"] > 0 and r["ns_per_uav_step"] > 0
         assert 50 < r["peak_rss_mb"] < 2000
     assert "fitted slope" in format_uav_table(rows)
     files = scaling_figure(rows, tmp_path)
     assert sorted(files) == ["uav_scaling.csv", "uav_scaling.pdf", "uav_scaling.png"]
     csv = (tmp_path / "uav_scaling.csv").read_text().splitlines()
-    assert csv[0] == "UAVs,seconds_per_episode,ns_per_uav_step,allocation_s,peak_rss_mb" and len(csv) == 4
+    assert csv[0] == "UAVs,seconds_per_episode,ns_per_uav_step,allocation_s,peak_rss_mb" and len(csv) == 3

@@ -234,7 +234,8 @@ def _cmd_bench_uavs(args) -> int:
 
     def show(row):
         if not args.json:
-            print(f"  {row['uavs']} UAVs: {row['wall_s']:.2f} s, peak RSS {row['peak_rss_mb']:.0f} MB", file=sys.stderr)
+            print(f"  {row['uavs']} UAVs (round {row['rounds']}): {row['wall_s']:.2f} s, peak RSS "
+                  f"{row['peak_rss_mb']:.0f} MB", file=sys.stderr)
 
     reference = host_reference()
     rows = uav_scaling(quick=args.quick, progress=show)

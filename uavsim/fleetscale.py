@@ -111,15 +111,24 @@ def fitted_slope(x, y) -> float:
     return float(np.polyfit(np.log(np.asarray(x, float)), np.log(np.asarray(y, float)), 1)[0])
 
 
-def uav_scaling(sizes=SIZES, quick: bool = False, progress=None, **overrides) -> list[dict]:
-    """Measure every fleet size (``quick``: 2 episodes instead of 10), each in a fresh process."""
-    episodes = 2 if quick else EPISODES
-    out = []
-    for n in sizes:
-        out.append(measure_in_child(scenario(n, episodes=episodes, **overrides)))
-        if progress:
-            progress(out[-1])
-    return out
+def uav_scaling(sizes=SIZES, quick: bool = False, progress=None, rounds: int | None = None, **overrides) -> list[dict]:
+    """Measure every fleet size, each in a fresh process, in ``rounds`` interleaved rounds (default 3;
+    ``quick``: one round of 2 episodes instead of 10). The host's speed drifts while the sizes run one
+    after the other: each timing is the best of the rounds, the peak memory the largest."""
+    episodes, rounds = (2, rounds or 1) if quick else (EPISODES, rounds or 3)
+    best: dict[int, dict] = {}
+    for _ in range(rounds):
+        for n in sizes:
+            row = measure_in_child(scenario(n, episodes=episodes, **overrides))
+            if n in best:
+                old = best[n]
+                row.update({k: min(row[k], old[k]) for k in ("allocation_s", "wall_s", "s_per_episode",
+                                                              "ns_per_uav_step")},
+                           peak_rss_mb=max(row["peak_rss_mb"], old["peak_rss_mb"]))
+            best[n] = {**row, "rounds": best.get(n, {}).get("rounds", 0) + 1}
+            if progress:
+                progress(best[n])
+    return [best[n] for n in sizes]
 
 
 def format_uav_table(rows: list[dict]) -> str:
@@ -131,8 +140,8 @@ def format_uav_table(rows: list[dict]) -> str:
             f"{r['s_per_episode']:.4f}", f"{r['ns_per_uav_step']:.1f}", f"{r['peak_rss_mb']:.0f}")))
     r0 = rows[0]
     lines.append("")
-    lines.append(f"each size in a fresh process, mode 0, {r0['runs']} runs x {r0['episodes']} episodes x "
-                 f"{r0['steps']} steps; fitted slope of s/episode against UAVs (log-log): "
+    lines.append(f"each size in a fresh process, best of {r0['rounds']} interleaved rounds, mode 0, {r0['runs']} runs x "
+                 f"{r0['episodes']} episodes x {r0['steps']} steps; fitted slope of s/episode against UAVs (log-log): "
                  f"{fitted_slope([r['uavs'] for r in rows], [r['s_per_episode'] for r in rows]):.2f}")
     by = {r["uavs"]: r for r in rows}
     if 100 in by and 1000 in by:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 import uavsim
 from uavsim.api import _units
 from uavsim.engine import LANE_UAVS, Batch, build_world, choose
@@ -55,3 +57,27 @@ def test_fleet_sizes_are_measured_in_fresh_processes_and_plotted(tmp_path):
     assert sorted(files) == ["uav_scaling.csv", "uav_scaling.pdf", "uav_scaling.png"]
     csv = (tmp_path / "uav_scaling.csv").read_text().splitlines()
     assert csv[0] == "UAVs,seconds_per_episode,ns_per_uav_step,allocation_s,peak_rss_mb" and len(csv) == 3
+
+
+def test_rate_maps_of_many_uavs_at_once_equal_the_one_by_one_maps_bit_for_bit(monkeypatch):
+    from uavsim import ratemap
+    from uavsim.ratemap import Radio, lane_maps, relay_map, sensing_map
+    from uavsim.topology import Regions, default_nodes
+
+    radio = Radio.from_scenario(uavsim.load_scenario(None))
+    regions = Regions((40, 40), (4, 4))
+    nodes = default_nodes((40, 40), 10.0)
+    g = np.random.default_rng(3)
+    region = g.permutation(16)[:9]
+    region[4] = -1  # a UAV without a task
+    priority = g.random(16)
+    monkeypatch.setattr(ratemap, "CHUNK_CELLS", 250)  # 2 UAVs' maps per pass: chunks end mid-fleet
+    maps = lane_maps(regions, radio, nodes, priority, region, 2, (1.0, 1.0))
+    sensing = [u for u in range(9) if u != 2 and region[u] >= 0]
+    from uavsim.channel import time_shares
+
+    shares = time_shares(priority[region[sensing]])
+    for u, share in zip(sensing, shares):
+        assert np.array_equal(maps[u], sensing_map(regions, int(region[u]), radio, nodes["ec"], float(share)))
+    assert np.array_equal(maps[2], relay_map(regions, int(region[2]), radio, nodes["pt"], nodes["pr"]))
+    assert not maps[4].any()

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .channel import distance, path_gain, relay_rate, sensing_rate, snr, time_shares
-from .topology import Regions, cell_points
+from .topology import Regions, cell_points, local_cells
 
 MW, NW = 1e-3, 1e-9
 
@@ -67,18 +67,37 @@ def sensing_map(regions: Regions, region: int, radio: Radio, ec, share: float) -
     return sensing_rate(share, snr(radio.p_uav, path_gain(distance(pts, ec), radio.cell_m, radio.exponent), radio.noise))
 
 
+def sensing_maps(regions: Regions, region, radio: Radio, ec, shares) -> np.ndarray:
+    """:func:`sensing_map` for many UAVs at once: ``(n, R1*R2)`` for regions ``region[k]`` and shares ``shares[k]``.
+
+    The same elementwise operations on stacked cells, so the values are those of
+    :func:`sensing_map` bit for bit, without a Python call per UAV (1,000 UAVs).
+    """
+    cells = regions.origins()[np.asarray(region)][:, None, :] + local_cells(regions.shape)[None, :, :]
+    pts = cell_points(cells, radio.h_uav)
+    gain = snr(radio.p_uav, path_gain(distance(pts, ec), radio.cell_m, radio.exponent), radio.noise)
+    return sensing_rate(np.asarray(shares, dtype=float)[:, None], gain)
+
+
+#: Cells of the rate maps computed in one numpy pass (bounds the temporaries of huge regions).
+CHUNK_CELLS = 1 << 20
+
+
 def lane_maps(regions: Regions, radio: Radio, nodes: dict, priority, region, relay: int, fade) -> np.ndarray:
     """Rate maps ``(N, R1*R2)`` of one lane's UAVs: R_PU for the relay, R_SE_i for the others.
 
     UAVs without a task (region ``-1``) get a map of zeros.
     """
+    region = np.asarray(region)
     n = len(region)
     maps = np.zeros((n, regions.states))
-    sensing = np.array([u for u in range(n) if u != relay and region[u] >= 0], dtype=np.int64)
+    sensing = np.flatnonzero((np.arange(n) != relay) & (region >= 0))
     if relay >= 0:
         maps[relay] = relay_map(regions, int(region[relay]), radio, nodes["pt"], nodes["pr"], fade)
     if len(sensing):
         shares = time_shares(np.asarray(priority, dtype=float)[region[sensing]])
-        for u, share in zip(sensing, shares):
-            maps[u] = sensing_map(regions, int(region[u]), radio, nodes["ec"], float(share))
+        step = max(1, CHUNK_CELLS // regions.states)
+        for k in range(0, len(sensing), step):
+            part = sensing[k:k + step]
+            maps[part] = sensing_maps(regions, region[part], radio, nodes["ec"], shares[k:k + step])
     return maps

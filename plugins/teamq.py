@@ -59,95 +59,86 @@ def encode(digits, base):
 
 
 @jit
-def best_joint(q, available, cells, i, s, local, counts, moves):
-    """``(max, ties, first)`` of ``Q(s, .)`` of lane ``i`` over the joint moves available in joint state ``s``.
+def joint_moves(available, cells, s, uavs, codes):
+    """Write the joint moves available in joint state ``s`` into ``codes``; return how many there are.
 
-    ``local`` gets the UAVs' cells, ``counts``/``moves`` each UAV's available
-    actions; the joint moves are enumerated as an odometer over those.
+    A joint move is available when every UAV's action is; they are listed as an
+    odometer over each UAV's available actions, UAV 0's digit turning fastest.
     """
-    uavs = local.shape[0]
+    moves = np.empty((uavs, ACTIONS), dtype=np.int64)
+    counts = np.empty(uavs, dtype=np.int64)
     rest = s
     for n in range(uavs):
-        local[n] = rest % cells
+        cell = rest % cells
         rest //= cells
         c = 0
         for a in range(ACTIONS):
-            if available[local[n], a]:
+            if available[cell, a]:
                 moves[n, c] = a
                 c += 1
         counts[n] = c
-    best = -np.inf
-    ties = 0
-    first = -1
     digit = np.zeros(uavs, dtype=np.int64)
+    total = 0
     while True:
         code = 0
         scale = 1
         for n in range(uavs):
             code += moves[n, digit[n]] * scale
             scale *= ACTIONS
-        v = q[i, s, code]
-        if v > best:
-            best = v
-            ties = 1
-            first = code
-        elif v == best:
-            ties += 1
+        codes[total] = code
+        total += 1
         n = 0
-        while n < uavs:  # next odometer position
+        while n < uavs:  # the next odometer position
             digit[n] += 1
             if digit[n] < counts[n]:
                 break
             digit[n] = 0
             n += 1
         if n == uavs:
-            break
+            return total
+
+
+@jit
+def best_joint(q, i, s, codes, count):
+    """``(max, ties, first)`` of ``Q(s, .)`` of lane ``i`` over the joint moves ``codes[:count]``."""
+    best = -np.inf
+    ties = 0
+    first = -1
+    for k in range(count):
+        v = q[i, s, codes[k]]
+        if v > best:
+            best = v
+            ties = 1
+            first = codes[k]
+        elif v == best:
+            ties += 1
     return best, ties, first
 
 
 @jit
-def kth_joint(q, i, s, counts, moves, k, explore, best):
-    """The ``k``-th available joint move (odometer order), among all (``explore``) or the greedy ones."""
-    uavs = counts.shape[0]
-    digit = np.zeros(uavs, dtype=np.int64)
-    while True:
-        code = 0
-        scale = 1
-        for n in range(uavs):
-            code += moves[n, digit[n]] * scale
-            scale *= ACTIONS
-        if explore or q[i, s, code] == best:
-            if k == 0:
-                return code
-            k -= 1
-        n = 0
-        while n < uavs:
-            digit[n] += 1
-            if digit[n] < counts[n]:
-                break
-            digit[n] = 0
-            n += 1
-        if n == uavs:
-            return -1
-
-
-@jit
-def choose(q, available, cells, i, s, x, epsilon, out, local, counts, moves):
+def choose(q, available, cells, i, s, x, epsilon, out, codes):
     """eq:epsgreedy for lane ``i`` in joint state ``s`` from one uniform ``x`` (see q-learning's epsilon_greedy)."""
-    best, ties, first = best_joint(q, available, cells, i, s, local, counts, moves)
+    uavs = out.shape[1]
+    count = joint_moves(available, cells, s, uavs, codes)
+    best, ties, first = best_joint(q, i, s, codes, count)
     explore = x < epsilon
     if not explore and ties == 1:
         code = first
     else:
         if explore:
-            ties = 1
-            for n in range(counts.shape[0]):
-                ties *= counts[n]
+            ties = count
             x = x / epsilon
         else:
             x = (x - epsilon) / (1.0 - epsilon)
-        code = kth_joint(q, i, s, counts, moves, min(int(x * ties), ties - 1), explore, best)
-    for n in range(out.shape[1]):
+        k = min(int(x * ties), ties - 1)
+        code = -1
+        for j in range(count):  # the k-th candidate in odometer order
+            if explore or q[i, s, codes[j]] == best:
+                if k == 0:
+                    code = codes[j]
+                    break
+                k -= 1
+    for n in range(uavs):
         out[i, n] = code % ACTIONS
         code //= ACTIONS
 
@@ -155,11 +146,9 @@ def choose(q, available, cells, i, s, x, epsilon, out, local, counts, moves):
 @jit
 def team_act(q, available, cells, u, epsilon, out, t, state):
     lanes, uavs = state.shape
-    local = np.empty(uavs, dtype=np.int64)
-    counts = np.empty(uavs, dtype=np.int64)
-    moves = np.empty((uavs, ACTIONS), dtype=np.int64)
+    codes = np.empty(ACTIONS ** uavs, dtype=np.int64)
     for i in range(lanes):
-        choose(q, available, cells, i, encode(state[i], cells), u[i, t, 0], epsilon, out, local, counts, moves)
+        choose(q, available, cells, i, encode(state[i], cells), u[i, t, 0], epsilon, out, codes)
     return out
 
 
@@ -167,9 +156,7 @@ def team_act(q, available, cells, u, epsilon, out, t, state):
 def team_update(q, available, cells, alpha, gamma, state, action, reward, next_state, mask):
     """eq:Qupdate on the joint transition of every lane where some UAV learns; reward = their sum."""
     lanes, uavs = state.shape
-    local = np.empty(uavs, dtype=np.int64)
-    counts = np.empty(uavs, dtype=np.int64)
-    moves = np.empty((uavs, ACTIONS), dtype=np.int64)
+    codes = np.empty(ACTIONS ** uavs, dtype=np.int64)
     for i in range(lanes):
         r = 0.0
         learns = False
@@ -180,7 +167,7 @@ def team_update(q, available, cells, alpha, gamma, state, action, reward, next_s
         if not learns:
             continue
         s, s2, a = encode(state[i], cells), encode(next_state[i], cells), encode(action[i], ACTIONS)
-        best = best_joint(q, available, cells, i, s2, local, counts, moves)[0]
+        best = best_joint(q, i, s2, codes, joint_moves(available, cells, s2, uavs, codes))[0]
         q[i, s, a] = (1.0 - alpha) * q[i, s, a] + alpha * (r + gamma * best)
 
 
@@ -196,11 +183,10 @@ def team_learn_then_act(q, available, cells, alpha, gamma, u, epsilon, out, t, s
 def team_greedy(q, available, cells, state, out):
     """The first best joint move in each lane's joint state (deterministic, for analysis)."""
     lanes, uavs = state.shape
-    local = np.empty(uavs, dtype=np.int64)
-    counts = np.empty(uavs, dtype=np.int64)
-    moves = np.empty((uavs, ACTIONS), dtype=np.int64)
+    codes = np.empty(ACTIONS ** uavs, dtype=np.int64)
     for i in range(lanes):
-        code = best_joint(q, available, cells, i, encode(state[i], cells), local, counts, moves)[2]
+        s = encode(state[i], cells)
+        code = best_joint(q, i, s, codes, joint_moves(available, cells, s, uavs, codes))[2]
         for n in range(uavs):
             out[i, n] = code % ACTIONS
             code //= ACTIONS

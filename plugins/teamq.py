@@ -237,9 +237,9 @@ def refusal(states: int, actions: int, size: int, cap) -> str:
             f"{size / 2**20:,.1f} MiB per run, more than max_table_mb = {cap:g}")
 
 
-def check(params: dict, scenario: dict, source: str) -> float:
+def check(params: dict, source: str) -> float:
     """Refuse invalid ``[plugin.team-q-learning]`` parameters; return the cap in MiB."""
-    unknown = set(params) - set(DEFAULTS) - set(scenario["learning"])
+    unknown = set(params) - set(DEFAULTS)  # alpha, gamma, epsilon come from [learning], checked there
     if unknown:
         raise ScenarioError(source, f"plugin.{NAME}.{sorted(unknown)[0]}",
                             f"unknown key (valid: {', '.join(DEFAULTS)})")
@@ -261,7 +261,7 @@ def region_cells(scenario: dict) -> int:
 @hookimpl
 def uavsim_configure(scenario, source):
     params = scenario["plugin"].get(NAME, {})
-    cap = check(params, scenario, source)
+    cap = check(params, source)
     if scenario["strategies"].get("mobility") == NAME:
         states, actions, size = table_size(region_cells(scenario), batch_uavs(scenario))
         if size > cap * 2**20:

@@ -8,12 +8,13 @@
 
 from __future__ import annotations
 
+import gc
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Iterable, Sequence
 
 from . import __version__, interrupt
-from .engine import Batch, build_world, choose, run_batch, strategy_names
+from .engine import LANE_UAVS, Batch, batch_uavs, build_world, choose, run_batch, strategy_names
 from .params import show
 from .pluginmanager import _failure, build_registry, make_plugin_manager, missing_plugins
 from .results import Results
@@ -29,6 +30,8 @@ class Session:
     pm: object
     registry: object
     plugins: list[str] = field(default_factory=list)
+    #: First allocations no strategy drew for, shared by every batch of the session (see Batch._first_allocation).
+    first_allocations: dict = field(default_factory=dict)
 
 
 def overrides_from(runs=None, episodes=None, steps=None, grid=None, regions=None, uavs=None, seed=None,
@@ -151,7 +154,7 @@ def _units(modes: list[tuple[str, dict, list[int]]], batch_size: int | None, job
     busy = [m for m in modes if m[2]]
     for label, s, runs in busy:
         parts = max(1, -(-jobs // len(busy))) if jobs > 1 else 1
-        size = -(-len(runs) // parts)
+        size = min(-(-len(runs) // parts), max(1, LANE_UAVS // batch_uavs(s)))
         if batch_size:
             size = min(size, batch_size)
         out += [Unit(label, s, tuple(runs[i:i + size])) for i in range(0, len(runs), size)]
@@ -163,10 +166,17 @@ def _simulate_unit(sess: Session, unit: Unit, progress):
     sink = Results(unit.scenario, labels=[unit.label])
     # Fresh strategy objects per unit: nothing learnt leaks between runs.
     batch = Batch(unit.scenario, build_world(unit.scenario), choose(sess.registry, unit.scenario, sess.source),
-                  list(unit.runs), sess.pm.hook, sink, progress, unit.label)
+                  list(unit.runs), sess.pm.hook, sink, progress, unit.label,
+                  first_allocations=sess.first_allocations)
     run_batch(batch)
     timeline = [(run, series) for (label, run), series in sink.timeline.items()]
-    return (list(sink.rows.values()), sink._ordered(sink.allocations), sink._ordered(sink.events), timeline)
+    out = (list(sink.rows.values()), sink._ordered(sink.allocations), sink._ordered(sink.events), timeline)
+    # The batch is a reference cycle (its processes and kernels point back at it) holding the Q-tables
+    # and rate maps: free it now, not at some later full collection, or every batch of a large fleet
+    # stays in memory. Its objects are young (the collector was off while it ran): a cheap collection.
+    del batch
+    gc.collect(1)
+    return out
 
 
 _WORKER: dict = {}  # what a forked worker inherits: the session and the progress queue

@@ -124,6 +124,19 @@ def choose(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> C
     return Chosen(names=names, plugins=plugins, label=label, **impl)
 
 
+#: The most UAVs (lanes x UAVs) one batch holds by default. A slot makes several passes over the
+#: batch's per-UAV arrays (about 300 bytes per UAV); beyond about 1,000 UAVs they fall out of the
+#: core's L2 cache and a UAV-step costs up to twice as much (1,000 UAVs x 20 runs in one batch: 85 ns,
+#: one run per batch: 40 ns). Larger fleets therefore run their runs a few at a time, which never
+#: changes the results.
+LANE_UAVS = 1024
+
+
+def batch_uavs(s: dict) -> int:
+    """UAV columns of a batch: the fleet, plus every UAV that joins later."""
+    return s["uav"]["count"] + sum(1 for ev in s["events"] if ev["kind"] == "uav_join")
+
+
 @dataclass
 class Batch:
     """The lanes simulated together and their live arrays ``(lanes, uavs)``."""
@@ -137,13 +150,13 @@ class Batch:
     progress: Callable[[int], None] = lambda n: None
     label: str = ""
     env: simpy.Environment = field(default_factory=simpy.Environment)
+    first_allocations: dict = field(default_factory=dict)  # see _first_allocation; the session shares one
 
     def __post_init__(self) -> None:
         s = self.scenario
         self.label = self.label or self.chosen.label
         # UAVs that join later have their columns from the start, inactive until they join.
-        joins = sum(1 for ev in s["events"] if ev["kind"] == "uav_join")
-        self.lanes, self.uavs = len(self.runs), s["uav"]["count"] + joins
+        self.lanes, self.uavs = len(self.runs), batch_uavs(s)
         self.steps = s["steps"]
         self.move_cost, self.tx_cost = s["energy"]["move_j"], s["energy"]["tx_j"]
         self.available, self.next_state = action_tables(self.world.regions.shape)
@@ -248,7 +261,7 @@ class Batch:
             current_region=None if first else self.region[lane].copy(),
             rates=RateModel(w.radio, *(self.nodes[lane][k].copy() for k in ("pt", "pr", "ec"))),
         )
-        a = allocate(sit, self.chosen)
+        a = self._first_allocation(sit) if first else allocate(sit, self.chosen)
         self.region[lane] = a.region
         self.relay[lane] = a.relay
         self.is_relay[lane] = np.arange(self.uavs) == a.relay
@@ -273,6 +286,30 @@ class Batch:
                     else "failed" if self.failed[lane, u] else "idle")
             self.sink.add_allocation(self.label, (time, self.runs[lane], int(u), role, int(a.region[u]),
                                                   float(a.energy_after[u]), int(a.hops[u])))
+        return a
+
+    def _first_allocation(self, sit: Situation) -> Allocation:
+        """The allocation at time 0, computed once for all lanes (and batches) when no strategy drew from the stream.
+
+        At time 0 every run of a mode sees the same world (topology comes from
+        the scenario seed); only its allocation stream differs. Strategies must
+        draw their randomness from that stream and from nothing else, so when
+        one lane's allocation left its stream untouched, every lane with the
+        same situation gets that allocation. (At 1,000 UAVs one allocation
+        costs about 0.1 s: 20 runs would repeat it 20 times.) The key holds the
+        mode's label, which fixes the strategies and their parameters within a
+        session, and everything the situation holds but the stream.
+        """
+        # Lanes can differ at time 0 (a disaster model sets each lane's priorities from its own stream).
+        key = (self.label, sit.flight_cost, sit.h_uav, sit.region_shape, b"".join(
+            np.ascontiguousarray(x).tobytes() for x in (sit.region_centres, sit.priority, sit.positions, sit.energy,
+                                                        sit.alive, sit.pt, sit.pr, sit.ec)))
+        if key in self.first_allocations:
+            return self.first_allocations[key]
+        before = sit.rng.bit_generator.state
+        a = allocate(sit, self.chosen)
+        if sit.rng.bit_generator.state == before:
+            self.first_allocations[key] = a
         return a
 
     def rate_maps(self, lane: int, a: Allocation) -> tuple[np.ndarray, np.ndarray]:

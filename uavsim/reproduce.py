@@ -89,6 +89,7 @@ class Reproduction:
     machine: str = ""
     files: list[str] = field(default_factory=list)
     sensitivity: object = None  # uavsim.sensitivity.Sensitivity: the paper's open choices
+    scalability: dict = field(default_factory=dict)  # uavsim.scalability.run
 
 
 def part1_scenario(scale: Scale) -> dict:
@@ -239,7 +240,10 @@ def run_reproduce(scale: str | Scale, out, progress=None) -> dict:
         table = table_rows(run_table(quick=sc.table_quick))
     with stage("topology and allocation (64x64, 16 regions)"):
         topo = allocation(TOPOLOGY_WORLD)
-    rep = Reproduction(sc, scenario, res, best, table, topo, stages, sensitivity=sens)
+    from . import scalability
+
+    rep = Reproduction(sc, scenario, res, best, table, topo, stages, sensitivity=sens,
+                      scalability=scalability.run(sc.name, stage))
     with stage("figures"):
         files = write_figures(rep, out)
     res.save_csv(out / "episodes.csv")

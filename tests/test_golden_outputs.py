@@ -1,19 +1,28 @@
-"""Golden outputs: issue 14 changed validation, checkpoints and workers, never a result.
+"""Golden outputs of the merged engine: a refactor must not change a result.
 
 ``tests/golden.json`` holds the SHA-256 of ``episodes.csv``, ``events.csv`` and
-``allocations.csv`` that these commands wrote before issue 14 (main at cea76e1): a comparison
-of all modes, and the three dynamic scenarios (one through two worker processes).
+``allocations.csv`` that these commands write: a comparison of all modes, and the
+three dynamic scenarios (one through two worker processes). Issue 14's branch
+proved them equal to main before it (cea76e1); they were computed again when
+issues 9, 13, 14 and 15 were merged, because issue 9 changed the primary region
+of modes 0, 1 and 4 on purpose (``test_golden.py`` proves that everything else
+stayed as before issue 9).
+
+Regenerate only after a change that is meant to change results:
+``python tests/test_golden_outputs.py > tests/golden.json``.
 """
 
 import hashlib
 import json
+import sys
+import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from conftest import run_cli
 
 SCENARIOS = Path(__file__).parent.parent / "scenarios"
-GOLDEN = json.loads((Path(__file__).parent / "golden.json").read_text())
+GOLDEN_FILE = Path(__file__).parent / "golden.json"
 COMMANDS = {
     "compare": ["compare", SCENARIOS / "default.toml", "--runs", "2", "--episodes", "2", "--steps", "30"],
     "wildfire": ["run", SCENARIOS / "dynamic-wildfire.toml", "--runs", "2", "--episodes", "3", "--steps", "50"],
@@ -21,14 +30,27 @@ COMMANDS = {
               "--jobs", "2", "--batch", "1"],
     "moving": ["run", SCENARIOS / "dynamic-moving-receiver.toml", "--runs", "2", "--episodes", "4"],
 }
+FILES = ("episodes.csv", "events.csv", "allocations.csv")
 
 
-def test_outputs_are_byte_for_byte_those_before_issue_14(tmp_path):
+def digests(out: Path) -> dict:
+    """Run every command into ``out`` and return ``{"name/file": sha256}``."""
     with ThreadPoolExecutor(max_workers=2) as pool:
-        results = dict(zip(COMMANDS, pool.map(lambda kv: run_cli(*kv[1], "--quiet", "--out", tmp_path / kv[0]),
+        results = dict(zip(COMMANDS, pool.map(lambda kv: run_cli(*kv[1], "--quiet", "--out", out / kv[0]),
                                               COMMANDS.items())))
     for name, r in results.items():
         assert r.returncode == 0, (name, r.stderr)
-    for rel, digest in GOLDEN.items():
-        assert hashlib.sha256((tmp_path / rel).read_bytes()).hexdigest() == digest, rel
-    assert len(GOLDEN) == 12
+    return {f"{name}/{f}": hashlib.sha256((out / name / f).read_bytes()).hexdigest()
+            for name in sorted(COMMANDS) for f in FILES}
+
+
+def test_outputs_are_byte_for_byte_the_golden_ones(tmp_path):
+    golden = json.loads(GOLDEN_FILE.read_text())
+    assert len(golden) == len(COMMANDS) * len(FILES)
+    assert digests(tmp_path) == golden
+
+
+if __name__ == "__main__":
+    with tempfile.TemporaryDirectory() as tmp:
+        json.dump(digests(Path(tmp)), sys.stdout, indent=1, sort_keys=True)
+        print()

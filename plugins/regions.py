@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from uavsim import Strategy, hookimpl
-from uavsim.channel import distance
-from uavsim.topology import cell_points
+from uavsim.physics.channel import distance
+from uavsim.physics.topology import cell_points
 
 
 def nearest_receiver(sit) -> int:

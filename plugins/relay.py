@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from uavsim import Strategy, hookimpl
-from uavsim.energy import residual_energy
+from uavsim.physics.energy import residual_energy
 
 
 def max_residual_energy(sit, primary: int) -> int:

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from uavsim import DisasterModel, ScenarioError, hookimpl
-from uavsim.params import show
+from uavsim.io.params import show
 
 #: The ``[plugin.wildfire]`` keys: name -> (kind, default, doc, bounds), declared in :func:`uavsim_addparameters`.
 PARAMETERS = {

@@ -12,10 +12,10 @@ import math
 import numpy as np
 import pytest
 
-from uavsim.channel import distance, path_gain, relay_rate, sensing_rate, snr, sum_throughput, time_shares
-from uavsim.ratemap import Radio, lane_maps, relay_map, sensing_map
-from uavsim.scenario import load
-from uavsim.topology import Regions, cell_points, default_nodes, ec_priority, nearest_region
+from uavsim.physics.channel import distance, path_gain, relay_rate, sensing_rate, snr, sum_throughput, time_shares
+from uavsim.physics.ratemap import Radio, lane_maps, relay_map, sensing_map
+from uavsim.io.scenario import load
+from uavsim.physics.topology import Regions, cell_points, default_nodes, ec_priority
 
 
 # --------------------------------------------------------------------------- distance / path gain
@@ -214,7 +214,7 @@ def test_default_nodes_and_priority():
     assert p[6] == pytest.approx(1 / math.sqrt(126.25), rel=1e-12)
     assert int(np.argmax(p)) == 7
     # primary region: centres nearest PR (20.25, 13.5, 0): (22, 13, 10) -> region 7
-    assert nearest_region(regions, n["pr"], 10.0) == 7
+    assert int(np.argmin(distance(cell_points(regions.centres(), 10.0), n["pr"]))) == 7
 
 
 def test_cell_points():

@@ -143,7 +143,7 @@ def test_bad_scenario_file_is_refused_naming_file_and_key(tmp_path, content, nee
 
 
 def test_scenario_files_in_the_repository_are_valid():
-    from uavsim.scenario import load
+    from uavsim.io.scenario import load
 
     folder = Path(__file__).parent.parent / "scenarios"
     files = sorted(folder.glob("*.toml"))

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from uavsim.controller import StrategyError, allocate
+from uavsim.emergency_centre import StrategyError, allocate
 from uavsim.engine import build_world, choose
 from uavsim.pluginmanager import build_registry, make_plugin_manager
-from uavsim.ratemap import Radio, RateModel
+from uavsim.physics.ratemap import Radio, RateModel
 from uavsim.registry import Situation
-from uavsim.scenario import load
-from uavsim.topology import Regions, default_nodes, ec_priority
+from uavsim.io.scenario import load
+from uavsim.physics.topology import Regions, default_nodes, ec_priority
 from uavsim_plugins.allocation import bipartite, preference, random_assignment
 from uavsim_plugins.regions import by_priority, nearest_receiver, random_primary, random_sensing
 from uavsim_plugins.relay import max_residual_energy, random_relay
@@ -206,12 +206,12 @@ def test_allocations_are_reproducible():
 _HASH_SEED_SCRIPT = r"""
 import json
 import numpy as np
-from uavsim.controller import allocate
+from uavsim.emergency_centre import allocate
 from uavsim.engine import build_world, choose
 from uavsim.pluginmanager import build_registry, make_plugin_manager
 from uavsim.registry import Situation
-from uavsim.ratemap import RateModel
-from uavsim.scenario import load
+from uavsim.physics.ratemap import RateModel
+from uavsim.io.scenario import load
 from uavsim_plugins.allocation import bipartite
 
 ties = {k: bipartite(None, np.arange(k), np.arange(k), np.full((k, k), 4500.0)) for k in (2, 3, 4, 5)}

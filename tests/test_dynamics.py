@@ -7,8 +7,8 @@ import pytest
 
 import uavsim
 from conftest import run_cli
-from uavsim.dynamics import total_variation
-from uavsim.topology import Regions
+from uavsim.events import total_variation
+from uavsim.physics.topology import Regions
 from uavsim_plugins.qlearning import QLearning
 from uavsim_plugins.wildfire import Wildfire
 
@@ -60,8 +60,8 @@ def test_wind_pushes_the_fire_downwind():
 
 
 def test_qlearning_resumes_the_table_of_a_region_it_returns_to():
-    from uavsim.fleet import MobilitySpec
-    from uavsim.topology import action_tables
+    from uavsim.slotkernels import MobilitySpec
+    from uavsim.physics.topology import action_tables
 
     av, nx = action_tables((3, 3))
     agent = QLearning(MobilitySpec(1, 2, (3, 3), av, nx), 0.1, 0.3, 0.1)

@@ -1,4 +1,4 @@
-"""Energy (SPEC 3, 9) and the slot physics of :mod:`uavsim.fleet` (SPEC 3, 6).
+"""Energy (SPEC 3, 9) and the slot physics of :mod:`uavsim.slotkernels` (SPEC 3, 6).
 
 Expected values are worked by hand in the comments.
 """
@@ -8,11 +8,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uavsim.energy import consumption_rate, flight_energy, hops, lifetime, residual_energy
-from uavsim import fleet
+from uavsim.physics.energy import consumption_rate, flight_energy, hops, lifetime, residual_energy
+from uavsim import slotkernels
 import uavsim
-from uavsim.scenario import load
-from uavsim.topology import STAY, action_tables
+from uavsim.io.scenario import load
+from uavsim.physics.topology import STAY, action_tables
 
 UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
 
@@ -74,7 +74,7 @@ def test_lifetime():
 
 # --------------------------------------------------------------------------- fleet: the slot physics
 #
-# uavsim.fleet keeps a batch's per-UAV arrays in three stacks (floats F, bools B, ints I) that its
+# uavsim.slotkernels keeps a batch's per-UAV arrays in three stacks (floats F, bools B, ints I) that its
 # compiled kernels update in place. The small adapter below is the only place these tests touch that
 # layout.
 
@@ -83,32 +83,32 @@ class Lanes:
 
     def __init__(self, state, energy, alive=None, is_relay=None):
         state = np.asarray(state, dtype=np.int64)
-        self.F, self.B, self.I = fleet.stacks(*state.shape)
-        self.I[fleet.STATE] = state
-        self.F[fleet.ENERGY] = energy
-        self.B[fleet.ALIVE] = True if alive is None else alive
+        self.F, self.B, self.I = slotkernels.stacks(*state.shape)
+        self.I[slotkernels.STATE] = state
+        self.F[slotkernels.ENERGY] = energy
+        self.B[slotkernels.ALIVE] = True if alive is None else alive
         if is_relay is not None:
-            self.B[fleet.IS_RELAY] = is_relay
+            self.B[slotkernels.IS_RELAY] = is_relay
 
-    state = property(lambda self: self.I[fleet.STATE].copy())
-    energy = property(lambda self: self.F[fleet.ENERGY].copy())
-    alive = property(lambda self: self.B[fleet.ALIVE].copy())
-    moved = property(lambda self: self.B[fleet.MOVED].copy())
-    died = property(lambda self: self.B[fleet.DIED].copy())
-    sent = property(lambda self: self.B[fleet.SENT].copy())
-    rate = property(lambda self: self.F[fleet.RATE].copy())
+    state = property(lambda self: self.I[slotkernels.STATE].copy())
+    energy = property(lambda self: self.F[slotkernels.ENERGY].copy())
+    alive = property(lambda self: self.B[slotkernels.ALIVE].copy())
+    moved = property(lambda self: self.B[slotkernels.MOVED].copy())
+    died = property(lambda self: self.B[slotkernels.DIED].copy())
+    sent = property(lambda self: self.B[slotkernels.SENT].copy())
+    rate = property(lambda self: self.F[slotkernels.RATE].copy())
 
     def move(self, action, next_state, cost, available=None):
         if available is None:
             available = np.ones(next_state.shape, dtype=bool)
-        return fleet.move(self.I, self.B, self.F, np.asarray(action, dtype=np.int64), available, next_state,
+        return slotkernels.move(self.I, self.B, self.F, np.asarray(action, dtype=np.int64), available, next_state,
                           float(cost))
 
     def send(self, maps, relay, tx_cost, t=0, slots_75=10**9):
         """Both half-slots: the relay serves PT -> PR, then the sensing UAVs send."""
         spectrum = np.zeros(len(relay), dtype=bool)
-        fleet.relay_phase(self.F, self.B, self.I, np.asarray(relay, dtype=np.int64), float(tx_cost), spectrum)
-        deaths = fleet.sensing_phase(np.asarray(maps, dtype=float), self.I, self.B, self.F, spectrum,
+        slotkernels.relay_phase(self.F, self.B, self.I, np.asarray(relay, dtype=np.int64), float(tx_cost), spectrum)
+        deaths = slotkernels.sensing_phase(np.asarray(maps, dtype=float), self.I, self.B, self.F, spectrum,
                                      float(tx_cost), slots_75, t)
         return spectrum, deaths
 
@@ -234,7 +234,7 @@ def test_energy_over_a_sequence_of_slots(tables3):
 
 def test_start_rates():
     maps = np.array([[[0.1, 0.2, 0.3, 0.4], [1.0, 2.0, 3.0, 4.0]]])
-    np.testing.assert_allclose(fleet.start_rates(maps, np.array([[2, 1]])), [[0.3, 2.0]])
+    np.testing.assert_allclose(slotkernels.start_rates(maps, np.array([[2, 1]])), [[0.3, 2.0]])
 
 
 # --------------------------------------------------------------------------- through the engine

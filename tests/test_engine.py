@@ -5,10 +5,10 @@ import pytest
 
 import uavsim
 from uavsim.engine import Batch, battery, build_world, choose, episode
-from uavsim.fleet import start_rates
+from uavsim.slotkernels import start_rates
 from uavsim.pluginmanager import build_registry, make_plugin_manager
-from uavsim.results import Results
-from uavsim.scenario import load
+from uavsim.io.results import Results
+from uavsim.io.scenario import load
 
 #: SPEC section 7, the modes table.
 SPEC_MODES = {

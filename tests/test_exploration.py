@@ -31,9 +31,9 @@ def test_schedule_hand_values():
 
 
 def test_the_agent_uses_the_episode_epsilon():
-    from uavsim.fleet import MobilitySpec
-    from uavsim.rng import LaneStreams
-    from uavsim.topology import action_tables
+    from uavsim.slotkernels import MobilitySpec
+    from uavsim.physics.rng import LaneStreams
+    from uavsim.physics.topology import action_tables
     from uavsim_plugins.qlearning import make
 
     available, nxt = action_tables((3, 3))

@@ -7,7 +7,7 @@ import numpy as np
 import uavsim
 from uavsim.api import _units
 from uavsim.engine import LANE_UAVS, Batch, build_world, choose
-from uavsim.results import Results
+from uavsim.io.results import Results
 
 
 def test_large_fleets_run_their_runs_a_few_at_a_time():
@@ -45,7 +45,7 @@ def test_the_first_allocation_is_shared_only_when_no_strategy_draws():
 
 def test_fleet_sizes_are_measured_in_fresh_processes_and_plotted(tmp_path):
     # What `uavsim bench --uavs` does for each size, on small fleets (the full table takes half a minute).
-    from uavsim.fleetscale import format_uav_table, scaling_figure, uav_scaling
+    from uavsim.paper.fleetscale import format_uav_table, scaling_figure, uav_scaling
 
     rows = uav_scaling((2, 8), quick=True, rounds=2, grid=40, regions=16, runs=2, steps=20)
     for r, n in zip(rows, (2, 8)):
@@ -60,9 +60,9 @@ def test_fleet_sizes_are_measured_in_fresh_processes_and_plotted(tmp_path):
 
 
 def test_rate_maps_of_many_uavs_at_once_equal_the_one_by_one_maps_bit_for_bit(monkeypatch):
-    from uavsim import ratemap
-    from uavsim.ratemap import Radio, lane_maps, relay_map, sensing_map
-    from uavsim.topology import Regions, default_nodes
+    from uavsim.physics import ratemap
+    from uavsim.physics.ratemap import Radio, lane_maps, relay_map, sensing_map
+    from uavsim.physics.topology import Regions, default_nodes
 
     radio = Radio.from_scenario(uavsim.load_scenario(None))
     regions = Regions((40, 40), (4, 4))
@@ -74,7 +74,7 @@ def test_rate_maps_of_many_uavs_at_once_equal_the_one_by_one_maps_bit_for_bit(mo
     monkeypatch.setattr(ratemap, "CHUNK_CELLS", 250)  # 2 UAVs' maps per pass: chunks end mid-fleet
     maps = lane_maps(regions, radio, nodes, priority, region, 2, (1.0, 1.0))
     sensing = [u for u in range(9) if u != 2 and region[u] >= 0]
-    from uavsim.channel import time_shares
+    from uavsim.physics.channel import time_shares
 
     shares = time_shares(priority[region[sensing]])
     for u, share in zip(sensing, shares):

@@ -8,12 +8,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uavsim.engine import choose
-from uavsim.fleet import MobilitySpec
+from uavsim.slotkernels import MobilitySpec
 from uavsim.pluginmanager import build_registry, make_plugin_manager
-from uavsim.ratemap import Radio, lane_maps
-from uavsim.rng import MOBILITY, LaneStreams
-from uavsim.scenario import load
-from uavsim.topology import STAY, Regions, action_tables, default_nodes, ec_priority, nearest_region, state_of
+from uavsim.physics.ratemap import Radio, lane_maps
+from uavsim.physics.rng import MOBILITY, LaneStreams
+from uavsim.io.scenario import load
+from uavsim.physics.channel import distance
+from uavsim.physics.topology import STAY, Regions, action_tables, cell_points, default_nodes, ec_priority, state_of
 from uavsim_plugins.qlearning import QLearning, pick
 from uavsim_plugins.randomwalk import RandomWalk
 from uavsim_plugins.reward import rate_change
@@ -328,7 +329,7 @@ def train(seed, episodes=40, steps=200):
     radio = Radio.from_scenario(s)
     nodes = default_nodes((15, 15), radio.h_uav)
     priority = ec_priority(regions, nodes["ec"], radio.h_uav)
-    primary = nearest_region(regions, nodes["pr"], radio.h_uav)
+    primary = int(np.argmin(distance(cell_points(regions.centres(), radio.h_uav), nodes["pr"])))
     sensing = [int(r) for r in np.argsort(-priority, kind="stable") if r != primary][:4]
     region = np.array([primary] + sensing)
     maps = lane_maps(regions, radio, nodes, priority, region, 0, (1.0, 1.0))[None]  # (1 lane, 5, 25)

@@ -17,10 +17,10 @@ import pytest
 from conftest import run_cli
 from uavsim.engine import Batch, build_world, choose
 from uavsim.pluginmanager import build_registry, make_plugin_manager
-from uavsim.ratemap import Radio, RateModel, relay_map, sensing_map
-from uavsim.results import Results
-from uavsim.scenario import load
-from uavsim.topology import Regions
+from uavsim.physics.ratemap import Radio, RateModel, relay_map, sensing_map
+from uavsim.io.results import Results
+from uavsim.io.scenario import load
+from uavsim.physics.topology import Regions
 from uavsim_plugins.regions import best_throughput, nearest_receiver
 
 

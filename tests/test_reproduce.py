@@ -9,9 +9,9 @@ import pytest
 
 import uavsim
 from conftest import run_cli
-from uavsim.bestcell import BestCellObserver, best_cell_check, follow_greedy
-from uavsim.reproduce import FIGURES
-from uavsim.topology import STAY, action_tables
+from uavsim.paper.bestcell import BestCellObserver, best_cell_check, follow_greedy
+from uavsim.paper.reproduce import FIGURES
+from uavsim.physics.topology import STAY, action_tables
 
 UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
 #: The paper's Table (tab:sim): "# of States" and "Q-Table Size" per column.

@@ -73,7 +73,7 @@ def test_interrupted_compare_resumes_to_the_same_outputs(tmp_path):
     import pytest
 
     import uavsim
-    from uavsim.checkpoint import Checkpoint
+    from uavsim.io.checkpoint import Checkpoint
 
     s = {"runs": 3, "episodes": 3, "steps": 30, "world": {"grid": 12, "regions": 9}}
     ref = uavsim.compare(s, modes=(0, 2, 4))

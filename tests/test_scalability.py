@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from uavsim.scalability import Schedule, fleet_change_rows, joint_walk, table_bytes
-from uavsim.topology import STAY, action_tables
+from uavsim.paper.scalability import Schedule, fleet_change_rows, joint_walk, table_bytes
+from uavsim.physics.topology import STAY, action_tables
 
 
 def test_joint_walk_settles_cycles_and_follows_the_joint_move():

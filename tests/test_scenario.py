@@ -4,8 +4,8 @@ from pathlib import Path
 
 import pytest
 
-from uavsim.scenario import ScenarioError, apply_overrides, load, parse_value
-from uavsim.topology import Regions
+from uavsim.io.scenario import ScenarioError, apply_overrides, load, parse_value
+from uavsim.physics.topology import Regions
 
 SCENARIOS = Path(__file__).parent.parent / "scenarios"
 # The paper's Table: grid, regions, states, Q-table size, steps.

@@ -12,8 +12,8 @@ import re
 import pytest
 
 import uavsim
-from uavsim.bestcell import BestCellObserver
-from uavsim.sensitivity import CLAIMS, MODES, SETTINGS, Outcome, run_sensitivity, run_setting
+from uavsim.paper.bestcell import BestCellObserver
+from uavsim.paper.sensitivity import CLAIMS, MODES, SETTINGS, Outcome, run_sensitivity, run_setting
 
 SMALL = {"runs": 2, "episodes": 4, "steps": 80, "world": {"grid": 12, "regions": 9}, "uav": {"count": 5}}
 CLAIM_ROW = re.compile(r"^\| “(.+?)” \| .* \| \*\*(.+?)\*\* \|$")

@@ -11,8 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import run_cli
-from uavsim.fleet import MobilitySpec
-from uavsim.topology import STAY, action_tables
+from uavsim.slotkernels import MobilitySpec
+from uavsim.physics.topology import STAY, action_tables
 from uavsim_plugins.teamq import TeamQLearning, table_size
 
 

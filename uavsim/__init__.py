@@ -5,13 +5,13 @@ orchestration, metrics and scenarios; every strategy is a plugin (see
 :mod:`uavsim.hookspec`). Start with :func:`simulate` or :func:`compare`.
 """
 
-__version__ = "0.1.0"
+from uavsim.version import __version__  # noqa: E402
 
-from .api import compare, manifest, open_session, simulate  # noqa: E402
-from .hookspec import hookimpl  # noqa: E402
-from .params import Key, ParameterSet  # noqa: E402
-from .registry import EXTENSION_POINTS, DisasterModel, Situation, Strategy  # noqa: E402
-from .scenario import ScenarioError, load  # noqa: E402
+from uavsim.api import compare, manifest, open_session, simulate  # noqa: E402
+from uavsim.hookspec import hookimpl  # noqa: E402
+from uavsim.io.params import Key, ParameterSet  # noqa: E402
+from uavsim.registry import EXTENSION_POINTS, DisasterModel, Situation, Strategy  # noqa: E402
+from uavsim.io.scenario import ScenarioError, load  # noqa: E402
 
 load_scenario = load
 

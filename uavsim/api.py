@@ -13,12 +13,13 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Iterable, Sequence
 
-from . import __version__, interrupt
-from .engine import LANE_UAVS, Batch, batch_uavs, build_world, choose, run_batch, strategy_names
-from .params import show
-from .pluginmanager import _failure, build_registry, make_plugin_manager, missing_plugins
-from .results import Results
-from .scenario import ScenarioError, apply_overrides, deep_update, is_module_name, load, nest
+from uavsim import interrupt
+from uavsim.version import __version__
+from uavsim.engine import LANE_UAVS, Batch, batch_uavs, build_world, choose, run_batch, strategy_names
+from uavsim.io.params import available, show
+from uavsim.pluginmanager import failure_text, build_registry, make_plugin_manager, missing_plugins
+from uavsim.io.results import Results
+from uavsim.io.scenario import ScenarioError, apply_overrides, deep_update, is_module_name, load, nest
 
 
 @dataclass
@@ -84,11 +85,11 @@ def open_session(scenario=None, overrides: dict | None = None, plugins: Iterable
             raise
         except BaseException as exc:  # the plugin's own check failed: say which, where
             raise ScenarioError(src, f"plugin {impl.plugin_name}",
-                                f"uavsim_configure failed: {_failure(exc)}") from None
+                                f"uavsim_configure failed: {failure_text(exc)}") from None
     return Session(s, src, pm, registry, list(dict.fromkeys([*s["plugins"], *plugins])))
 
 
-CMDLINE = "<command line>"  # the source of overrides, as in :func:`uavsim.scenario.apply_overrides`
+CMDLINE = "<command line>"  # the source of overrides, as in :func:`uavsim.io.scenario.apply_overrides`
 
 
 def _check_names(registry, s: dict, src: str, overrides: dict, modes: Sequence[int] | None) -> None:
@@ -108,12 +109,10 @@ def _check_names(registry, s: dict, src: str, overrides: dict, modes: Sequence[i
         raise ScenarioError(origin(exc.key), exc.key, exc.reason) from None
     model = s["disaster"]["model"]
     if model is not None and model not in registry.disasters:
-        avail = ", ".join(sorted(registry.disasters)) or "none"
         raise ScenarioError(origin("disaster.model"), "disaster.model",
-                            f"no disaster model named {model!r} (available: {avail})")
+                            f"no disaster model named {model!r} {available(sorted(registry.disasters))}")
     if modes is None:
         return
-    avail = ", ".join(map(str, sorted(registry.modes))) or "none"
     seen = set()
     for m in modes:
         if isinstance(m, bool) or not isinstance(m, int):
@@ -122,7 +121,7 @@ def _check_names(registry, s: dict, src: str, overrides: dict, modes: Sequence[i
             raise ScenarioError(CMDLINE, "--modes", f"mode {m} is requested twice")
         seen.add(m)
         if m not in registry.modes:
-            raise ScenarioError(CMDLINE, "--modes", f"mode {m} is not defined by any plugin (available: {avail})")
+            raise ScenarioError(CMDLINE, "--modes", f"mode {m} is not defined by any plugin {available(sorted(registry.modes))}")
         try:
             strategy_names(registry, {**s, "mode": m, "strategies": {p: None for p in s["strategies"]}}, CMDLINE)
         except ScenarioError as exc:
@@ -186,7 +185,7 @@ class WorkerDied(RuntimeError):
     """A worker process ended without finishing its unit (killed, out of memory, crashed)."""
 
 
-def _worker_init() -> None:
+def worker_init() -> None:
     import signal
 
     # The parent handles Ctrl-C and SIGTERM; it ends the workers itself.
@@ -235,7 +234,7 @@ def _pool(sess: Session, units: list[Unit], workers: int, progress, finish) -> N
     ctx = mp.get_context("fork")
     _WORKER.update(session=sess, queue=ctx.SimpleQueue())
     queue = _WORKER["queue"]
-    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init)
+    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=worker_init)
     try:
         pending = {pool.submit(_work, unit): unit for unit in units}
         # The executor starts its processes lazily; register them so that a forced exit ends them too.

@@ -11,14 +11,15 @@ import os
 import sys
 from pathlib import Path
 
-from . import __version__, interrupt
-from .api import WorkerDied, compare, manifest, open_session, overrides_from, simulate
-from .controller import StrategyError
-from .output import OutputError
-from .pluginmanager import PluginError, build_registry, make_plugin_manager
-from .results import ResultError
-from .registry import EXTENSION_POINTS
-from .scenario import ScenarioError, parse_value
+from uavsim import interrupt
+from uavsim.version import __version__
+from uavsim.api import WorkerDied, compare, manifest, open_session, overrides_from, simulate
+from uavsim.emergency_centre import StrategyError
+from uavsim.io.atomic import OutputError
+from uavsim.pluginmanager import PluginError, build_registry, make_plugin_manager
+from uavsim.io.results import ResultError
+from uavsim.registry import EXTENSION_POINTS
+from uavsim.io.scenario import ScenarioError, parse_value
 
 EXIT_USAGE = 2
 
@@ -35,7 +36,7 @@ def _integer(text: str) -> int:
 
 
 def _size(text: str) -> int:
-    from .budget import parse_size
+    from uavsim.budget import parse_size
 
     try:
         return parse_size(text)
@@ -107,15 +108,15 @@ def build_parser() -> argparse.ArgumentParser:
     val.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as for run (repeatable)")
     val.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE", help="as for run")
     plt_ = sub.add_parser("plot", help="redraw every figure of a run or compare folder from its files")
-    from .redraw import add_arguments as plot_arguments
+    from uavsim.redraw import add_arguments as plot_arguments
 
     plot_arguments(plt_)
     ani = sub.add_parser("animate", help="one run of an output folder as a GIF or MP4 (needs run --positions)")
-    from .animate import add_arguments as animate_arguments
+    from uavsim.animate import add_arguments as animate_arguments
 
     animate_arguments(ani)
     rep = sub.add_parser("reproduce", help="the paper's Table and figures, and report.md comparing them with the paper")
-    from .reproduce import add_arguments as reproduce_arguments
+    from uavsim.paper.reproduce import add_arguments as reproduce_arguments
 
     reproduce_arguments(rep)
     return parser
@@ -169,8 +170,8 @@ def _cmd_simulate(args, is_compare: bool) -> int:
         raise ScenarioError("<command line>", "--trace", "needs --jobs 1 (the trace is written by this process)")
     _budget(sess, args, len(modes), out)
     command = "compare" if is_compare else "run"
-    from .checkpoint import Checkpoint
-    from .figures import COMPARE_FIGURES, TIMELINE
+    from uavsim.io.checkpoint import Checkpoint
+    from uavsim.figures import COMPARE_FIGURES, TIMELINE
 
     identity = {"command": command, "modes": modes, "scenario": s}
     every = _positions_every(args)
@@ -184,12 +185,12 @@ def _cmd_simulate(args, is_compare: bool) -> int:
                             resume=args.resume, outputs=names)
     trace = None
     if args.trace:
-        from .trace import SlotTrace
+        from uavsim.trace import SlotTrace
 
         trace = SlotTrace(out / "trace.csv")
         sess.pm.register(trace, name="uavsim.trace")
     if every is not None:
-        from .positions import PositionRecord
+        from uavsim.positions import PositionRecord
 
         sess.pm.register(PositionRecord(out, every), name="uavsim.positions")
     done = sum(len(r) for r in checkpoint.done_runs().values())
@@ -218,10 +219,10 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     res.save_table(out / "allocations.csv", "allocations")
     outputs += ["events.csv", "allocations.csv"]
     if every is not None:
-        from .positions import merge
+        from uavsim.positions import merge
 
         outputs.append(merge(out, res.labels[0], range(s["runs"]), every, s))
-    from .figures import compare_figures, timeline_figure
+    from uavsim.figures import compare_figures, timeline_figure
 
     if is_compare:
         outputs += compare_figures(res, out)  # PNG and PDF, as reproduce writes them
@@ -251,7 +252,7 @@ def _budget(sess, args, modes: int, out: Path | None) -> None:
     """Refuse, before anything runs, what would need more memory than --max-memory or more disk than --out has."""
     import shutil
 
-    from .budget import check, default_limit, human
+    from uavsim.budget import check, default_limit, human
 
     limit = args.max_memory if args.max_memory is not None else default_limit()
     est = check(sess.scenario, sess.source, limit, modes, getattr(args, "jobs", 1), getattr(args, "batch", None),
@@ -317,7 +318,7 @@ def _cmd_plugins(args) -> int:
 def _cmd_bench(args) -> int:
     import json
 
-    from .bench import bench, format_table
+    from uavsim.paper.bench import bench, format_table
 
     def show(col):
         if not args.json:
@@ -336,8 +337,8 @@ def _cmd_bench(args) -> int:
 def _cmd_bench_uavs(args) -> int:
     import json
 
-    from .bench import host_reference
-    from .fleetscale import format_uav_table, scaling_figure, uav_scaling
+    from uavsim.paper.bench import host_reference
+    from uavsim.paper.fleetscale import format_uav_table, scaling_figure, uav_scaling
 
     def show(row):
         if not args.json:
@@ -372,15 +373,15 @@ def main(argv=None) -> int:
         if args.command == "validate":
             return _cmd_validate(args)
         if args.command == "plot":
-            from .redraw import main as plot_main
+            from uavsim.redraw import main as plot_main
 
             return plot_main(args)
         if args.command == "animate":
-            from .animate import main as animate_main
+            from uavsim.animate import main as animate_main
 
             return animate_main(args)
         if args.command == "reproduce":
-            from .reproduce import main as reproduce_main
+            from uavsim.paper.reproduce import main as reproduce_main
 
             return reproduce_main(args)
         return _cmd_simulate(args, args.command == "compare")

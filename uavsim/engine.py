@@ -23,15 +23,18 @@ from typing import Any, Callable
 import numpy as np
 import simpy
 
-from . import dynamics, fleet, fusion, interrupt, metrics
-from . import rng as streams
-from .channel import relay_rate
-from .controller import Allocation, StrategyError, allocate
-from .fleet import MobilitySpec, SlotView, start_rates
-from .ratemap import Radio, RateModel, lane_maps, relay_snrs
-from .registry import EXTENSION_POINTS, Situation, StrategyRegistry
-from .scenario import ScenarioError, parameters_for
-from .topology import (Regions, action_tables, default_nodes, draw_fleet, ec_priority, local_cells,
+from uavsim import fusion, interrupt, metrics
+from uavsim import events
+from uavsim import slotkernels
+from uavsim.physics import rng as streams
+from uavsim.physics.channel import relay_rate
+from uavsim.emergency_centre import Allocation, StrategyError, allocate
+from uavsim.slotkernels import MobilitySpec, SlotView, start_rates
+from uavsim.physics.ratemap import Radio, RateModel, lane_maps, relay_snrs
+from uavsim.registry import EXTENSION_POINTS, Situation, StrategyRegistry
+from uavsim.io.params import available
+from uavsim.io.scenario import ScenarioError, parameters_for
+from uavsim.physics.topology import (Regions, action_tables, default_nodes, draw_fleet, ec_priority, local_cells,
                        random_nodes, state_of)
 
 
@@ -83,22 +86,21 @@ def strategy_names(registry: StrategyRegistry, s: dict, source: str = "<scenario
     """The strategy name for every extension point, and the mode label."""
     mode = s["mode"]
     if mode not in registry.modes:
-        avail = ", ".join(map(str, sorted(registry.modes))) or "none"
-        raise ScenarioError(source, "mode", f"mode {mode} is not defined by any plugin (available: {avail})")
+        raise ScenarioError(source, "mode", f"mode {mode} is not defined by any plugin {available(sorted(registry.modes))}")
     preset = registry.modes[mode]
     for point in EXTENSION_POINTS:
         if preset[point] not in registry.names(point):
             # A plugin's mode may name a strategy that no loaded plugin offers.
             raise ScenarioError(source, "mode", f"mode {mode} (from plugin {registry.mode_plugin[mode]!r}) names "
                                 f"{point} strategy {preset[point]!r}, which no loaded plugin offers "
-                                f"(available: {', '.join(registry.names(point)) or 'none'})")
+                                + available(registry.names(point)))
     names = dict(preset)
     for point, name in s["strategies"].items():
         if name is None:
             continue
         if name not in registry.names(point):
             raise ScenarioError(source, f"strategies.{point}",
-                                f"no strategy named {name!r} (available: {', '.join(registry.names(point))})")
+                                f"no strategy named {name!r} {available(registry.names(point))}")
         names[point] = name
     return names, (str(mode) if names == preset else "custom")
 
@@ -186,7 +188,7 @@ class Batch:
         self.allocation_count = np.zeros(lanes, dtype=np.int64)
         self.baseline: list = [None] * lanes  # (priority, nodes) at the last allocation
         self.fleet_changes = np.zeros(lanes, dtype=np.int64)
-        self.dynamic = dynamics.is_dynamic(s)
+        self.dynamic = events.is_dynamic(s)
         if self.dynamic:
             self.timeline = np.zeros((s["episodes"] * s["steps"], lanes))  # sum throughput per slot
         spec = MobilitySpec(self.lanes, self.uavs, self.world.regions.shape, self.available, self.next_state)
@@ -195,12 +197,12 @@ class Batch:
         self.depleted = self.env.event()
         self.half_slot = partial(self.env.timeout, 0.5)
         # The live arrays, packed for the compiled slot kernels; named views for everything else.
-        self.F, self.B, self.I = fleet.stacks(self.lanes, self.uavs)
-        self.energy, self.rate, self.prev_rate = self.F[fleet.ENERGY], self.F[fleet.RATE], self.F[fleet.PREV_RATE]
-        self.alive, self.moved, self.sent = self.B[fleet.ALIVE], self.B[fleet.MOVED], self.B[fleet.SENT]
-        self.is_relay = self.B[fleet.IS_RELAY]
-        self.state, self.before, self.action = self.I[fleet.STATE], self.I[fleet.BEFORE], self.I[fleet.ACTION]
-        self.learns = self.B[fleet.LEARNS]
+        self.F, self.B, self.I = slotkernels.stacks(self.lanes, self.uavs)
+        self.energy, self.rate, self.prev_rate = self.F[slotkernels.ENERGY], self.F[slotkernels.RATE], self.F[slotkernels.PREV_RATE]
+        self.alive, self.moved, self.sent = self.B[slotkernels.ALIVE], self.B[slotkernels.MOVED], self.B[slotkernels.SENT]
+        self.is_relay = self.B[slotkernels.IS_RELAY]
+        self.state, self.before, self.action = self.I[slotkernels.STATE], self.I[slotkernels.BEFORE], self.I[slotkernels.ACTION]
+        self.learns = self.B[slotkernels.LEARNS]
         self.spectrum = np.zeros(self.lanes, dtype=bool)
         self.slots_75 = metrics.slots_75(self.steps)
         self.reward = self.chosen.reward
@@ -208,9 +210,9 @@ class Batch:
         self.slot_end = None  # the fused slot end, set at each episode's start
         self._maps_memo: dict = {}
         # The slot kernels with the arrays they always work on bound once (the arrays change in place).
-        self.sensing_phase = partial(fleet.sensing_phase, self.maps, self.I, self.B, self.F, self.spectrum,
+        self.sensing_phase = partial(slotkernels.sensing_phase, self.maps, self.I, self.B, self.F, self.spectrum,
                                      self.tx_cost, self.slots_75)
-        self.end_slot = partial(fleet.end_slot, self.I, self.B, self.F, self.available, self.next_state,
+        self.end_slot = partial(slotkernels.end_slot, self.I, self.B, self.F, self.available, self.next_state,
                                 self.move_cost, self.relay, self.tx_cost, self.spectrum)
 
     def _learn_then_act(self, t, state, action, reward, next_state, mask, alive):
@@ -277,7 +279,7 @@ class Batch:
         self.energy[lane] = self.start_energy[lane]
         self.alive[lane] = self.start_alive[lane]
         speed = s["dynamics"]["speed"]
-        self.I[fleet.FLIGHT, lane] = np.ceil(a.hops / speed).astype(np.int64) if speed > 0 and not first else 0
+        self.I[slotkernels.FLIGHT, lane] = np.ceil(a.hops / speed).astype(np.int64) if speed > 0 and not first else 0
         self.allocations[lane] = a
         self.baseline[lane] = (self.priority[lane].copy(), {k: v.copy() for k, v in self.nodes[lane].items()})
         self.fleet_changes[lane] = 0
@@ -360,19 +362,19 @@ class Batch:
         self.state[:] = self.start_state
         self.energy[:] = self.start_energy
         self.alive[:] = self.start_alive & ~self.failed
-        self.I[fleet.FLIGHT] = 0
-        self.F[fleet.THROUGHPUT:] = 0.0
-        self.I[fleet.MOVES:] = 0
-        self.B[fleet.DIED] = False
+        self.I[slotkernels.FLIGHT] = 0
+        self.F[slotkernels.THROUGHPUT:] = 0.0
+        self.I[slotkernels.MOVES:] = 0
+        self.B[slotkernels.DIED] = False
 
 
 def mission(env: simpy.Environment, b: Batch):
     """Allocate at time 0, then run every episode (and, in a dynamic scenario, its processes)."""
     if b.dynamic:
-        dynamics.prepare(b)
+        events.prepare(b)
     b.hook.uavsim_allocation(batch=b, time=env.now, allocations=b.allocate())
     if b.dynamic:
-        dynamics.start(env, b)
+        events.start(env, b)
     for e in range(b.scenario["episodes"]):
         yield env.process(episode(env, b, e))
     if b.dynamic:
@@ -384,7 +386,7 @@ def episode(env: simpy.Environment, b: Batch, e: int):
     """One episode: reset, the first moves, ``steps`` slots, then the episode's record."""
     b.reset()
     if b.dynamic and e > 0 and b.scenario["dynamics"]["check_every"] == 0:
-        dynamics.check_all(b, env.now)  # Algorithm 1: at the start of every episode
+        events.check_all(b, env.now)  # Algorithm 1: at the start of every episode
     b.agent.begin_episode(e, b.mobility_streams, b.steps)
     # A mobility agent may fuse learning from slot t with choosing the actions of t + 1.
     b.learn_act = getattr(b.agent, "learn_act", None) or b._learn_then_act
@@ -396,7 +398,7 @@ def episode(env: simpy.Environment, b: Batch, e: int):
     b.prev_rate[:] = start_rates(b.maps, b.state)
     action = b.agent.act(0, b.state, b.alive)
     b.action[:] = action
-    if b.check(*fleet.start_slot(b.I, b.B, b.F, action, b.available, b.next_state, b.move_cost,
+    if b.check(*slotkernels.start_slot(b.I, b.B, b.F, action, b.available, b.next_state, b.move_cost,
                                  b.relay, b.tx_cost, b.spectrum)):
         depleted(env, b)
     # Look for Ctrl-C / SIGTERM about every million UAV-slots (a few ms), so that a long episode stops soon.
@@ -418,8 +420,8 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
     """One slot of SPEC 6 for every lane at once. Returns the next actions.
 
     The UAVs have made the slot's moves, and whether each relay serves is known
-    (:func:`uavsim.fleet.start_slot`). The arrays are updated in place by the
-    compiled kernels of :mod:`uavsim.fleet`.
+    (:func:`uavsim.slotkernels.start_slot`). The arrays are updated in place by the
+    compiled kernels of :mod:`uavsim.slotkernels`.
     """
     yield b.half_slot()  # first half: PT -> relay -> PR, where the relay serves
 
@@ -441,13 +443,13 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
     # End of the slot: rewards, learning, and each UAV's next action and move.
     reward = b.reward(b.rate, b.prev_rate, b.moved)
     if b.trace:
-        fleet.add_reward(reward, b.B, b.F)
+        slotkernels.add_reward(reward, b.B, b.F)
         b.hook.uavsim_slot_end(batch=b, slot=SlotView(env.now, t, b.state, action, b.moved, b.sent,
                                                       b.rate, reward, b.energy, b.alive))
     if t + 1 < b.steps:
         action = b.learn_act(t, b.before, action, reward, b.state, b.learns, b.alive)
         if b.trace:  # the rewards are settled already
-            bad, died_moving = fleet.start_slot(b.I, b.B, b.F, action, b.available, b.next_state,
+            bad, died_moving = slotkernels.start_slot(b.I, b.B, b.F, action, b.available, b.next_state,
                                                 b.move_cost, b.relay, b.tx_cost, b.spectrum)
         else:
             bad, died_moving = b.end_slot(reward, action)
@@ -456,7 +458,7 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
         died += died_moving
     else:
         if not b.trace:
-            fleet.add_reward(reward, b.B, b.F)
+            slotkernels.add_reward(reward, b.B, b.F)
         b.agent.learn(t, b.before, action, reward, b.state, b.learns)
     if died:
         depleted(env, b)
@@ -465,7 +467,7 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
 
 def depleted(env: simpy.Environment, b: Batch) -> None:
     """Trigger the batch's depletion event with the UAVs that just died."""
-    lanes, uavs = np.nonzero(b.B[fleet.DIED])
+    lanes, uavs = np.nonzero(b.B[slotkernels.DIED])
     b.depleted.succeed((env.now, lanes, uavs))
     b.depleted = env.event()
 
@@ -478,7 +480,7 @@ def battery(env: simpy.Environment, b: Batch):
             b.sink.add_event(b.label, (time, b.runs[lane], "depletion", f"uav {u}", "", False))
         b.hook.uavsim_uav_depleted(batch=b, time=time, lanes=lanes, uavs=uavs)
         if b.dynamic:
-            dynamics.depleted(b, time, lanes, uavs)
+            events.depleted(b, time, lanes, uavs)
 
 
 def run_batch(b: Batch) -> None:

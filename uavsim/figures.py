@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import style
-from .output import atomic_write_text
-from .results import Results
+from uavsim import style
+from uavsim.io.atomic import atomic_write_text
+from uavsim.io.results import Results
 
 
 def mean_band(values: np.ndarray, level: float = 0.95):

@@ -1,9 +1,9 @@
 """The end of a slot as one compiled call, with the strategies' own kernels inside.
 
 At the end of every slot the engine runs, in this order: the sensing half
-(:func:`uavsim.fleet.sensing_phase`), the reward strategy, the mobility
+(:func:`uavsim.slotkernels.sensing_phase`), the reward strategy, the mobility
 strategy's learn-then-act, and the next slot's start
-(:func:`uavsim.fleet.end_slot`). Called one by one from Python they cost four
+(:func:`uavsim.slotkernels.end_slot`). Called one by one from Python they cost four
 numba dispatches and their glue per slot, about as much as the work itself.
 
 When both strategies hand the engine *compiled* per-slot functions, the
@@ -40,7 +40,7 @@ import types
 import numba
 from numba.core.registry import CPUDispatcher
 
-from . import fleet
+from uavsim import slotkernels
 
 #: Set to False to run every slot on the unfused path (for checks and debugging).
 ENABLED = True
@@ -55,12 +55,12 @@ def _slot_end(maps, I, B, F, spectrum, tx_cost, slots_75, available, next_state,
     from, and the next slot's written to, ``I[ACTION]`` (returning an array
     would cost a Python call per slot). Returns ``(deaths, bad)``.
     """
-    died = fleet.sensing_phase(maps, I, B, F, spectrum, tx_cost, slots_75, t)
-    reward = reward_kernel(*(reward_args + (F[fleet.RATE], F[fleet.PREV_RATE], B[fleet.MOVED])))  # noqa: F821
-    action = mobility_kernel(*(mobility_args + (t, I[fleet.BEFORE], I[fleet.ACTION], reward,  # noqa: F821
-                                                I[fleet.STATE], B[fleet.LEARNS], B[fleet.ALIVE])))
-    I[fleet.ACTION] = action
-    bad, died_moving = fleet.end_slot(I, B, F, available, next_state, move_cost, relay, tx_cost, spectrum, reward,
+    died = slotkernels.sensing_phase(maps, I, B, F, spectrum, tx_cost, slots_75, t)
+    reward = reward_kernel(*(reward_args + (F[slotkernels.RATE], F[slotkernels.PREV_RATE], B[slotkernels.MOVED])))  # noqa: F821
+    action = mobility_kernel(*(mobility_args + (t, I[slotkernels.BEFORE], I[slotkernels.ACTION], reward,  # noqa: F821
+                                                I[slotkernels.STATE], B[slotkernels.LEARNS], B[slotkernels.ALIVE])))
+    I[slotkernels.ACTION] = action
+    bad, died_moving = slotkernels.end_slot(I, B, F, available, next_state, move_cost, relay, tx_cost, spectrum, reward,
                                       action)
     return died + died_moving, bad
 

@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING
 import pluggy
 
 if TYPE_CHECKING:
-    from .params import ParameterSet
+    from uavsim.io.params import ParameterSet
 
 PROJECT = "uavsim"
 
@@ -72,7 +72,7 @@ def uavsim_addparameters(parameters: "ParameterSet") -> None:
     """Declare the scenario keys of this plugin's strategies, as pytest's ``pytest_addoption`` declares options.
 
     Call ``parameters.add(owner, name, kind, default, doc, low=..., high=...)``
-    (:meth:`uavsim.params.ParameterSet.add`) once per key. ``owner`` is the
+    (:meth:`uavsim.io.params.ParameterSet.add`) once per key. ``owner`` is the
     strategy or disaster model the key belongs to: its table is
     ``[plugin.<owner>]``. ``kind`` is ``int``, ``float``, ``str``, ``bool``,
     ``floats``, ``strings``, ``cells``, ``vector`` or ``point``; every number
@@ -94,7 +94,7 @@ def uavsim_configure(scenario, source):
     """Called once with the fully resolved scenario (a ``dict``) before any run.
 
     ``source`` names where the scenario came from (a file name, ``<dict>``).
-    Raise :class:`uavsim.scenario.ScenarioError` (``source``, key, reason) to
+    Raise :class:`uavsim.io.scenario.ScenarioError` (``source``, key, reason) to
     refuse a scenario whose plugin-specific settings (``plugin.<name>``) are
     invalid.
     """
@@ -105,7 +105,7 @@ def uavsim_allocation(batch, time, allocations):
     """The emergency centre has (re-)allocated tasks and regions.
 
     ``batch`` is the :class:`uavsim.engine.Batch` being simulated, ``time`` the
-    simulation time, ``allocations`` a list of :class:`uavsim.controller.Allocation`:
+    simulation time, ``allocations`` a list of :class:`uavsim.emergency_centre.Allocation`:
     one per lane at time 0, and one for each lane allocated again later (in
     dynamic scenarios). ``batch.allocations[lane]`` always holds a lane's current one.
     """
@@ -118,7 +118,7 @@ def uavsim_episode_start(batch, episode):
 
 @hookspec
 def uavsim_slot_end(batch, slot):
-    """A slot has ended. ``slot`` is a :class:`uavsim.fleet.SlotView`.
+    """A slot has ended. ``slot`` is a :class:`uavsim.slotkernels.SlotView`.
 
     Only called when at least one plugin implements it (per-slot traces).
     """

@@ -9,7 +9,7 @@ work, where raising ``KeyboardInterrupt`` unwinds cleanly.
 Some phases have no such point: a numba compilation, a large allocation, a
 figure's layout. A watchdog therefore ends the process :data:`GRACE_S`
 seconds after the signal if it has not unwound by then. It waits for an
-atomic write in progress to finish (:data:`uavsim.output.WRITING`), ends the
+atomic write in progress to finish (:data:`uavsim.io.atomic.WRITING`), ends the
 worker processes, and exits with 128 + the signal: the files already written
 are complete, and the manifest lists the finished runs for ``--resume``.
 """
@@ -35,7 +35,7 @@ def _note(number, frame) -> None:
 
 
 def _watchdog(number: int) -> None:
-    from .output import WRITING
+    from uavsim.io.atomic import WRITING
 
     time.sleep(GRACE_S)
     if _seen.get("finished"):

@@ -10,9 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import energy as en
-from . import fleet as fl
-from .hookspec import hookimpl
+from uavsim.physics import energy as en
+from uavsim import slotkernels
+from uavsim.hookspec import hookimpl
 
 #: The columns every ``episodes.csv`` starts with, in this order.
 COLUMNS = (
@@ -48,14 +48,14 @@ def slots_75(steps: int) -> int:
 
 def episode_record(runs, episode: int, F, B, I, energy_start, region, steps: int, tx_cost: float,
                    failed=None) -> EpisodeRecord:
-    """The record of an episode from the batch's stacks (see :mod:`uavsim.fleet`), copied."""
+    """The record of an episode from the batch's stacks (see :mod:`uavsim.slotkernels`), copied."""
     k = slots_75(steps)
-    energy_end = F[fl.ENERGY].copy()
-    energy_75 = F[fl.ENERGY_75].copy() if k > 0 else energy_start.copy()
-    transmissions = I[fl.TRANSMISSIONS].copy()
+    energy_end = F[slotkernels.ENERGY].copy()
+    energy_75 = F[slotkernels.ENERGY_75].copy() if k > 0 else energy_start.copy()
+    transmissions = I[slotkernels.TRANSMISSIONS].copy()
     return EpisodeRecord(
-        runs=np.asarray(runs), episode=episode, is_relay=B[fl.IS_RELAY].copy(), region=region.copy(),
-        throughput=F[fl.THROUGHPUT].copy(), reward=F[fl.REWARD].copy(), moves=I[fl.MOVES].copy(),
+        runs=np.asarray(runs), episode=episode, is_relay=B[slotkernels.IS_RELAY].copy(), region=region.copy(),
+        throughput=F[slotkernels.THROUGHPUT].copy(), reward=F[slotkernels.REWARD].copy(), moves=I[slotkernels.MOVES].copy(),
         transmissions=transmissions, energy_start=energy_start.copy(), energy_75=energy_75,
         energy_end=energy_end, consumption_rate=en.consumption_rate(energy_start, energy_75, k),
         lifetime=en.lifetime(transmissions, energy_end, tx_cost),

@@ -22,9 +22,9 @@ from typing import Iterable
 
 import pluggy
 
-from . import hookspec, metrics
-from .params import ScenarioError
-from .registry import DisasterModel, Strategy, StrategyRegistry
+from uavsim import hookspec, metrics
+from uavsim.io.params import ScenarioError
+from uavsim.registry import DisasterModel, Strategy, StrategyRegistry
 
 CMDLINE = "<command line>"
 ENTRY_POINTS = "<entry point>"
@@ -34,7 +34,7 @@ class PluginError(ScenarioError):
     """A plugin could not be loaded or offers something inconsistent (``source: key: reason``)."""
 
 
-def _failure(exc: BaseException) -> str:
+def failure_text(exc: BaseException) -> str:
     """What a plugin did wrong, on one short line."""
     if isinstance(exc, SystemExit):
         return f"called sys.exit({exc.code!r})"
@@ -58,7 +58,7 @@ def make_plugin_manager(extra: Iterable[str] = (), entry_points: bool = True) ->
             try:
                 plugin = ep.load()
             except BaseException as exc:  # a broken third-party package must not look like our bug
-                raise PluginError(*origin, f"failed while importing {ep.value!r}: {_failure(exc)}") from None
+                raise PluginError(*origin, f"failed while importing {ep.value!r}: {failure_text(exc)}") from None
             _register(pm, plugin, ep.name, origin)
     for name in extra:
         load_module_plugin(pm, name)
@@ -69,7 +69,7 @@ def _register(pm: pluggy.PluginManager, plugin, name: str, origin: tuple[str, st
     try:
         pm.register(plugin, name=name)
     except Exception as exc:  # pluggy refuses a malformed hook implementation
-        raise PluginError(*origin, f"cannot be registered: {_failure(exc)}") from None
+        raise PluginError(*origin, f"cannot be registered: {failure_text(exc)}") from None
     pm.origins[name] = origin
 
 
@@ -89,7 +89,7 @@ def load_module_plugin(pm: pluggy.PluginManager, name: str) -> None:
     except ImportError as exc:
         raise PluginError(*origin, f"could not be imported: {exc}") from None
     except BaseException as exc:  # the plugin's own code failed, exited or raised KeyboardInterrupt
-        raise PluginError(*origin, f"failed while importing: {_failure(exc)}") from None
+        raise PluginError(*origin, f"failed while importing: {failure_text(exc)}") from None
     if pm.is_registered(module):
         return
     _register(pm, module, name, origin)
@@ -117,7 +117,7 @@ def _call(pm, impl, hook: str, **kwargs):
         return impl.function(*[kwargs[a] for a in impl.argnames])
     except BaseException as exc:
         origin = pm.origins.get(impl.plugin_name, (ENTRY_POINTS, impl.plugin_name))
-        raise PluginError(*origin, f"{hook} failed: {_failure(exc)}") from None
+        raise PluginError(*origin, f"{hook} failed: {failure_text(exc)}") from None
 
 
 def _offered(pm, hook, kind: type, add) -> None:
@@ -159,7 +159,7 @@ def build_registry(pm: pluggy.PluginManager) -> StrategyRegistry:
                               f"uavsim_addparameters: {exc}") from None
         except BaseException as exc:
             raise PluginError(*pm.origins.get(impl.plugin_name, (ENTRY_POINTS, impl.plugin_name)),
-                              f"uavsim_addparameters failed: {_failure(exc)}") from None
+                              f"uavsim_addparameters failed: {failure_text(exc)}") from None
         for owner in set(registry.parameters.owners) - before:
             registry.parameters.plugin_of[owner] = impl.plugin_name
     return registry

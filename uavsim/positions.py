@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import fleet
-from .hookspec import hookimpl
-from .output import atomic_savez
-from .topology import local_cells
+from uavsim import slotkernels
+from uavsim.hookspec import hookimpl
+from uavsim.io.atomic import atomic_savez
+from uavsim.physics.topology import local_cells
 
 FILE = "positions.npz"
 #: Role codes of the record: a UAV that has not joined yet is ``absent``.
@@ -53,7 +53,7 @@ class PositionRecord:
             before = self.last_cells[lane]
             for u in np.flatnonzero(a.hops > 0):
                 self.flights[lane].append((int(time), int(u), *map(int, before[u]), *map(int, a.cells[u]),
-                                           int(batch.I[fleet.FLIGHT, lane, u])))
+                                           int(batch.I[slotkernels.FLIGHT, lane, u])))
             self.last_cells[lane] = self._cells(batch)[lane]
 
     def _begin(self, batch) -> None:
@@ -99,7 +99,7 @@ class PositionRecord:
         f["cells"][:, k] = cells
         f["role"][:, k] = np.select([~batch.joined, batch.is_relay, batch.region >= 0, batch.failed], [0, 3, 2, 4], 1)
         f["alive"][:, k] = batch.alive
-        f["flight"][:, k] = batch.I[fleet.FLIGHT]
+        f["flight"][:, k] = batch.I[slotkernels.FLIGHT]
         f["priority"][:, k] = batch.priority
         for lane, nodes in enumerate(batch.nodes):
             f["nodes"][lane, k] = (nodes["pt"], nodes["pr"], nodes["ec"])

@@ -13,13 +13,14 @@ import csv
 import re
 from pathlib import Path
 
-from . import style
-from .figures import (COMPARE_FIGURES, TIMELINE, TIMELINE_HEADER, compare_figures, reallocation_moments,
+from uavsim import style
+from uavsim.figures import (COMPARE_FIGURES, TIMELINE, TIMELINE_HEADER, compare_figures, reallocation_moments,
                       timeline_plot, write_table)
-from .metrics import COLUMNS
-from .outfolder import CMDLINE, read_manifest
-from .results import ALLOCATION_COLUMNS, Results
-from .scenario import ScenarioError
+from uavsim.metrics import COLUMNS
+from uavsim.io.outfolder import CMDLINE, read_manifest
+from uavsim.io.results import ALLOCATION_COLUMNS, Results
+from uavsim.io.params import available as choices
+from uavsim.io.scenario import ScenarioError
 
 METRICS = (*COMPARE_FIGURES, "timeline")
 _INTS = {"run", "episode", "uav", "region", "moves", "transmissions", "lifetime"}
@@ -43,7 +44,7 @@ def _choice(text: str | None, key: str, available: list[str], what: str) -> list
         raise ScenarioError(CMDLINE, key, f"expected comma-separated {what}, got {text!r}")
     for x in chosen:
         if x not in available:
-            raise ScenarioError(CMDLINE, key, f"unknown {what[:-1]} {x!r} (available: {', '.join(available)})")
+            raise ScenarioError(CMDLINE, key, f"unknown {what[:-1]} {x!r} {choices(available)}")
     return list(dict.fromkeys(chosen))
 
 

@@ -19,7 +19,7 @@ A strategy is offered by a plugin's ``uavsim_strategies`` hook as a
     ``weight[i, j] = E_i - hops_i(regions[j]) * Psi_flight``
     (eq:searchsecondary).
 ``mobility``
-    ``f(spec) -> agent`` with a :class:`uavsim.fleet.MobilitySpec`; the agent
+    ``f(spec) -> agent`` with a :class:`uavsim.slotkernels.MobilitySpec`; the agent
     moves the UAVs of every lane inside their regions (see
     :class:`Mobility`).
 ``reward``
@@ -41,11 +41,11 @@ from typing import TYPE_CHECKING, Any, Callable, Protocol
 
 import numpy as np
 
-from .topology import local_cells
+from uavsim.physics.topology import local_cells
 
 if TYPE_CHECKING:  # the engine fills it in; the registry itself needs no physics
-    from .ratemap import RateModel
-from .params import ParameterSet
+    from uavsim.physics.ratemap import RateModel
+from uavsim.io.params import ParameterSet, available
 
 EXTENSION_POINTS: dict[str, str] = {
     "primary_region": "region served by the relay UAV",
@@ -95,7 +95,7 @@ class Situation:
     ``rng`` is the lane's allocation stream: random strategies must draw from
     it and from nothing else, so that a run never depends on other runs.
 
-    ``rates`` is the scenario's rate model (:class:`uavsim.ratemap.RateModel`,
+    ``rates`` is the scenario's rate model (:class:`uavsim.physics.ratemap.RateModel`,
     set by the engine): ``rates.relay_rate(cells)`` is R_PU (eq:R_PU) and
     ``rates.sensing_rate(cells, share)`` is R_SE (eq:R_SE) of a UAV hovering
     over each of ``cells`` (any ``(..., 2)`` array), unfaded, with the nodes
@@ -178,8 +178,7 @@ class StrategyRegistry:
         try:
             return self.disasters[name]
         except KeyError:
-            raise KeyError(f"no disaster model named {name!r} "
-                           f"(available: {', '.join(sorted(self.disasters)) or 'none'})") from None
+            raise KeyError(f"no disaster model named {name!r} {available(sorted(self.disasters))}") from None
 
     def add(self, strategy: Strategy) -> None:
         if strategy.point not in self._by_point:
@@ -219,7 +218,7 @@ class StrategyRegistry:
             return self._by_point[point][name]
         except KeyError:
             raise KeyError(
-                f"no {point} strategy named {name!r} (available: {', '.join(self.names(point)) or 'none'})"
+                f"no {point} strategy named {name!r} {available(self.names(point))}"
             ) from None
 
     def __iter__(self):

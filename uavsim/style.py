@@ -12,7 +12,7 @@ from __future__ import annotations
 from contextlib import contextmanager
 from pathlib import Path
 
-from .output import atomic_savefig
+from uavsim.io.atomic import atomic_savefig
 
 #: Okabe-Ito, in the order the modes and other series take them.
 BLUE, ORANGE, GREEN, VERMILLION, PURPLE, SKY, YELLOW, BLACK = (

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .hookspec import hookimpl
-from .output import file_mode
-from .topology import local_cells
+from uavsim.hookspec import hookimpl
+from uavsim.io.atomic import file_mode
+from uavsim.physics.topology import local_cells
 
 COLUMNS = ("mode", "run", "episode", "slot", "time", "uav", "role", "x", "y", "action", "moved", "sent",
            "rate", "reward", "energy", "alive")

@@ -1,6 +1,6 @@
 """A third-party allocation plugin that asks the emergency centre's rate model for rates.
 
-``sit.rates`` (a :class:`uavsim.ratemap.RateModel`) evaluates R_PU
+``sit.rates`` (a :class:`uavsim.physics.ratemap.RateModel`) evaluates R_PU
 (eq:R_PU) and R_SE (eq:R_SE) at any cells, vectorised, with the scenario's
 radio parameters and the nodes where they are now. Nothing here re-derives
 a path loss or imports the engine.

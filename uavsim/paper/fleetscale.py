@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 
-from .hookspec import hookimpl
+from uavsim.hookspec import hookimpl
 
 SIZES = (5, 50, 100, 500, 1000)
 GRID, REGIONS = 320, 1024
@@ -56,10 +56,10 @@ def scenario(uavs: int, grid: int = GRID, regions: int = REGIONS, runs: int = RU
 
 def time_allocation(s: dict) -> float:
     """Seconds for the first allocation of one lane, as the engine makes it."""
-    from .api import open_session
-    from .controller import allocate
-    from .engine import build_world, choose
-    from .registry import Situation
+    from uavsim.api import open_session
+    from uavsim.emergency_centre import allocate
+    from uavsim.engine import build_world, choose
+    from uavsim.registry import Situation
 
     sess = open_session(s, {}, ())
     w = build_world(sess.scenario)
@@ -79,7 +79,7 @@ def measure(s: dict) -> dict:
     """In this process: time one allocation and the whole simulation of ``s``; peak RSS at the end."""
     import resource
 
-    from .api import simulate
+    from uavsim.api import simulate
 
     simulate({**s, "runs": 1, "episodes": 1, "steps": 2})  # load the compiled slot kernels
     allocation = time_allocation(s)
@@ -99,7 +99,7 @@ def measure(s: dict) -> dict:
 
 def measure_in_child(s: dict) -> dict:
     """:func:`measure` in a fresh interpreter: its own peak memory, no state shared with other sizes."""
-    code = "import json, sys; from uavsim.fleetscale import measure; print(json.dumps(measure(json.loads(sys.argv[1]))))"
+    code = "import json, sys; from uavsim.paper.fleetscale import measure; print(json.dumps(measure(json.loads(sys.argv[1]))))"
     proc = subprocess.run([sys.executable, "-c", code, json.dumps(s)], capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise RuntimeError(f"fleet size {s['uav']['count']} failed: {proc.stderr.strip().splitlines()[-1:]}")
@@ -154,7 +154,7 @@ def scaling_figure(rows: list[dict], out) -> list[str]:
     """Log-log figure of seconds per episode against fleet size, with its fitted slope (``out``: a folder)."""
     from pathlib import Path
 
-    from .paperfigs import loglog
+    from uavsim.paper.paperfigs import loglog
 
     x = [r["uavs"] for r in rows]
     y = [r["s_per_episode"] for r in rows]

@@ -19,9 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .energy import hops as manhattan
-from .energy import residual_energy
-from .registry import Situation
+from uavsim.physics.energy import hops as manhattan
+from uavsim.physics.energy import residual_energy
+from uavsim.registry import Situation
 
 
 class StrategyError(RuntimeError):

@@ -8,8 +8,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .metrics import COLUMNS, EpisodeRecord
-from .output import atomic_write
+from uavsim.metrics import COLUMNS, EpisodeRecord
+from uavsim.io.atomic import atomic_write
 
 #: Columns of ``allocations.csv`` and ``events.csv``.
 ALLOCATION_COLUMNS = ("mode", "time", "run", "uav", "role", "region", "energy", "hops")

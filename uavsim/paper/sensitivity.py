@@ -7,7 +7,7 @@ code) and the channel (fading or not). SPEC.md fixes each of them. This
 module runs the Part-1/Part-2 setting again with the alternatives, one at a
 time, and evaluates every paper statement that the report's verdicts mark as
 disagreeing or partly agreeing under the SPEC defaults, with the same rule as
-the report (:mod:`uavsim.report_parts`). It writes ``sensitivity.csv``
+the report (:mod:`uavsim.paper.report_parts`). It writes ``sensitivity.csv``
 (``claim,setting,value,holds``) and the report's section.
 
 The defaults are not changed by any of this: the table informs the reader.
@@ -21,12 +21,12 @@ from typing import Callable
 
 import numpy as np
 
-from .api import compare, open_session, simulate
-from .bestcell import BestCellObserver
-from .figures import per_episode
-from .output import atomic_write
-from .scenario import deep_update, nest
-from .stats import change, ci, f, paired, pm
+from uavsim.api import compare, open_session, simulate
+from uavsim.paper.bestcell import BestCellObserver
+from uavsim.figures import per_episode
+from uavsim.io.atomic import atomic_write
+from uavsim.io.scenario import deep_update, nest
+from uavsim.paper.stats import change, ci, f, paired, pm
 
 PAPER_CONSUMPTION_ORDER = ("0", "3", "1", "2", "4")  # least to most (Part-2)
 MODES = ("0", "1", "2", "3", "4")

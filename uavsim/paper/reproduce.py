@@ -5,7 +5,7 @@ paper's schedule (20 runs x 40 episodes x 6000 steps, the Table at 20 x 40);
 ``--scale quick`` keeps the paper's grid, episodes and steps with fewer runs,
 and times the Table at 2 runs x 4 episodes per column. Every figure is written
 as PNG, PDF and the CSV of its data; ``report.md`` puts each of the paper's
-statements next to what the run shows (:mod:`uavsim.report`).
+statements next to what the run shows (:mod:`uavsim.paper.report`).
 """
 
 from __future__ import annotations
@@ -15,81 +15,25 @@ import platform
 import sys
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+
 from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .api import compare, open_session
-from .bench import UAVS, compile_kernels, run_table
-from .bestcell import BestCellObserver
-from .engine import Batch, build_world, choose
-from .figures import per_episode
-from .output import atomic_write_json
-from .results import Results
-from .sensitivity import run_sensitivity
-from .topology import Regions
-
-
-@dataclass(frozen=True)
-class Scale:
-    name: str
-    runs: int
-    episodes: int
-    steps: int
-    table_quick: bool  # the Table at 2 runs x 4 episodes per column instead of 20 x 40
-
-
-SCALES = {
-    "paper": Scale("paper", 20, 40, 6000, False),
-    "quick": Scale("quick", 5, 40, 6000, True),
-}
-#: The paper's Part-1/Part-2 setting (SPEC 7) and its topology figure's setting (64x64, 16 regions).
-PART1_WORLD = {"grid": 81, "regions": 9}
-TOPOLOGY_WORLD = {"grid": 64, "regions": 16}
-MODES = ("0", "1", "2", "3", "4")
-MODE_NAMES = {"0": "proposed", "1": "random UAVs", "2": "random regions+UAVs", "3": "random regions",
-              "4": "random walk"}
-#: The paper's Table rows "# of States" and "Q-Table Size" (tab:sim), to compare ours with.
-PAPER_STATES = (9, 16, 81, 16, 64, 16, 64, 256, 81, 729)
-PAPER_QTABLE = (45, 80, 405, 80, 320, 80, 320, 1280, 405, 3645)
-ACTIONS = 5
-
-#: Every figure: stem -> title. Order = order in the report.
-FIGURES = {
-    "topology_3d": "3-D topology before region assignment",
-    "topology_2d_before": "2-D topology before region assignment",
-    "topology_2d_after": "2-D topology after region assignment",
-    "part1_sum_throughput": "Part-1: normalised sum throughput",
-    "part1_reward": "Part-1: accumulated reward per UAV",
-    "part1_moves": "Part-1: moves per UAV",
-    "part1_lifetime": "Part-1: lifetime (successful transmissions) per UAV",
-    "part1_consumption_rate": "Part-1: energy consumption rate per UAV",
-    "part2_sum_throughput": "Part-2: sum throughput per mode",
-    "part2_network_lifetime": "Part-2: network lifetime (the relay's) per mode",
-    "part2_consumption_rate": "Part-2: energy consumption rate per mode",
-    "beyond_best_cell_share": "Beyond the paper: greedy policy at the best cell",
-    "beyond_best_cell_gap": "Beyond the paper: throughput gap to the best cells",
-}
-
-
-@dataclass
-class Reproduction:
-    """Everything the figures and the report are made from."""
-
-    scale: Scale
-    scenario: dict  # Part-1/Part-2 scenario, resolved
-    results: Results  # modes 0..4, runs x episodes x UAVs
-    best: BestCellObserver  # greedy check of mode 0
-    table: list[dict]
-    topology: dict  # the paper's topology figure: 64x64, 16 regions
-    stages: dict = field(default_factory=dict)
-    wall_s: float = 0.0
-    machine: str = ""
-    files: list[str] = field(default_factory=list)
-    sensitivity: object = None  # uavsim.sensitivity.Sensitivity: the paper's open choices
-    scalability: dict = field(default_factory=dict)  # uavsim.scalability.run
+from uavsim.version import __version__
+from uavsim.api import compare, open_session
+from uavsim.paper.bench import UAVS, compile_kernels, run_table
+from uavsim.paper.bestcell import BestCellObserver
+from uavsim.engine import Batch, build_world, choose
+from uavsim.figures import per_episode
+from uavsim.io.atomic import atomic_write_json
+from uavsim.io.results import Results
+from uavsim.paper.report import write_report
+from uavsim.paper.reproduction import (FIGURES, MODES, PART1_WORLD, SCALES, TOPOLOGY_WORLD, Reproduction,  # noqa: F401
+                                       ACTIONS, MODE_NAMES, PAPER_QTABLE, PAPER_STATES, Scale,
+                                       normalised_sum_throughput, relay_of, uav_labels)
+from uavsim.paper.sensitivity import run_sensitivity
+from uavsim.physics.topology import Regions
 
 
 def part1_scenario(scale: Scale) -> dict:
@@ -151,31 +95,8 @@ def _stage_timer(rep_stages: dict, progress):
 
 # ----------------------------------------------------------------------------- figures
 
-def relay_of(res: Results, label: str = "0") -> np.ndarray:
-    """The relay UAV of every run ``(runs,)`` (the allocation is per run and fixed over its episodes)."""
-    role = res.column("role", label)
-    return np.argmax(role[:, 0, :] == "relay", axis=1)
-
-
-def uav_labels(res: Results, label: str = "0") -> list[str]:
-    relay = relay_of(res, label)
-    runs = len(relay)
-    out = []
-    for u in range(res.column("throughput", label).shape[2]):
-        n = int((relay == u).sum())
-        out.append(f"UAV {u}" + ("" if n == 0 else " (relay)" if n == runs else f" (relay in {n}/{runs} runs)"))
-    return out
-
-
-def normalised_sum_throughput(rep: Reproduction) -> np.ndarray:
-    """``(runs, episodes)``: sum throughput over the best-cell bound ``T * sum_i max_s map_i(s)``."""
-    thr = rep.results.column("throughput", "0").sum(axis=2)
-    bound = rep.scenario["steps"] * rep.best.array("0", "best_rate").sum(axis=2)
-    return thr / bound
-
-
 def write_figures(rep: Reproduction, out: Path) -> list[str]:
-    from . import paperfigs as pf
+    from uavsim.paper import paperfigs as pf
 
     files = []
     t = rep.topology
@@ -224,7 +145,6 @@ def run_reproduce(scale: str | Scale, out, progress=None) -> dict:
     ``progress(message)`` is told when each stage starts and ends. Returns the
     summary also written to ``out/summary.json``.
     """
-    from .report import write_report
 
     sc = SCALES[scale] if isinstance(scale, str) else scale
     out = Path(out)
@@ -240,7 +160,7 @@ def run_reproduce(scale: str | Scale, out, progress=None) -> dict:
         table = table_rows(run_table(quick=sc.table_quick))
     with stage("topology and allocation (64x64, 16 regions)"):
         topo = allocation(TOPOLOGY_WORLD)
-    from . import scalability
+    from uavsim.paper import scalability
 
     rep = Reproduction(sc, scenario, res, best, table, topo, stages, sensitivity=sens,
                       scalability=scalability.run(sc.name, stage))
@@ -272,7 +192,7 @@ def main(args) -> int:
     """The ``reproduce`` sub-command (``args`` from :func:`add_arguments`)."""
     quiet = getattr(args, "quiet", False)
     say = None if quiet else (lambda msg: print(f"uavsim reproduce: {msg}", file=sys.stderr, flush=True))
-    from .checkpoint import lock_out, prepare_out
+    from uavsim.io.checkpoint import lock_out, prepare_out
 
     prepare_out(Path(args.out), ["report.md", "summary.json", "episodes.csv"])  # before the first minute of work
     lock_out(Path(args.out))
@@ -283,7 +203,7 @@ def main(args) -> int:
     return 0
 
 
-if __name__ == "__main__":  # python -m uavsim.reproduce [--scale ...]
+if __name__ == "__main__":  # python -m uavsim.paper.reproduce [--scale ...]
     parser = argparse.ArgumentParser(prog="uavsim reproduce")
     add_arguments(parser)
     sys.exit(main(parser.parse_args()))

@@ -17,8 +17,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .params import Key, ParameterSet, ScenarioError, coerce, number_text, show
-from .registry import EXTENSION_POINTS
+from uavsim.io.params import Key, ParameterSet, ScenarioError, coerce, number_text, show
+from uavsim.registry import EXTENSION_POINTS
 
 
 #: Bounds in which the model's arithmetic is exact and finite (README "Bounds" derives them).
@@ -431,7 +431,7 @@ def _coerce_or_raise(kind: str, value, source: str, key: str):
 
 
 def _default_registry():
-    from .pluginmanager import default_registry  # the installed plugins' declarations, built once
+    from uavsim.pluginmanager import default_registry  # the installed plugins' declarations, built once
 
     return default_registry()
 

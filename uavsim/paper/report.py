@@ -8,72 +8,15 @@ computed here from the run; a verdict follows a rule stated with it.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 
-import numpy as np
 
-from .output import atomic_write_text
-# The small statistics live in uavsim.stats (other paper-layer modules use them without importing
+from uavsim.io.atomic import atomic_write_text
+# The small statistics live in uavsim.paper.stats (other paper-layer modules use them without importing
 # the report); report_parts imports them from here.
-from .stats import ci, change, direction, f, pm, window  # noqa: F401
-from .topology import Regions
-
-PAPER_MODE_ORDER_CONSUMPTION = ("0", "3", "1", "2", "4")  # least to most energy consumption rate (Part-2)
-
-
-@dataclass
-class Claim:
-    quote: str
-    shows: str
-    verdict: str
-
-
-def ranking(values: dict[str, float], reverse: bool = True) -> list[str]:
-    return sorted(values, key=lambda m: values[m], reverse=reverse)
-
-
-def order(labels) -> str:
-    return " > ".join(labels)
-
-
-# ----------------------------------------------------------------------------- the sections
-
-def _claims_table(claims: list[Claim], ref: str) -> str:
-    lines = [f"| the paper says ({ref}) | this run shows | verdict |", "|---|---|---|"]
-    for c in claims:
-        lines.append(f"| “{c.quote}” | {c.shows} | **{c.verdict}** |")
-    return "\n".join(lines)
-
-
-def _figure(rep, stem: str, setting: str, claims: list[Claim], ref: str) -> str:
-    from .reproduce import FIGURES
-
-    title = FIGURES[stem]
-    parts = [f"### {title}", "", f"![{title}]({stem}.png)", "",
-             f"*Setting:* {setting} Files: [{stem}.png]({stem}.png) · [{stem}.pdf]({stem}.pdf) · "
-             f"[{stem}.csv]({stem}.csv)", ""]
-    if claims:
-        parts += [_claims_table(claims, ref), ""]
-    return "\n".join(parts)
-
-
-def _setting(rep, modes: str, short: bool = False) -> str:
-    """The setting of a section (in full) or of one of its figures (``short``)."""
-    s = rep.scenario
-    reg = Regions(tuple(s["world"]["grid"]), tuple(s["world"]["regions"]))
-    head = (f"{reg.grid[0]}×{reg.grid[1]} grid, {reg.count} regions of {reg.shape[0]}×{reg.shape[1]} cells "
-            f"({reg.states} states per UAV), {s['uav']['count']} UAVs, {modes}, seed {s['seed']}; "
-            f"{s['runs']} runs × {s['episodes']} episodes × {s['steps']} steps")
-    if short:
-        return (head + "; the other parameters as stated at the top of the section. Line: mean over the "
-                f"{s['runs']} runs; band: Student-t 95% confidence interval of that mean.")
-    return (head + "; SPEC.md defaults "
-            f"(Ψ_move = {s['energy']['move_j']:g} J, ψ_tx = {s['energy']['tx_j']:g} J, "
-            f"α = {s['learning']['alpha']:g}, γ = {s['learning']['gamma']:g}, ε = {s['learning']['epsilon']:g}, "
-            f"β = {s['learning']['beta1']:g}, {s['learning']['beta2']:g}, {s['learning']['beta3']:g}, "
-            f"Rayleigh fading redrawn every episode). Line: mean over the {s['runs']} runs; band: Student-t 95% "
-            f"confidence interval of that mean.")
-
+from uavsim.paper.stats import ci, change, direction, f, pm, window  # noqa: F401
+from uavsim.paper.claims import PAPER_MODE_ORDER_CONSUMPTION, Claim, claims_table, figure_section, order, ranking, setting_text  # noqa: F401
+from uavsim.paper.report_parts import beyond_section, part1_section, part2_section
+from uavsim.paper.scalability import section as scalability_section
 
 def table_section(rep) -> tuple[str, dict]:
     rows = rep.table
@@ -132,7 +75,7 @@ def table_section(rep) -> tuple[str, dict]:
               "the steps, the UAVs and the region size, not the grid" + caveat,
               "agrees (within 25%)" if close(r99) else "disagrees (more than 25% apart)"),
     ]
-    lines += ["", _claims_table(claims, "Table and its paragraph"), ""]
+    lines += ["", claims_table(claims, "Table and its paragraph"), ""]
     summary = {"table": [{k: r[k] for k in ("column", "grid", "regions", "steps", "states", "paper_states",
                                              "q_table", "paper_q_table", "s_per_episode", "paper_s_per_episode")}
                          for r in rows], "table_equal": equal}
@@ -174,9 +117,9 @@ def topology_section(rep) -> str:
                  "regions green, the relay is the star", "agrees")]
     ref = "fig:topology"
     return "\n".join(["## Topology (fig:topology)", "",
-                      _figure(rep, "topology_3d", setting, c3d, ref),
-                      _figure(rep, "topology_2d_before", setting, c2b, ref),
-                      _figure(rep, "topology_2d_after", setting, c2a, ref)])
+                      figure_section(rep, "topology_3d", setting, c3d, ref),
+                      figure_section(rep, "topology_2d_before", setting, c2b, ref),
+                      figure_section(rep, "topology_2d_after", setting, c2a, ref)])
 
 
 def write_report(rep, out) -> dict:
@@ -185,13 +128,11 @@ def write_report(rep, out) -> dict:
 
     rep.machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"
     sc = rep.scale
-    from .report_parts import beyond_section, part1_section, part2_section
 
     table, s_table = table_section(rep)
     p1, s1 = part1_section(rep)
     p2, s2 = part2_section(rep)
     bey, s3 = beyond_section(rep)
-    from .scalability import section as scalability_section
 
     scal, s4 = scalability_section(rep.scalability)
     stages = "; ".join(f"{k} {v:.1f} s" for k, v in rep.stages.items())

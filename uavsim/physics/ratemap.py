@@ -2,7 +2,7 @@
 
 Nodes are fixed and UAVs live on grid cells, so the rate a UAV would get at
 each cell of its region is computed once per allocation (and per fading draw
-for the relay) with the pure functions of :mod:`uavsim.channel`; a slot then
+for the relay) with the pure functions of :mod:`uavsim.physics.channel`; a slot then
 only looks its cell up.
 """
 
@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .channel import distance, path_gain, relay_rate, sensing_rate, snr, time_shares
-from .topology import Regions, cell_points, local_cells
+from uavsim.physics.channel import distance, path_gain, relay_rate, sensing_rate, snr, time_shares
+from uavsim.physics.topology import Regions, cell_points, local_cells
 
 MW, NW = 1e-3, 1e-9
 
@@ -85,14 +85,6 @@ class RateModel:
 def relay_snrs(regions: Regions, region: int, radio: Radio, pt, pr) -> tuple[np.ndarray, np.ndarray]:
     """Unfaded SNRs ``(g1, g2)`` of PT -> relay and relay -> PR at every cell of ``region``."""
     return relay_snrs_at(radio, regions.cells(region), pt, pr)
-
-
-def relay_snr_maps(regions: Regions, radio: Radio, pt, pr, wanted) -> tuple[np.ndarray, np.ndarray]:
-    """``(g1, g2)`` as ``(M, R1*R2)`` arrays, filled for the regions in ``wanted`` (zeros elsewhere)."""
-    g1, g2 = np.zeros((regions.count, regions.states)), np.zeros((regions.count, regions.states))
-    for r in wanted:
-        g1[r], g2[r] = relay_snrs(regions, int(r), radio, pt, pr)
-    return g1, g2
 
 
 def relay_map(regions: Regions, region: int, radio: Radio, pt, pr, fade=(1.0, 1.0)) -> np.ndarray:

@@ -1,6 +1,6 @@
 """Parameter declarations: one typed, bounded, documented key of a scenario.
 
-The core schema (:mod:`uavsim.scenario`) and every plugin declare their keys
+The core schema (:mod:`uavsim.io.scenario`) and every plugin declare their keys
 the same way, as :class:`Key` objects; a plugin does it in its
 ``uavsim_addparameters(parameters)`` hook (in the spirit of pytest's
 ``pytest_addoption``), and ``validate`` checks both with the same code and the
@@ -21,6 +21,11 @@ from typing import Any, Callable
 
 #: The smallest normal double: a float of smaller non-zero magnitude loses precision (subnormal).
 SMALLEST_NORMAL = sys.float_info.min
+
+
+def available(names) -> str:
+    """``(available: a, b)``: the end of every "no such name" message; ``none`` when nothing is there."""
+    return f"(available: {', '.join(map(str, names)) or 'none'})"
 
 
 def show(value, limit: int = 60) -> str:

@@ -7,22 +7,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from .figures import per_episode
-from .stats import paired as _paired
-from .report import (PAPER_MODE_ORDER_CONSUMPTION, Claim, _figure, _setting, change, ci, direction, f, order, pm,
-                     ranking)
+from uavsim.figures import per_episode
+from uavsim.paper.stats import paired as _paired
+from uavsim.paper.claims import PAPER_MODE_ORDER_CONSUMPTION, Claim, figure_section, order, ranking, setting_text
+from uavsim.paper.reproduction import normalised_sum_throughput, relay_of
+from uavsim.paper.stats import change, direction, f, pm
 
 
 def part1_section(rep) -> tuple[str, dict]:
-    from .reproduce import normalised_sum_throughput, relay_of
-
     res, s = rep.results, rep.scenario
     R = s["runs"]
     relays = relay_of(res)
     relay = int(np.bincount(relays).argmax())
     uavs = res.column("throughput", "0").shape[2]
     col = {m: res.column(m, "0") for m in ("reward", "moves", "lifetime", "consumption_rate")}
-    setting = _setting(rep, "mode 0 (proposed)", short=True)
+    setting = setting_text(rep, "mode 0 (proposed)", short=True)
     regions = res.column("region", "0")[:, 0, :].astype(int)
     same = bool((regions == regions[:1]).all() and (relays == relays[0]).all())
     alloc = (f"Allocation (mode 0, {f'the same in all {R} runs' if same else 'run 0; other runs differ'}): "
@@ -31,7 +30,7 @@ def part1_section(rep) -> tuple[str, dict]:
     out = ["## Part-1", "", "> In the first part of the simulation, we evaluated the performance of the proposed "
            "method with 5 UAVs in a 81 × 81 grid plane with 9 predefined regions. Each region has 27 cells in "
            "length and 27 cells in width which means it covers an area of 729 cells that is equal to the number "
-           "of states for each UAV.", "", f"This run: {_setting(rep, 'mode 0 (proposed)')} {alloc}", ""]
+           "of states for each UAV.", "", f"This run: {setting_text(rep, 'mode 0 (proposed)')} {alloc}", ""]
     summary: dict = {"part1_relay": relay}
     best = rep.best
     bound = best.array("0", "best_rate").sum(axis=2)
@@ -63,7 +62,7 @@ def part1_section(rep) -> tuple[str, dict]:
               "agrees" if c["up"] else "disagrees: no significant rise over the episodes" if not c["down"]
               else "disagrees: it falls"),
     ]
-    out.append(_figure(rep, "part1_sum_throughput", setting, claims, "fig:sumutility"))
+    out.append(figure_section(rep, "part1_sum_throughput", setting, claims, "fig:sumutility"))
 
     ch = {m: [change(col[m][:, :, u]) for u in range(uavs)] for m in col}
     name = lambda u: f"UAV {u}{' (relay)' if u == relay else ''}"  # noqa: E731
@@ -92,7 +91,7 @@ def part1_section(rep) -> tuple[str, dict]:
                                                               for u, c in enumerate(ch["reward"])) + "." + why,
               "agrees" if len(dirs) == 1 and len(signs) == 1 else "disagrees: the UAVs behave differently"),
     ]
-    out.append(_figure(rep, "part1_reward", setting, claims, "fig:reward"))
+    out.append(figure_section(rep, "part1_reward", setting, claims, "fig:reward"))
 
     early = sum(1500 <= c["first"] <= 2500 for c in ch["moves"])
     late = sum(c["last"] < 500 for c in ch["moves"])
@@ -114,7 +113,7 @@ def part1_section(rep) -> tuple[str, dict]:
               "disagrees: " + ", ".join(x for x, ok in (("not around 2000 early", most(early)),
                                                          ("not below 500 late", most(late))) if not ok)),
     ]
-    out.append(_figure(rep, "part1_moves", setting, claims, "fig:movement"))
+    out.append(figure_section(rep, "part1_moves", setting, claims, "fig:movement"))
 
     life_mean = col["lifetime"].mean(axis=(0, 1))
     life_rank = int((life_mean > life_mean[relay]).sum()) + 1
@@ -132,7 +131,7 @@ def part1_section(rep) -> tuple[str, dict]:
                   f"{name(u)} {f(v, 5)}" for u, v in enumerate(life_mean)) + f"; the relay ranks {life_rank} of {uavs}",
               "agrees" if life_rank == 1 else f"disagrees: the relay ranks {life_rank} of {uavs}"),
     ]
-    out.append(_figure(rep, "part1_lifetime", setting + " Lifetime = transmissions + ⌊energy left / ψ_tx⌋ "
+    out.append(figure_section(rep, "part1_lifetime", setting + " Lifetime = transmissions + ⌊energy left / ψ_tx⌋ "
                        "(SPEC 9).", claims, "fig:lifetime"))
 
     cons = col["consumption_rate"].mean(axis=(0, 1))
@@ -149,7 +148,7 @@ def part1_section(rep) -> tuple[str, dict]:
               f"disagrees: UAV {least} consumes less than the relay ({f(100 * (cons[relay] / cons[least] - 1), 2)}% "
               "less)"),
     ]
-    out.append(_figure(rep, "part1_consumption_rate", setting + " Consumption rate = (energy at the start − "
+    out.append(figure_section(rep, "part1_consumption_rate", setting + " Consumption rate = (energy at the start − "
                        "energy after slot ⌊0.75 T⌋) / ⌊0.75 T⌋ (SPEC 9).", claims, "fig:consumptionrate"))
     return "\n".join(out), summary
 
@@ -166,13 +165,13 @@ def part2_section(rep) -> tuple[str, dict]:
     E = s["episodes"]
     w = min(10, E)
     labels = list(res.labels)
-    setting = _setting(rep, "modes 0–4 (SPEC 7), the same topology and seed", short=True)
+    setting = setting_text(rep, "modes 0–4 (SPEC 7), the same topology and seed", short=True)
     data = {m: {k: per_episode(res, m, k) for k in ("throughput", "lifetime", "consumption_rate")} for m in labels}
     tail = {m: float(data[m]["throughput"][:, -w:].mean()) for m in labels}
     run_tail = lambda m, k: data[m][k][:, -w:].mean(axis=1)  # noqa: E731
     run_all = lambda m, k: data[m][k].mean(axis=1)  # noqa: E731
     everything = {k: {m: float(data[m][k].mean()) for m in labels} for k in ("lifetime", "consumption_rate")}
-    out = ["## Part-2", "", f"This run: {_setting(rep, 'modes 0–4 (SPEC 7), the same topology and seed')} "
+    out = ["## Part-2", "", f"This run: {setting_text(rep, 'modes 0–4 (SPEC 7), the same topology and seed')} "
            "Modes 1 and 2 draw their random choices per run, so their runs differ in allocation too.", ""]
 
     thr = tail
@@ -205,7 +204,7 @@ def part2_section(rep) -> tuple[str, dict]:
         Claim("Obviously, case 4 with all random actions has the worst performance.",
               f"lowest mode: {rank[-1]}", "agrees" if rank[-1] == "4" else f"disagrees: mode {rank[-1]} is lowest"),
     ]
-    out.append(_figure(rep, "part2_sum_throughput", setting, claims, "fig:Modes_throughput"))
+    out.append(figure_section(rep, "part2_sum_throughput", setting, claims, "fig:Modes_throughput"))
 
     best_ep = np.array([[data[m]["lifetime"][:, e].mean() for m in labels] for e in range(E)])
     zero_best = int(sum(best_ep[e, labels.index("0")] >= best_ep[e].max() * (1 - 1e-12) for e in range(E)))
@@ -232,7 +231,7 @@ def part2_section(rep) -> tuple[str, dict]:
               f"({f(100 * d21 / lv['1'], 2)}%)",
               "agrees (a significant effect)" if sig30 or sig21 else "disagrees: no significant effect"),
     ]
-    out.append(_figure(rep, "part2_network_lifetime", setting + " Network lifetime = the relay's lifetime "
+    out.append(figure_section(rep, "part2_network_lifetime", setting + " Network lifetime = the relay's lifetime "
                        "(SPEC 9).", claims, "fig:Mode_lifetime"))
 
     cv = everything["consumption_rate"]
@@ -249,7 +248,7 @@ def part2_section(rep) -> tuple[str, dict]:
               "disagrees" + (" on the order of modes 0–3; mode 4 is the most, as in the paper"
                              if ours[-1] == "4" else "")),
     ]
-    out.append(_figure(rep, "part2_consumption_rate", setting + " Consumption rate: mean over the 5 UAVs.",
+    out.append(figure_section(rep, "part2_consumption_rate", setting + " Consumption rate: mean over the 5 UAVs.",
                        claims, "fig:Modes_energyconsump"))
     return "\n".join(out), {"part2_throughput_ranking": rank, "part2_consumption_order": ours,
                             "part2_mode0_longest_lifetime_episodes": zero_best,
@@ -265,9 +264,9 @@ def beyond_section(rep) -> tuple[str, dict]:
     full = share.mean(axis=0) == 1.0  # every UAV of every run
     settled_from = (len(full) - int(np.argmin(full[::-1]))) if not full.all() else 0  # start of the final run of Trues
     c = change(gap.mean(axis=2))
-    setting = _setting(rep, "mode 0 (proposed)", short=True)
+    setting = setting_text(rep, "mode 0 (proposed)", short=True)
     out = ["## Beyond the paper: do the UAVs find the best cell?", "",
-           f"Setting (the Part-1 run): {_setting(rep, 'mode 0 (proposed)')}", "",
+           f"Setting (the Part-1 run): {setting_text(rep, 'mode 0 (proposed)')}", "",
            "At the end of every episode each UAV's greedy policy (its Q-table's best action, ties to the lowest "
            "action index) is followed from its post-allocation start cell until it says Stay or revisits a cell "
            "(at most S = states steps). It *reaches the best cell* if it stays at a cell whose rate equals the "
@@ -287,12 +286,12 @@ def beyond_section(rep) -> tuple[str, dict]:
                     f"{f(100 * (1 - settled[:, -1]).mean(), 3)}%",
                     "agrees" if last_all == 1 else "partly" if share[:, -1].mean() > share[:, 0].mean()
                     else "disagrees")]
-    out.append(_figure(rep, "beyond_best_cell_share", setting, claims, "Conclusion"))
+    out.append(figure_section(rep, "beyond_best_cell_share", setting, claims, "Conclusion"))
     claims = [Claim("they converge faster to the best or optimal location for maximizing the individual "
                     "throughput. (fig:sumutility)",
                     f"throughput gap, mean over UAVs: episodes 1–{c['k']} {f(100 * c['first'], 3)}% → last "
                     f"{c['k']} {f(100 * c['last'], 3)}% (paired change {pm(c, 2, 100)} points, {direction(c)})",
                     "agrees" if c["down"] else "disagrees: the gap does not shrink")]
-    out.append(_figure(rep, "beyond_best_cell_gap", setting, claims, "fig:sumutility"))
+    out.append(figure_section(rep, "beyond_best_cell_gap", setting, claims, "fig:sumutility"))
     return "\n".join(out), {"best_cell_share_first": float(share[:, 0].mean()), "best_cell_share_last": last_all,
                             "gap_first": c["first"], "gap_last": c["last"]}

@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from .scenario import ScenarioError
+from uavsim.io.scenario import ScenarioError
 
 CMDLINE = "<command line>"
 

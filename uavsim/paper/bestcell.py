@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .hookspec import hookimpl
-from .topology import STAY
+from uavsim.hookspec import hookimpl
+from uavsim.physics.topology import STAY
 
 #: Rates within this relative tolerance of the maximum count as the best cell (ties).
 TIE_RTOL = 1e-12

@@ -35,8 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .output import OutputError, _signals_held, atomic_write_text, atomic_write_json, file_mode
-from .params import ScenarioError, show
+from uavsim.io.atomic import OutputError, signals_held, atomic_write_text, atomic_write_json, file_mode
+from uavsim.io.params import ScenarioError, show
 
 CMDLINE = "<command line>"
 LOCK = ".uavsim.lock"
@@ -257,7 +257,7 @@ class Checkpoint:
             entry["timeline"] = stem + ".npz"
             path = self.folder / entry["timeline"]
             tmp = path.with_name("." + path.name + ".tmp.npz")
-            with _signals_held():
+            with signals_held():
                 try:
                     np.savez(tmp, **{f"r{run}": series for run, series in timeline})
                     os.chmod(tmp, file_mode())

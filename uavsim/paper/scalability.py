@@ -27,9 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .api import open_session, simulate
-from .hookspec import hookimpl
-from .topology import STAY
+from uavsim.api import open_session, simulate
+from uavsim.hookspec import hookimpl
+from uavsim.physics.topology import STAY
 
 LEARNERS = ("q-learning", "team-q-learning")
 #: Region shape -> the world that has it (9 regions: room for 5 UAVs and a join).
@@ -165,8 +165,8 @@ def cost_rows(sc: Schedule) -> list[dict]:
 
 def sensing_uav(shape, uavs: int) -> int:
     """The highest-numbered UAV that senses (not the relay) under the first allocation."""
-    from .engine import Batch, build_world, choose
-    from .results import Results
+    from uavsim.engine import Batch, build_world, choose
+    from uavsim.io.results import Results
 
     sess = open_session(base_scenario(shape, uavs, "q-learning", Schedule(1, 1, 1)))
     s = sess.scenario
@@ -215,7 +215,7 @@ def run(scale: str, stage) -> dict:
 # ----------------------------------------------------------------------------- the report's section
 
 def _mean_ci(v) -> tuple[float, float]:
-    from .figures import mean_band
+    from uavsim.figures import mean_band
 
     m, h = mean_band(np.asarray(v, dtype=float).reshape(-1, 1))
     return float(m[0]), float(h[0])

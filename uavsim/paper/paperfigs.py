@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import style
-from .figures import curves, write_table
+from uavsim import style
+from uavsim.figures import curves, write_table
 
 SIZE = style.COLUMN
 EC_COLOUR, PRIMARY_COLOUR, UAV_COLOUR = style.EC_COLOUR, style.PRIMARY_COLOUR, style.UAV_COLOUR

@@ -32,10 +32,10 @@ from __future__ import annotations
 import numpy as np
 import simpy
 
-from . import fleet
-from . import rng as streams
-from .channel import distance, relay_rate
-from .ratemap import relay_snrs
+from uavsim import slotkernels
+from uavsim.physics import rng as streams
+from uavsim.physics.channel import distance, relay_rate
+from uavsim.physics.ratemap import relay_snrs
 
 #: SimPy priority of dynamic events: after a slot's own events at the same time.
 LATE = 2
@@ -81,10 +81,10 @@ def reallocate(b, lane: int, time: float) -> None:
     b.agent.allocate(b.region.copy())
     b.apply_fading([lane])
     # What the UAVs did before the flight is no transition to learn from in their new regions.
-    b.B[fleet.WAS_ALIVE, lane] = False
-    b.B[fleet.MOVED, lane] = False
-    b.prev_rate[lane] = fleet.start_rates(b.maps[lane:lane + 1], b.state[lane:lane + 1])[0]
-    fleet.relay_phase(b.F, b.B, b.I, b.relay, b.tx_cost, b.spectrum)
+    b.B[slotkernels.WAS_ALIVE, lane] = False
+    b.B[slotkernels.MOVED, lane] = False
+    b.prev_rate[lane] = slotkernels.start_rates(b.maps[lane:lane + 1], b.state[lane:lane + 1])[0]
+    slotkernels.relay_phase(b.F, b.B, b.I, b.relay, b.tx_cost, b.spectrum)
     b.hook.uavsim_allocation(batch=b, time=time, allocations=[b.allocations[lane]])
 
 
@@ -178,7 +178,7 @@ def apply_event(b, lane: int, time: float, ev: dict) -> None:
         b.fleet_changes[lane] += 1
         relay_lost = u == b.relay[lane]
         details = f"uav {u}" + (" (the relay)" if relay_lost else "")
-        fleet.relay_phase(b.F, b.B, b.I, b.relay, b.tx_cost, b.spectrum)
+        slotkernels.relay_phase(b.F, b.B, b.I, b.relay, b.tx_cost, b.spectrum)
     elif kind == "uav_join":
         waiting = np.flatnonzero(~b.joined[lane])
         u = int(waiting[0])

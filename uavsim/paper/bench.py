@@ -12,7 +12,7 @@ from __future__ import annotations
 import resource
 import time
 
-from .api import simulate
+from uavsim.api import simulate
 
 #: The paper's Table (SPEC 7): grid side, regions, steps, the paper's seconds per episode.
 TABLE = [
@@ -101,12 +101,12 @@ def run_table(quick: bool = False, progress=None, jobs: int = 1) -> list[dict]:
         return out
     import multiprocessing as mp
 
-    from .api import _worker_init
+    from uavsim.api import worker_init
 
     cost = [steps for _, _, steps, _ in TABLE]  # a slot costs about the same in every column
     big = max(range(len(TABLE)), key=lambda k: cost[k])
     walls: dict[int, float] = {}
-    with mp.get_context("fork").Pool(jobs, initializer=_worker_init) as pool:
+    with mp.get_context("fork").Pool(jobs, initializer=worker_init) as pool:
         g, m, steps, _ = TABLE[big]
         parts = [tuple(range(runs))[k::jobs] for k in range(jobs)]
         t0 = time.perf_counter()

@@ -41,7 +41,7 @@ WRITING = threading.Event()
 
 
 @contextlib.contextmanager
-def _signals_held():
+def signals_held():
     """Hold Ctrl-C and SIGTERM while a file is written and renamed; they arrive right after.
 
     Without this a signal landing between creating the temporary file and the
@@ -61,7 +61,7 @@ def _signals_held():
 def _replacing(path: str | Path, suffix: str):
     """Yield a temporary path beside ``path``; rename it to ``path`` on success, remove it on failure."""
     path = Path(path)
-    with _signals_held():
+    with signals_held():
         WRITING.set()
         tmp = None
         try:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from .topology import STAY
+from uavsim.physics.topology import STAY
 
 jit = numba.njit(cache=True, nogil=True)
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .channel import distance
+from uavsim.physics.channel import distance
 
 #: Actions of SPEC 5: Up (y+1), Down (y-1), Left (x-1), Right (x+1), Stay.
 ACTIONS = ("up", "down", "left", "right", "stay")
@@ -129,8 +129,3 @@ def draw_fleet(grid, count: int, energy_range, rng: np.random.Generator):
 def ec_priority(regions: Regions, ec, h_uav: float) -> np.ndarray:
     """Default priority: closeness of each region's centre to the EC, ``p = 1 / distance`` (SPEC 4.1)."""
     return 1.0 / distance(cell_points(regions.centres(), h_uav), ec)
-
-
-def nearest_region(regions: Regions, point, h_uav: float) -> int:
-    """Region whose centre (at UAV altitude) is nearest in 3-D to ``point``; ties to the lower index."""
-    return int(np.argmin(distance(cell_points(regions.centres(), h_uav), point)))

@@ -5,18 +5,16 @@ of each run and kept from episode to episode. Unavailable actions (leaving the
 region) are never chosen and left out of ``max_a' Q(s', a')``. Ties between
 equal Q-values break uniformly at random (SPEC 5).
 
-The per-slot work is compiled with numba (cached on disk): ``act`` and
-``learn`` are called once per slot for the whole batch.
+The per-slot work is compiled with numba (cached on disk) and declared to the
+engine through :meth:`QLearning.kernel`, so that it runs fused with the slot.
 """
 
 from __future__ import annotations
 
-from functools import partial
-
 import numba
 import numpy as np
 
-from uavsim import Strategy, hookimpl
+from uavsim import Kernel, Strategy, hookimpl
 
 jit = numba.njit(cache=True, nogil=True)
 
@@ -205,9 +203,6 @@ class QLearning:
         self.epsilon = epsilon_schedule(self.base_epsilon, self.epsilon_decay, self.epsilon_min, episode)
         # One draw per lane per episode: a uniform for every slot and UAV (see epsilon_greedy).
         self.u = streams.uniform(steps, self.spec.uavs, out=self.u)
-        # The per-slot fast path, its fixed arguments bound once per episode.
-        self.learn_act = partial(learn_then_act, self.q, self.spec.available, self.alpha, self.gamma, self.u,
-                                 self.epsilon, self.actions)
 
     def act(self, t, state, alive):
         return epsilon_greedy(self.q, self.spec.available, state, self.u, t, self.epsilon, self.actions)
@@ -215,13 +210,11 @@ class QLearning:
     def learn(self, t, state, action, reward, next_state, mask):
         q_update(self.q, self.spec.available, state, action, reward, next_state, mask, self.alpha, self.gamma)
 
-    def learn_act(self, t, state, action, reward, next_state, mask, alive):
-        """Fast path: learn from slot ``t`` and choose the actions of ``t + 1`` in one compiled call.
-
-        (Replaced by a bound partial of the kernel in :meth:`begin_episode`.)
-        """
-        return learn_then_act(self.q, self.spec.available, self.alpha, self.gamma, self.u, self.epsilon,
-                              self.actions, t, state, action, reward, next_state, mask, alive)
+    def kernel(self) -> Kernel:
+        """The fast path (uavsim.protocol.Mobility.kernel): learn from slot ``t`` and choose the actions of
+        ``t + 1`` in one compiled call, with this episode's arguments bound."""
+        return Kernel(learn_then_act, (self.q, self.spec.available, self.alpha, self.gamma, self.u, self.epsilon,
+                                       self.actions))
 
     def greedy(self, state):
         return greedy_first(self.q, self.spec.available, np.asarray(state, dtype=np.int64),

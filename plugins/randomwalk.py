@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-from functools import partial
-
 import numba
 import numpy as np
 
-from uavsim import Strategy, hookimpl
+from uavsim import STAY, Kernel, Strategy, hookimpl
 
 from .qlearning import pick
 
@@ -38,8 +36,10 @@ class RandomWalk:
 
     def begin_episode(self, episode, streams, steps) -> None:
         self.u = streams.uniform(steps, self.spec.uavs, out=self.u)
-        # The per-slot fast path (see uavsim.fusion), its fixed arguments bound once per episode.
-        self.learn_act = partial(walk_next, self.spec.available, self.u, self.actions)
+
+    def kernel(self) -> Kernel:
+        """The per-slot fast path (uavsim.protocol.Mobility.kernel), its fixed arguments bound for this episode."""
+        return Kernel(walk_next, (self.spec.available, self.u, self.actions))
 
     def act(self, t, state, alive):
         return walk(self.spec.available, state, self.u, t, self.actions)
@@ -48,7 +48,7 @@ class RandomWalk:
         pass  # a predefined path learns nothing
 
     def greedy(self, state):
-        return np.full(np.shape(state), 4)
+        return np.full(np.shape(state), STAY)
 
 
 @hookimpl

@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-from functools import partial
-
 import numba
 import numpy as np
 
-from uavsim import Strategy, hookimpl
+from uavsim import Kernel, Strategy, hookimpl
 
 #: Rates closer than this, relatively, count as equal (SPEC 5).
 RELATIVE_TOLERANCE = 1e-12
@@ -34,8 +32,8 @@ def rate_change(beta1: float, beta2: float, beta3: float):
     moved and ``r(t) > r(t-1)``: ``beta1``; moved otherwise (equal within
     1e-12 relative, or lower): ``beta3``; stayed: ``beta2``.
     """
-    # A partial, not a closure: one Python frame less in every slot.
-    return partial(rate_change_kernel, float(beta1), float(beta2), float(beta3), RELATIVE_TOLERANCE)
+    # A declared kernel (uavsim.Kernel), so that the engine fuses it with the slot.
+    return Kernel(rate_change_kernel, (float(beta1), float(beta2), float(beta3), RELATIVE_TOLERANCE))
 
 
 #: Rewards stay small enough that a run's sum, and Q-values up to beta / (1 - gamma), are finite and exact.

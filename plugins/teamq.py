@@ -26,12 +26,10 @@ inside the regions, whatever the regions are.
 
 from __future__ import annotations
 
-from functools import partial
-
 import numba
 import numpy as np
 
-from uavsim import ScenarioError, Strategy, hookimpl
+from uavsim import Kernel, ScenarioError, Strategy, hookimpl
 from uavsim.engine import batch_uavs
 
 NAME = "team-q-learning"
@@ -211,8 +209,6 @@ class TeamQLearning:
 
     def begin_episode(self, episode, streams, steps) -> None:
         self.u = streams.uniform(steps, 1, out=self.u)  # one uniform per lane per slot: one decision
-        self.learn_act = partial(team_learn_then_act, self.q, self.spec.available, self.cells, self.alpha,
-                                 self.gamma, self.u, self.epsilon, self.actions)
 
     def act(self, t, state, alive):
         return team_act(self.q, self.spec.available, self.cells, self.u, self.epsilon, self.actions, t,
@@ -222,10 +218,10 @@ class TeamQLearning:
         team_update(self.q, self.spec.available, self.cells, self.alpha, self.gamma, state, action, reward,
                     next_state, mask)
 
-    def learn_act(self, t, state, action, reward, next_state, mask, alive):
-        """Fast path (replaced by a bound partial of the kernel in :meth:`begin_episode`)."""
-        return team_learn_then_act(self.q, self.spec.available, self.cells, self.alpha, self.gamma, self.u,
-                                   self.epsilon, self.actions, t, state, action, reward, next_state, mask, alive)
+    def kernel(self) -> Kernel:
+        """The fast path (uavsim.protocol.Mobility.kernel): learn then act in one compiled call."""
+        return Kernel(team_learn_then_act, (self.q, self.spec.available, self.cells, self.alpha, self.gamma, self.u,
+                                            self.epsilon, self.actions))
 
     def greedy(self, state):
         state = np.asarray(state, dtype=np.int64)

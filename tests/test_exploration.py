@@ -43,7 +43,7 @@ def test_the_agent_uses_the_episode_epsilon():
     for e, want in enumerate((0.2, 0.1, 0.05, 0.03, 0.03)):
         agent.begin_episode(e, streams, 10)
         assert agent.epsilon == want
-        assert any(isinstance(a, float) and a == want for a in agent.learn_act.args)  # the fast path gets it
+        assert any(isinstance(a, float) and a == want for a in agent.kernel().args)  # the fast path gets it
 
 
 def test_episode_zero_unchanged_later_episodes_explore_less():

@@ -337,7 +337,7 @@ def test_a_second_writer_is_refused_at_once(tmp_path):
 
 def test_two_real_writers(tmp_path):
     out = tmp_path / "out"
-    first = subprocess.Popen([str(SCRIPT), "run", "--runs", "4", "--episodes", "10", "--steps", "600", "--quiet",
+    first = subprocess.Popen([str(SCRIPT), "run", "--runs", "4", "--episodes", "30", "--steps", "1200", "--quiet",
                               "--batch", "1", "--out", str(out)], stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while time.time() < deadline and not (out / "manifest.json").exists() and first.poll() is None:

@@ -42,25 +42,51 @@ def test_fused_dynamic_run_equals_unfused(unfused):
     assert all(np.array_equal(fused.timeline[k], plain.timeline[k]) for k in fused.timeline)
 
 
-def test_only_partials_of_module_level_kernels_are_fused():
-    k = partial(rate_change_kernel, 1.0, 0.0, -1.0, 1e-12)
+def test_only_declared_kernels_of_module_level_functions_are_fused():
+    k = uavsim.Kernel(rate_change_kernel, (1.0, 0.0, -1.0, 1e-12))
     assert fusion.compiled(k) == (rate_change_kernel, (1.0, 0.0, -1.0, 1e-12))
-    assert fusion.compiled(rate_change_kernel) is None  # nothing bound is fine, but it must be a partial
-    assert fusion.compiled(partial(rate_change_kernel, beta1=1.0)) is None  # keywords do not reach numba
-    assert fusion.compiled(lambda r, p, m: r) is None
+    assert fusion.compiled(None) is None  # nothing declared: the unfused path
+    with pytest.raises(fusion.KernelError, match="expected a uavsim.Kernel"):
+        fusion.compiled(partial(rate_change_kernel, 1.0, 0.0, -1.0, 1e-12))  # guessing is over: declare it
+    with pytest.raises(fusion.KernelError, match="not a numba.njit function"):
+        fusion.compiled(uavsim.Kernel(lambda r, p, m: r))
 
     @numba.njit
     def local(rate, previous, moved):
         return rate
 
-    assert fusion.compiled(partial(local)) is None  # not importable by name: its source cannot be hashed
+    with pytest.raises(fusion.KernelError, match="not a module-level function"):
+        fusion.compiled(uavsim.Kernel(local))  # not importable by name: its source cannot be hashed
+
+
+def test_the_cache_key_follows_every_compiled_helper_in_any_file():
+    from uavsim import slotkernels
+    from uavsim_plugins import qlearning, randomwalk
+
+    # random-walk's kernel calls walk (its file), which calls pick from qlearning.py.
+    called = fusion._called(randomwalk.walk_next)
+    assert randomwalk.walk in called and qlearning.pick in called
+    # The engine's end_slot calls the slot physics through module attributes.
+    assert slotkernels.move in fusion._called(slotkernels.end_slot)
+    assert qlearning.best_available in fusion._called(qlearning.learn_then_act)
+
+
+def test_a_kernel_with_the_wrong_result_type_is_refused_before_the_first_slot():
+    with pytest.raises(fusion.KernelError, match="returns array\\(float64, 2d, C\\) as actions; expected a 2-D int64"):
+        fusion.returns_array(rate_change_kernel, (1.0, 0.0, -1.0, 1e-12, np.zeros((2, 3)), np.zeros((2, 3)),
+                                                  np.zeros((2, 3), bool)), np.int64, "actions")
+    with pytest.raises(fusion.KernelError, match="does not compile with the engine's arrays"):
+        fusion.returns_array(rate_change_kernel, (1.0, np.zeros((2, 3))), np.float64, "rewards")
 
 
 def test_the_fused_kernel_is_named_after_its_strategies_sources(tmp_path):
     a = fusion.slot_end(rate_change_kernel, rate_change_kernel)
     assert a is fusion.slot_end(rate_change_kernel, rate_change_kernel)  # built once per process
     assert a.py_func.__name__.startswith("slot_end_")
-    assert a.py_func.__name__ == f"slot_end_{fusion._source_hash(rate_change_kernel, rate_change_kernel)}"
+    from uavsim import slotkernels
+
+    tag = fusion._source_hash(rate_change_kernel, rate_change_kernel, slotkernels.sensing_phase, slotkernels.end_slot)
+    assert a.py_func.__name__ == f"slot_end_{tag}"
 
 
 def test_a_third_party_compiled_reward_is_fused_and_changes_nothing(monkeypatch, unfused):

@@ -235,11 +235,9 @@ def test_q_update_sequence_from_zero():
 @given(r1=st.integers(1, 6), r2=st.integers(1, 6), lanes=st.integers(1, 3), uavs=st.integers(1, 4),
        seed=st.integers(0, 2**32 - 1))
 def test_learn_act_fast_path_equals_learn_then_act(r1, r2, lanes, uavs, seed):
-    # The engine uses QLearning.learn_act when it exists: it must be learn(t) followed by act(t + 1).
+    # The engine runs QLearning's declared kernel instead: it must be learn(t) followed by act(t + 1).
     spec = spec_for((r1, r2), lanes, uavs)
     fast, slow = QLearning(spec, 0.1, 0.3, 0.1), QLearning(spec, 0.1, 0.3, 0.1)
-    if not hasattr(fast, "learn_act"):
-        pytest.skip("QLearning has no learn_act fast path")
     g = np.random.default_rng(seed)
     steps = 12
     fast.begin_episode(0, LaneStreams(seed % 997, range(lanes), MOBILITY), steps)
@@ -255,7 +253,7 @@ def test_learn_act_fast_path_equals_learn_then_act(r1, r2, lanes, uavs, seed):
         nxt = spec.next_state[state, a_fast]
         reward = g.choice([-1.0, 0.0, 1.0], (lanes, uavs))
         mask = g.random((lanes, uavs)) < 0.9
-        buf = fast.learn_act(t, state, buf, reward, nxt, mask, alive)
+        buf = fast.kernel()(t, state, buf, reward, nxt, mask, alive)
         a_fast = np.array(buf, copy=True)
         slow.learn(t, state, a_slow.copy(), reward, nxt, mask)
         a_slow = np.array(slow.act(t + 1, nxt, alive), copy=True)

@@ -111,7 +111,7 @@ def test_team_greedy_finds_the_joint_optimum_of_a_tiny_problem():
         for t in range(steps - 1):
             nxt = spec.next_state[state, action]
             reward = np.where(action == STAY, 0.0, np.where(rate[[0, 1], nxt[0]] > rate[[0, 1], state[0]], 1.0, -1.0))
-            action = np.array(agent.learn_act(t, state, action, reward, nxt, np.ones((1, 2), bool), None), copy=True)
+            action = np.array(agent.kernel()(t, state, action, reward, nxt, np.ones((1, 2), bool), None), copy=True)
             state = nxt
     best = rate.argmax(axis=1)
     for start in itertools.product(range(4), repeat=2):

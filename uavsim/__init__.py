@@ -1,21 +1,34 @@
 """uavsim: simulate UAV networks that borrow spectrum from a primary network.
 
-The engine (this package) knows time, world, physics, the emergency centre's
-orchestration, metrics and scenarios; every strategy is a plugin (see
+The engine knows time, world, physics, the emergency centre's orchestration,
+metrics and scenarios; every strategy is a plugin. A plugin needs only the
+names exported here, from :mod:`uavsim.protocol` (the hooks are in
 :mod:`uavsim.hookspec`). Start with :func:`simulate` or :func:`compare`.
+
+The engine's entry points (:func:`simulate`, :func:`compare`, ...) are loaded
+on first use, so that ``import uavsim.physics`` needs neither SimPy nor numba.
 """
 
-from uavsim.version import __version__  # noqa: E402
-
-from uavsim.api import compare, manifest, open_session, simulate  # noqa: E402
-from uavsim.hookspec import hookimpl  # noqa: E402
-from uavsim.io.params import Key, ParameterSet  # noqa: E402
-from uavsim.registry import EXTENSION_POINTS, DisasterModel, Situation, Strategy  # noqa: E402
-from uavsim.io.scenario import ScenarioError, load  # noqa: E402
+from uavsim.io.scenario import load
+from uavsim.protocol import (DOWN, EXTENSION_POINTS, LEFT, RIGHT, STAY, UP, DisasterModel, EpisodeRecord, Kernel, Key,
+                             Mobility, MobilityOptions, MobilitySpec, ParameterSet, ScenarioError, Situation, SlotView,
+                             Strategy, hookimpl)
+from uavsim.version import __version__
 
 load_scenario = load
+_API = ("compare", "manifest", "open_session", "simulate")
+
+
+def __getattr__(name: str):
+    # PEP 562: the engine (SimPy, numba) is imported when an entry point is first asked for.
+    if name in _API:
+        from uavsim import api
+        return getattr(api, name)
+    raise AttributeError(f"module 'uavsim' has no attribute {name!r}")
+
 
 __all__ = [
-    "EXTENSION_POINTS", "DisasterModel", "Key", "ParameterSet", "ScenarioError", "Situation", "Strategy", "compare", "hookimpl", "load",
-    "load_scenario", "manifest", "open_session", "simulate", "__version__",
+    "DOWN", "EXTENSION_POINTS", "LEFT", "RIGHT", "STAY", "UP", "DisasterModel", "EpisodeRecord", "Kernel", "Key",
+    "Mobility", "MobilityOptions", "MobilitySpec", "ParameterSet", "ScenarioError", "Situation", "SlotView",
+    "Strategy", "compare", "hookimpl", "load", "load_scenario", "manifest", "open_session", "simulate", "__version__",
 ]

@@ -29,12 +29,13 @@ from uavsim import slotkernels
 from uavsim.physics import rng as streams
 from uavsim.physics.channel import relay_rate
 from uavsim.emergency_centre import Allocation, StrategyError, allocate
-from uavsim.slotkernels import MobilitySpec, SlotView, start_rates
+from uavsim.protocol import MOBILITY_METHODS, Kernel, MobilitySpec, SlotView
+from uavsim.slotkernels import start_rates
 from uavsim.physics.ratemap import Radio, RateModel, lane_maps, relay_snrs
 from uavsim.registry import EXTENSION_POINTS, Situation, StrategyRegistry
 from uavsim.io.params import available
 from uavsim.io.scenario import ScenarioError, parameters_for
-from uavsim.physics.topology import (Regions, action_tables, default_nodes, draw_fleet, ec_priority, local_cells,
+from uavsim.physics.topology import (STAY, Regions, action_tables, default_nodes, draw_fleet, ec_priority, local_cells,
                        random_nodes, state_of)
 
 
@@ -193,6 +194,7 @@ class Batch:
             self.timeline = np.zeros((s["episodes"] * s["steps"], lanes))  # sum throughput per slot
         spec = MobilitySpec(self.lanes, self.uavs, self.world.regions.shape, self.available, self.next_state)
         self.agent = self.chosen.mobility(spec)
+        self.check_agent()
         self.trace = bool(self.hook.uavsim_slot_end.get_hookimpls())
         self.depleted = self.env.event()
         self.half_slot = partial(self.env.timeout, 0.5)
@@ -206,6 +208,11 @@ class Batch:
         self.spectrum = np.zeros(self.lanes, dtype=bool)
         self.slots_75 = metrics.slots_75(self.steps)
         self.reward = self.chosen.reward
+        if not callable(self.reward):
+            raise self.strategy_error("reward", f"the factory returned a {type(self.reward).__name__}; "
+                                      "expected a function (rate, previous, moved) or a uavsim.Kernel")
+        # A reward declares its compiled kernel by being a Kernel; any other function runs unfused.
+        self.reward_kernel = self.declared("reward", lambda: self.reward if isinstance(self.reward, Kernel) else None)
         self.learn_act = self._learn_then_act
         self.slot_end = None  # the fused slot end, set at each episode's start
         self._maps_memo: dict = {}
@@ -219,20 +226,67 @@ class Batch:
         self.agent.learn(t, state, action, reward, next_state, mask)
         return self.agent.act(t + 1, next_state, alive)
 
-    def fused_slot_end(self):
-        """The slot's end as one compiled call with the batch's arrays bound, or None (see :mod:`uavsim.fusion`)."""
-        fused = fusion.fuse(self.reward, self.learn_act)
-        if fused is None:
-            return None
-        kernel, reward_args, mobility_args = fused
-        return partial(kernel, self.maps, self.I, self.B, self.F, self.spectrum, self.tx_cost, self.slots_75,
-                       self.available, self.next_state, self.move_cost, self.relay, reward_args, mobility_args)
+    # -- the strategies' boundary -------------------------------------------
+    def strategy_error(self, point: str, what: str) -> StrategyError:
+        return StrategyError(f"{point} strategy {self.chosen.names[point]!r}: {what}")
 
-    def check(self, bad: int, deaths: int) -> int:
-        """Refuse a mobility strategy that leaves the region; pass the number of deaths on."""
+    def check_agent(self) -> None:
+        """Refuse a mobility agent without the methods of :class:`uavsim.protocol.Mobility`."""
+        missing = [m for m in MOBILITY_METHODS if not callable(getattr(self.agent, m, None))]
+        if missing:
+            raise self.strategy_error("mobility", f"the agent ({type(self.agent).__name__}) has no method "
+                                      f"{', '.join(missing)}; a mobility agent needs {', '.join(MOBILITY_METHODS)}")
+        if getattr(self.agent, "kernel", None) is not None and not callable(self.agent.kernel):
+            raise self.strategy_error("mobility", "the agent's 'kernel' is not a method")
+
+    def declared(self, point: str, get):
+        """The ``(kernel, fixed_args)`` a strategy declares (see :mod:`uavsim.fusion`), checked, or None."""
+        try:
+            return fusion.compiled(get())
+        except fusion.KernelError as exc:
+            raise self.strategy_error(point, str(exc)) from None
+
+    def checked(self, point: str, what: str, value, dtype):
+        """``value`` if it is a ``(lanes, uavs)`` array of ``dtype``; else a one-line :class:`StrategyError`."""
+        if type(value) is np.ndarray and value.dtype == dtype and value.shape == (self.lanes, self.uavs):
+            return value
+        got = (f"an array of {value.dtype}, shape {value.shape}" if isinstance(value, np.ndarray)
+               else f"a {type(value).__name__}")
+        raise self.strategy_error(point, f"{what} returned {got}; expected {np.dtype(dtype).name} "
+                                  f"of shape (lanes, uavs) = {(self.lanes, self.uavs)}")
+
+    def begin_slots(self) -> None:
+        """At an episode's start: the agent's declared kernel (checked), and the fused slot end if both declare one."""
+        kernel = getattr(self.agent, "kernel", None)
+        mobility = self.declared("mobility", lambda: None if kernel is None else kernel())
+        self.learn_act = Kernel(mobility[0], mobility[1]) if mobility else self._learn_then_act
+        self.slot_end = None
+        if mobility is None or self.reward_kernel is None:
+            return
+        try:  # the kernels' results, typed by numba for the engine's arrays: a wrong dtype never reaches the slots
+            reward_type = (self.F[slotkernels.RATE], self.F[slotkernels.PREV_RATE], self.B[slotkernels.MOVED])
+            fusion.returns_array(self.reward_kernel[0], self.reward_kernel[1] + reward_type, np.float64, "rewards")
+        except fusion.KernelError as exc:
+            raise self.strategy_error("reward", str(exc)) from None
+        try:
+            fusion.returns_array(mobility[0], mobility[1] + (0, self.before, self.action, self.rate, self.state,
+                                                             self.learns, self.alive), np.int64, "actions")
+        except fusion.KernelError as exc:
+            raise self.strategy_error("mobility", str(exc)) from None
+        fused = None if self.trace else fusion.fuse(self.reward_kernel, mobility)
+        if fused is not None:
+            kernel, reward_args, mobility_args = fused
+            self.slot_end = partial(kernel, self.maps, self.I, self.B, self.F, self.spectrum, self.tx_cost,
+                                    self.slots_75, self.available, self.next_state, self.move_cost, self.relay,
+                                    reward_args, mobility_args)
+
+    def check(self, bad: int, deaths: int, action=None) -> int:
+        """Refuse a mobility strategy that leaves the region or the actions 0..4; pass the number of deaths on."""
         if bad:
-            raise StrategyError(f"mobility strategy {self.chosen.names['mobility']!r} chose an action "
-                                "that leaves the region")
+            action = self.action if action is None else action
+            outside = action[self.alive & ((action < 0) | (action > STAY))]
+            raise self.strategy_error("mobility", f"chose action {int(outside[0])}, outside 0..4 (UP, DOWN, LEFT, "
+                                      "RIGHT, STAY)" if outside.size else "chose an action that leaves the region")
         return deaths
 
     # -- allocation ---------------------------------------------------------
@@ -388,18 +442,16 @@ def episode(env: simpy.Environment, b: Batch, e: int):
     if b.dynamic and e > 0 and b.scenario["dynamics"]["check_every"] == 0:
         events.check_all(b, env.now)  # Algorithm 1: at the start of every episode
     b.agent.begin_episode(e, b.mobility_streams, b.steps)
-    # A mobility agent may fuse learning from slot t with choosing the actions of t + 1.
-    b.learn_act = getattr(b.agent, "learn_act", None) or b._learn_then_act
-    b.slot_end = None if b.trace else b.fused_slot_end()
+    b.begin_slots()
     b.hook.uavsim_episode_start(batch=b, episode=e)
     coherence = b.scenario["radio"]["coherence_slots"] or b.steps
     b.redraw_fading()
     # r(t-1) of the first slot is the rate at the episode's start cell (SPEC 5).
     b.prev_rate[:] = start_rates(b.maps, b.state)
-    action = b.agent.act(0, b.state, b.alive)
+    action = b.checked("mobility", "act()", b.agent.act(0, b.state, b.alive), np.int64)
     b.action[:] = action
     if b.check(*slotkernels.start_slot(b.I, b.B, b.F, action, b.available, b.next_state, b.move_cost,
-                                 b.relay, b.tx_cost, b.spectrum)):
+                                       b.relay, b.tx_cost, b.spectrum), action):
         depleted(env, b)
     # Look for Ctrl-C / SIGTERM about every million UAV-slots (a few ms), so that a long episode stops soon.
     poll = max(1, (1 << 20) // max(1, b.lanes * b.uavs))
@@ -441,20 +493,21 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
     if b.dynamic:
         b.timeline[int(env.now) - 1] = b.rate.sum(axis=1)
     # End of the slot: rewards, learning, and each UAV's next action and move.
-    reward = b.reward(b.rate, b.prev_rate, b.moved)
+    reward = b.checked("reward", "the reward", b.reward(b.rate, b.prev_rate, b.moved), np.float64)
     if b.trace:
         slotkernels.add_reward(reward, b.B, b.F)
         b.hook.uavsim_slot_end(batch=b, slot=SlotView(env.now, t, b.state, action, b.moved, b.sent,
                                                       b.rate, reward, b.energy, b.alive))
     if t + 1 < b.steps:
-        action = b.learn_act(t, b.before, action, reward, b.state, b.learns, b.alive)
+        action = b.checked("mobility", "act()", b.learn_act(t, b.before, action, reward, b.state, b.learns, b.alive),
+                           np.int64)
         if b.trace:  # the rewards are settled already
             bad, died_moving = slotkernels.start_slot(b.I, b.B, b.F, action, b.available, b.next_state,
                                                 b.move_cost, b.relay, b.tx_cost, b.spectrum)
         else:
             bad, died_moving = b.end_slot(reward, action)
         if bad:
-            b.check(bad, 0)
+            b.check(bad, 0, action)
         died += died_moving
     else:
         if not b.trace:

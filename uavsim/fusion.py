@@ -6,27 +6,26 @@ strategy's learn-then-act, and the next slot's start
 (:func:`uavsim.slotkernels.end_slot`). Called one by one from Python they cost four
 numba dispatches and their glue per slot, about as much as the work itself.
 
-When both strategies hand the engine *compiled* per-slot functions, the
-four are compiled into one kernel here. A strategy is compiled when its
-per-slot callable is a :func:`functools.partial` of a module-level
-``numba.njit`` function, with keyword-free leading arguments:
+When both strategies declare a compiled kernel (a :class:`uavsim.protocol.Kernel`:
+a module-level ``numba.njit`` function with its fixed leading arguments), the
+four are compiled into one kernel here:
 
-* the reward: ``partial(kernel, *fixed)`` called as ``(rate, previous, moved)``
-  returning the rewards ``(lanes, uavs)``;
-* the mobility agent's ``learn_act`` attribute (read at every episode start):
-  ``partial(kernel, *fixed)`` called as ``(t, state, action, reward,
-  next_state, mask, alive)`` returning the actions of slot ``t + 1``.
+* the reward strategy's factory returns the ``Kernel``, called as
+  ``(rate, previous, moved)`` and returning the rewards ``(lanes, uavs)``;
+* the mobility agent's ``kernel()`` (called at every episode start) returns
+  the ``Kernel``, called as ``(t, state, action, reward, next_state, mask,
+  alive)`` and returning the actions of slot ``t + 1``.
 
-Anything else (a plain Python function, a closure, a bound method) runs on
-the unfused path, with the same results: the fused kernel calls the very
-same functions in the same order.
+Without a declared kernel the slot runs on the unfused path, with the same
+results: the fused kernel calls the very same functions in the same order.
+:func:`check` refuses a declaration that cannot be fused, and a kernel whose
+result has the wrong type, before the first slot.
 
 The fused kernel is cached on disk by numba like every other kernel. Its
-cache name carries a hash of the source files of both strategy kernels, so
-that editing a plugin's kernel compiles a new fused kernel instead of
-reusing a stale one (numba itself only watches the file of the function it
-caches). A kernel that calls compiled helpers from *other* files is not
-covered by that hash; see the README's plugin guide.
+cache name carries a hash of the source files of both strategy kernels and
+of every compiled function they call, in any file, followed call by call
+(numba itself only watches the file of the function it caches), so that
+editing any of them compiles a new fused kernel instead of reusing a stale one.
 """
 
 from __future__ import annotations
@@ -38,9 +37,12 @@ import sys
 import types
 
 import numba
+import numpy as np
+from numba.core.errors import NumbaError
 from numba.core.registry import CPUDispatcher
 
 from uavsim import slotkernels
+from uavsim.protocol import Kernel
 
 #: Set to False to run every slot on the unfused path (for checks and debugging).
 ENABLED = True
@@ -65,33 +67,73 @@ def _slot_end(maps, I, B, F, spectrum, tx_cost, slots_75, available, next_state,
     return died + died_moving, bad
 
 
-def compiled(fn):
-    """``(kernel, fixed_args)`` if ``fn`` is a partial of a module-level numba function, else None."""
-    if not isinstance(fn, functools.partial) or fn.keywords or not isinstance(fn.func, CPUDispatcher):
+class KernelError(ValueError):
+    """A declared kernel that the engine cannot use; the message says why."""
+
+
+def compiled(declared):
+    """``(kernel, fixed_args)`` of a declared :class:`Kernel`, or None when nothing is declared.
+
+    Raises :class:`KernelError` if the declaration is not a ``Kernel`` of a
+    module-level ``numba.njit`` function.
+    """
+    if declared is None:
         return None
-    kernel = fn.func
+    if not isinstance(declared, Kernel):
+        raise KernelError(f"declares {type(declared).__name__} as its kernel; expected a uavsim.Kernel or None")
+    kernel = declared.function
+    if not isinstance(kernel, CPUDispatcher):
+        raise KernelError(f"declares a kernel {getattr(kernel, '__name__', kernel)!r} that is not a numba.njit function")
     py = kernel.py_func
     if getattr(sys.modules.get(py.__module__), py.__name__, None) is not kernel:
-        return None  # defined inside a function: its source file does not name it, so it cannot be hashed
-    return kernel, tuple(fn.args)
+        # defined inside a function: its source file does not name it, so it cannot be hashed
+        raise KernelError(f"declares a kernel {py.__qualname__!r} that is not a module-level function")
+    return kernel, tuple(declared.args)
+
+
+def _called(kernel) -> list:
+    """Every compiled function ``kernel`` calls, directly or through others, in any module (itself first)."""
+    seen, order, todo = set(), [], [kernel]
+    while todo:
+        k = todo.pop()
+        if id(k) in seen:
+            continue
+        seen.add(id(k))
+        order.append(k)
+        g, codes = k.py_func.__globals__, [k.py_func.__code__]
+        names = set()
+        while codes:  # names used by the function and the functions nested in it
+            c = codes.pop()
+            names.update(c.co_names)
+            codes += [x for x in c.co_consts if isinstance(x, types.CodeType)]
+        for name in sorted(names):
+            obj = g.get(name)
+            if isinstance(obj, CPUDispatcher):
+                todo.append(obj)
+            elif isinstance(obj, types.ModuleType):  # module.helper(...)
+                todo += [getattr(obj, n) for n in sorted(names) if isinstance(getattr(obj, n, None), CPUDispatcher)]
+    return order
 
 
 def _source_hash(*kernels) -> str:
     h = hashlib.sha256()
     for k in kernels:
         h.update(k.py_func.__module__.encode() + b":" + k.py_func.__qualname__.encode() + b"\0")
-        try:
-            with open(inspect.getsourcefile(k.py_func), "rb") as f:
-                h.update(f.read())
-        except (OSError, TypeError):
-            h.update(k.py_func.__code__.co_code)
+        for helper in _called(k):
+            h.update(helper.py_func.__module__.encode() + b":" + helper.py_func.__qualname__.encode() + b"\0")
+            try:
+                with open(inspect.getsourcefile(helper.py_func), "rb") as f:
+                    h.update(f.read())
+            except (OSError, TypeError):
+                h.update(helper.py_func.__code__.co_code)
     return h.hexdigest()[:16]
 
 
 @functools.lru_cache(maxsize=None)
 def slot_end(reward_kernel, mobility_kernel):
     """The fused end-of-slot kernel for this pair of strategy kernels (compiled once, cached on disk)."""
-    tag = _source_hash(reward_kernel, mobility_kernel)
+    # The engine's own kernels are in the hash too: numba keys this cache on this file only.
+    tag = _source_hash(reward_kernel, mobility_kernel, slotkernels.sensing_phase, slotkernels.end_slot)
     glob = dict(globals(), reward_kernel=reward_kernel, mobility_kernel=mobility_kernel)
     fn = types.FunctionType(_slot_end.__code__, glob, f"slot_end_{tag}")
     # numba names the cache file after the qualified name, and keys it on this file's source.
@@ -100,17 +142,38 @@ def slot_end(reward_kernel, mobility_kernel):
     return numba.njit(cache=True, nogil=True)(fn)
 
 
-def fuse(reward, learn_act):
-    """``(kernel, reward_args, mobility_args)`` for the slot's end, or None unless both strategies are compiled.
+def return_type(kernel, args: tuple):
+    """The numba type ``kernel(*args)`` returns (compiling it for these argument types if needed).
 
-    ``kernel(maps, I, B, F, spectrum, tx_cost, slots_75, available, next_state,
-    move_cost, relay, reward_args, mobility_args, t)`` returns ``(deaths,
-    bad)`` and leaves the next actions in ``I[ACTION]``, as the unfused calls
-    would.
+    Raises :class:`KernelError` with numba's first line if it does not compile.
     """
-    if not ENABLED:
+    try:
+        sig = tuple(numba.typeof(a) for a in args)
+        kernel.compile(sig)
+        return kernel.overloads[sig].signature.return_type
+    except (NumbaError, TypeError) as exc:  # TypeError: the wrong number of arguments
+        first = next((line.strip() for line in str(exc).splitlines() if line.strip()), type(exc).__name__)
+        raise KernelError(f"kernel {kernel.py_func.__name__!r} does not compile with the engine's arrays: "
+                          f"{first}") from None
+
+
+def returns_array(kernel, args: tuple, dtype, what: str) -> None:
+    """Refuse a kernel that does not return a 2-D array of ``dtype`` for these arguments."""
+    rt = return_type(kernel, args)
+    if not (isinstance(rt, numba.types.Array) and rt.ndim == 2 and rt.dtype == numba.from_dtype(np.dtype(dtype))):
+        raise KernelError(f"kernel {kernel.py_func.__name__!r} returns {rt} as {what}; "
+                          f"expected a 2-D {np.dtype(dtype).name} array (lanes, uavs)")
+
+
+def fuse(reward, mobility):
+    """``(kernel, reward_args, mobility_args)`` for the slot's end, or None unless both strategies declare kernels.
+
+    ``reward`` and ``mobility`` are the ``(kernel, fixed_args)`` pairs of
+    :func:`compiled`. ``kernel(maps, I, B, F, spectrum, tx_cost, slots_75,
+    available, next_state, move_cost, relay, reward_args, mobility_args, t)``
+    returns ``(deaths, bad)`` and leaves the next actions in ``I[ACTION]``,
+    as the unfused calls would.
+    """
+    if not ENABLED or reward is None or mobility is None:
         return None
-    r, m = compiled(reward), compiled(learn_act)
-    if r is None or m is None:
-        return None
-    return slot_end(r[0], m[0]), r[1], m[1]
+    return slot_end(reward[0], mobility[0]), reward[1], mobility[1]

@@ -6,39 +6,18 @@ it implements ``uavsim_episode_end`` and hands each record to the batch's sink.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from uavsim.physics import energy as en
 from uavsim import slotkernels
 from uavsim.hookspec import hookimpl
+from uavsim.protocol import EpisodeRecord
 
 #: The columns every ``episodes.csv`` starts with, in this order.
 COLUMNS = (
     "mode", "run", "episode", "uav", "role", "region", "throughput", "reward", "moves",
     "transmissions", "energy_start", "energy_75", "energy_end", "consumption_rate", "lifetime",
 )
-
-
-@dataclass(frozen=True)
-class EpisodeRecord:
-    """Aggregates of one episode, arrays ``(lanes, uavs)``."""
-
-    runs: np.ndarray  # (lanes,) run index of each lane
-    episode: int
-    is_relay: np.ndarray
-    region: np.ndarray
-    throughput: np.ndarray  # sum_t r_i(t)
-    reward: np.ndarray  # sum_t reward_i(t)
-    moves: np.ndarray  # actions other than Stay that were carried out
-    transmissions: np.ndarray  # slots in which the UAV was alive and sent
-    energy_start: np.ndarray  # J, post-allocation energy
-    energy_75: np.ndarray  # J, after slot floor(0.75 T)
-    energy_end: np.ndarray  # J
-    consumption_rate: np.ndarray  # J per slot over the first floor(0.75 T) slots
-    lifetime: np.ndarray  # transmissions + floor(energy_end / psi_tx)
-    failed: np.ndarray | None = None  # UAVs failed for good (dynamic scenarios)
 
 
 def slots_75(steps: int) -> int:

@@ -8,45 +8,13 @@ processes in :mod:`uavsim.engine` decide when they happen.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numba
 import numpy as np
 
 from uavsim.physics.topology import STAY
+from uavsim.protocol import MobilitySpec, SlotView  # noqa: F401  (importable from here, where they used to live)
 
 jit = numba.njit(cache=True, nogil=True)
-
-
-@dataclass(frozen=True)
-class MobilitySpec:
-    """What a mobility strategy's factory is given."""
-
-    lanes: int
-    uavs: int
-    region_shape: tuple[int, int]
-    available: np.ndarray  # (S, 5) bool: actions that stay inside the region
-    next_state: np.ndarray  # (S, 5) int: state reached by each action
-
-
-@dataclass(frozen=True)
-class SlotView:
-    """A look at one slot, for ``uavsim_slot_end`` observers.
-
-    The arrays are views of the batch's live buffers, valid during the call
-    only: copy what you keep.
-    """
-
-    time: float
-    slot: int
-    state: np.ndarray  # cell state after the slot's move
-    action: np.ndarray
-    moved: np.ndarray
-    sent: np.ndarray
-    rate: np.ndarray  # r_i(t), bit/s/Hz
-    reward: np.ndarray
-    energy: np.ndarray  # J, after the slot
-    alive: np.ndarray
 
 
 # The batch's per-UAV arrays are packed into three stacks so that a compiled

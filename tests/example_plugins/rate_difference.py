@@ -2,14 +2,11 @@
 
 The reward of a slot is ``scale * (r(t) - r(t-1))``: positive when the UAV's
 rate rose, whether it moved or not. ``scale`` comes from the scenario's
-``[plugin.rate-difference]`` table. The factory returns a
-``functools.partial`` of a module-level ``numba.njit`` function, which is
-what lets the engine compile it into one call with the rest of the slot
-(see ``uavsim.fusion``); any other callable of the same signature works too,
-on the slower unfused path.
+``[plugin.rate-difference]`` table. The factory returns a ``uavsim.Kernel``
+of a module-level ``numba.njit`` function: that declaration lets the engine
+compile it into one call with the rest of the slot (see ``uavsim.fusion``);
+any other callable of the same signature works too, on the slower unfused path.
 """
-
-from functools import partial
 
 import numba
 import numpy as np
@@ -35,7 +32,7 @@ def rate_difference_numpy(scale: float):
 def uavsim_strategies():
     return [
         uavsim.Strategy("reward", "rate-difference",
-                        lambda params: partial(rate_difference_kernel, float(params["scale"])),
+                        lambda params: uavsim.Kernel(rate_difference_kernel, (float(params["scale"]),)),
                         "scale * (r(t) - r(t-1)), moved or not"),
         uavsim.Strategy("reward", "rate-difference-numpy",
                         lambda params: rate_difference_numpy(float(params["scale"])),

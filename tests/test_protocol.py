@@ -1,0 +1,79 @@
+"""The plugin protocol (issue 10): the public names, a one-file strategy plugin, checks at the boundary."""
+
+import subprocess
+import sys
+
+import pytest
+
+import uavsim
+from conftest import SMALL, run_cli
+from uavsim import fusion
+
+SMALL_ARGS = ["--runs", "2", "--episodes", "2", "--steps", "30", "--grid", "12", "--regions", "9"]
+
+
+def test_every_protocol_name_is_exported():
+    from uavsim import (DOWN, LEFT, RIGHT, STAY, UP, DisasterModel, EpisodeRecord, MobilitySpec, SlotView,  # noqa: F401
+                        Strategy, hookimpl)
+    assert (UP, DOWN, LEFT, RIGHT, STAY) == (0, 1, 2, 3, 4)
+    from uavsim.registry import Strategy as Old  # where it used to live
+    assert Old is Strategy
+
+
+def test_the_physics_imports_without_simpy_or_numba():
+    code = ("import sys\nsys.modules['simpy'] = None\nsys.modules['numba'] = None\n"
+            "from uavsim.physics import channel, energy, ratemap, rng, topology\n"
+            "import uavsim\nfrom uavsim import Strategy, MobilitySpec, STAY\n"
+            "r = topology.Regions((9, 9), (3, 3))\nassert r.states == 9\n"
+            "assert 'simpy' not in {k for k, v in sys.modules.items() if v is not None}\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+
+
+def test_a_one_file_mobility_plugin_runs_through_p_and_is_listed(tmp_path):
+    r = run_cli("run", *SMALL_ARGS, "-p", "patrol", "--set", "strategies.mobility=patrol",
+                "--set", "plugin.patrol.stay_every=5", "--quiet", "--out", tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "episodes.csv").read_text().count("\n") == 1 + 2 * 2 * 5
+    listing = run_cli("plugins", "-p", "patrol")
+    assert listing.returncode == 0, listing.stderr
+    assert "mobility" in listing.stdout and "patrol" in listing.stdout
+    assert "stay_every" in listing.stdout and "hover every this many slots" in listing.stdout
+
+
+def test_the_one_file_plugin_is_fused_and_equals_its_numpy_twin(monkeypatch):
+    import patrol
+
+    built = []
+    real = fusion.slot_end
+    monkeypatch.setattr(fusion, "slot_end", lambda r, m: built.append(m) or real(r, m))
+    s = {**SMALL, "strategies": {"mobility": "patrol"}, "plugin": {"patrol": {"stay_every": 3}}}
+    fused = uavsim.simulate(s, plugins=["patrol"])
+    assert built and set(built) == {patrol.patrol_kernel}  # the fast path
+    built.clear()
+    plain = uavsim.simulate({**s, "strategies": {"mobility": "patrol-numpy"},
+                             "plugin": {"patrol-numpy": {"stay_every": 3}}}, plugins=["patrol"])
+    assert not built  # nothing declared: unfused
+    assert [r[1:] for r in fused.rows] == [r[1:] for r in plain.rows]
+    assert fused.column("moves").sum() > 0
+
+
+@pytest.mark.parametrize("name, says", [
+    ("float-actions", "mobility strategy 'float-actions': act() returned an array of float64, shape (2, 5); "
+                      "expected int64 of shape (lanes, uavs) = (2, 5)"),
+    ("wrong-shape", "mobility strategy 'wrong-shape': act() returned an array of int64, shape (5,); "
+                    "expected int64 of shape (lanes, uavs) = (2, 5)"),
+    ("seven", "mobility strategy 'seven': chose action 7, outside 0..4 (UP, DOWN, LEFT, RIGHT, STAY)"),
+    ("no-learn", "mobility strategy 'no-learn': the agent (NoLearn) has no method learn; a mobility agent needs "
+                 "allocate, begin_episode, act, learn"),
+    ("float-kernel", "mobility strategy 'float-kernel': kernel 'float_kernel' returns array(float64, 2d, C) as "
+                     "actions; expected a 2-D int64 array (lanes, uavs)"),
+    ("partial-kernel", "mobility strategy 'partial-kernel': declares partial as its kernel; expected a "
+                       "uavsim.Kernel or None"),
+])
+def test_a_broken_agent_stops_with_one_line_naming_it(tmp_path, name, says):
+    r = run_cli("run", *SMALL_ARGS, "-p", "bad_agents", "--set", f"strategies.mobility={name}", "--quiet",
+                "--out", tmp_path / "out")
+    assert r.returncode == 1
+    assert r.stderr.count("\n") == 1 and says in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr and "numba" not in r.stderr.lower()

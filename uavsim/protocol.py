@@ -1,0 +1,264 @@
+"""The plugin protocol: every type a plugin author touches, in one place.
+
+A plugin is a module with :data:`hookimpl`-marked functions (the hooks are
+in :mod:`uavsim.hookspec`). A strategy plugin's ``uavsim_strategies`` returns
+:class:`Strategy` objects; ``Strategy.factory(params)`` returns what its
+extension point expects (:data:`EXTENSION_POINTS`):
+
+``primary_region``
+    ``f(situation: Situation) -> int``: the region whose centre the relay
+    serves (eq:searchprimary's region).
+``sensing_regions``
+    ``f(situation, primary, count) -> sequence of int``: the ``count``
+    regions the sensing UAVs will serve (distinct, not ``primary``).
+``relay``
+    ``f(situation, primary) -> int``: the UAV that relays for the primary
+    network (eq:searchprimary).
+``sensing_allocation``
+    ``f(situation, uavs, regions, weight) -> sequence of int``: a region (an
+    element of ``regions``) for each UAV of ``uavs``, all distinct;
+    ``weight[i, j] = E_i - hops_i(regions[j]) * Psi_flight`` (eq:searchsecondary).
+``mobility``
+    ``f(spec: MobilitySpec) -> agent``: an object with the methods of
+    :class:`Mobility`, one learning agent per UAV per lane.
+``reward``
+    ``f(rate, previous_rate, moved) -> float64 (lanes, uavs)``: the per-slot
+    reward (eq:reward); ``rate``/``previous_rate`` float64 and ``moved`` bool,
+    all ``(lanes, uavs)``.
+
+Allocation strategies see one lane (one run) at a time and run once per
+(re-)allocation. ``mobility`` and ``reward`` see whole batches every slot.
+
+Speed. A mobility agent or a reward may declare a *compiled kernel*: a
+module-level ``numba.njit`` function with its fixed leading arguments, as a
+:class:`Kernel`. The agent declares it through :meth:`Mobility.kernel`; a
+reward strategy's factory returns a :class:`Kernel` instead of a function.
+When both are declared, the engine compiles the end of every slot into one
+call (:mod:`uavsim.fusion`): the fast path. Without a kernel, the plain
+numpy methods run every slot, with the same results, several times slower.
+Whatever a strategy returns is checked at the boundary (dtype, shape,
+actions in ``0..4``); a wrong one stops the run with one line naming it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Protocol, runtime_checkable
+
+import numpy as np
+
+from uavsim.hookspec import hookimpl
+from uavsim.io.params import Key, ParameterSet, ScenarioError
+from uavsim.physics.topology import ACTIONS, STAY, local_cells
+
+#: The actions of a mobility agent (SPEC 5): indices into ``MobilitySpec.available``'s columns.
+UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
+assert ACTIONS.index("stay") == STAY and ACTIONS[:4] == ("up", "down", "left", "right")
+
+EXTENSION_POINTS: dict[str, str] = {
+    "primary_region": "region served by the relay UAV",
+    "sensing_regions": "regions served by the sensing UAVs",
+    "relay": "UAV that relays for the primary network",
+    "sensing_allocation": "assignment of sensing UAVs to sensing regions",
+    "mobility": "movement of each UAV inside its region (one agent per UAV)",
+    "reward": "per-slot reward from rates and moves",
+}
+
+
+@dataclass(frozen=True)
+class Strategy:
+    """A named strategy for one extension point; ``factory(params)`` builds it (see the module doc)."""
+
+    point: str
+    name: str
+    factory: Callable[[dict], Any]
+    description: str
+    plugin: str = ""  # filled in by the registry: the plugin that offered it
+
+
+@dataclass(frozen=True)
+class DisasterModel:
+    """A named disaster model.
+
+    ``factory(params, regions, rng)`` returns an object with ``priority()``,
+    the current priority of every region, float ``(M,)``, and ``step()``,
+    which advances the hazard by one step (``disaster.every`` slots) drawing
+    from ``rng`` (the run's disaster stream) and returns the new priorities.
+    It may also offer ``hazard()``, the hazard on the grid, int ``(L1, L2)``:
+    1 where it is active, -1 where it has passed, 0 elsewhere;
+    ``run --positions`` records it for ``uavsim animate``.
+    """
+
+    name: str
+    factory: Callable[..., Any]
+    description: str
+    plugin: str = ""
+
+
+@dataclass(frozen=True)
+class Situation:
+    """What the emergency centre knows when it allocates, for one lane (run).
+
+    Positions are cell coordinates ``(x, y)``; ``energy`` is in joules.
+    ``rng`` is the lane's allocation stream: random strategies must draw from
+    it and from nothing else, so that a run never depends on other runs.
+
+    ``rates`` is the scenario's rate model (:class:`uavsim.physics.ratemap.RateModel`):
+    ``rates.relay_rate(cells)`` is R_PU (eq:R_PU) and
+    ``rates.sensing_rate(cells, share)`` is R_SE (eq:R_SE) of a UAV hovering
+    over each of ``cells`` (any int ``(..., 2)`` array), unfaded, with the
+    nodes where they are now. ``region_cells(r)`` gives every cell of region ``r``.
+    """
+
+    region_centres: np.ndarray  # (M, 2) int, centre cell of each region
+    region_shape: tuple[int, int]  # (R1, R2) cells
+    priority: np.ndarray  # (M,) float >= 0
+    positions: np.ndarray  # (N, 2) int, current cell of each UAV
+    energy: np.ndarray  # (N,) float, J
+    alive: np.ndarray  # (N,) bool
+    pt: np.ndarray  # (3,) float: primary transmitter, cell units
+    pr: np.ndarray  # (3,) float: primary receiver
+    ec: np.ndarray  # (3,) float: emergency centre
+    h_uav: float
+    flight_cost: float  # Psi_flight, J per hop
+    rng: np.random.Generator
+    current_region: np.ndarray | None = None  # (N,) int region each UAV serves now (-1: none); None at the start
+    rates: Any = None  # uavsim.physics.ratemap.RateModel: the scenario's rates at any cells (eq:R_PU, eq:R_SE)
+
+    def hops(self, uavs, regions) -> np.ndarray:
+        """Manhattan hops from each UAV in ``uavs`` to each region centre: int ``(len(uavs), len(regions))``."""
+        p = self.positions[np.asarray(uavs)]
+        c = self.region_centres[np.asarray(regions)]
+        # Coordinate by coordinate: no (k, k, 2) temporary (1,000 UAVs: a third of the time, half the memory).
+        return np.abs(p[:, None, 0] - c[None, :, 0]) + np.abs(p[:, None, 1] - c[None, :, 1])
+
+    def region_cells(self, region: int) -> np.ndarray:
+        """Every cell of ``region``, int ``(R1*R2, 2)``, in state order (``s = lx * R2 + ly``)."""
+        r1, r2 = self.region_shape
+        return self.region_centres[region] - np.array([r1 // 2, r2 // 2]) + local_cells(self.region_shape)
+
+
+@dataclass(frozen=True)
+class MobilitySpec:
+    """What a mobility strategy's factory is given.
+
+    States are cell indices inside a UAV's region, ``0 .. S-1`` with
+    ``S = R1 * R2`` and ``s = lx * R2 + ly``.
+    """
+
+    lanes: int
+    uavs: int
+    region_shape: tuple[int, int]  # (R1, R2)
+    available: np.ndarray  # bool (S, 5): the actions that stay inside the region
+    next_state: np.ndarray  # int64 (S, 5): the state each action reaches
+
+
+@dataclass(frozen=True)
+class Kernel:
+    """A compiled per-slot function with its fixed leading arguments: ``function(*args, *call_args)``.
+
+    ``function`` must be a module-level ``numba.njit`` function (the engine
+    checks this when it builds the strategy). Calling a ``Kernel`` calls the
+    function, so the unfused path runs the very same code.
+    """
+
+    function: Callable
+    args: tuple = ()
+
+    def __call__(self, *call_args):
+        return self.function(*self.args, *call_args)
+
+
+@runtime_checkable
+class Mobility(Protocol):
+    """A batch of learning agents, one per UAV per lane (what a mobility factory returns).
+
+    Must have: :meth:`allocate`, :meth:`begin_episode`, :meth:`act`, :meth:`learn`.
+    May have: :meth:`kernel` (the fast path), :meth:`greedy` (for the best-cell analysis).
+    Actions are int64 ``0 UP, 1 DOWN, 2 LEFT, 3 RIGHT, 4 STAY``; the agent must
+    only choose actions with ``spec.available[state, action]`` true.
+    """
+
+    def allocate(self, region: np.ndarray) -> None:
+        """New regions, int ``(lanes, uavs)`` (-1: none), after an allocation."""
+
+    def begin_episode(self, episode: int, streams, steps: int) -> None:
+        """Draw what the episode needs from ``streams`` (one numpy generator per lane,
+        e.g. ``streams.uniform(steps, uavs)`` -> float ``(lanes, steps, uavs)``)."""
+
+    def act(self, t: int, state: np.ndarray, alive: np.ndarray) -> np.ndarray:
+        """Actions int64 ``(lanes, uavs)`` for slot ``t`` from states int64 and ``alive`` bool ``(lanes, uavs)``;
+        ignored where not ``alive``."""
+
+    def learn(self, t: int, state, action, reward, next_state, mask) -> None:
+        """Learn from slot ``t``'s transitions where ``mask`` (bool) is true; states and actions int64,
+        ``reward`` float64, all ``(lanes, uavs)``."""
+
+
+class MobilityOptions(Protocol):
+    """The methods a mobility agent *may* have, beside those of :class:`Mobility`."""
+
+    def kernel(self) -> Kernel | None:
+        """The fast path of this episode (called after every :meth:`Mobility.begin_episode`), or None.
+
+        A :class:`Kernel` whose function is called as
+        ``function(*args, t, state, action, reward, next_state, mask, alive)``
+        (``t`` int, states and actions int64, ``reward`` float64, ``mask`` and
+        ``alive`` bool, all ``(lanes, uavs)``): it must do ``learn(t, ...)``
+        then ``act(t + 1, next_state, alive)`` and return the int64 actions.
+        """
+
+    def greedy(self, state: np.ndarray) -> np.ndarray:
+        """The greedy action int64 ``(lanes, uavs)`` in ``state`` (no exploration; for analysis)."""
+
+
+#: Methods every mobility agent must have, and those it may have.
+MOBILITY_METHODS = ("allocate", "begin_episode", "act", "learn")
+MOBILITY_OPTIONAL = ("kernel", "greedy")
+
+
+@dataclass(frozen=True)
+class SlotView:
+    """A look at one slot, for ``uavsim_slot_end`` observers; arrays ``(lanes, uavs)``.
+
+    The arrays are views of the batch's live buffers, valid during the call
+    only: copy what you keep.
+    """
+
+    time: float
+    slot: int
+    state: np.ndarray  # int64: cell state after the slot's move
+    action: np.ndarray  # int64
+    moved: np.ndarray  # bool
+    sent: np.ndarray  # bool
+    rate: np.ndarray  # float64: r_i(t), bit/s/Hz
+    reward: np.ndarray  # float64
+    energy: np.ndarray  # float64: J, after the slot
+    alive: np.ndarray  # bool
+
+
+@dataclass(frozen=True)
+class EpisodeRecord:
+    """Aggregates of one episode (SPEC 9), arrays ``(lanes, uavs)`` unless stated."""
+
+    runs: np.ndarray  # int (lanes,): run index of each lane
+    episode: int
+    is_relay: np.ndarray  # bool
+    region: np.ndarray  # int
+    throughput: np.ndarray  # float: sum_t r_i(t)
+    reward: np.ndarray  # float: sum_t reward_i(t)
+    moves: np.ndarray  # int: actions other than Stay that were carried out
+    transmissions: np.ndarray  # int: slots in which the UAV was alive and sent
+    energy_start: np.ndarray  # float: J, post-allocation energy
+    energy_75: np.ndarray  # float: J, after slot floor(0.75 T)
+    energy_end: np.ndarray  # float: J
+    consumption_rate: np.ndarray  # float: J per slot over the first floor(0.75 T) slots
+    lifetime: np.ndarray  # float: transmissions + floor(energy_end / psi_tx)
+    failed: np.ndarray | None = None  # bool: UAVs failed for good (dynamic scenarios)
+
+
+__all__ = [
+    "DOWN", "EXTENSION_POINTS", "LEFT", "MOBILITY_METHODS", "MOBILITY_OPTIONAL", "RIGHT", "STAY", "UP",
+    "DisasterModel", "EpisodeRecord", "Kernel", "Key", "Mobility", "MobilityOptions", "MobilitySpec", "ParameterSet", "ScenarioError",
+    "Situation", "SlotView", "Strategy", "hookimpl",
+]

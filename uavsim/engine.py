@@ -29,7 +29,7 @@ from uavsim import slotkernels
 from uavsim.physics import rng as streams
 from uavsim.physics.channel import relay_rate
 from uavsim.emergency_centre import Allocation, StrategyError, allocate
-from uavsim.protocol import MOBILITY_METHODS, Kernel, MobilitySpec, SlotView
+from uavsim.protocol import MOBILITY_METHODS, BatchView, Kernel, MobilitySpec, SlotView, read_only
 from uavsim.slotkernels import start_rates
 from uavsim.physics.ratemap import Radio, RateModel, lane_maps, relay_snrs
 from uavsim.registry import EXTENSION_POINTS, Situation, StrategyRegistry
@@ -196,6 +196,8 @@ class Batch:
         self.agent = self.chosen.mobility(spec)
         self.check_agent()
         self.trace = bool(self.hook.uavsim_slot_end.get_hookimpls())
+        self.disasters: list = []  # every lane's disaster model (events.prepare)
+        self.view = BatchView(self)  # what the hooks see of the batch: read-only
         self.depleted = self.env.event()
         self.half_slot = partial(self.env.timeout, 0.5)
         # The live arrays, packed for the compiled slot kernels; named views for everything else.
@@ -205,6 +207,7 @@ class Batch:
         self.is_relay = self.B[slotkernels.IS_RELAY]
         self.state, self.before, self.action = self.I[slotkernels.STATE], self.I[slotkernels.BEFORE], self.I[slotkernels.ACTION]
         self.learns = self.B[slotkernels.LEARNS]
+        self.flight = self.I[slotkernels.FLIGHT]
         self.spectrum = np.zeros(self.lanes, dtype=bool)
         self.slots_75 = metrics.slots_75(self.steps)
         self.reward = self.chosen.reward
@@ -426,7 +429,7 @@ def mission(env: simpy.Environment, b: Batch):
     """Allocate at time 0, then run every episode (and, in a dynamic scenario, its processes)."""
     if b.dynamic:
         events.prepare(b)
-    b.hook.uavsim_allocation(batch=b, time=env.now, allocations=b.allocate())
+    b.hook.uavsim_allocation(batch=b.view, time=env.now, allocations=b.allocate())
     if b.dynamic:
         events.start(env, b)
     for e in range(b.scenario["episodes"]):
@@ -443,7 +446,7 @@ def episode(env: simpy.Environment, b: Batch, e: int):
         events.check_all(b, env.now)  # Algorithm 1: at the start of every episode
     b.agent.begin_episode(e, b.mobility_streams, b.steps)
     b.begin_slots()
-    b.hook.uavsim_episode_start(batch=b, episode=e)
+    b.hook.uavsim_episode_start(batch=b.view, episode=e)
     coherence = b.scenario["radio"]["coherence_slots"] or b.steps
     b.redraw_fading()
     # r(t-1) of the first slot is the rate at the episode's start cell (SPEC 5).
@@ -463,7 +466,8 @@ def episode(env: simpy.Environment, b: Batch, e: int):
         action = yield from slot(env, b, t, action)
     record = metrics.episode_record(b.runs, e, b.F, b.B, b.I, b.start_energy, b.region, b.steps, b.tx_cost,
                                     b.failed)
-    b.hook.uavsim_episode_end(batch=b, episode=e, record=record)
+    b.sink.add(b.label, record)
+    b.hook.uavsim_episode_end(batch=b.view, episode=e, record=record)
     b.progress(b.lanes)
     interrupt.check()
 
@@ -496,8 +500,7 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
     reward = b.checked("reward", "the reward", b.reward(b.rate, b.prev_rate, b.moved), np.float64)
     if b.trace:
         slotkernels.add_reward(reward, b.B, b.F)
-        b.hook.uavsim_slot_end(batch=b, slot=SlotView(env.now, t, b.state, action, b.moved, b.sent,
-                                                      b.rate, reward, b.energy, b.alive))
+        b.hook.uavsim_slot_end(batch=b.view, slot=SlotView(env.now, t, *map(read_only, (b.state, action, b.moved, b.sent, b.rate, reward, b.energy, b.alive))))
     if t + 1 < b.steps:
         action = b.checked("mobility", "act()", b.learn_act(t, b.before, action, reward, b.state, b.learns, b.alive),
                            np.int64)
@@ -531,7 +534,7 @@ def battery(env: simpy.Environment, b: Batch):
         time, lanes, uavs = yield b.depleted
         for lane, u in zip(lanes, uavs):
             b.sink.add_event(b.label, (time, b.runs[lane], "depletion", f"uav {u}", "", False))
-        b.hook.uavsim_uav_depleted(batch=b, time=time, lanes=lanes, uavs=uavs)
+        b.hook.uavsim_uav_depleted(batch=b.view, time=time, lanes=lanes, uavs=uavs)
         if b.dynamic:
             events.depleted(b, time, lanes, uavs)
 

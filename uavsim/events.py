@@ -37,21 +37,19 @@ from uavsim.physics import rng as streams
 from uavsim.physics.channel import distance, relay_rate
 from uavsim.physics.ratemap import relay_snrs
 
-#: SimPy priority of dynamic events: after a slot's own events at the same time.
-LATE = 2
+#: Dynamic events happen an instant after the slot events of the same time: at ``t + INSTANT``.
+#: A binary fraction, so ``t + INSTANT`` is exact; no slot event falls between (they are at
+#: whole and half slots). The events are logged with their time ``t``.
+INSTANT = 2.0 ** -20
 
 
 def is_dynamic(s: dict) -> bool:
     return bool(s["events"]) or s["disaster"]["model"] is not None or s["dynamics"]["check_every"] > 0
 
 
-def late(env: simpy.Environment, delay: float) -> simpy.Event:
-    """A timeout that fires after the events SimPy already holds for the same time."""
-    ev = simpy.Event(env)
-    ev._ok = True  # what simpy.Timeout does, with another priority
-    ev._value = None
-    env.schedule(ev, LATE, delay)
-    return ev
+def late(env: simpy.Environment, at: float) -> simpy.Event:
+    """A timeout that fires at ``at``, after every slot event SimPy processes at that time."""
+    return env.timeout(at + INSTANT - env.now)
 
 
 def total_variation(p, q) -> float:
@@ -85,7 +83,7 @@ def reallocate(b, lane: int, time: float) -> None:
     b.B[slotkernels.MOVED, lane] = False
     b.prev_rate[lane] = slotkernels.start_rates(b.maps[lane:lane + 1], b.state[lane:lane + 1])[0]
     slotkernels.relay_phase(b.F, b.B, b.I, b.relay, b.tx_cost, b.spectrum)
-    b.hook.uavsim_allocation(batch=b, time=time, allocations=[b.allocations[lane]])
+    b.hook.uavsim_allocation(batch=b.view, time=time, allocations=[b.allocations[lane]])
 
 
 def check(b, lane: int, time: float, kind: str = "check", details: str = "") -> bool:
@@ -139,10 +137,12 @@ def event_times(s: dict, runs) -> list[list[tuple[int, int, dict]]]:
 def scheduled_events(env: simpy.Environment, b, per_lane) -> simpy.events.ProcessGenerator:
     """Apply every lane's events at their slots."""
     merged = sorted((t, lane, k, ev) for lane, evs in enumerate(per_lane) for t, k, ev in evs)
+    now = env.now
     for t, lane, _, ev in merged:
-        if t > env.now:
-            yield late(env, t - env.now)
-        apply_event(b, lane, env.now, ev)
+        if t > now:
+            yield late(env, t)
+            now = t
+        apply_event(b, lane, now, ev)
 
 
 def apply_event(b, lane: int, time: float, ev: dict) -> None:
@@ -220,17 +220,21 @@ def refresh_relay(b, lane: int) -> None:
 
 def disaster(env: simpy.Environment, b, every: int) -> simpy.events.ProcessGenerator:
     """Step every lane's disaster model every ``every`` slots; it sets the region priorities."""
+    at = env.now
     while True:
-        yield late(env, every)
+        at += every
+        yield late(env, at)
         for lane, model in enumerate(b.disasters):
             b.priority[lane] = model.step()
 
 
 def monitor(env: simpy.Environment, b, every: int) -> simpy.events.ProcessGenerator:
     """Check the dynamicity level of every lane every ``every`` slots."""
+    at = env.now
     while True:
-        yield late(env, every)
-        check_all(b, env.now)
+        at += every
+        yield late(env, at)
+        check_all(b, at)
 
 
 def prepare(b) -> None:

@@ -157,12 +157,29 @@ def return_type(kernel, args: tuple):
                           f"{first}") from None
 
 
+def _kinds(args: tuple) -> tuple:
+    """What numba's type of each argument depends on, read cheaply (numba.typeof costs ~5 us an array)."""
+    return tuple((a.dtype, a.ndim, a.flags.c_contiguous, a.flags.f_contiguous) if type(a) is np.ndarray else type(a)
+                 for a in args)
+
+
+_CHECKED: set = set()  # (kernel, dtype, argument kinds) already found to return the right type
+
+
 def returns_array(kernel, args: tuple, dtype, what: str) -> None:
-    """Refuse a kernel that does not return a 2-D array of ``dtype`` for these arguments."""
+    """Refuse a kernel that does not return a 2-D array of ``dtype`` for these arguments.
+
+    Checked at every episode start; the answer is kept per kernel and argument kinds,
+    so that only the first episode pays for numba's typing.
+    """
+    key = (kernel, np.dtype(dtype), _kinds(args))
+    if key in _CHECKED:
+        return
     rt = return_type(kernel, args)
     if not (isinstance(rt, numba.types.Array) and rt.ndim == 2 and rt.dtype == numba.from_dtype(np.dtype(dtype))):
         raise KernelError(f"kernel {kernel.py_func.__name__!r} returns {rt} as {what}; "
                           f"expected a 2-D {np.dtype(dtype).name} array (lanes, uavs)")
+    _CHECKED.add(key)
 
 
 def fuse(reward, mobility):

@@ -1,7 +1,7 @@
-"""Per-episode metrics (SPEC section 9) and the internal plugin that collects them.
+"""Per-episode metrics (SPEC section 9): the record of an episode from the batch's stacks.
 
-Like pytest's own reporters, the collector is a plugin on the public hooks:
-it implements ``uavsim_episode_end`` and hands each record to the batch's sink.
+The engine hands each record to its results sink, then to the observers
+(``uavsim_episode_end``), which see it but cannot change what is written.
 """
 
 from __future__ import annotations
@@ -10,7 +10,6 @@ import numpy as np
 
 from uavsim.physics import energy as en
 from uavsim import slotkernels
-from uavsim.hookspec import hookimpl
 from uavsim.protocol import EpisodeRecord
 
 #: The columns every ``episodes.csv`` starts with, in this order.
@@ -40,8 +39,3 @@ def episode_record(runs, episode: int, F, B, I, energy_start, region, steps: int
         lifetime=en.lifetime(transmissions, energy_end, tx_cost),
         failed=None if failed is None else failed.copy(),
     )
-
-
-@hookimpl
-def uavsim_episode_end(batch, episode, record):
-    batch.sink.add(batch.label, record)

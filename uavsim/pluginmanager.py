@@ -2,8 +2,8 @@
 
 As in pytest, uavsim's own features are plugins on the hooks it offers to
 others: the built-in strategies arrive through the entry-point group like any
-third-party package, and the per-episode metrics collector is an internal
-plugin registered here.
+third-party package. (The engine hands each episode's record to its results
+itself; observers then see it through ``uavsim_episode_end``.)
 
 Trust: code is imported only from the entry points installed in the
 environment and from ``-p`` on the command line. A scenario's ``plugins`` key
@@ -22,7 +22,7 @@ from typing import Iterable
 
 import pluggy
 
-from uavsim import hookspec, metrics
+from uavsim import hookspec
 from uavsim.io.params import ScenarioError
 from uavsim.registry import DisasterModel, Strategy, StrategyRegistry
 
@@ -48,8 +48,7 @@ def make_plugin_manager(extra: Iterable[str] = (), entry_points: bool = True) ->
     """A plugin manager with the hookspecs, entry-point plugins and the modules ``extra`` (``-p``)."""
     pm = pluggy.PluginManager(hookspec.PROJECT)
     pm.add_hookspecs(hookspec)
-    pm.origins = {"uavsim.metrics": ("<uavsim>", "uavsim.metrics")}  # plugin name -> (source, key) for messages
-    pm.register(metrics, name="uavsim.metrics")
+    pm.origins = {}  # plugin name -> (source, key) for messages
     if entry_points:
         for ep in _entry_points():
             if pm.get_plugin(ep.name) is not None or pm.is_blocked(ep.name):

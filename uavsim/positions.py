@@ -22,7 +22,6 @@ from pathlib import Path
 
 import numpy as np
 
-from uavsim import slotkernels
 from uavsim.hookspec import hookimpl
 from uavsim.io.atomic import atomic_savez
 from uavsim.physics.topology import local_cells
@@ -48,22 +47,24 @@ class PositionRecord:
     def uavsim_allocation(self, batch, time, allocations):
         if batch is not getattr(self, "batch", None):  # the first allocation of a new batch
             self._begin(batch)
-        for a in allocations:
-            lane = next(i for i, x in enumerate(batch.allocations) if x is a)
+        # Every lane at once (time 0; lanes may share one Allocation object), or one lane re-allocated.
+        lanes = range(batch.lanes) if len(allocations) == batch.lanes else \
+            [next(i for i, x in enumerate(batch.allocations) if x is a) for a in allocations]
+        for lane, a in zip(lanes, allocations):
             before = self.last_cells[lane]
             for u in np.flatnonzero(a.hops > 0):
                 self.flights[lane].append((int(time), int(u), *map(int, before[u]), *map(int, a.cells[u]),
-                                           int(batch.I[slotkernels.FLIGHT, lane, u])))
+                                           int(batch.flight[lane, u])))
             self.last_cells[lane] = self._cells(batch)[lane]
 
     def _begin(self, batch) -> None:
         n, uavs = batch.lanes, batch.uavs
         self.batch = batch
-        self.local = local_cells(batch.world.regions.shape)
-        self.origins = batch.world.regions.origins()
+        self.local = local_cells(batch.regions.shape)
+        self.origins = batch.regions.origins()
         # Every frame's arrays allocated once, lanes first: a frame is a few slice assignments.
         count = batch.scenario["episodes"] * batch.steps // self.every
-        grid = tuple(batch.world.regions.grid)
+        grid = tuple(batch.regions.grid)
         self.frames = {
             "time": np.zeros(count, dtype=np.int32), "cells": np.zeros((n, count, uavs, 2), dtype=np.int16),
             "role": np.zeros((n, count, uavs), dtype=np.int8), "alive": np.zeros((n, count, uavs), dtype=bool),
@@ -71,7 +72,7 @@ class PositionRecord:
             "priority": np.zeros((n, count, batch.priority.shape[1]), dtype=np.float32),
             "nodes": np.zeros((n, count, 3, 3), dtype=np.float32), "sum_rate": np.zeros((n, count)),
         }
-        self.hazards = [m.hazard for m in getattr(batch, "disasters", []) if hasattr(m, "hazard")]
+        self.hazards = batch.hazards
         if self.hazards:
             self.frames["hazard"] = np.zeros((n, count, *grid), dtype=np.int8)
         self.frame = 0
@@ -80,7 +81,7 @@ class PositionRecord:
         self.rate_slots = 0
         # Where the UAVs stood before the first allocation: their initial draw (joiners: nowhere yet).
         self.last_cells = np.zeros((n, uavs, 2), dtype=np.int64)
-        self.last_cells[:, :len(batch.world.cells)] = batch.world.cells
+        self.last_cells[:, :len(batch.start_cells)] = batch.start_cells
 
     def _cells(self, batch) -> np.ndarray:
         inside = self.origins[np.maximum(batch.region, 0)] + self.local[batch.state]
@@ -99,7 +100,7 @@ class PositionRecord:
         f["cells"][:, k] = cells
         f["role"][:, k] = np.select([~batch.joined, batch.is_relay, batch.region >= 0, batch.failed], [0, 3, 2, 4], 1)
         f["alive"][:, k] = batch.alive
-        f["flight"][:, k] = batch.I[slotkernels.FLIGHT]
+        f["flight"][:, k] = batch.flight
         f["priority"][:, k] = batch.priority
         for lane, nodes in enumerate(batch.nodes):
             f["nodes"][lane, k] = (nodes["pt"], nodes["pr"], nodes["ec"])

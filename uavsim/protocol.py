@@ -43,6 +43,7 @@ actions in ``0..4``); a wrong one stops the run with one line naming it.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
@@ -217,6 +218,156 @@ MOBILITY_METHODS = ("allocate", "begin_episode", "act", "learn")
 MOBILITY_OPTIONAL = ("kernel", "greedy")
 
 
+def read_only(a: np.ndarray) -> np.ndarray:
+    """A view of ``a`` that cannot be written through."""
+    v = a.view()
+    v.flags.writeable = False
+    return v
+
+
+class BatchView:
+    """What an observer hook may read of the batch being simulated (``batch`` in the hooks).
+
+    Arrays are read-only views of the live buffers, ``(lanes, uavs)`` unless
+    stated, valid during the call: copy what you keep. The same view object is
+    passed for the whole life of a batch, so ``batch is previous`` tells a new
+    batch from the last one.
+    """
+
+    def __init__(self, b) -> None:
+        self._b = b
+
+    # -- fixed for the batch --
+    @property
+    def label(self) -> str:
+        """The mode label of the rows (``"0"`` .. or ``"custom"``)."""
+        return self._b.label
+
+    @property
+    def runs(self) -> tuple[int, ...]:
+        """The run index of every lane."""
+        return tuple(self._b.runs)
+
+    @property
+    def lanes(self) -> int:
+        return self._b.lanes
+
+    @property
+    def uavs(self) -> int:
+        """UAV columns, joiners included (inactive until they join)."""
+        return self._b.uavs
+
+    @property
+    def steps(self) -> int:
+        return self._b.steps
+
+    @property
+    def scenario(self):
+        """The resolved scenario (a read-only mapping at the top level; do not change what it holds)."""
+        return MappingProxyType(self._b.scenario)
+
+    @property
+    def regions(self):
+        """The region geometry (:class:`uavsim.physics.topology.Regions`)."""
+        return self._b.world.regions
+
+    @property
+    def start_cells(self) -> np.ndarray:
+        """int ``(N0, 2)``: where the initial UAVs stood before the first allocation."""
+        return read_only(self._b.world.cells)
+
+    @property
+    def available(self) -> np.ndarray:
+        """bool ``(S, 5)``: the actions that stay inside a region."""
+        return read_only(self._b.available)
+
+    @property
+    def next_state(self) -> np.ndarray:
+        """int64 ``(S, 5)``: the state each action reaches."""
+        return read_only(self._b.next_state)
+
+    @property
+    def greedy(self):
+        """The mobility agent's ``greedy(state)``, or None if it has none."""
+        return getattr(self._b.agent, "greedy", None)
+
+    @property
+    def hazards(self) -> list:
+        """Every lane's disaster ``hazard()`` function, where the disaster model offers one."""
+        return [m.hazard for m in self._b.disasters if hasattr(m, "hazard")]
+
+    # -- the emergency centre's state --
+    @property
+    def allocations(self) -> tuple:
+        """The current :class:`uavsim.emergency_centre.Allocation` of every lane."""
+        return tuple(self._b.allocations)
+
+    @property
+    def region(self) -> np.ndarray:
+        """int: the region each UAV serves (-1: none)."""
+        return read_only(self._b.region)
+
+    @property
+    def relay(self) -> np.ndarray:
+        """int ``(lanes,)``: the relay UAV of every lane (-1: none)."""
+        return read_only(self._b.relay)
+
+    @property
+    def is_relay(self) -> np.ndarray:
+        return read_only(self._b.is_relay)
+
+    @property
+    def home(self) -> np.ndarray:
+        """int ``(lanes, uavs, 2)``: the cell of a UAV without a region (and the allocation's target cells)."""
+        return read_only(self._b.home)
+
+    @property
+    def joined(self) -> np.ndarray:
+        return read_only(self._b.joined)
+
+    @property
+    def failed(self) -> np.ndarray:
+        return read_only(self._b.failed)
+
+    @property
+    def priority(self) -> np.ndarray:
+        """float ``(lanes, M)``: every region's priority."""
+        return read_only(self._b.priority)
+
+    @property
+    def nodes(self) -> list:
+        """Every lane's ``{"pt", "pr", "ec"}`` positions, float ``(3,)`` each (copies)."""
+        return [{k: v.copy() for k, v in n.items()} for n in self._b.nodes]
+
+    @property
+    def maps(self) -> np.ndarray:
+        """float ``(lanes, uavs, S)``: every UAV's rate at every cell of its region (eq:R_PU, eq:R_SE)."""
+        return read_only(self._b.maps)
+
+    @property
+    def start_state(self) -> np.ndarray:
+        """int64: each UAV's state at an episode's start."""
+        return read_only(self._b.start_state)
+
+    # -- live, slot by slot --
+    @property
+    def state(self) -> np.ndarray:
+        return read_only(self._b.state)
+
+    @property
+    def energy(self) -> np.ndarray:
+        return read_only(self._b.energy)
+
+    @property
+    def alive(self) -> np.ndarray:
+        return read_only(self._b.alive)
+
+    @property
+    def flight(self) -> np.ndarray:
+        """int64: slots each UAV still flies to a new region (0: arrived)."""
+        return read_only(self._b.flight)
+
+
 @dataclass(frozen=True)
 class SlotView:
     """A look at one slot, for ``uavsim_slot_end`` observers; arrays ``(lanes, uavs)``.
@@ -258,7 +409,7 @@ class EpisodeRecord:
 
 
 __all__ = [
-    "DOWN", "EXTENSION_POINTS", "LEFT", "MOBILITY_METHODS", "MOBILITY_OPTIONAL", "RIGHT", "STAY", "UP",
+    "BatchView", "DOWN", "EXTENSION_POINTS", "LEFT", "MOBILITY_METHODS", "MOBILITY_OPTIONAL", "RIGHT", "STAY", "UP",
     "DisasterModel", "EpisodeRecord", "Kernel", "Key", "Mobility", "MobilityOptions", "MobilitySpec", "ParameterSet", "ScenarioError",
     "Situation", "SlotView", "Strategy", "hookimpl",
 ]

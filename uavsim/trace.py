@@ -39,8 +39,8 @@ class SlotTrace:
     @hookimpl
     def uavsim_episode_start(self, batch, episode):
         self.episode = episode
-        self.cells = local_cells(batch.world.regions.shape)
-        self.origins = batch.world.regions.origins()[batch.region]  # (lanes, uavs, 2)
+        self.cells = local_cells(batch.regions.shape)
+        self.origins = batch.regions.origins()[batch.region]  # (lanes, uavs, 2)
 
     @hookimpl
     def uavsim_slot_end(self, batch, slot):

@@ -73,7 +73,7 @@ class BestCellObserver:
     @hookimpl
     def uavsim_episode_end(self, batch, episode, record):
         maps = batch.maps
-        out = best_cell_check(batch.agent.greedy, batch.next_state, batch.start_state, maps)
+        out = best_cell_check(batch.greedy, batch.next_state, batch.start_state, maps)
         li, ui = np.indices(batch.start_state.shape)
         out["start_rate"] = maps[li, ui, batch.start_state]
         out["worst_rate"] = maps.min(axis=2)

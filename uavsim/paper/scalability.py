@@ -93,7 +93,7 @@ class GreedyCheck:
 
     @hookimpl
     def uavsim_episode_end(self, batch, episode, record):
-        final, settled = joint_walk(batch.agent.greedy, batch.next_state, batch.start_state)
+        final, settled = joint_walk(batch.greedy, batch.next_state, batch.start_state)
         maps = batch.maps
         li, ui = np.indices(final.shape)
         best = maps.max(axis=2)

@@ -77,3 +77,19 @@ def test_a_broken_agent_stops_with_one_line_naming_it(tmp_path, name, says):
     assert r.returncode == 1
     assert r.stderr.count("\n") == 1 and says in r.stderr, r.stderr
     assert "Traceback" not in r.stderr and "numba" not in r.stderr.lower()
+
+
+def test_compare_applies_a_strategy_override_to_every_mode_and_says_so(tmp_path):
+    r = run_cli("compare", *SMALL_ARGS, "--modes", "0,4", "-p", "patrol", "--set", "strategies.mobility=patrol",
+                "--quiet", "--out", tmp_path)
+    assert r.returncode == 0, r.stderr
+    rows = (tmp_path / "episodes.csv").read_text().splitlines()[1:]
+    assert {row.split(",")[0] for row in rows} == {"0+mobility=patrol", "4+mobility=patrol"}
+    manifest = (tmp_path / "manifest.json").read_text()
+    assert manifest.count('"name": "patrol"') == 2 and "q-learning" not in manifest and "random-walk" not in manifest
+    # Mode 0 with patrol is mode 0 run with strategies.mobility=patrol: the same rows but for the label.
+    one = run_cli("run", *SMALL_ARGS, "-p", "patrol", "--set", "strategies.mobility=patrol", "--quiet",
+                  "--out", tmp_path / "run")
+    assert one.returncode == 0, one.stderr
+    run_rows = (tmp_path / "run" / "episodes.csv").read_text().splitlines()[1:]
+    assert [x.split(",", 1)[1] for x in run_rows] == [x.split(",", 1)[1] for x in rows[:len(run_rows)]]

@@ -137,9 +137,9 @@ class Unit:
     runs: tuple[int, ...]
 
 
-def _register_mode(sess: Session, s: dict, results: Results) -> str:
+def _register_mode(sess: Session, s: dict, results: Results, label: str | None = None) -> str:
     chosen = choose(sess.registry, s, sess.source)
-    label = chosen.label
+    label = label or chosen.label
     if label in results.labels:
         raise ValueError(f"mode {label} requested twice")
     results.labels.append(label)
@@ -302,18 +302,19 @@ def compare(scenario=None, *, modes: Sequence[int] = (0, 1, 2, 3, 4), runs=None,
             checkpoint=None) -> Results:
     """Simulate several modes on the same topology and seed; one :class:`Results` for all.
 
-    Each mode replaces the scenario's ``mode`` and ignores its ``[strategies]``
-    table, so that every mode is exactly its preset.
+    Each mode replaces the scenario's ``mode``. A strategy the scenario names
+    (``[strategies]``, ``--set strategies.X=...``) replaces that point's strategy
+    in every mode compared, and every label says so: ``0+mobility=patrol``.
     """
     sess = session or open_session(scenario, overrides_from(runs, episodes, steps, grid, regions, uavs, seed,
                                                             None, sets), plugins)
     t0 = time.perf_counter()
     res = Results(sess.scenario)
     planned = []
+    forced = "".join(f"+{p}={n}" for p, n in sess.scenario["strategies"].items() if n is not None)
     for m in modes:
         s = apply_overrides(sess.scenario, {"mode": int(m)}, registry=sess.registry)
-        s["strategies"] = {p: None for p in s["strategies"]}
-        planned.append((_register_mode(sess, s, res), s))
+        planned.append((_register_mode(sess, s, res, f"{int(m)}{forced}" if forced else None), s))
     _execute(sess, planned, res, _progress_or_nothing(progress), batch_size, jobs, checkpoint)
     res.wall_s = time.perf_counter() - t0
     res.session = sess

@@ -93,3 +93,41 @@ def test_compare_applies_a_strategy_override_to_every_mode_and_says_so(tmp_path)
     assert one.returncode == 0, one.stderr
     run_rows = (tmp_path / "run" / "episodes.csv").read_text().splitlines()[1:]
     assert [x.split(",", 1)[1] for x in run_rows] == [x.split(",", 1)[1] for x in rows[:len(run_rows)]]
+
+
+ARGS_4 = ["--runs", "4", "--episodes", "2", "--steps", "20", "--grid", "12", "--quiet"]
+
+
+def _split(path):
+    lines = path.read_text().splitlines()
+    return [x.rsplit(",", 1) for x in lines]
+
+
+def test_an_observer_plugin_adds_a_column_and_a_file_of_its_own(tmp_path):
+    plain = run_cli("run", *ARGS_4, "--out", tmp_path / "plain")
+    r = run_cli("run", *ARGS_4, "-p", "energy_used", "--jobs", "2", "--batch", "1", "--out", tmp_path / "col")
+    assert plain.returncode == 0 and r.returncode == 0, r.stderr
+    rows = _split(tmp_path / "col" / "episodes.csv")
+    assert rows[0][1] == "energy_used"
+    # The core columns keep their bytes; the new one is energy_start - energy_end.
+    assert [a for a, _ in rows] == (tmp_path / "plain" / "episodes.csv").read_text().splitlines()
+    header = rows[0][0].split(",")
+    for core, used in rows[1:]:
+        cells = core.split(",")
+        assert float(used) == float(cells[header.index("energy_start")]) - float(cells[header.index("energy_end")])
+    total = float((tmp_path / "col" / "energy_used.txt").read_text())
+    assert total == sum(float(u) for _, u in rows[1:])
+    assert "energy_used.txt" in (tmp_path / "col" / "manifest.json").read_text()
+
+
+def test_a_plugin_column_survives_resume(tmp_path):
+    out = tmp_path / "out"
+    r = run_cli("run", *ARGS_4, "--batch", "1", "-p", "stop_after", "-p", "energy_used", "--out", out,
+                env_extra={"UAVSIM_STOP_AFTER": "5"})
+    assert r.returncode == 130, r.stderr
+    r = run_cli("run", *ARGS_4, "--batch", "1", "-p", "energy_used", "--out", out, "--resume")
+    assert r.returncode == 0, r.stderr
+    whole = run_cli("run", *ARGS_4, "--batch", "1", "-p", "energy_used", "--out", tmp_path / "whole")
+    assert whole.returncode == 0, whole.stderr
+    for name in ("episodes.csv", "energy_used.txt"):
+        assert (out / name).read_bytes() == (tmp_path / "whole" / name).read_bytes()

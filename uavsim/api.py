@@ -19,6 +19,7 @@ from uavsim.engine import LANE_UAVS, Batch, batch_uavs, build_world, choose, run
 from uavsim.io.params import available, show
 from uavsim.pluginmanager import failure_text, build_registry, make_plugin_manager, missing_plugins
 from uavsim.io.results import Results
+from uavsim.metrics import COLUMNS, episode_columns
 from uavsim.io.scenario import ScenarioError, apply_overrides, deep_update, is_module_name, load, nest
 
 
@@ -286,7 +287,7 @@ def simulate(scenario=None, *, mode=None, runs=None, episodes=None, steps=None, 
     sess = session or open_session(scenario, overrides_from(runs, episodes, steps, grid, regions, uavs, seed,
                                                             mode, sets), plugins)
     t0 = time.perf_counter()
-    res = Results(sess.scenario)
+    res = Results(sess.scenario, columns=COLUMNS + tuple(episode_columns(sess.pm.hook)))
     label = _register_mode(sess, sess.scenario, res)
     _execute(sess, [(label, sess.scenario)], res, _progress_or_nothing(progress), batch_size, jobs, checkpoint,
              only_runs)
@@ -309,7 +310,7 @@ def compare(scenario=None, *, modes: Sequence[int] = (0, 1, 2, 3, 4), runs=None,
     sess = session or open_session(scenario, overrides_from(runs, episodes, steps, grid, regions, uavs, seed,
                                                             None, sets), plugins)
     t0 = time.perf_counter()
-    res = Results(sess.scenario)
+    res = Results(sess.scenario, columns=COLUMNS + tuple(episode_columns(sess.pm.hook)))
     planned = []
     forced = "".join(f"+{p}={n}" for p, n in sess.scenario["strategies"].items() if n is not None)
     for m in modes:

@@ -218,10 +218,8 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     res.save_table(out / "events.csv", "events")
     res.save_table(out / "allocations.csv", "allocations")
     outputs += ["events.csv", "allocations.csv"]
-    if every is not None:
-        from uavsim.positions import merge
-
-        outputs.append(merge(out, res.labels[0], range(s["runs"]), every, s))
+    for written in sess.pm.hook.uavsim_write_outputs(out=out, results=res, scenario=s):  # observers' own files
+        outputs += list(written or [])
     from uavsim.figures import compare_figures, timeline_figure
 
     if is_compare:

@@ -198,16 +198,16 @@ class Batch:
         self.trace = bool(self.hook.uavsim_slot_end.get_hookimpls())
         self.disasters: list = []  # every lane's disaster model (events.prepare)
         self.view = BatchView(self)  # what the hooks see of the batch: read-only
+        self.columns = metrics.episode_columns(self.hook)  # episodes.csv columns added by plugins
         self.depleted = self.env.event()
         self.half_slot = partial(self.env.timeout, 0.5)
         # The live arrays, packed for the compiled slot kernels; named views for everything else.
         self.F, self.B, self.I = slotkernels.stacks(self.lanes, self.uavs)
-        self.energy, self.rate, self.prev_rate = self.F[slotkernels.ENERGY], self.F[slotkernels.RATE], self.F[slotkernels.PREV_RATE]
-        self.alive, self.moved, self.sent = self.B[slotkernels.ALIVE], self.B[slotkernels.MOVED], self.B[slotkernels.SENT]
-        self.is_relay = self.B[slotkernels.IS_RELAY]
-        self.state, self.before, self.action = self.I[slotkernels.STATE], self.I[slotkernels.BEFORE], self.I[slotkernels.ACTION]
-        self.learns = self.B[slotkernels.LEARNS]
-        self.flight = self.I[slotkernels.FLIGHT]
+        rows = slotkernels.named_views(self.F, self.B, self.I)
+        self.energy, self.rate, self.prev_rate = rows["energy"], rows["rate"], rows["prev_rate"]
+        self.alive, self.moved, self.sent = rows["alive"], rows["moved"], rows["sent"]
+        self.is_relay, self.learns, self.flight = rows["is_relay"], rows["learns"], rows["flight"]
+        self.state, self.before, self.action = rows["state"], rows["before"], rows["action"]
         self.spectrum = np.zeros(self.lanes, dtype=bool)
         self.slots_75 = metrics.slots_75(self.steps)
         self.reward = self.chosen.reward
@@ -419,10 +419,7 @@ class Batch:
         self.state[:] = self.start_state
         self.energy[:] = self.start_energy
         self.alive[:] = self.start_alive & ~self.failed
-        self.I[slotkernels.FLIGHT] = 0
-        self.F[slotkernels.THROUGHPUT:] = 0.0
-        self.I[slotkernels.MOVES:] = 0
-        self.B[slotkernels.DIED] = False
+        slotkernels.clear_episode(self.F, self.B, self.I)
 
 
 def mission(env: simpy.Environment, b: Batch):
@@ -466,7 +463,11 @@ def episode(env: simpy.Environment, b: Batch, e: int):
         action = yield from slot(env, b, t, action)
     record = metrics.episode_record(b.runs, e, b.F, b.B, b.I, b.start_energy, b.region, b.steps, b.tx_cost,
                                     b.failed)
-    b.sink.add(b.label, record)
+    try:
+        extra = [metrics.column_values(name, fn(record, b.view), b.lanes, b.uavs) for name, fn in b.columns.items()]
+    except ValueError as exc:
+        raise StrategyError(str(exc)) from None
+    b.sink.add(b.label, record, extra)
     b.hook.uavsim_episode_end(batch=b.view, episode=e, record=record)
     b.progress(b.lanes)
     interrupt.check()

@@ -90,6 +90,32 @@ def uavsim_addparameters(parameters: "ParameterSet") -> None:
 
 
 @hookspec
+def uavsim_episode_columns() -> dict:
+    """Return columns to add to ``episodes.csv``, after the core ones: ``{name: f(record, batch)}``.
+
+    ``f`` gets the episode's :class:`uavsim.protocol.EpisodeRecord` and the
+    :class:`uavsim.protocol.BatchView`, and returns one value per UAV, an int or
+    float array ``(lanes, uavs)``. The values travel with the rows: they are in
+    the checkpoints, so ``--resume`` and ``--jobs`` keep them, and they are
+    written atomically with the rest of the file. Names must be new.
+    """
+
+
+@hookspec
+def uavsim_write_outputs(out, results, scenario) -> list:
+    """The run has written its own outputs into ``out`` (a :class:`pathlib.Path`): write yours.
+
+    ``results`` (:class:`uavsim.io.results.Results`) holds every run's rows,
+    those of a resumed run included; ``scenario`` is the resolved scenario
+    (a ``dict``). Write with :mod:`uavsim.io.atomic` (``atomic_write``,
+    ``atomic_write_text``, ``atomic_savez``) so that an interrupted command
+    never leaves half a file, and return the names of the files written
+    (relative to ``out``): ``manifest.json`` lists them. Called by
+    ``uavsim run`` and ``uavsim compare`` only.
+    """
+
+
+@hookspec
 def uavsim_configure(scenario, source):
     """Called once with the fully resolved scenario (a ``dict``) before any run.
 

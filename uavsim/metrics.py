@@ -19,6 +19,26 @@ COLUMNS = (
 )
 
 
+def episode_columns(hook) -> dict:
+    """The columns observer plugins add to ``episodes.csv`` (``uavsim_episode_columns``), in plugin order."""
+    out: dict = {}
+    for declared in reversed(hook.uavsim_episode_columns()):  # pluggy calls the last registered first
+        for name, fn in dict(declared).items():
+            if name in COLUMNS or name in out or not isinstance(name, str) or not callable(fn):
+                raise ValueError(f"episode column {name!r} is declared twice, is a core column, or has no function")
+            out[name] = fn
+    return out
+
+
+def column_values(name: str, values, lanes: int, uavs: int) -> list:
+    """A plugin column's values for the rows of one episode (lane by lane, UAV by UAV), checked."""
+    arr = np.asarray(values)
+    if arr.shape != (lanes, uavs) or arr.dtype.kind not in "iuf":
+        raise ValueError(f"episode column {name!r} gave {arr.dtype} values of shape {arr.shape}; "
+                         f"expected numbers of shape (lanes, uavs) = {(lanes, uavs)}")
+    return arr.ravel().tolist()
+
+
 def slots_75(steps: int) -> int:
     """The slot after which ``energy_75`` is read: ``floor(0.75 T)``."""
     return int(np.floor(0.75 * steps))

@@ -120,6 +120,11 @@ class PositionRecord:
             arrays["flights"] = np.asarray(self.flights[lane], dtype=np.int64).reshape(-1, len(FLIGHT_COLUMNS))
             atomic_savez(_part(self.out, batch.label, run), arrays)
 
+    @hookimpl
+    def uavsim_write_outputs(self, out, results, scenario):
+        """The runs' records, resumed ones included (their part files stay until the end), in one file."""
+        return [merge(out, results.labels[0], range(scenario["runs"]), self.every, scenario)]
+
 
 def merge(out: str | Path, label: str, runs, every: int, scenario: dict) -> str:
     """Gather the runs' records into ``OUT/positions.npz``; return its name.

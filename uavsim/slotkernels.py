@@ -17,19 +17,46 @@ from uavsim.protocol import MobilitySpec, SlotView  # noqa: F401  (importable fr
 jit = numba.njit(cache=True, nogil=True)
 
 
-# The batch's per-UAV arrays are packed into three stacks so that a compiled
-# kernel takes few arguments (numba's dispatch cost grows with each one).
-# Rows of the float stack F, the bool stack B and the int stack I:
-ENERGY, RATE, PREV_RATE, THROUGHPUT, REWARD, ENERGY_75 = range(6)
-ALIVE, WAS_ALIVE, MOVED, DIED, SENT, LEARNS, IS_RELAY = range(7)
-# ACTION: the actions the slot starts with; FLIGHT: slots left flying to a new region.
-STATE, BEFORE, ACTION, MOVES, TRANSMISSIONS, FLIGHT = range(6)
+# The batch's per-UAV arrays, declared once. They are packed into three stacks
+# so that a compiled kernel takes few arguments (numba's dispatch cost grows with
+# each one): floats F, bools B and ints I, one row per array ``(lanes, uavs)``.
+# What each row is at an episode's start (SPEC 7): "start" the post-allocation
+# value (cell, energy, liveness), "zero" an episode sum or flag cleared, "slot"
+# set by the slot kernels before it is read.
+LAYOUT = {
+    "F": (("energy", "start"), ("rate", "slot"), ("prev_rate", "slot"), ("throughput", "zero"), ("reward", "zero"),
+          ("energy_75", "zero")),
+    "B": (("alive", "start"), ("was_alive", "slot"), ("moved", "slot"), ("died", "zero"), ("sent", "slot"),
+          ("learns", "slot"), ("is_relay", "slot")),
+    # action: the actions the slot starts with; flight: slots left flying to a new region.
+    "I": (("state", "start"), ("before", "slot"), ("action", "slot"), ("moves", "zero"), ("transmissions", "zero"),
+          ("flight", "zero")),
+}
+DTYPES = {"F": np.float64, "B": np.bool_, "I": np.int64}
+ROW = {name: k for rows in LAYOUT.values() for k, (name, _) in enumerate(rows)}
+#: The rows each stack clears at an episode's start.
+ZEROED = {stack: [k for k, (_, start) in enumerate(rows) if start == "zero"] for stack, rows in LAYOUT.items()}
+# Module-level integers: numba freezes them into the kernels as constants.
+ENERGY, RATE, PREV_RATE, THROUGHPUT, REWARD, ENERGY_75 = (ROW[n] for n, _ in LAYOUT["F"])
+ALIVE, WAS_ALIVE, MOVED, DIED, SENT, LEARNS, IS_RELAY = (ROW[n] for n, _ in LAYOUT["B"])
+STATE, BEFORE, ACTION, MOVES, TRANSMISSIONS, FLIGHT = (ROW[n] for n, _ in LAYOUT["I"])
 
 
 def stacks(lanes: int, uavs: int):
-    """Zeroed ``(F, B, I)`` stacks for a batch."""
-    return (np.zeros((6, lanes, uavs)), np.zeros((7, lanes, uavs), dtype=np.bool_),
-            np.zeros((6, lanes, uavs), dtype=np.int64))
+    """Zeroed ``(F, B, I)`` stacks for a batch, as :data:`LAYOUT` declares them."""
+    return tuple(np.zeros((len(LAYOUT[s]), lanes, uavs), dtype=DTYPES[s]) for s in ("F", "B", "I"))
+
+
+def named_views(F, B, I) -> dict:
+    """Every row of the stacks by its name: ``{"energy": F[ENERGY], ...}``."""
+    packed = {"F": F, "B": B, "I": I}
+    return {name: packed[s][k] for s, rows in LAYOUT.items() for k, (name, _) in enumerate(rows)}
+
+
+def clear_episode(F, B, I) -> None:
+    """Clear the rows :data:`LAYOUT` marks "zero" (the episode's sums and flags)."""
+    for stack, arr in (("F", F), ("B", B), ("I", I)):
+        arr[ZEROED[stack]] = 0
 
 
 @jit

@@ -54,6 +54,7 @@ class Results:
 
     scenario: dict
     labels: list[str] = field(default_factory=list)  # mode labels in output order
+    columns: tuple = COLUMNS  # of episodes.csv: the core ones, then those plugins add
     strategies: dict[str, dict] = field(default_factory=dict)  # label -> point -> {name, plugin}
     rows: dict[tuple, tuple] = field(default_factory=dict)  # (label index, run, episode, uav) -> row
     allocations: dict[tuple, tuple] = field(default_factory=dict)  # (label index, run, seq) -> row
@@ -92,7 +93,8 @@ class Results:
     def save_table(self, path, name: str) -> None:
         atomic_write(path, lambda f: self.write_table(f, name))
 
-    def add(self, label: str, r: EpisodeRecord) -> None:
+    def add(self, label: str, r: EpisodeRecord, extra=()) -> None:
+        """The rows of an episode; ``extra`` holds the plugin columns' values (see ``columns``), one list each."""
         li = self.index(label)
         for name in ("throughput", "reward", "energy_start", "energy_75", "energy_end", "consumption_rate"):
             _finite(getattr(r, name), name, label, f"runs {[int(x) for x in r.runs]}, episode {int(r.episode)}")
@@ -111,6 +113,10 @@ class Results:
             for ru, u, ro, rg, th, rw, mv, tx, e0, e75, e1, cr, lt
             in zip(run, uav, roles, ints[0], floats[0], floats[1], ints[1], ints[2], *floats[2:], ints[3])
         )
+        if extra:
+            for (key, row), *more in zip(((k, self.rows[k]) for k in ((li, ru, e, u) for ru, u in zip(run, uav))),
+                                         *extra):
+                self.rows[key] = row + tuple(more)
 
     def add_rows(self, label: str, rows, allocations=(), events=(), timeline=()) -> None:
         """Rows computed elsewhere (a worker process) for mode ``label``."""
@@ -134,7 +140,7 @@ class Results:
 
     def write_csv(self, f) -> None:
         w = csv.writer(f, lineterminator="\n")
-        w.writerow(COLUMNS)
+        w.writerow(self.columns)
         for row in self.sorted_rows():
             w.writerow([_cell(v) for v in row])
 
@@ -145,7 +151,7 @@ class Results:
         """One column as an array ``(runs, episodes, uavs)`` for mode ``label`` (default: the first)."""
         label = self.labels[0] if label is None else str(label)
         li = self.labels.index(label)
-        ci = COLUMNS.index(name)
+        ci = self.columns.index(name)
         keys = [k for k in self.rows if k[0] == li]
         runs = sorted({k[1] for k in keys})
         eps = sorted({k[2] for k in keys})

@@ -27,29 +27,33 @@ from typing import TYPE_CHECKING
 
 import pluggy
 
-if TYPE_CHECKING:
-    from uavsim.io.params import ParameterSet
+from pathlib import Path
 
-PROJECT = "uavsim"
+import numpy as np
+
+from uavsim.io.params import ParameterSet
+from uavsim.protocol import PROJECT, BatchView, DisasterModel, EpisodeRecord, SlotView, Strategy, hookimpl  # noqa: F401
+
+if TYPE_CHECKING:  # the engine's results (importing them here would load numba)
+    from uavsim.io.results import Results
 
 hookspec = pluggy.HookspecMarker(PROJECT)
-hookimpl = pluggy.HookimplMarker(PROJECT)
 
 
 @hookspec
-def uavsim_strategies():
-    """Return a list of :class:`uavsim.registry.Strategy` this plugin offers.
+def uavsim_strategies() -> "list[Strategy]":
+    """Return a list of :class:`uavsim.protocol.Strategy` this plugin offers.
 
     Each strategy names its extension point (one of
-    :data:`uavsim.registry.EXTENSION_POINTS`), a name unique within that point,
+    :data:`uavsim.protocol.EXTENSION_POINTS`), a name unique within that point,
     a factory and a one-line description. The factory is called with the
     strategy's parameters (``dict``) and returns the callable or object the
-    extension point expects (see :mod:`uavsim.registry`).
+    extension point expects (see :mod:`uavsim.protocol`).
     """
 
 
 @hookspec
-def uavsim_modes():
+def uavsim_modes() -> "dict[int, dict[str, str]]":
     """Return a ``dict`` mapping a mode number to a preset of strategy names.
 
     A preset maps every extension point to a strategy name, e.g.
@@ -59,8 +63,8 @@ def uavsim_modes():
 
 
 @hookspec
-def uavsim_disaster_models():
-    """Return a list of :class:`uavsim.registry.DisasterModel` this plugin offers.
+def uavsim_disaster_models() -> "list[DisasterModel]":
+    """Return a list of :class:`uavsim.protocol.DisasterModel` this plugin offers.
 
     A disaster model evolves a hazard on the grid and sets every region's
     priority from it; the scenario's ``disaster.model`` names the one in force.
@@ -102,7 +106,7 @@ def uavsim_episode_columns() -> dict:
 
 
 @hookspec
-def uavsim_write_outputs(out, results, scenario) -> list:
+def uavsim_write_outputs(out: Path, results: "Results", scenario: dict) -> "list[str]":
     """The run has written its own outputs into ``out`` (a :class:`pathlib.Path`): write yours.
 
     ``results`` (:class:`uavsim.io.results.Results`) holds every run's rows,
@@ -116,7 +120,7 @@ def uavsim_write_outputs(out, results, scenario) -> list:
 
 
 @hookspec
-def uavsim_configure(scenario, source):
+def uavsim_configure(scenario: dict, source: str) -> None:
     """Called once with the fully resolved scenario (a ``dict``) before any run.
 
     ``source`` names where the scenario came from (a file name, ``<dict>``).
@@ -127,10 +131,10 @@ def uavsim_configure(scenario, source):
 
 
 @hookspec
-def uavsim_allocation(batch, time, allocations):
+def uavsim_allocation(batch: "BatchView", time: float, allocations: list) -> None:
     """The emergency centre has (re-)allocated tasks and regions.
 
-    ``batch`` is the :class:`uavsim.engine.Batch` being simulated, ``time`` the
+    ``batch`` is a read-only :class:`uavsim.protocol.BatchView` of the batch, ``time`` the
     simulation time, ``allocations`` a list of :class:`uavsim.emergency_centre.Allocation`:
     one per lane at time 0, and one for each lane allocated again later (in
     dynamic scenarios). ``batch.allocations[lane]`` always holds a lane's current one.
@@ -138,25 +142,25 @@ def uavsim_allocation(batch, time, allocations):
 
 
 @hookspec
-def uavsim_episode_start(batch, episode):
+def uavsim_episode_start(batch: "BatchView", episode: int) -> None:
     """An episode starts: every UAV is back at its post-allocation cell and energy."""
 
 
 @hookspec
-def uavsim_slot_end(batch, slot):
-    """A slot has ended. ``slot`` is a :class:`uavsim.slotkernels.SlotView`.
+def uavsim_slot_end(batch: "BatchView", slot: "SlotView") -> None:
+    """A slot has ended. ``slot`` is a :class:`uavsim.protocol.SlotView` (read-only arrays ``(lanes, uavs)``).
 
     Only called when at least one plugin implements it (per-slot traces).
     """
 
 
 @hookspec
-def uavsim_uav_depleted(batch, time, lanes, uavs):
-    """Battery depletion: the UAVs ``uavs[k]`` of lanes ``lanes[k]`` died at ``time``."""
+def uavsim_uav_depleted(batch: "BatchView", time: float, lanes: np.ndarray, uavs: np.ndarray) -> None:
+    """Battery depletion: the UAVs ``uavs[k]`` of lanes ``lanes[k]`` died at ``time`` (int64 ``(k,)`` each)."""
 
 
 @hookspec
-def uavsim_episode_end(batch, episode, record):
-    """An episode has ended. ``record`` is a :class:`uavsim.metrics.EpisodeRecord`
+def uavsim_episode_end(batch: "BatchView", episode: int, record: "EpisodeRecord") -> None:
+    """An episode has ended. ``record`` is a :class:`uavsim.protocol.EpisodeRecord`
     with the per-UAV aggregates of SPEC section 9, arrays of shape ``(lanes, uavs)``.
     """

@@ -47,10 +47,14 @@ from types import MappingProxyType
 from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
+import pluggy
 
-from uavsim.hookspec import hookimpl
 from uavsim.io.params import Key, ParameterSet, ScenarioError
 from uavsim.physics.topology import ACTIONS, STAY, local_cells
+
+PROJECT = "uavsim"
+#: Marks a plugin's hook implementations (the hooks are in :mod:`uavsim.hookspec`).
+hookimpl = pluggy.HookimplMarker(PROJECT)
 
 #: The actions of a mobility agent (SPEC 5): indices into ``MobilitySpec.available``'s columns.
 UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3

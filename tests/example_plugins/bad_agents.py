@@ -6,7 +6,9 @@ import numpy as np
 from uavsim import STAY, Kernel, Strategy, hookimpl
 
 
-class Stay:
+class NoLearn:
+    """Everything but ``learn``."""
+
     def __init__(self, spec) -> None:
         self.spec = spec
 
@@ -19,6 +21,8 @@ class Stay:
     def act(self, t, state, alive):
         return np.full((self.spec.lanes, self.spec.uavs), STAY, dtype=np.int64)
 
+
+class Stay(NoLearn):
     def learn(self, t, state, action, reward, next_state, mask) -> None:
         pass
 
@@ -36,20 +40,6 @@ class WrongShape(Stay):
 class Seven(Stay):
     def act(self, t, state, alive):
         return np.full((self.spec.lanes, self.spec.uavs), 7, dtype=np.int64)
-
-
-class NoLearn:
-    def __init__(self, spec) -> None:
-        self.spec = spec
-
-    def allocate(self, region) -> None:
-        pass
-
-    def begin_episode(self, episode, streams, steps) -> None:
-        pass
-
-    def act(self, t, state, alive):
-        return np.full((self.spec.lanes, self.spec.uavs), STAY, dtype=np.int64)
 
 
 @numba.njit(cache=True)

@@ -59,7 +59,8 @@ def time_allocation(s: dict) -> float:
     from uavsim.api import open_session
     from uavsim.emergency_centre import allocate
     from uavsim.engine import build_world, choose
-    from uavsim.registry import Situation
+    from uavsim.physics.ratemap import RateModel
+    from uavsim.protocol import Situation
 
     sess = open_session(s, {}, ())
     w = build_world(sess.scenario)
@@ -68,7 +69,8 @@ def time_allocation(s: dict) -> float:
     sit = Situation(region_centres=w.regions.centres(), region_shape=w.regions.shape, priority=w.priority,
                     positions=w.cells, energy=w.energy, alive=np.ones(n, bool), pt=w.nodes["pt"],
                     pr=w.nodes["pr"], ec=w.nodes["ec"], h_uav=w.radio.h_uav,
-                    flight_cost=sess.scenario["energy"]["flight_j"], rng=np.random.default_rng(0))
+                    flight_cost=sess.scenario["energy"]["flight_j"], rng=np.random.default_rng(0),
+                    rates=RateModel(w.radio, w.nodes["pt"], w.nodes["pr"], w.nodes["ec"]))
     allocate(sit, chosen)  # loads the compiled allocation kernels
     t0 = time.perf_counter()
     allocate(sit, chosen)

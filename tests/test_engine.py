@@ -58,7 +58,7 @@ def _start_sum_throughput(mode, scenario):
     reg = build_registry(pm)
     b = Batch(s, build_world(s), choose(reg, s), [0, 1, 2], pm.hook, Results(s))
     b.allocate()
-    b.redraw_fading()
+    b.channel.redraw_fading(b.relay)
     b.reset()
     return start_rates(b.maps, b.state).sum(axis=1), b
 

@@ -27,11 +27,11 @@ from uavsim import fusion, interrupt, metrics
 from uavsim import events
 from uavsim import slotkernels
 from uavsim.physics import rng as streams
-from uavsim.physics.channel import relay_rate
+from uavsim.channelmaps import ChannelMaps
 from uavsim.emergency_centre import Allocation, StrategyError, allocate
 from uavsim.protocol import MOBILITY_METHODS, BatchView, Kernel, MobilitySpec, SlotView, read_only
 from uavsim.slotkernels import start_rates
-from uavsim.physics.ratemap import Radio, RateModel, lane_maps, relay_snrs
+from uavsim.physics.ratemap import Radio, RateModel
 from uavsim.registry import EXTENSION_POINTS, Situation, StrategyRegistry
 from uavsim.io.params import available
 from uavsim.io.scenario import ScenarioError, parameters_for
@@ -163,8 +163,6 @@ class Batch:
         self.steps = s["steps"]
         self.move_cost, self.tx_cost = s["energy"]["move_j"], s["energy"]["tx_j"]
         self.available, self.next_state = action_tables(self.world.regions.shape)
-        self.lane_index = np.arange(self.lanes)
-        self.fading = streams.LaneStreams(s["seed"], self.runs, streams.FADING)
         self.mobility_streams = streams.LaneStreams(s["seed"], self.runs, streams.MOBILITY)
         self.allocation_streams = [streams.run_stream(s["seed"], r, streams.ALLOCATION) for r in self.runs]
         n0, lanes, w = s["uav"]["count"], self.lanes, self.world
@@ -182,9 +180,8 @@ class Batch:
         self.start_state = np.zeros((lanes, self.uavs), dtype=np.int64)
         self.start_energy = np.zeros((lanes, self.uavs))
         self.start_alive = np.zeros((lanes, self.uavs), dtype=bool)
-        self.maps = np.zeros((lanes, self.uavs, w.regions.states))
-        self.relay_snr = np.zeros((2, lanes, w.regions.states))  # unfaded SNRs PT -> relay, relay -> PR
-        self.fade = np.ones((lanes, 2))
+        self.channel = ChannelMaps(w, s, self.runs, self.uavs)  # rate maps, relay SNRs, fading
+        self.maps = self.channel.maps  # the array the slot kernels read (changed in place only)
         self.allocations: list = [None] * lanes
         self.allocation_count = np.zeros(lanes, dtype=np.int64)
         self.baseline: list = [None] * lanes  # (priority, nodes) at the last allocation
@@ -218,7 +215,6 @@ class Batch:
         self.reward_kernel = self.declared("reward", lambda: self.reward if isinstance(self.reward, Kernel) else None)
         self.learn_act = self._learn_then_act
         self.slot_end = None  # the fused slot end, set at each episode's start
-        self._maps_memo: dict = {}
         # The slot kernels with the arrays they always work on bound once (the arrays change in place).
         self.sensing_phase = partial(slotkernels.sensing_phase, self.maps, self.I, self.B, self.F, self.spectrum,
                                      self.tx_cost, self.slots_75)
@@ -330,7 +326,7 @@ class Batch:
         self.start_state[lane] = state_of(local, w.regions.shape)
         self.start_energy[lane] = a.energy_after
         self.start_alive[lane] = a.alive & ~self.failed[lane]
-        self.maps[lane], self.relay_snr[:, lane] = self.rate_maps(lane, a)
+        self.channel.allocate(lane, a, self.nodes[lane], self.priority[lane])
         # The UAVs are now where the allocation put them, with what the flight left them.
         self.state[lane] = self.start_state[lane]
         self.energy[lane] = self.start_energy[lane]
@@ -371,45 +367,11 @@ class Batch:
             self.first_allocations[key] = a
         return a
 
-    def rate_maps(self, lane: int, a: Allocation) -> tuple[np.ndarray, np.ndarray]:
-        """The lane's rate maps and its relay's unfaded SNRs under allocation ``a``.
-
-        Lanes share the world, so lanes with the same allocation, nodes and
-        priorities (every run of a deterministic mode) share one computation.
-        """
-        w, nodes = self.world, self.nodes[lane]
-        key = (a.region.tobytes(), int(a.relay), self.priority[lane].tobytes(),
-               *(nodes[k].tobytes() for k in sorted(nodes)))
-        if key not in self._maps_memo:
-            if len(self._maps_memo) >= 64:  # dynamic scenarios: nodes and priorities keep changing
-                self._maps_memo.clear()
-            maps = lane_maps(w.regions, w.radio, nodes, self.priority[lane], a.region, a.relay, (1.0, 1.0))
-            snrs = relay_snrs(w.regions, int(a.region[a.relay]), w.radio, nodes["pt"], nodes["pr"]) \
-                if a.relay >= 0 else 0.0
-            self._maps_memo[key] = (maps, snrs)
-        return self._maps_memo[key]
-
     def allocate(self) -> list[Allocation]:
         """The emergency centre's first allocation, for every lane, at time 0."""
         out = [self.allocate_lane(lane, 0.0, first=True) for lane in range(self.lanes)]
         self.agent.allocate(self.region.copy())
         return out
-
-    def redraw_fading(self) -> None:
-        """Slow Rayleigh fading: new ``Exp(1)`` gains on PT -> relay and relay -> PR for every lane."""
-        if self.scenario["radio"]["fading"] == "none":
-            return
-        self.fade[:] = self.fading.exponential(2)
-        self.apply_fading()
-
-    def apply_fading(self, lanes=None) -> None:
-        """The relays' rate maps under the current fading draw (all lanes, or ``lanes``)."""
-        if self.scenario["radio"]["fading"] == "none":
-            return
-        lanes = self.lane_index if lanes is None else np.asarray(lanes, dtype=np.int64)
-        lanes = lanes[self.relay[lanes] >= 0]
-        self.maps[lanes, self.relay[lanes]] = relay_rate(self.fade[lanes, :1] * self.relay_snr[0, lanes],
-                                                         self.fade[lanes, 1:] * self.relay_snr[1, lanes])
 
     def reset(self) -> None:
         """Every UAV back to its post-allocation cell and energy (SPEC 7), episode sums to 0.
@@ -445,7 +407,7 @@ def episode(env: simpy.Environment, b: Batch, e: int):
     b.begin_slots()
     b.hook.uavsim_episode_start(batch=b.view, episode=e)
     coherence = b.scenario["radio"]["coherence_slots"] or b.steps
-    b.redraw_fading()
+    b.channel.redraw_fading(b.relay)
     # r(t-1) of the first slot is the rate at the episode's start cell (SPEC 5).
     b.prev_rate[:] = start_rates(b.maps, b.state)
     action = b.checked("mobility", "act()", b.agent.act(0, b.state, b.alive), np.int64)
@@ -457,7 +419,7 @@ def episode(env: simpy.Environment, b: Batch, e: int):
     poll = max(1, (1 << 20) // max(1, b.lanes * b.uavs))
     for t in range(b.steps):
         if t and t % coherence == 0:
-            b.redraw_fading()
+            b.channel.redraw_fading(b.relay)
         if not t % poll:
             interrupt.check()
         action = yield from slot(env, b, t, action)

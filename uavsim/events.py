@@ -34,8 +34,7 @@ import simpy
 
 from uavsim import slotkernels
 from uavsim.physics import rng as streams
-from uavsim.physics.channel import distance, relay_rate
-from uavsim.physics.ratemap import relay_snrs
+from uavsim.physics.channel import distance
 
 #: Dynamic events happen an instant after the slot events of the same time: at ``t + INSTANT``.
 #: A binary fraction, so ``t + INSTANT`` is exact; no slot event falls between (they are at
@@ -77,7 +76,7 @@ def reallocate(b, lane: int, time: float) -> None:
     """Allocate ``lane`` again now; the UAVs fly to their new regions (SPEC 8)."""
     b.allocate_lane(lane, time)
     b.agent.allocate(b.region.copy())
-    b.apply_fading([lane])
+    b.channel.apply_fading(b.relay, [lane])
     # What the UAVs did before the flight is no transition to learn from in their new regions.
     b.B[slotkernels.WAS_ALIVE, lane] = False
     b.B[slotkernels.MOVED, lane] = False
@@ -156,7 +155,8 @@ def apply_event(b, lane: int, time: float, ev: dict) -> None:
         to = np.array(ev["to"], dtype=float) if "to" in ev else np.array([g.uniform(0, l1), g.uniform(0, l2), 0.0])
         b.nodes[lane][node] = to
         details = f"{node.upper()} to ({to[0]:g}, {to[1]:g}, {to[2]:g})"
-        refresh_relay(b, lane)
+        r = b.relay[lane]
+        b.channel.refresh_relay(lane, b.relay, b.region[lane, r] if r >= 0 else -1, b.nodes[lane])
     elif kind == "priority":
         b.priority[lane] = np.array(ev["map"], dtype=float)
         details = "priority map set"
@@ -201,19 +201,6 @@ def apply_event(b, lane: int, time: float, ev: dict) -> None:
         return
     # Events change the world; the emergency centre reacts at its next check (or at once to a lost relay).
     b.sink.add_event(b.label, (time, b.runs[lane], kind, details, dynamicity(b, lane), False))
-
-
-def refresh_relay(b, lane: int) -> None:
-    """PT or PR moved: the relay's rate map follows (the primary region changes only with an allocation)."""
-    r = b.relay[lane]
-    if r < 0:
-        return
-    b.relay_snr[:, lane] = relay_snrs(b.world.regions, int(b.region[lane, r]), b.world.radio,
-                                      b.nodes[lane]["pt"], b.nodes[lane]["pr"])
-    if b.scenario["radio"]["fading"] == "none":
-        b.maps[lane, r] = relay_rate(b.relay_snr[0, lane], b.relay_snr[1, lane])
-    else:
-        b.apply_fading([lane])
 
 
 # -- processes ----------------------------------------------------------------

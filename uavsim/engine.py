@@ -193,7 +193,9 @@ class Batch:
         self.agent = self.chosen.mobility(spec)
         self.check_agent()
         self.trace = bool(self.hook.uavsim_slot_end.get_hookimpls())
-        self.disasters: list = []  # every lane's disaster model (events.prepare)
+        # The dynamic world: each lane's event stream and disaster model (uavsim.events).
+        self.event_streams = events.event_streams(s, self.runs) if self.dynamic else []
+        self.disasters = events.disasters(s, self.chosen, w.regions, self.runs) if self.dynamic else []
         self.view = BatchView(self)  # what the hooks see of the batch: read-only
         self.columns = metrics.episode_columns(self.hook)  # episodes.csv columns added by plugins
         self.depleted = self.env.event()
@@ -386,8 +388,8 @@ class Batch:
 
 def mission(env: simpy.Environment, b: Batch):
     """Allocate at time 0, then run every episode (and, in a dynamic scenario, its processes)."""
-    if b.dynamic:
-        events.prepare(b)
+    for lane, model in enumerate(b.disasters):  # the priorities the disaster sets before the first allocation
+        b.priority[lane] = model.priority()
     b.hook.uavsim_allocation(batch=b.view, time=env.now, allocations=b.allocate())
     if b.dynamic:
         events.start(env, b)

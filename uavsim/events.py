@@ -224,17 +224,17 @@ def monitor(env: simpy.Environment, b, every: int) -> simpy.events.ProcessGenera
         check_all(b, at)
 
 
-def prepare(b) -> None:
-    """Before the first allocation: each lane's event stream, and its disaster with the priorities it sets."""
-    s = b.scenario
-    b.event_streams = [streams.run_stream(s["seed"], r, streams.EVENTS) for r in b.runs]
-    b.disasters = []
-    if s["disaster"]["model"] is not None:
-        params = s["plugin"].get(s["disaster"]["model"], {})
-        b.disasters = [b.chosen.disaster(params, b.world.regions, streams.run_stream(s["seed"], r, streams.DISASTER))
-                       for r in b.runs]
-        for lane, model in enumerate(b.disasters):
-            b.priority[lane] = model.priority()
+def event_streams(s: dict, runs) -> list:
+    """Each lane's stream of event draws (random UAVs, cells, energies)."""
+    return [streams.run_stream(s["seed"], r, streams.EVENTS) for r in runs]
+
+
+def disasters(s: dict, chosen, regions, runs) -> list:
+    """Each lane's disaster model (none without ``disaster.model``), each drawing from its run's own stream."""
+    if s["disaster"]["model"] is None:
+        return []
+    params = s["plugin"].get(s["disaster"]["model"], {})
+    return [chosen.disaster(params, regions, streams.run_stream(s["seed"], r, streams.DISASTER)) for r in runs]
 
 
 def depleted(b, time: float, lanes, uavs) -> None:

@@ -216,6 +216,7 @@ class Batch:
         # A reward declares its compiled kernel by being a Kernel; any other function runs unfused.
         self.reward_kernel = self.declared("reward", lambda: self.reward if isinstance(self.reward, Kernel) else None)
         self.learn_act = self._learn_then_act
+        self.checked_kernel = None  # the mobility kernel and arguments checked last (begin_slots)
         self.slot_end = None  # the fused slot end, set at each episode's start
         # The slot kernels with the arrays they always work on bound once (the arrays change in place).
         self.sensing_phase = partial(slotkernels.sensing_phase, self.maps, self.I, self.B, self.F, self.spectrum,
@@ -264,7 +265,29 @@ class Batch:
         self.slot_end = None
         if mobility is None or self.reward_kernel is None:
             return
-        try:  # the kernels' results, typed by numba for the engine's arrays: a wrong dtype never reaches the slots
+        if not self.same_as_checked(mobility):
+            self.check_kernels(mobility)
+        fused = None if self.trace else fusion.fuse(self.reward_kernel, mobility)
+        if fused is not None:
+            kernel, reward_args, mobility_args = fused
+            self.slot_end = partial(kernel, self.maps, self.I, self.B, self.F, self.spectrum, self.tx_cost,
+                                    self.slots_75, self.available, self.next_state, self.move_cost, self.relay,
+                                    reward_args, mobility_args)
+
+    def same_as_checked(self, mobility) -> bool:
+        """Whether the agent binds what was checked last episode: the same arrays, scalars of the same types.
+
+        (Most agents bind the same arrays every episode; numba's typing costs several microseconds an
+        argument, a tenth of a short episode.) The checked arrays stay referenced, so their ids stay theirs.
+        """
+        last = self.checked_kernel
+        if last is None or last[0] is not mobility[0] or len(last[1]) != len(mobility[1]):
+            return False
+        return all(x is y if type(x) is np.ndarray else type(x) is type(y) for x, y in zip(last[1], mobility[1]))
+
+    def check_kernels(self, mobility) -> None:
+        """The kernels' results, typed by numba for the engine's arrays: a wrong dtype never reaches the slots."""
+        try:
             reward_type = (self.F[slotkernels.RATE], self.F[slotkernels.PREV_RATE], self.B[slotkernels.MOVED])
             fusion.returns_array(self.reward_kernel[0], self.reward_kernel[1] + reward_type, np.float64, "rewards")
         except fusion.KernelError as exc:
@@ -274,12 +297,7 @@ class Batch:
                                                              self.learns, self.alive), np.int64, "actions")
         except fusion.KernelError as exc:
             raise self.strategy_error("mobility", str(exc)) from None
-        fused = None if self.trace else fusion.fuse(self.reward_kernel, mobility)
-        if fused is not None:
-            kernel, reward_args, mobility_args = fused
-            self.slot_end = partial(kernel, self.maps, self.I, self.B, self.F, self.spectrum, self.tx_cost,
-                                    self.slots_75, self.available, self.next_state, self.move_cost, self.relay,
-                                    reward_args, mobility_args)
+        self.checked_kernel = mobility
 
     def check(self, bad: int, deaths: int, action=None) -> int:
         """Refuse a mobility strategy that leaves the region or the actions 0..4; pass the number of deaths on."""

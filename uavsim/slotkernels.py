@@ -34,8 +34,9 @@ LAYOUT = {
 }
 DTYPES = {"F": np.float64, "B": np.bool_, "I": np.int64}
 ROW = {name: k for rows in LAYOUT.values() for k, (name, _) in enumerate(rows)}
-#: The rows each stack clears at an episode's start.
+#: The rows each stack clears at an episode's start: a slice when they are adjacent (a view, no copy).
 ZEROED = {stack: [k for k, (_, start) in enumerate(rows) if start == "zero"] for stack, rows in LAYOUT.items()}
+ZEROED = {s: slice(k[0], k[-1] + 1) if k == list(range(k[0], k[-1] + 1)) else k for s, k in ZEROED.items() if k}
 # Module-level integers: numba freezes them into the kernels as constants.
 ENERGY, RATE, PREV_RATE, THROUGHPUT, REWARD, ENERGY_75 = (ROW[n] for n, _ in LAYOUT["F"])
 ALIVE, WAS_ALIVE, MOVED, DIED, SENT, LEARNS, IS_RELAY = (ROW[n] for n, _ in LAYOUT["B"])
@@ -56,7 +57,8 @@ def named_views(F, B, I) -> dict:
 def clear_episode(F, B, I) -> None:
     """Clear the rows :data:`LAYOUT` marks "zero" (the episode's sums and flags)."""
     for stack, arr in (("F", F), ("B", B), ("I", I)):
-        arr[ZEROED[stack]] = 0
+        if stack in ZEROED:
+            arr[ZEROED[stack]] = 0
 
 
 @jit

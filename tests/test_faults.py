@@ -337,17 +337,24 @@ def test_a_second_writer_is_refused_at_once(tmp_path):
 
 def test_two_real_writers(tmp_path):
     out = tmp_path / "out"
-    first = subprocess.Popen([str(SCRIPT), "run", "--runs", "4", "--episodes", "10", "--steps", "600", "--quiet",
+    # The first writer is long (minutes), so that it still holds the lock however fast the host is; it is
+    # stopped with SIGTERM once the second has been refused.
+    first = subprocess.Popen([str(SCRIPT), "run", "--runs", "4", "--episodes", "100000", "--steps", "600", "--quiet",
                               "--batch", "1", "--out", str(out)], stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and not (out / "manifest.json").exists() and first.poll() is None:
-        time.sleep(0.02)
-    second = run_cli("run", *SMALL, "--out", out)
-    one_line(second, 2, start=f"uavsim: error: <command line>: --out: {out} is being written by another uavsim "
-                              f"process (pid {first.pid})")
-    _, err = first.communicate(timeout=300)
-    assert first.returncode == 0, err
-    assert json.loads((out / "manifest.json").read_text())["scenario"]["runs"] == 4
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline and not (out / "manifest.json").exists() and first.poll() is None:
+            time.sleep(0.02)
+        assert first.poll() is None, first.communicate()[1]
+        second = run_cli("run", *SMALL, "--out", out)
+        one_line(second, 2, start=f"uavsim: error: <command line>: --out: {out} is being written by another uavsim "
+                                  f"process (pid {first.pid})")
+    finally:
+        first.send_signal(signal.SIGTERM)
+        _, err = first.communicate(timeout=60)
+    assert first.returncode == 143, err
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["scenario"]["runs"] == 4 and manifest["complete"] is False
 
 
 def _children(pid: int) -> list[int]:

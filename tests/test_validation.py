@@ -120,7 +120,7 @@ COMMAND_LINE = [
     (["--set", "world.pt=[nan, 1, 0]"], "<command line>: world.pt: must be finite, got nan"),
     (["--set", "dynamics.speed=5e-324"],
      "<command line>: dynamics.speed: must not be subnormal (0 < |x| < 2.2e-308), got 5e-324"),
-    (["--max-memory", "1k"], f"{SCENARIOS / 'default.toml'}: memory: needs about 840.4 KiB (largest: result rows "
+    (["--max-memory", "1k"], f"{SCENARIOS / 'default.toml'}: memory: needs about 823.8 KiB (largest: result rows "
      "(modes x runs x episodes x UAVs) 585.9 KiB), more than --max-memory 1.0 KiB; lower runs, steps, uav.count or the "
      "grid, or give --batch"),
     (["--max-memory", "lots"], "<command line>: argument --max-memory: expected a size such as 4G, 512M or bytes, "

@@ -15,6 +15,7 @@ One SimPy slot advances every lane of the batch at once.
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 from dataclasses import dataclass, field
 from functools import partial
@@ -305,7 +306,8 @@ class Batch:
             np.ascontiguousarray(x).tobytes() for x in (sit.region_centres, sit.priority, sit.positions, sit.energy,
                                                         sit.alive, sit.pt, sit.pr, sit.ec)))
         if key in self.first_allocations:
-            return self.first_allocations[key]
+            # A lane's own Allocation object (sharing the arrays): observers tell lanes apart by identity.
+            return dataclasses.replace(self.first_allocations[key])
         before = sit.rng.bit_generator.state
         a = allocate(sit, self.chosen)
         if sit.rng.bit_generator.state == before:

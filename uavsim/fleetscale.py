@@ -59,6 +59,7 @@ def time_allocation(s: dict) -> float:
     from .api import open_session
     from .controller import allocate
     from .engine import build_world, choose
+    from .ratemap import RateModel
     from .registry import Situation
 
     sess = open_session(s, {}, ())
@@ -68,7 +69,8 @@ def time_allocation(s: dict) -> float:
     sit = Situation(region_centres=w.regions.centres(), region_shape=w.regions.shape, priority=w.priority,
                     positions=w.cells, energy=w.energy, alive=np.ones(n, bool), pt=w.nodes["pt"],
                     pr=w.nodes["pr"], ec=w.nodes["ec"], h_uav=w.radio.h_uav,
-                    flight_cost=sess.scenario["energy"]["flight_j"], rng=np.random.default_rng(0))
+                    flight_cost=sess.scenario["energy"]["flight_j"], rng=np.random.default_rng(0),
+                    rates=RateModel(w.radio, w.nodes["pt"], w.nodes["pr"], w.nodes["ec"]))
     allocate(sit, chosen)  # loads the compiled allocation kernels
     t0 = time.perf_counter()
     allocate(sit, chosen)

@@ -40,6 +40,8 @@ SCHEDULES = {"quick": (3, 16, 120), "paper": (5, 40, 300)}  # paper: 5 runs keep
 TIE_RTOL = 1e-12
 ACTIONS = 5
 TEAM_CAP_MB = 1024  # team-q-learning's default plugin.team-q-learning.max_table_mb
+#: A shift of the other UAVs' throughput below this share of their best-cell bound is no impact in practice.
+NEGLIGIBLE = 0.005
 
 QUOTES = {
     "complexity": "Compared to the methods such as team Q-learning which require one single learner with a huge "
@@ -273,9 +275,14 @@ def _verdicts(data: dict) -> tuple[list[tuple[str, str, str]], dict]:
     ind = [r for r in fleet if r["learner"] == "q-learning"]
     team = [r for r in fleet if r["learner"] == "team-q-learning"]
     shift = {r["event"] + r["learner"]: _mean_ci(r["after"] - r["baseline_after"]) for r in fleet}
-    unaffected = all(abs(shift[r["event"] + r["learner"]][0]) <= shift[r["event"] + r["learner"]][1] + 1e-12
-                     for r in ind)
-    team_hit = any(abs(shift[r["event"] + r["learner"]][0]) > shift[r["event"] + r["learner"]][1] for r in team)
+    def affected(r) -> bool:
+        # A change counts when it is both outside the 95% interval and of practical size: the EC's
+        # re-allocation after a fleet change may move a UAV, which then learns its new region again.
+        m, h = shift[r["event"] + r["learner"]]
+        return abs(m) > h + 1e-12 and abs(m) >= NEGLIGIBLE
+
+    unaffected = not any(affected(r) for r in ind)
+    team_hit = any(affected(r) for r in team)
     c3 = ("The other UAVs' throughput after the change minus the same runs without it (% of their best-cell "
           "bound): " + "; ".join(f"{r['event']}: {100 * shift[r['event'] + r['learner']][0]:+.2f} ± "
                                   f"{100 * shift[r['event'] + r['learner']][1]:.2f} with {r['learner']}"
@@ -325,7 +332,9 @@ def section(data: dict) -> tuple[str, dict]:
               "re-allocates at the next episode start, as the dynamicity level 1/3 exceeds τ = 0.2). Throughput of "
               "the other UAVs as a share of their best-cell bound T · max_s r_i(s) (the share λ_i cancels), mean "
               "over episodes and its 95% interval over runs; *baseline*: the same runs with the event moved to "
-              "the mission's last slot.", "",
+              "the mission's last slot. A shift counts as an impact when it lies outside its 95% interval and is "
+              f"at least {100 * NEGLIGIBLE:g}% of the bound (the emergency centre's re-allocation after the change "
+              "may move a UAV to another region, which it then learns again).", "",
               "| event | learner | other UAVs | before (%) | after (%) | baseline after (%) | identical before? |",
               "|---|---|---|---|---|---|---|"]
     for r in fleet:

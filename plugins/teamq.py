@@ -272,4 +272,4 @@ def uavsim_addparameters(parameters):
     # alpha, gamma and epsilon are q-learning's declared [learning] keys; this plugin adds only its cap.
     parameters.add(NAME, "max_table_mb", "float", float(DEFAULTS["max_table_mb"]),
                    "largest joint Q-table allowed per run, in MiB (refused before anything runs)",
-                   unit="MiB", low=0, low_open=True, high=2.0**30)
+                   unit="MiB", low=0, low_open=True, high=1e9)

@@ -32,7 +32,9 @@ def _first_allocations(mode: int):
 
 def test_the_first_allocation_is_shared_only_when_no_strategy_draws():
     shared = _first_allocations(0)  # deterministic strategies: one computation for all lanes
-    assert all(a is shared[0] for a in shared)
+    # each lane has its own Allocation object (observers tell lanes apart by it), over the same arrays
+    assert len({id(a) for a in shared}) == 4
+    assert all(a.region is shared[0].region and a.cells is shared[0].cells for a in shared)
     # and for all batches of a session: 1,000 UAVs run one run per batch
     sess = uavsim.open_session({"runs": 3, "episodes": 1, "steps": 2, "uav": {"count": 1000},
                                 "world": {"grid": 320, "regions": 1024}})

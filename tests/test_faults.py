@@ -335,6 +335,13 @@ def test_a_second_writer_is_refused_at_once(tmp_path):
     assert not (out / "manifest.json").exists()
 
 
+def started(proc, out: Path) -> None:
+    """Wait (at most 120 s) until ``proc`` has written its manifest into ``out``, or has ended."""
+    deadline = time.time() + 120
+    while time.time() < deadline and not (out / "manifest.json").exists() and proc.poll() is None:
+        time.sleep(0.01)
+
+
 def test_two_real_writers(tmp_path):
     out = tmp_path / "out"
     # The first writer is long (minutes), so that it still holds the lock however fast the host is; it is
@@ -342,9 +349,7 @@ def test_two_real_writers(tmp_path):
     first = subprocess.Popen([str(SCRIPT), "run", "--runs", "4", "--episodes", "100000", "--steps", "600", "--quiet",
                               "--batch", "1", "--out", str(out)], stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.time() + 120
-        while time.time() < deadline and not (out / "manifest.json").exists() and first.poll() is None:
-            time.sleep(0.02)
+        started(first, out)
         assert first.poll() is None, first.communicate()[1]
         second = run_cli("run", *SMALL, "--out", out)
         one_line(second, 2, start=f"uavsim: error: <command line>: --out: {out} is being written by another uavsim "
@@ -397,9 +402,7 @@ def test_sigterm_takes_effect_within_two_seconds_in_a_long_episode(tmp_path):
     out = tmp_path / "out"
     proc = subprocess.Popen([str(SCRIPT), "run", "--runs", "1", "--episodes", "1", "--steps", "5000000", "--quiet",
                              "--out", str(out)], stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and not (out / "manifest.json").exists() and proc.poll() is None:
-        time.sleep(0.01)
+    started(proc, out)
     time.sleep(0.5)  # inside the episode's slots
     assert proc.poll() is None
     t0 = time.monotonic()
@@ -418,9 +421,7 @@ def test_sigterm_takes_effect_within_two_seconds_in_a_phase_without_a_safe_point
     proc = subprocess.Popen([str(SCRIPT), "run", "--runs", "1", "--episodes", "1", "--steps", "5", "--quiet",
                              "-p", "slow_allocation", "--set", "strategies.sensing_allocation=slow", "--out", str(out)],
                             stderr=subprocess.PIPE, text=True, env=env)
-    deadline = time.time() + 120
-    while time.time() < deadline and not (out / "manifest.json").exists() and proc.poll() is None:
-        time.sleep(0.01)
+    started(proc, out)
     time.sleep(0.3)  # inside the allocation
     assert proc.poll() is None
     t0 = time.monotonic()

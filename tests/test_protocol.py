@@ -131,3 +131,18 @@ def test_a_plugin_column_survives_resume(tmp_path):
     assert whole.returncode == 0, whole.stderr
     for name in ("episodes.csv", "energy_used.txt"):
         assert (out / name).read_bytes() == (tmp_path / "whole" / name).read_bytes()
+
+
+def test_episode_record_and_csv_columns_follow_the_one_metrics_table():
+    from dataclasses import fields
+
+    from uavsim import slotkernels
+    from uavsim.metrics import COLUMNS
+    from uavsim.protocol import EPISODE_METRICS
+
+    names = [m.name for m in EPISODE_METRICS]
+    assert [f.name for f in fields(uavsim.EpisodeRecord)] == ["runs", "episode", *names, "failed"]
+    assert COLUMNS == ("mode", "run", "episode", "uav", "role", *(m.name for m in EPISODE_METRICS if m.csv))
+    # A metric copied from the stacks names a real LAYOUT row; every kind is one the writer knows.
+    assert all(m.row in slotkernels.ROW for m in EPISODE_METRICS if m.row is not None)
+    assert {m.kind for m in EPISODE_METRICS} <= {"int", "float", "bool"}

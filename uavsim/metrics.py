@@ -10,13 +10,12 @@ import numpy as np
 
 from uavsim.physics import energy as en
 from uavsim import slotkernels
-from uavsim.protocol import EpisodeRecord
+from uavsim.protocol import EPISODE_METRICS, EpisodeRecord
 
+#: The per-UAV metrics written to ``episodes.csv``, in column order (from :data:`EPISODE_METRICS`).
+CSV_METRICS = tuple(m for m in EPISODE_METRICS if m.csv)
 #: The columns every ``episodes.csv`` starts with, in this order.
-COLUMNS = (
-    "mode", "run", "episode", "uav", "role", "region", "throughput", "reward", "moves",
-    "transmissions", "energy_start", "energy_75", "energy_end", "consumption_rate", "lifetime",
-)
+COLUMNS = ("mode", "run", "episode", "uav", "role", *(m.name for m in CSV_METRICS))
 
 
 def episode_columns(hook) -> dict:
@@ -46,16 +45,16 @@ def slots_75(steps: int) -> int:
 
 def episode_record(runs, episode: int, F, B, I, energy_start, region, steps: int, tx_cost: float,
                    failed=None) -> EpisodeRecord:
-    """The record of an episode from the batch's stacks (see :mod:`uavsim.slotkernels`), copied."""
+    """The record of an episode from the batch's stacks (see :mod:`uavsim.slotkernels`), copied.
+
+    Metrics with a LAYOUT row are copied from it; the derived ones are computed here."""
     k = slots_75(steps)
-    energy_end = F[slotkernels.ENERGY].copy()
-    energy_75 = F[slotkernels.ENERGY_75].copy() if k > 0 else energy_start.copy()
-    transmissions = I[slotkernels.TRANSMISSIONS].copy()
-    return EpisodeRecord(
-        runs=np.asarray(runs), episode=episode, is_relay=B[slotkernels.IS_RELAY].copy(), region=region.copy(),
-        throughput=F[slotkernels.THROUGHPUT].copy(), reward=F[slotkernels.REWARD].copy(), moves=I[slotkernels.MOVES].copy(),
-        transmissions=transmissions, energy_start=energy_start.copy(), energy_75=energy_75,
-        energy_end=energy_end, consumption_rate=en.consumption_rate(energy_start, energy_75, k),
-        lifetime=en.lifetime(transmissions, energy_end, tx_cost),
-        failed=None if failed is None else failed.copy(),
-    )
+    rows = slotkernels.named_views(F, B, I)
+    values = {m.name: rows[m.row].copy() for m in EPISODE_METRICS if m.row is not None}
+    values["region"] = region.copy()
+    values["energy_start"] = energy_start.copy()
+    values["energy_75"] = rows["energy_75"].copy() if k > 0 else energy_start.copy()
+    values["consumption_rate"] = en.consumption_rate(energy_start, values["energy_75"], k)
+    values["lifetime"] = en.lifetime(values["transmissions"], values["energy_end"], tx_cost)
+    return EpisodeRecord(runs=np.asarray(runs), episode=episode, failed=None if failed is None else failed.copy(),
+                         **values)

@@ -42,9 +42,9 @@ actions in ``0..4``); a wrong one stops the run with one line naming it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, make_dataclass
 from types import MappingProxyType
-from typing import Any, Callable, Protocol, runtime_checkable
+from typing import Any, Callable, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 import pluggy
@@ -392,28 +392,50 @@ class SlotView:
     alive: np.ndarray  # bool
 
 
-@dataclass(frozen=True)
-class EpisodeRecord:
-    """Aggregates of one episode (SPEC 9), arrays ``(lanes, uavs)`` unless stated."""
+class Metric(NamedTuple):
+    """One per-UAV field of :class:`EpisodeRecord`, arrays ``(lanes, uavs)``."""
 
-    runs: np.ndarray  # int (lanes,): run index of each lane
-    episode: int
-    is_relay: np.ndarray  # bool
-    region: np.ndarray  # int
-    throughput: np.ndarray  # float: sum_t r_i(t)
-    reward: np.ndarray  # float: sum_t reward_i(t)
-    moves: np.ndarray  # int: actions other than Stay that were carried out
-    transmissions: np.ndarray  # int: slots in which the UAV was alive and sent
-    energy_start: np.ndarray  # float: J, post-allocation energy
-    energy_75: np.ndarray  # float: J, after slot floor(0.75 T)
-    energy_end: np.ndarray  # float: J
-    consumption_rate: np.ndarray  # float: J per slot over the first floor(0.75 T) slots
-    lifetime: np.ndarray  # float: transmissions + floor(energy_end / psi_tx)
-    failed: np.ndarray | None = None  # bool: UAVs failed for good (dynamic scenarios)
+    name: str  # the record's attribute
+    kind: str  # "int", "float" or "bool": how it is written
+    row: str | None  # the LAYOUT row (uavsim.slotkernels) it is copied from at the episode's end, or None: derived
+    csv: bool  # whether it is a column of episodes.csv (named ``name``, in this order)
+    doc: str
+
+
+#: The per-UAV episode metrics (SPEC 9), declared once: :class:`EpisodeRecord`'s fields,
+#: the ``episodes.csv`` columns after ``mode, run, episode, uav, role`` and how
+#: :func:`uavsim.metrics.episode_record` fills them all come from this table. A metric the
+#: slot kernels sum in a LAYOUT row is one entry here with ``row`` set.
+EPISODE_METRICS = (
+    Metric("is_relay", "bool", "is_relay", False, "whether the UAV relays"),
+    Metric("region", "int", None, True, "the allocated region, -1 if none"),
+    Metric("throughput", "float", "throughput", True, "sum_t r_i(t)"),
+    Metric("reward", "float", "reward", True, "sum_t reward_i(t)"),
+    Metric("moves", "int", "moves", True, "actions other than Stay that were carried out"),
+    Metric("transmissions", "int", "transmissions", True, "slots in which the UAV was alive and sent"),
+    Metric("energy_start", "float", None, True, "J, post-allocation energy"),
+    Metric("energy_75", "float", None, True, "J, after slot floor(0.75 T)"),
+    Metric("energy_end", "float", "energy", True, "J"),
+    Metric("consumption_rate", "float", None, True, "J per slot over the first floor(0.75 T) slots"),
+    Metric("lifetime", "int", None, True, "transmissions + floor(energy_end / psi_tx)"),
+)
+
+#: Aggregates of one episode (SPEC 9): ``runs`` (int (lanes,): run index of each lane),
+#: ``episode``, one array ``(lanes, uavs)`` per entry of :data:`EPISODE_METRICS`, and
+#: ``failed`` (bool: UAVs failed for good in dynamic scenarios, or None).
+EpisodeRecord = make_dataclass(
+    "EpisodeRecord",
+    [("runs", np.ndarray), ("episode", int), *((m.name, np.ndarray) for m in EPISODE_METRICS),
+     ("failed", "np.ndarray | None", field(default=None))],
+    frozen=True,
+)
+EpisodeRecord.__module__ = __name__  # make_dataclass would name its caller's caller (Python 3.11): pickles need this
+EpisodeRecord.__doc__ = "Aggregates of one episode (SPEC 9), arrays ``(lanes, uavs)``: " + "; ".join(
+    f"{m.name} ({m.kind}): {m.doc}" for m in EPISODE_METRICS) + "; failed (bool or None): UAVs failed for good."
 
 
 __all__ = [
     "BatchView", "DOWN", "EXTENSION_POINTS", "LEFT", "MOBILITY_METHODS", "MOBILITY_OPTIONAL", "RIGHT", "STAY", "UP",
-    "DisasterModel", "EpisodeRecord", "Kernel", "Key", "Mobility", "MobilityOptions", "MobilitySpec", "ParameterSet", "ScenarioError",
+    "DisasterModel", "EPISODE_METRICS", "EpisodeRecord", "Metric", "Kernel", "Key", "Mobility", "MobilityOptions", "MobilitySpec", "ParameterSet", "ScenarioError",
     "Situation", "SlotView", "Strategy", "hookimpl",
 ]

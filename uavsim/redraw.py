@@ -16,14 +16,14 @@ from pathlib import Path
 from uavsim import style
 from uavsim.figures import (COMPARE_FIGURES, TIMELINE, TIMELINE_HEADER, compare_figures, reallocation_moments,
                       timeline_plot, write_table)
-from uavsim.metrics import COLUMNS
+from uavsim.metrics import COLUMNS, CSV_METRICS
 from uavsim.io.outfolder import CMDLINE, read_manifest
 from uavsim.io.results import ALLOCATION_COLUMNS, Results
 from uavsim.io.params import available as choices
 from uavsim.io.scenario import ScenarioError
 
 METRICS = (*COMPARE_FIGURES, "timeline")
-_INTS = {"run", "episode", "uav", "region", "moves", "transmissions", "lifetime"}
+_INTS = {"run", "episode", "uav", *(m.name for m in CSV_METRICS if m.kind == "int")}
 _FLOAT = re.compile(r"^(?:np\.float64\()?([^()]*)\)?$")  # early versions wrote numpy's repr
 
 

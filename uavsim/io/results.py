@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import csv
 import io
+from itertools import repeat
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from uavsim.metrics import COLUMNS, EpisodeRecord
+from uavsim.metrics import COLUMNS, CSV_METRICS, EpisodeRecord
 from uavsim.io.atomic import atomic_write
 
 #: Columns of ``allocations.csv`` and ``events.csv``.
@@ -96,23 +97,19 @@ class Results:
     def add(self, label: str, r: EpisodeRecord, extra=()) -> None:
         """The rows of an episode; ``extra`` holds the plugin columns' values (see ``columns``), one list each."""
         li = self.index(label)
-        for name in ("throughput", "reward", "energy_start", "energy_75", "energy_end", "consumption_rate"):
-            _finite(getattr(r, name), name, label, f"runs {[int(x) for x in r.runs]}, episode {int(r.episode)}")
+        for m in CSV_METRICS:
+            if m.kind == "float":
+                _finite(getattr(r, m.name), m.name, label, f"runs {[int(x) for x in r.runs]}, episode {int(r.episode)}")
         lanes, uavs = r.is_relay.shape
         # Whole columns to Python lists at once: a conversion per value would cost more than the episode.
         run = np.repeat(np.asarray(r.runs, dtype=np.int64), uavs).tolist()
         uav = np.tile(np.arange(uavs), lanes).tolist()
-        ints = [np.asarray(c, dtype=np.int64).ravel().tolist() for c in (r.region, r.moves, r.transmissions,
-                                                                        r.lifetime)]
-        floats = [np.asarray(c, dtype=np.float64).ravel().tolist()
-                  for c in (r.throughput, r.reward, r.energy_start, r.energy_75, r.energy_end, r.consumption_rate)]
+        values = [np.asarray(getattr(r, m.name), dtype=np.float64 if m.kind == "float" else np.int64).ravel().tolist()
+                  for m in CSV_METRICS]
         roles = roles_of(r).ravel().tolist()
         e = r.episode
-        self.rows.update(
-            ((li, ru, e, u), (label, ru, e, u, ro, rg, th, rw, mv, tx, e0, e75, e1, cr, lt))
-            for ru, u, ro, rg, th, rw, mv, tx, e0, e75, e1, cr, lt
-            in zip(run, uav, roles, ints[0], floats[0], floats[1], ints[1], ints[2], *floats[2:], ints[3])
-        )
+        self.rows.update(((li, row[1], e, row[3]), row)
+                         for row in zip(repeat(label), run, repeat(e), uav, roles, *values))
         if extra:
             for (key, row), *more in zip(((k, self.rows[k]) for k in ((li, ru, e, u) for ru, u in zip(run, uav))),
                                          *extra):

@@ -156,3 +156,24 @@ def test_dynamic_scenarios_run_from_the_cli_with_their_figure(tmp_path):
         assert any(float(row["time"]) > 0 for row in allocations), name  # it re-allocated
         events = _rows(out / "events.csv")
         assert set(events[0]) == {"mode", "time", "run", "kind", "details", "dynamicity", "reallocated"}
+
+
+def test_the_fleet_part_fails_and_joins_uavs_in_the_arrays_the_kernels_hold():
+    import numpy as np
+
+    from uavsim.lanestate import AllocationState, Fleet
+
+    energy, alive = np.full((2, 3), 5.0), np.ones((2, 3), dtype=bool)
+    f = Fleet(2, 3, 2, np.array([[0, 0], [1, 1]]), np.array([5.0, 5.0]), energy, alive)
+    assert f.live(1).tolist() == [0, 1] and f.next_waiting(1) == 2 and not f.can_fail(1, 2)
+    f.fail(1, 0)
+    assert not f.can_fail(1, 0) and f.live(1).tolist() == [1] and not alive[1, 0] and alive[0, 0]
+    f.join(1, 2, [3, 4], 7.5)
+    assert f.live(1).tolist() == [1, 2] and energy[1, 2] == 7.5 and f.home[1, 2].tolist() == [3, 4]
+    c = AllocationState(2, 3, {"pt": np.zeros(3), "pr": np.ones(3), "ec": np.zeros(3)}, np.array([1.0, 2.0]))
+    assert c.relay_region(0) == -1
+    c.relay[0], c.region[0, 1] = 1, 3
+    c.fleet_changed(0)
+    c.mark_baseline(0)
+    c.move_node(0, "pt", np.full(3, 9.0))
+    assert c.relay_region(0) == 3 and c.fleet_changes[0] == 0 and c.baseline[0][1]["pt"].tolist() == [0, 0, 0]

@@ -29,6 +29,7 @@ from uavsim import events
 from uavsim import slotkernels
 from uavsim.physics import rng as streams
 from uavsim.channelmaps import ChannelMaps
+from uavsim.lanestate import AllocationState, Fleet
 from uavsim.emergency_centre import Allocation, StrategyError, allocate
 from uavsim.protocol import MOBILITY_METHODS, BatchView, Kernel, MobilitySpec, SlotView, read_only
 from uavsim.slotkernels import start_rates
@@ -159,34 +160,28 @@ class Batch:
     def __post_init__(self) -> None:
         s = self.scenario
         self.label = self.label or self.chosen.label
-        # UAVs that join later have their columns from the start, inactive until they join.
         self.lanes, self.uavs = len(self.runs), batch_uavs(s)
         self.steps = s["steps"]
         self.move_cost, self.tx_cost = s["energy"]["move_j"], s["energy"]["tx_j"]
         self.available, self.next_state = action_tables(self.world.regions.shape)
         self.mobility_streams = streams.LaneStreams(s["seed"], self.runs, streams.MOBILITY)
         self.allocation_streams = [streams.run_stream(s["seed"], r, streams.ALLOCATION) for r in self.runs]
-        n0, lanes, w = s["uav"]["count"], self.lanes, self.world
-        self.joined = np.zeros((lanes, self.uavs), dtype=bool)
-        self.joined[:, :n0] = True
-        self.failed = np.zeros((lanes, self.uavs), dtype=bool)
-        self.initial_energy = np.concatenate([w.energy, np.zeros(self.uavs - n0)])
-        self.home = np.zeros((lanes, self.uavs, 2), dtype=np.int64)
-        self.home[:, :n0] = w.cells
+        lanes, w = self.lanes, self.world
+        # The live arrays, packed for the compiled slot kernels; named views for everything else.
+        self.F, self.B, self.I = slotkernels.stacks(self.lanes, self.uavs)
+        rows = slotkernels.named_views(self.F, self.B, self.I)
+        self.fleet = Fleet(lanes, self.uavs, s["uav"]["count"], w.cells, w.energy, rows["energy"], rows["alive"])
+        self.centre = AllocationState(lanes, self.uavs, w.nodes, w.priority)
+        # The parts' arrays under the names the SimPy processes and BatchView read (the same objects).
+        f, c = self.fleet, self.centre
+        self.joined, self.failed, self.initial_energy, self.home = f.joined, f.failed, f.initial_energy, f.home
+        self.start_state, self.start_energy, self.start_alive = f.start_state, f.start_energy, f.start_alive
+        self.nodes, self.priority, self.region, self.relay = c.nodes, c.priority, c.region, c.relay
+        self.allocations, self.allocation_count = c.allocations, c.allocation_count
+        self.baseline, self.fleet_changes = c.baseline, c.fleet_changes
         self.local = local_cells(w.regions.shape)
-        self.nodes = [{k: v.copy() for k, v in w.nodes.items()} for _ in range(lanes)]
-        self.priority = np.tile(w.priority, (lanes, 1))
-        self.region = np.full((lanes, self.uavs), -1, dtype=np.int64)
-        self.relay = np.full(lanes, -1, dtype=np.int64)
-        self.start_state = np.zeros((lanes, self.uavs), dtype=np.int64)
-        self.start_energy = np.zeros((lanes, self.uavs))
-        self.start_alive = np.zeros((lanes, self.uavs), dtype=bool)
         self.channel = ChannelMaps(w, s, self.runs, self.uavs)  # rate maps, relay SNRs, fading
         self.maps = self.channel.maps  # the array the slot kernels read (changed in place only)
-        self.allocations: list = [None] * lanes
-        self.allocation_count = np.zeros(lanes, dtype=np.int64)
-        self.baseline: list = [None] * lanes  # (priority, nodes) at the last allocation
-        self.fleet_changes = np.zeros(lanes, dtype=np.int64)
         self.dynamic = events.is_dynamic(s)
         if self.dynamic:
             self.timeline = np.zeros((s["episodes"] * s["steps"], lanes))  # sum throughput per slot
@@ -201,9 +196,6 @@ class Batch:
         self.columns = metrics.episode_columns(self.hook)  # episodes.csv columns added by plugins
         self.depleted = self.env.event()
         self.half_slot = partial(self.env.timeout, 0.5)
-        # The live arrays, packed for the compiled slot kernels; named views for everything else.
-        self.F, self.B, self.I = slotkernels.stacks(self.lanes, self.uavs)
-        rows = slotkernels.named_views(self.F, self.B, self.I)
         self.energy, self.rate, self.prev_rate = rows["energy"], rows["rate"], rows["prev_rate"]
         self.alive, self.moved, self.sent = rows["alive"], rows["moved"], rows["sent"]
         self.is_relay, self.learns, self.flight = rows["is_relay"], rows["learns"], rows["flight"]
@@ -355,8 +347,7 @@ class Batch:
         speed = s["dynamics"]["speed"]
         self.I[slotkernels.FLIGHT, lane] = np.ceil(a.hops / speed).astype(np.int64) if speed > 0 and not first else 0
         self.allocations[lane] = a
-        self.baseline[lane] = (self.priority[lane].copy(), {k: v.copy() for k, v in self.nodes[lane].items()})
-        self.fleet_changes[lane] = 0
+        self.centre.mark_baseline(lane)
         for u in np.flatnonzero(self.joined[lane]):
             role = ("relay" if u == a.relay else "sensing" if a.region[u] >= 0
                     else "failed" if self.failed[lane, u] else "idle")
@@ -409,7 +400,7 @@ class Batch:
 def mission(env: simpy.Environment, b: Batch):
     """Allocate at time 0, then run every episode (and, in a dynamic scenario, its processes)."""
     for lane, model in enumerate(b.disasters):  # the priorities the disaster sets before the first allocation
-        b.priority[lane] = model.priority()
+        b.centre.set_priority(lane, model.priority())
     b.hook.uavsim_allocation(batch=b.view, time=env.now, allocations=b.allocate())
     if b.dynamic:
         events.start(env, b)

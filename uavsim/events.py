@@ -63,26 +63,26 @@ def total_variation(p, q) -> float:
 def dynamicity(b, lane: int) -> float:
     """The dynamicity level of ``lane`` since its last allocation (see the module docstring)."""
     d = b.scenario["dynamics"]
-    then_priority, then_nodes = b.baseline[lane]
+    then_priority, then_nodes = b.centre.baseline[lane]
     l1, l2 = b.world.regions.grid
-    moved = sum(float(distance(b.nodes[lane][k], then_nodes[k])) for k in ("pt", "pr"))
-    allocated = max(1, int((b.allocations[lane].region >= 0).sum()))
-    return float(d["w_priority"] * total_variation(b.priority[lane], then_priority)
+    moved = sum(float(distance(b.centre.nodes[lane][k], then_nodes[k])) for k in ("pt", "pr"))
+    allocated = max(1, int((b.centre.allocations[lane].region >= 0).sum()))
+    return float(d["w_priority"] * total_variation(b.centre.priority[lane], then_priority)
                  + d["w_displacement"] * moved / float(np.hypot(l1, l2))
-                 + d["w_fleet"] * int(b.fleet_changes[lane]) / allocated)
+                 + d["w_fleet"] * int(b.centre.fleet_changes[lane]) / allocated)
 
 
 def reallocate(b, lane: int, time: float) -> None:
     """Allocate ``lane`` again now; the UAVs fly to their new regions (SPEC 8)."""
     b.allocate_lane(lane, time)
-    b.agent.allocate(b.region.copy())
-    b.channel.apply_fading(b.relay, [lane])
+    b.agent.allocate(b.centre.region.copy())
+    b.channel.apply_fading(b.centre.relay, [lane])
     # What the UAVs did before the flight is no transition to learn from in their new regions.
     b.B[slotkernels.WAS_ALIVE, lane] = False
     b.B[slotkernels.MOVED, lane] = False
     b.prev_rate[lane] = slotkernels.start_rates(b.maps[lane:lane + 1], b.state[lane:lane + 1])[0]
-    slotkernels.relay_phase(b.F, b.B, b.I, b.relay, b.tx_cost, b.spectrum)
-    b.hook.uavsim_allocation(batch=b.view, time=time, allocations=[b.allocations[lane]])
+    slotkernels.relay_phase(b.F, b.B, b.I, b.centre.relay, b.tx_cost, b.spectrum)
+    b.hook.uavsim_allocation(batch=b.view, time=time, allocations=[b.centre.allocations[lane]])
 
 
 def check(b, lane: int, time: float, kind: str = "check", details: str = "") -> bool:
@@ -103,7 +103,7 @@ def check_all(b, time: float) -> None:
 def replace_relays(b, time: float, lanes) -> None:
     """A dead relay always triggers the choice of a new relay: allocate those lanes again at once."""
     for lane in sorted(set(int(x) for x in lanes)):
-        r = b.relay[lane]
+        r = b.centre.relay[lane]
         if r >= 0 and not b.alive[lane, r] and b.candidates(lane).any():
             level = dynamicity(b, lane)
             reallocate(b, lane, time)
@@ -153,44 +153,37 @@ def apply_event(b, lane: int, time: float, ev: dict) -> None:
         node = kind[-2:]
         l1, l2 = b.world.regions.grid
         to = np.array(ev["to"], dtype=float) if "to" in ev else np.array([g.uniform(0, l1), g.uniform(0, l2), 0.0])
-        b.nodes[lane][node] = to
+        b.centre.move_node(lane, node, to)
         details = f"{node.upper()} to ({to[0]:g}, {to[1]:g}, {to[2]:g})"
-        r = b.relay[lane]
-        b.channel.refresh_relay(lane, b.relay, b.region[lane, r] if r >= 0 else -1, b.nodes[lane])
+        b.channel.refresh_relay(lane, b.centre.relay, b.centre.relay_region(lane), b.centre.nodes[lane])
     elif kind == "priority":
-        b.priority[lane] = np.array(ev["map"], dtype=float)
+        b.centre.set_priority(lane, np.array(ev["map"], dtype=float))
         details = "priority map set"
     elif kind == "uav_failure":
         who = ev.get("uav", "random")
-        live = np.flatnonzero(b.joined[lane] & ~b.failed[lane])
+        live = b.fleet.live(lane)
         if who == "relay":
-            u = int(b.relay[lane])
+            u = int(b.centre.relay[lane])
         elif who == "random":
             u = int(g.choice(live)) if len(live) else -1
         else:
             u = int(who)
-        if u < 0 or b.failed[lane, u] or not b.joined[lane, u]:
+        if not b.fleet.can_fail(lane, u):
             b.sink.add_event(b.label, (time, b.runs[lane], kind, f"uav {u} (none to fail)", dynamicity(b, lane), False))
             return
-        b.failed[lane, u] = True
-        b.alive[lane, u] = False
-        b.start_alive[lane, u] = False
-        b.fleet_changes[lane] += 1
-        relay_lost = u == b.relay[lane]
+        b.fleet.fail(lane, u)
+        b.centre.fleet_changed(lane)
+        relay_lost = u == b.centre.relay[lane]
         details = f"uav {u}" + (" (the relay)" if relay_lost else "")
-        slotkernels.relay_phase(b.F, b.B, b.I, b.relay, b.tx_cost, b.spectrum)
+        slotkernels.relay_phase(b.F, b.B, b.I, b.centre.relay, b.tx_cost, b.spectrum)
     elif kind == "uav_join":
-        waiting = np.flatnonzero(~b.joined[lane])
-        u = int(waiting[0])
+        u = b.fleet.next_waiting(lane)
         l1, l2 = b.world.regions.grid
         cell = ev.get("cell") or [int(g.integers(l1)), int(g.integers(l2))]
         lo, hi = b.scenario["uav"]["energy_min"], b.scenario["uav"]["energy_max"]
         energy = float(ev["energy"]) if "energy" in ev else float(g.uniform(lo, hi))
-        b.joined[lane, u] = True
-        b.home[lane, u] = cell
-        b.energy[lane, u] = energy
-        b.start_energy[lane, u] = energy
-        b.fleet_changes[lane] += 1
+        b.fleet.join(lane, u, cell, energy)
+        b.centre.fleet_changed(lane)
         details = f"uav {u} at ({cell[0]}, {cell[1]}) with {energy:g} J"
     else:  # refused when the scenario is loaded; a new kind must not pass silently here
         raise ValueError(f"unknown event kind {kind!r}")
@@ -212,7 +205,7 @@ def disaster(env: simpy.Environment, b, every: int) -> simpy.events.ProcessGener
         at += every
         yield late(env, at)
         for lane, model in enumerate(b.disasters):
-            b.priority[lane] = model.step()
+            b.centre.set_priority(lane, model.step())
 
 
 def monitor(env: simpy.Environment, b, every: int) -> simpy.events.ProcessGenerator:
@@ -240,8 +233,8 @@ def disasters(s: dict, chosen, regions, runs) -> list:
 def depleted(b, time: float, lanes, uavs) -> None:
     """Battery depletions in a dynamic scenario count as fleet changes; a dead relay is replaced."""
     for lane in lanes:
-        b.fleet_changes[lane] += 1
-    replace_relays(b, time, [lane for lane, u in zip(lanes, uavs) if u == b.relay[lane]])
+        b.centre.fleet_changed(lane)
+    replace_relays(b, time, [lane for lane, u in zip(lanes, uavs) if u == b.centre.relay[lane]])
 
 
 def start(env: simpy.Environment, b) -> None:

@@ -330,15 +330,11 @@ class Batch:
             rates=RateModel(w.radio, *(self.nodes[lane][k].copy() for k in ("pt", "pr", "ec"))),
         )
         a = self._first_allocation(sit) if first else allocate(sit, self.chosen)
-        self.region[lane] = a.region
-        self.relay[lane] = a.relay
+        self.centre.record(lane, a)
         self.is_relay[lane] = np.arange(self.uavs) == a.relay
-        self.home[lane] = a.cells
         centre = np.array([w.regions.shape[0] // 2, w.regions.shape[1] // 2])
         local = np.where(a.alive[:, None], a.cells - w.regions.origins()[np.maximum(a.region, 0)], centre)
-        self.start_state[lane] = state_of(local, w.regions.shape)
-        self.start_energy[lane] = a.energy_after
-        self.start_alive[lane] = a.alive & ~self.failed[lane]
+        self.fleet.place(lane, a.cells, state_of(local, w.regions.shape), a.energy_after, a.alive)
         self.channel.allocate(lane, a, self.nodes[lane], self.priority[lane])
         # The UAVs are now where the allocation put them, with what the flight left them.
         self.state[lane] = self.start_state[lane]
@@ -346,7 +342,6 @@ class Batch:
         self.alive[lane] = self.start_alive[lane]
         speed = s["dynamics"]["speed"]
         self.I[slotkernels.FLIGHT, lane] = np.ceil(a.hops / speed).astype(np.int64) if speed > 0 and not first else 0
-        self.allocations[lane] = a
         self.centre.mark_baseline(lane)
         for u in np.flatnonzero(self.joined[lane]):
             role = ("relay" if u == a.relay else "sensing" if a.region[u] >= 0

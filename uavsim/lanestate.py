@@ -41,6 +41,13 @@ class Fleet:
         self.alive[lane, u] = False
         self.start_alive[lane, u] = False
 
+    def place(self, lane: int, cells, state, energy, alive) -> None:
+        """Where an allocation put the UAVs of ``lane`` (cells, cell states), with what the flight left them."""
+        self.home[lane] = cells
+        self.start_state[lane] = state
+        self.start_energy[lane] = energy
+        self.start_alive[lane] = alive & ~self.failed[lane]  # a failed UAV stays dead
+
     def next_waiting(self, lane: int) -> int:
         """The first UAV column of ``lane`` that has not joined yet."""
         return int(np.flatnonzero(~self.joined[lane])[0])
@@ -65,6 +72,12 @@ class AllocationState:
         self.allocation_count = np.zeros(lanes, dtype=np.int64)
         self.baseline: list = [None] * lanes  # (priority, nodes) at the last allocation
         self.fleet_changes = np.zeros(lanes, dtype=np.int64)
+
+    def record(self, lane: int, a) -> None:
+        """The emergency centre's allocation ``a`` (an :class:`uavsim.emergency_centre.Allocation`) of ``lane``."""
+        self.region[lane] = a.region
+        self.relay[lane] = a.relay
+        self.allocations[lane] = a
 
     def set_priority(self, lane: int, values) -> None:
         self.priority[lane] = values

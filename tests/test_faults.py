@@ -398,18 +398,24 @@ def test_a_killed_worker_ends_the_command_and_resume_continues(tmp_path):
         assert (out / name).read_bytes() == (ref / name).read_bytes(), name
 
 
-def test_sigterm_takes_effect_within_two_seconds_in_a_long_episode(tmp_path):
-    out = tmp_path / "out"
-    proc = subprocess.Popen([str(SCRIPT), "run", "--runs", "1", "--episodes", "1", "--steps", "5000000", "--quiet",
-                             "--out", str(out)], stderr=subprocess.PIPE, text=True)
+def terminated_within_two_seconds(proc, out: Path, after: float) -> str:
+    """Send SIGTERM ``after`` seconds into ``proc``'s run; check it ended by the signal within 2 s; its stderr."""
     started(proc, out)
-    time.sleep(0.5)  # inside the episode's slots
+    time.sleep(after)
     assert proc.poll() is None
     t0 = time.monotonic()
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=30)
     assert time.monotonic() - t0 < 2.0
     assert proc.returncode == 128 + signal.SIGTERM
+    return err
+
+
+def test_sigterm_takes_effect_within_two_seconds_in_a_long_episode(tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.Popen([str(SCRIPT), "run", "--runs", "1", "--episodes", "1", "--steps", "5000000", "--quiet",
+                             "--out", str(out)], stderr=subprocess.PIPE, text=True)
+    err = terminated_within_two_seconds(proc, out, after=0.5)  # inside the episode's slots
     assert "--resume" in err and "Traceback" not in err
     assert json.loads((out / "manifest.json").read_text())["complete"] is False
 
@@ -421,14 +427,7 @@ def test_sigterm_takes_effect_within_two_seconds_in_a_phase_without_a_safe_point
     proc = subprocess.Popen([str(SCRIPT), "run", "--runs", "1", "--episodes", "1", "--steps", "5", "--quiet",
                              "-p", "slow_allocation", "--set", "strategies.sensing_allocation=slow", "--out", str(out)],
                             stderr=subprocess.PIPE, text=True, env=env)
-    started(proc, out)
-    time.sleep(0.3)  # inside the allocation
-    assert proc.poll() is None
-    t0 = time.monotonic()
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=30)
-    assert time.monotonic() - t0 < 2.0
-    assert proc.returncode == 128 + signal.SIGTERM
+    err = terminated_within_two_seconds(proc, out, after=0.3)  # inside the allocation
     assert err == ("uavsim: interrupted; only complete files were written, and manifest.json lists the finished "
                    "runs: continue with --resume\n")
     assert json.loads((out / "manifest.json").read_text())["complete"] is False

@@ -255,11 +255,14 @@ def check_parameters(s: dict, source: str, registry) -> None:
 
 def parameters_for(registry, name: str, s: dict, learning: bool) -> dict:
     """What the factory of strategy ``name`` receives: its declared defaults, then (for the learning
-    strategies) the whole ``[learning]`` table, then its own ``[plugin.NAME]`` table."""
+    strategies) the whole ``[learning]`` table, then its own ``[plugin.NAME]`` table.
+
+    A key the strategy declares for itself alone (not ``shared="learning"``) keeps its own default:
+    ``learning.epsilon`` (Q-learning's exploration) is not the ``policy`` strategy's ``epsilon``."""
     keys = registry.parameters.owners.get(name, {})
     params = {k: copy.deepcopy(spec.default) for k, spec in keys.items()}
     if learning:
-        params.update(s["learning"])
+        params.update({k: v for k, v in s["learning"].items() if k not in keys or keys[k].shared == "learning"})
     else:
         params.update({k: s["learning"][k] for k, spec in keys.items() if spec.shared == "learning"
                        and k in s["learning"]})

@@ -1,0 +1,223 @@
+"""A trained policy back in the simulator: the mobility strategy ``policy``, and mode 5 that uses it.
+
+A policy learnt elsewhere (through :mod:`uavsim.env`, or by any other learner) is a
+``.npz`` archive (``numpy.savez``) with:
+
+``index``
+    a string: ``"region"`` (one table per region: a UAV uses the table of the
+    region it serves, so the relay uses the primary region's) or ``"uav"``
+    (one table per UAV column, joiners included);
+``q`` *or* ``actions`` (exactly one)
+    ``q``: float ``(K, S, 5)`` Q-values; a UAV takes the best action available
+    in its state, ties broken uniformly (eq:epsgreedy with the run's mobility
+    stream, as Q-learning does). ``actions``: int ``(K, S)``, the action of each
+    state (0 UP, 1 DOWN, 2 LEFT, 3 RIGHT, 4 STAY); one that would leave the
+    region is taken as Stay.
+
+``K`` is the number of regions or UAV columns, ``S = R1 * R2`` the cells of a
+region (state ``s = lx * R2 + ly``). With ``plugin.policy.epsilon > 0`` the UAV
+explores: with that probability it takes a uniformly random available action.
+The policy does not learn. The file is read and checked when the scenario is
+(``uavsim validate`` too); a bad one is refused with one line.
+"""
+
+from __future__ import annotations
+
+import zipfile
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from uavsim import STAY, Kernel, ScenarioError, Strategy, hookimpl
+
+from .modes import MODES
+from .qlearning import epsilon_greedy, greedy_first
+
+NAME = "policy"
+#: The mode preset of a trained policy: the proposed allocation (mode 0) with the policy's moves.
+MODE = 5
+INDEXES = ("region", "uav")
+#: The largest policy file read (a policy of 1,024 regions of 32 x 32 cells is 42 MB).
+MAX_BYTES = 1 << 30
+
+
+class PolicyFileError(ValueError):
+    """A policy file that cannot be used; the message says why, on one line."""
+
+
+def region_shape(s: dict) -> tuple[int, int]:
+    (l1, l2), (mx, my) = s["world"]["grid"], s["world"]["regions"]
+    return l1 // mx, l2 // my
+
+
+def scenario_uavs(s: dict) -> int:
+    """UAV columns of a run: the fleet and every UAV that joins later."""
+    return s["uav"]["count"] + sum(1 for ev in s["events"] if ev["kind"] == "uav_join")
+
+
+def read(path: str, shape: tuple[int, int], regions: int | None, uavs: int) -> tuple[np.ndarray, str]:
+    """``(q, index)`` of the policy file ``path``, for regions of ``shape`` cells: ``q`` float ``(K, S, 5)``.
+
+    ``regions`` is the number of regions a region-indexed file must have (None: any).
+
+    An ``actions`` table becomes Q-values 1 at its action (Stay where it would leave the region), 0 elsewhere.
+    Raises :class:`PolicyFileError`.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise PolicyFileError(f"{path!r}: no such file")
+    if not p.is_file():
+        raise PolicyFileError(f"{path!r}: not a regular file")
+    if p.stat().st_size > MAX_BYTES:
+        raise PolicyFileError(f"{path!r}: larger than {MAX_BYTES >> 20} MiB: not a policy file")
+    try:
+        # A .npy file loads as one array, which is no context manager: TypeError or AttributeError.
+        with np.load(p, allow_pickle=False) as archive:
+            content = {k: archive[k] for k in archive.files}
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, AttributeError, TypeError):
+        raise PolicyFileError(f"{path!r}: not a .npz archive (write it with numpy.savez)") from None
+    unknown = sorted(set(content) - {"index", "q", "actions"})
+    if unknown:
+        raise PolicyFileError(f"{path!r}: unknown array {unknown[0]!r} (a policy holds 'index' and 'q' or 'actions')")
+    tables = [k for k in ("q", "actions") if k in content]
+    if len(tables) != 1:
+        raise PolicyFileError(f"{path!r}: needs exactly one of 'q' (Q-values) or 'actions' (an action per state)")
+    index = content.get("index")
+    if index is None or index.shape != () or index.dtype.kind != "U" or str(index) not in INDEXES:
+        raise PolicyFileError(f"{path!r}: 'index' must be the string 'region' or 'uav'")
+    index = str(index)
+    r1, r2 = shape
+    states = r1 * r2
+    name = tables[0]
+    table = content[name]
+    count = uavs if index == "uav" else regions if regions is not None else table.shape[0] if table.ndim else 0
+    what = f"{count} regions" if index == "region" else f"{count} UAVs"
+    want = (count, states, 5) if name == "q" else (count, states)
+    kinds = "f" if name == "q" else "iu"
+    if table.dtype.kind not in kinds:
+        raise PolicyFileError(f"{path!r}: {name!r} must hold {'floats' if name == 'q' else 'integers'}, "
+                              f"got {table.dtype}")
+    if table.ndim != len(want) or (name == "q" and table.shape[2] != 5):
+        raise PolicyFileError(f"{path!r}: {name!r} has shape {table.shape}; expected {want} "
+                              f"({what} x {states} states{' x 5 actions' if name == 'q' else ''})")
+    if table.shape[1] != states:
+        raise PolicyFileError(f"{path!r}: {name!r} has {table.shape[1]} states per table; the scenario's regions "
+                              f"have {r1}x{r2} = {states} cells")
+    if table.shape[0] != count:
+        raise PolicyFileError(f"{path!r}: {name!r} has {table.shape[0]} tables; index {index!r} needs one per "
+                              f"{'region' if index == 'region' else 'UAV'}: {count}")
+    if name == "q":
+        if not np.isfinite(table).all():
+            raise PolicyFileError(f"{path!r}: 'q' holds a value that is not finite")
+        return table.astype(np.float64), index
+    if ((table < 0) | (table > STAY)).any():
+        bad = int(table[(table < 0) | (table > STAY)][0])
+        raise PolicyFileError(f"{path!r}: 'actions' holds {bad}, outside 0..4 (UP, DOWN, LEFT, RIGHT, STAY)")
+    return one_hot(table.astype(np.int64), shape), index
+
+
+def one_hot(actions: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Q-values ``(K, S, 5)`` whose single best available action is ``actions[k, s]`` (Stay if it leaves the region)."""
+    from uavsim.physics.topology import action_tables
+
+    available, _ = action_tables(shape)
+    chosen = np.where(available[np.arange(actions.shape[1]), actions], actions, STAY)
+    q = np.zeros(actions.shape + (5,))
+    np.put_along_axis(q, chosen[..., None], 1.0, axis=2)
+    return q
+
+
+@numba.njit(cache=True, nogil=True)
+def greedy_next(q, available, u, epsilon, out, t, state, action, reward, next_state, mask, alive):
+    """The fast path: nothing to learn, then the (epsilon-)greedy actions of slot ``t + 1``."""
+    return epsilon_greedy(q, available, next_state, u, t + 1, epsilon, out)
+
+
+class Policy:
+    """A fixed tabular policy for every UAV of every lane (see the module doc)."""
+
+    def __init__(self, spec, tables: np.ndarray, index: str, epsilon: float) -> None:
+        self.spec, self.tables, self.index, self.epsilon = spec, tables, index, float(epsilon)
+        self.q = np.zeros((spec.lanes, spec.uavs, spec.available.shape[0], 5))
+        if index == "uav":
+            self.q[:] = tables[None, :spec.uavs]
+        self.actions = np.zeros((spec.lanes, spec.uavs), dtype=np.int64)
+        self.u = None
+
+    def allocate(self, region) -> None:
+        if self.index == "region":
+            region = np.asarray(region)
+            self.q[:] = np.where((region >= 0)[..., None, None], self.tables[np.maximum(region, 0)], 0.0)
+
+    def begin_episode(self, episode, streams, steps) -> None:
+        self.u = streams.uniform(steps, self.spec.uavs, out=self.u)
+
+    def act(self, t, state, alive):
+        return epsilon_greedy(self.q, self.spec.available, state, self.u, t, self.epsilon, self.actions)
+
+    def learn(self, t, state, action, reward, next_state, mask) -> None:
+        pass  # a trained policy is evaluated, not trained further
+
+    def kernel(self) -> Kernel:
+        return Kernel(greedy_next, (self.q, self.spec.available, self.u, self.epsilon, self.actions))
+
+    def greedy(self, state):
+        return greedy_first(self.q, self.spec.available, np.asarray(state, dtype=np.int64),
+                            np.zeros(np.shape(state), dtype=np.int64))
+
+
+NO_PATH = "the policy strategy needs a policy file: set plugin.policy.path (a .npz, see the README)"
+
+
+def make(params):
+    path = params["path"]
+    if not path:  # a mode compared with --modes 5 without a file (a scenario that names it is refused earlier)
+        raise ScenarioError("<scenario>", "plugin.policy.path", NO_PATH)
+
+    def build(spec):
+        # The file was checked against the scenario by uavsim_configure; read it for this batch.
+        try:
+            tables, index = read(path, spec.region_shape, None, spec.uavs)
+        except PolicyFileError as exc:  # changed since the scenario was checked
+            raise ScenarioError("<scenario>", "plugin.policy.path", str(exc)) from None
+        return Policy(spec, tables, index, params["epsilon"])
+
+    return build
+
+
+def uses_policy(s: dict) -> bool:
+    return s["strategies"]["mobility"] == NAME or (s["mode"] == MODE and s["strategies"]["mobility"] is None)
+
+
+@hookimpl
+def uavsim_configure(scenario, source):
+    path = scenario["plugin"].get(NAME, {}).get("path", "")
+    if not path:
+        if uses_policy(scenario):
+            raise ScenarioError(source, "plugin.policy.path", NO_PATH)
+        return
+    m = scenario["world"]["regions"]
+    try:
+        read(path, region_shape(scenario), m[0] * m[1], scenario_uavs(scenario))
+    except PolicyFileError as exc:
+        raise ScenarioError(source, "plugin.policy.path", str(exc)) from None
+
+
+@hookimpl
+def uavsim_addparameters(parameters):
+    parameters.add(NAME, "path", "str", "", "the trained policy, a .npz file (relative to the working directory)",
+                   max_items=4096)
+    parameters.add(NAME, "epsilon", "float", 0.0, "probability of a uniformly random available action instead",
+                   low=0, high=1, interval=True)
+
+
+@hookimpl
+def uavsim_strategies():
+    return [Strategy("mobility", NAME, make, "a trained tabular policy or Q-table from plugin.policy.path, greedy "
+                     "(plugin.policy.epsilon explores)")]
+
+
+@hookimpl
+def uavsim_modes():
+    return {MODE: {**MODES[0], "mobility": NAME}}

@@ -156,6 +156,7 @@ class Batch:
     label: str = ""
     env: simpy.Environment = field(default_factory=simpy.Environment)
     first_allocations: dict = field(default_factory=dict)  # see _first_allocation; the session shares one
+    driver: Any = None  # a uavsim.stepping.Driver: the moves come from outside, slot by slot (None: the strategy's)
 
     def __post_init__(self) -> None:
         s = self.scenario
@@ -186,7 +187,7 @@ class Batch:
         if self.dynamic:
             self.timeline = np.zeros((s["episodes"] * s["steps"], lanes))  # sum throughput per slot
         spec = MobilitySpec(self.lanes, self.uavs, self.world.regions.shape, self.available, self.next_state)
-        self.agent = self.chosen.mobility(spec)
+        self.agent = self.chosen.mobility(spec) if self.driver is None else self.driver.mobility(spec)
         self.check_agent()
         self.trace = bool(self.hook.uavsim_slot_end.get_hookimpls())
         # The dynamic world: each lane's event stream and disaster model (uavsim.events).
@@ -418,6 +419,8 @@ def episode(env: simpy.Environment, b: Batch, e: int):
     b.channel.redraw_fading(b.relay)
     # r(t-1) of the first slot is the rate at the episode's start cell (SPEC 5).
     b.prev_rate[:] = start_rates(b.maps, b.state)
+    if b.driver is not None:  # the first moves come from outside (uavsim.stepping)
+        yield b.driver.wait(0)
     action = b.checked("mobility", "act()", b.agent.act(0, b.state, b.alive), np.int64)
     b.action[:] = action
     if b.check(*slotkernels.start_slot(b.I, b.B, b.F, action, b.available, b.next_state, b.move_cost,
@@ -441,6 +444,8 @@ def episode(env: simpy.Environment, b: Batch, e: int):
     b.hook.uavsim_episode_end(batch=b.view, episode=e, record=record)
     b.progress(b.lanes)
     interrupt.check()
+    if b.driver is not None:  # let the driver see the episode's end before the next one resets the UAVs
+        yield b.driver.wait(None)
 
 
 def slot(env: simpy.Environment, b: Batch, t: int, action):
@@ -473,8 +478,13 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
         slotkernels.add_reward(reward, b.B, b.F)
         b.hook.uavsim_slot_end(batch=b.view, slot=SlotView(env.now, t, *map(read_only, (b.state, action, b.moved, b.sent, b.rate, reward, b.energy, b.alive))))
     if t + 1 < b.steps:
-        action = b.checked("mobility", "act()", b.learn_act(t, b.before, action, reward, b.state, b.learns, b.alive),
-                           np.int64)
+        if b.driver is None:
+            action = b.checked("mobility", "act()", b.learn_act(t, b.before, action, reward, b.state, b.learns,
+                                                                b.alive), np.int64)
+        else:  # learn (the driver keeps the rewards), then wait for the next moves from outside (uavsim.stepping)
+            b.agent.learn(t, b.before, action, reward, b.state, b.learns)
+            yield b.driver.wait(t + 1)
+            action = b.checked("mobility", "act()", b.agent.act(t + 1, b.state, b.alive), np.int64)
         if b.trace:  # the rewards are settled already
             bad, died_moving = slotkernels.start_slot(b.I, b.B, b.F, action, b.available, b.next_state,
                                                 b.move_cost, b.relay, b.tx_cost, b.spectrum)

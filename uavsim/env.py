@@ -1,0 +1,248 @@
+"""uavsim as a PettingZoo ``ParallelEnv``: train your own agents on the paper's problem.
+
+>>> from uavsim.env import parallel_env
+>>> env = parallel_env(steps=50)
+>>> obs, infos = env.reset(seed=1)
+>>> obs, rewards, terminations, truncations, infos = env.step({a: 4 for a in env.agents})
+
+One agent per UAV (``uav_0`` ...; every UAV that can ever exist, joiners
+included, is in ``possible_agents``). One env episode is one episode of the
+engine: :meth:`UavEnv.step` is one slot, its actions the slot's moves in place
+of the scenario's mobility strategy, run by the same SimPy processes, kernels
+and metrics as ``uavsim run`` (:mod:`uavsim.stepping`). The episodes of a run
+follow one another as in ``uavsim run`` (the emergency centre allocates once,
+at the run's start; a dynamic scenario's events and re-allocations go on
+across its episodes); after the scenario's ``episodes`` the next ``reset()``
+starts the next run. :meth:`UavEnv.results` holds the usual episode rows.
+
+Per agent, the observation is a ``Dict``: ``observation`` (float32, 7, see
+:data:`FIELDS`) and ``action_mask`` (int8, 5: the actions that stay in the
+region; only Stay while the UAV flies to a new region). Actions are
+``Discrete(5)`` (0 UP, 1 DOWN, 2 LEFT, 3 RIGHT, 4 STAY); an action that would
+leave the region is taken as Stay. The reward is the scenario's reward
+strategy's (eq:reward), 0 in a slot the UAV does not learn from (flying, or
+dead before or after it), as summed in ``episodes.csv``. An agent terminates
+when its battery is depleted or it fails; every live agent is truncated after
+the episode's ``steps`` slots.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from uavsim import slotkernels
+from uavsim.api import open_session, overrides_from
+from uavsim.engine import batch_uavs, choose
+from uavsim.io.results import Results
+from uavsim.io.scenario import apply_overrides
+from uavsim.metrics import COLUMNS, episode_columns
+from uavsim.physics.topology import STAY, action_tables, local_cells
+from uavsim.stepping import SteppedRun
+
+#: The entries of an agent's ``observation`` vector, in order.
+FIELDS = ("cell", "x", "y", "role", "region", "energy", "rate")
+#: ``role``'s values.
+SENSING, RELAY, NO_TASK = 0, 1, 2
+
+
+@numba.njit(cache=True, nogil=True)
+def observe(F, B, I, region, relay, joined, failed, local, first, reward, learns, stay_row, obs, mask_row, present,
+            rewards):
+    """Lane 0's observations, action-mask rows, live agents and settled rewards, written into the buffers.
+
+    ``rate`` is the last slot's ``r_i(t)``, or at an episode's first slot the rate at the start cell
+    (``r(t-1)`` of SPEC 5).
+    """
+    for u in range(obs.shape[0]):
+        s = I[slotkernels.STATE, 0, u]
+        r = region[0, u]
+        alive = B[slotkernels.ALIVE, 0, u]
+        obs[u, 0] = s
+        obs[u, 1] = local[s, 0]
+        obs[u, 2] = local[s, 1]
+        obs[u, 3] = RELAY if relay[0] == u else SENSING if r >= 0 else NO_TASK
+        obs[u, 4] = r
+        obs[u, 5] = F[slotkernels.ENERGY, 0, u]
+        obs[u, 6] = F[slotkernels.PREV_RATE, 0, u] if first else F[slotkernels.RATE, 0, u]
+        mask_row[u] = s if alive and I[slotkernels.FLIGHT, 0, u] == 0 else stay_row
+        # Live: joined, not failed, and alive or waiting for a task (a joiner before its allocation).
+        present[u] = joined[0, u] and not failed[0, u] and (alive or r < 0)
+        rewards[u] = reward[0, u] if learns[0, u] else 0.0
+
+
+class UavEnv(ParallelEnv):
+    """The env (see the module doc); build it with :func:`parallel_env`."""
+
+    metadata = {"name": "uavsim_v0", "render_modes": [], "is_parallelizable": True}
+    render_mode = None
+
+    def __init__(self, session) -> None:
+        self.session = session
+        s = session.scenario
+        self.uavs = batch_uavs(s)
+        self.possible_agents = [f"uav_{u}" for u in range(self.uavs)]
+        self.column = {name: u for u, name in enumerate(self.possible_agents)}
+        (l1, l2), (mx, my) = s["world"]["grid"], s["world"]["regions"]
+        shape = (l1 // mx, l2 // my)
+        available, _ = action_tables(shape)
+        states = shape[0] * shape[1]
+        self.local = local_cells(shape)
+        # Every mask an agent can have is a row of this table (the last: Stay only): shown as read-only views.
+        masks = np.zeros((states + 1, 5), dtype=np.int8)
+        masks[:states] = available
+        masks[states, STAY] = 1
+        masks.flags.writeable = False
+        self.mask_rows = list(masks)
+        self.stay_row = states
+        energy = max([s["uav"]["energy_max"]] + [float(ev["energy"]) for ev in s["events"]
+                                                 if ev["kind"] == "uav_join" and "energy" in ev])
+        low = np.array([0, 0, 0, 0, -1, 0, 0], dtype=np.float32)
+        high = np.array([states - 1, shape[0] - 1, shape[1] - 1, NO_TASK, mx * my - 1, energy, np.inf],
+                        dtype=np.float32)
+        self._observation_spaces = {a: spaces.Dict({"observation": spaces.Box(low, high, dtype=np.float32),
+                                                    "action_mask": spaces.Box(0, 1, (5,), dtype=np.int8)})
+                                    for a in self.possible_agents}
+        self._action_spaces = {a: spaces.Discrete(5) for a in self.possible_agents}
+        # The buffers the engine's arrays are read into, every step.
+        self.obs = np.zeros((self.uavs, len(FIELDS)), dtype=np.float32)
+        self.mask_index = np.zeros(self.uavs, dtype=np.int64)
+        self.present = np.zeros(self.uavs, dtype=np.bool_)
+        self.rewards = np.zeros(self.uavs)
+        self.given = np.full(self.uavs, STAY, dtype=np.int64)
+        self.agents: list[str] = []
+        self.run = None
+        self.scenario = s
+        self.next_run = 0
+        self._results = None
+        self.first_allocations: dict = {}
+
+    # -- spaces (one object per agent, the same at every call) --
+    def observation_space(self, agent):
+        return self._observation_spaces[agent]
+
+    def action_space(self, agent):
+        return self._action_spaces[agent]
+
+    # -- episodes --
+    def reset(self, seed=None, options=None):
+        """The next episode of the run (the next run after the last one, or when called mid-episode).
+
+        ``seed`` starts afresh: the scenario's seed becomes ``seed`` (topology and every stream,
+        as ``uavsim run --seed``), at run 0, with no results yet.
+        """
+        if seed is not None or self._results is None:
+            if seed is not None:
+                self.scenario = apply_overrides(self.session.scenario, {"seed": int(seed)},
+                                                registry=self.session.registry)
+            self._new_results()
+            self.next_run, self.run = 0, None
+            self.first_allocations = {}
+        r = self.run
+        if r is not None and r.t is None and not r.finished:
+            r.advance()  # after an episode's end: on to the next episode's first slot
+        if r is None or r.finished or r.t != 0:
+            self._start_run()
+        self._read(first=True)
+        present = self.present.tolist()
+        self.agents = [a for a, p in zip(self.possible_agents, present) if p]
+        self.gone = set()
+        obs = self._observations(self.agents)
+        return obs, {a: {} for a in self.agents}
+
+    def _start_run(self) -> None:
+        s = self.scenario
+        chosen = choose(self.session.registry, s, self.session.source)
+        self.run = SteppedRun(s, chosen, self.next_run, self.session.pm.hook, self._results, self.label,
+                              self.first_allocations)
+        self.next_run += 1
+
+    def _new_results(self) -> None:
+        sess, s = self.session, self.scenario
+        chosen = choose(sess.registry, s, sess.source)
+        self.label = chosen.label
+        res = Results(s, labels=[self.label], columns=COLUMNS + tuple(episode_columns(sess.pm.hook)))
+        res.strategies[self.label] = {p: {"name": chosen.names[p], "plugin": chosen.plugins[p]} for p in chosen.names}
+        res.strategies[self.label]["mobility"] = {"name": "external", "plugin": "uavsim.env"}
+        res.session = sess
+        self._results = res
+
+    def step(self, actions):
+        if not self.agents:
+            raise ValueError("no live agent: the episode is over, call reset()")
+        given = self.given
+        given.fill(STAY)
+        column = self.column
+        for agent, a in actions.items():
+            a = int(a)
+            if not 0 <= a <= STAY:
+                raise ValueError(f"{agent}: action {a} is outside Discrete(5) (0 UP, 1 DOWN, 2 LEFT, 3 RIGHT, 4 STAY)")
+            given[column[agent]] = a
+        run = self.run
+        run.advance(given)
+        end = run.t is None
+        self._read(first=False)
+        present = self.present.tolist()
+        rewards = self.rewards.tolist()
+        learns = self.run.driver.learns[0].tolist()
+        was = self.agents
+        # Joiners enter when they join; an agent that ended stays out until the next episode.
+        joined = [a for a, p in zip(self.possible_agents, present) if p and a not in self.gone and a not in was]
+        keys = was + joined if joined else was
+        cols = [column[a] for a in keys]
+        obs = self._observations(keys, cols)
+        rew = {a: rewards[u] for a, u in zip(keys, cols)}
+        term = {a: not present[u] for a, u in zip(keys, cols)}
+        trunc = {a: end and present[u] for a, u in zip(keys, cols)}
+        infos = {a: {"learns": learns[u]} for a, u in zip(keys, cols)}
+        if end:
+            self.gone.update(keys)
+            self.agents = []
+        else:
+            self.agents = [a for a, u in zip(keys, cols) if present[u]]
+            if len(self.agents) != len(keys):
+                self.gone.update(a for a, u in zip(keys, cols) if not present[u])
+        return obs, rew, term, trunc, infos
+
+    def _read(self, first: bool) -> None:
+        b, d = self.run.batch, self.run.driver
+        observe(b.F, b.B, b.I, b.centre.region, b.centre.relay, b.fleet.joined, b.fleet.failed, self.local, first,
+                d.reward, d.learns, self.stay_row, self.obs, self.mask_index, self.present, self.rewards)
+
+    def _observations(self, agents, cols=None) -> dict:
+        # One copy of the buffer per step: the observations handed out stay as they were.
+        rows = list(self.obs.copy())
+        masks, index = self.mask_rows, self.mask_index.tolist()
+        column = self.column
+        cols = cols if cols is not None else [column[a] for a in agents]
+        return {a: {"observation": rows[u], "action_mask": masks[index[u]]} for a, u in zip(agents, cols)}
+
+    def results(self) -> Results:
+        """The episodes finished since the last seeded reset, as ``uavsim run`` records them
+        (``results().save_csv(path)`` writes ``episodes.csv``)."""
+        if self._results is None:
+            self._new_results()
+        return self._results
+
+    @property
+    def view(self):
+        """The read-only :class:`uavsim.protocol.BatchView` of the current run (what observer hooks see)."""
+        return self.run.batch.view
+
+    def close(self) -> None:
+        self.run = None
+
+
+def parallel_env(scenario=None, mode=0, *, runs=None, episodes=None, steps=None, grid=None, regions=None, uavs=None,
+                 seed=None, sets: dict | None = None, plugins=()) -> UavEnv:
+    """The env of ``scenario`` (a TOML path, a dict or None: the default) in ``mode``.
+
+    The overrides are those of :func:`uavsim.simulate`, checked the same way (a bad one raises
+    :class:`uavsim.ScenarioError`). The env's moves replace the mode's mobility strategy; every
+    other strategy (allocation, relay, reward, disaster model) is the mode's.
+    """
+    sess = open_session(scenario, overrides_from(runs, episodes, steps, grid, regions, uavs, seed, mode, sets),
+                        plugins)
+    return UavEnv(sess)

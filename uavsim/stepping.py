@@ -1,0 +1,131 @@
+"""One run driven slot by slot from outside: the stepping API of the engine, with no threads.
+
+The run is a one-lane :class:`uavsim.engine.Batch` on its own SimPy
+environment, simulated by the very processes of ``uavsim run`` (:func:`uavsim.engine.mission`,
+``episode``, ``slot``, ``battery`` and the dynamic processes of :mod:`uavsim.events`), with
+the same kernels and metrics. Only the mobility strategy is replaced, by a :class:`Driver`:
+
+* where the engine asks the mobility agent for the next actions (an episode's
+  first slot, and the end of every slot but the last), the process first
+  yields ``driver.wait(t)``, an event that nobody has triggered yet;
+* :meth:`Driver.resume` triggers it and steps the SimPy environment, event by
+  event, until the process waits again (or the episode ends, or the mission
+  does): the caller gets control back exactly at the point where actions are
+  needed, with every event before it processed and none after;
+* the agent's ``act`` then returns the actions given from outside, and the
+  slot goes on as in ``uavsim run``.
+
+At the end of each episode (after its record) the process also waits, so that
+the caller sees the episode's last state before the next episode resets it.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from uavsim.engine import Batch, battery, build_world, mission
+from uavsim.physics.topology import STAY
+
+
+@numba.njit(cache=True, nogil=True)
+def stay_outside(available, state, given, out):
+    """``out = given`` where the action stays inside the region, Stay elsewhere (an action outside 0..4 too)."""
+    lanes, uavs = state.shape
+    for i in range(lanes):
+        for u in range(uavs):
+            a = given[i, u]
+            out[i, u] = a if 0 <= a <= STAY and available[state[i, u], a] else STAY
+    return out
+
+
+class Driver:
+    """The mobility agent of a batch whose actions come from outside (see the module doc).
+
+    ``t`` is the slot whose actions the run waits for, or None when it waits at an episode's end.
+    ``given`` (int64 ``(lanes, uavs)``) holds the caller's actions; ``reward`` and ``learns`` the last
+    slot's rewards and which UAVs learn from it, as the engine hands them to ``learn``.
+    """
+
+    def __init__(self) -> None:
+        self.env = None
+        self.go = None  # the event the run waits on
+        self.waiting = False
+        self.t: int | None = None
+        self.episode = -1
+        self.allocations = 0  # how many times the emergency centre (re-)allocated
+        self.reward = None
+        self.learns = None
+
+    # -- the mobility agent (uavsim.protocol.Mobility), as the engine calls it --
+    def mobility(self, spec):
+        """The agent for ``spec`` (the engine's call in place of the mobility strategy's factory)."""
+        self.spec = spec
+        self.given = np.full((spec.lanes, spec.uavs), STAY, dtype=np.int64)
+        self.actions = np.full((spec.lanes, spec.uavs), STAY, dtype=np.int64)
+        self.reward = np.zeros((spec.lanes, spec.uavs))
+        self.learns = np.zeros((spec.lanes, spec.uavs), dtype=bool)
+        return self
+
+    def allocate(self, region) -> None:
+        self.allocations += 1
+
+    def begin_episode(self, episode, streams, steps) -> None:
+        self.episode = episode
+
+    def act(self, t, state, alive):
+        return stay_outside(self.spec.available, state, self.given, self.actions)
+
+    def learn(self, t, state, action, reward, next_state, mask) -> None:
+        self.reward, self.learns = reward, mask
+
+    # -- the hand-over with the caller --
+    def wait(self, t: int | None):
+        """Called by the engine's processes: the event to yield until the caller gives slot ``t``'s actions."""
+        self.t, self.waiting = t, True
+        self.go = self.env.event()
+        return self.go
+
+    def resume(self, until) -> None:
+        """Let the waiting process go on; step the SimPy environment until it waits again or ``until`` triggers."""
+        env = self.env
+        if self.go is not None:
+            self.waiting = False
+            self.go.succeed()
+            self.go = None
+        while not self.waiting and not until.triggered:
+            env.step()
+
+
+class SteppedRun:
+    """Run ``run`` of scenario ``s`` as a one-lane batch whose moves come from outside.
+
+    After construction the run waits for the actions of episode 0's first slot.
+    ``advance(actions)`` gives the waited-for slot's actions (int ``(uavs,)``), or continues
+    after an episode's end; ``finished`` tells when the run's last episode is over. The
+    episodes' records go to ``sink`` (a :class:`uavsim.io.results.Results`) as in ``uavsim run``.
+    """
+
+    def __init__(self, s: dict, chosen, run: int, hook, sink, label: str = "", first_allocations=None) -> None:
+        self.driver = Driver()
+        self.batch = b = Batch(s, build_world(s), chosen, [run], hook, sink, label=label, driver=self.driver,
+                               first_allocations={} if first_allocations is None else first_allocations)
+        self.driver.env = env = b.env
+        env.process(battery(env, b))
+        self.mission = env.process(mission(env, b))
+        self.driver.resume(self.mission)
+
+    @property
+    def finished(self) -> bool:
+        return self.mission.triggered
+
+    @property
+    def t(self) -> int | None:
+        return self.driver.t
+
+    def advance(self, actions=None) -> None:
+        if actions is not None:
+            self.driver.given[0] = actions
+        self.driver.resume(self.mission)
+        if self.mission.triggered and not self.mission.ok:
+            raise self.mission.value

@@ -68,8 +68,8 @@ def observe(F, B, I, region, relay, joined, failed, local, first, reward, learns
         obs[u, 5] = F[slotkernels.ENERGY, 0, u]
         obs[u, 6] = F[slotkernels.PREV_RATE, 0, u] if first else F[slotkernels.RATE, 0, u]
         mask_row[u] = s if alive and I[slotkernels.FLIGHT, 0, u] == 0 else stay_row
-        # Live: joined, not failed, and alive or waiting for a task (a joiner before its allocation).
-        present[u] = joined[0, u] and not failed[0, u] and (alive or r < 0)
+        # Live: alive, or waiting: for a task (a joiner before its allocation) or to join. Not failed.
+        present[u] = not joined[0, u] or (not failed[0, u] and (alive or r < 0))
         rewards[u] = reward[0, u] if learns[0, u] else 0.0
 
 
@@ -84,7 +84,6 @@ class UavEnv(ParallelEnv):
         s = session.scenario
         self.uavs = batch_uavs(s)
         self.possible_agents = [f"uav_{u}" for u in range(self.uavs)]
-        self.column = {name: u for u, name in enumerate(self.possible_agents)}
         (l1, l2), (mx, my) = s["world"]["grid"], s["world"]["regions"]
         shape = (l1 // mx, l2 // my)
         available, _ = action_tables(shape)
@@ -111,8 +110,8 @@ class UavEnv(ParallelEnv):
         self.mask_index = np.zeros(self.uavs, dtype=np.int64)
         self.present = np.zeros(self.uavs, dtype=np.bool_)
         self.rewards = np.zeros(self.uavs)
-        self.given = np.full(self.uavs, STAY, dtype=np.int64)
         self.agents: list[str] = []
+        self.cols: list[int] = []  # the agents' UAV columns
         self.run = None
         self.scenario = s
         self.next_run = 0
@@ -146,10 +145,10 @@ class UavEnv(ParallelEnv):
         if r is None or r.finished or r.t != 0:
             self._start_run()
         self._read(first=True)
-        present = self.present.tolist()
-        self.agents = [a for a, p in zip(self.possible_agents, present) if p]
-        self.gone = set()
-        obs = self._observations(self.agents)
+        self.cols = [u for u, p in enumerate(self.present.tolist()) if p]
+        self.agents = [self.possible_agents[u] for u in self.cols]
+        rows, masks, index = list(self.obs.copy()), self.mask_rows, self.mask_index.tolist()
+        obs = {a: {"observation": rows[u], "action_mask": masks[index[u]]} for a, u in zip(self.agents, self.cols)}
         return obs, {a: {} for a in self.agents}
 
     def _start_run(self) -> None:
@@ -170,54 +169,46 @@ class UavEnv(ParallelEnv):
         self._results = res
 
     def step(self, actions):
-        if not self.agents:
+        agents = self.agents
+        if not agents:
             raise ValueError("no live agent: the episode is over, call reset()")
-        given = self.given
-        given.fill(STAY)
-        column = self.column
-        for agent, a in actions.items():
-            a = int(a)
-            if not 0 <= a <= STAY:
-                raise ValueError(f"{agent}: action {a} is outside Discrete(5) (0 UP, 1 DOWN, 2 LEFT, 3 RIGHT, 4 STAY)")
-            given[column[agent]] = a
+        get = actions.get
+        chosen = [get(a, STAY) for a in self.possible_agents]  # an agent without an action stays
+        if min(chosen) < 0 or max(chosen) > STAY:
+            bad = next((a, x) for a, x in zip(self.possible_agents, chosen) if not 0 <= x <= STAY)
+            raise ValueError(f"{bad[0]}: action {bad[1]} is outside Discrete(5) (0 UP, 1 DOWN, 2 LEFT, 3 RIGHT, 4 STAY)")
         run = self.run
-        run.advance(given)
+        run.driver.given[0] = chosen
+        run.advance()
         end = run.t is None
         self._read(first=False)
-        present = self.present.tolist()
-        rewards = self.rewards.tolist()
-        learns = self.run.driver.learns[0].tolist()
-        was = self.agents
-        # Joiners enter when they join; an agent that ended stays out until the next episode.
-        joined = [a for a, p in zip(self.possible_agents, present) if p and a not in self.gone and a not in was]
-        keys = was + joined if joined else was
-        cols = [column[a] for a in keys]
-        obs = self._observations(keys, cols)
-        rew = {a: rewards[u] for a, u in zip(keys, cols)}
-        term = {a: not present[u] for a, u in zip(keys, cols)}
-        trunc = {a: end and present[u] for a, u in zip(keys, cols)}
-        infos = {a: {"learns": learns[u]} for a, u in zip(keys, cols)}
-        if end:
-            self.gone.update(keys)
-            self.agents = []
+        present, rewards = self.present.tolist(), self.rewards.tolist()
+        learns = run.driver.learns[0].tolist()
+        rows, masks, index = list(self.obs.copy()), self.mask_rows, self.mask_index.tolist()
+        cols = self.cols
+        if len(cols) < self.uavs:  # some agents have ended: pick the live ones' columns
+            present, rewards, learns, rows, index = ([x[u] for u in cols] for x in (present, rewards, learns, rows,
+                                                                                    index))
+        obs = {a: {"observation": row, "action_mask": masks[k]} for a, row, k in zip(agents, rows, index)}
+        rew = dict(zip(agents, rewards))
+        if all(present):
+            term = dict.fromkeys(agents, False)
+            trunc = dict.fromkeys(agents, end)
         else:
-            self.agents = [a for a, u in zip(keys, cols) if present[u]]
-            if len(self.agents) != len(keys):
-                self.gone.update(a for a, u in zip(keys, cols) if not present[u])
+            term = {a: not p for a, p in zip(agents, present)}
+            trunc = {a: end and p for a, p in zip(agents, present)}
+        infos = {a: {"learns": x} for a, x in zip(agents, learns)}
+        if end:
+            self.agents, self.cols = [], []
+        elif not all(present):  # terminated agents leave until the next episode
+            self.cols = [u for u, p in zip(cols, present) if p]
+            self.agents = [self.possible_agents[u] for u in self.cols]
         return obs, rew, term, trunc, infos
 
     def _read(self, first: bool) -> None:
         b, d = self.run.batch, self.run.driver
         observe(b.F, b.B, b.I, b.centre.region, b.centre.relay, b.fleet.joined, b.fleet.failed, self.local, first,
                 d.reward, d.learns, self.stay_row, self.obs, self.mask_index, self.present, self.rewards)
-
-    def _observations(self, agents, cols=None) -> dict:
-        # One copy of the buffer per step: the observations handed out stay as they were.
-        rows = list(self.obs.copy())
-        masks, index = self.mask_rows, self.mask_index.tolist()
-        column = self.column
-        cols = cols if cols is not None else [column[a] for a in agents]
-        return {a: {"observation": rows[u], "action_mask": masks[index[u]]} for a, u in zip(agents, cols)}
 
     def results(self) -> Results:
         """The episodes finished since the last seeded reset, as ``uavsim run`` records them

@@ -170,3 +170,50 @@ def format_table(result: dict) -> str:
         lines.append(f"scaling (81x81, 81 regions): 10x steps {s['steps_x10']:.2f}x time, 10x runs "
                      f"{s['runs_x10']:.2f}x, 10x UAVs {s['uavs_x10']:.2f}x")
     return "\n".join(lines)
+
+
+#: ``bench --env``: the fleets timed, with a world that holds them (one region per UAV at least).
+ENV_FLEETS = {5: {}, 50: {"grid": 80, "regions": 64}}
+
+
+def env_step_cost(uavs: int, slots: int = 20_000, steps: int = 500) -> dict:
+    """Microseconds per ``uavsim.env`` step (one slot) with ``uavs`` UAVs, best of three blocks of ``slots``.
+
+    Mode 0 on the default scenario (``ENV_FLEETS`` enlarges the world for larger fleets); the
+    actions are drawn up front, uniformly from 0..4 (those leaving a region are taken as Stay),
+    so that only ``env.step`` and the resets between episodes are timed.
+    """
+    import numpy as np
+
+    from uavsim.env import parallel_env
+
+    env = parallel_env(None, 0, uavs=uavs, steps=steps, episodes=10**6, **ENV_FLEETS.get(uavs, {}))
+    draws = np.random.default_rng(0).integers(0, 5, size=(steps, uavs)).tolist()
+    plan = [dict(zip(env.possible_agents, row)) for row in draws]
+    env.reset(seed=0)
+    best = float("inf")
+    for block in range(4):  # the first block warms up
+        t0 = time.perf_counter()
+        done = 0
+        while done < slots:
+            for actions in plan:
+                env.step(actions)
+            env.reset()
+            done += steps
+        if block:
+            best = min(best, (time.perf_counter() - t0) / done)
+    return {"uavs": uavs, "us_per_step": best * 1e6, "slots": slots, "steps": steps}
+
+
+def env_bench(fleets=tuple(ENV_FLEETS), quick: bool = False) -> dict:
+    reference = host_reference()
+    rows = [env_step_cost(n, slots=2_000 if quick else 20_000) for n in fleets]
+    return {"env": rows, "host_reference_s": (reference + host_reference()) / 2}
+
+
+def format_env(result: dict) -> str:
+    lines = [f"uavsim.env: {r['uavs']:>3} UAVs: {r['us_per_step']:.1f} us per step (one slot; best of 3 x "
+             f"{r['slots']} slots, resets included)" for r in result["env"]]
+    lines.append(f"host reference: {result['host_reference_s']:.3f} s for a pure-Python loop of 1M additions "
+                 "(before and after; the host's speed varies)")
+    return "\n".join(lines)

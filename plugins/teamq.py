@@ -29,8 +29,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from uavsim import Kernel, ScenarioError, Strategy, hookimpl
-from uavsim.engine import batch_uavs
+from uavsim import Kernel, ScenarioError, Strategy, hookimpl, uav_columns
 
 NAME = "team-q-learning"
 DEFAULTS = {"max_table_mb": 1024}
@@ -247,7 +246,7 @@ def uavsim_configure(scenario, source):
     # The key itself is declared below (type and range checked by validate); the cap needs the whole scenario.
     cap = scenario["plugin"].get(NAME, {}).get("max_table_mb", DEFAULTS["max_table_mb"])
     if scenario["strategies"].get("mobility") == NAME:
-        states, actions, size = table_size(region_cells(scenario), batch_uavs(scenario))
+        states, actions, size = table_size(region_cells(scenario), uav_columns(scenario))
         if size > cap * 2**20:
             raise ScenarioError(source, f"plugin.{NAME}.max_table_mb", refusal(states, actions, size, cap))
 

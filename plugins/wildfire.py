@@ -25,8 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from uavsim import DisasterModel, ScenarioError, hookimpl
-from uavsim.io.params import show
+from uavsim import DisasterModel, ScenarioError, hookimpl, show
 
 #: The ``[plugin.wildfire]`` keys: name -> (kind, default, doc, bounds), declared in :func:`uavsim_addparameters`.
 PARAMETERS = {

@@ -7,7 +7,7 @@ import pytest
 
 import uavsim
 from conftest import run_cli
-from uavsim.events import total_variation
+from uavsim.lanestate import total_variation
 from uavsim.physics.topology import Regions
 from uavsim_plugins.qlearning import QLearning
 from uavsim_plugins.wildfire import Wildfire

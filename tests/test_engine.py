@@ -58,17 +58,17 @@ def _start_sum_throughput(mode, scenario):
     reg = build_registry(pm)
     b = Batch(s, build_world(s), choose(reg, s), [0, 1, 2], pm.hook, Results(s))
     b.allocate()
-    b.channel.redraw_fading(b.relay)
+    b.channel.redraw_fading(b.centre.relay)
     b.reset()
-    return start_rates(b.maps, b.state).sum(axis=1), b
+    return start_rates(b.channel.maps, b.slots.state).sum(axis=1), b
 
 
 def test_mode0_and_mode1_give_the_same_sum_throughput_on_the_same_positions(small):
     t0, b0 = _start_sum_throughput(0, small)
     t1, b1 = _start_sum_throughput(1, small)
     # Same cells served (same regions), different UAV identities ...
-    assert (np.sort(b0.region, axis=1) == np.sort(b1.region, axis=1)).all()
-    assert (b0.relay != b1.relay).any() or (b0.region != b1.region).any()
+    assert (np.sort(b0.centre.region, axis=1) == np.sort(b1.centre.region, axis=1)).all()
+    assert (b0.centre.relay != b1.centre.relay).any() or (b0.centre.region != b1.centre.region).any()
     # ... and the same sum throughput.
     assert np.allclose(t0, t1, rtol=1e-12, atol=0)
 
@@ -84,13 +84,13 @@ def test_relay_death_zeroes_the_sensing_rates(small):
 
     def mission(env, b):
         b.allocate()
-        b.start_energy[0, b.relay[0]] = 5.0  # 10 transmissions at most
+        b.fleet.start_energy[0, b.centre.relay[0]] = 5.0  # 10 transmissions at most
         for e in range(s["episodes"]):
             yield env.process(episode(env, b, e))
 
     b.env.process(battery(b.env, b))
     b.env.run(until=b.env.process(mission(b.env, b)))
-    relay = b.relay[0]
+    relay = b.centre.relay[0]
     tx = res.column("transmissions")[0, :, :]
     assert (tx[:, relay] <= 10).all()
     # Sensing UAVs transmit only while the relay serves.

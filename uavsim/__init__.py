@@ -9,7 +9,8 @@ The engine's entry points (:func:`simulate`, :func:`compare`, ...) are loaded
 on first use, so that ``import uavsim.physics`` needs neither SimPy nor numba.
 """
 
-from uavsim.io.scenario import load
+from uavsim.io.params import show  # a value for a one-line message, cut to 60 characters
+from uavsim.io.scenario import load, uav_columns
 from uavsim.protocol import (DOWN, EXTENSION_POINTS, LEFT, RIGHT, STAY, UP, DisasterModel, EpisodeRecord, Kernel, Key,
                              Mobility, MobilityOptions, MobilitySpec, ParameterSet, ScenarioError, Situation, SlotView,
                              Strategy, hookimpl)
@@ -30,5 +31,6 @@ def __getattr__(name: str):
 __all__ = [
     "DOWN", "EXTENSION_POINTS", "LEFT", "RIGHT", "STAY", "UP", "DisasterModel", "EpisodeRecord", "Kernel", "Key",
     "Mobility", "MobilityOptions", "MobilitySpec", "ParameterSet", "ScenarioError", "Situation", "SlotView",
-    "Strategy", "compare", "hookimpl", "load", "load_scenario", "manifest", "open_session", "simulate", "__version__",
+    "Strategy", "compare", "hookimpl", "load", "load_scenario", "manifest", "open_session", "show", "simulate",
+    "uav_columns", "__version__",
 ]

@@ -15,12 +15,12 @@ from typing import Callable, Iterable, Sequence
 
 from uavsim import interrupt
 from uavsim.version import __version__
-from uavsim.engine import LANE_UAVS, Batch, batch_uavs, build_world, choose, run_batch, strategy_names
+from uavsim.engine import LANE_UAVS, Batch, build_world, choose, run_batch, strategy_names
 from uavsim.io.params import available, show
 from uavsim.pluginmanager import failure_text, build_registry, make_plugin_manager, missing_plugins
 from uavsim.io.results import Results
 from uavsim.metrics import COLUMNS, episode_columns
-from uavsim.io.scenario import ScenarioError, apply_overrides, deep_update, is_module_name, load, nest
+from uavsim.io.scenario import ScenarioError, apply_overrides, deep_update, is_module_name, load, nest, uav_columns
 
 
 @dataclass
@@ -154,7 +154,7 @@ def _units(modes: list[tuple[str, dict, list[int]]], batch_size: int | None, job
     busy = [m for m in modes if m[2]]
     for label, s, runs in busy:
         parts = max(1, -(-jobs // len(busy))) if jobs > 1 else 1
-        size = min(-(-len(runs) // parts), max(1, LANE_UAVS // batch_uavs(s)))
+        size = min(-(-len(runs) // parts), max(1, LANE_UAVS // uav_columns(s)))
         if batch_size:
             size = min(size, batch_size)
         out += [Unit(label, s, tuple(runs[i:i + size])) for i in range(0, len(runs), size)]

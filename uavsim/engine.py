@@ -24,20 +24,18 @@ from typing import Any, Callable
 import numpy as np
 import simpy
 
-from uavsim import fusion, interrupt, metrics
-from uavsim import events
-from uavsim import slotkernels
+from uavsim import events, interrupt, metrics
 from uavsim.physics import rng as streams
 from uavsim.channelmaps import ChannelMaps
-from uavsim.lanestate import AllocationState, Fleet
+from uavsim.lanestate import AllocationState, Fleet, SlotState
 from uavsim.emergency_centre import Allocation, StrategyError, allocate
-from uavsim.protocol import MOBILITY_METHODS, BatchView, Kernel, MobilitySpec, SlotView, read_only
-from uavsim.slotkernels import start_rates
+from uavsim.protocol import BatchView, MobilitySpec, SlotView, read_only
+from uavsim.slotrunner import SlotRunner
 from uavsim.physics.ratemap import Radio, RateModel
 from uavsim.registry import EXTENSION_POINTS, Situation, StrategyRegistry
 from uavsim.io.params import available
-from uavsim.io.scenario import ScenarioError, parameters_for
-from uavsim.physics.topology import (STAY, Regions, action_tables, default_nodes, draw_fleet, ec_priority, local_cells,
+from uavsim.io.scenario import ScenarioError, parameters_for, uav_columns
+from uavsim.physics.topology import (Regions, action_tables, default_nodes, draw_fleet, ec_priority, local_cells,
                        random_nodes, state_of)
 
 
@@ -137,14 +135,18 @@ def choose(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> C
 LANE_UAVS = 1024
 
 
-def batch_uavs(s: dict) -> int:
-    """UAV columns of a batch: the fleet, plus every UAV that joins later."""
-    return s["uav"]["count"] + sum(1 for ev in s["events"] if ev["kind"] == "uav_join")
-
-
 @dataclass
 class Batch:
-    """The lanes simulated together and their live arrays ``(lanes, uavs)``."""
+    """The lanes simulated together: the world, the strategies in force, and the parts of their live state.
+
+    Each part has one concern: ``slots`` the per-UAV arrays of the slots
+    (:class:`uavsim.lanestate.SlotState`), ``fleet`` which UAVs each lane has
+    (:class:`uavsim.lanestate.Fleet`), ``centre`` the emergency centre's inputs
+    and decisions (:class:`uavsim.lanestate.AllocationState`), ``channel`` the
+    rate maps and fading (:class:`uavsim.channelmaps.ChannelMaps`), and
+    ``kernels`` the slot phases with the strategies' outputs checked
+    (:class:`uavsim.slotrunner.SlotRunner`). The hooks see ``view``, never this object.
+    """
 
     scenario: dict
     world: World
@@ -158,37 +160,28 @@ class Batch:
     first_allocations: dict = field(default_factory=dict)  # see _first_allocation; the session shares one
 
     def __post_init__(self) -> None:
-        s = self.scenario
+        s, w = self.scenario, self.world
         self.label = self.label or self.chosen.label
-        self.lanes, self.uavs = len(self.runs), batch_uavs(s)
+        self.lanes, self.uavs = len(self.runs), uav_columns(s)
         self.steps = s["steps"]
-        self.move_cost, self.tx_cost = s["energy"]["move_j"], s["energy"]["tx_j"]
-        self.available, self.next_state = action_tables(self.world.regions.shape)
+        self.available, self.next_state = action_tables(w.regions.shape)
         self.mobility_streams = streams.LaneStreams(s["seed"], self.runs, streams.MOBILITY)
         self.allocation_streams = [streams.run_stream(s["seed"], r, streams.ALLOCATION) for r in self.runs]
-        lanes, w = self.lanes, self.world
-        # The live arrays, packed for the compiled slot kernels; named views for everything else.
-        self.F, self.B, self.I = slotkernels.stacks(self.lanes, self.uavs)
-        rows = slotkernels.named_views(self.F, self.B, self.I)
-        self.fleet = Fleet(lanes, self.uavs, s["uav"]["count"], w.cells, w.energy, rows["energy"], rows["alive"])
-        self.centre = AllocationState(lanes, self.uavs, w.nodes, w.priority)
-        # The parts' arrays under the names the SimPy processes and BatchView read (the same objects).
-        f, c = self.fleet, self.centre
-        self.joined, self.failed, self.initial_energy, self.home = f.joined, f.failed, f.initial_energy, f.home
-        self.start_state, self.start_energy, self.start_alive = f.start_state, f.start_energy, f.start_alive
-        self.nodes, self.priority, self.region, self.relay = c.nodes, c.priority, c.region, c.relay
-        self.allocations, self.allocation_count = c.allocations, c.allocation_count
-        self.baseline, self.fleet_changes = c.baseline, c.fleet_changes
-        self.local = local_cells(w.regions.shape)
+        self.slots = SlotState(self.lanes, self.uavs)
+        self.fleet = Fleet(self.lanes, self.uavs, s["uav"]["count"], w.cells, w.energy, self.slots.energy,
+                           self.slots.alive)
+        self.centre = AllocationState(self.lanes, self.uavs, w.nodes, w.priority)
         self.channel = ChannelMaps(w, s, self.runs, self.uavs)  # rate maps, relay SNRs, fading
-        self.maps = self.channel.maps  # the array the slot kernels read (changed in place only)
+        self.local = local_cells(w.regions.shape)
         self.dynamic = events.is_dynamic(s)
         if self.dynamic:
-            self.timeline = np.zeros((s["episodes"] * s["steps"], lanes))  # sum throughput per slot
-        spec = MobilitySpec(self.lanes, self.uavs, self.world.regions.shape, self.available, self.next_state)
+            self.timeline = np.zeros((s["episodes"] * s["steps"], self.lanes))  # sum throughput per slot
+        spec = MobilitySpec(self.lanes, self.uavs, w.regions.shape, self.available, self.next_state)
         self.agent = self.chosen.mobility(spec)
-        self.check_agent()
-        self.trace = bool(self.hook.uavsim_slot_end.get_hookimpls())
+        self.tx_cost = s["energy"]["tx_j"]
+        self.kernels = SlotRunner(self.slots, self.channel.maps, self.centre.relay, self.available, self.next_state,
+                                  s["energy"]["move_j"], self.tx_cost, metrics.slots_75(self.steps), self.chosen.names,
+                                  self.agent, self.chosen.reward, bool(self.hook.uavsim_slot_end.get_hookimpls()))
         # The dynamic world: each lane's event stream and disaster model (uavsim.events).
         self.event_streams = events.event_streams(s, self.runs) if self.dynamic else []
         self.disasters = events.disasters(s, self.chosen, w.regions, self.runs) if self.dynamic else []
@@ -196,156 +189,46 @@ class Batch:
         self.columns = metrics.episode_columns(self.hook)  # episodes.csv columns added by plugins
         self.depleted = self.env.event()
         self.half_slot = partial(self.env.timeout, 0.5)
-        self.energy, self.rate, self.prev_rate = rows["energy"], rows["rate"], rows["prev_rate"]
-        self.alive, self.moved, self.sent = rows["alive"], rows["moved"], rows["sent"]
-        self.is_relay, self.learns, self.flight = rows["is_relay"], rows["learns"], rows["flight"]
-        self.state, self.before, self.action = rows["state"], rows["before"], rows["action"]
-        self.spectrum = np.zeros(self.lanes, dtype=bool)
-        self.slots_75 = metrics.slots_75(self.steps)
-        self.reward = self.chosen.reward
-        if not callable(self.reward):
-            raise self.strategy_error("reward", f"the factory returned a {type(self.reward).__name__}; "
-                                      "expected a function (rate, previous, moved) or a uavsim.Kernel")
-        # A reward declares its compiled kernel by being a Kernel; any other function runs unfused.
-        self.reward_kernel = self.declared("reward", lambda: self.reward if isinstance(self.reward, Kernel) else None)
-        self.learn_act = self._learn_then_act
-        self.checked_kernel = None  # the mobility kernel and arguments checked last (begin_slots)
-        self.slot_end = None  # the fused slot end, set at each episode's start
-        # The slot kernels with the arrays they always work on bound once (the arrays change in place).
-        self.sensing_phase = partial(slotkernels.sensing_phase, self.maps, self.I, self.B, self.F, self.spectrum,
-                                     self.tx_cost, self.slots_75)
-        self.end_slot = partial(slotkernels.end_slot, self.I, self.B, self.F, self.available, self.next_state,
-                                self.move_cost, self.relay, self.tx_cost, self.spectrum)
-
-    def _learn_then_act(self, t, state, action, reward, next_state, mask, alive):
-        self.agent.learn(t, state, action, reward, next_state, mask)
-        return self.agent.act(t + 1, next_state, alive)
-
-    # -- the strategies' boundary -------------------------------------------
-    def strategy_error(self, point: str, what: str) -> StrategyError:
-        return StrategyError(f"{point} strategy {self.chosen.names[point]!r}: {what}")
-
-    def check_agent(self) -> None:
-        """Refuse a mobility agent without the methods of :class:`uavsim.protocol.Mobility`."""
-        missing = [m for m in MOBILITY_METHODS if not callable(getattr(self.agent, m, None))]
-        if missing:
-            raise self.strategy_error("mobility", f"the agent ({type(self.agent).__name__}) has no method "
-                                      f"{', '.join(missing)}; a mobility agent needs {', '.join(MOBILITY_METHODS)}")
-        if getattr(self.agent, "kernel", None) is not None and not callable(self.agent.kernel):
-            raise self.strategy_error("mobility", "the agent's 'kernel' is not a method")
-
-    def declared(self, point: str, get):
-        """The ``(kernel, fixed_args)`` a strategy declares (see :mod:`uavsim.fusion`), checked, or None."""
-        try:
-            return fusion.compiled(get())
-        except fusion.KernelError as exc:
-            raise self.strategy_error(point, str(exc)) from None
-
-    def checked(self, point: str, what: str, value, dtype):
-        """``value`` if it is a ``(lanes, uavs)`` array of ``dtype``; else a one-line :class:`StrategyError`."""
-        if type(value) is np.ndarray and value.dtype == dtype and value.shape == (self.lanes, self.uavs):
-            return value
-        got = (f"an array of {value.dtype}, shape {value.shape}" if isinstance(value, np.ndarray)
-               else f"a {type(value).__name__}")
-        raise self.strategy_error(point, f"{what} returned {got}; expected {np.dtype(dtype).name} "
-                                  f"of shape (lanes, uavs) = {(self.lanes, self.uavs)}")
-
-    def begin_slots(self) -> None:
-        """At an episode's start: the agent's declared kernel (checked), and the fused slot end if both declare one."""
-        kernel = getattr(self.agent, "kernel", None)
-        mobility = self.declared("mobility", lambda: None if kernel is None else kernel())
-        self.learn_act = Kernel(mobility[0], mobility[1]) if mobility else self._learn_then_act
-        self.slot_end = None
-        if mobility is None or self.reward_kernel is None:
-            return
-        if not self.same_as_checked(mobility):
-            self.check_kernels(mobility)
-        fused = None if self.trace else fusion.fuse(self.reward_kernel, mobility)
-        if fused is not None:
-            kernel, reward_args, mobility_args = fused
-            self.slot_end = partial(kernel, self.maps, self.I, self.B, self.F, self.spectrum, self.tx_cost,
-                                    self.slots_75, self.available, self.next_state, self.move_cost, self.relay,
-                                    reward_args, mobility_args)
-
-    def same_as_checked(self, mobility) -> bool:
-        """Whether the agent binds what was checked last episode: the same arrays, scalars of the same types.
-
-        (Most agents bind the same arrays every episode; numba's typing costs several microseconds an
-        argument, a tenth of a short episode.) The checked arrays stay referenced, so their ids stay theirs.
-        """
-        last = self.checked_kernel
-        if last is None or last[0] is not mobility[0] or len(last[1]) != len(mobility[1]):
-            return False
-        return all(x is y if type(x) is np.ndarray else type(x) is type(y) for x, y in zip(last[1], mobility[1]))
-
-    def check_kernels(self, mobility) -> None:
-        """The kernels' results, typed by numba for the engine's arrays: a wrong dtype never reaches the slots."""
-        try:
-            reward_type = (self.F[slotkernels.RATE], self.F[slotkernels.PREV_RATE], self.B[slotkernels.MOVED])
-            fusion.returns_array(self.reward_kernel[0], self.reward_kernel[1] + reward_type, np.float64, "rewards")
-        except fusion.KernelError as exc:
-            raise self.strategy_error("reward", str(exc)) from None
-        try:
-            fusion.returns_array(mobility[0], mobility[1] + (0, self.before, self.action, self.rate, self.state,
-                                                             self.learns, self.alive), np.int64, "actions")
-        except fusion.KernelError as exc:
-            raise self.strategy_error("mobility", str(exc)) from None
-        self.checked_kernel = mobility
-
-    def check(self, bad: int, deaths: int, action=None) -> int:
-        """Refuse a mobility strategy that leaves the region or the actions 0..4; pass the number of deaths on."""
-        if bad:
-            action = self.action if action is None else action
-            outside = action[self.alive & ((action < 0) | (action > STAY))]
-            raise self.strategy_error("mobility", f"chose action {int(outside[0])}, outside 0..4 (UP, DOWN, LEFT, "
-                                      "RIGHT, STAY)" if outside.size else "chose an action that leaves the region")
-        return deaths
 
     # -- allocation ---------------------------------------------------------
     def cells(self, lane: int) -> np.ndarray:
         """Current cell of every UAV of ``lane``, ``(N, 2)``: in its region, or where it stands without one."""
-        regions = self.world.regions
-        tasked = self.region[lane] >= 0
-        inside = regions.origins()[np.maximum(self.region[lane], 0)] + self.local[self.state[lane]]
-        return np.where(tasked[:, None], inside, self.home[lane])
+        region = self.centre.region[lane]
+        inside = self.world.regions.origins()[np.maximum(region, 0)] + self.local[self.slots.state[lane]]
+        return np.where((region >= 0)[:, None], inside, self.fleet.home[lane])
 
     def candidates(self, lane: int) -> np.ndarray:
         """UAVs of ``lane`` that can take a task: joined, not failed, alive or waiting for a task."""
-        return self.joined[lane] & ~self.failed[lane] & (self.alive[lane] | (self.region[lane] < 0)) \
-            & (self.energy[lane] > 0)
+        return self.fleet.candidates(lane, self.centre.region[lane])
 
     def allocate_lane(self, lane: int, time: float, first: bool = False) -> Allocation:
         """The emergency centre (re-)allocates ``lane`` from its current positions and energies (SPEC 4, 8)."""
-        w = self.world
-        s = self.scenario
-        self.allocation_count[lane] += 1
+        w, s = self.world, self.scenario
+        fleet, c, nodes = self.fleet, self.centre, self.centre.nodes[lane]
+        c.allocation_count[lane] += 1
         sit = Situation(
-            region_centres=w.regions.centres(), region_shape=w.regions.shape, priority=self.priority[lane].copy(),
-            positions=self.home[lane].copy() if first else self.cells(lane),
-            energy=self.initial_energy.copy() if first else self.energy[lane].copy(),
-            alive=self.joined[lane].copy() if first else self.candidates(lane),
-            pt=self.nodes[lane]["pt"], pr=self.nodes[lane]["pr"], ec=self.nodes[lane]["ec"], h_uav=w.radio.h_uav,
+            region_centres=w.regions.centres(), region_shape=w.regions.shape, priority=c.priority[lane].copy(),
+            positions=fleet.home[lane].copy() if first else self.cells(lane),
+            energy=fleet.initial_energy.copy() if first else fleet.energy[lane].copy(),
+            alive=fleet.joined[lane].copy() if first else self.candidates(lane),
+            pt=nodes["pt"], pr=nodes["pr"], ec=nodes["ec"], h_uav=w.radio.h_uav,
             flight_cost=s["energy"]["flight_j"], rng=self.allocation_streams[lane],
-            current_region=None if first else self.region[lane].copy(),
-            rates=RateModel(w.radio, *(self.nodes[lane][k].copy() for k in ("pt", "pr", "ec"))),
+            current_region=None if first else c.region[lane].copy(),
+            rates=RateModel(w.radio, *(nodes[k].copy() for k in ("pt", "pr", "ec"))),
         )
         a = self._first_allocation(sit) if first else allocate(sit, self.chosen)
-        self.centre.record(lane, a)
-        self.is_relay[lane] = np.arange(self.uavs) == a.relay
+        c.record(lane, a)
+        self.slots.is_relay[lane] = np.arange(self.uavs) == a.relay
         centre = np.array([w.regions.shape[0] // 2, w.regions.shape[1] // 2])
         local = np.where(a.alive[:, None], a.cells - w.regions.origins()[np.maximum(a.region, 0)], centre)
-        self.fleet.place(lane, a.cells, state_of(local, w.regions.shape), a.energy_after, a.alive)
-        self.channel.allocate(lane, a, self.nodes[lane], self.priority[lane])
-        # The UAVs are now where the allocation put them, with what the flight left them.
-        self.state[lane] = self.start_state[lane]
-        self.energy[lane] = self.start_energy[lane]
-        self.alive[lane] = self.start_alive[lane]
+        fleet.place(lane, a.cells, state_of(local, w.regions.shape), a.energy_after, a.alive)
+        self.channel.allocate(lane, a, nodes, c.priority[lane])
         speed = s["dynamics"]["speed"]
-        self.I[slotkernels.FLIGHT, lane] = np.ceil(a.hops / speed).astype(np.int64) if speed > 0 and not first else 0
-        self.centre.mark_baseline(lane)
-        for u in np.flatnonzero(self.joined[lane]):
+        self.slots.place(lane, fleet, np.ceil(a.hops / speed).astype(np.int64) if speed > 0 and not first else 0)
+        c.mark_baseline(lane)
+        for u in np.flatnonzero(fleet.joined[lane]):
             role = ("relay" if u == a.relay else "sensing" if a.region[u] >= 0
-                    else "failed" if self.failed[lane, u] else "idle")
+                    else "failed" if fleet.failed[lane, u] else "idle")
             self.sink.add_allocation(self.label, (time, self.runs[lane], int(u), role, int(a.region[u]),
                                                   float(a.energy_after[u]), int(a.hops[u])))
         return a
@@ -378,18 +261,12 @@ class Batch:
     def allocate(self) -> list[Allocation]:
         """The emergency centre's first allocation, for every lane, at time 0."""
         out = [self.allocate_lane(lane, 0.0, first=True) for lane in range(self.lanes)]
-        self.agent.allocate(self.region.copy())
+        self.agent.allocate(self.centre.region.copy())
         return out
 
     def reset(self) -> None:
-        """Every UAV back to its post-allocation cell and energy (SPEC 7), episode sums to 0.
-
-        A UAV that failed stays failed.
-        """
-        self.state[:] = self.start_state
-        self.energy[:] = self.start_energy
-        self.alive[:] = self.start_alive & ~self.failed
-        slotkernels.clear_episode(self.F, self.B, self.I)
+        """Every UAV back to its post-allocation cell and energy (SPEC 7), episode sums to 0."""
+        self.slots.reset(self.fleet)
 
 
 def mission(env: simpy.Environment, b: Batch):
@@ -408,31 +285,29 @@ def mission(env: simpy.Environment, b: Batch):
 
 def episode(env: simpy.Environment, b: Batch, e: int):
     """One episode: reset, the first moves, ``steps`` slots, then the episode's record."""
+    k, slots = b.kernels, b.slots
     b.reset()
     if b.dynamic and e > 0 and b.scenario["dynamics"]["check_every"] == 0:
         events.check_all(b, env.now)  # Algorithm 1: at the start of every episode
     b.agent.begin_episode(e, b.mobility_streams, b.steps)
-    b.begin_slots()
+    k.begin_episode()
     b.hook.uavsim_episode_start(batch=b.view, episode=e)
     coherence = b.scenario["radio"]["coherence_slots"] or b.steps
-    b.channel.redraw_fading(b.relay)
-    # r(t-1) of the first slot is the rate at the episode's start cell (SPEC 5).
-    b.prev_rate[:] = start_rates(b.maps, b.state)
-    action = b.checked("mobility", "act()", b.agent.act(0, b.state, b.alive), np.int64)
-    b.action[:] = action
-    if b.check(*slotkernels.start_slot(b.I, b.B, b.F, action, b.available, b.next_state, b.move_cost,
-                                       b.relay, b.tx_cost, b.spectrum), action):
+    b.channel.redraw_fading(b.centre.relay)
+    slots.start_rates(b.channel.maps)  # r(t-1) of the first slot (SPEC 5)
+    action = k.first_actions()
+    if k.start(action):
         depleted(env, b)
     # Look for Ctrl-C / SIGTERM about every million UAV-slots (a few ms), so that a long episode stops soon.
     poll = max(1, (1 << 20) // max(1, b.lanes * b.uavs))
     for t in range(b.steps):
         if t and t % coherence == 0:
-            b.channel.redraw_fading(b.relay)
+            b.channel.redraw_fading(b.centre.relay)
         if not t % poll:
             interrupt.check()
         action = yield from slot(env, b, t, action)
-    record = metrics.episode_record(b.runs, e, b.F, b.B, b.I, b.start_energy, b.region, b.steps, b.tx_cost,
-                                    b.failed)
+    record = metrics.episode_record(b.runs, e, slots.rows, b.fleet.start_energy, b.centre.region, b.steps,
+                                    b.tx_cost, b.fleet.failed)
     try:
         extra = [metrics.column_values(name, fn(record, b.view), b.lanes, b.uavs) for name, fn in b.columns.items()]
     except ValueError as exc:
@@ -447,46 +322,35 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
     """One slot of SPEC 6 for every lane at once. Returns the next actions.
 
     The UAVs have made the slot's moves, and whether each relay serves is known
-    (:func:`uavsim.slotkernels.start_slot`). The arrays are updated in place by the
-    compiled kernels of :mod:`uavsim.slotkernels`.
+    (:meth:`uavsim.slotrunner.SlotRunner.start`). The arrays are updated in place
+    by the compiled kernels of :mod:`uavsim.slotkernels`.
     """
+    k, slots = b.kernels, b.slots
     yield b.half_slot()  # first half: PT -> relay -> PR, where the relay serves
 
     yield b.half_slot()  # second half: sensing UAVs in turn, UAV i for lambda_i / 2
-    if b.slot_end is not None and t + 1 < b.steps:
+    if k.fused is not None and t + 1 < b.steps:
         # The same calls as below, compiled into one (uavsim.fusion).
-        died, bad = b.slot_end(t)
-        action = b.action
+        died = k.fused_end(t)
         if b.dynamic:
-            b.timeline[int(env.now) - 1] = b.rate.sum(axis=1)
-        if bad:
-            b.check(bad, 0)
+            b.timeline[int(env.now) - 1] = slots.rate.sum(axis=1)
         if died:
             depleted(env, b)
-        return action
-    died = b.sensing_phase(t)
+        return slots.action
+    died = k.sensing_phase(t)
     if b.dynamic:
-        b.timeline[int(env.now) - 1] = b.rate.sum(axis=1)
+        b.timeline[int(env.now) - 1] = slots.rate.sum(axis=1)
     # End of the slot: rewards, learning, and each UAV's next action and move.
-    reward = b.checked("reward", "the reward", b.reward(b.rate, b.prev_rate, b.moved), np.float64)
-    if b.trace:
-        slotkernels.add_reward(reward, b.B, b.F)
-        b.hook.uavsim_slot_end(batch=b.view, slot=SlotView(env.now, t, *map(read_only, (b.state, action, b.moved, b.sent, b.rate, reward, b.energy, b.alive))))
+    reward = k.rewards()
+    if k.trace:
+        k.settle(reward)
+        b.hook.uavsim_slot_end(batch=b.view, slot=SlotView(env.now, t, *map(read_only, (
+            slots.state, action, slots.moved, slots.sent, slots.rate, reward, slots.energy, slots.alive))))
     if t + 1 < b.steps:
-        action = b.checked("mobility", "act()", b.learn_act(t, b.before, action, reward, b.state, b.learns, b.alive),
-                           np.int64)
-        if b.trace:  # the rewards are settled already
-            bad, died_moving = slotkernels.start_slot(b.I, b.B, b.F, action, b.available, b.next_state,
-                                                b.move_cost, b.relay, b.tx_cost, b.spectrum)
-        else:
-            bad, died_moving = b.end_slot(reward, action)
-        if bad:
-            b.check(bad, 0, action)
-        died += died_moving
+        action = k.next_actions(t, action, reward)
+        died += k.end(reward, action)
     else:
-        if not b.trace:
-            slotkernels.add_reward(reward, b.B, b.F)
-        b.agent.learn(t, b.before, action, reward, b.state, b.learns)
+        k.last_learning(t, action, reward)
     if died:
         depleted(env, b)
     return action
@@ -494,7 +358,7 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
 
 def depleted(env: simpy.Environment, b: Batch) -> None:
     """Trigger the batch's depletion event with the UAVs that just died."""
-    lanes, uavs = np.nonzero(b.B[slotkernels.DIED])
+    lanes, uavs = b.slots.just_died()
     b.depleted.succeed((env.now, lanes, uavs))
     b.depleted = env.event()
 

@@ -22,7 +22,7 @@ last allocation::
           + w_fleet        * (UAVs failed, depleted or joined) / UAVs allocated
 
 with ``TV`` the total-variation distance between the normalised priority maps
-(half the L1 distance, in [0, 1]). Above ``dynamics.tau`` the emergency centre
+(half the L1 distance, in [0, 1]; :func:`uavsim.lanestate.total_variation`). Above ``dynamics.tau`` the emergency centre
 allocates the lane again, with the strategies in force, from the UAVs'
 current positions and energies.
 """
@@ -32,9 +32,7 @@ from __future__ import annotations
 import numpy as np
 import simpy
 
-from uavsim import slotkernels
 from uavsim.physics import rng as streams
-from uavsim.physics.channel import distance
 
 #: Dynamic events happen an instant after the slot events of the same time: at ``t + INSTANT``.
 #: A binary fraction, so ``t + INSTANT`` is exact; no slot event falls between (they are at
@@ -51,25 +49,9 @@ def late(env: simpy.Environment, at: float) -> simpy.Event:
     return env.timeout(at + INSTANT - env.now)
 
 
-def total_variation(p, q) -> float:
-    """Total-variation distance between two non-negative maps, each normalised to sum 1."""
-    p, q = np.asarray(p, dtype=float), np.asarray(q, dtype=float)
-    ps, qs = p.sum(), q.sum()
-    p = p / ps if ps > 0 else np.full_like(p, 1.0 / len(p))
-    q = q / qs if qs > 0 else np.full_like(q, 1.0 / len(q))
-    return 0.5 * float(np.abs(p - q).sum())
-
-
 def dynamicity(b, lane: int) -> float:
     """The dynamicity level of ``lane`` since its last allocation (see the module docstring)."""
-    d = b.scenario["dynamics"]
-    then_priority, then_nodes = b.centre.baseline[lane]
-    l1, l2 = b.world.regions.grid
-    moved = sum(float(distance(b.centre.nodes[lane][k], then_nodes[k])) for k in ("pt", "pr"))
-    allocated = max(1, int((b.centre.allocations[lane].region >= 0).sum()))
-    return float(d["w_priority"] * total_variation(b.centre.priority[lane], then_priority)
-                 + d["w_displacement"] * moved / float(np.hypot(l1, l2))
-                 + d["w_fleet"] * int(b.centre.fleet_changes[lane]) / allocated)
+    return b.centre.dynamicity(lane, b.scenario["dynamics"], b.world.regions.grid)
 
 
 def reallocate(b, lane: int, time: float) -> None:
@@ -77,11 +59,8 @@ def reallocate(b, lane: int, time: float) -> None:
     b.allocate_lane(lane, time)
     b.agent.allocate(b.centre.region.copy())
     b.channel.apply_fading(b.centre.relay, [lane])
-    # What the UAVs did before the flight is no transition to learn from in their new regions.
-    b.B[slotkernels.WAS_ALIVE, lane] = False
-    b.B[slotkernels.MOVED, lane] = False
-    b.prev_rate[lane] = slotkernels.start_rates(b.maps[lane:lane + 1], b.state[lane:lane + 1])[0]
-    slotkernels.relay_phase(b.F, b.B, b.I, b.centre.relay, b.tx_cost, b.spectrum)
+    b.slots.forget_transition(lane, b.channel.maps)
+    b.slots.relay_serves(b.centre.relay, b.tx_cost)
     b.hook.uavsim_allocation(batch=b.view, time=time, allocations=[b.centre.allocations[lane]])
 
 
@@ -104,7 +83,7 @@ def replace_relays(b, time: float, lanes) -> None:
     """A dead relay always triggers the choice of a new relay: allocate those lanes again at once."""
     for lane in sorted(set(int(x) for x in lanes)):
         r = b.centre.relay[lane]
-        if r >= 0 and not b.alive[lane, r] and b.candidates(lane).any():
+        if r >= 0 and not b.slots.alive[lane, r] and b.candidates(lane).any():
             level = dynamicity(b, lane)
             reallocate(b, lane, time)
             b.sink.add_event(b.label, (time, b.runs[lane], "relay_replaced", f"uav {r}", level, True))
@@ -175,7 +154,7 @@ def apply_event(b, lane: int, time: float, ev: dict) -> None:
         b.centre.fleet_changed(lane)
         relay_lost = u == b.centre.relay[lane]
         details = f"uav {u}" + (" (the relay)" if relay_lost else "")
-        slotkernels.relay_phase(b.F, b.B, b.I, b.centre.relay, b.tx_cost, b.spectrum)
+        b.slots.relay_serves(b.centre.relay, b.tx_cost)
     elif kind == "uav_join":
         u = b.fleet.next_waiting(lane)
         l1, l2 = b.world.regions.grid

@@ -1,5 +1,7 @@
-"""The live state of a batch's lanes, in two parts with one concern each (SPEC 4, 8, 10).
+"""The live state of a batch's lanes, in three parts with one concern each (SPEC 3, 4, 6, 8, 10).
 
+:class:`SlotState` is the per-UAV arrays the slot kernels change (energies, rates, cells,
+liveness, the episode's sums), packed as :data:`uavsim.slotkernels.LAYOUT` declares them;
 :class:`Fleet` is which UAVs each lane has (joined, failed, home cells, start values);
 :class:`AllocationState` is what the emergency centre works from and decided (priorities,
 PT/PR/EC nodes, regions, relays, the baseline of the dynamicity level). The events of
@@ -10,6 +12,63 @@ the slot kernels and :class:`uavsim.protocol.BatchView` hold them bound once.
 from __future__ import annotations
 
 import numpy as np
+
+from uavsim import slotkernels
+from uavsim.physics.channel import distance
+
+
+class SlotState:
+    """The per-UAV arrays ``(lanes, uavs)`` of the slots, and whether each lane's relay serves.
+
+    ``F``, ``B`` and ``I`` are the float, bool and int stacks the compiled kernels take; each
+    row is also an attribute named as :data:`uavsim.slotkernels.LAYOUT` names it
+    (``slots.rate is`` a view of ``slots.F[RATE]``), so the layout is declared in one place.
+    ``spectrum`` (bool ``(lanes,)``): whether the lane's relay serves in the current slot.
+    """
+
+    def __init__(self, lanes: int, uavs: int) -> None:
+        self.F, self.B, self.I = slotkernels.stacks(lanes, uavs)
+        self.rows = slotkernels.named_views(self.F, self.B, self.I)
+        clash = set(self.rows) & set(dir(type(self)))
+        if clash:  # a LAYOUT row would hide a method
+            raise ValueError(f"LAYOUT rows {sorted(clash)} clash with SlotState's methods")
+        vars(self).update(self.rows)  # energy, rate, prev_rate, ..., state, before, action, moves, ...
+        self.spectrum = np.zeros(lanes, dtype=bool)
+
+    def reset(self, fleet: "Fleet") -> None:
+        """Every UAV back to its post-allocation cell and energy (SPEC 7), episode sums to 0.
+
+        A UAV that failed stays failed.
+        """
+        self.state[:] = fleet.start_state
+        self.energy[:] = fleet.start_energy
+        self.alive[:] = fleet.start_alive & ~fleet.failed
+        slotkernels.clear_episode(self.F, self.B, self.I)
+
+    def place(self, lane: int, fleet: "Fleet", flight) -> None:
+        """The UAVs of ``lane`` where the allocation put them, with what the flight left them, ``flight`` slots away."""
+        self.state[lane] = fleet.start_state[lane]
+        self.energy[lane] = fleet.start_energy[lane]
+        self.alive[lane] = fleet.start_alive[lane]
+        self.flight[lane] = flight
+
+    def start_rates(self, maps: np.ndarray) -> None:
+        """``r(t-1)`` of an episode's first slot: the rate at each UAV's start cell (SPEC 5)."""
+        self.prev_rate[:] = slotkernels.start_rates(maps, self.state)
+
+    def forget_transition(self, lane: int, maps: np.ndarray) -> None:
+        """What the UAVs of ``lane`` did before a re-allocation is no transition to learn from in their new regions."""
+        self.was_alive[lane] = False
+        self.moved[lane] = False
+        self.prev_rate[lane] = slotkernels.start_rates(maps[lane:lane + 1], self.state[lane:lane + 1])[0]
+
+    def relay_serves(self, relay: np.ndarray, tx_cost: float) -> None:
+        """Whether each lane's relay serves now (after a failure or a re-allocation changed it)."""
+        slotkernels.relay_phase(self.F, self.B, self.I, relay, tx_cost, self.spectrum)
+
+    def just_died(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lanes, uavs)`` of the UAVs that died in the last kernel call (the ``died`` row)."""
+        return np.nonzero(self.died)
 
 
 class Fleet:
@@ -31,6 +90,10 @@ class Fleet:
     def live(self, lane: int) -> np.ndarray:
         """The UAVs of ``lane`` that joined and have not failed."""
         return np.flatnonzero(self.joined[lane] & ~self.failed[lane])
+
+    def candidates(self, lane: int, region: np.ndarray) -> np.ndarray:
+        """UAVs of ``lane`` that can take a task: joined, not failed, alive or waiting for a task (``region`` -1)."""
+        return self.joined[lane] & ~self.failed[lane] & (self.alive[lane] | (region < 0)) & (self.energy[lane] > 0)
 
     def can_fail(self, lane: int, u: int) -> bool:
         return u >= 0 and self.joined[lane, u] and not self.failed[lane, u]
@@ -95,7 +158,28 @@ class AllocationState:
         """A UAV failed, joined or ran out of energy in ``lane`` (the dynamicity level counts it)."""
         self.fleet_changes[lane] += 1
 
+    def dynamicity(self, lane: int, weights: dict, grid) -> float:
+        """The dynamicity level of ``lane`` since its last allocation (:mod:`uavsim.events`, SPEC 8).
+
+        ``weights``: the scenario's ``[dynamics]`` table (``w_priority``, ``w_displacement``, ``w_fleet``).
+        """
+        then_priority, then_nodes = self.baseline[lane]
+        moved = sum(float(distance(self.nodes[lane][k], then_nodes[k])) for k in ("pt", "pr"))
+        allocated = max(1, int((self.allocations[lane].region >= 0).sum()))
+        return float(weights["w_priority"] * total_variation(self.priority[lane], then_priority)
+                     + weights["w_displacement"] * moved / float(np.hypot(*grid))
+                     + weights["w_fleet"] * int(self.fleet_changes[lane]) / allocated)
+
     def mark_baseline(self, lane: int) -> None:
         """What the dynamicity level is measured against: the world at this allocation."""
         self.baseline[lane] = (self.priority[lane].copy(), {k: v.copy() for k, v in self.nodes[lane].items()})
         self.fleet_changes[lane] = 0
+
+
+def total_variation(p, q) -> float:
+    """Total-variation distance between two non-negative maps, each normalised to sum 1."""
+    p, q = np.asarray(p, dtype=float), np.asarray(q, dtype=float)
+    ps, qs = p.sum(), q.sum()
+    p = p / ps if ps > 0 else np.full_like(p, 1.0 / len(p))
+    q = q / qs if qs > 0 else np.full_like(q, 1.0 / len(q))
+    return 0.5 * float(np.abs(p - q).sum())

@@ -9,7 +9,6 @@ from __future__ import annotations
 import numpy as np
 
 from uavsim.physics import energy as en
-from uavsim import slotkernels
 from uavsim.protocol import EPISODE_METRICS, EpisodeRecord
 
 #: The per-UAV metrics written to ``episodes.csv``, in column order (from :data:`EPISODE_METRICS`).
@@ -43,13 +42,12 @@ def slots_75(steps: int) -> int:
     return int(np.floor(0.75 * steps))
 
 
-def episode_record(runs, episode: int, F, B, I, energy_start, region, steps: int, tx_cost: float,
+def episode_record(runs, episode: int, rows: dict, energy_start, region, steps: int, tx_cost: float,
                    failed=None) -> EpisodeRecord:
-    """The record of an episode from the batch's stacks (see :mod:`uavsim.slotkernels`), copied.
+    """The record of an episode from the batch's per-UAV rows (``SlotState.rows``, by LAYOUT name), copied.
 
     Metrics with a LAYOUT row are copied from it; the derived ones are computed here."""
     k = slots_75(steps)
-    rows = slotkernels.named_views(F, B, I)
     values = {m.name: rows[m.row].copy() for m in EPISODE_METRICS if m.row is not None}
     values["region"] = region.copy()
     values["energy_start"] = energy_start.copy()

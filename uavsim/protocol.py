@@ -304,72 +304,72 @@ class BatchView:
     @property
     def allocations(self) -> tuple:
         """The current :class:`uavsim.emergency_centre.Allocation` of every lane."""
-        return tuple(self._b.allocations)
+        return tuple(self._b.centre.allocations)
 
     @property
     def region(self) -> np.ndarray:
         """int: the region each UAV serves (-1: none)."""
-        return read_only(self._b.region)
+        return read_only(self._b.centre.region)
 
     @property
     def relay(self) -> np.ndarray:
         """int ``(lanes,)``: the relay UAV of every lane (-1: none)."""
-        return read_only(self._b.relay)
+        return read_only(self._b.centre.relay)
 
     @property
     def is_relay(self) -> np.ndarray:
-        return read_only(self._b.is_relay)
+        return read_only(self._b.slots.is_relay)
 
     @property
     def home(self) -> np.ndarray:
         """int ``(lanes, uavs, 2)``: the cell of a UAV without a region (and the allocation's target cells)."""
-        return read_only(self._b.home)
+        return read_only(self._b.fleet.home)
 
     @property
     def joined(self) -> np.ndarray:
-        return read_only(self._b.joined)
+        return read_only(self._b.fleet.joined)
 
     @property
     def failed(self) -> np.ndarray:
-        return read_only(self._b.failed)
+        return read_only(self._b.fleet.failed)
 
     @property
     def priority(self) -> np.ndarray:
         """float ``(lanes, M)``: every region's priority."""
-        return read_only(self._b.priority)
+        return read_only(self._b.centre.priority)
 
     @property
     def nodes(self) -> list:
         """Every lane's ``{"pt", "pr", "ec"}`` positions, float ``(3,)`` each (copies)."""
-        return [{k: v.copy() for k, v in n.items()} for n in self._b.nodes]
+        return [{k: v.copy() for k, v in n.items()} for n in self._b.centre.nodes]
 
     @property
     def maps(self) -> np.ndarray:
         """float ``(lanes, uavs, S)``: every UAV's rate at every cell of its region (eq:R_PU, eq:R_SE)."""
-        return read_only(self._b.maps)
+        return read_only(self._b.channel.maps)
 
     @property
     def start_state(self) -> np.ndarray:
         """int64: each UAV's state at an episode's start."""
-        return read_only(self._b.start_state)
+        return read_only(self._b.fleet.start_state)
 
     # -- live, slot by slot --
     @property
     def state(self) -> np.ndarray:
-        return read_only(self._b.state)
+        return read_only(self._b.slots.state)
 
     @property
     def energy(self) -> np.ndarray:
-        return read_only(self._b.energy)
+        return read_only(self._b.slots.energy)
 
     @property
     def alive(self) -> np.ndarray:
-        return read_only(self._b.alive)
+        return read_only(self._b.slots.alive)
 
     @property
     def flight(self) -> np.ndarray:
         """int64: slots each UAV still flies to a new region (0: arrived)."""
-        return read_only(self._b.flight)
+        return read_only(self._b.slots.flight)
 
 
 @dataclass(frozen=True)

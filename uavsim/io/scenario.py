@@ -138,6 +138,11 @@ SCHEMA: dict[str, Any] = {
 }
 
 
+def uav_columns(s: dict) -> int:
+    """The UAV columns of every lane of a resolved scenario: the fleet, plus every UAV that joins later."""
+    return s["uav"]["count"] + sum(1 for ev in s["events"] if ev["kind"] == "uav_join")
+
+
 def defaults() -> dict:
     """The schema's defaults as a scenario dict (not the embedded default scenario)."""
 

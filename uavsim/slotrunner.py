@@ -1,0 +1,189 @@
+"""The slot kernels bound to a batch's arrays, and the boundary the strategies' outputs cross (SPEC 6).
+
+One concern of the engine's batch (:mod:`uavsim.engine`): the SimPy ``slot``
+process says *when* each phase happens; a :class:`SlotRunner` says *how*, with
+the compiled kernels of :mod:`uavsim.slotkernels` bound once to the arrays of
+:class:`uavsim.lanestate.SlotState` (they change in place), and with every
+value a strategy returns checked before a kernel reads it: a wrong dtype,
+shape or action is a one-line :class:`StrategyError` naming the strategy,
+never a numba traceback.
+
+The mobility agent and the reward may declare compiled kernels
+(:mod:`uavsim.fusion`); when both do, the slot's end runs as one compiled call.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import numpy as np
+
+from uavsim import fusion, slotkernels
+from uavsim.emergency_centre import StrategyError
+from uavsim.lanestate import SlotState
+from uavsim.protocol import MOBILITY_METHODS, Kernel
+from uavsim.physics.topology import STAY
+
+
+class SlotRunner:
+    """A batch's slot phases: the kernels with their fixed arguments, and the strategies' checked outputs."""
+
+    def __init__(self, slots: SlotState, maps: np.ndarray, relay: np.ndarray, available: np.ndarray,
+                 next_state: np.ndarray, move_cost: float, tx_cost: float, slots_75: int, names: dict,
+                 agent, reward, trace: bool) -> None:
+        self.slots, self.maps, self.relay = slots, maps, relay  # the live arrays, bound once
+        self.available, self.next_state = available, next_state
+        self.move_cost, self.tx_cost, self.slots_75 = move_cost, tx_cost, slots_75
+        self.names = names  # the strategy in force at every extension point, for the messages
+        self.agent, self.reward, self.trace = agent, reward, trace
+        self.shape = slots.state.shape
+        self.check_agent()
+        if not callable(self.reward):
+            raise self.error("reward", f"the factory returned a {type(self.reward).__name__}; "
+                             "expected a function (rate, previous, moved) or a uavsim.Kernel")
+        # A reward declares its compiled kernel by being a Kernel; any other function runs unfused.
+        self.reward_kernel = self.declared("reward", lambda: self.reward if isinstance(self.reward, Kernel) else None)
+        self.learn_act = self._learn_then_act
+        self.checked_kernel = None  # the mobility kernel and arguments checked last (begin_episode)
+        self.fused = None  # the fused slot end, set at each episode's start
+        s = slots
+        self.sensing_phase = partial(slotkernels.sensing_phase, maps, s.I, s.B, s.F, s.spectrum, tx_cost, slots_75)
+        self.end_slot = partial(slotkernels.end_slot, s.I, s.B, s.F, available, next_state, move_cost, relay,
+                                tx_cost, s.spectrum)
+
+    def _learn_then_act(self, t, state, action, reward, next_state, mask, alive):
+        self.agent.learn(t, state, action, reward, next_state, mask)
+        return self.agent.act(t + 1, next_state, alive)
+
+    # -- the strategies' boundary -------------------------------------------
+    def error(self, point: str, what: str) -> StrategyError:
+        return StrategyError(f"{point} strategy {self.names[point]!r}: {what}")
+
+    def check_agent(self) -> None:
+        """Refuse a mobility agent without the methods of :class:`uavsim.protocol.Mobility`."""
+        missing = [m for m in MOBILITY_METHODS if not callable(getattr(self.agent, m, None))]
+        if missing:
+            raise self.error("mobility", f"the agent ({type(self.agent).__name__}) has no method "
+                             f"{', '.join(missing)}; a mobility agent needs {', '.join(MOBILITY_METHODS)}")
+        if getattr(self.agent, "kernel", None) is not None and not callable(self.agent.kernel):
+            raise self.error("mobility", "the agent's 'kernel' is not a method")
+
+    def declared(self, point: str, get):
+        """The ``(kernel, fixed_args)`` a strategy declares (see :mod:`uavsim.fusion`), checked, or None."""
+        try:
+            return fusion.compiled(get())
+        except fusion.KernelError as exc:
+            raise self.error(point, str(exc)) from None
+
+    def checked(self, point: str, what: str, value, dtype):
+        """``value`` if it is a ``(lanes, uavs)`` array of ``dtype``; else a one-line :class:`StrategyError`."""
+        if type(value) is np.ndarray and value.dtype == dtype and value.shape == self.shape:
+            return value
+        got = (f"an array of {value.dtype}, shape {value.shape}" if isinstance(value, np.ndarray)
+               else f"a {type(value).__name__}")
+        raise self.error(point, f"{what} returned {got}; expected {np.dtype(dtype).name} "
+                         f"of shape (lanes, uavs) = {self.shape}")
+
+    def check_actions(self, bad: int, action=None) -> None:
+        """Refuse a mobility strategy that leaves the region or the actions 0..4 (``bad`` live UAVs did)."""
+        if bad:
+            action = self.slots.action if action is None else action
+            outside = action[self.slots.alive & ((action < 0) | (action > STAY))]
+            raise self.error("mobility", f"chose action {int(outside[0])}, outside 0..4 (UP, DOWN, LEFT, "
+                             "RIGHT, STAY)" if outside.size else "chose an action that leaves the region")
+
+    def begin_episode(self) -> None:
+        """At an episode's start: the agent's declared kernel (checked), and the fused slot end if both declare one."""
+        kernel = getattr(self.agent, "kernel", None)
+        mobility = self.declared("mobility", lambda: None if kernel is None else kernel())
+        self.learn_act = Kernel(mobility[0], mobility[1]) if mobility else self._learn_then_act
+        self.fused = None
+        if mobility is None or self.reward_kernel is None:
+            return
+        if not self.same_as_checked(mobility):
+            self.check_kernels(mobility)
+        fused = None if self.trace else fusion.fuse(self.reward_kernel, mobility)
+        if fused is not None:
+            kernel, reward_args, mobility_args = fused
+            s = self.slots
+            self.fused = partial(kernel, self.maps, s.I, s.B, s.F, s.spectrum, self.tx_cost, self.slots_75,
+                                 self.available, self.next_state, self.move_cost, self.relay, reward_args,
+                                 mobility_args)
+
+    def same_as_checked(self, mobility) -> bool:
+        """Whether the agent binds what was checked last episode: the same arrays, scalars of the same types.
+
+        (Most agents bind the same arrays every episode; numba's typing costs several microseconds an
+        argument, a tenth of a short episode.) The checked arrays stay referenced, so their ids stay theirs.
+        """
+        last = self.checked_kernel
+        if last is None or last[0] is not mobility[0] or len(last[1]) != len(mobility[1]):
+            return False
+        return all(x is y if type(x) is np.ndarray else type(x) is type(y) for x, y in zip(last[1], mobility[1]))
+
+    def check_kernels(self, mobility) -> None:
+        """The kernels' results, typed by numba for the engine's arrays: a wrong dtype never reaches the slots."""
+        s = self.slots
+        try:
+            fusion.returns_array(self.reward_kernel[0], self.reward_kernel[1] + (s.rate, s.prev_rate, s.moved),
+                                 np.float64, "rewards")
+        except fusion.KernelError as exc:
+            raise self.error("reward", str(exc)) from None
+        try:
+            fusion.returns_array(mobility[0], mobility[1] + (0, s.before, s.action, s.rate, s.state, s.learns,
+                                                             s.alive), np.int64, "actions")
+        except fusion.KernelError as exc:
+            raise self.error("mobility", str(exc)) from None
+        self.checked_kernel = mobility
+
+    # -- the phases ---------------------------------------------------------
+    def first_actions(self) -> np.ndarray:
+        """The agent's actions for an episode's first slot, checked."""
+        s = self.slots
+        return self.checked("mobility", "act()", self.agent.act(0, s.state, s.alive), np.int64)
+
+    def start(self, action: np.ndarray) -> int:
+        """A slot's start: the moves, then whether each relay serves. Returns the number of deaths."""
+        s = self.slots
+        s.action[:] = action
+        bad, deaths = slotkernels.start_slot(s.I, s.B, s.F, action, self.available, self.next_state,
+                                             self.move_cost, self.relay, self.tx_cost, s.spectrum)
+        self.check_actions(bad, action)
+        return deaths
+
+    def rewards(self) -> np.ndarray:
+        """The reward strategy's rewards for the slot just sent, checked."""
+        s = self.slots
+        return self.checked("reward", "the reward", self.reward(s.rate, s.prev_rate, s.moved), np.float64)
+
+    def next_actions(self, t: int, action: np.ndarray, reward: np.ndarray) -> np.ndarray:
+        """The agent learns from slot ``t`` and chooses the next slot's actions, checked."""
+        s = self.slots
+        return self.checked("mobility", "act()", self.learn_act(t, s.before, action, reward, s.state, s.learns,
+                                                                 s.alive), np.int64)
+
+    def settle(self, reward: np.ndarray) -> None:
+        """Rewards of UAVs that did not learn to 0, the episode's sums, ``r(t-1) <- r(t)``."""
+        slotkernels.add_reward(reward, self.slots.B, self.slots.F)
+
+    def end(self, reward: np.ndarray, action: np.ndarray) -> int:
+        """The slot's end: settle ``reward``, then start the next slot with ``action``. Returns the deaths."""
+        if self.trace:  # the observers saw the rewards settled already
+            return self.start(action)
+        self.slots.action[:] = action
+        bad, deaths = self.end_slot(reward, action)
+        self.check_actions(bad, action)
+        return deaths
+
+    def last_learning(self, t: int, action: np.ndarray, reward: np.ndarray) -> None:
+        """The episode's last slot: settle the rewards, the agent learns, no next move."""
+        if not self.trace:
+            self.settle(reward)
+        s = self.slots
+        self.agent.learn(t, s.before, action, reward, s.state, s.learns)
+
+    def fused_end(self, t: int) -> int:
+        """Sensing, rewards, learning and the next moves in one compiled call. Returns the deaths."""
+        died, bad = self.fused(t)
+        self.check_actions(bad)
+        return died

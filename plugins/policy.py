@@ -29,7 +29,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from uavsim import STAY, Kernel, ScenarioError, Strategy, hookimpl
+from uavsim import STAY, Kernel, ScenarioError, Strategy, hookimpl, show, uav_columns
 
 from .modes import MODES
 from .qlearning import epsilon_greedy, greedy_first
@@ -51,11 +51,6 @@ def region_shape(s: dict) -> tuple[int, int]:
     return l1 // mx, l2 // my
 
 
-def scenario_uavs(s: dict) -> int:
-    """UAV columns of a run: the fleet and every UAV that joins later."""
-    return s["uav"]["count"] + sum(1 for ev in s["events"] if ev["kind"] == "uav_join")
-
-
 def read(path: str, shape: tuple[int, int], regions: int | None, uavs: int) -> tuple[np.ndarray, str]:
     """``(q, index)`` of the policy file ``path``, for regions of ``shape`` cells: ``q`` float ``(K, S, 5)``.
 
@@ -66,26 +61,26 @@ def read(path: str, shape: tuple[int, int], regions: int | None, uavs: int) -> t
     """
     p = Path(path)
     if not p.exists():
-        raise PolicyFileError(f"{path!r}: no such file")
+        raise PolicyFileError(f"{show(path)}: no such file")
     if not p.is_file():
-        raise PolicyFileError(f"{path!r}: not a regular file")
+        raise PolicyFileError(f"{show(path)}: not a regular file")
     if p.stat().st_size > MAX_BYTES:
-        raise PolicyFileError(f"{path!r}: larger than {MAX_BYTES >> 20} MiB: not a policy file")
+        raise PolicyFileError(f"{show(path)}: larger than {MAX_BYTES >> 20} MiB: not a policy file")
     try:
         # A .npy file loads as one array, which is no context manager: TypeError or AttributeError.
         with np.load(p, allow_pickle=False) as archive:
             content = {k: archive[k] for k in archive.files}
     except (ValueError, OSError, EOFError, zipfile.BadZipFile, AttributeError, TypeError):
-        raise PolicyFileError(f"{path!r}: not a .npz archive (write it with numpy.savez)") from None
+        raise PolicyFileError(f"{show(path)}: not a .npz archive (write it with numpy.savez)") from None
     unknown = sorted(set(content) - {"index", "q", "actions"})
     if unknown:
-        raise PolicyFileError(f"{path!r}: unknown array {unknown[0]!r} (a policy holds 'index' and 'q' or 'actions')")
+        raise PolicyFileError(f"{show(path)}: unknown array {unknown[0]!r} (a policy holds 'index' and 'q' or 'actions')")
     tables = [k for k in ("q", "actions") if k in content]
     if len(tables) != 1:
-        raise PolicyFileError(f"{path!r}: needs exactly one of 'q' (Q-values) or 'actions' (an action per state)")
+        raise PolicyFileError(f"{show(path)}: needs exactly one of 'q' (Q-values) or 'actions' (an action per state)")
     index = content.get("index")
     if index is None or index.shape != () or index.dtype.kind != "U" or str(index) not in INDEXES:
-        raise PolicyFileError(f"{path!r}: 'index' must be the string 'region' or 'uav'")
+        raise PolicyFileError(f"{show(path)}: 'index' must be the string 'region' or 'uav'")
     index = str(index)
     r1, r2 = shape
     states = r1 * r2
@@ -96,32 +91,31 @@ def read(path: str, shape: tuple[int, int], regions: int | None, uavs: int) -> t
     want = (count, states, 5) if name == "q" else (count, states)
     kinds = "f" if name == "q" else "iu"
     if table.dtype.kind not in kinds:
-        raise PolicyFileError(f"{path!r}: {name!r} must hold {'floats' if name == 'q' else 'integers'}, "
+        raise PolicyFileError(f"{show(path)}: {name!r} must hold {'floats' if name == 'q' else 'integers'}, "
                               f"got {table.dtype}")
     if table.ndim != len(want) or (name == "q" and table.shape[2] != 5):
-        raise PolicyFileError(f"{path!r}: {name!r} has shape {table.shape}; expected {want} "
+        raise PolicyFileError(f"{show(path)}: {name!r} has shape {table.shape}; expected {want} "
                               f"({what} x {states} states{' x 5 actions' if name == 'q' else ''})")
     if table.shape[1] != states:
-        raise PolicyFileError(f"{path!r}: {name!r} has {table.shape[1]} states per table; the scenario's regions "
+        raise PolicyFileError(f"{show(path)}: {name!r} has {table.shape[1]} states per table; the scenario's regions "
                               f"have {r1}x{r2} = {states} cells")
     if table.shape[0] != count:
-        raise PolicyFileError(f"{path!r}: {name!r} has {table.shape[0]} tables; index {index!r} needs one per "
+        raise PolicyFileError(f"{show(path)}: {name!r} has {table.shape[0]} tables; index {index!r} needs one per "
                               f"{'region' if index == 'region' else 'UAV'}: {count}")
-    if name == "q":
-        if not np.isfinite(table).all():
-            raise PolicyFileError(f"{path!r}: 'q' holds a value that is not finite")
-        return table.astype(np.float64), index
-    if ((table < 0) | (table > STAY)).any():
+    if name == "q" and not np.isfinite(table).all():
+        raise PolicyFileError(f"{show(path)}: 'q' holds a value that is not finite")
+    if name == "actions" and ((table < 0) | (table > STAY)).any():
         bad = int(table[(table < 0) | (table > STAY)][0])
-        raise PolicyFileError(f"{path!r}: 'actions' holds {bad}, outside 0..4 (UP, DOWN, LEFT, RIGHT, STAY)")
-    return one_hot(table.astype(np.int64), shape), index
+        raise PolicyFileError(f"{show(path)}: 'actions' holds {bad}, outside 0..4 (UP, DOWN, LEFT, RIGHT, STAY)")
+    return table, index
 
 
-def one_hot(actions: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """Q-values ``(K, S, 5)`` whose single best available action is ``actions[k, s]`` (Stay if it leaves the region)."""
-    from uavsim.physics.topology import action_tables
-
-    available, _ = action_tables(shape)
+def q_values(table: np.ndarray, available: np.ndarray) -> np.ndarray:
+    """The Q-values ``(K, S, 5)`` of a policy file's table: ``q`` itself, or for ``actions`` 1 at the action
+    (at Stay where it would leave the region, ``available[s, a]`` false) and 0 elsewhere."""
+    if table.ndim == 3:
+        return table.astype(np.float64)
+    actions = table.astype(np.int64)
     chosen = np.where(available[np.arange(actions.shape[1]), actions], actions, STAY)
     q = np.zeros(actions.shape + (5,))
     np.put_along_axis(q, chosen[..., None], 1.0, axis=2)
@@ -137,7 +131,8 @@ def greedy_next(q, available, u, epsilon, out, t, state, action, reward, next_st
 class Policy:
     """A fixed tabular policy for every UAV of every lane (see the module doc)."""
 
-    def __init__(self, spec, tables: np.ndarray, index: str, epsilon: float) -> None:
+    def __init__(self, spec, table: np.ndarray, index: str, epsilon: float) -> None:
+        tables = q_values(table, spec.available)
         self.spec, self.tables, self.index, self.epsilon = spec, tables, index, float(epsilon)
         self.q = np.zeros((spec.lanes, spec.uavs, spec.available.shape[0], 5))
         if index == "uav":
@@ -178,10 +173,10 @@ def make(params):
     def build(spec):
         # The file was checked against the scenario by uavsim_configure; read it for this batch.
         try:
-            tables, index = read(path, spec.region_shape, None, spec.uavs)
+            table, index = read(path, spec.region_shape, None, spec.uavs)
         except PolicyFileError as exc:  # changed since the scenario was checked
             raise ScenarioError("<scenario>", "plugin.policy.path", str(exc)) from None
-        return Policy(spec, tables, index, params["epsilon"])
+        return Policy(spec, table, index, params["epsilon"])
 
     return build
 
@@ -199,7 +194,7 @@ def uavsim_configure(scenario, source):
         return
     m = scenario["world"]["regions"]
     try:
-        read(path, region_shape(scenario), m[0] * m[1], scenario_uavs(scenario))
+        read(path, region_shape(scenario), m[0] * m[1], uav_columns(scenario))
     except PolicyFileError as exc:
         raise ScenarioError(source, "plugin.policy.path", str(exc)) from None
 

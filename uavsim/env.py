@@ -35,9 +35,9 @@ from pettingzoo import ParallelEnv
 
 from uavsim import slotkernels
 from uavsim.api import open_session, overrides_from
-from uavsim.engine import batch_uavs, choose
+from uavsim.engine import choose
 from uavsim.io.results import Results
-from uavsim.io.scenario import apply_overrides
+from uavsim.io.scenario import apply_overrides, uav_columns
 from uavsim.metrics import COLUMNS, episode_columns
 from uavsim.physics.topology import STAY, action_tables, local_cells
 from uavsim.stepping import SteppedRun
@@ -82,7 +82,7 @@ class UavEnv(ParallelEnv):
     def __init__(self, session) -> None:
         self.session = session
         s = session.scenario
-        self.uavs = batch_uavs(s)
+        self.uavs = uav_columns(s)
         self.possible_agents = [f"uav_{u}" for u in range(self.uavs)]
         (l1, l2), (mx, my) = s["world"]["grid"], s["world"]["regions"]
         shape = (l1 // mx, l2 // my)
@@ -183,7 +183,7 @@ class UavEnv(ParallelEnv):
         end = run.t is None
         self._read(first=False)
         present, rewards = self.present.tolist(), self.rewards.tolist()
-        learns = run.driver.learns[0].tolist()
+        learns = run.batch.slots.learns[0].tolist()
         rows, masks, index = list(self.obs.copy()), self.mask_rows, self.mask_index.tolist()
         cols = self.cols
         if len(cols) < self.uavs:  # some agents have ended: pick the live ones' columns
@@ -206,9 +206,10 @@ class UavEnv(ParallelEnv):
         return obs, rew, term, trunc, infos
 
     def _read(self, first: bool) -> None:
-        b, d = self.run.batch, self.run.driver
-        observe(b.F, b.B, b.I, b.centre.region, b.centre.relay, b.fleet.joined, b.fleet.failed, self.local, first,
-                d.reward, d.learns, self.stay_row, self.obs, self.mask_index, self.present, self.rewards)
+        b, s = self.run.batch, self.run.batch.slots
+        observe(s.F, s.B, s.I, b.centre.region, b.centre.relay, b.fleet.joined, b.fleet.failed, self.local, first,
+                self.run.driver.reward, s.learns, self.stay_row, self.obs, self.mask_index, self.present,
+                self.rewards)
 
     def results(self) -> Results:
         """The episodes finished since the last seeded reset, as ``uavsim run`` records them

@@ -43,8 +43,8 @@ class Driver:
     """The mobility agent of a batch whose actions come from outside (see the module doc).
 
     ``t`` is the slot whose actions the run waits for, or None when it waits at an episode's end.
-    ``given`` (int64 ``(lanes, uavs)``) holds the caller's actions; ``reward`` and ``learns`` the last
-    slot's rewards and which UAVs learn from it, as the engine hands them to ``learn``.
+    ``given`` (int64 ``(lanes, uavs)``) holds the caller's actions; ``reward`` the last slot's rewards
+    as the reward strategy gave them (which UAVs learn from them is the slots' ``learns`` row).
     """
 
     def __init__(self) -> None:
@@ -55,7 +55,6 @@ class Driver:
         self.episode = -1
         self.allocations = 0  # how many times the emergency centre (re-)allocated
         self.reward = None
-        self.learns = None
 
     # -- the mobility agent (uavsim.protocol.Mobility), as the engine calls it --
     def mobility(self, spec):
@@ -64,7 +63,6 @@ class Driver:
         self.given = np.full((spec.lanes, spec.uavs), STAY, dtype=np.int64)
         self.actions = np.full((spec.lanes, spec.uavs), STAY, dtype=np.int64)
         self.reward = np.zeros((spec.lanes, spec.uavs))
-        self.learns = np.zeros((spec.lanes, spec.uavs), dtype=bool)
         return self
 
     def allocate(self, region) -> None:
@@ -77,11 +75,14 @@ class Driver:
         return stay_outside(self.spec.available, state, self.given, self.actions)
 
     def learn(self, t, state, action, reward, next_state, mask) -> None:
-        self.reward, self.learns = reward, mask
+        self.reward = reward  # (the last slot's: there is no wait after it)
 
     # -- the hand-over with the caller --
-    def wait(self, t: int | None):
-        """Called by the engine's processes: the event to yield until the caller gives slot ``t``'s actions."""
+    def wait(self, t: int | None, reward=None):
+        """Called by the engine's processes: the event to yield until the caller gives slot ``t``'s actions
+        (``reward``: the slot just ended's)."""
+        if reward is not None:
+            self.reward = reward
         self.t, self.waiting = t, True
         self.go = self.env.event()
         return self.go
@@ -101,8 +102,8 @@ class SteppedRun:
     """Run ``run`` of scenario ``s`` as a one-lane batch whose moves come from outside.
 
     After construction the run waits for the actions of episode 0's first slot.
-    ``advance(actions)`` gives the waited-for slot's actions (int ``(uavs,)``), or continues
-    after an episode's end; ``finished`` tells when the run's last episode is over. The
+    ``advance()`` goes on with the waited-for slot's actions, written into ``driver.given[0]``
+    (int ``(uavs,)``), or after an episode's end; ``finished`` tells when the run's last episode is over. The
     episodes' records go to ``sink`` (a :class:`uavsim.io.results.Results`) as in ``uavsim run``.
     """
 
@@ -123,9 +124,8 @@ class SteppedRun:
     def t(self) -> int | None:
         return self.driver.t
 
-    def advance(self, actions=None) -> None:
-        if actions is not None:
-            self.driver.given[0] = actions
+    def advance(self) -> None:
+        """Go on with the actions in ``driver.given`` (ignored at an episode's end)."""
         self.driver.resume(self.mission)
         if self.mission.triggered and not self.mission.ok:
             raise self.mission.value

@@ -91,13 +91,15 @@ def build_parser() -> argparse.ArgumentParser:
     _common(cmp_)
     cmp_.add_argument("--modes", default="0,1,2,3,4", help="comma-separated modes (default: 0,1,2,3,4)")
     bch = sub.add_parser("bench", help="time the paper's Table on this machine")
-    bch.add_argument("--quick", action="store_true", help="2 runs x 4 episodes per column instead of 20 x 40 (--uavs: 2 episodes instead of 10)")
+    bch.add_argument("--quick", action="store_true", help="2 runs x 4 episodes per column instead of 20 x 40 (--uavs: 2 episodes instead of 10; --env: 2,000 slots instead of 20,000)")
     bch.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     bch.add_argument("--no-scaling", action="store_true", help="skip the 10x steps/runs/UAVs scaling check")
     bch.add_argument("--jobs", type=_integer, default=1, help="share the work among J processes (default 1: all in one)")
     bch.add_argument("--uavs", action="store_true",
                      help="instead: cost against fleet size (5 to 1,000 UAVs, 320x320 grid, 1,024 regions)")
     bch.add_argument("--out", help="with --uavs: write the log-log figure of time against fleet size here")
+    bch.add_argument("--env", action="store_true",
+                     help="instead: microseconds per uavsim.env step (one slot) for 5 and 50 UAVs")
     plg = sub.add_parser("plugins", help="list every registered strategy and mode")
     plg.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE")
     val = sub.add_parser("validate", help="check a scenario, its overrides and plugin names without simulating")
@@ -327,6 +329,12 @@ def _cmd_bench(args) -> int:
         raise ScenarioError("<command line>", "--jobs", f"must be >= 1, got {args.jobs}")
     if args.uavs:
         return _cmd_bench_uavs(args)
+    if args.env:
+        from uavsim.paper.bench import env_bench, format_env
+
+        result = env_bench(quick=args.quick)
+        print(json.dumps(result, indent=2) if args.json else format_env(result))
+        return 0
     result = bench(quick=args.quick, progress=show, with_scaling=not args.no_scaling, jobs=args.jobs)
     print(json.dumps(result, indent=2) if args.json else format_table(result))
     return 0

@@ -38,6 +38,8 @@ NAME = "policy"
 #: The mode preset of a trained policy: the proposed allocation (mode 0) with the policy's moves.
 MODE = 5
 INDEXES = ("region", "uav")
+#: A path in a message is cut after this many characters (a flood of text is no message).
+PATH_SHOWN = 300
 #: The largest policy file read (a policy of 1,024 regions of 32 x 32 cells is 42 MB).
 MAX_BYTES = 1 << 30
 
@@ -61,26 +63,26 @@ def read(path: str, shape: tuple[int, int], regions: int | None, uavs: int) -> t
     """
     p = Path(path)
     if not p.exists():
-        raise PolicyFileError(f"{show(path)}: no such file")
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: no such file")
     if not p.is_file():
-        raise PolicyFileError(f"{show(path)}: not a regular file")
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: not a regular file")
     if p.stat().st_size > MAX_BYTES:
-        raise PolicyFileError(f"{show(path)}: larger than {MAX_BYTES >> 20} MiB: not a policy file")
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: larger than {MAX_BYTES >> 20} MiB: not a policy file")
     try:
         # A .npy file loads as one array, which is no context manager: TypeError or AttributeError.
         with np.load(p, allow_pickle=False) as archive:
             content = {k: archive[k] for k in archive.files}
     except (ValueError, OSError, EOFError, zipfile.BadZipFile, AttributeError, TypeError):
-        raise PolicyFileError(f"{show(path)}: not a .npz archive (write it with numpy.savez)") from None
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: not a .npz archive (write it with numpy.savez)") from None
     unknown = sorted(set(content) - {"index", "q", "actions"})
     if unknown:
-        raise PolicyFileError(f"{show(path)}: unknown array {unknown[0]!r} (a policy holds 'index' and 'q' or 'actions')")
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: unknown array {unknown[0]!r} (a policy holds 'index' and 'q' or 'actions')")
     tables = [k for k in ("q", "actions") if k in content]
     if len(tables) != 1:
-        raise PolicyFileError(f"{show(path)}: needs exactly one of 'q' (Q-values) or 'actions' (an action per state)")
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: needs exactly one of 'q' (Q-values) or 'actions' (an action per state)")
     index = content.get("index")
     if index is None or index.shape != () or index.dtype.kind != "U" or str(index) not in INDEXES:
-        raise PolicyFileError(f"{show(path)}: 'index' must be the string 'region' or 'uav'")
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: 'index' must be the string 'region' or 'uav'")
     index = str(index)
     r1, r2 = shape
     states = r1 * r2
@@ -91,22 +93,22 @@ def read(path: str, shape: tuple[int, int], regions: int | None, uavs: int) -> t
     want = (count, states, 5) if name == "q" else (count, states)
     kinds = "f" if name == "q" else "iu"
     if table.dtype.kind not in kinds:
-        raise PolicyFileError(f"{show(path)}: {name!r} must hold {'floats' if name == 'q' else 'integers'}, "
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: {name!r} must hold {'floats' if name == 'q' else 'integers'}, "
                               f"got {table.dtype}")
     if table.ndim != len(want) or (name == "q" and table.shape[2] != 5):
-        raise PolicyFileError(f"{show(path)}: {name!r} has shape {table.shape}; expected {want} "
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: {name!r} has shape {table.shape}; expected {want} "
                               f"({what} x {states} states{' x 5 actions' if name == 'q' else ''})")
     if table.shape[1] != states:
-        raise PolicyFileError(f"{show(path)}: {name!r} has {table.shape[1]} states per table; the scenario's regions "
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: {name!r} has {table.shape[1]} states per table; the scenario's regions "
                               f"have {r1}x{r2} = {states} cells")
     if table.shape[0] != count:
-        raise PolicyFileError(f"{show(path)}: {name!r} has {table.shape[0]} tables; index {index!r} needs one per "
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: {name!r} has {table.shape[0]} tables; index {index!r} needs one per "
                               f"{'region' if index == 'region' else 'UAV'}: {count}")
     if name == "q" and not np.isfinite(table).all():
-        raise PolicyFileError(f"{show(path)}: 'q' holds a value that is not finite")
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: 'q' holds a value that is not finite")
     if name == "actions" and ((table < 0) | (table > STAY)).any():
         bad = int(table[(table < 0) | (table > STAY)][0])
-        raise PolicyFileError(f"{show(path)}: 'actions' holds {bad}, outside 0..4 (UP, DOWN, LEFT, RIGHT, STAY)")
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: 'actions' holds {bad}, outside 0..4 (UP, DOWN, LEFT, RIGHT, STAY)")
     return table, index
 
 

@@ -17,7 +17,7 @@ starts the next run. :meth:`UavEnv.results` holds the usual episode rows.
 
 Per agent, the observation is a ``Dict``: ``observation`` (float32, 7, see
 :data:`FIELDS`) and ``action_mask`` (int8, 5: the actions that stay in the
-region; only Stay while the UAV flies to a new region). Actions are
+region; only Stay while the UAV flies to a new region or has no task). Actions are
 ``Discrete(5)`` (0 UP, 1 DOWN, 2 LEFT, 3 RIGHT, 4 STAY); an action that would
 leave the region is taken as Stay. The reward is the scenario's reward
 strategy's (eq:reward), 0 in a slot the UAV does not learn from (flying, or
@@ -30,8 +30,11 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from gymnasium import spaces
-from pettingzoo import ParallelEnv
+try:
+    from gymnasium import spaces
+    from pettingzoo import ParallelEnv
+except ImportError as exc:  # the optional extra is missing: say which
+    raise ImportError(f"uavsim.env needs PettingZoo and Gymnasium: pip install 'uavsim[rl]' ({exc})") from None
 
 from uavsim import slotkernels
 from uavsim.api import open_session, overrides_from

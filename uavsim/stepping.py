@@ -9,9 +9,9 @@ the same kernels and metrics. Only the mobility strategy is replaced, by a :clas
   first slot, and the end of every slot but the last), the process first
   yields ``driver.wait(t)``, an event that nobody has triggered yet;
 * :meth:`Driver.resume` triggers it and steps the SimPy environment, event by
-  event, until the process waits again (or the episode ends, or the mission
-  does): the caller gets control back exactly at the point where actions are
-  needed, with every event before it processed and none after;
+  event, until the process waits again (or the mission ends): the caller gets
+  control back exactly at the point where actions are needed, and nothing
+  after that point has happened yet;
 * the agent's ``act`` then returns the actions given from outside, and the
   slot goes on as in ``uavsim run``.
 

@@ -39,6 +39,8 @@ CASES = {
     "wildfire": (WILDFIRE, {"dynamics.check_every": 20}),
     "relay-failure": (RELAY_FAILURE, {"events": SHORT_EVENTS}),
 }
+# The equivalence also with an observer of every slot (the engine's unfused path) and a plugin's column.
+OBSERVED = ("slot_trace", "energy_used")
 
 
 def toml_value(v) -> str:
@@ -103,11 +105,12 @@ def drive_with_q_learning(env) -> None:
                 state = after
 
 
-@pytest.mark.parametrize("case", list(CASES))
+@pytest.mark.parametrize("case", [*CASES, "static-observed"])
 def test_the_env_driven_by_q_learning_is_uavsim_run_mode_0(case, tmp_path):
-    scenario, sets = CASES[case]
+    scenario, sets = CASES[case.removesuffix("-observed")]
+    plugins = OBSERVED if case.endswith("-observed") else ()
     schedule = {"runs": 2, "episodes": 3, "steps": 40}
-    env = parallel_env(scenario, mode=0, sets=sets, **schedule)
+    env = parallel_env(scenario, mode=0, sets=sets, plugins=plugins, **schedule)
     drive_with_q_learning(env)
     res = env.results()
     args = [scenario] if scenario is not None else []
@@ -115,12 +118,16 @@ def test_the_env_driven_by_q_learning_is_uavsim_run_mode_0(case, tmp_path):
         args += [f"--{key}", value]
     for key, value in sets.items():
         args += ["--set", f"{key}={toml_value(value)}"]
+    for name in plugins:
+        args += ["-p", name]
     r = run_cli("run", *args, "--mode", "0", "--out", tmp_path / "run", "--quiet")
     assert r.returncode == 0, r.stderr
     assert res.csv_text() == (tmp_path / "run" / "episodes.csv").read_text()
     for table in ("events", "allocations"):
         res.save_table(tmp_path / f"{table}.csv", table)
         assert (tmp_path / f"{table}.csv").read_bytes() == (tmp_path / "run" / f"{table}.csv").read_bytes()
+    if plugins:
+        assert res.columns[-1] == "energy_used"
     if case == "relay-failure":  # the dynamic world did happen: a relay replaced, a UAV joined
         assert "relay_replaced" in (tmp_path / "events.csv").read_text()
         assert len(res.rows) == 2 * 3 * 6

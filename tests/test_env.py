@@ -225,3 +225,14 @@ def test_bad_overrides_are_scenario_errors():
         parallel_env(steps=0)
     with pytest.raises(ScenarioError, match="mode 9 is not defined"):
         parallel_env(mode=9)
+
+
+def test_bench_env_reports_microseconds_per_step_for_5_and_50_uavs():
+    import json
+
+    r = run_cli("bench", "--env", "--quick", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert [row["uavs"] for row in d["env"]] == [5, 50]
+    assert all(row["us_per_step"] > 0 and row["slots"] == 2000 for row in d["env"])
+    assert 0 < d["host_reference_s"] < 10

@@ -128,3 +128,11 @@ def test_a_bad_file_is_refused_before_compare_writes_anything(tmp_path):
     r = run_cli("compare", "--modes", "0,5", "--set", f"plugin.policy.path={bad}", "--out", tmp_path / "out", "--quiet")
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "not a .npz archive" in r.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_compare_with_mode_5_and_no_file_is_refused_before_any_output(tmp_path):
+    r = run_cli("compare", "--modes", "0,5", "--runs", "1", "--episodes", "1", "--out", tmp_path / "out", "--quiet")
+    assert r.returncode == 2
+    assert r.stderr == ("uavsim: error: <command line>: --modes: mode 5: plugin.policy.path: the policy strategy needs "
+                        "a policy file: set plugin.policy.path (a .npz, see the README)\n")
+    assert not (tmp_path / "out").exists()

@@ -87,6 +87,11 @@ def open_session(scenario=None, overrides: dict | None = None, plugins: Iterable
         except BaseException as exc:  # the plugin's own check failed: say which, where
             raise ScenarioError(src, f"plugin {impl.plugin_name}",
                                 f"uavsim_configure failed: {failure_text(exc)}") from None
+    for m in modes or ():  # each compared mode's strategies built now: a factory's refusal comes before any output
+        try:
+            choose(registry, {**s, "mode": m}, src)
+        except ScenarioError as exc:
+            raise ScenarioError(CMDLINE, "--modes", f"mode {m}: {exc.key}: {exc.reason}") from None
     return Session(s, src, pm, registry, list(dict.fromkeys([*s["plugins"], *plugins])))
 
 

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 from conftest import run_cli
@@ -173,8 +175,9 @@ def test_depleted_uavs_terminate_and_leave():
                 assert obs[a]["observation"][FIELDS.index("energy")] < 1.0 + 0.5  # could not pay a move and a send
                 assert a not in env.agents
     assert len(ended) == 5 and max(ended.values()) < 200  # every UAV ran out before the episode's end
+    # The episode was played out to its end and recorded, as uavsim run records it.
     energy_end = env.results().column("energy_end")
-    assert (energy_end < 1.5).all()
+    assert energy_end.shape == (1, 1, 5) and (energy_end < 1.5).all()
 
 
 def test_failures_joiners_and_reallocations_in_the_observations():
@@ -236,3 +239,35 @@ def test_bench_env_reports_microseconds_per_step_for_5_and_50_uavs():
     assert [row["uavs"] for row in d["env"]] == [5, 50]
     assert all(row["us_per_step"] > 0 and row["slots"] == 2000 for row in d["env"])
     assert 0 < d["host_reference_s"] < 10
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**31), plan=st.lists(st.lists(st.integers(0, 4), min_size=4, max_size=4), min_size=30,
+                                                   max_size=30))
+def test_what_the_steps_report_adds_up_to_the_episode_rows(seed, plan):
+    """Any actions: observations in their spaces, energy never rising, and the rewards and rates the steps
+    report sum to the episode's ``reward`` and ``throughput`` in ``results()``."""
+    env = parallel_env(steps=30, uavs=4, grid=12, regions=4, sets={"uav.energy_min": 10.0, "uav.energy_max": 40.0,
+                                                                      "energy.flight_j": 0.5})
+    obs, _ = env.reset(seed=seed)
+    reward = dict.fromkeys(env.possible_agents, 0.0)
+    rate = dict.fromkeys(env.possible_agents, 0.0)
+    energy = {a: obs[a]["observation"][FIELDS.index("energy")] for a in env.agents}
+    term, trunc = {}, {}
+    for row in plan:
+        if not env.agents:  # every UAV died before the end: the episode was played out and recorded
+            break
+        obs, rewards, term, trunc, infos = env.step(dict(zip(env.possible_agents, row)))
+        for a in obs:
+            assert env.observation_space(a).contains(obs[a])
+            assert obs[a]["observation"][FIELDS.index("energy")] <= energy[a]
+            energy[a] = obs[a]["observation"][FIELDS.index("energy")]
+            reward[a] += rewards[a]
+            rate[a] += float(obs[a]["observation"][FIELDS.index("rate")])
+    assert env.agents == [] and all(trunc[a] or term[a] for a in trunc)
+    res = env.results()
+    assert len(res.rows) == 4
+    for u, a in enumerate(env.possible_agents):
+        assert reward[a] == res.column("reward")[0, 0, u]
+        # The observation's rate is float32; the episode's throughput sums float64 rates.
+        assert rate[a] == pytest.approx(res.column("throughput")[0, 0, u], rel=1e-6)

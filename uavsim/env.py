@@ -152,6 +152,8 @@ class UavEnv(ParallelEnv):
         self.agents = [self.possible_agents[u] for u in self.cols]
         rows, masks, index = list(self.obs.copy()), self.mask_rows, self.mask_index.tolist()
         obs = {a: {"observation": rows[u], "action_mask": masks[index[u]]} for a, u in zip(self.agents, self.cols)}
+        if not self.agents:  # no UAV could start (the flight to its region took its energy)
+            self._play_out()
         return obs, {a: {} for a in self.agents}
 
     def _start_run(self) -> None:
@@ -206,7 +208,16 @@ class UavEnv(ParallelEnv):
         elif not all(present):  # terminated agents leave until the next episode
             self.cols = [u for u, p in zip(cols, present) if p]
             self.agents = [self.possible_agents[u] for u in self.cols]
+            if not self.agents:
+                self._play_out()
         return obs, rew, term, trunc, infos
+
+    def _play_out(self) -> None:
+        """Every UAV is dead: the episode's remaining slots pass (nothing moves), and the episode is recorded."""
+        run = self.run
+        run.driver.given[0] = STAY
+        while run.t is not None:
+            run.advance()
 
     def _read(self, first: bool) -> None:
         b, s = self.run.batch, self.run.batch.slots

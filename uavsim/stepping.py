@@ -52,8 +52,6 @@ class Driver:
         self.go = None  # the event the run waits on
         self.waiting = False
         self.t: int | None = None
-        self.episode = -1
-        self.allocations = 0  # how many times the emergency centre (re-)allocated
         self.reward = None
 
     # -- the mobility agent (uavsim.protocol.Mobility), as the engine calls it --
@@ -66,10 +64,10 @@ class Driver:
         return self
 
     def allocate(self, region) -> None:
-        self.allocations += 1
+        pass  # the caller reads the regions from the batch (its BatchView), when it needs them
 
     def begin_episode(self, episode, streams, steps) -> None:
-        self.episode = episode
+        pass  # the caller draws whatever it needs itself
 
     def act(self, t, state, alive):
         return stay_outside(self.spec.available, state, self.given, self.actions)

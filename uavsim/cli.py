@@ -82,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="run one scenario and write episodes.csv and manifest.json")
     _common(run)
-    run.add_argument("--mode", type=_integer, help="strategy preset 0..4 (SPEC 7)")
+    run.add_argument("--mode", type=_integer, help="strategy preset: 0..4 (SPEC 7), 5 (a trained policy), or one a plugin adds; see uavsim plugins")
     run.add_argument("--positions", action="store_true",
                      help="also write positions.npz: every UAV's cell and role every K slots, for `uavsim animate`")
     run.add_argument("--every", type=_integer, default=None, metavar="K",

@@ -3,7 +3,8 @@
 The engine knows time, world, physics, the emergency centre's orchestration,
 metrics and scenarios; every strategy is a plugin. A plugin needs only the
 names exported here, from :mod:`uavsim.protocol` (the hooks are in
-:mod:`uavsim.hookspec`). Start with :func:`simulate` or :func:`compare`.
+:mod:`uavsim.hookspec`). Start with :func:`simulate` or :func:`compare`; :func:`run_sweep` runs a sweep on Dask
+and :func:`load_sweep` reads its dataset.
 
 The engine's entry points (:func:`simulate`, :func:`compare`, ...) are loaded
 on first use, so that ``import uavsim.physics`` needs neither SimPy nor numba.
@@ -24,11 +25,18 @@ def __getattr__(name: str):
     if name in _API:
         from uavsim import api
         return getattr(api, name)
+    if name == "load_sweep":
+        from uavsim.io.dataset import load_sweep
+        return load_sweep
+    if name == "run_sweep":
+        from uavsim.sweep.runner import sweep
+        return sweep
     raise AttributeError(f"module 'uavsim' has no attribute {name!r}")
 
 
 __all__ = [
     "DOWN", "EXTENSION_POINTS", "LEFT", "RIGHT", "STAY", "UP", "DisasterModel", "EpisodeRecord", "Kernel", "Key",
     "Mobility", "MobilityOptions", "MobilitySpec", "ParameterSet", "ScenarioError", "Situation", "SlotView",
-    "Strategy", "compare", "hookimpl", "load", "load_scenario", "manifest", "open_session", "simulate", "__version__",
+    "Strategy", "compare", "hookimpl", "load", "load_scenario", "load_sweep", "manifest", "open_session", "run_sweep",
+    "simulate", "__version__",
 ]

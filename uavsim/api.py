@@ -179,6 +179,16 @@ def _simulate_unit(sess: Session, unit: Unit, progress):
     return out
 
 
+def plan_units(modes: list[tuple[str, dict, list[int]]], batch_size: int | None, jobs: int) -> list[Unit]:
+    """The units ``run`` and ``compare`` cut ``(label, scenario, runs)`` into, for ``jobs`` workers."""
+    return _units(modes, batch_size, jobs)
+
+
+def simulate_unit(sess: Session, unit: Unit, progress=None):
+    """One unit, as ``run`` simulates it: ``(rows, allocations, events, timeline)`` as plain data."""
+    return _simulate_unit(sess, unit, _progress_or_nothing(progress))
+
+
 _WORKER: dict = {}  # what a forked worker inherits: the session and the progress queue
 
 
@@ -199,7 +209,7 @@ def _work(unit: Unit):
 
 
 def _execute(sess: Session, modes: list[tuple[str, dict]], results: Results, progress, batch_size, jobs,
-             checkpoint=None, only_runs=None) -> None:
+             checkpoint=None, only_runs=None, executor=None) -> None:
     done = checkpoint.done_runs() if checkpoint is not None else {}
     if checkpoint is not None:
         checkpoint.load_into(results)
@@ -213,6 +223,9 @@ def _execute(sess: Session, modes: list[tuple[str, dict]], results: Results, pro
         if checkpoint is not None:
             checkpoint.save(unit.label, unit.runs, payload)
 
+    if executor is not None:  # another machinery runs the units (e.g. a Dask cluster, uavsim.sweep.cluster)
+        executor(units, progress, finish)
+        return
     if jobs <= 1 or len(units) <= 1:
         for unit in units:
             finish(unit, _simulate_unit(sess, unit, progress))
@@ -276,13 +289,16 @@ def _progress_or_nothing(progress):
 def simulate(scenario=None, *, mode=None, runs=None, episodes=None, steps=None, grid=None, regions=None,
              uavs=None, seed=None, sets: dict | None = None, plugins: Sequence[str] = (),
              progress: Callable[[int], None] | None = None, batch_size: int | None = None,
-             jobs: int = 1, session: Session | None = None, checkpoint=None, only_runs=None) -> Results:
+             jobs: int = 1, session: Session | None = None, checkpoint=None, only_runs=None,
+             executor=None) -> Results:
     """Simulate one scenario with one strategy set; ``scenario`` is a TOML path, a dict or ``None``.
 
     ``batch_size`` is the most runs that share one SimPy loop (default: all),
     ``jobs`` how many processes share the runs. Neither changes the results.
     With ``jobs > 1`` observer hooks run in the worker processes.
     ``only_runs`` simulates just those run indices (each exactly as in the full set).
+    ``executor(units, progress, finish)``, if given, runs the units instead of this process or its pool
+    (``finish(unit, payload)`` for each; see :func:`uavsim.sweep.cluster.executor`).
     """
     sess = session or open_session(scenario, overrides_from(runs, episodes, steps, grid, regions, uavs, seed,
                                                             mode, sets), plugins)
@@ -290,7 +306,7 @@ def simulate(scenario=None, *, mode=None, runs=None, episodes=None, steps=None, 
     res = Results(sess.scenario, columns=COLUMNS + tuple(episode_columns(sess.pm.hook)))
     label = _register_mode(sess, sess.scenario, res)
     _execute(sess, [(label, sess.scenario)], res, _progress_or_nothing(progress), batch_size, jobs, checkpoint,
-             only_runs)
+             only_runs, executor)
     res.wall_s = time.perf_counter() - t0
     res.session = sess
     return res
@@ -300,7 +316,7 @@ def compare(scenario=None, *, modes: Sequence[int] = (0, 1, 2, 3, 4), runs=None,
             grid=None, regions=None, uavs=None, seed=None, sets: dict | None = None,
             plugins: Sequence[str] = (), progress: Callable[[int], None] | None = None,
             batch_size: int | None = None, jobs: int = 1, session: Session | None = None,
-            checkpoint=None) -> Results:
+            checkpoint=None, executor=None) -> Results:
     """Simulate several modes on the same topology and seed; one :class:`Results` for all.
 
     Each mode replaces the scenario's ``mode``. A strategy the scenario names
@@ -311,15 +327,25 @@ def compare(scenario=None, *, modes: Sequence[int] = (0, 1, 2, 3, 4), runs=None,
                                                             None, sets), plugins)
     t0 = time.perf_counter()
     res = Results(sess.scenario, columns=COLUMNS + tuple(episode_columns(sess.pm.hook)))
-    planned = []
-    forced = "".join(f"+{p}={n}" for p, n in sess.scenario["strategies"].items() if n is not None)
-    for m in modes:
-        s = apply_overrides(sess.scenario, {"mode": int(m)}, registry=sess.registry)
-        planned.append((_register_mode(sess, s, res, f"{int(m)}{forced}" if forced else None), s))
-    _execute(sess, planned, res, _progress_or_nothing(progress), batch_size, jobs, checkpoint)
+    planned = [(_register_mode(sess, s, res, label), s) for label, s in mode_scenarios(sess, modes)]
+    _execute(sess, planned, res, _progress_or_nothing(progress), batch_size, jobs, checkpoint, executor=executor)
     res.wall_s = time.perf_counter() - t0
     res.session = sess
     return res
+
+
+def mode_scenarios(sess: Session, modes: Sequence[int]) -> list[tuple[str, dict]]:
+    """Each mode's label and scenario, as ``compare`` runs them: the session's scenario with that mode.
+
+    A strategy the scenario names (``[strategies]``) replaces that point's
+    strategy in every mode, and the label says so: ``0+mobility=patrol``.
+    """
+    forced = "".join(f"+{p}={n}" for p, n in sess.scenario["strategies"].items() if n is not None)
+    out = []
+    for m in modes:
+        s = apply_overrides(sess.scenario, {"mode": int(m)}, registry=sess.registry)
+        out.append((f"{int(m)}{forced}" if forced else choose(sess.registry, s, sess.source).label, s))
+    return out
 
 
 def manifest(res: Results, complete: bool, outputs: Sequence[str], command: str) -> dict:

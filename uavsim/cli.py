@@ -67,6 +67,10 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="continue an interrupted run into the same --out without redoing finished runs")
     p.add_argument("--trace", action="store_true",
                    help="also write trace.csv: every UAV in every slot (large; needs --jobs 1)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run the units on this Dask scheduler's workers (see `uavsim sweep`)")
+    p.add_argument("--format", choices=("csv", "parquet"), default="csv",
+                   help="episodes.csv (default) or episodes.parquet")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -98,6 +102,10 @@ def build_parser() -> argparse.ArgumentParser:
     bch.add_argument("--uavs", action="store_true",
                      help="instead: cost against fleet size (5 to 1,000 UAVs, 320x320 grid, 1,024 regions)")
     bch.add_argument("--out", help="with --uavs: write the log-log figure of time against fleet size here")
+    swp = sub.add_parser("sweep", help="many points x modes x runs on Dask distributed, into a Parquet dataset")
+    from uavsim.sweep.cli import add_arguments as sweep_arguments
+
+    sweep_arguments(swp, _integer, _size)
     plg = sub.add_parser("plugins", help="list every registered strategy and mode")
     plg.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE")
     val = sub.add_parser("validate", help="check a scenario, its overrides and plugin names without simulating")
@@ -143,17 +151,22 @@ def _progress(total: int, quiet: bool):
     return bar, bar.update
 
 
+def _modes(text: str) -> list[int]:
+    try:
+        requested = [int(m) for m in text.split(",") if m.strip()]
+    except ValueError:
+        raise ScenarioError("<command line>", "--modes", f"expected comma-separated integers, got {text!r}")
+    if not requested or len(set(requested)) != len(requested):
+        raise ScenarioError("<command line>", "--modes", f"expected distinct modes, got {text!r}")
+    return requested
+
+
 def _cmd_simulate(args, is_compare: bool) -> int:
     sets = _sets(args.set)
     mode = None if is_compare else args.mode
     requested = None
     if is_compare:
-        try:
-            requested = [int(m) for m in args.modes.split(",") if m.strip()]
-        except ValueError:
-            raise ScenarioError("<command line>", "--modes", f"expected comma-separated integers, got {args.modes!r}")
-        if not requested or len(set(requested)) != len(requested):
-            raise ScenarioError("<command line>", "--modes", f"expected distinct modes, got {args.modes!r}")
+        requested = _modes(args.modes)
     sess = open_session(args.scenario, overrides_from(args.runs, args.episodes, args.steps, args.grid,
                                                       args.regions, args.uavs, args.seed, mode, sets),
                         args.plugins, modes=requested)
@@ -370,6 +383,10 @@ def main(argv=None) -> int:
             return _cmd_bench(args)
         if args.command == "validate":
             return _cmd_validate(args)
+        if args.command == "sweep":
+            from uavsim.sweep.cli import main as sweep_main
+
+            return sweep_main(args, _sets(args.set), None if args.modes is None else _modes(args.modes))
         if args.command == "plot":
             from uavsim.redraw import main as plot_main
 

@@ -1,0 +1,193 @@
+"""Episode rows as Parquet: the sweep's dataset ``OUT/episodes.parquet/``, and ``run --format parquet``.
+
+A sweep writes one Parquet file per finished unit (one point, one mode, some
+runs) into the folder ``OUT/episodes.parquet/``, atomically, and records it
+(with its SHA-256) in ``OUT/manifest.json`` at once: ``pyarrow.parquet.read_table``
+opens the folder as one table (it skips the hidden temporary files of writes in
+progress). ``--resume`` keeps the recorded units whose files still match and
+removes any other file of the folder, so the dataset never holds a unit twice.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import shutil
+import sys
+from pathlib import Path
+
+from uavsim.io.atomic import atomic_write_json, replacing
+from uavsim.io.checkpoint import lock_out, prepare_out
+from uavsim.io.params import ScenarioError, show
+from uavsim.metrics import CSV_METRICS
+
+DATASET = "episodes.parquet"
+CMDLINE = "<command line>"
+
+
+def _types():
+    import pyarrow as pa
+
+    types = {"mode": pa.string(), "run": pa.int64(), "episode": pa.int64(), "uav": pa.int64(), "role": pa.string(),
+             "point": pa.int64()}
+    types.update({m.name: pa.float64() if m.kind == "float" else pa.int64() for m in CSV_METRICS})
+    return types
+
+
+def table(columns, rows, extra: dict | None = None):
+    """A ``pyarrow.Table`` of episode rows (``columns`` as in episodes.csv), then one constant column per ``extra``."""
+    import pyarrow as pa
+
+    types = _types()
+    data = list(zip(*rows)) if rows else [()] * len(columns)
+    arrays = {name: pa.array(list(col), type=types.get(name)) for name, col in zip(columns, data)}
+    for name, value in (extra or {}).items():
+        arrays[name] = pa.array([value] * len(rows), type=types.get(name))
+    return pa.table(arrays)
+
+
+def write_parquet(path, tbl) -> None:
+    """Write a table as one Parquet file, atomically."""
+    import pyarrow.parquet as pq
+
+    with replacing(path, ".parquet") as tmp:
+        pq.write_table(tbl, tmp)
+
+
+def unit_file(point: int, label: str, runs) -> str:
+    """A unit's file name: from its point, mode and runs, never taken from a file."""
+    safe = re.sub(r"[^A-Za-z0-9+=.-]", "_", label)
+    return f"point-{point:05d}-mode-{safe}-runs-{min(runs)}-{max(runs)}.parquet"
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+class SweepStore:
+    """The output folder of a sweep: its dataset's unit files and the manifest that lists them."""
+
+    def __init__(self, out, identity: dict, manifest: dict, resume: bool, outputs=()) -> None:
+        self.out = Path(out)
+        self.folder = self.out / DATASET
+        self.identity = json.loads(json.dumps(identity))  # as it reads back from JSON
+        self.manifest = manifest
+        self.finished: list[dict] = []
+        prepare_out(self.out, [*outputs, "manifest.json"])
+        self.lock = lock_out(self.out)
+        if self.folder.exists() and not self.folder.is_dir():
+            raise ScenarioError(CMDLINE, "--out", f"{self.folder} is a file, where uavsim writes the dataset; remove it")
+        if resume:
+            self._resume()
+        elif self.folder.exists():
+            shutil.rmtree(self.folder)  # a fresh sweep: nothing of an older one may mix into the dataset
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.write_manifest(False)
+
+    def _resume(self) -> None:
+        path = self.out / "manifest.json"
+        src = str(path)
+        if not path.is_file():
+            raise ScenarioError(src, "", "no manifest to resume from (run without --resume first)")
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError, RecursionError) as exc:
+            raise ScenarioError(src, "", f"unreadable manifest ({show(str(exc), 120)})") from None
+        if not isinstance(old, dict) or old.get("command") != "sweep":
+            raise ScenarioError(src, "command", "not the manifest of `uavsim sweep`")
+        if old.get("complete") is True:
+            raise ScenarioError(src, "complete", "the sweep finished already: nothing to resume")
+        ident = old.get("identity")
+        if not isinstance(ident, dict):
+            raise ScenarioError(src, "identity", f"must be an object, got {show(ident)}")
+        for key, value in self.identity.items():
+            if ident.get(key) != value:
+                raise ScenarioError(src, key, "differs from the interrupted sweep's; resume with the same sweep, "
+                                    "scenario, options and modes")
+        finished = old.get("finished", [])
+        if not isinstance(finished, list):
+            raise ScenarioError(src, "finished", f"must be a list, got {show(finished)}")
+        seen = set()
+        for k, entry in enumerate(finished):
+            reason = self._bad_entry(entry, seen)
+            if reason:
+                raise ScenarioError(src, f"finished[{k}]", reason)
+            file = self.folder / entry["file"]
+            if not file.is_file() or _sha256(file) != entry["sha256"]:
+                print(f"uavsim: warning: {file}: missing or changed since it was recorded; its runs are simulated "
+                      "again", file=sys.stderr)
+                continue
+            self.finished.append(entry)
+        keep = {e["file"] for e in self.finished}
+        if self.folder.is_dir():
+            for file in self.folder.iterdir():  # written but not recorded (interrupted in between), or dropped
+                if file.name not in keep:
+                    if file.is_dir():
+                        shutil.rmtree(file)
+                    else:
+                        file.unlink()
+
+    def _bad_entry(self, entry, seen: set) -> str | None:
+        if not isinstance(entry, dict):
+            return f"must be an object, got {show(entry)}"
+        point, label, runs = entry.get("point"), entry.get("mode"), entry.get("runs")
+        if not isinstance(point, int) or isinstance(point, bool) or not 0 <= point < self.identity["points"]:
+            return f"point: not a point of this sweep, got {show(point)}"
+        if not isinstance(label, str):
+            return f"mode: must be a mode label, got {show(label)}"
+        if (not isinstance(runs, list) or not runs or runs != sorted(set(runs))
+                or not all(isinstance(r, int) and not isinstance(r, bool) and r >= 0 for r in runs)):
+            return f"runs: must be distinct sorted run indices, got {show(runs)}"
+        if seen & {(point, label, r) for r in runs}:
+            return f"runs: {show(runs)} overlap another entry's"
+        seen.update((point, label, r) for r in runs)
+        if entry.get("file") != unit_file(point, label, runs):
+            return f"file: must be {unit_file(point, label, runs)!r}, got {show(entry.get('file'))}"
+        if not (isinstance(entry.get("sha256"), str) and len(entry["sha256"]) == 64):
+            return f"sha256: must be a SHA-256 in hex, got {show(entry.get('sha256'))}"
+        return None
+
+    def done(self) -> dict[tuple[int, str], set[int]]:
+        """Runs already in the dataset, by (point, mode label)."""
+        out: dict = {}
+        for e in self.finished:
+            out.setdefault((e["point"], e["mode"]), set()).update(e["runs"])
+        return out
+
+    def save(self, point: int, label: str, runs, tbl) -> None:
+        """Write a finished unit's file, then record it in the manifest."""
+        runs = sorted(int(r) for r in runs)
+        name = unit_file(point, label, runs)
+        write_parquet(self.folder / name, tbl)
+        self.finished.append({"point": point, "mode": label, "runs": runs, "file": name, "rows": tbl.num_rows,
+                              "sha256": _sha256(self.folder / name)})
+        self.write_manifest(False)
+
+    def write_manifest(self, complete: bool, extra: dict | None = None) -> None:
+        body = {**self.manifest, **(extra or {}), "identity": self.identity, "complete": complete,
+                "finished": self.finished}
+        atomic_write_json(self.out / "manifest.json", body)
+
+
+def load_sweep(out):
+    """The dataset of a finished sweep in ``out`` as a pandas DataFrame, sorted by point, mode, run, episode, UAV."""
+    import pyarrow.parquet as pq
+
+    out = Path(out)
+    path = out / "manifest.json"
+    if not path.is_file():
+        raise ScenarioError(str(out), "manifest.json", "missing: not an output folder of `uavsim sweep`")
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ScenarioError(str(path), "", f"unreadable manifest ({show(str(exc), 120)})") from None
+    if not isinstance(manifest, dict) or manifest.get("command") != "sweep":
+        raise ScenarioError(str(path), "command", "not the manifest of `uavsim sweep`")
+    if manifest.get("complete") is not True:
+        raise ScenarioError(str(path), "complete", "the sweep did not finish: finish it with --resume")
+    df = pq.read_table(out / DATASET).to_pandas()
+    order = {label: i for i, label in enumerate(manifest.get("mode_labels", []))}
+    df["_mode_order"] = df["mode"].map(lambda m: order.get(m, len(order)))
+    df = df.sort_values(["point", "_mode_order", "mode", "run", "episode", "uav"], kind="stable")
+    return df.drop(columns="_mode_order").reset_index(drop=True)

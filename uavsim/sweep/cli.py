@@ -1,0 +1,78 @@
+"""``uavsim sweep``: its options and what the command does with them (``uavsim.cli`` dispatches here)."""
+
+from __future__ import annotations
+
+import sys
+
+from uavsim.api import CMDLINE, overrides_from
+from uavsim.io.params import ScenarioError
+
+
+def add_arguments(p, integer, size) -> None:
+    """The options of ``uavsim sweep`` (``integer`` and ``size`` are the command line's option types)."""
+    p.add_argument("sweep_file", nargs="?", metavar="SWEEP.toml",
+                   help="sweep file: base scenario, [base], [axes], [[zip]], modes, runs (optional)")
+    p.add_argument("--sweep", action="append", default=[], metavar="KEY=V1,V2,...",
+                   help="an axis: a scenario key and its values, as TOML (repeatable: the axes form a grid)")
+    p.add_argument("--scenario", help="the base scenario file (default: the sweep file's, else the embedded default)")
+    p.add_argument("--modes", default=None, help="comma-separated modes (default: the sweep file's, else the scenario's)")
+    for opt, doc in (("--runs", "independent runs per point and mode"), ("--episodes", "episodes per run"),
+                     ("--steps", "slots per episode"), ("--grid", "grid side G"), ("--regions", "number of regions M"),
+                     ("--uavs", "number of UAVs N"), ("--seed", "the scenario's seed")):
+        p.add_argument(opt, type=integer, help=doc)
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="set a scenario key at every point (repeatable)")
+    p.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE",
+                   help="import MODULE and register it as a plugin, here and on every worker (repeatable)")
+    p.add_argument("--out", default="out", help="output folder (default: ./out)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run on this Dask scheduler (default: $DASK_SCHEDULER_ADDRESS, else a LocalCluster)")
+    p.add_argument("--workers", type=integer, default=None,
+                   help="worker processes of the LocalCluster (default: one per core)")
+    p.add_argument("--batch", type=integer, default=None, help="most runs per unit of work (never changes results)")
+    p.add_argument("--max-memory", type=size, default=None, metavar="SIZE",
+                   help="refuse a point estimated to need more memory (default: 75%% of the machine's RAM)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an interrupted sweep into the same --out without redoing finished units")
+
+
+def main(args, sets: dict, modes: list[int] | None) -> int:
+    from tqdm import tqdm
+
+    from uavsim.budget import default_limit
+    from uavsim.sweep.cluster import scheduler_address
+    from uavsim.sweep.runner import run_sweep
+    from uavsim.sweep.spec import build
+
+    for name in ("batch", "workers"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            raise ScenarioError(CMDLINE, f"--{name}", f"must be >= 1, got {value}")
+    scheduler = scheduler_address(args.scheduler)
+    if scheduler and args.workers is not None:
+        raise ScenarioError(CMDLINE, "--workers", "sizes the LocalCluster; with a scheduler the cluster has its own "
+                            "workers")
+    limit = args.max_memory if args.max_memory is not None else default_limit()
+    spec = build(args.sweep_file, args.sweep, args.scenario, modes,
+                 overrides_from(args.runs, args.episodes, args.steps, args.grid, args.regions, args.uavs, args.seed,
+                                None, sets), args.plugins, memory_limit=limit)
+    bar = tqdm(total=None, unit="unit", disable=args.quiet or not sys.stderr.isatty(), leave=False)
+
+    def progress(n: int, total: int) -> None:
+        if bar.total != total:
+            bar.total = total
+            bar.refresh()
+        bar.update(n)
+
+    try:
+        final = run_sweep(spec, args.out, scheduler=scheduler, workers=args.workers, batch=args.batch,
+                          resume=args.resume, progress=progress)
+    finally:
+        bar.close()
+    if not args.quiet:
+        rows = sum(e["rows"] for e in final["finished"])
+        print(f"wrote {final['outputs'][0]} ({rows} rows, {len(spec.points)} points x {len(final['mode_labels'])} "
+              f"modes), {', '.join(final['outputs'][1:])} and manifest.json to {args.out} "
+              f"({final['wall_s']:.1f} s on {final['cluster']['workers']} workers)")
+    return 0

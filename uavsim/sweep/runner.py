@@ -1,0 +1,149 @@
+"""Running a checked sweep: its units on a Dask cluster, each written to the dataset as it finishes.
+
+The unit of work is one (point, mode, block of runs), cut as ``run`` cuts a
+mode's runs (:func:`uavsim.api.plan_units`); since a run never depends on the
+runs simulated with it, the cut changes nothing in the rows. The outputs:
+``episodes.parquet/`` (see :mod:`uavsim.io.dataset`), ``summary.csv``, one
+figure per axis, and ``manifest.json``.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from pathlib import Path
+
+from uavsim import interrupt
+from uavsim.api import Unit, mode_scenarios, overrides_from, plan_units
+from uavsim.io.dataset import DATASET, SweepStore, load_sweep, table
+from uavsim.metrics import COLUMNS, episode_columns
+from uavsim.sweep import cluster as dask_cluster
+from uavsim.sweep.spec import Sweep, build
+from uavsim.version import __version__
+
+
+def versions() -> dict:
+    import dask
+    import distributed
+    import numpy
+    import pandas
+    import pyarrow
+
+    return {"uavsim": __version__, "python": platform.python_version(), "numpy": numpy.__version__,
+            "dask": dask.__version__, "distributed": distributed.__version__, "pyarrow": pyarrow.__version__,
+            "pandas": pandas.__version__}
+
+
+def describe(sweep: Sweep) -> dict:
+    """The sweep as the manifest records it."""
+    return {"source": sweep.source, "scenario": sweep.scenario, "modes": sweep.modes, "plugins": sweep.plugins,
+            "overrides": sweep.overrides, "points": len(sweep.points),
+            "axes": [{"keys": list(a.keys), "from": a.source,
+                      "values": [[p.values[k] for k in a.keys] for p in _distinct(sweep, a)]} for a in sweep.axes]}
+
+
+def _distinct(sweep: Sweep, axis):
+    seen, out = set(), []
+    for p in sweep.points:
+        v = repr([p.values[k] for k in axis.keys])
+        if v not in seen:
+            seen.add(v)
+            out.append(p)
+    return out
+
+
+def plan(sweep: Sweep, done: dict, batch: int | None, workers: int) -> tuple[list[tuple[int, Unit]], list[str]]:
+    """The units still to simulate, each with its point; and every mode label, in order."""
+    todo, labels = [], []
+    for p in sweep.points:
+        for label, s in mode_scenarios(p.session, sweep.modes):
+            if label not in labels:
+                labels.append(label)
+            runs = [r for r in range(s["runs"]) if r not in done.get((p.index, label), set())]
+            todo.append(((p.index, label), s, runs))
+    units = plan_units(todo, batch, max(1, workers))
+    return [(u.label[0], Unit(u.label[1], u.scenario, u.runs)) for u in units], labels
+
+
+def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, workers: int | None = None,
+              batch: int | None = None, resume: bool = False, progress=None) -> dict:
+    """Run ``sweep`` into ``out``; return the final manifest.
+
+    ``client``: an open ``distributed.Client`` to use (it stays open);
+    otherwise one is made for ``scheduler`` (an address) or a new
+    ``LocalCluster`` of ``workers`` processes, and closed at the end.
+    ``progress(n, total)`` counts finished units (``n = 0`` once the units are planned).
+    """
+    t0 = time.perf_counter()
+    out = Path(out)
+    first = sweep.points[0].session
+    columns = COLUMNS + tuple(episode_columns(first.pm.hook))
+    base = {"uavsim_version": __version__, "command": "sweep", "versions": versions(), "sweep": describe(sweep)}
+    stems = ["summary.csv", *(f"sweep-{'+'.join(a.keys)}.{ext}" for a in sweep.axes for ext in ("png", "pdf", "csv"))]
+    store = SweepStore(out, sweep.identity(), base, resume, outputs=stems)
+    by_index = {p.index: p for p in sweep.points}
+    compute = [0.0]
+    with (_given(client) if client is not None else
+          dask_cluster.connect(scheduler, workers, sweep.plugins)) as c:
+        size = dask_cluster.size(c)
+        where = scheduler or ("LocalCluster" if client is None else str(c.scheduler.address))
+        store.manifest["cluster"] = {"scheduler": where, **size}
+        units, labels = plan(sweep, store.done(), batch, size["workers"])
+        store.manifest["mode_labels"] = labels
+        store.write_manifest(False)
+        if progress:
+            progress(0, len(units))
+
+        def done(i: int, result) -> None:
+            payload, seconds = result
+            index, unit = units[i]
+            point = by_index[index]
+            store.save(index, unit.label, unit.runs, table(columns, payload[0], {"point": index, **point.values}))
+            compute[0] += seconds
+            if progress:
+                progress(1, len(units))
+
+        dask_cluster.run_tasks(c, [dask_cluster.task(by_index[index].session, unit, rows_only=True)
+                                   for index, unit in units], done)
+    interrupt.check()  # a stop during the last unit: the dataset is complete, but nothing more is written
+    from uavsim.sweep.summary import axis_figures, per_run, write_summary
+    import pyarrow.parquet as pq
+
+    runs = per_run(pq.read_table(out / DATASET).to_pandas())
+    outputs = [DATASET, write_summary(out, runs, sweep.points, sweep.keys, labels)]
+    outputs += axis_figures(out, runs, sweep.points, sweep.axes, labels)
+    final = {"units": len(store.finished), "units_this_time": len(units), "wall_s": round(time.perf_counter() - t0, 3),
+             "compute_s": round(compute[0], 3), "outputs": outputs, "resumed": bool(resume)}
+    store.write_manifest(True, final)
+    interrupt.finished()
+    return {**store.manifest, **final, "finished": store.finished, "complete": True}
+
+
+class _given:
+    """A client the caller owns: used as is, not closed."""
+
+    def __init__(self, client) -> None:
+        self.client = client
+
+    def __enter__(self):
+        return self.client
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+
+def sweep(out, axes: dict | None = None, *, sweep_file=None, scenario=None, modes=None, runs=None, episodes=None,
+          steps=None, seed=None, sets: dict | None = None, plugins=(), scheduler=None, workers=None, batch=None,
+          resume=False, client=None):
+    """Run a sweep from Python and return its dataset (:func:`uavsim.load_sweep`).
+
+    ``axes`` maps dotted keys to lists of values (a grid); a ``sweep_file``
+    may add zipped axes and a base. ``uavsim.run_sweep("OUT", {"learning.epsilon":
+    [0.05, 0.2]}, modes=[0, 4], runs=2, episodes=3, steps=60)`` is the
+    command line's ``uavsim sweep --sweep learning.epsilon=0.05,0.2 ...``.
+    """
+    spec = build(sweep_file, (), scenario, list(modes) if modes is not None else None,
+                 overrides_from(runs, episodes, steps, seed=seed, sets=sets), list(plugins), grid=axes)
+    run_sweep(spec, out, client=client, scheduler=scheduler, workers=workers, batch=batch, resume=resume)
+    return load_sweep(out)
+

@@ -1,0 +1,283 @@
+"""The points of a sweep: axes from a sweep file and ``--sweep``, every point checked before anything runs.
+
+An axis is a scenario key (any dotted key ``--set`` accepts) with a list of
+values, or a group of keys whose lists vary together (zipped). The axes form a
+grid: a point is one value of every axis, in the order the axes were given
+(the last one varies fastest). A sweep file (TOML) holds::
+
+    scenario = "../scenarios/default.toml"   # the base scenario, relative to this file (optional)
+    modes = [0, 4]                           # optional; --modes replaces it
+    runs = 2                                 # optional, as are seed, and any key in [base]
+    [base]                                   # fixed overrides of every point, as --set
+    episodes = 3
+    [axes]                                   # one list of values per key: a grid
+    "learning.epsilon" = [0.05, 0.2]
+    [[zip]]                                  # keys whose lists vary together: one axis of the grid
+    "learning.alpha" = [0.1, 0.2]
+    "learning.gamma" = [0.9, 0.8]
+
+Each point is opened as a session exactly as ``uavsim run`` opens a scenario
+with those ``--set`` overrides, so every check of the scenario applies to every
+point, and a point's runs are exactly those of ``uavsim run`` at that point.
+"""
+
+from __future__ import annotations
+
+import difflib
+import itertools
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from uavsim.api import CMDLINE, Session, open_session
+from uavsim.io.params import ScenarioError, show
+from uavsim.io.scenario import apply_overrides, deep_update, nest, parse_value, read_toml
+
+#: The keys of a sweep file.
+FILE_KEYS = ("scenario", "modes", "runs", "seed", "base", "axes", "zip")
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One axis of the grid: a key, or zipped keys, with their values (``values[i]`` holds one per key)."""
+
+    keys: tuple[str, ...]
+    values: tuple[tuple, ...]
+    source: str  # the sweep file or <command line>
+    where: str  # how messages name it: ``axes.KEY``, ``zip[0]`` or ``KEY`` (--sweep)
+
+    def label(self, key: str) -> str:
+        if self.source == CMDLINE:
+            return key
+        return f"axes.{key}" if self.where == "axes" else f"{self.where}.{key}"
+
+
+@dataclass
+class Point:
+    """One point of the grid: the swept keys' values as the resolved scenario holds them, and its session."""
+
+    index: int
+    values: dict
+    session: Session
+
+
+@dataclass
+class Sweep:
+    """A checked sweep, ready to run."""
+
+    source: str  # the sweep file, or <command line>
+    scenario: str | None  # the base scenario file (None: the embedded default)
+    modes: list[int]
+    plugins: list[str]
+    axes: list[Axis]
+    points: list[Point] = field(default_factory=list)
+    overrides: dict = field(default_factory=dict)  # the fixed overrides of every point (file, then command line)
+
+    @property
+    def keys(self) -> list[str]:
+        """Every swept key, in axis order: the dataset's extra columns."""
+        return [k for axis in self.axes for k in axis.keys]
+
+    def identity(self) -> dict:
+        """What must not change between an interrupted sweep and its ``--resume`` (the points as checksums)."""
+        return {"command": "sweep", "keys": self.keys, "modes": self.modes, "points": len(self.points),
+                "values_sha256": _digest([[p.values[k] for k in self.keys] for p in self.points]),
+                "scenarios_sha256": _digest([p.session.scenario for p in self.points])}
+
+
+def _digest(obj) -> str:
+    import hashlib
+    import json
+
+    return hashlib.sha256(json.dumps(obj, sort_keys=True).encode("utf-8")).hexdigest()
+
+
+def axis_option(text: str) -> tuple[str, list]:
+    """``--sweep KEY=V1,V2,...``: the key and its values (each read as TOML, else as a plain string)."""
+    key, eq, rest = text.partition("=")
+    key = key.strip()
+    if any(c in text for c in "\r\n"):
+        raise ScenarioError(CMDLINE, "--sweep", "an axis must be on one line")
+    if not eq or not key:
+        raise ScenarioError(CMDLINE, "--sweep", f"expected KEY=V1,V2,..., got {text[:60]!r}")
+    if not all(part.strip() for part in key.split(".")):
+        raise ScenarioError(CMDLINE, "--sweep", f"{key[:60]!r} is not a dotted key like learning.epsilon")
+    rest = rest.strip()
+    if not rest:
+        return key, []
+    values = parse_value(f"[{rest}]", key)  # 0.05,0.2 and [9, 9],[18, 18] are TOML arrays
+    if isinstance(values, list):
+        return key, values
+    return key, [parse_value(v.strip(), key) for v in rest.split(",")]  # random,max-residual-energy
+
+
+def _flat(table, prefix: str, source: str, where: str) -> list[tuple[str, list]]:
+    """The (dotted key, values) leaves of an ``[axes]`` or ``[[zip]]`` table."""
+    out = []
+    for k, v in table.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out += _flat(v, key + ".", source, where)
+        elif not isinstance(v, list):
+            raise ScenarioError(source, f"{where}.{key}", f"must be a list of values, got {type(v).__name__} {show(v)}")
+        else:
+            out.append((key, v))
+    return out
+
+
+def _read_file(path: str) -> dict:
+    doc = read_toml(path)
+    for k in doc:
+        if k not in FILE_KEYS:
+            near = difflib.get_close_matches(k, FILE_KEYS, n=1)
+            hint = f" (did you mean '{near[0]}'?)" if near else f" (valid: {', '.join(FILE_KEYS)})"
+            raise ScenarioError(path, k, f"unknown key{hint}")
+    for k, kind in (("base", dict), ("axes", dict), ("zip", list), ("modes", list), ("scenario", str)):
+        if k in doc and not isinstance(doc[k], kind):
+            what = {dict: "a table", list: "a list", str: "a file name"}[kind]
+            raise ScenarioError(path, k, f"must be {what}, got {type(doc[k]).__name__} {show(doc[k])}")
+    for g, group in enumerate(doc.get("zip", [])):
+        if not isinstance(group, dict):
+            raise ScenarioError(path, f"zip[{g}]", f"must be a table of keys ([[zip]]), got {show(group)}")
+    return doc
+
+
+def _axes(doc: dict, path: str, options: list[str], grid: dict | None) -> list[Axis]:
+    axes = [Axis((k,), tuple((v,) for v in values), path, "axes") for k, values in _flat(doc.get("axes", {}), "",
+                                                                                           path, "axes")]
+    for g, group in enumerate(doc.get("zip", [])):
+        where = f"zip[{g}]"
+        leaves = _flat(group, "", path, where)
+        if not leaves:
+            raise ScenarioError(path, where, "empty: give two or more keys that vary together")
+        lengths = {len(v) for _, v in leaves}
+        if len(lengths) > 1:
+            raise ScenarioError(path, where, "zipped axes of unequal length ("
+                                + ", ".join(f"{k} has {len(v)}" for k, v in leaves) + ")")
+        axes.append(Axis(tuple(k for k, _ in leaves), tuple(zip(*(v for _, v in leaves))), path, where))
+    for text in options:
+        key, values = axis_option(text)
+        axes.append(Axis((key,), tuple((v,) for v in values), CMDLINE, key))
+    for key, values in (grid or {}).items():  # from Python: values as they are
+        axes.append(Axis((key,), tuple((v,) for v in values), CMDLINE, key))
+    return axes
+
+
+def _value_at(s: dict, dotted: str):
+    node = s
+    for part in dotted.split("."):
+        node = node[part]
+    return node
+
+
+def _check_keys(axes: list[Axis]) -> None:
+    seen: dict[str, Axis] = {}
+    for axis in axes:
+        for key in axis.keys:
+            if key == "mode":
+                raise ScenarioError(axis.source, axis.label(key), "modes are swept with --modes (or modes = [...] "
+                                    "in the sweep file), not as an axis")
+            for other in seen:
+                if key == other or key.startswith(other + ".") or other.startswith(key + "."):
+                    why = "is swept twice" if key == other else f"overlaps the axis {other}"
+                    raise ScenarioError(axis.source, axis.label(key), f"{why}: each key may be on one axis only")
+            seen[key] = axis
+        if not axis.values:
+            raise ScenarioError(axis.source, axis.label(axis.keys[0]) if len(axis.keys) == 1 else axis.where,
+                                "empty axis: give at least one value")
+
+
+def _check_values(axis: Axis, sess: Session) -> list[tuple]:
+    """Each value of ``axis`` alone on the fixed scenario: its type and range; the resolved values."""
+    resolved = []
+    for values in axis.values:
+        overrides: dict = {}
+        for key, v in zip(axis.keys, values):
+            deep_update(overrides, nest(key, v))
+        try:
+            s = apply_overrides(sess.scenario, overrides, registry=sess.registry)
+        except ScenarioError as exc:
+            mine = [k for k in axis.keys if exc.key == k or exc.key.startswith(k + ".") or exc.key.startswith(k + "[")]
+            if mine:
+                raise ScenarioError(axis.source, axis.label(mine[0]), exc.reason) from None
+            at = ", ".join(f"{k}={show(v)}" for k, v in zip(axis.keys, values))
+            raise ScenarioError(axis.source, exc.key, f"{exc.reason} (with {at})") from None
+        resolved.append(tuple(_value_at(s, k) for k in axis.keys))
+    for i, r in enumerate(resolved):
+        if r in resolved[:i]:
+            name = axis.label(axis.keys[0]) if len(axis.keys) == 1 else axis.where
+            raise ScenarioError(axis.source, name, f"the value {show(r[0] if len(r) == 1 else list(r))} is given twice")
+    return resolved
+
+
+def build(sweep_file: str | None = None, options: list[str] = (), scenario: str | None = None,
+          modes: list[int] | None = None, overrides: dict | None = None, plugins: list[str] = (),
+          memory_limit: int | None = None, grid: dict | None = None) -> Sweep:
+    """Read and check a sweep: the file (optional), ``--sweep`` options, the common overrides; every point.
+
+    ``grid`` maps more keys to lists of values (from Python). ``overrides`` are the command line's (``--runs``, ``--set``, ...); they
+    replace the file's ``[base]``, ``runs`` and ``seed``. Raises
+    :class:`ScenarioError` on the first problem, before anything runs.
+    """
+    doc = _read_file(sweep_file) if sweep_file is not None else {}
+    source = str(sweep_file) if sweep_file is not None else CMDLINE
+    if scenario is None and "scenario" in doc:
+        scenario = str(Path(sweep_file).parent / doc["scenario"])
+    base: dict = {}
+    for k in ("runs", "seed"):
+        if k in doc:
+            base[k] = doc[k]
+    deep_update(base, doc.get("base", {}))
+    file_modes = doc.get("modes")
+    try:
+        open_session(scenario, base, plugins)
+    except ScenarioError as exc:
+        if exc.source != CMDLINE:
+            raise
+        key = exc.key if exc.key in ("runs", "seed") and exc.key not in doc.get("base", {}) else f"base.{exc.key}"
+        raise ScenarioError(source, key, exc.reason) from None
+    fixed = deep_update(base, overrides or {})
+    if modes is None and file_modes is not None:
+        try:
+            fixed_sess = open_session(scenario, fixed, plugins, modes=file_modes)
+        except ScenarioError as exc:
+            if exc.key != "--modes":
+                raise
+            raise ScenarioError(source, "modes", exc.reason) from None
+        modes = file_modes
+    else:
+        fixed_sess = open_session(scenario, fixed, plugins, modes=modes)
+    if modes is None:
+        modes = [fixed_sess.scenario["mode"]]
+    axes = _axes(doc, source, list(options), grid)
+    if not axes:
+        raise ScenarioError(CMDLINE, "--sweep", "no axis: give --sweep KEY=V1,V2,... or [axes] in a sweep file")
+    _check_keys(axes)
+    resolved = [_check_values(axis, fixed_sess) for axis in axes]
+    sweep = Sweep(source, scenario, list(modes), list(plugins), axes, overrides=fixed)
+    where = next((a.source for a in axes if a.source != CMDLINE), CMDLINE)
+    combos = list(itertools.product(*(range(len(a.values)) for a in axes)))
+    for index, combo in enumerate(combos):
+        point: dict = {}
+        given: dict = {}
+        for axis, i, values in zip(axes, combo, resolved):
+            for key, raw, value in zip(axis.keys, axis.values[i], values[i]):
+                deep_update(point, nest(key, raw))
+                given[key] = value
+        try:
+            sess = open_session(scenario, deep_update(_copy(fixed), point), plugins, modes=modes)
+            if memory_limit is not None:
+                from uavsim.budget import check
+
+                check(sess.scenario, sess.source, memory_limit, len(modes))
+        except ScenarioError as exc:
+            at = ", ".join(f"{k}={show(v)}" for k, v in given.items())
+            raise ScenarioError(where if exc.source == CMDLINE else exc.source, exc.key,
+                                f"{exc.reason} (at point {index + 1} of {len(combos)}: {at})") from None
+        sweep.points.append(Point(index, given, sess))
+    return sweep
+
+
+def _copy(d: dict) -> dict:
+    import copy
+
+    return copy.deepcopy(d)

@@ -1,0 +1,123 @@
+"""``summary.csv`` and the figures of a sweep, from its dataset.
+
+The network-level metrics of an episode are those of ``compare``'s figures
+(:func:`uavsim.figures.per_episode`): the sum of the UAVs' throughput, the
+relay's lifetime (the network lifetime), the UAVs' mean consumption rate, and
+the sum of their moves. A run's value is its mean over episodes; runs are the
+samples of the mean and its Student-t 95% interval.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+
+from uavsim import style
+from uavsim.figures import mean_band, write_table
+
+#: (column of summary.csv, axis label of the figures)
+METRICS = (("sum_throughput", "sum throughput"), ("network_lifetime", "network lifetime (slots)"),
+           ("consumption_rate", "consumption rate (J/slot)"), ("moves", "moves (per episode)"))
+
+
+def per_run(df):
+    """Each (point, mode, run)'s metrics: the per-episode network values, averaged over episodes."""
+    df = df.assign(_relay_life=np.where(df["role"] == "relay", df["lifetime"], 0))
+    episodes = df.groupby(["point", "mode", "run", "episode"], sort=False).agg(
+        sum_throughput=("throughput", "sum"), network_lifetime=("_relay_life", "sum"),
+        consumption_rate=("consumption_rate", "mean"), moves=("moves", "sum"))
+    return episodes.groupby(level=["point", "mode", "run"], sort=False).mean().reset_index()
+
+
+def _cell(v) -> str:
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, (list, dict)):
+        return json.dumps(v)
+    return str(v)
+
+
+def write_summary(out: Path, runs, points, keys: list[str], labels: list[str]) -> str:
+    """``summary.csv``: per point and mode, the mean and 95% CI half-width of each metric over runs."""
+    header = ["point", *keys, "mode", "runs"]
+    for name, _ in METRICS:
+        header += [f"{name}_mean", f"{name}_ci95"]
+    rows = []
+    groups = {key: g for key, g in runs.groupby(["point", "mode"], sort=False)}
+    for p in points:
+        for label in labels:
+            g = groups[(p.index, label)].sort_values("run")
+            row = [p.index, *(_cell(p.values[k]) for k in keys), label, len(g)]
+            for name, _ in METRICS:
+                m, h = mean_band(g[name].to_numpy(dtype=float).reshape(-1, 1))
+                row += [repr(float(m[0])), repr(float(h[0]))]
+            rows.append(row)
+    return write_table(out, "summary", header, rows)
+
+
+def _numeric(values: list) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+
+
+def axis_figures(out: Path, runs, points, axes, labels: list[str]) -> list[str]:
+    """One figure per axis: each metric against the axis value, one line per mode, with 95% CI bands.
+
+    With several axes, a value's samples are the runs of every point at that
+    value (the other axes pooled): the figure shows the axis's marginal effect.
+    """
+    names = []
+    for axis in axes:
+        distinct: list[tuple] = []
+        at = {}
+        for p in points:
+            v = tuple(p.values[k] for k in axis.keys)
+            if v not in distinct:
+                distinct.append(v)
+            at[p.index] = distinct.index(v)
+        first = [v[0] for v in distinct]
+        xs = first if len(axis.keys) == 1 and _numeric(first) else list(range(len(distinct)))
+        ticks = None if xs is first else [", ".join(_cell(x) for x in v) for v in distinct]
+        frame = runs.assign(_x=runs["point"].map(at))
+        table, curves = [], {}
+        for name, _ in METRICS:
+            for label in labels:
+                mine = frame[frame["mode"] == label]
+                mean, half = [], []
+                for j in range(len(distinct)):
+                    m, h = mean_band(mine.loc[mine["_x"] == j, name].to_numpy(dtype=float).reshape(-1, 1))
+                    mean.append(float(m[0]))
+                    half.append(float(h[0]))
+                    table.append([_cell(distinct[j][0]) if len(axis.keys) == 1 else json.dumps(list(distinct[j])),
+                                  label, name, repr(mean[-1]), repr(mean[-1] - half[-1]), repr(mean[-1] + half[-1])])
+                curves[(name, label)] = (np.array(mean), np.array(half))
+        stem = "sweep-" + re.sub(r"[^A-Za-z0-9.+=-]", "_", "+".join(axis.keys))
+        names.append(write_table(out, stem, ["value", "mode", "metric", "mean", "ci95_low", "ci95_high"], table))
+        names += _draw(out, stem, axis, xs, ticks, curves, labels)
+    return names
+
+
+def _draw(out: Path, stem: str, axis, xs, ticks, curves, labels) -> list[str]:
+    pyplot = style.plt()
+    with pyplot.rc_context(style.rc()):
+        fig, grid = pyplot.subplots(2, 2, figsize=(style.COLUMN[0] * 2, style.COLUMN[1] * 1.8))
+        try:
+            for ax, (name, ylabel) in zip(grid.ravel(), METRICS):
+                for label in labels:
+                    mean, half = curves[(name, label)]
+                    ax.plot(xs, mean, color=style.mode_colour(label), linestyle=style.mode_dash(label),
+                            marker="o", markersize=2.5, label=f"mode {style.drawn_text(label, 30)}")
+                    ax.fill_between(xs, mean - half, mean + half, color=style.mode_colour(label), alpha=0.18,
+                                    linewidth=0)
+                ax.set_ylabel(ylabel)
+                ax.set_xlabel(style.drawn_text(" / ".join(axis.keys), 60))
+                if ticks is not None:
+                    ax.set_xticks(xs, [style.drawn_text(t, 16) for t in ticks])
+                ax.grid(True, alpha=0.3)
+            grid[0, 0].legend(frameon=False)
+            fig.tight_layout()
+            return style.save(fig, out, stem)
+        finally:
+            pyplot.close(fig)

@@ -181,6 +181,9 @@ def _cmd_simulate(args, is_compare: bool) -> int:
         raise ScenarioError("<command line>", "--trace", "cannot be resumed: run again without --resume")
     if args.trace and args.jobs != 1:
         raise ScenarioError("<command line>", "--trace", "needs --jobs 1 (the trace is written by this process)")
+    if args.scheduler and (args.trace or _positions_every(args) is not None):
+        raise ScenarioError("<command line>", "--trace" if args.trace else "--positions",
+                            "is recorded by this process's plugins: not with --scheduler")
     _budget(sess, args, len(modes), out)
     command = "compare" if is_compare else "run"
     from uavsim.io.checkpoint import Checkpoint
@@ -191,7 +194,7 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     if every is not None:
         identity["positions"] = every  # only then: without --positions the manifest is as before
     stems = [TIMELINE, *(stem for stem, _ in COMPARE_FIGURES.values())]
-    names = ["episodes.csv", "events.csv", "allocations.csv", "trace.csv", "positions.npz",
+    names = ["episodes.csv", "episodes.parquet", "events.csv", "allocations.csv", "trace.csv", "positions.npz",
              *(f"{stem}.{ext}" for stem in stems for ext in ("png", "pdf", "csv"))]
     checkpoint = Checkpoint(out, identity, {"uavsim_version": __version__, "command": command,
                                             "source": sess.source, "seed": s["seed"], "scenario": s},
@@ -209,13 +212,22 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     done = sum(len(r) for r in checkpoint.done_runs().values())
     bar, tick = _progress(s["runs"] * s["episodes"] * len(modes), args.quiet)
     bar.update(done * s["episodes"])
+    import contextlib
+
     try:
-        if is_compare:
-            res = compare(session=sess, modes=modes, progress=tick, batch_size=args.batch, jobs=args.jobs,
-                          checkpoint=checkpoint)
-        else:
-            res = simulate(session=sess, progress=tick, batch_size=args.batch, jobs=args.jobs,
-                           checkpoint=checkpoint)
+        with contextlib.ExitStack() as stack:
+            jobs, executor = args.jobs, None
+            if args.scheduler:  # the units on a Dask cluster's workers, cut for all of them
+                from uavsim.sweep import cluster
+
+                client = stack.enter_context(cluster.connect(args.scheduler, plugins=sess.plugins))
+                jobs, executor = max(jobs, cluster.size(client)["workers"]), cluster.executor(client, sess)
+            if is_compare:
+                res = compare(session=sess, modes=modes, progress=tick, batch_size=args.batch, jobs=jobs,
+                              checkpoint=checkpoint, executor=executor)
+            else:
+                res = simulate(session=sess, progress=tick, batch_size=args.batch, jobs=jobs,
+                               checkpoint=checkpoint, executor=executor)
     except BaseException:
         if trace is not None:
             trace.abort()
@@ -223,11 +235,14 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     finally:
         bar.close()
     interrupt.check()  # a stop asked for during the last unit: keep the finished runs, write nothing more
-    outputs = ["episodes.csv"]
+    outputs = [f"episodes.{args.format}"]
     if trace is not None:
         trace.close()
         outputs.append("trace.csv")
-    res.save_csv(out / "episodes.csv")
+    if args.format == "parquet":
+        res.save_parquet(out / "episodes.parquet")
+    else:
+        res.save_csv(out / "episodes.csv")
     res.save_table(out / "events.csv", "events")
     res.save_table(out / "allocations.csv", "allocations")
     outputs += ["events.csv", "allocations.csv"]

@@ -144,6 +144,18 @@ class Results:
     def save_csv(self, path) -> None:
         atomic_write(path, self.write_csv)
 
+    def to_pandas(self):
+        """The rows of ``episodes.csv`` as a pandas DataFrame: the same columns, order and values."""
+        from uavsim.io.dataset import table
+
+        return table(self.columns, self.sorted_rows()).to_pandas()
+
+    def save_parquet(self, path) -> None:
+        """The rows of ``episodes.csv`` as one Parquet file (``--format parquet``), atomically."""
+        from uavsim.io.dataset import table, write_parquet
+
+        write_parquet(path, table(self.columns, self.sorted_rows()))
+
     def column(self, name: str, label: str | None = None) -> np.ndarray:
         """One column as an array ``(runs, episodes, uavs)`` for mode ``label`` (default: the first)."""
         label = self.labels[0] if label is None else str(label)

@@ -49,12 +49,16 @@ def connect(scheduler: str | None = None, workers: int | None = None, plugins=()
     """
     from distributed import Client, LocalCluster
 
+    # Dask logs its own view of a lost connection with tracebacks; the command says it in one line.
+    for name in ("distributed", "distributed.client", "distributed.core", "distributed.comm"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
     cluster = None
     if scheduler:
         where = scheduler
+        probe(scheduler)
         try:
             client = Client(scheduler, timeout=f"{CONNECT_S}s", set_as_default=False)
-        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        except (OSError, TimeoutError) as exc:
             raise ScenarioError(CMDLINE, "--scheduler", f"cannot reach the Dask scheduler {show(scheduler)} within "
                                 f"{CONNECT_S} s ({_reason(exc)})") from None
     else:
@@ -73,6 +77,39 @@ def connect(scheduler: str | None = None, workers: int | None = None, plugins=()
             with contextlib.suppress(Exception):
                 cluster.close(timeout=5)
         interrupt.children.clear()
+
+
+def probe(address: str) -> None:
+    """Refuse, within :data:`CONNECT_S` seconds, an address that is malformed or where no scheduler answers.
+
+    A plain connection first: a ``Client`` that fails to connect still waits
+    10 s to close itself when it is collected.
+    """
+    import asyncio
+
+    from distributed.comm import connect, parse_address
+    from distributed.comm.addressing import parse_host_port
+
+    try:
+        scheme, location = parse_address(address)
+        if scheme in ("tcp", "tls"):
+            parse_host_port(location)
+    except (ValueError, TypeError) as exc:
+        raise ScenarioError(CMDLINE, "--scheduler", f"{show(address)} is not a scheduler address like "
+                            f"tcp://HOST:PORT ({_reason(exc)})") from None
+
+    async def handshake() -> None:
+        comm = await connect(address, timeout=CONNECT_S)
+        await comm.close()
+
+    try:
+        asyncio.run(handshake())
+    except (OSError, TimeoutError) as exc:
+        raise ScenarioError(CMDLINE, "--scheduler", f"cannot reach the Dask scheduler {show(address)} within "
+                            f"{CONNECT_S} s ({_reason(exc)})") from None
+    except Exception as exc:  # something answered, but not a Dask scheduler (its reply is garbage to Dask)
+        raise ScenarioError(CMDLINE, "--scheduler", f"{show(address)} answered, but not as a Dask scheduler "
+                            f"({type(exc).__name__})") from None
 
 
 def _register_children(client, cluster) -> None:
@@ -123,8 +160,9 @@ def run_tasks(client, tasks: list[dict], done) -> None:
     Ctrl-C or SIGTERM (noted by :mod:`uavsim.interrupt`) cancels the
     outstanding tasks and raises ``KeyboardInterrupt``.
     """
+    from concurrent.futures import CancelledError
+
     from distributed import wait
-    from distributed.client import FutureCancelledError
 
     try:
         from distributed import KilledWorker
@@ -140,20 +178,21 @@ def run_tasks(client, tasks: list[dict], done) -> None:
             try:
                 with client.as_current():  # wait() asks for the current client; ours is not the default
                     finished, pending = wait(pending, timeout=POLL_S, return_when="FIRST_COMPLETED")
+                results = [(futures[f], f.result()) for f in finished]
             except TimeoutError:
-                finished = ()
-            for future in finished:
-                i = futures[future]
-                try:
-                    result = future.result()
-                except KilledWorker as exc:
-                    raise ClusterError(f"the unit of mode {tasks[i]['label']}, runs {tasks[i]['runs']} ended every "
-                                       f"worker that ran it ({_reason(exc)}: out of memory?)") from None
-                except (FutureCancelledError, OSError) as exc:
-                    if interrupt.requested():
-                        raise KeyboardInterrupt from None
-                    raise ClusterError(f"lost the Dask scheduler ({_reason(exc)})") from None
-                future.release()
+                finished, results = (), []
+            except KilledWorker as exc:
+                i = futures[next(f for f in finished if f.status == "error")]
+                raise ClusterError(f"the unit of mode {tasks[i]['label']}, runs {tasks[i]['runs']} ended every "
+                                   f"worker that ran it ({_reason(exc)}: out of memory?)") from None
+            except (CancelledError, OSError) as exc:  # the scheduler went away: Dask cancels every future
+                if interrupt.requested():
+                    raise KeyboardInterrupt from None
+                raise ClusterError(f"lost the Dask scheduler {client.scheduler.address} ({len(pending)} units were "
+                                   f"not finished; {type(exc).__name__})") from None
+            for f in finished:
+                f.release()
+            for i, result in results:
                 done(i, result)
             interrupt.check()
     finally:

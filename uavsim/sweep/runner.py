@@ -80,11 +80,12 @@ def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, w
     columns = COLUMNS + tuple(episode_columns(first.pm.hook))
     base = {"uavsim_version": __version__, "command": "sweep", "versions": versions(), "sweep": describe(sweep)}
     stems = ["summary.csv", *(f"sweep-{'+'.join(a.keys)}.{ext}" for a in sweep.axes for ext in ("png", "pdf", "csv"))]
-    store = SweepStore(out, sweep.identity(), base, resume, outputs=stems)
     by_index = {p.index: p for p in sweep.points}
     compute = [0.0]
     with (_given(client) if client is not None else
           dask_cluster.connect(scheduler, workers, sweep.plugins)) as c:
+        # Only now, with a cluster to run on: a refused scheduler leaves no output folder behind.
+        store = SweepStore(out, sweep.identity(), base, resume, outputs=stems)
         size = dask_cluster.size(c)
         where = scheduler or ("LocalCluster" if client is None else str(c.scheduler.address))
         store.manifest["cluster"] = {"scheduler": where, **size}

@@ -63,8 +63,9 @@ def connect(scheduler: str | None = None, workers: int | None = None, plugins=()
                                 f"{CONNECT_S} s ({_reason(exc)})") from None
     else:
         where = "LocalCluster"
+        # dashboard_address ":0": a free port (None would still bind the scheduler's HTTP server to 8787).
         cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=":0", silence_logs=logging.ERROR)
         client = Client(cluster, set_as_default=False)
     try:
         _register_children(client, cluster)

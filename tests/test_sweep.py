@@ -1,0 +1,228 @@
+"""``uavsim sweep`` on a real Dask ``LocalCluster(n_workers=2, processes=True)``: rows, determinism, faults.
+
+One cluster serves the module. A point's rows are compared with the
+``episodes.csv`` of ``uavsim run`` at that point, value for value as the CSV
+writes them; datasets of different worker counts, unit cuts, a killed worker
+and an interrupted-then-resumed sweep are compared with each other row for row.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from conftest import EXAMPLES, run_cli
+import uavsim
+from uavsim.api import overrides_from
+from uavsim.sweep.runner import run_sweep
+from uavsim.sweep.spec import build
+
+DONE_WHEN = ["--sweep", "learning.epsilon=0.05,0.2", "--modes", "0,4", "--runs", "2", "--episodes", "3",
+             "--steps", "60"]
+#: Units long enough (about half a second each) to be caught in the middle.
+LONG = dict(options=["learning.epsilon=0.05,0.2"], modes=[0, 4], overrides=overrides_from(2, 3, 20000))
+
+
+@pytest.fixture(scope="module")
+def client():
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0")
+    c = Client(cluster, set_as_default=False)
+    try:
+        yield c
+    finally:
+        c.close()
+        cluster.close()
+
+
+def _long_sweep():
+    return build(None, LONG["options"], None, LONG["modes"], LONG["overrides"])
+
+
+@pytest.fixture(scope="module")
+def long_reference(client, tmp_path_factory):
+    """The long sweep, uninterrupted, one run per unit, on the module's cluster."""
+    out = tmp_path_factory.mktemp("long-reference")
+    run_sweep(_long_sweep(), out, client=client, batch=1)
+    return uavsim.load_sweep(out)
+
+
+@pytest.fixture(scope="module")
+def done_when(tmp_path_factory):
+    """The issue's command through the console script (its own LocalCluster, one worker, one run per unit)."""
+    out = tmp_path_factory.mktemp("done-when")
+    r = run_cli("sweep", *DONE_WHEN, "--workers", "1", "--batch", "1", "--out", out)
+    assert r.returncode == 0, r.stderr
+    return out, r
+
+
+def test_the_issue_command_writes_120_rows_with_the_swept_column(done_when):
+    out, r = done_when
+    t = pq.read_table(out / "episodes.parquet")
+    assert t.num_rows == 2 * 2 * 2 * 3 * 5
+    assert "learning.epsilon" in t.column_names and "point" in t.column_names
+    assert sorted(set(t.column("learning.epsilon").to_pylist())) == [0.05, 0.2]
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["complete"] is True and m["command"] == "sweep"
+    assert m["cluster"] == {"scheduler": "LocalCluster", "workers": 1, "threads": 1}
+    assert m["units"] == 8 and len(m["finished"]) == 8  # 2 points x 2 modes x 2 runs, one run per unit
+    assert m["versions"]["dask"] and m["wall_s"] > 0
+    assert m["sweep"]["axes"] == [{"keys": ["learning.epsilon"], "from": "<command line>",
+                                   "values": [[0.05], [0.2]]}]
+    for name in ("summary.csv", "sweep-learning.epsilon.png", "sweep-learning.epsilon.pdf",
+                 "sweep-learning.epsilon.csv"):
+        assert (out / name).stat().st_size > 0, name
+    assert "wrote episodes.parquet (120 rows, 2 points x 2 modes)" in r.stdout and r.stderr == ""
+
+
+def _csv_rows(path: Path) -> list[list[str]]:
+    with open(path, newline="") as f:
+        return list(csv.reader(f))
+
+
+def test_each_point_equals_uavsim_run_of_that_point(done_when, tmp_path):
+    out, _ = done_when
+    df = uavsim.load_sweep(out)
+    calls = [(eps, mode) for eps in ("0.05", "0.2") for mode in (0, 4)]
+    with ThreadPoolExecutor(4) as pool:
+        runs = list(pool.map(lambda c: run_cli("run", "--mode", c[1], "--set", f"learning.epsilon={c[0]}",
+                                               "--runs", 2, "--episodes", 3, "--steps", 60, "--quiet",
+                                               "--out", tmp_path / f"{c[0]}-{c[1]}"), calls))
+    for (eps, mode), r in zip(calls, runs):
+        assert r.returncode == 0, r.stderr
+        header, *rows = _csv_rows(tmp_path / f"{eps}-{mode}" / "episodes.csv")
+        mine = df[(df["learning.epsilon"] == float(eps)) & (df["mode"] == str(mode))][header]
+        # As episodes.csv writes them: floats by repr (round-trip exact), the rest as text.
+        assert [[repr(v) if isinstance(v, float) else str(v) for v in row] for row in
+                mine.itertuples(index=False)] == rows
+
+
+def test_the_dataset_does_not_depend_on_workers_or_unit_cut(done_when, client, tmp_path):
+    out, _ = done_when
+    spec = build(None, DONE_WHEN[1:2], None, [0, 4], overrides_from(2, 3, 60))
+    manifest = run_sweep(spec, tmp_path, client=client)  # 2 workers, both runs of a point and mode in one unit
+    assert manifest["cluster"]["workers"] == 2 and manifest["units"] == 4
+    assert uavsim.load_sweep(tmp_path).equals(uavsim.load_sweep(out))
+
+
+def test_the_python_entry_point_gives_the_same_dataset(done_when, client, tmp_path):
+    out, _ = done_when
+    df = uavsim.run_sweep(tmp_path, {"learning.epsilon": [0.05, 0.2]}, modes=[0, 4], runs=2, episodes=3, steps=60,
+                          client=client)
+    assert df.equals(uavsim.load_sweep(out))
+
+
+def test_summary_holds_mean_and_ci_per_point_and_mode(done_when):
+    import numpy as np
+    from scipy import stats
+
+    out, _ = done_when
+    rows = list(csv.DictReader(open(out / "summary.csv", newline="")))
+    assert [(r["point"], r["learning.epsilon"], r["mode"]) for r in rows] == [
+        ("0", "0.05", "0"), ("0", "0.05", "4"), ("1", "0.2", "0"), ("1", "0.2", "4")]
+    df = uavsim.load_sweep(out)
+    one = df[(df["point"] == 1) & (df["mode"] == "0")]
+    per_run = one.groupby(["run", "episode"])["throughput"].sum().groupby("run").mean().to_numpy()
+    half = stats.t.ppf(0.975, 1) * per_run.std(ddof=1) / np.sqrt(2)
+    row = rows[2]
+    assert float(row["sum_throughput_mean"]) == pytest.approx(per_run.mean(), rel=1e-12)
+    assert float(row["sum_throughput_ci95"]) == pytest.approx(half, rel=1e-12)
+    relay = one[one["role"] == "relay"].groupby("run")["lifetime"].mean().to_numpy()
+    assert float(row["network_lifetime_mean"]) == pytest.approx(relay.mean(), rel=1e-12)
+    assert row["runs"] == "2"
+
+
+def test_results_to_pandas_and_run_format_parquet(tmp_path):
+    res = uavsim.simulate(None, runs=2, episodes=2, steps=30)
+    df = res.to_pandas()
+    assert list(df.columns) == list(res.columns) and len(df) == 2 * 2 * 5
+    assert df["throughput"].tolist() == [row[res.columns.index("throughput")] for row in res.sorted_rows()]
+    r = run_cli("run", "--runs", 2, "--episodes", 2, "--steps", 30, "--format", "parquet", "--quiet",
+                "--out", tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert not (tmp_path / "episodes.csv").exists()
+    assert pq.read_table(tmp_path / "episodes.parquet").to_pandas().equals(df)
+
+
+def _processing_worker(client, timeout: float = 60) -> str:
+    """The address of a worker in the middle of a unit (waits for one)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for addr, keys in client.processing().items():
+            if any(str(k).startswith("uavsim-unit-") for k in keys):
+                return addr
+        time.sleep(0.02)
+    raise AssertionError("no unit started")
+
+
+def test_a_worker_killed_mid_unit_is_replaced_and_the_dataset_is_unchanged(client, long_reference, tmp_path):
+    pids = client.run(os.getpid)
+    outcome = {}
+
+    def sweep():
+        try:
+            outcome["manifest"] = run_sweep(_long_sweep(), tmp_path, client=client, batch=1)
+        except BaseException as exc:  # reported by the assertion below
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=sweep)
+    thread.start()
+    victim = _processing_worker(client)
+    time.sleep(0.2)  # well inside the unit (about half a second)
+    assert client.processing()[victim], "the unit finished before the kill"
+    os.kill(pids[victim], signal.SIGKILL)
+    thread.join(120)
+    assert "error" not in outcome, outcome.get("error")
+    assert victim not in client.run(os.getpid)  # the worker really died (its nanny started a new one)
+    assert outcome["manifest"]["complete"] is True
+    assert uavsim.load_sweep(tmp_path).equals(long_reference)
+
+
+def test_sigterm_then_resume_gives_the_same_dataset(long_reference, tmp_path):
+    args = ["sweep", "--sweep", "learning.epsilon=0.05,0.2", "--modes", "0,4", "--runs", "2", "--episodes", "3",
+            "--steps", "20000", "--batch", "1", "--workers", "2", "--quiet", "--out", str(tmp_path)]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(EXAMPLES), os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.Popen([str(Path(sys.executable).parent / "uavsim"), *args], env=env, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        manifest = tmp_path / "manifest.json"
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if manifest.exists() and json.loads(manifest.read_text()).get("finished"):
+                break
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGTERM)
+        t0 = time.monotonic()
+        _, err = proc.communicate(timeout=10)
+        took = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 143, err
+    assert took < 2.5, took
+    assert err.strip().splitlines() == ["uavsim: interrupted; only complete files were written, and manifest.json "
+                                        "lists the finished runs: continue with --resume"]
+    m = json.loads(manifest.read_text())
+    assert m["complete"] is False and 1 <= len(m["finished"]) < 8
+    changed = run_cli(*[a if a != "learning.epsilon=0.05,0.2" else "learning.epsilon=0.05,0.3" for a in args],
+                      "--resume")
+    assert (changed.returncode, changed.stderr) == (2, f"uavsim: error: {manifest}: values_sha256: differs from the "
+                                                       "interrupted sweep's; resume with the same sweep, scenario, "
+                                                       "options and modes\n")
+    r = run_cli(*args, "--resume")
+    assert r.returncode == 0, r.stderr
+    m2 = json.loads(manifest.read_text())
+    assert m2["complete"] is True and m2["resumed"] is True and m2["units_this_time"] == 8 - len(m["finished"])
+    assert uavsim.load_sweep(tmp_path).equals(long_reference)

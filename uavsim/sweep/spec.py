@@ -186,27 +186,29 @@ def _check_keys(axes: list[Axis]) -> None:
                                 "empty axis: give at least one value")
 
 
-def _check_values(axis: Axis, sess: Session) -> list[tuple]:
-    """Each value of ``axis`` alone on the fixed scenario: its type and range; the resolved values."""
-    resolved = []
+def _check_values(axis: Axis, sess: Session) -> None:
+    """Each value of ``axis`` alone on the fixed scenario: its type and range (combinations are checked per point)."""
     for values in axis.values:
         overrides: dict = {}
         for key, v in zip(axis.keys, values):
             deep_update(overrides, nest(key, v))
         try:
-            s = apply_overrides(sess.scenario, overrides, registry=sess.registry)
+            apply_overrides(sess.scenario, overrides, registry=sess.registry)
         except ScenarioError as exc:
             mine = [k for k in axis.keys if exc.key == k or exc.key.startswith(k + ".") or exc.key.startswith(k + "[")]
             if mine:
                 raise ScenarioError(axis.source, axis.label(mine[0]), exc.reason) from None
-            at = ", ".join(f"{k}={show(v)}" for k, v in zip(axis.keys, values))
-            raise ScenarioError(axis.source, exc.key, f"{exc.reason} (with {at})") from None
-        resolved.append(tuple(_value_at(s, k) for k in axis.keys))
-    for i, r in enumerate(resolved):
-        if r in resolved[:i]:
+
+
+def _check_distinct(axis: Axis, resolved: dict[int, tuple]) -> None:
+    """Refuse an axis that gives a value twice (as the scenario reads it: 1 and 1.0 are one value)."""
+    seen = []
+    for i in range(len(axis.values)):
+        if resolved[i] in seen:
+            r = resolved[i]
             name = axis.label(axis.keys[0]) if len(axis.keys) == 1 else axis.where
             raise ScenarioError(axis.source, name, f"the value {show(r[0] if len(r) == 1 else list(r))} is given twice")
-    return resolved
+        seen.append(resolved[i])
 
 
 def build(sweep_file: str | None = None, options: list[str] = (), scenario: str | None = None,
@@ -252,17 +254,17 @@ def build(sweep_file: str | None = None, options: list[str] = (), scenario: str 
     if not axes:
         raise ScenarioError(CMDLINE, "--sweep", "no axis: give --sweep KEY=V1,V2,... or [axes] in a sweep file")
     _check_keys(axes)
-    resolved = [_check_values(axis, fixed_sess) for axis in axes]
+    for axis in axes:
+        _check_values(axis, fixed_sess)
+    resolved: list[dict[int, tuple]] = [{} for _ in axes]
     sweep = Sweep(source, scenario, list(modes), list(plugins), axes, overrides=fixed)
     where = next((a.source for a in axes if a.source != CMDLINE), CMDLINE)
     combos = list(itertools.product(*(range(len(a.values)) for a in axes)))
     for index, combo in enumerate(combos):
         point: dict = {}
-        given: dict = {}
-        for axis, i, values in zip(axes, combo, resolved):
-            for key, raw, value in zip(axis.keys, axis.values[i], values[i]):
+        for axis, i in zip(axes, combo):
+            for key, raw in zip(axis.keys, axis.values[i]):
                 deep_update(point, nest(key, raw))
-                given[key] = value
         try:
             sess = open_session(scenario, deep_update(_copy(fixed), point), plugins, modes=modes)
             if memory_limit is not None:
@@ -270,10 +272,16 @@ def build(sweep_file: str | None = None, options: list[str] = (), scenario: str 
 
                 check(sess.scenario, sess.source, memory_limit, len(modes))
         except ScenarioError as exc:
-            at = ", ".join(f"{k}={show(v)}" for k, v in given.items())
+            at = ", ".join(f"{k}={show(v)}" for axis, i in zip(axes, combo) for k, v in zip(axis.keys, axis.values[i]))
             raise ScenarioError(where if exc.source == CMDLINE else exc.source, exc.key,
                                 f"{exc.reason} (at point {index + 1} of {len(combos)}: {at})") from None
+        given = {}  # the swept values as the resolved scenario holds them (1 -> 1.0 for a float key)
+        for axis, i, seen in zip(axes, combo, resolved):
+            seen[i] = tuple(_value_at(sess.scenario, k) for k in axis.keys)
+            given.update(zip(axis.keys, seen[i]))
         sweep.points.append(Point(index, given, sess))
+    for axis, seen in zip(axes, resolved):
+        _check_distinct(axis, seen)
     return sweep
 
 

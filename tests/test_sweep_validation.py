@@ -1,0 +1,149 @@
+"""Every bad input of ``uavsim sweep`` is refused before anything runs: exit 2, one exact line, no output folder.
+
+The cases go through :func:`uavsim.cli.main` in this process (the console
+script's entry; no cluster is started for a refused sweep), a sample also
+through the real console script. Sweep files are written by the tests: their
+format is not a scenario's, so they do not belong to ``tests/invalid/``.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+
+import pytest
+
+from conftest import run_cli
+from uavsim.cli import main
+
+CL = "<command line>"
+
+# --sweep and other options -> the exact message after "uavsim: error: ".
+OPTIONS = [
+    (["--sweep", "learning.epslon=0.1,0.2"], f"{CL}: learning.epslon: unknown key (did you mean 'learning.epsilon'?)"),
+    (["--sweep", "learning.epsilon="], f"{CL}: learning.epsilon: empty axis: give at least one value"),
+    (["--sweep", "uav.count=3,four"], f"{CL}: uav.count: must be an integer, got str 'four'"),
+    (["--sweep", "learning.epsilon=0.1,2"], f"{CL}: learning.epsilon: must be in [0, 1], got 2"),
+    (["--sweep", "uav.count=5,10"], f"{CL}: world.regions: 9 regions are fewer than the 10 UAVs need (one region per "
+     "UAV) (at point 2 of 2: uav.count=10)"),
+    (["--sweep", "uav.count=5,10", "--sweep", "world.regions=9,16", "--grid", "12"],
+     f"{CL}: world.regions: 9 regions are fewer than the 10 UAVs need (one region per UAV) (at point 3 of 4: "
+     "uav.count=10, world.regions=9)"),
+    (["--sweep", "world.grid=10"], f"{CL}: world.regions: a 10x10 grid cannot be cut into 3x3 equal regions (at point "
+     "1 of 1: world.grid=10)"),
+    (["--sweep", "learning.epsilon=1,1.0"], f"{CL}: learning.epsilon: the value 1.0 is given twice"),
+    (["--sweep", "uav.count=5", "--sweep", "uav.count=6"],
+     f"{CL}: uav.count: is swept twice: each key may be on one axis only"),
+    (["--sweep", "learning={epsilon=0.1}", "--sweep", "learning.epsilon=0.2"],
+     f"{CL}: learning.epsilon: overlaps the axis learning: each key may be on one axis only"),
+    (["--sweep", "mode=0,1"], f"{CL}: mode: modes are swept with --modes (or modes = [...] in the sweep file), not "
+     "as an axis"),
+    ([], f"{CL}: --sweep: no axis: give --sweep KEY=V1,V2,... or [axes] in a sweep file"),
+    (["--sweep", "noequals"], f"{CL}: --sweep: expected KEY=V1,V2,..., got 'noequals'"),
+    (["--sweep", "world..grid=9"], f"{CL}: --sweep: 'world..grid' is not a dotted key like learning.epsilon"),
+    (["--sweep", "learning.epsilon=0.1", "--modes", "0,9"],
+     f"{CL}: --modes: mode 9 is not defined by any plugin (available: 0, 1, 2, 3, 4)"),
+    (["--sweep", "learning.epsilon=0.1", "--modes", "0,0"], f"{CL}: --modes: expected distinct modes, got '0,0'"),
+    (["--sweep", "learning.epsilon=0.1", "--set", "learning.gama=0.5"],
+     f"{CL}: learning.gama: unknown key (did you mean 'learning.gamma'?)"),
+    (["--sweep", "learning.epsilon=0.1", "--workers", "0"], f"{CL}: --workers: must be >= 1, got 0"),
+    (["--sweep", "learning.epsilon=0.1", "--batch", "0"], f"{CL}: --batch: must be >= 1, got 0"),
+    (["--sweep", "learning.epsilon=0.1", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"],
+     f"{CL}: --workers: sizes the LocalCluster; with a scheduler the cluster has its own workers"),
+    (["--sweep", "learning.epsilon=0.1", "--scheduler", "nonsense"],
+     f"{CL}: --scheduler: 'nonsense' is not a scheduler address like tcp://HOST:PORT (ValueError: missing port "
+     "number in address 'nonsense')"),
+    (["--sweep", "learning.epsilon=0.1", "--runs", "0"], f"{CL}: runs: must be > 0, got 0"),
+]
+
+# Sweep files (TOML text) -> the exact message after "uavsim: error: FILE: ".
+FILES = {
+    '[[zip]]\n"learning.alpha" = [0.1, 0.2]\n"learning.gamma" = [0.9, 0.8, 0.7]\n':
+        "zip[0]: zipped axes of unequal length (learning.alpha has 2, learning.gamma has 3)",
+    'runs = 1\n[base]\nsteps = 5\n[[zip]]\n"uav.count" = [3, 10]\n"world.grid" = [12, 12]\n':
+        "world.regions: 9 regions are fewer than the 10 UAVs need (one region per UAV) (at point 2 of 2: "
+        "uav.count=10, world.grid=12)",
+    '[[zip]]\n"learning.alpha" = [0.1, 0.1]\n"learning.gamma" = [0.9, 0.9]\n': "zip[0]: the value [0.1, 0.9] is given twice",
+    "[[zip]]\n": "zip[0]: empty: give two or more keys that vary together",
+    '[axes]\n"learning.epsilon" = []\n': "axes.learning.epsilon: empty axis: give at least one value",
+    '[axes]\n"uav.count" = [3, "four"]\n': "axes.uav.count: must be an integer, got str 'four'",
+    '[axes]\n"learning.epsilon" = [0.1, 2.0]\n': "axes.learning.epsilon: must be in [0, 1], got 2.0",
+    '[axes]\n"learning.epslon" = [0.1]\n': "axes.learning.epslon: unknown key (did you mean 'learning.epsilon'?)",
+    "[axes]\nlearning.epsilon = 0.1\n": "axes.learning.epsilon: must be a list of values, got float 0.1",
+    '[axis]\n"learning.epsilon" = [0.1]\n': "axis: unknown key (did you mean 'axes'?)",
+    '[base]\nstepz = 3\n[axes]\n"learning.epsilon" = [0.1]\n': "base.stepz: unknown key (did you mean 'steps'?)",
+    'runs = 0\n[axes]\n"learning.epsilon" = [0.1]\n': "runs: must be > 0, got 0",
+    'modes = [0, 9]\n[axes]\n"learning.epsilon" = [0.1]\n':
+        "modes: mode 9 is not defined by any plugin (available: 0, 1, 2, 3, 4)",
+    'modes = 4\n[axes]\n"learning.epsilon" = [0.1]\n': "modes: must be a list, got int 4",
+    'zip = 3\n': "zip: must be a list, got int 3",
+    '[axes]\n"mode" = [0, 1]\n': "axes.mode: modes are swept with --modes (or modes = [...] in the sweep file), not "
+                                "as an axis",
+    "axes = [\n": None,  # malformed TOML: the message is tomllib's, checked by its start
+}
+
+
+def _main(capsys, *args) -> subprocess.CompletedProcess:
+    handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    try:
+        code = main([str(a) for a in args])
+    except SystemExit as exc:
+        code = exc.code
+    finally:
+        signal.signal(signal.SIGINT, handlers[0])
+        signal.signal(signal.SIGTERM, handlers[1])
+    out, err = capsys.readouterr()
+    return subprocess.CompletedProcess(args, code, out, err)
+
+
+@pytest.mark.parametrize("args, line", OPTIONS, ids=[" ".join(a) or "no axis" for a, _ in OPTIONS])
+def test_bad_options_are_refused_in_one_line(capsys, tmp_path, args, line):
+    out = tmp_path / "out"
+    r = _main(capsys, "sweep", *args, "--out", out)
+    assert (r.returncode, r.stderr, r.stdout) == (2, f"uavsim: error: {line}\n", "")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("text", list(FILES), ids=[m or "malformed" for m in FILES.values()])
+def test_bad_sweep_files_are_refused_in_one_line(capsys, tmp_path, text):
+    path = tmp_path / "sweep.toml"
+    path.write_text(text, encoding="utf-8")
+    out = tmp_path / "out"
+    r = _main(capsys, "sweep", path, "--out", out)
+    assert r.returncode == 2 and r.stdout == "" and len(r.stderr.splitlines()) == 1, r.stderr
+    if FILES[text] is None:
+        assert r.stderr.startswith(f"uavsim: error: {path}: malformed TOML (")
+    else:
+        assert r.stderr == f"uavsim: error: {path}: {FILES[text]}\n"
+    assert not out.exists()
+
+
+def test_a_missing_sweep_file_and_the_console_script(tmp_path):
+    r = run_cli("sweep", tmp_path / "missing.toml", "--out", tmp_path / "out")
+    assert (r.returncode, r.stderr) == (2, f"uavsim: error: {tmp_path / 'missing.toml'}: no such file\n")
+    r = run_cli("sweep", "--sweep", "learning.epslon=0.1", "--out", tmp_path / "out")
+    assert (r.returncode, r.stderr) == (2, f"uavsim: error: {CL}: learning.epslon: unknown key (did you mean "
+                                           "'learning.epsilon'?)\n")
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_unreachable_scheduler_is_one_line_within_ten_seconds(tmp_path):
+    import socket
+
+    with socket.socket() as s:  # a port nobody listens on: bound, never listening
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+        t0 = time.monotonic()
+        r = run_cli("sweep", "--sweep", "learning.epsilon=0.1", "--scheduler", f"tcp://127.0.0.1:{port}",
+                    "--out", tmp_path / "out")
+        took = time.monotonic() - t0
+    assert took < 10, took
+    assert r.returncode == 2 and len(r.stderr.splitlines()) == 1, r.stderr
+    assert r.stderr.startswith(f"uavsim: error: {CL}: --scheduler: cannot reach the Dask scheduler "
+                               f"'tcp://127.0.0.1:{port}' within 5 s (")
+    assert not (tmp_path / "out").exists()
+    # The environment variable Dask reads is used the same way.
+    r = run_cli("sweep", "--sweep", "learning.epsilon=0.1", "--out", tmp_path / "out",
+                env_extra={"DASK_SCHEDULER_ADDRESS": "nonsense"})
+    assert r.returncode == 2 and "--scheduler: 'nonsense' is not a scheduler address" in r.stderr, r.stderr

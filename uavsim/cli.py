@@ -102,6 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
     bch.add_argument("--uavs", action="store_true",
                      help="instead: cost against fleet size (5 to 1,000 UAVs, 320x320 grid, 1,024 regions)")
     bch.add_argument("--out", help="with --uavs: write the log-log figure of time against fleet size here")
+    bch.add_argument("--sweep", action="store_true",
+                     help="instead: uavsim sweep's overhead per unit and its speed-up on 2 workers against 1")
     swp = sub.add_parser("sweep", help="many points x modes x runs on Dask distributed, into a Parquet dataset")
     from uavsim.sweep.cli import add_arguments as sweep_arguments
 
@@ -355,6 +357,13 @@ def _cmd_bench(args) -> int:
         raise ScenarioError("<command line>", "--jobs", f"must be >= 1, got {args.jobs}")
     if args.uavs:
         return _cmd_bench_uavs(args)
+    if args.sweep:
+        from uavsim.paper.sweepbench import format_sweep, sweep_bench
+
+        result = sweep_bench(quick=args.quick, progress=None if args.json else
+                             (lambda line: print(f"  {line}", file=sys.stderr)))
+        print(json.dumps(result, indent=2) if args.json else format_sweep(result))
+        return 0
     result = bench(quick=args.quick, progress=show, with_scaling=not args.no_scaling, jobs=args.jobs)
     print(json.dumps(result, indent=2) if args.json else format_table(result))
     return 0

@@ -104,8 +104,10 @@ def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, w
             if progress:
                 progress(1, len(units))
 
+        t_units = time.perf_counter()
         dask_cluster.run_tasks(c, [dask_cluster.task(by_index[index].session, unit, rows_only=True)
                                    for index, unit in units], done)
+        units_wall = time.perf_counter() - t_units
     interrupt.check()  # a stop during the last unit: the dataset is complete, but nothing more is written
     from uavsim.sweep.summary import axis_figures, per_run, write_summary
     import pyarrow.parquet as pq
@@ -114,7 +116,8 @@ def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, w
     outputs = [DATASET, write_summary(out, runs, sweep.points, sweep.keys, labels)]
     outputs += axis_figures(out, runs, sweep.points, sweep.axes, labels)
     final = {"units": len(store.finished), "units_this_time": len(units), "wall_s": round(time.perf_counter() - t0, 3),
-             "compute_s": round(compute[0], 3), "outputs": outputs, "resumed": bool(resume)}
+             "units_wall_s": round(units_wall, 3), "compute_s": round(compute[0], 3), "outputs": outputs,
+             "resumed": bool(resume)}
     store.write_manifest(True, final)
     interrupt.finished()
     return {**store.manifest, **final, "finished": store.finished, "complete": True}

@@ -8,14 +8,12 @@ format is not a scenario's, so they do not belong to ``tests/invalid/``.
 
 from __future__ import annotations
 
-import signal
-import subprocess
 import time
 
 import pytest
 
 from conftest import run_cli
-from uavsim.cli import main
+from test_faults import cli
 
 CL = "<command line>"
 
@@ -84,33 +82,20 @@ FILES = {
 }
 
 
-def _main(capsys, *args) -> subprocess.CompletedProcess:
-    handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
-    try:
-        code = main([str(a) for a in args])
-    except SystemExit as exc:
-        code = exc.code
-    finally:
-        signal.signal(signal.SIGINT, handlers[0])
-        signal.signal(signal.SIGTERM, handlers[1])
-    out, err = capsys.readouterr()
-    return subprocess.CompletedProcess(args, code, out, err)
-
-
 @pytest.mark.parametrize("args, line", OPTIONS, ids=[" ".join(a) or "no axis" for a, _ in OPTIONS])
-def test_bad_options_are_refused_in_one_line(capsys, tmp_path, args, line):
+def test_bad_options_are_refused_in_one_line(tmp_path, args, line):
     out = tmp_path / "out"
-    r = _main(capsys, "sweep", *args, "--out", out)
+    r = cli("sweep", *args, "--out", out)
     assert (r.returncode, r.stderr, r.stdout) == (2, f"uavsim: error: {line}\n", "")
     assert not out.exists()
 
 
 @pytest.mark.parametrize("text", list(FILES), ids=[m or "malformed" for m in FILES.values()])
-def test_bad_sweep_files_are_refused_in_one_line(capsys, tmp_path, text):
+def test_bad_sweep_files_are_refused_in_one_line(tmp_path, text):
     path = tmp_path / "sweep.toml"
     path.write_text(text, encoding="utf-8")
     out = tmp_path / "out"
-    r = _main(capsys, "sweep", path, "--out", out)
+    r = cli("sweep", path, "--out", out)
     assert r.returncode == 2 and r.stdout == "" and len(r.stderr.splitlines()) == 1, r.stderr
     if FILES[text] is None:
         assert r.stderr.startswith(f"uavsim: error: {path}: malformed TOML (")

@@ -113,6 +113,32 @@ def lock_out(out: Path):
     return f
 
 
+def interrupted_manifest(out: Path, identity: dict, noun: str = "run",
+                         same: str = "scenario, options and modes") -> dict:
+    """The manifest of an interrupted command in ``out``, checked for ``--resume`` against ``identity``."""
+    path = Path(out) / "manifest.json"
+    src = str(path)
+    if not path.exists():
+        raise ScenarioError(src, "", "no manifest to resume from (run without --resume first)")
+    try:
+        old = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, RecursionError) as exc:
+        raise ScenarioError(src, "", f"unreadable manifest ({show(str(exc), 120)})") from None
+    if not isinstance(old, dict):
+        raise ScenarioError(src, "", f"not a uavsim manifest (a JSON object), got {type(old).__name__}")
+    if old.get("complete") is True:
+        raise ScenarioError(src, "complete", f"the {noun} finished already: nothing to resume")
+    if old.get("complete") is not False:
+        raise ScenarioError(src, "complete", f"must be true or false, got {show(old.get('complete'))}")
+    ident = old.get("identity")
+    if not isinstance(ident, dict):
+        raise ScenarioError(src, "identity", f"must be an object, got {show(ident)}")
+    for key, value in identity.items():
+        if ident.get(key) != value:
+            raise ScenarioError(src, key, f"differs from the interrupted {noun}'s; resume with the same {same}")
+    return old
+
+
 class Checkpoint:
     """The finished units of one output folder."""
 
@@ -139,27 +165,8 @@ class Checkpoint:
 
     # -- resuming -------------------------------------------------------------
     def _resume(self) -> None:
-        path = self.out / "manifest.json"
-        src = str(path)
-        if not path.exists():
-            raise ScenarioError(src, "", "no manifest to resume from (run without --resume first)")
-        try:
-            old = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError, RecursionError) as exc:
-            raise ScenarioError(src, "", f"unreadable manifest ({show(str(exc), 120)})") from None
-        if not isinstance(old, dict):
-            raise ScenarioError(src, "", f"not a uavsim manifest (a JSON object), got {type(old).__name__}")
-        if old.get("complete") is True:
-            raise ScenarioError(src, "complete", "the run finished already: nothing to resume")
-        if old.get("complete") is not False:
-            raise ScenarioError(src, "complete", f"must be true or false, got {show(old.get('complete'))}")
-        ident = old.get("identity")
-        if not isinstance(ident, dict):
-            raise ScenarioError(src, "identity", f"must be an object, got {show(ident)}")
-        for key, value in self.identity.items():
-            if ident.get(key) != value:
-                raise ScenarioError(src, key, "differs from the interrupted run's; "
-                                    "resume with the same scenario, options and modes")
+        src = str(self.out / "manifest.json")
+        old = interrupted_manifest(self.out, self.identity)
         finished = old.get("finished", [])
         if not isinstance(finished, list):
             raise ScenarioError(src, "finished", f"must be a list, got {show(finished)}")

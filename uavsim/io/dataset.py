@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 from uavsim.io.atomic import atomic_write_json, replacing
-from uavsim.io.checkpoint import lock_out, prepare_out
+from uavsim.io.checkpoint import interrupted_manifest, lock_out, prepare_out
 from uavsim.io.params import ScenarioError, show
 from uavsim.metrics import CSV_METRICS
 
@@ -86,25 +86,8 @@ class SweepStore:
         self.write_manifest(False)
 
     def _resume(self) -> None:
-        path = self.out / "manifest.json"
-        src = str(path)
-        if not path.is_file():
-            raise ScenarioError(src, "", "no manifest to resume from (run without --resume first)")
-        try:
-            old = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError, RecursionError) as exc:
-            raise ScenarioError(src, "", f"unreadable manifest ({show(str(exc), 120)})") from None
-        if not isinstance(old, dict) or old.get("command") != "sweep":
-            raise ScenarioError(src, "command", "not the manifest of `uavsim sweep`")
-        if old.get("complete") is True:
-            raise ScenarioError(src, "complete", "the sweep finished already: nothing to resume")
-        ident = old.get("identity")
-        if not isinstance(ident, dict):
-            raise ScenarioError(src, "identity", f"must be an object, got {show(ident)}")
-        for key, value in self.identity.items():
-            if ident.get(key) != value:
-                raise ScenarioError(src, key, "differs from the interrupted sweep's; resume with the same sweep, "
-                                    "scenario, options and modes")
+        src = str(self.out / "manifest.json")
+        old = interrupted_manifest(self.out, self.identity, "sweep", "sweep, scenario, options and modes")
         finished = old.get("finished", [])
         if not isinstance(finished, list):
             raise ScenarioError(src, "finished", f"must be a list, got {show(finished)}")

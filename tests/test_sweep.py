@@ -142,6 +142,21 @@ def test_summary_holds_mean_and_ci_per_point_and_mode(done_when):
     relay = one[one["role"] == "relay"].groupby("run")["lifetime"].mean().to_numpy()
     assert float(row["network_lifetime_mean"]) == pytest.approx(relay.mean(), rel=1e-12)
     assert row["runs"] == "2"
+    # The axis figure's table: with one axis, its value's samples are that point's runs.
+    drawn = [r for r in csv.DictReader(open(out / "sweep-learning.epsilon.csv", newline=""))
+             if (r["value"], r["mode"], r["metric"]) == ("0.2", "0", "sum_throughput")]
+    assert len(drawn) == 1 and float(drawn[0]["mean"]) == float(row["sum_throughput_mean"])
+    assert float(drawn[0]["ci95_high"]) == pytest.approx(per_run.mean() + half, rel=1e-12)
+
+
+def test_a_progress_bar_counts_the_units_on_a_terminal(tmp_path):
+    from conftest import run_on_terminal
+
+    code, seen = run_on_terminal("sweep", "--sweep", "learning.epsilon=0.05,0.2", "--runs", 1, "--episodes", 1,
+                                 "--steps", 20, "--workers", 1, "--out", tmp_path)
+    assert code == 0
+    # tqdm redraws at most every 0.1 s: the first finished unit is drawn, the second may not be.
+    assert b"0/2 [" in seen and (b"1/2 [" in seen or b"2/2 [" in seen) and b"unit/s" in seen
 
 
 def test_results_to_pandas_and_run_format_parquet(tmp_path):

@@ -166,3 +166,20 @@ def test_a_lost_scheduler_is_one_line_and_resume_continues(tmp_path):
     assert len(df) == 2 * 2 * 2 * 3 * 5
     assert (df["energy_used"] == df["energy_start"] - df["energy_end"]).all()
     assert sorted(df.groupby(["point", "mode", "run"]).size().tolist()) == [15] * 8
+
+
+def test_a_worker_with_another_uavsim_version_is_refused(tmp_path):
+    import shutil
+
+    import uavsim.version
+
+    # Another install of uavsim, found first on the workers' PYTHONPATH: a copy whose version differs.
+    shutil.copytree(Path(uavsim.__file__).parent, tmp_path / "uavsim", ignore=shutil.ignore_patterns("__pycache__"))
+    (tmp_path / "uavsim" / "version.py").write_text('__version__ = "0.0.1-other"\n')
+    with dask_cluster(1, pythonpath=str(tmp_path)) as (address, _):
+        r = run_cli("sweep", "--sweep", "learning.alpha=0.1", "--scheduler", address, "--out", tmp_path / "out")
+    assert r.returncode == 2 and len(r.stderr.splitlines()) == 1, r.stderr
+    assert r.stderr.startswith(f"uavsim: error: {address}: workers: worker tcp://127.0.0.1:")
+    assert r.stderr.endswith(f" runs uavsim 0.0.1-other, this process {uavsim.version.__version__}: install the "
+                             "same version on every worker\n")
+    assert not (tmp_path / "out").exists()

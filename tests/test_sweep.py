@@ -171,6 +171,14 @@ def test_results_to_pandas_and_run_format_parquet(tmp_path):
     assert pq.read_table(tmp_path / "episodes.parquet").to_pandas().equals(df)
 
 
+def units_recorded(out: Path) -> int:
+    """How many finished units the journal of a sweep in progress records (whole lines only)."""
+    try:
+        return (out / ".units.jsonl").read_text().count("\n")
+    except FileNotFoundError:
+        return 0
+
+
 def _processing_worker(client, timeout: float = 60) -> str:
     """The address of a worker in the middle of a unit (waits for one)."""
     deadline = time.monotonic() + timeout
@@ -215,7 +223,7 @@ def test_sigterm_then_resume_gives_the_same_dataset(long_reference, tmp_path):
         manifest = tmp_path / "manifest.json"
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
-            if manifest.exists() and json.loads(manifest.read_text()).get("finished"):
+            if units_recorded(tmp_path):
                 break
             time.sleep(0.05)
         proc.send_signal(signal.SIGTERM)
@@ -230,14 +238,23 @@ def test_sigterm_then_resume_gives_the_same_dataset(long_reference, tmp_path):
     assert err.strip().splitlines() == ["uavsim: interrupted; only complete files were written, and manifest.json "
                                         "lists the finished runs: continue with --resume"]
     m = json.loads(manifest.read_text())
-    assert m["complete"] is False and 1 <= len(m["finished"]) < 8
+    kept = units_recorded(tmp_path)
+    assert m["complete"] is False and m["finished"] == ".units.jsonl" and 1 <= kept < 8
     changed = run_cli(*[a if a != "learning.epsilon=0.05,0.2" else "learning.epsilon=0.05,0.3" for a in args],
                       "--resume")
     assert (changed.returncode, changed.stderr) == (2, f"uavsim: error: {manifest}: values_sha256: differs from the "
                                                        "interrupted sweep's; resume with the same sweep, scenario, "
                                                        "options and modes\n")
+    # A recorded unit changed since: one warning, its runs simulated again; a unit file nobody recorded: removed.
+    first = json.loads((tmp_path / ".units.jsonl").read_text().splitlines()[0])["file"]
+    unit = tmp_path / "episodes.parquet" / first
+    unit.write_bytes(unit.read_bytes()[:-1] + b"\0")
+    (tmp_path / "episodes.parquet" / "point-00001-mode-9-runs-0-0.parquet").write_bytes(unit.read_bytes())
     r = run_cli(*args, "--resume")
     assert r.returncode == 0, r.stderr
+    assert r.stderr == (f"uavsim: warning: {unit}: missing or changed since it was recorded; its runs are "
+                        "simulated again\n")
+    kept -= 1
     m2 = json.loads(manifest.read_text())
-    assert m2["complete"] is True and m2["resumed"] is True and m2["units_this_time"] == 8 - len(m["finished"])
+    assert m2["complete"] is True and m2["resumed"] is True and m2["units_this_time"] == 8 - kept
     assert uavsim.load_sweep(tmp_path).equals(long_reference)

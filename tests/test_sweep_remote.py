@@ -22,6 +22,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from conftest import EXAMPLES, run_cli
+from test_sweep import units_recorded
 import uavsim
 
 BIN = Path(sys.executable).parent
@@ -147,7 +148,7 @@ def test_a_lost_scheduler_is_one_line_and_resume_continues(tmp_path):
             manifest = tmp_path / "manifest.json"
             deadline = time.monotonic() + 60
             while time.monotonic() < deadline and proc.poll() is None:
-                if manifest.exists() and json.loads(manifest.read_text()).get("finished"):
+                if units_recorded(tmp_path):
                     break
                 time.sleep(0.05)
             os.killpg(procs[0].pid, signal.SIGKILL)  # the scheduler
@@ -159,7 +160,8 @@ def test_a_lost_scheduler_is_one_line_and_resume_continues(tmp_path):
     assert err.startswith(f"uavsim: error: lost the Dask scheduler {address} (") and len(err.splitlines()) == 1, err
     assert err.rstrip().endswith("finished runs are kept: continue with --resume")
     m = json.loads(manifest.read_text())
-    assert m["complete"] is False and 1 <= len(m["finished"]) < 8
+    kept = units_recorded(tmp_path)
+    assert m["complete"] is False and m["finished"] == ".units.jsonl" and 1 <= kept < 8
     r = run_cli(*args, "--resume")  # on a LocalCluster this time: the units do not depend on where they ran
     assert r.returncode == 0, r.stderr
     df = uavsim.load_sweep(tmp_path)

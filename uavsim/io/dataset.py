@@ -2,27 +2,32 @@
 
 A sweep writes one Parquet file per finished unit (one point, one mode, some
 runs) into the folder ``OUT/episodes.parquet/``, atomically, and records it
-(with its SHA-256) in ``OUT/manifest.json`` at once: ``pyarrow.parquet.read_table``
-opens the folder as one table (it skips the hidden temporary files of writes in
-progress). ``--resume`` keeps the recorded units whose files still match and
-removes any other file of the folder, so the dataset never holds a unit twice.
+(with its SHA-256) at once in the journal ``OUT/.units.jsonl``, one line
+appended per unit (so a unit costs the same at the end of a large sweep as at
+its start); the final ``manifest.json`` lists them all and the journal goes.
+``pyarrow.parquet.read_table`` opens the folder as one table (it skips the
+hidden temporary files of writes in progress). ``--resume`` keeps the recorded
+units whose files still match and removes any other file of the folder, so the
+dataset never holds a unit twice.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import os
 import re
 import shutil
 import sys
 from pathlib import Path
 
-from uavsim.io.atomic import atomic_write_json, replacing
+from uavsim.io.atomic import OutputError, atomic_write_json, atomic_write_text, replacing, signals_held
 from uavsim.io.checkpoint import interrupted_manifest, lock_out, prepare_out
 from uavsim.io.params import ScenarioError, show
 from uavsim.metrics import CSV_METRICS
 
 DATASET = "episodes.parquet"
+JOURNAL = ".units.jsonl"
 CMDLINE = "<command line>"
 
 
@@ -78,24 +83,39 @@ class SweepStore:
         self.lock = lock_out(self.out)
         if self.folder.exists() and not self.folder.is_dir():
             raise ScenarioError(CMDLINE, "--out", f"{self.folder} is a file, where uavsim writes the dataset; remove it")
+        self.journal = self.out / JOURNAL
         if resume:
             self._resume()
         elif self.folder.exists():
             shutil.rmtree(self.folder)  # a fresh sweep: nothing of an older one may mix into the dataset
         self.folder.mkdir(parents=True, exist_ok=True)
+        # The journal starts again from what was kept (an entry dropped on resume must not come back).
+        atomic_write_text(self.journal, "".join(json.dumps(e) + "\n" for e in self.finished))
         self.write_manifest(False)
 
     def _resume(self) -> None:
         src = str(self.out / "manifest.json")
         old = interrupted_manifest(self.out, self.identity, "sweep", "sweep, scenario, options and modes")
-        finished = old.get("finished", [])
-        if not isinstance(finished, list):
-            raise ScenarioError(src, "finished", f"must be a list, got {show(finished)}")
+        if old.get("finished") != JOURNAL:
+            raise ScenarioError(src, "finished", f"must be {JOURNAL!r} (the journal of finished units), got "
+                                f"{show(old.get('finished'))}")
+        src = str(self.journal)
+        try:
+            lines = self.journal.read_text(encoding="utf-8").split("\n")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ScenarioError(src, "", f"unreadable journal ({show(str(exc), 120)})") from None
+        finished = []
+        for n, line in enumerate(lines):
+            try:
+                finished.append(json.loads(line))
+            except ValueError:
+                if n < len(lines) - 1:  # the last line may be cut by a crash: its unit is simply run again
+                    raise ScenarioError(src, f"line {n + 1}", "not a JSON entry") from None
         seen = set()
         for k, entry in enumerate(finished):
             reason = self._bad_entry(entry, seen)
             if reason:
-                raise ScenarioError(src, f"finished[{k}]", reason)
+                raise ScenarioError(src, f"line {k + 1}", reason)
             file = self.folder / entry["file"]
             if not file.is_file() or _sha256(file) != entry["sha256"]:
                 print(f"uavsim: warning: {file}: missing or changed since it was recorded; its runs are simulated "
@@ -143,14 +163,25 @@ class SweepStore:
         runs = sorted(int(r) for r in runs)
         name = unit_file(point, label, runs)
         write_parquet(self.folder / name, tbl)
-        self.finished.append({"point": point, "mode": label, "runs": runs, "file": name, "rows": tbl.num_rows,
-                              "sha256": _sha256(self.folder / name)})
-        self.write_manifest(False)
+        entry = {"point": point, "mode": label, "runs": runs, "file": name, "rows": tbl.num_rows,
+                 "sha256": _sha256(self.folder / name)}
+        self.finished.append(entry)
+        with signals_held():  # a whole line or none (a line cut by a crash is ignored on resume)
+            try:
+                with open(self.journal, "a", encoding="utf-8") as f:
+                    f.write(json.dumps(entry) + "\n")
+                    f.flush()
+                    os.fsync(f.fileno())
+            except OSError as exc:
+                raise OutputError(self.journal, exc) from None
 
     def write_manifest(self, complete: bool, extra: dict | None = None) -> None:
+        """While the sweep works the finished units are in the journal; the final manifest lists them."""
         body = {**self.manifest, **(extra or {}), "identity": self.identity, "complete": complete,
-                "finished": self.finished}
+                "finished": self.finished if complete else JOURNAL}
         atomic_write_json(self.out / "manifest.json", body)
+        if complete:
+            self.journal.unlink(missing_ok=True)
 
 
 def load_sweep(out):

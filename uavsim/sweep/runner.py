@@ -19,6 +19,7 @@ from uavsim.io.dataset import DATASET, SweepStore, load_sweep, table
 from uavsim.metrics import COLUMNS, episode_columns
 from uavsim.sweep import cluster as dask_cluster
 from uavsim.sweep.spec import Sweep, build
+from uavsim.sweep.summary import axis_figures, figure_stem, per_run, write_summary
 from uavsim.version import __version__
 
 
@@ -79,7 +80,7 @@ def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, w
     first = sweep.points[0].session
     columns = COLUMNS + tuple(episode_columns(first.pm.hook))
     base = {"uavsim_version": __version__, "command": "sweep", "versions": versions(), "sweep": describe(sweep)}
-    stems = ["summary.csv", *(f"sweep-{'+'.join(a.keys)}.{ext}" for a in sweep.axes for ext in ("png", "pdf", "csv"))]
+    stems = ["summary.csv", *(f"{figure_stem(a.keys)}.{ext}" for a in sweep.axes for ext in ("png", "pdf", "csv"))]
     by_index = {p.index: p for p in sweep.points}
     compute = [0.0]
     with (_given(client) if client is not None else
@@ -109,7 +110,6 @@ def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, w
                                    for index, unit in units], done)
         units_wall = time.perf_counter() - t_units
     interrupt.check()  # a stop during the last unit: the dataset is complete, but nothing more is written
-    from uavsim.sweep.summary import axis_figures, per_run, write_summary
     import pyarrow.parquet as pq
 
     runs = per_run(pq.read_table(out / DATASET).to_pandas())

@@ -58,6 +58,11 @@ def write_summary(out: Path, runs, points, keys: list[str], labels: list[str]) -
     return write_table(out, "summary", header, rows)
 
 
+def figure_stem(keys) -> str:
+    """The file name (without suffix) of an axis's figure: ``sweep-learning.epsilon``, ``sweep-uav.count+world.regions``."""
+    return "sweep-" + re.sub(r"[^A-Za-z0-9.+=-]", "_", "+".join(keys))
+
+
 def _numeric(values: list) -> bool:
     return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
 
@@ -93,7 +98,7 @@ def axis_figures(out: Path, runs, points, axes, labels: list[str]) -> list[str]:
                     table.append([_cell(distinct[j][0]) if len(axis.keys) == 1 else json.dumps(list(distinct[j])),
                                   label, name, repr(mean[-1]), repr(mean[-1] - half[-1]), repr(mean[-1] + half[-1])])
                 curves[(name, label)] = (np.array(mean), np.array(half))
-        stem = "sweep-" + re.sub(r"[^A-Za-z0-9.+=-]", "_", "+".join(axis.keys))
+        stem = figure_stem(axis.keys)
         names.append(write_table(out, stem, ["value", "mode", "metric", "mean", "ci95_low", "ci95_high"], table))
         names += _draw(out, stem, axis, xs, ticks, curves, labels)
     return names

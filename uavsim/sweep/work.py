@@ -35,6 +35,9 @@ def run_unit(task: dict):
     # A fresh first-allocation cache per unit: it is keyed by the mode's label, which fixes the strategies'
     # parameters only within one point of a sweep.
     sess = Session(task["scenario"], task["source"], loaded.pm, loaded.registry, list(task["plugins"]))
+    # As in the command's process, every plugin sees the resolved scenario before the runs (the command
+    # checked it there already, so nothing is refused here).
+    loaded.pm.hook.uavsim_configure(scenario=task["scenario"], source=task["source"])
     payload = simulate_unit(sess, Unit(task["label"], task["scenario"], tuple(task["runs"])))
     if task.get("rows_only"):
         payload = (payload[0], [], [], [])

@@ -62,7 +62,8 @@ FILES = {
     'runs = 1\n[base]\nsteps = 5\n[[zip]]\n"uav.count" = [3, 10]\n"world.grid" = [12, 12]\n':
         "world.regions: 9 regions are fewer than the 10 UAVs need (one region per UAV) (at point 2 of 2: "
         "uav.count=10, world.grid=12)",
-    '[[zip]]\n"learning.alpha" = [0.1, 0.1]\n"learning.gamma" = [0.9, 0.9]\n': "zip[0]: the value [0.1, 0.9] is given twice",
+    '[[zip]]\n"learning.alpha" = [0.1, 0.1]\n"learning.gamma" = [0.9, 0.9]\n':
+        "zip[0]: the value [0.1, 0.9] is given twice",
     "[[zip]]\n": "zip[0]: empty: give two or more keys that vary together",
     '[axes]\n"learning.epsilon" = []\n': "axes.learning.epsilon: empty axis: give at least one value",
     '[axes]\n"uav.count" = [3, "four"]\n': "axes.uav.count: must be an integer, got str 'four'",

@@ -82,7 +82,8 @@ class SweepStore:
         prepare_out(self.out, [*outputs, "manifest.json"])
         self.lock = lock_out(self.out)
         if self.folder.exists() and not self.folder.is_dir():
-            raise ScenarioError(CMDLINE, "--out", f"{self.folder} is a file, where uavsim writes the dataset; remove it")
+            raise ScenarioError(CMDLINE, "--out", f"{self.folder} is a file, where uavsim writes the dataset; "
+                                "remove it")
         self.journal = self.out / JOURNAL
         if resume:
             self._resume()

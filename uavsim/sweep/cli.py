@@ -15,7 +15,8 @@ def add_arguments(p, integer, size) -> None:
     p.add_argument("--sweep", action="append", default=[], metavar="KEY=V1,V2,...",
                    help="an axis: a scenario key and its values, as TOML (repeatable: the axes form a grid)")
     p.add_argument("--scenario", help="the base scenario file (default: the sweep file's, else the embedded default)")
-    p.add_argument("--modes", default=None, help="comma-separated modes (default: the sweep file's, else the scenario's)")
+    p.add_argument("--modes", default=None,
+                   help="comma-separated modes (default: the sweep file's, else the scenario's)")
     for opt, doc in (("--runs", "independent runs per point and mode"), ("--episodes", "episodes per run"),
                      ("--steps", "slots per episode"), ("--grid", "grid side G"), ("--regions", "number of regions M"),
                      ("--uavs", "number of UAVs N"), ("--seed", "the scenario's seed")):

@@ -216,8 +216,9 @@ def build(sweep_file: str | None = None, options: list[str] = (), scenario: str 
           memory_limit: int | None = None, grid: dict | None = None) -> Sweep:
     """Read and check a sweep: the file (optional), ``--sweep`` options, the common overrides; every point.
 
-    ``grid`` maps more keys to lists of values (from Python). ``overrides`` are the command line's (``--runs``, ``--set``, ...); they
-    replace the file's ``[base]``, ``runs`` and ``seed``. Raises
+    ``grid`` maps more keys to lists of values (from Python). ``overrides`` are
+    the command line's (``--runs``, ``--set``, ...); they replace the file's
+    ``[base]``, ``runs`` and ``seed``. Raises
     :class:`ScenarioError` on the first problem, before anything runs.
     """
     doc = _read_file(sweep_file) if sweep_file is not None else {}

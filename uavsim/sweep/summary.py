@@ -59,7 +59,7 @@ def write_summary(out: Path, runs, points, keys: list[str], labels: list[str]) -
 
 
 def figure_stem(keys) -> str:
-    """The file name (without suffix) of an axis's figure: ``sweep-learning.epsilon``, ``sweep-uav.count+world.regions``."""
+    """An axis's figure's file name without suffix: ``sweep-learning.epsilon``, ``sweep-uav.count+world.regions``."""
     return "sweep-" + re.sub(r"[^A-Za-z0-9.+=-]", "_", "+".join(keys))
 
 

@@ -258,3 +258,15 @@ def test_sigterm_then_resume_gives_the_same_dataset(long_reference, tmp_path):
     m2 = json.loads(manifest.read_text())
     assert m2["complete"] is True and m2["resumed"] is True and m2["units_this_time"] == 8 - kept
     assert uavsim.load_sweep(tmp_path).equals(long_reference)
+
+
+def test_bench_sweep_reports_overhead_and_speedup():
+    r = run_cli("bench", "--sweep", "--quick", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["overhead"]["units"] == 20 and d["overhead"]["workers"] == 1
+    assert (d["one_worker"]["units"], d["two_workers"]["units"], d["two_workers"]["workers"]) == (10, 10, 2)
+    assert 0 < d["overhead"]["compute_s"] < d["overhead"]["units_wall_s"]
+    assert d["overhead"]["overhead_ms_per_unit"] > 0
+    assert d["speedup"] == d["one_worker"]["units_wall_s"] / d["two_workers"]["units_wall_s"]
+    assert 0 < d["host_reference_s"] < 10 and len(d["load_average_before"]) == 3

@@ -33,28 +33,30 @@ def _sweep(units: int, runs: int, episodes: int, steps: int):
                  overrides_from(runs, episodes, steps))
 
 
-def _timed(spec, workers: int) -> dict:
-    """Run ``spec`` on a fresh ``workers``-process LocalCluster, warmed up first; the units' wall and compute."""
+def _timed(specs: list, workers: int) -> list[dict]:
+    """Run each spec on one fresh ``workers``-process LocalCluster, warmed up first; the units' wall and compute."""
+    out = []
     with cluster.connect(None, workers) as client, tempfile.TemporaryDirectory() as tmp:
         run_sweep(_sweep(workers, 1, 1, 20), os.path.join(tmp, "warm"), client=client)  # kernels, imports
-        m = run_sweep(spec, os.path.join(tmp, "out"), client=client, batch=1)
-    return {"workers": workers, "units": m["units"], "units_wall_s": m["units_wall_s"], "compute_s": m["compute_s"]}
+        for k, spec in enumerate(specs):
+            m = run_sweep(spec, os.path.join(tmp, str(k)), client=client, batch=1)
+            out.append({"workers": workers, "units": m["units"], "units_wall_s": m["units_wall_s"],
+                        "compute_s": m["compute_s"]})
+    return out
 
 
 def sweep_bench(quick: bool = False, progress=None) -> dict:
     load = os.getloadavg()
     reference = host_reference()
     t0 = time.perf_counter()
-    tiny = _timed(_sweep(20 if quick else 100, 1, 1, 20), 1)
+    units = 10 if quick else SPEEDUP_UNITS
+    spec = _sweep(units, 1, 2 if quick else 10, 4000 if quick else 8000)
+    tiny, one = _timed([_sweep(20 if quick else 100, 1, 1, 20), spec], 1)
     tiny["overhead_ms_per_unit"] = (tiny["units_wall_s"] - tiny["compute_s"]) / tiny["units"] * 1e3
     if progress:
         progress(f"overhead: {tiny['overhead_ms_per_unit']:.1f} ms per unit ({tiny['units']} units)")
-    units = 10 if quick else SPEEDUP_UNITS
-    spec = _sweep(units, 1, 4 if quick else 10, 5000 if quick else 8000)
-    one = _timed(spec, 1)
-    if progress:
         progress(f"1 worker: {one['units_wall_s']:.2f} s for {units} units")
-    two = _timed(spec, 2)
+    two, = _timed([spec], 2)
     if progress:
         progress(f"2 workers: {two['units_wall_s']:.2f} s")
     return {"quick": quick, "overhead": tiny, "one_worker": one, "two_workers": two,

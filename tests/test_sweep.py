@@ -270,3 +270,17 @@ def test_bench_sweep_reports_overhead_and_speedup():
     assert d["overhead"]["overhead_ms_per_unit"] > 0
     assert d["speedup"] == d["one_worker"]["units_wall_s"] / d["two_workers"]["units_wall_s"]
     assert 0 < d["host_reference_s"] < 10 and len(d["load_average_before"]) == 3
+
+
+def test_a_swept_strategy_labels_rows_as_compare_and_draws_one_line_per_mode(client, tmp_path):
+    spec = build(None, ["strategies.relay=random,max-residual-energy"], None, [0, 4], overrides_from(2, 2, 40))
+    run_sweep(spec, tmp_path, client=client)
+    df = uavsim.load_sweep(tmp_path)
+    assert sorted(set(zip(df["strategies.relay"], df["mode"]))) == [
+        ("max-residual-energy", "0+relay=max-residual-energy"), ("max-residual-energy", "4+relay=max-residual-energy"),
+        ("random", "0+relay=random"), ("random", "4+relay=random")]
+    one = df[df["mode"] == "0+relay=random"].drop(columns=["point", "strategies.relay"]).reset_index(drop=True)
+    expected = uavsim.compare(None, modes=(0,), runs=2, episodes=2, steps=40, sets={"strategies.relay": "random"})
+    assert one.equals(expected.to_pandas())
+    drawn = list(csv.DictReader(open(tmp_path / "sweep-strategies.relay.csv", newline="")))
+    assert {r["mode"] for r in drawn} == {"0", "4"} and len(drawn) == 2 * 2 * 4  # values x modes x metrics

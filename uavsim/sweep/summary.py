@@ -49,6 +49,8 @@ def write_summary(out: Path, runs, points, keys: list[str], labels: list[str]) -
     groups = {key: g for key, g in runs.groupby(["point", "mode"], sort=False)}
     for p in points:
         for label in labels:
+            if (p.index, label) not in groups:  # a label that names a swept strategy exists at its points only
+                continue
             g = groups[(p.index, label)].sort_values("run")
             row = [p.index, *(_cell(p.values[k]) for k in keys), label, len(g)]
             for name, _ in METRICS:
@@ -70,10 +72,16 @@ def _numeric(values: list) -> bool:
 def axis_figures(out: Path, runs, points, axes, labels: list[str]) -> list[str]:
     """One figure per axis: each metric against the axis value, one line per mode, with 95% CI bands.
 
+    A mode's line gathers its labels: with a swept strategy (``0+relay=random``
+    at one point, ``0+relay=max-residual-energy`` at the next) it is still mode 0.
+
     With several axes, a value's samples are the runs of every point at that
     value (the other axes pooled): the figure shows the axis's marginal effect.
     """
     names = []
+    series: dict[str, list[str]] = {}  # a line per mode: its labels differ by point when a strategy is swept
+    for label in labels:
+        series.setdefault(_series(label), []).append(label)
     for axis in axes:
         distinct: list[tuple] = []
         at = {}
@@ -85,14 +93,19 @@ def axis_figures(out: Path, runs, points, axes, labels: list[str]) -> list[str]:
         first = [v[0] for v in distinct]
         xs = first if len(axis.keys) == 1 and _numeric(first) else list(range(len(distinct)))
         ticks = None if xs is first else [", ".join(_cell(x) for x in v) for v in distinct]
-        frame = runs.assign(_x=runs["point"].map(at))
+        frame = runs.assign(_x=runs["point"].map(at), _series=runs["mode"].map(_series))
         table, curves = [], {}
         for name, _ in METRICS:
-            for label in labels:
-                mine = frame[frame["mode"] == label]
+            for label in series:
+                mine = frame[frame["_series"] == label]
                 mean, half = [], []
                 for j in range(len(distinct)):
-                    m, h = mean_band(mine.loc[mine["_x"] == j, name].to_numpy(dtype=float).reshape(-1, 1))
+                    samples = mine.loc[mine["_x"] == j, name].to_numpy(dtype=float)
+                    if not samples.size:  # this label does not run at this value (a swept strategy): a gap
+                        mean.append(float("nan"))
+                        half.append(float("nan"))
+                        continue
+                    m, h = mean_band(samples.reshape(-1, 1))
                     mean.append(float(m[0]))
                     half.append(float(h[0]))
                     table.append([_cell(distinct[j][0]) if len(axis.keys) == 1 else json.dumps(list(distinct[j])),
@@ -100,20 +113,26 @@ def axis_figures(out: Path, runs, points, axes, labels: list[str]) -> list[str]:
                 curves[(name, label)] = (np.array(mean), np.array(half))
         stem = figure_stem(axis.keys)
         names.append(write_table(out, stem, ["value", "mode", "metric", "mean", "ci95_low", "ci95_high"], table))
-        names += _draw(out, stem, axis, xs, ticks, curves, labels)
+        names += _draw(out, stem, axis, xs, ticks, curves, series)
     return names
 
 
-def _draw(out: Path, stem: str, axis, xs, ticks, curves, labels) -> list[str]:
+def _series(label: str) -> str:
+    """The line a mode label belongs to: ``0+relay=random`` is on mode 0's line."""
+    return label.split("+", 1)[0]
+
+
+def _draw(out: Path, stem: str, axis, xs, ticks, curves, series: dict) -> list[str]:
     pyplot = style.plt()
     with pyplot.rc_context(style.rc()):
         fig, grid = pyplot.subplots(2, 2, figsize=(style.COLUMN[0] * 2, style.COLUMN[1] * 1.8))
         try:
             for ax, (name, ylabel) in zip(grid.ravel(), METRICS):
-                for label in labels:
+                for label, members in series.items():
                     mean, half = curves[(name, label)]
+                    text = members[0] if len(members) == 1 else f"{label}, strategy as on the axis"
                     ax.plot(xs, mean, color=style.mode_colour(label), linestyle=style.mode_dash(label),
-                            marker="o", markersize=2.5, label=f"mode {style.drawn_text(label, 30)}")
+                            marker="o", markersize=2.5, label=f"mode {style.drawn_text(text, 40)}")
                     ax.fill_between(xs, mean - half, mean + half, color=style.mode_colour(label), alpha=0.18,
                                     linewidth=0)
                 ax.set_ylabel(ylabel)

@@ -129,6 +129,11 @@ def test_an_unreachable_scheduler_is_one_line_within_ten_seconds(tmp_path):
     assert r.stderr.startswith(f"uavsim: error: {CL}: --scheduler: cannot reach the Dask scheduler "
                                f"'tcp://127.0.0.1:{port}' within 5 s (")
     assert not (tmp_path / "out").exists()
+    r = run_cli("run", "--scheduler", "nonsense", "--out", tmp_path / "run")
+    assert (r.returncode, r.stderr) == (2, f"uavsim: error: {CL}: --scheduler: 'nonsense' is not a scheduler address "
+                                           "like tcp://HOST:PORT (ValueError: missing port number in address "
+                                           "'nonsense')\n")
+    assert not (tmp_path / "run").exists()
     # The environment variable Dask reads is used the same way.
     r = run_cli("sweep", "--sweep", "learning.epsilon=0.1", "--out", tmp_path / "out",
                 env_extra={"DASK_SCHEDULER_ADDRESS": "nonsense"})

@@ -187,6 +187,10 @@ def _cmd_simulate(args, is_compare: bool) -> int:
         raise ScenarioError("<command line>", "--trace" if args.trace else "--positions",
                             "is recorded by this process's plugins: not with --scheduler")
     _budget(sess, args, len(modes), out)
+    if args.scheduler:  # an address that cannot be reached is refused before the output folder is made
+        from uavsim.sweep.cluster import probe
+
+        probe(args.scheduler)
     command = "compare" if is_compare else "run"
     from uavsim.io.checkpoint import Checkpoint
     from uavsim.figures import COMPARE_FIGURES, TIMELINE

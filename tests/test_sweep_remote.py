@@ -135,6 +135,9 @@ def test_workers_without_the_plugins_are_refused_before_any_work(scheduler, tmp_
     assert "cannot load the plugins (energy_used): PluginError: <command line>: -p energy_used: could not be " \
         "imported: No module named 'energy_used'" in r.stderr
     assert not (tmp_path / "out").exists()
+    run = run_cli("run", "-p", "energy_used", "--scheduler", scheduler, "--out", tmp_path / "run")
+    assert run.returncode == 2 and run.stderr.splitlines()[0].startswith(f"uavsim: error: {scheduler}: workers: ")
+    assert not (tmp_path / "run").exists()
 
 
 def test_a_lost_scheduler_is_one_line_and_resume_continues(tmp_path):

@@ -187,10 +187,11 @@ def _cmd_simulate(args, is_compare: bool) -> int:
         raise ScenarioError("<command line>", "--trace" if args.trace else "--positions",
                             "is recorded by this process's plugins: not with --scheduler")
     _budget(sess, args, len(modes), out)
-    if args.scheduler:  # an address that cannot be reached is refused before the output folder is made
-        from uavsim.sweep.cluster import probe
+    if args.scheduler:  # a scheduler out of reach, or workers unlike this process: refused before --out is made
+        from uavsim.sweep.cluster import connect
 
-        probe(args.scheduler)
+        with connect(args.scheduler, plugins=sess.plugins):
+            pass
     command = "compare" if is_compare else "run"
     from uavsim.io.checkpoint import Checkpoint
     from uavsim.figures import COMPARE_FIGURES, TIMELINE

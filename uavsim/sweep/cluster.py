@@ -50,34 +50,41 @@ def connect(scheduler: str | None = None, workers: int | None = None, plugins=()
     from distributed import Client, LocalCluster
 
     # Dask logs its own view of a lost connection with tracebacks; the command says it in one line.
-    for name in ("distributed", "distributed.client", "distributed.core", "distributed.comm"):
-        logging.getLogger(name).setLevel(logging.CRITICAL)
-    cluster = None
-    if scheduler:
-        where = scheduler
-        probe(scheduler)
-        try:
-            client = Client(scheduler, timeout=f"{CONNECT_S}s", set_as_default=False)
-        except (OSError, TimeoutError) as exc:
-            raise ScenarioError(CMDLINE, "--scheduler", f"cannot reach the Dask scheduler {show(scheduler)} within "
-                                f"{CONNECT_S} s ({_reason(exc)})") from None
-    else:
-        where = "LocalCluster"
-        # dashboard_address ":0": a free port (None would still bind the scheduler's HTTP server to 8787).
-        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.ERROR)
-        client = Client(cluster, set_as_default=False)
+    loggers = [logging.getLogger(name) for name in ("distributed", "distributed.client", "distributed.core",
+                                                    "distributed.comm")]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL)
     try:
-        _register_children(client, cluster)
-        check_workers(client, where, list(plugins))
-        yield client
-    finally:
-        with contextlib.suppress(Exception):
-            client.close(timeout=2)
-        if cluster is not None:
+        cluster = None
+        if scheduler:
+            where = scheduler
+            probe(scheduler)
+            try:
+                client = Client(scheduler, timeout=f"{CONNECT_S}s", set_as_default=False)
+            except (OSError, TimeoutError) as exc:
+                raise ScenarioError(CMDLINE, "--scheduler", f"cannot reach the Dask scheduler {show(scheduler)} "
+                                    f"within {CONNECT_S} s ({_reason(exc)})") from None
+        else:
+            where = "LocalCluster"
+            # dashboard_address ":0": a free port (None would still bind the scheduler's HTTP server to 8787).
+            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", silence_logs=logging.ERROR)
+            client = Client(cluster, set_as_default=False)
+        try:
+            _register_children(client, cluster)
+            check_workers(client, where, list(plugins))
+            yield client
+        finally:
             with contextlib.suppress(Exception):
-                cluster.close(timeout=5)
-        interrupt.children.clear()
+                client.close(timeout=2)
+            if cluster is not None:
+                with contextlib.suppress(Exception):
+                    cluster.close(timeout=5)
+            interrupt.children.clear()
+    finally:
+        for lg, level in zip(loggers, levels):
+            lg.setLevel(level)
 
 
 def probe(address: str) -> None:

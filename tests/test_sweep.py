@@ -284,3 +284,27 @@ def test_a_swept_strategy_labels_rows_as_compare_and_draws_one_line_per_mode(cli
     assert one.equals(expected.to_pandas())
     drawn = list(csv.DictReader(open(tmp_path / "sweep-strategies.relay.csv", newline="")))
     assert {r["mode"] for r in drawn} == {"0", "4"} and len(drawn) == 2 * 2 * 4  # values x modes x metrics
+
+
+def test_a_sweep_file_with_zipped_axes_and_a_base(client, tmp_path):
+    (tmp_path / "sweeps").mkdir()
+    (tmp_path / "base.toml").write_text("runs = 3\nepisodes = 2\nsteps = 30\n[world]\ngrid = 36\n")
+    path = tmp_path / "sweeps" / "sweep.toml"
+    path.write_text('scenario = "../base.toml"\nmodes = [0, 4]\nruns = 1\n[base]\nseed = 7\n'
+                    '[axes]\nlearning = {epsilon = [0.05, 0.2]}\n'
+                    '[[zip]]\n"uav.count" = [5, 10]\n"world.regions" = [9, 16]\n')
+    spec = build(str(path), ["learning.alpha=0.1,0.3"], None, None, overrides_from(episodes=1))
+    assert [(p.values["learning.epsilon"], p.values["uav.count"], p.values["world.regions"],
+             p.values["learning.alpha"]) for p in spec.points][:3] == [
+        (0.05, 5, [3, 3], 0.1), (0.05, 5, [3, 3], 0.3), (0.05, 10, [4, 4], 0.1)]
+    assert len(spec.points) == 8 and spec.modes == [0, 4]
+    s = spec.points[2].session.scenario
+    assert (s["runs"], s["episodes"], s["steps"], s["seed"], s["world"]["grid"]) == (1, 1, 30, 7, [36, 36])
+    manifest = run_sweep(spec, tmp_path / "out", client=client)
+    assert manifest["sweep"]["axes"][1] == {"keys": ["uav.count", "world.regions"], "from": str(path),
+                                            "values": [[5, [3, 3]], [10, [4, 4]]]}
+    df = uavsim.load_sweep(tmp_path / "out")
+    assert len(df) == 2 * 2 * (5 + 10) * 2 * 1  # epsilon x alpha x UAVs of the zipped points x modes x episodes
+    assert df[df["uav.count"] == 10]["world.regions"].map(list).tolist()[0] == [4, 4]
+    for stem in ("sweep-learning.epsilon", "sweep-uav.count+world.regions", "sweep-learning.alpha"):
+        assert (tmp_path / "out" / f"{stem}.png").is_file() and (tmp_path / "out" / f"{stem}.pdf").is_file()

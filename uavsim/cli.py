@@ -67,6 +67,10 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="continue an interrupted run into the same --out without redoing finished runs")
     p.add_argument("--trace", action="store_true",
                    help="also write trace.csv: every UAV in every slot (large; needs --jobs 1)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run the units on this Dask scheduler's workers (see `uavsim sweep`)")
+    p.add_argument("--format", choices=("csv", "parquet"), default="csv",
+                   help="episodes.csv (default) or episodes.parquet")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -100,6 +104,12 @@ def build_parser() -> argparse.ArgumentParser:
     bch.add_argument("--out", help="with --uavs: write the log-log figure of time against fleet size here")
     bch.add_argument("--env", action="store_true",
                      help="instead: microseconds per uavsim.env step (one slot) for 5 and 50 UAVs")
+    bch.add_argument("--sweep", action="store_true",
+                     help="instead: uavsim sweep's overhead per unit and its speed-up on 2 workers against 1")
+    swp = sub.add_parser("sweep", help="many points x modes x runs on Dask distributed, into a Parquet dataset")
+    from uavsim.sweep.cli import add_arguments as sweep_arguments
+
+    sweep_arguments(swp, _integer, _size)
     plg = sub.add_parser("plugins", help="list every registered strategy and mode")
     plg.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE")
     val = sub.add_parser("validate", help="check a scenario, its overrides and plugin names without simulating")
@@ -145,17 +155,22 @@ def _progress(total: int, quiet: bool):
     return bar, bar.update
 
 
+def _modes(text: str) -> list[int]:
+    try:
+        requested = [int(m) for m in text.split(",") if m.strip()]
+    except ValueError:
+        raise ScenarioError("<command line>", "--modes", f"expected comma-separated integers, got {text!r}")
+    if not requested or len(set(requested)) != len(requested):
+        raise ScenarioError("<command line>", "--modes", f"expected distinct modes, got {text!r}")
+    return requested
+
+
 def _cmd_simulate(args, is_compare: bool) -> int:
     sets = _sets(args.set)
     mode = None if is_compare else args.mode
     requested = None
     if is_compare:
-        try:
-            requested = [int(m) for m in args.modes.split(",") if m.strip()]
-        except ValueError:
-            raise ScenarioError("<command line>", "--modes", f"expected comma-separated integers, got {args.modes!r}")
-        if not requested or len(set(requested)) != len(requested):
-            raise ScenarioError("<command line>", "--modes", f"expected distinct modes, got {args.modes!r}")
+        requested = _modes(args.modes)
     sess = open_session(args.scenario, overrides_from(args.runs, args.episodes, args.steps, args.grid,
                                                       args.regions, args.uavs, args.seed, mode, sets),
                         args.plugins, modes=requested)
@@ -170,7 +185,15 @@ def _cmd_simulate(args, is_compare: bool) -> int:
         raise ScenarioError("<command line>", "--trace", "cannot be resumed: run again without --resume")
     if args.trace and args.jobs != 1:
         raise ScenarioError("<command line>", "--trace", "needs --jobs 1 (the trace is written by this process)")
+    if args.scheduler and (args.trace or _positions_every(args) is not None):
+        raise ScenarioError("<command line>", "--trace" if args.trace else "--positions",
+                            "is recorded by this process's plugins: not with --scheduler")
     _budget(sess, args, len(modes), out)
+    if args.scheduler:  # a scheduler out of reach, or workers unlike this process: refused before --out is made
+        from uavsim.sweep.cluster import connect
+
+        with connect(args.scheduler, plugins=sess.plugins):
+            pass
     command = "compare" if is_compare else "run"
     from uavsim.io.checkpoint import Checkpoint
     from uavsim.figures import COMPARE_FIGURES, TIMELINE
@@ -180,7 +203,7 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     if every is not None:
         identity["positions"] = every  # only then: without --positions the manifest is as before
     stems = [TIMELINE, *(stem for stem, _ in COMPARE_FIGURES.values())]
-    names = ["episodes.csv", "events.csv", "allocations.csv", "trace.csv", "positions.npz",
+    names = ["episodes.csv", "episodes.parquet", "events.csv", "allocations.csv", "trace.csv", "positions.npz",
              *(f"{stem}.{ext}" for stem in stems for ext in ("png", "pdf", "csv"))]
     checkpoint = Checkpoint(out, identity, {"uavsim_version": __version__, "command": command,
                                             "source": sess.source, "seed": s["seed"], "scenario": s},
@@ -198,13 +221,22 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     done = sum(len(r) for r in checkpoint.done_runs().values())
     bar, tick = _progress(s["runs"] * s["episodes"] * len(modes), args.quiet)
     bar.update(done * s["episodes"])
+    import contextlib
+
     try:
-        if is_compare:
-            res = compare(session=sess, modes=modes, progress=tick, batch_size=args.batch, jobs=args.jobs,
-                          checkpoint=checkpoint)
-        else:
-            res = simulate(session=sess, progress=tick, batch_size=args.batch, jobs=args.jobs,
-                           checkpoint=checkpoint)
+        with contextlib.ExitStack() as stack:
+            jobs, executor = args.jobs, None
+            if args.scheduler:  # the units on a Dask cluster's workers, cut for all of them
+                from uavsim.sweep import cluster
+
+                client = stack.enter_context(cluster.connect(args.scheduler, plugins=sess.plugins))
+                jobs, executor = max(jobs, cluster.size(client)["workers"]), cluster.executor(client, sess)
+            if is_compare:
+                res = compare(session=sess, modes=modes, progress=tick, batch_size=args.batch, jobs=jobs,
+                              checkpoint=checkpoint, executor=executor)
+            else:
+                res = simulate(session=sess, progress=tick, batch_size=args.batch, jobs=jobs,
+                               checkpoint=checkpoint, executor=executor)
     except BaseException:
         if trace is not None:
             trace.abort()
@@ -212,11 +244,14 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     finally:
         bar.close()
     interrupt.check()  # a stop asked for during the last unit: keep the finished runs, write nothing more
-    outputs = ["episodes.csv"]
+    outputs = [f"episodes.{args.format}"]
     if trace is not None:
         trace.close()
         outputs.append("trace.csv")
-    res.save_csv(out / "episodes.csv")
+    if args.format == "parquet":
+        res.save_parquet(out / "episodes.parquet")
+    else:
+        res.save_csv(out / "episodes.csv")
     res.save_table(out / "events.csv", "events")
     res.save_table(out / "allocations.csv", "allocations")
     outputs += ["events.csv", "allocations.csv"]
@@ -335,6 +370,13 @@ def _cmd_bench(args) -> int:
         result = env_bench(quick=args.quick)
         print(json.dumps(result, indent=2) if args.json else format_env(result))
         return 0
+    if args.sweep:
+        from uavsim.paper.sweepbench import format_sweep, sweep_bench
+
+        result = sweep_bench(quick=args.quick, progress=None if args.json else
+                             (lambda line: print(f"  {line}", file=sys.stderr)))
+        print(json.dumps(result, indent=2) if args.json else format_sweep(result))
+        return 0
     result = bench(quick=args.quick, progress=show, with_scaling=not args.no_scaling, jobs=args.jobs)
     print(json.dumps(result, indent=2) if args.json else format_table(result))
     return 0
@@ -378,6 +420,10 @@ def main(argv=None) -> int:
             return _cmd_bench(args)
         if args.command == "validate":
             return _cmd_validate(args)
+        if args.command == "sweep":
+            from uavsim.sweep.cli import main as sweep_main
+
+            return sweep_main(args, _sets(args.set), None if args.modes is None else _modes(args.modes))
         if args.command == "plot":
             from uavsim.redraw import main as plot_main
 

@@ -178,6 +178,24 @@ def test_compare_writes_pdf_and_plot_redraws_the_same_data(compared, tmp_path):
         assert float(mean) == pytest.approx(mine[:, 3].sum() / 2)
 
 
+def test_plot_redraws_a_parquet_folder_as_its_csv_twin(compared, tmp_path):
+    # `compare --format parquet` writes episodes.parquet instead of episodes.csv; plot reads either.
+    pq_out = tmp_path / "pq"
+    r = run_cli("compare", *FIRE, "--runs", "2", "--modes", "0,4", "--format", "parquet", "--out", pq_out)
+    assert r.returncode == 0, r.stderr
+    assert not (pq_out / "episodes.csv").exists()
+    r = run_cli("plot", pq_out, "--metrics", "throughput,lifetime,consumption_rate", "--format", "png",
+                "--out", tmp_path / "p")
+    assert r.returncode == 0, r.stderr
+    for stem in ("sum_throughput", "network_lifetime", "energy_consumption_rate"):
+        assert (tmp_path / "p" / f"{stem}.csv").read_bytes() == (compared / f"{stem}.csv").read_bytes(), stem
+    (pq_out / "episodes.parquet").write_bytes(b"PAR1 not really")
+    r = run_cli("plot", pq_out, "--metrics", "throughput", "--out", tmp_path / "q")
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert r.stderr.startswith(f"uavsim: error: {pq_out / 'episodes.parquet'}: unreadable")
+    assert not (tmp_path / "q").exists()
+
+
 def test_plot_one_mode_one_metric(compared, tmp_path):
     r = run_cli("plot", compared, "--modes", "4", "--metrics", "throughput", "--format", "png", "--out", tmp_path)
     assert r.returncode == 0, r.stderr

@@ -254,8 +254,18 @@ def _pool(sess: Session, units: list[Unit], workers: int, progress, finish) -> N
     _WORKER.update(session=sess, queue=ctx.SimpleQueue())
     queue = _WORKER["queue"]
     pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=worker_init)
+
+    def died(unit: Unit) -> WorkerDied:
+        return WorkerDied(f"a worker process died while simulating mode {unit.label}, runs "
+                          f"{list(unit.runs)} (killed, or out of memory)")
+
     try:
-        pending = {pool.submit(_work, unit): unit for unit in units}
+        pending: dict = {}
+        try:
+            for unit in units:
+                pending[pool.submit(_work, unit)] = unit
+        except BrokenProcessPool:  # the workers start at the first submit: one may die before the last
+            raise died(next(iter(pending.values()), unit)) from None
         # The executor starts its processes lazily; register them so that a forced exit ends them too.
         interrupt.children.update(p.pid for p in (pool._processes or {}).values())
         while pending:
@@ -268,8 +278,7 @@ def _pool(sess: Session, units: list[Unit], workers: int, progress, finish) -> N
                 try:
                     payload = future.result()
                 except BrokenProcessPool:
-                    raise WorkerDied(f"a worker process died while simulating mode {unit.label}, runs "
-                                     f"{list(unit.runs)} (killed, or out of memory)") from None
+                    raise died(unit) from None
                 finish(unit, payload)
             interrupt.check()
         while not queue.empty():

@@ -1,6 +1,6 @@
 """``uavsim plot``: every figure of a ``run`` or ``compare`` folder, redrawn from its files.
 
-Nothing is simulated. The curves over episodes come from ``episodes.csv``
+Nothing is simulated. The curves over episodes come from ``episodes.csv`` (or ``episodes.parquet``)
 (through the same :class:`Results` and the same functions ``compare`` uses, so
 their CSVs are those ``compare`` wrote); the sum throughput over time comes
 from ``throughput_over_time.csv`` with the re-allocation moments of
@@ -63,17 +63,51 @@ def _float(text: str) -> float:
     return float(_FLOAT.match(text).group(1))
 
 
+def episode_file(folder: Path) -> str:
+    """``episodes.csv``, or ``episodes.parquet`` for a folder written with ``--format parquet``."""
+    return "episodes.parquet" if not (folder / "episodes.csv").is_file() and \
+        (folder / "episodes.parquet").is_file() else "episodes.csv"
+
+
+def _parquet_rows(path: Path):
+    """The core columns of ``episodes.parquet`` as rows of Python values (row 2 is the first, as in the CSV)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        tbl = pq.read_table(path)
+    except (OSError, pa.ArrowException) as exc:
+        raise ScenarioError(str(path), "", f"unreadable ({str(exc).splitlines()[0][:200]})") from None
+    if tuple(tbl.column_names[:len(COLUMNS)]) != COLUMNS:
+        raise ScenarioError(str(path), "header", f"expected the columns {','.join(COLUMNS)}")
+    return zip(*(tbl.column(c).to_pylist() for c in COLUMNS))
+
+
+def _csv_values(row) -> tuple:
+    # COLUMNS come first; columns added after them are not drawn.
+    return tuple(v if c in ("mode", "role") else int(v) if c in _INTS else _float(v)
+                 for c, v in zip(COLUMNS, row[:len(COLUMNS)], strict=True))
+
+
+def _parquet_values(row) -> tuple:
+    if any(v is None or not isinstance(v, str if c in ("mode", "role") else int if c in _INTS else float)
+           for c, v in zip(COLUMNS, row)):
+        raise ValueError("a value of the wrong type")
+    return tuple(row)
+
+
 def load_results(folder: Path, manifest: dict) -> Results:
-    """The rows of ``episodes.csv`` as the :class:`Results` the command had."""
-    path = folder / "episodes.csv"
+    """The rows of ``episodes.csv`` (or ``episodes.parquet``) as the :class:`Results` the command had."""
+    name = episode_file(folder)
+    path = folder / name
+    rows, parse = (_parquet_rows(path), _parquet_values) if name.endswith(".parquet") else \
+        (_rows(path, COLUMNS), _csv_values)
     res = Results(manifest["scenario"], labels=[str(m["mode"]) for m in manifest.get("modes", [])])
-    for n, row in enumerate(_rows(path, COLUMNS), start=2):
+    for n, row in enumerate(rows, start=2):
         try:
-            # COLUMNS come first; columns added after them are not drawn.
-            values = tuple(v if c in ("mode", "role") else int(v) if c in _INTS else _float(v)
-                           for c, v in zip(COLUMNS, row[:len(COLUMNS)], strict=True))
+            values = parse(row)
         except (ValueError, AttributeError):
-            raise ScenarioError(str(path), f"line {n}", "not a row of uavsim's episodes.csv") from None
+            raise ScenarioError(str(path), f"line {n}", f"not a row of uavsim's {name}") from None
         if values[0] not in res.labels:
             raise ScenarioError(str(path), f"line {n}", f"mode {values[0]!r} is not in manifest.json")
         res.rows[(res.labels.index(values[0]), *values[1:4])] = values
@@ -100,8 +134,8 @@ def load_timeline(folder: Path) -> tuple[list[list], dict]:
     return rows, moments
 
 
-def needs(metric: str) -> list[str]:
-    return ["episodes.csv"] if metric in COMPARE_FIGURES else [f"{TIMELINE}.csv", "allocations.csv"]
+def needs(metric: str, folder: Path) -> list[str]:
+    return [episode_file(folder)] if metric in COMPARE_FIGURES else [f"{TIMELINE}.csv", "allocations.csv"]
 
 
 def plot(folder, formats: str | None = "png,pdf", modes: str | None = None, metrics: str | None = None,
@@ -117,7 +151,7 @@ def plot(folder, formats: str | None = "png,pdf", modes: str | None = None, metr
         raise ScenarioError(CMDLINE, "--metrics", "timeline: the scenario is not dynamic, so there is no "
                             "throughput over time to draw")
     chosen = _choice(metrics, "--metrics", available, "metrics")
-    missing = {m: [f for f in needs(m) if not (folder / f).is_file()] for m in chosen}
+    missing = {m: [f for f in needs(m, folder) if not (folder / f).is_file()] for m in chosen}
     if any(missing.values()):
         metric = next(m for m in chosen if missing[m])
         drawable = [m for m in chosen if not missing[m]]

@@ -19,7 +19,8 @@ from uavsim import style
 from uavsim.figures import mean_band, write_table
 
 #: (column of summary.csv, axis label of the figures)
-METRICS = (("sum_throughput", "sum throughput"), ("network_lifetime", "network lifetime (slots)"),
+METRICS = (("sum_throughput", "sum throughput per episode (bit/s/Hz·slot)"),
+           ("network_lifetime", "network lifetime (relay transmissions)"),
            ("consumption_rate", "consumption rate (J/slot)"), ("moves", "moves (per episode)"))
 
 

@@ -5,21 +5,21 @@ from __future__ import annotations
 import numpy as np
 
 import uavsim
-from uavsim.api import _units
+from uavsim.api import plan_units
 from uavsim.engine import LANE_UAVS, Batch, build_world, choose
 from uavsim.io.results import Results
 
 
 def test_large_fleets_run_their_runs_a_few_at_a_time():
     s = uavsim.load_scenario({"uav": {"count": 1000}, "world": {"grid": 320, "regions": 1024}, "runs": 20})
-    units = _units([("0", s, list(range(20)))], None, 1)
+    units = plan_units([("0", s, list(range(20)))], None, 1)
     assert [u.runs for u in units] == [(r,) for r in range(20)]  # 1024 // 1000 = 1 run each
     assert LANE_UAVS // 1000 == 1
     s500 = uavsim.load_scenario({"uav": {"count": 500}, "world": {"grid": 320, "regions": 1024}, "runs": 5})
-    assert [u.runs for u in _units([("0", s500, list(range(5)))], None, 1)] == [(0, 1), (2, 3), (4,)]
+    assert [u.runs for u in plan_units([("0", s500, list(range(5)))], None, 1)] == [(0, 1), (2, 3), (4,)]
     paper = uavsim.load_scenario({"runs": 20})  # 5 UAVs: all 20 runs in one batch, as before
-    assert [u.runs for u in _units([("0", paper, list(range(20)))], None, 1)] == [tuple(range(20))]
-    assert [u.runs for u in _units([("0", paper, list(range(20)))], 7, 1)] == [
+    assert [u.runs for u in plan_units([("0", paper, list(range(20)))], None, 1)] == [tuple(range(20))]
+    assert [u.runs for u in plan_units([("0", paper, list(range(20)))], 7, 1)] == [
         tuple(range(0, 7)), tuple(range(7, 14)), tuple(range(14, 20))]  # --batch 7
 
 

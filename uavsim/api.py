@@ -153,8 +153,9 @@ def _register_mode(sess: Session, s: dict, results: Results, label: str | None =
     return label
 
 
-def _units(modes: list[tuple[str, dict, list[int]]], batch_size: int | None, jobs: int) -> list[Unit]:
-    """Cut every mode's runs into lane groups: as large as allowed, enough to keep ``jobs`` processes busy."""
+def plan_units(modes: list[tuple[str, dict, list[int]]], batch_size: int | None, jobs: int) -> list[Unit]:
+    """Cut every mode's ``(label, scenario, runs)`` into lane groups: as large as allowed, enough to keep
+    ``jobs`` processes busy (the units of ``run``, ``compare`` and a sweep)."""
     out = []
     busy = [m for m in modes if m[2]]
     for label, s, runs in busy:
@@ -166,12 +167,12 @@ def _units(modes: list[tuple[str, dict, list[int]]], batch_size: int | None, job
     return out
 
 
-def _simulate_unit(sess: Session, unit: Unit, progress):
-    """Simulate one unit into its own sink; return what it produced, as plain rows."""
+def simulate_unit(sess: Session, unit: Unit, progress=None):
+    """Simulate one unit into its own sink, as ``run`` does; return ``(rows, allocations, events, timeline)``."""
     sink = Results(unit.scenario, labels=[unit.label])
     # Fresh strategy objects per unit: nothing learnt leaks between runs.
     batch = Batch(unit.scenario, build_world(unit.scenario), choose(sess.registry, unit.scenario, sess.source),
-                  list(unit.runs), sess.pm.hook, sink, progress, unit.label,
+                  list(unit.runs), sess.pm.hook, sink, _progress_or_nothing(progress), unit.label,
                   first_allocations=sess.first_allocations)
     run_batch(batch)
     timeline = [(run, series) for (label, run), series in sink.timeline.items()]
@@ -182,16 +183,6 @@ def _simulate_unit(sess: Session, unit: Unit, progress):
     del batch
     gc.collect(1)
     return out
-
-
-def plan_units(modes: list[tuple[str, dict, list[int]]], batch_size: int | None, jobs: int) -> list[Unit]:
-    """The units ``run`` and ``compare`` cut ``(label, scenario, runs)`` into, for ``jobs`` workers."""
-    return _units(modes, batch_size, jobs)
-
-
-def simulate_unit(sess: Session, unit: Unit, progress=None):
-    """One unit, as ``run`` simulates it: ``(rows, allocations, events, timeline)`` as plain data."""
-    return _simulate_unit(sess, unit, _progress_or_nothing(progress))
 
 
 _WORKER: dict = {}  # what a forked worker inherits: the session and the progress queue
@@ -210,7 +201,7 @@ def worker_init() -> None:
 
 
 def _work(unit: Unit):
-    return _simulate_unit(_WORKER["session"], unit, _WORKER["queue"].put)
+    return simulate_unit(_WORKER["session"], unit, _WORKER["queue"].put)
 
 
 def _execute(sess: Session, modes: list[tuple[str, dict]], results: Results, progress, batch_size, jobs,
@@ -221,7 +212,7 @@ def _execute(sess: Session, modes: list[tuple[str, dict]], results: Results, pro
     wanted = set(range(max(s["runs"] for _, s in modes))) if only_runs is None else set(only_runs)
     todo = [(label, s, [r for r in range(s["runs"]) if r in wanted and r not in done.get(label, set())])
             for label, s in modes]
-    units = _units(todo, batch_size, jobs)
+    units = plan_units(todo, batch_size, jobs)
 
     def finish(unit: Unit, payload) -> None:
         results.add_rows(unit.label, *payload)
@@ -233,7 +224,7 @@ def _execute(sess: Session, modes: list[tuple[str, dict]], results: Results, pro
         return
     if jobs <= 1 or len(units) <= 1:
         for unit in units:
-            finish(unit, _simulate_unit(sess, unit, progress))
+            finish(unit, simulate_unit(sess, unit, progress))
             interrupt.check()
         return
     _pool(sess, units, min(jobs, len(units)), progress, finish)

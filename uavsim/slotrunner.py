@@ -138,14 +138,16 @@ class SlotRunner:
 
     # -- the phases ---------------------------------------------------------
     def first_actions(self) -> np.ndarray:
-        """The agent's actions for an episode's first slot, checked."""
+        """The agent's actions for an episode's first slot, checked (and kept in the ``action`` row, which
+        the fused slot end reads and then keeps up to date)."""
         s = self.slots
-        return self.checked("mobility", "act()", self.agent.act(0, s.state, s.alive), np.int64)
+        action = self.checked("mobility", "act()", self.agent.act(0, s.state, s.alive), np.int64)
+        s.action[:] = action
+        return action
 
     def start(self, action: np.ndarray) -> int:
         """A slot's start: the moves, then whether each relay serves. Returns the number of deaths."""
         s = self.slots
-        s.action[:] = action
         bad, deaths = slotkernels.start_slot(s.I, s.B, s.F, action, self.available, self.next_state,
                                              self.move_cost, self.relay, self.tx_cost, s.spectrum)
         self.check_actions(bad, action)
@@ -170,7 +172,6 @@ class SlotRunner:
         """The slot's end: settle ``reward``, then start the next slot with ``action``. Returns the deaths."""
         if self.trace:  # the observers saw the rewards settled already
             return self.start(action)
-        self.slots.action[:] = action
         bad, deaths = self.end_slot(reward, action)
         self.check_actions(bad, action)
         return deaths

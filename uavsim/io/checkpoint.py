@@ -49,7 +49,7 @@ def _plain(value):
     raise TypeError(f"cannot keep {type(value).__name__} in a checkpoint")
 
 
-def _sha256(path: Path) -> str:
+def file_sha256(path: Path) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
@@ -139,6 +139,18 @@ def interrupted_manifest(out: Path, identity: dict, noun: str = "run",
     return old
 
 
+def claim_out(out: Path, folder: Path, outputs, holds: str):
+    """Make ``out`` ready for ``outputs`` and the manifest, lock it; refuse a file where ``folder`` must be.
+
+    ``holds`` says what uavsim keeps in ``folder`` (for the message). Returns the lock.
+    """
+    prepare_out(out, [*outputs, "manifest.json"])
+    lock = lock_out(out)
+    if folder.exists() and not folder.is_dir():
+        raise ScenarioError(CMDLINE, "--out", f"{folder} is a file, where uavsim {holds}; remove it")
+    return lock
+
+
 class Checkpoint:
     """The finished units of one output folder."""
 
@@ -148,11 +160,7 @@ class Checkpoint:
         self.identity = json.loads(json.dumps(identity))  # as it will read back from JSON
         self.manifest = manifest
         self.finished: list[dict] = []
-        prepare_out(self.out, [*outputs, "manifest.json"])
-        self.lock = lock_out(self.out)
-        if self.folder.exists() and not self.folder.is_dir():
-            raise ScenarioError(CMDLINE, "--out", f"{self.folder} is a file, where uavsim keeps finished runs; "
-                                "remove it")
+        self.lock = claim_out(self.out, self.folder, outputs, "keeps finished runs")
         if resume:
             self._resume()
         elif self.folder.exists():
@@ -218,7 +226,7 @@ class Checkpoint:
             path = self.folder / entry[name]
             if not path.is_file():
                 return "missing"
-            if _sha256(path) != entry.get(key):
+            if file_sha256(path) != entry.get(key):
                 return "checksum differs from the manifest's (the file was changed)"
         try:
             data = json.loads((self.folder / entry["file"]).read_text(encoding="utf-8"))
@@ -268,7 +276,7 @@ class Checkpoint:
                 try:
                     np.savez(tmp, **{f"r{run}": series for run, series in timeline})
                     os.chmod(tmp, file_mode())
-                    entry["timeline_sha256"] = _sha256(tmp)
+                    entry["timeline_sha256"] = file_sha256(tmp)
                     tmp.replace(path)
                 except OSError as exc:
                     raise OutputError(path, exc) from None

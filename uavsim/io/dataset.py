@@ -13,7 +13,6 @@ dataset never holds a unit twice.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import re
@@ -22,7 +21,7 @@ import sys
 from pathlib import Path
 
 from uavsim.io.atomic import OutputError, atomic_write_json, atomic_write_text, replacing, signals_held
-from uavsim.io.checkpoint import interrupted_manifest, lock_out, prepare_out
+from uavsim.io.checkpoint import claim_out, file_sha256, interrupted_manifest
 from uavsim.io.params import ScenarioError, show
 from uavsim.metrics import CSV_METRICS
 
@@ -66,10 +65,6 @@ def unit_file(point: int, label: str, runs) -> str:
     return f"point-{point:05d}-mode-{safe}-runs-{min(runs)}-{max(runs)}.parquet"
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
 class SweepStore:
     """The output folder of a sweep: its dataset's unit files and the manifest that lists them."""
 
@@ -79,11 +74,7 @@ class SweepStore:
         self.identity = json.loads(json.dumps(identity))  # as it reads back from JSON
         self.manifest = manifest
         self.finished: list[dict] = []
-        prepare_out(self.out, [*outputs, "manifest.json"])
-        self.lock = lock_out(self.out)
-        if self.folder.exists() and not self.folder.is_dir():
-            raise ScenarioError(CMDLINE, "--out", f"{self.folder} is a file, where uavsim writes the dataset; "
-                                "remove it")
+        self.lock = claim_out(self.out, self.folder, outputs, "writes the dataset")
         self.journal = self.out / JOURNAL
         if resume:
             self._resume()
@@ -118,7 +109,7 @@ class SweepStore:
             if reason:
                 raise ScenarioError(src, f"line {k + 1}", reason)
             file = self.folder / entry["file"]
-            if not file.is_file() or _sha256(file) != entry["sha256"]:
+            if not file.is_file() or file_sha256(file) != entry["sha256"]:
                 print(f"uavsim: warning: {file}: missing or changed since it was recorded; its runs are simulated "
                       "again", file=sys.stderr)
                 continue
@@ -165,7 +156,7 @@ class SweepStore:
         name = unit_file(point, label, runs)
         write_parquet(self.folder / name, tbl)
         entry = {"point": point, "mode": label, "runs": runs, "file": name, "rows": tbl.num_rows,
-                 "sha256": _sha256(self.folder / name)}
+                 "sha256": file_sha256(self.folder / name)}
         self.finished.append(entry)
         with signals_held():  # a whole line or none (a line cut by a crash is ignored on resume)
             try:

@@ -211,7 +211,7 @@ class QLearning:
         q_update(self.q, self.spec.available, state, action, reward, next_state, mask, self.alpha, self.gamma)
 
     def kernel(self) -> Kernel:
-        """The fast path (uavsim.protocol.Mobility.kernel): learn from slot ``t`` and choose the actions of
+        """The fast path (uavsim.plugin.protocol.Mobility.kernel): learn from slot ``t`` and choose the actions of
         ``t + 1`` in one compiled call, with this episode's arguments bound."""
         return Kernel(learn_then_act, (self.q, self.spec.available, self.alpha, self.gamma, self.u, self.epsilon,
                                        self.actions))

@@ -38,7 +38,7 @@ class RandomWalk:
         self.u = streams.uniform(steps, self.spec.uavs, out=self.u)
 
     def kernel(self) -> Kernel:
-        """The per-slot fast path (uavsim.protocol.Mobility.kernel), its fixed arguments bound for this episode."""
+        """The per-slot fast path (uavsim.plugin.protocol.Mobility.kernel), its fixed arguments bound for this episode."""
         return Kernel(walk_next, (self.spec.available, self.u, self.actions))
 
     def act(self, t, state, alive):

@@ -218,7 +218,7 @@ class TeamQLearning:
                     next_state, mask)
 
     def kernel(self) -> Kernel:
-        """The fast path (uavsim.protocol.Mobility.kernel): learn then act in one compiled call."""
+        """The fast path (uavsim.plugin.protocol.Mobility.kernel): learn then act in one compiled call."""
         return Kernel(team_learn_then_act, (self.q, self.spec.available, self.cells, self.alpha, self.gamma, self.u,
                                             self.epsilon, self.actions))
 

@@ -14,7 +14,7 @@ import pytest
 
 from uavsim.physics.channel import distance, path_gain, relay_rate, sensing_rate, snr, sum_throughput, time_shares
 from uavsim.physics.ratemap import Radio, lane_maps, relay_map, sensing_map
-from uavsim.io.scenario import load
+from uavsim import load
 from uavsim.physics.topology import Regions, cell_points, default_nodes, ec_priority
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from conftest import run_cli, run_on_terminal
-from uavsim.metrics import COLUMNS
+from uavsim.io.columns import COLUMNS
 
 SMALL = ["--runs", "2", "--episodes", "3", "--steps", "30", "--grid", "12", "--quiet"]
 
@@ -143,7 +143,7 @@ def test_bad_scenario_file_is_refused_naming_file_and_key(tmp_path, content, nee
 
 
 def test_scenario_files_in_the_repository_are_valid():
-    from uavsim.io.scenario import load
+    from uavsim import load
 
     folder = Path(__file__).parent.parent / "scenarios"
     files = sorted(folder.glob("*.toml"))

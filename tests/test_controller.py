@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from uavsim.emergency_centre import StrategyError, allocate
-from uavsim.engine import build_world, choose
-from uavsim.pluginmanager import build_registry, make_plugin_manager
+from uavsim.engine.emergency_centre import StrategyError, allocate
+from uavsim.engine.batch import build_world, choose
+from uavsim.plugin.manager import build_registry, make_plugin_manager
 from uavsim.physics.ratemap import Radio, RateModel
-from uavsim.registry import Situation
-from uavsim.io.scenario import load
+from uavsim.plugin.registry import Situation
+from uavsim import load
 from uavsim.physics.topology import Regions, default_nodes, ec_priority
 from uavsim_plugins.allocation import bipartite, preference, random_assignment
 from uavsim_plugins.regions import by_priority, nearest_receiver, random_primary, random_sensing
@@ -206,12 +206,12 @@ def test_allocations_are_reproducible():
 _HASH_SEED_SCRIPT = r"""
 import json
 import numpy as np
-from uavsim.emergency_centre import allocate
-from uavsim.engine import build_world, choose
-from uavsim.pluginmanager import build_registry, make_plugin_manager
-from uavsim.registry import Situation
+from uavsim.engine.emergency_centre import allocate
+from uavsim.engine.batch import build_world, choose
+from uavsim.plugin.manager import build_registry, make_plugin_manager
+from uavsim.plugin.registry import Situation
 from uavsim.physics.ratemap import RateModel
-from uavsim.io.scenario import load
+from uavsim import load
 from uavsim_plugins.allocation import bipartite
 
 ties = {k: bipartite(None, np.arange(k), np.arange(k), np.full((k, k), 4500.0)) for k in (2, 3, 4, 5)}

@@ -7,7 +7,7 @@ import pytest
 
 import uavsim
 from conftest import run_cli
-from uavsim.lanestate import total_variation
+from uavsim.engine.lanestate import total_variation
 from uavsim.physics.topology import Regions
 from uavsim_plugins.qlearning import QLearning
 from uavsim_plugins.wildfire import Wildfire
@@ -60,7 +60,7 @@ def test_wind_pushes_the_fire_downwind():
 
 
 def test_qlearning_resumes_the_table_of_a_region_it_returns_to():
-    from uavsim.slotkernels import MobilitySpec
+    from uavsim.engine.slotkernels import MobilitySpec
     from uavsim.physics.topology import action_tables
 
     av, nx = action_tables((3, 3))
@@ -161,7 +161,7 @@ def test_dynamic_scenarios_run_from_the_cli_with_their_figure(tmp_path):
 def test_the_fleet_part_fails_and_joins_uavs_in_the_arrays_the_kernels_hold():
     import numpy as np
 
-    from uavsim.lanestate import AllocationState, Fleet
+    from uavsim.engine.lanestate import AllocationState, Fleet
 
     energy, alive = np.full((2, 3), 5.0), np.ones((2, 3), dtype=bool)
     f = Fleet(2, 3, 2, np.array([[0, 0], [1, 1]]), np.array([5.0, 5.0]), energy, alive)

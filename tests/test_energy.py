@@ -1,4 +1,4 @@
-"""Energy (SPEC 3, 9) and the slot physics of :mod:`uavsim.slotkernels` (SPEC 3, 6).
+"""Energy (SPEC 3, 9) and the slot physics of :mod:`uavsim.engine.slotkernels` (SPEC 3, 6).
 
 Expected values are worked by hand in the comments.
 """
@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from uavsim.physics.energy import consumption_rate, flight_energy, hops, lifetime, residual_energy
-from uavsim import slotkernels
+from uavsim.engine import slotkernels
 import uavsim
-from uavsim.io.scenario import load
+from uavsim import load
 from uavsim.physics.topology import STAY, action_tables
 
 UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
@@ -74,7 +74,7 @@ def test_lifetime():
 
 # --------------------------------------------------------------------------- fleet: the slot physics
 #
-# uavsim.slotkernels keeps a batch's per-UAV arrays in three stacks (floats F, bools B, ints I) that its
+# uavsim.engine.slotkernels keeps a batch's per-UAV arrays in three stacks (floats F, bools B, ints I) that its
 # compiled kernels update in place. The small adapter below is the only place these tests touch that
 # layout.
 

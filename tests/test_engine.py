@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 
 import uavsim
-from uavsim.engine import Batch, battery, build_world, choose, episode
-from uavsim.slotkernels import start_rates
-from uavsim.pluginmanager import build_registry, make_plugin_manager
+from uavsim.engine.batch import Batch, battery, build_world, choose, episode
+from uavsim.engine.slotkernels import start_rates
+from uavsim.plugin.manager import build_registry, make_plugin_manager
 from uavsim.io.results import Results
-from uavsim.io.scenario import load
+from uavsim import load
 
 #: SPEC section 7, the modes table.
 SPEC_MODES = {

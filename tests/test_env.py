@@ -24,7 +24,7 @@ from conftest import run_cli
 from uavsim import ScenarioError
 from uavsim.env import FIELDS, NO_TASK, RELAY, parallel_env
 from uavsim.physics import rng
-from uavsim.protocol import DOWN, STAY, UP, MobilitySpec
+from uavsim.plugin.protocol import DOWN, STAY, UP, MobilitySpec
 from uavsim_plugins.qlearning import QLearning
 
 SCENARIOS = Path(__file__).parent.parent / "scenarios"

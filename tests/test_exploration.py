@@ -7,7 +7,7 @@ import pytest
 
 import uavsim
 from conftest import run_cli
-from uavsim import fusion
+from uavsim.engine import fusion
 from uavsim_plugins.qlearning import epsilon_schedule
 
 SMALL = {"runs": 2, "episodes": 4, "steps": 120}
@@ -31,7 +31,7 @@ def test_schedule_hand_values():
 
 
 def test_the_agent_uses_the_episode_epsilon():
-    from uavsim.slotkernels import MobilitySpec
+    from uavsim.engine.slotkernels import MobilitySpec
     from uavsim.physics.rng import LaneStreams
     from uavsim.physics.topology import action_tables
     from uavsim_plugins.qlearning import make

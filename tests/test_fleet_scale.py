@@ -6,7 +6,7 @@ import numpy as np
 
 import uavsim
 from uavsim.api import plan_units
-from uavsim.engine import LANE_UAVS, Batch, build_world, choose
+from uavsim.engine.batch import LANE_UAVS, Batch, build_world, choose
 from uavsim.io.results import Results
 
 

@@ -1,4 +1,4 @@
-"""The fused slot end (uavsim.fusion) against the unfused calls, value for value."""
+"""The fused slot end (uavsim.engine.fusion) against the unfused calls, value for value."""
 
 from functools import partial
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import uavsim
-from uavsim import fusion
+from uavsim.engine import fusion
 from uavsim_plugins.reward import rate_change_kernel
 
 
@@ -60,7 +60,7 @@ def test_only_declared_kernels_of_module_level_functions_are_fused():
 
 
 def test_the_cache_key_follows_every_compiled_helper_in_any_file():
-    from uavsim import slotkernels
+    from uavsim.engine import slotkernels
     from uavsim_plugins import qlearning, randomwalk
 
     # random-walk's kernel calls walk (its file), which calls pick from qlearning.py.
@@ -83,8 +83,7 @@ def test_the_fused_kernel_is_named_after_its_strategies_sources(tmp_path):
     a = fusion.slot_end(rate_change_kernel, rate_change_kernel)
     assert a is fusion.slot_end(rate_change_kernel, rate_change_kernel)  # built once per process
     assert a.py_func.__name__.startswith("slot_end_")
-    from uavsim import slotkernels
-
+    from uavsim.engine import slotkernels
     tag = fusion._source_hash(rate_change_kernel, rate_change_kernel, slotkernels.sensing_phase, slotkernels.end_slot)
     assert a.py_func.__name__ == f"slot_end_{tag}"
 

@@ -1,6 +1,6 @@
 """Fuzzing the contract: any scenario gives exit 0 with finite outputs, or exit 2 with one line.
 
-Hypothesis draws scenarios from the schema itself (:data:`uavsim.io.scenario.SCHEMA` and the
+Hypothesis draws scenarios from the schema itself (:data:`uavsim.scenario.schema.SCHEMA` and the
 parameters the plugins declare): mostly values inside each key's range, sometimes hostile ones
 (nan, inf, subnormal, 1e308, out of range, huge integers, wrong types, unknown keys). Each one is
 written as a TOML file and goes through :func:`uavsim.cli.main` (the console script's entry) as
@@ -24,8 +24,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from uavsim.cli import main
-from uavsim.pluginmanager import default_registry
-from uavsim.io.scenario import SCHEMA
+from uavsim.plugin.manager import default_registry
+from uavsim.scenario.schema import SCHEMA
 
 HOSTILE_NUMBERS = [math.nan, math.inf, -math.inf, 5e-324, 1e-310, 1e308, -1e308, -1.0, 0.0, 10**30, 2**63, True,
                    "7", [1.0]]

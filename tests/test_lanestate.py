@@ -1,10 +1,10 @@
-"""The batch's parts (uavsim.lanestate): the slot arrays by LAYOUT name, the episode reset, the dynamicity level."""
+"""The batch's parts (uavsim.engine.lanestate): the slot arrays by LAYOUT name, the episode reset, the dynamicity level."""
 
 import numpy as np
 import pytest
 
-from uavsim import slotkernels
-from uavsim.lanestate import AllocationState, Fleet, SlotState
+from uavsim.engine import slotkernels
+from uavsim.engine.lanestate import AllocationState, Fleet, SlotState
 
 
 def test_every_layout_row_is_an_attribute_viewing_its_stack():
@@ -54,7 +54,7 @@ def test_dynamicity_level_hand_worked():
 def test_the_batch_holds_parts_not_their_arrays():
     # Each array lives in one part; the batch does not re-export them under its own names.
     import uavsim
-    from uavsim.engine import Batch, build_world, choose
+    from uavsim.engine.batch import Batch, build_world, choose
     from uavsim.io.results import Results
     sess = uavsim.open_session({"runs": 2, "episodes": 1, "steps": 3})
     s = sess.scenario

@@ -7,12 +7,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uavsim.engine import choose
-from uavsim.slotkernels import MobilitySpec
-from uavsim.pluginmanager import build_registry, make_plugin_manager
+from uavsim.engine.batch import choose
+from uavsim.engine.slotkernels import MobilitySpec
+from uavsim.plugin.manager import build_registry, make_plugin_manager
 from uavsim.physics.ratemap import Radio, lane_maps
 from uavsim.physics.rng import MOBILITY, LaneStreams
-from uavsim.io.scenario import load
+from uavsim import load
 from uavsim.physics.channel import distance
 from uavsim.physics.topology import STAY, Regions, action_tables, cell_points, default_nodes, ec_priority, state_of
 from uavsim_plugins.qlearning import QLearning, pick

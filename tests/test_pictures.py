@@ -258,7 +258,7 @@ def test_damaged_files_are_refused_naming_them(fire, tmp_path):
 
 
 def test_curve_table_holds_the_mean_its_student_t_band_and_every_run():
-    from uavsim.figures import curve_table
+    from uavsim.viz.figures import curve_table
 
     header, rows = curve_table([("mode 0", np.array([[1.0, 2.0], [3.0, 6.0]]))])
     assert header == ["series", "episode", "mean", "ci95_low", "ci95_high", "run_0", "run_1"]

@@ -11,7 +11,7 @@ from conftest import run_cli
 from uavsim import simulate
 from uavsim.cli import main
 from uavsim.physics.topology import action_tables
-from uavsim.protocol import STAY, UP
+from uavsim.plugin.protocol import STAY, UP
 
 SMALL = {"runs": 2, "episodes": 2, "steps": 30}
 M, S, N = 9, 81, 5  # the default scenario: 9 regions of 9x9 cells, 5 UAVs

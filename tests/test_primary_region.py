@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
-from uavsim.engine import Batch, build_world, choose
-from uavsim.pluginmanager import build_registry, make_plugin_manager
+from uavsim.engine.batch import Batch, build_world, choose
+from uavsim.plugin.manager import build_registry, make_plugin_manager
 from uavsim.physics.ratemap import Radio, RateModel, relay_map, sensing_map
 from uavsim.io.results import Results
-from uavsim.io.scenario import load
+from uavsim import load
 from uavsim.physics.topology import Regions
 from uavsim_plugins.regions import best_throughput, nearest_receiver
 
@@ -90,7 +90,7 @@ def test_rate_model_vectorised_and_the_engine_maps():
 def test_situation_region_cells():
     regions = Regions((12, 8), (3, 2))
     seen = {}
-    from uavsim.registry import Situation
+    from uavsim.plugin.registry import Situation
 
     sit = Situation(region_centres=regions.centres(), region_shape=regions.shape, priority=np.ones(6),
                     positions=np.zeros((5, 2), int), energy=np.ones(5), alive=np.ones(5, bool), pt=None, pr=None,
@@ -224,7 +224,7 @@ def test_example_plugin_uses_the_rate_model(tmp_path):
     import rate_aware_regions as plugin
 
     g = np.random.default_rng(3)
-    from uavsim.registry import Situation
+    from uavsim.plugin.registry import Situation
 
     regions = Regions((16, 16), (4, 4))
     radio = Radio(p_pt=10e-3, p_uav=20e-3, noise=1e-9, exponent=2.0, cell_m=1.0, h_uav=10.0)

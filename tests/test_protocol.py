@@ -7,8 +7,7 @@ import pytest
 
 import uavsim
 from conftest import SMALL, run_cli
-from uavsim import fusion
-
+from uavsim.engine import fusion
 SMALL_ARGS = ["--runs", "2", "--episodes", "2", "--steps", "30", "--grid", "12", "--regions", "9"]
 
 
@@ -16,7 +15,7 @@ def test_every_protocol_name_is_exported():
     from uavsim import (DOWN, LEFT, RIGHT, STAY, UP, DisasterModel, EpisodeRecord, MobilitySpec, SlotView,  # noqa: F401
                         Strategy, hookimpl)
     assert (UP, DOWN, LEFT, RIGHT, STAY) == (0, 1, 2, 3, 4)
-    from uavsim.registry import Strategy as Old  # where it used to live
+    from uavsim.plugin.registry import Strategy as Old  # where it used to live
     assert Old is Strategy
 
 
@@ -136,9 +135,9 @@ def test_a_plugin_column_survives_resume(tmp_path):
 def test_episode_record_and_csv_columns_follow_the_one_metrics_table():
     from dataclasses import fields
 
-    from uavsim import slotkernels
-    from uavsim.metrics import COLUMNS
-    from uavsim.protocol import EPISODE_METRICS
+    from uavsim.engine import slotkernels
+    from uavsim.io.columns import COLUMNS
+    from uavsim.plugin.protocol import EPISODE_METRICS
 
     names = [m.name for m in EPISODE_METRICS]
     assert [f.name for f in fields(uavsim.EpisodeRecord)] == ["runs", "episode", *names, "failed"]

@@ -4,7 +4,14 @@ from pathlib import Path
 
 import pytest
 
-from uavsim.io.scenario import ScenarioError, apply_overrides, load, parse_value
+from uavsim import load
+from uavsim.plugin.manager import default_registry
+from uavsim.scenario.schema import ScenarioError, parse_value
+from uavsim.scenario.schema import apply_overrides as _apply_overrides
+
+
+def apply_overrides(s, overrides):
+    return _apply_overrides(s, overrides, registry=default_registry())
 from uavsim.physics.topology import Regions
 
 SCENARIOS = Path(__file__).parent.parent / "scenarios"

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import run_cli
-from uavsim.slotkernels import MobilitySpec
+from uavsim.engine.slotkernels import MobilitySpec
 from uavsim.physics.topology import STAY, action_tables
 from uavsim_plugins.teamq import TeamQLearning, table_size
 

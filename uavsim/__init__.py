@@ -2,20 +2,37 @@
 
 The engine knows time, world, physics, the emergency centre's orchestration,
 metrics and scenarios; every strategy is a plugin. A plugin needs only the
-names exported here, from :mod:`uavsim.protocol` (the hooks are in
-:mod:`uavsim.hookspec`). Start with :func:`simulate` or :func:`compare`; :func:`run_sweep` runs a sweep on Dask
+names exported here, from :mod:`uavsim.plugin.protocol` (the hooks are in
+:mod:`uavsim.plugin.hookspec`). Start with :func:`simulate` or :func:`compare`; :func:`run_sweep` runs a sweep on Dask
 and :func:`load_sweep` reads its dataset.
 
 The engine's entry points (:func:`simulate`, :func:`compare`, ...) are loaded
 on first use, so that ``import uavsim.physics`` needs neither SimPy nor numba.
 """
 
-from uavsim.io.params import show  # a value for a one-line message, cut to 60 characters
-from uavsim.io.scenario import load, uav_columns
-from uavsim.protocol import (DOWN, EXTENSION_POINTS, LEFT, RIGHT, STAY, UP, DisasterModel, EpisodeRecord, Kernel, Key,
+from uavsim.plugin.params import show  # a value for a one-line message, cut to 60 characters
+from uavsim import _moved
+from uavsim.scenario import schema as _schema
+from uavsim.scenario.schema import uav_columns
+from uavsim.plugin.protocol import (DOWN, EXTENSION_POINTS, LEFT, RIGHT, STAY, UP, DisasterModel, EpisodeRecord, Kernel, Key,
                              Mobility, MobilityOptions, MobilitySpec, ParameterSet, ScenarioError, Situation, SlotView,
                              Strategy, hookimpl)
 from uavsim.version import __version__
+
+_moved.install()  # the pre-0.2 module paths keep working for one release, with a DeprecationWarning
+
+
+def load(scenario=None, registry=None) -> dict:
+    """Load and check a scenario: a TOML path, a dict, or ``None`` (the default scenario).
+
+    ``registry`` holds the plugins' parameter declarations; ``None`` discovers the installed
+    plugins (entry-point group ``uavsim``) once and uses theirs.
+    """
+    if registry is None:
+        from uavsim.plugin.manager import default_registry
+        registry = default_registry()
+    return _schema.load(scenario, registry=registry)
+
 
 load_scenario = load
 _API = ("compare", "manifest", "open_session", "simulate")

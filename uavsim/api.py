@@ -13,14 +13,15 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Iterable, Sequence
 
-from uavsim import interrupt
+from uavsim.engine import interrupt
 from uavsim.version import __version__
-from uavsim.engine import LANE_UAVS, Batch, build_world, choose, run_batch, strategy_names
-from uavsim.io.params import available, show
-from uavsim.pluginmanager import failure_text, build_registry, make_plugin_manager, missing_plugins
+from uavsim.engine.batch import LANE_UAVS, Batch, build_world, choose, run_batch, strategy_names
+from uavsim.plugin.params import available, show
+from uavsim.plugin.manager import failure_text, build_registry, make_plugin_manager, missing_plugins
 from uavsim.io.results import Results
-from uavsim.metrics import COLUMNS, episode_columns
-from uavsim.io.scenario import ScenarioError, apply_overrides, deep_update, is_module_name, load, nest, uav_columns
+from uavsim.engine.metrics import episode_columns
+from uavsim.io.columns import COLUMNS
+from uavsim.scenario.schema import ScenarioError, apply_overrides, deep_update, is_module_name, load, nest, uav_columns
 
 
 @dataclass
@@ -67,7 +68,7 @@ def open_session(scenario=None, overrides: dict | None = None, plugins: Iterable
             raise ScenarioError(CMDLINE, "-p", f"{show(name)} is not a module name (like 'package.module')")
     pm = make_plugin_manager(list(dict.fromkeys(plugins)))
     registry = build_registry(pm)
-    s = load(scenario, registry)
+    s = load(scenario, registry=registry)
     src = source or (str(scenario) if scenario is not None and not isinstance(scenario, dict)
                      else "<default scenario>" if scenario is None else "<dict>")
     if overrides:
@@ -95,7 +96,7 @@ def open_session(scenario=None, overrides: dict | None = None, plugins: Iterable
     return Session(s, src, pm, registry, list(dict.fromkeys([*s["plugins"], *plugins])))
 
 
-CMDLINE = "<command line>"  # the source of overrides, as in :func:`uavsim.io.scenario.apply_overrides`
+CMDLINE = "<command line>"  # the source of overrides, as in :func:`uavsim.scenario.schema.apply_overrides`
 
 
 def _check_names(registry, s: dict, src: str, overrides: dict, modes: Sequence[int] | None) -> None:

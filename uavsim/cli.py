@@ -11,15 +11,15 @@ import os
 import sys
 from pathlib import Path
 
-from uavsim import interrupt
+from uavsim.engine import interrupt
 from uavsim.version import __version__
 from uavsim.api import WorkerDied, compare, manifest, open_session, overrides_from, simulate
-from uavsim.emergency_centre import StrategyError
+from uavsim.engine.emergency_centre import StrategyError
 from uavsim.io.atomic import OutputError
-from uavsim.pluginmanager import PluginError, build_registry, make_plugin_manager
+from uavsim.plugin.manager import PluginError, build_registry, make_plugin_manager
 from uavsim.io.results import ResultError
-from uavsim.registry import EXTENSION_POINTS
-from uavsim.io.scenario import ScenarioError, parse_value
+from uavsim.plugin.registry import EXTENSION_POINTS
+from uavsim.scenario.schema import ScenarioError, parse_value
 
 EXIT_USAGE = 2
 
@@ -36,7 +36,7 @@ def _integer(text: str) -> int:
 
 
 def _size(text: str) -> int:
-    from uavsim.budget import parse_size
+    from uavsim.scenario.budget import parse_size
 
     try:
         return parse_size(text)
@@ -120,11 +120,11 @@ def build_parser() -> argparse.ArgumentParser:
     val.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as for run (repeatable)")
     val.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE", help="as for run")
     plt_ = sub.add_parser("plot", help="redraw every figure of a run or compare folder from its files")
-    from uavsim.redraw import add_arguments as plot_arguments
+    from uavsim.viz.redraw import add_arguments as plot_arguments
 
     plot_arguments(plt_)
     ani = sub.add_parser("animate", help="one run of an output folder as a GIF or MP4 (needs run --positions)")
-    from uavsim.animate import add_arguments as animate_arguments
+    from uavsim.viz.animate import add_arguments as animate_arguments
 
     animate_arguments(ani)
     rep = sub.add_parser("reproduce", help="the paper's Table and figures, and report.md comparing them with the paper")
@@ -196,7 +196,7 @@ def _cmd_simulate(args, is_compare: bool) -> int:
             pass
     command = "compare" if is_compare else "run"
     from uavsim.io.checkpoint import Checkpoint
-    from uavsim.figures import COMPARE_FIGURES, TIMELINE
+    from uavsim.viz.figures import COMPARE_FIGURES, TIMELINE
 
     identity = {"command": command, "modes": modes, "scenario": s}
     every = _positions_every(args)
@@ -210,14 +210,14 @@ def _cmd_simulate(args, is_compare: bool) -> int:
                             resume=args.resume, outputs=names)
     trace = None
     if args.trace:
-        from uavsim.trace import SlotTrace
+        from uavsim.record.trace import SlotTrace
 
         trace = SlotTrace(out / "trace.csv")
-        sess.pm.register(trace, name="uavsim.trace")
+        sess.pm.register(trace, name="uavsim.record.trace")
     if every is not None:
-        from uavsim.positions import PositionRecord
+        from uavsim.record.positions import PositionRecord
 
-        sess.pm.register(PositionRecord(out, every), name="uavsim.positions")
+        sess.pm.register(PositionRecord(out, every), name="uavsim.record.positions")
     done = sum(len(r) for r in checkpoint.done_runs().values())
     bar, tick = _progress(s["runs"] * s["episodes"] * len(modes), args.quiet)
     bar.update(done * s["episodes"])
@@ -257,7 +257,7 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     outputs += ["events.csv", "allocations.csv"]
     for written in sess.pm.hook.uavsim_write_outputs(out=out, results=res, scenario=s):  # observers' own files
         outputs += list(written or [])
-    from uavsim.figures import compare_figures, timeline_figure
+    from uavsim.viz.figures import compare_figures, timeline_figure
 
     if is_compare:
         outputs += compare_figures(res, out)  # PNG and PDF, as reproduce writes them
@@ -287,7 +287,7 @@ def _budget(sess, args, modes: int, out: Path | None) -> None:
     """Refuse, before anything runs, what would need more memory than --max-memory or more disk than --out has."""
     import shutil
 
-    from uavsim.budget import check, default_limit, human
+    from uavsim.scenario.budget import check, default_limit, human
 
     limit = args.max_memory if args.max_memory is not None else default_limit()
     est = check(sess.scenario, sess.source, limit, modes, getattr(args, "jobs", 1), getattr(args, "batch", None),
@@ -425,11 +425,11 @@ def main(argv=None) -> int:
 
             return sweep_main(args, _sets(args.set), None if args.modes is None else _modes(args.modes))
         if args.command == "plot":
-            from uavsim.redraw import main as plot_main
+            from uavsim.viz.redraw import main as plot_main
 
             return plot_main(args)
         if args.command == "animate":
-            from uavsim.animate import main as animate_main
+            from uavsim.viz.animate import main as animate_main
 
             return animate_main(args)
         if args.command == "reproduce":

@@ -9,7 +9,7 @@ One agent per UAV (``uav_0`` ...; every UAV that can ever exist, joiners
 included, is in ``possible_agents``). One env episode is one episode of the
 engine: :meth:`UavEnv.step` is one slot, its actions the slot's moves in place
 of the scenario's mobility strategy, run by the same SimPy processes, kernels
-and metrics as ``uavsim run`` (:mod:`uavsim.stepping`). The episodes of a run
+and metrics as ``uavsim run`` (:mod:`uavsim.engine.stepping`). The episodes of a run
 follow one another as in ``uavsim run`` (the emergency centre allocates once,
 at the run's start; a dynamic scenario's events and re-allocations go on
 across its episodes); after the scenario's ``episodes`` the next ``reset()``
@@ -36,14 +36,15 @@ try:
 except ImportError as exc:  # the optional extra is missing: say which
     raise ImportError(f"uavsim.env needs PettingZoo and Gymnasium: pip install 'uavsim[rl]' ({exc})") from None
 
-from uavsim import slotkernels
+from uavsim.engine import slotkernels
 from uavsim.api import open_session, overrides_from
-from uavsim.engine import choose
+from uavsim.engine.batch import choose
 from uavsim.io.results import Results
-from uavsim.io.scenario import apply_overrides, uav_columns
-from uavsim.metrics import COLUMNS, episode_columns
+from uavsim.scenario.schema import apply_overrides, uav_columns
+from uavsim.engine.metrics import episode_columns
+from uavsim.io.columns import COLUMNS
 from uavsim.physics.topology import STAY, action_tables, local_cells
-from uavsim.stepping import SteppedRun
+from uavsim.engine.stepping import SteppedRun
 
 #: The entries of an agent's ``observation`` vector, in order.
 FIELDS = ("cell", "x", "y", "role", "region", "energy", "rate")
@@ -234,7 +235,7 @@ class UavEnv(ParallelEnv):
 
     @property
     def view(self):
-        """The read-only :class:`uavsim.protocol.BatchView` of the current run (what observer hooks see)."""
+        """The read-only :class:`uavsim.plugin.protocol.BatchView` of the current run (what observer hooks see)."""
         return self.run.batch.view
 
     def close(self) -> None:

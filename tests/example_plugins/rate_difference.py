@@ -4,7 +4,7 @@ The reward of a slot is ``scale * (r(t) - r(t-1))``: positive when the UAV's
 rate rose, whether it moved or not. ``scale`` comes from the scenario's
 ``[plugin.rate-difference]`` table. The factory returns a ``uavsim.Kernel``
 of a module-level ``numba.njit`` function: that declaration lets the engine
-compile it into one call with the rest of the slot (see ``uavsim.fusion``);
+compile it into one call with the rest of the slot (see ``uavsim.engine.fusion``);
 any other callable of the same signature works too, on the slower unfused path.
 """
 

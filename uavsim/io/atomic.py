@@ -36,7 +36,7 @@ def file_mode() -> int:
     return 0o666 & ~mask
 
 
-#: Set while a file is being written and renamed: a forced exit waits for it (see uavsim.interrupt).
+#: Set while a file is being written and renamed: a forced exit waits for it (see uavsim.engine.interrupt).
 WRITING = threading.Event()
 
 

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from uavsim.io.atomic import OutputError, signals_held, atomic_write_text, atomic_write_json, file_mode
-from uavsim.io.params import ScenarioError, show
+from uavsim.plugin.params import ScenarioError, show
 
 CMDLINE = "<command line>"
 LOCK = ".uavsim.lock"

@@ -22,8 +22,8 @@ from pathlib import Path
 
 from uavsim.io.atomic import OutputError, atomic_write_json, atomic_write_text, replacing, signals_held
 from uavsim.io.checkpoint import claim_out, file_sha256, interrupted_manifest
-from uavsim.io.params import ScenarioError, show
-from uavsim.metrics import CSV_METRICS
+from uavsim.plugin.params import ScenarioError, show
+from uavsim.io.columns import CSV_METRICS
 
 DATASET = "episodes.parquet"
 JOURNAL = ".units.jsonl"

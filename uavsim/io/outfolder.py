@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from uavsim.io.scenario import ScenarioError
+from uavsim.plugin.params import ScenarioError
 
 CMDLINE = "<command line>"
 

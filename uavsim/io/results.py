@@ -9,8 +9,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from uavsim.metrics import COLUMNS, CSV_METRICS, EpisodeRecord
 from uavsim.io.atomic import atomic_write
+from uavsim.io.columns import COLUMNS, CSV_METRICS
+from uavsim.plugin.protocol import EpisodeRecord
 
 #: Columns of ``allocations.csv`` and ``events.csv``.
 ALLOCATION_COLUMNS = ("mode", "time", "run", "uav", "role", "region", "energy", "hops")

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from uavsim.hookspec import hookimpl
+from uavsim.plugin.hookspec import hookimpl
 from uavsim.physics.topology import STAY
 
 #: Rates within this relative tolerance of the maximum count as the best cell (ties).

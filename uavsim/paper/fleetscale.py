@@ -15,7 +15,7 @@ Three costs are reported apart:
   its end (``uavsim_episode_start`` / ``uavsim_episode_end`` observers, this
   module registered as a plugin), over ``runs x episodes x steps x UAVs``.
 
-Fleets beyond :data:`uavsim.engine.LANE_UAVS` UAVs per batch run their runs a
+Fleets beyond :data:`uavsim.engine.batch.LANE_UAVS` UAVs per batch run their runs a
 few at a time (one allocation per batch), as every ``uavsim run`` does.
 """
 
@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 
-from uavsim.hookspec import hookimpl
+from uavsim.plugin.hookspec import hookimpl
 
 SIZES = (5, 50, 100, 500, 1000)
 GRID, REGIONS = 320, 1024
@@ -57,10 +57,10 @@ def scenario(uavs: int, grid: int = GRID, regions: int = REGIONS, runs: int = RU
 def time_allocation(s: dict) -> float:
     """Seconds for the first allocation of one lane, as the engine makes it."""
     from uavsim.api import open_session
-    from uavsim.emergency_centre import allocate
-    from uavsim.engine import build_world, choose
+    from uavsim.engine.emergency_centre import allocate
+    from uavsim.engine.batch import build_world, choose
     from uavsim.physics.ratemap import RateModel
-    from uavsim.protocol import Situation
+    from uavsim.plugin.protocol import Situation
 
     sess = open_session(s, {}, ())
     w = build_world(sess.scenario)

@@ -1,9 +1,9 @@
 """The figures of ``uavsim reproduce``: curves over episodes and the topology views.
 
 Every figure is written three times: ``STEM.png`` (200 dpi), ``STEM.pdf`` and
-``STEM.csv`` with the data it plots, in the house style of :mod:`uavsim.style`
+``STEM.csv`` with the data it plots, in the house style of :mod:`uavsim.viz.style`
 (one column of a two-column paper). The curves over episodes are
-:func:`uavsim.figures.curves`, shared with ``compare`` and ``plot``.
+:func:`uavsim.viz.figures.curves`, shared with ``compare`` and ``plot``.
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from uavsim import style
-from uavsim.figures import curves, write_table
+from uavsim.viz import style
+from uavsim.viz.figures import curves, write_table
 
 SIZE = style.COLUMN
 EC_COLOUR, PRIMARY_COLOUR, UAV_COLOUR = style.EC_COLOUR, style.PRIMARY_COLOUR, style.UAV_COLOUR

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from uavsim.figures import per_episode
+from uavsim.viz.figures import per_episode
 from uavsim.paper.stats import paired as _paired
 from uavsim.paper.claims import PAPER_MODE_ORDER_CONSUMPTION, Claim, figure_section, order, ranking, setting_text
 from uavsim.paper.reproduction import normalised_sum_throughput, relay_of

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from uavsim.api import open_session, simulate
-from uavsim.hookspec import hookimpl
+from uavsim.plugin.hookspec import hookimpl
 from uavsim.physics.topology import STAY
 
 LEARNERS = ("q-learning", "team-q-learning")
@@ -167,7 +167,7 @@ def cost_rows(sc: Schedule) -> list[dict]:
 
 def sensing_uav(shape, uavs: int) -> int:
     """The highest-numbered UAV that senses (not the relay) under the first allocation."""
-    from uavsim.engine import Batch, build_world, choose
+    from uavsim.engine.batch import Batch, build_world, choose
     from uavsim.io.results import Results
 
     sess = open_session(base_scenario(shape, uavs, "q-learning", Schedule(1, 1, 1)))
@@ -217,7 +217,7 @@ def run(scale: str, stage) -> dict:
 # ----------------------------------------------------------------------------- the report's section
 
 def _mean_ci(v) -> tuple[float, float]:
-    from uavsim.figures import mean_band
+    from uavsim.viz.figures import mean_band
 
     m, h = mean_band(np.asarray(v, dtype=float).reshape(-1, 1))
     return float(m[0]), float(h[0])

@@ -23,9 +23,9 @@ import numpy as np
 
 from uavsim.api import compare, open_session, simulate
 from uavsim.paper.bestcell import BestCellObserver
-from uavsim.figures import per_episode
+from uavsim.viz.figures import per_episode
 from uavsim.io.atomic import atomic_write
-from uavsim.io.scenario import deep_update, nest
+from uavsim.scenario.schema import deep_update, nest
 from uavsim.paper.stats import change, ci, f, paired, pm
 
 PAPER_CONSUMPTION_ORDER = ("0", "3", "1", "2", "4")  # least to most (Part-2)

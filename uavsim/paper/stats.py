@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from uavsim.figures import mean_band
+from uavsim.viz.figures import mean_band
 
 
 def ci(v) -> tuple[float, float]:

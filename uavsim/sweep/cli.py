@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from uavsim.api import CMDLINE, overrides_from
-from uavsim.io.params import ScenarioError
+from uavsim.plugin.params import ScenarioError
 
 
 def add_arguments(p, integer, size) -> None:
@@ -41,7 +41,7 @@ def add_arguments(p, integer, size) -> None:
 def main(args, sets: dict, modes: list[int] | None) -> int:
     from tqdm import tqdm
 
-    from uavsim.budget import default_limit
+    from uavsim.scenario.budget import default_limit
     from uavsim.sweep.cluster import scheduler_address
     from uavsim.sweep.runner import run_sweep
     from uavsim.sweep.spec import build

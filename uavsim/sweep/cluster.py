@@ -15,9 +15,9 @@ import logging
 import os
 import uuid
 
-from uavsim import interrupt
+from uavsim.engine import interrupt
 from uavsim.api import CMDLINE, Session, WorkerDied
-from uavsim.io.params import ScenarioError, show
+from uavsim.plugin.params import ScenarioError, show
 from uavsim.sweep.work import environment, run_unit
 
 #: The environment variable Dask itself reads for a scheduler's address.
@@ -121,7 +121,7 @@ def probe(address: str) -> None:
 
 
 def _register_children(client, cluster) -> None:
-    """A local cluster's processes end with this one, even on a forced exit (see uavsim.interrupt)."""
+    """A local cluster's processes end with this one, even on a forced exit (see uavsim.engine.interrupt)."""
     if cluster is None:
         return
     interrupt.children.update(client.run(os.getpid).values())
@@ -165,7 +165,7 @@ def task(sess: Session, unit, rows_only: bool = False) -> dict:
 def run_tasks(client, tasks: list[dict], done) -> None:
     """Submit every task; call ``done(i, result)`` in this process as each finishes, in any order.
 
-    Ctrl-C or SIGTERM (noted by :mod:`uavsim.interrupt`) cancels the
+    Ctrl-C or SIGTERM (noted by :mod:`uavsim.engine.interrupt`) cancels the
     outstanding tasks and raises ``KeyboardInterrupt``.
     """
     from concurrent.futures import CancelledError

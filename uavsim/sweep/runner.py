@@ -13,10 +13,11 @@ import platform
 import time
 from pathlib import Path
 
-from uavsim import interrupt
+from uavsim.engine import interrupt
 from uavsim.api import Unit, mode_scenarios, overrides_from, plan_units
 from uavsim.io.dataset import DATASET, SweepStore, load_sweep, table
-from uavsim.metrics import COLUMNS, episode_columns
+from uavsim.engine.metrics import episode_columns
+from uavsim.io.columns import COLUMNS
 from uavsim.sweep import cluster as dask_cluster
 from uavsim.sweep.spec import Sweep, build
 from uavsim.sweep.summary import axis_figures, figure_stem, per_run, write_summary

@@ -29,8 +29,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from uavsim.api import CMDLINE, Session, open_session
-from uavsim.io.params import ScenarioError, show
-from uavsim.io.scenario import apply_overrides, deep_update, nest, parse_value, read_toml
+from uavsim.plugin.params import ScenarioError, show
+from uavsim.scenario.schema import apply_overrides, deep_update, nest, parse_value, read_toml
 
 #: The keys of a sweep file.
 FILE_KEYS = ("scenario", "modes", "runs", "seed", "base", "axes", "zip")
@@ -269,7 +269,7 @@ def build(sweep_file: str | None = None, options: list[str] = (), scenario: str 
         try:
             sess = open_session(scenario, deep_update(_copy(fixed), point), plugins, modes=modes)
             if memory_limit is not None:
-                from uavsim.budget import check
+                from uavsim.scenario.budget import check
 
                 check(sess.scenario, sess.source, memory_limit, len(modes))
         except ScenarioError as exc:

@@ -1,7 +1,7 @@
 """``summary.csv`` and the figures of a sweep, from its dataset.
 
 The network-level metrics of an episode are those of ``compare``'s figures
-(:func:`uavsim.figures.per_episode`): the sum of the UAVs' throughput, the
+(:func:`uavsim.viz.figures.per_episode`): the sum of the UAVs' throughput, the
 relay's lifetime (the network lifetime), the UAVs' mean consumption rate, and
 the sum of their moves. A run's value is its mean over episodes; runs are the
 samples of the mean and its Student-t 95% interval.
@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from uavsim import style
-from uavsim.figures import mean_band, write_table
+from uavsim.viz import style
+from uavsim.viz.figures import mean_band, write_table
 
 #: (column of summary.csv, axis label of the figures)
 METRICS = (("sum_throughput", "sum throughput per episode (bit/s/Hz·slot)"),

@@ -13,14 +13,14 @@ import csv
 import re
 from pathlib import Path
 
-from uavsim import style
-from uavsim.figures import (COMPARE_FIGURES, TIMELINE, TIMELINE_HEADER, compare_figures, reallocation_moments,
+from uavsim.viz import style
+from uavsim.viz.figures import (COMPARE_FIGURES, TIMELINE, TIMELINE_HEADER, compare_figures, reallocation_moments,
                       timeline_plot, write_table)
-from uavsim.metrics import COLUMNS, CSV_METRICS
 from uavsim.io.outfolder import CMDLINE, read_manifest
+from uavsim.io.columns import COLUMNS, CSV_METRICS
 from uavsim.io.results import ALLOCATION_COLUMNS, Results
-from uavsim.io.params import available as choices
-from uavsim.io.scenario import ScenarioError
+from uavsim.plugin.params import available as choices
+from uavsim.plugin.params import ScenarioError
 
 METRICS = (*COMPARE_FIGURES, "timeline")
 _INTS = {"run", "episode", "uav", *(m.name for m in CSV_METRICS if m.kind == "int")}

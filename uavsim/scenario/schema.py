@@ -17,8 +17,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from uavsim.io.params import Key, ParameterSet, ScenarioError, coerce, number_text, show
-from uavsim.registry import EXTENSION_POINTS
+from uavsim.plugin.params import Key, ParameterSet, ScenarioError, coerce, number_text, show
+from uavsim.plugin.registry import EXTENSION_POINTS
 
 
 #: Bounds in which the model's arithmetic is exact and finite (README "Bounds" derives them).
@@ -438,19 +438,13 @@ def _coerce_or_raise(kind: str, value, source: str, key: str):
         raise ScenarioError(source, key, str(exc)) from None
 
 
-def _default_registry():
-    from uavsim.pluginmanager import default_registry  # the installed plugins' declarations, built once
-
-    return default_registry()
-
-
-def resolve(given: dict | None = None, source: str = "<dict>", base: dict | None = None, registry=None) -> dict:
+def resolve(given: dict | None = None, source: str = "<dict>", base: dict | None = None, *, registry) -> dict:
     """Check ``given`` against the schema and fill in defaults (from ``base`` if given).
 
-    ``registry`` (a :class:`uavsim.registry.StrategyRegistry`) supplies the
-    plugins' parameter declarations; by default those of the installed plugins.
+    ``registry`` (a :class:`uavsim.plugin.registry.StrategyRegistry`) supplies the
+    plugins' parameter declarations. It is required: this layer never discovers plugins itself
+    (:func:`uavsim.load` does, for a caller that has no registry).
     """
-    registry = registry if registry is not None else _default_registry()
     s = copy.deepcopy(base) if base is not None else defaults()
     _merge(SCHEMA, s, given or {}, source, leaves=_all_leaves(registry))
     check_parameters(s, source, registry)
@@ -518,16 +512,16 @@ def read_toml(path: str | Path) -> dict:
     return parse_toml(text, src)
 
 
-def default_scenario(registry=None) -> dict:
+def default_scenario(*, registry) -> dict:
     """The embedded default scenario (the paper's Part-1 setting, scaled down)."""
     text = resources.files("uavsim").joinpath("default.toml").read_text(encoding="utf-8")
     return resolve(tomllib.loads(text), "<default scenario>", registry=registry)
 
 
-def load(scenario: str | Path | dict | None = None, registry=None) -> dict:
-    """Resolve a scenario from a TOML path, a dict, or ``None`` (the default)."""
+def load(scenario: str | Path | dict | None = None, *, registry) -> dict:
+    """Resolve a scenario from a TOML path, a dict, or ``None`` (the default), against ``registry``."""
     if scenario is None:
-        return default_scenario(registry)
+        return default_scenario(registry=registry)
     if isinstance(scenario, dict):
         if _depth(scenario) > MAX_DEPTH:
             raise ScenarioError("<dict>", "", f"nested more than {MAX_DEPTH} levels deep")
@@ -576,6 +570,6 @@ def deep_update(base: dict, extra: dict) -> dict:
     return base
 
 
-def apply_overrides(scenario: dict, overrides: dict, source: str = "<command line>", registry=None) -> dict:
+def apply_overrides(scenario: dict, overrides: dict, source: str = "<command line>", *, registry) -> dict:
     """Apply nested ``overrides`` to a resolved scenario, checking them like a file."""
     return resolve(overrides, source, base=scenario, registry=registry)

@@ -21,7 +21,7 @@ import numpy as np
 
 from uavsim.physics.energy import hops as manhattan
 from uavsim.physics.energy import residual_energy
-from uavsim.registry import Situation
+from uavsim.plugin.registry import Situation
 
 
 class StrategyError(RuntimeError):
@@ -57,7 +57,7 @@ def _index(value, limit: int, what: str, strategy: str) -> int:
 
 
 def allocate(sit: Situation, chosen) -> Allocation:
-    """Run the allocation of SPEC 4 with the strategies ``chosen`` (a :class:`uavsim.engine.Chosen`).
+    """Run the allocation of SPEC 4 with the strategies ``chosen`` (a :class:`uavsim.engine.batch.Chosen`).
 
     Only the UAVs with ``sit.alive`` take part: one relays, the others sense
     (as many sensing regions as there are live UAVs besides the relay, at most

@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from uavsim.io.params import ParameterSet
-from uavsim.protocol import PROJECT, BatchView, DisasterModel, EpisodeRecord, SlotView, Strategy, hookimpl  # noqa: F401
+from uavsim.plugin.params import ParameterSet
+from uavsim.plugin.protocol import PROJECT, BatchView, DisasterModel, EpisodeRecord, SlotView, Strategy, hookimpl  # noqa: F401
 
 if TYPE_CHECKING:  # the engine's results (importing them here would load numba)
     from uavsim.io.results import Results
@@ -42,13 +42,13 @@ hookspec = pluggy.HookspecMarker(PROJECT)
 
 @hookspec
 def uavsim_strategies() -> "list[Strategy]":
-    """Return a list of :class:`uavsim.protocol.Strategy` this plugin offers.
+    """Return a list of :class:`uavsim.plugin.protocol.Strategy` this plugin offers.
 
     Each strategy names its extension point (one of
-    :data:`uavsim.protocol.EXTENSION_POINTS`), a name unique within that point,
+    :data:`uavsim.plugin.protocol.EXTENSION_POINTS`), a name unique within that point,
     a factory and a one-line description. The factory is called with the
     strategy's parameters (``dict``) and returns the callable or object the
-    extension point expects (see :mod:`uavsim.protocol`).
+    extension point expects (see :mod:`uavsim.plugin.protocol`).
     """
 
 
@@ -64,7 +64,7 @@ def uavsim_modes() -> "dict[int, dict[str, str]]":
 
 @hookspec
 def uavsim_disaster_models() -> "list[DisasterModel]":
-    """Return a list of :class:`uavsim.protocol.DisasterModel` this plugin offers.
+    """Return a list of :class:`uavsim.plugin.protocol.DisasterModel` this plugin offers.
 
     A disaster model evolves a hazard on the grid and sets every region's
     priority from it; the scenario's ``disaster.model`` names the one in force.
@@ -76,7 +76,7 @@ def uavsim_addparameters(parameters: "ParameterSet") -> None:
     """Declare the scenario keys of this plugin's strategies, as pytest's ``pytest_addoption`` declares options.
 
     Call ``parameters.add(owner, name, kind, default, doc, low=..., high=...)``
-    (:meth:`uavsim.io.params.ParameterSet.add`) once per key. ``owner`` is the
+    (:meth:`uavsim.plugin.params.ParameterSet.add`) once per key. ``owner`` is the
     strategy or disaster model the key belongs to: its table is
     ``[plugin.<owner>]``. ``kind`` is ``int``, ``float``, ``str``, ``bool``,
     ``floats``, ``strings``, ``cells``, ``vector`` or ``point``; every number
@@ -97,8 +97,8 @@ def uavsim_addparameters(parameters: "ParameterSet") -> None:
 def uavsim_episode_columns() -> dict:
     """Return columns to add to ``episodes.csv``, after the core ones: ``{name: f(record, batch)}``.
 
-    ``f`` gets the episode's :class:`uavsim.protocol.EpisodeRecord` and the
-    :class:`uavsim.protocol.BatchView`, and returns one value per UAV, an int or
+    ``f`` gets the episode's :class:`uavsim.plugin.protocol.EpisodeRecord` and the
+    :class:`uavsim.plugin.protocol.BatchView`, and returns one value per UAV, an int or
     float array ``(lanes, uavs)``. The values travel with the rows: they are in
     the checkpoints, so ``--resume`` and ``--jobs`` keep them, and they are
     written atomically with the rest of the file. Names must be new.
@@ -124,7 +124,7 @@ def uavsim_configure(scenario: dict, source: str) -> None:
     """Called once with the fully resolved scenario (a ``dict``) before any run.
 
     ``source`` names where the scenario came from (a file name, ``<dict>``).
-    Raise :class:`uavsim.io.scenario.ScenarioError` (``source``, key, reason) to
+    Raise :class:`uavsim.scenario.schema.ScenarioError` (``source``, key, reason) to
     refuse a scenario whose plugin-specific settings (``plugin.<name>``) are
     invalid.
     """
@@ -134,8 +134,8 @@ def uavsim_configure(scenario: dict, source: str) -> None:
 def uavsim_allocation(batch: "BatchView", time: float, allocations: list) -> None:
     """The emergency centre has (re-)allocated tasks and regions.
 
-    ``batch`` is a read-only :class:`uavsim.protocol.BatchView` of the batch, ``time`` the
-    simulation time, ``allocations`` a list of :class:`uavsim.emergency_centre.Allocation`:
+    ``batch`` is a read-only :class:`uavsim.plugin.protocol.BatchView` of the batch, ``time`` the
+    simulation time, ``allocations`` a list of :class:`uavsim.engine.emergency_centre.Allocation`:
     one per lane at time 0, and one for each lane allocated again later (in
     dynamic scenarios). ``batch.allocations[lane]`` always holds a lane's current one.
     """
@@ -148,7 +148,7 @@ def uavsim_episode_start(batch: "BatchView", episode: int) -> None:
 
 @hookspec
 def uavsim_slot_end(batch: "BatchView", slot: "SlotView") -> None:
-    """A slot has ended. ``slot`` is a :class:`uavsim.protocol.SlotView` (read-only arrays ``(lanes, uavs)``).
+    """A slot has ended. ``slot`` is a :class:`uavsim.plugin.protocol.SlotView` (read-only arrays ``(lanes, uavs)``).
 
     Only called when at least one plugin implements it (per-slot traces).
     """
@@ -161,6 +161,6 @@ def uavsim_uav_depleted(batch: "BatchView", time: float, lanes: np.ndarray, uavs
 
 @hookspec
 def uavsim_episode_end(batch: "BatchView", episode: int, record: "EpisodeRecord") -> None:
-    """An episode has ended. ``record`` is a :class:`uavsim.protocol.EpisodeRecord`
+    """An episode has ended. ``record`` is a :class:`uavsim.plugin.protocol.EpisodeRecord`
     with the per-UAV aggregates of SPEC section 9, arrays of shape ``(lanes, uavs)``.
     """

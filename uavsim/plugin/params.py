@@ -1,6 +1,6 @@
 """Parameter declarations: one typed, bounded, documented key of a scenario.
 
-The core schema (:mod:`uavsim.io.scenario`) and every plugin declare their keys
+The core schema (:mod:`uavsim.scenario.schema`) and every plugin declare their keys
 the same way, as :class:`Key` objects; a plugin does it in its
 ``uavsim_addparameters(parameters)`` hook (in the spirit of pytest's
 ``pytest_addoption``), and ``validate`` checks both with the same code and the

@@ -1,7 +1,7 @@
 """The plugin protocol: every type a plugin author touches, in one place.
 
 A plugin is a module with :data:`hookimpl`-marked functions (the hooks are
-in :mod:`uavsim.hookspec`). A strategy plugin's ``uavsim_strategies`` returns
+in :mod:`uavsim.plugin.hookspec`). A strategy plugin's ``uavsim_strategies`` returns
 :class:`Strategy` objects; ``Strategy.factory(params)`` returns what its
 extension point expects (:data:`EXTENSION_POINTS`):
 
@@ -34,7 +34,7 @@ module-level ``numba.njit`` function with its fixed leading arguments, as a
 :class:`Kernel`. The agent declares it through :meth:`Mobility.kernel`; a
 reward strategy's factory returns a :class:`Kernel` instead of a function.
 When both are declared, the engine compiles the end of every slot into one
-call (:mod:`uavsim.fusion`): the fast path. Without a kernel, the plain
+call (:mod:`uavsim.engine.fusion`): the fast path. Without a kernel, the plain
 numpy methods run every slot, with the same results, several times slower.
 Whatever a strategy returns is checked at the boundary (dtype, shape,
 actions in ``0..4``); a wrong one stops the run with one line naming it.
@@ -49,11 +49,11 @@ from typing import Any, Callable, NamedTuple, Protocol, runtime_checkable
 import numpy as np
 import pluggy
 
-from uavsim.io.params import Key, ParameterSet, ScenarioError
+from uavsim.plugin.params import Key, ParameterSet, ScenarioError
 from uavsim.physics.topology import ACTIONS, STAY, local_cells
 
 PROJECT = "uavsim"
-#: Marks a plugin's hook implementations (the hooks are in :mod:`uavsim.hookspec`).
+#: Marks a plugin's hook implementations (the hooks are in :mod:`uavsim.plugin.hookspec`).
 hookimpl = pluggy.HookimplMarker(PROJECT)
 
 #: The actions of a mobility agent (SPEC 5): indices into ``MobilitySpec.available``'s columns.
@@ -303,7 +303,7 @@ class BatchView:
     # -- the emergency centre's state --
     @property
     def allocations(self) -> tuple:
-        """The current :class:`uavsim.emergency_centre.Allocation` of every lane."""
+        """The current :class:`uavsim.engine.emergency_centre.Allocation` of every lane."""
         return tuple(self._b.centre.allocations)
 
     @property
@@ -397,14 +397,14 @@ class Metric(NamedTuple):
 
     name: str  # the record's attribute
     kind: str  # "int", "float" or "bool": how it is written
-    row: str | None  # the LAYOUT row (uavsim.slotkernels) it is copied from at the episode's end, or None: derived
+    row: str | None  # the LAYOUT row (uavsim.engine.slotkernels) it is copied from at the episode's end, or None: derived
     csv: bool  # whether it is a column of episodes.csv (named ``name``, in this order)
     doc: str
 
 
 #: The per-UAV episode metrics (SPEC 9), declared once: :class:`EpisodeRecord`'s fields,
 #: the ``episodes.csv`` columns after ``mode, run, episode, uav, role`` and how
-#: :func:`uavsim.metrics.episode_record` fills them all come from this table. A metric the
+#: :func:`uavsim.engine.metrics.episode_record` fills them all come from this table. A metric the
 #: slot kernels sum in a LAYOUT row is one entry here with ``row`` set.
 EPISODE_METRICS = (
     Metric("is_relay", "bool", "is_relay", False, "whether the UAV relays"),

@@ -1,19 +1,19 @@
 """The live state of a batch's lanes, in three parts with one concern each (SPEC 3, 4, 6, 8, 10).
 
 :class:`SlotState` is the per-UAV arrays the slot kernels change (energies, rates, cells,
-liveness, the episode's sums), packed as :data:`uavsim.slotkernels.LAYOUT` declares them;
+liveness, the episode's sums), packed as :data:`uavsim.engine.slotkernels.LAYOUT` declares them;
 :class:`Fleet` is which UAVs each lane has (joined, failed, home cells, start values);
 :class:`AllocationState` is what the emergency centre works from and decided (priorities,
 PT/PR/EC nodes, regions, relays, the baseline of the dynamicity level). The events of
-:mod:`uavsim.events` change them through these methods. Every array is changed in place:
-the slot kernels and :class:`uavsim.protocol.BatchView` hold them bound once.
+:mod:`uavsim.engine.events` change them through these methods. Every array is changed in place:
+the slot kernels and :class:`uavsim.plugin.protocol.BatchView` hold them bound once.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from uavsim import slotkernels
+from uavsim.engine import slotkernels
 from uavsim.physics.channel import distance
 
 
@@ -21,7 +21,7 @@ class SlotState:
     """The per-UAV arrays ``(lanes, uavs)`` of the slots, and whether each lane's relay serves.
 
     ``F``, ``B`` and ``I`` are the float, bool and int stacks the compiled kernels take; each
-    row is also an attribute named as :data:`uavsim.slotkernels.LAYOUT` names it
+    row is also an attribute named as :data:`uavsim.engine.slotkernels.LAYOUT` names it
     (``slots.rate is`` a view of ``slots.F[RATE]``), so the layout is declared in one place.
     ``spectrum`` (bool ``(lanes,)``): whether the lane's relay serves in the current slot.
     """
@@ -137,7 +137,7 @@ class AllocationState:
         self.fleet_changes = np.zeros(lanes, dtype=np.int64)
 
     def record(self, lane: int, a) -> None:
-        """The emergency centre's allocation ``a`` (an :class:`uavsim.emergency_centre.Allocation`) of ``lane``."""
+        """The emergency centre's allocation ``a`` (an :class:`uavsim.engine.emergency_centre.Allocation`) of ``lane``."""
         self.region[lane] = a.region
         self.relay[lane] = a.relay
         self.allocations[lane] = a
@@ -159,7 +159,7 @@ class AllocationState:
         self.fleet_changes[lane] += 1
 
     def dynamicity(self, lane: int, weights: dict, grid) -> float:
-        """The dynamicity level of ``lane`` since its last allocation (:mod:`uavsim.events`, SPEC 8).
+        """The dynamicity level of ``lane`` since its last allocation (:mod:`uavsim.engine.events`, SPEC 8).
 
         ``weights``: the scenario's ``[dynamics]`` table (``w_priority``, ``w_displacement``, ``w_fleet``).
         """

@@ -7,7 +7,7 @@ over the K slots) and, for a disaster model that offers ``hazard()``, the
 hazard grid; and every re-allocation flight (from, to, slots). That is a few
 hundred bytes per frame, against one ``trace.csv`` row per UAV per slot.
 
-Being a slot observer, it turns the fused slot end off (:mod:`uavsim.fusion`):
+Being a slot observer, it turns the fused slot end off (:mod:`uavsim.engine.fusion`):
 same results, a slower run. It is registered only when ``--positions`` is asked.
 
 Each run is written, when its last episode ends, to ``OUT/.partial/`` (so
@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from uavsim.hookspec import hookimpl
+from uavsim.plugin.hookspec import hookimpl
 from uavsim.io.atomic import atomic_savez
 from uavsim.physics.topology import local_cells
 

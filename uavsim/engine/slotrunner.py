@@ -1,15 +1,15 @@
 """The slot kernels bound to a batch's arrays, and the boundary the strategies' outputs cross (SPEC 6).
 
-One concern of the engine's batch (:mod:`uavsim.engine`): the SimPy ``slot``
+One concern of the engine's batch (:mod:`uavsim.engine.batch`): the SimPy ``slot``
 process says *when* each phase happens; a :class:`SlotRunner` says *how*, with
-the compiled kernels of :mod:`uavsim.slotkernels` bound once to the arrays of
-:class:`uavsim.lanestate.SlotState` (they change in place), and with every
+the compiled kernels of :mod:`uavsim.engine.slotkernels` bound once to the arrays of
+:class:`uavsim.engine.lanestate.SlotState` (they change in place), and with every
 value a strategy returns checked before a kernel reads it: a wrong dtype,
 shape or action is a one-line :class:`StrategyError` naming the strategy,
 never a numba traceback.
 
 The mobility agent and the reward may declare compiled kernels
-(:mod:`uavsim.fusion`); when both do, the slot's end runs as one compiled call.
+(:mod:`uavsim.engine.fusion`); when both do, the slot's end runs as one compiled call.
 """
 
 from __future__ import annotations
@@ -18,10 +18,10 @@ from functools import partial
 
 import numpy as np
 
-from uavsim import fusion, slotkernels
-from uavsim.emergency_centre import StrategyError
-from uavsim.lanestate import SlotState
-from uavsim.protocol import MOBILITY_METHODS, Kernel
+from uavsim.engine import fusion, slotkernels
+from uavsim.engine.emergency_centre import StrategyError
+from uavsim.engine.lanestate import SlotState
+from uavsim.plugin.protocol import MOBILITY_METHODS, Kernel
 from uavsim.physics.topology import STAY
 
 
@@ -60,7 +60,7 @@ class SlotRunner:
         return StrategyError(f"{point} strategy {self.names[point]!r}: {what}")
 
     def check_agent(self) -> None:
-        """Refuse a mobility agent without the methods of :class:`uavsim.protocol.Mobility`."""
+        """Refuse a mobility agent without the methods of :class:`uavsim.plugin.protocol.Mobility`."""
         missing = [m for m in MOBILITY_METHODS if not callable(getattr(self.agent, m, None))]
         if missing:
             raise self.error("mobility", f"the agent ({type(self.agent).__name__}) has no method "
@@ -69,7 +69,7 @@ class SlotRunner:
             raise self.error("mobility", "the agent's 'kernel' is not a method")
 
     def declared(self, point: str, get):
-        """The ``(kernel, fixed_args)`` a strategy declares (see :mod:`uavsim.fusion`), checked, or None."""
+        """The ``(kernel, fixed_args)`` a strategy declares (see :mod:`uavsim.engine.fusion`), checked, or None."""
         try:
             return fusion.compiled(get())
         except fusion.KernelError as exc:

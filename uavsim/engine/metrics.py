@@ -8,13 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from uavsim.io.columns import COLUMNS, CSV_METRICS  # noqa: F401 (the columns are the results table's)
 from uavsim.physics import energy as en
-from uavsim.protocol import EPISODE_METRICS, EpisodeRecord
-
-#: The per-UAV metrics written to ``episodes.csv``, in column order (from :data:`EPISODE_METRICS`).
-CSV_METRICS = tuple(m for m in EPISODE_METRICS if m.csv)
-#: The columns every ``episodes.csv`` starts with, in this order.
-COLUMNS = ("mode", "run", "episode", "uav", "role", *(m.name for m in CSV_METRICS))
+from uavsim.plugin.protocol import EPISODE_METRICS, EpisodeRecord
 
 
 def episode_columns(hook) -> dict:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from uavsim.hookspec import hookimpl
+from uavsim.plugin.hookspec import hookimpl
 from uavsim.io.atomic import file_mode
 from uavsim.physics.topology import local_cells
 

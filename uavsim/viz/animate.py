@@ -22,11 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from uavsim import interrupt, style
+from uavsim.engine import interrupt
+
+from uavsim.viz import style
 from uavsim.io.outfolder import CMDLINE, episode_range, read_manifest
 from uavsim.io.atomic import replacing
-from uavsim.positions import FILE, FLIGHT_COLUMNS, ROLES
-from uavsim.io.scenario import ScenarioError
+from uavsim.record.positions import FILE, FLIGHT_COLUMNS, ROLES
+from uavsim.plugin.params import ScenarioError
 
 SIZE, DPI, FPS = (5.6, 4.4), 100, 10  # 560 x 440 pixels: even sides, as H.264 wants
 

@@ -22,7 +22,7 @@ last allocation::
           + w_fleet        * (UAVs failed, depleted or joined) / UAVs allocated
 
 with ``TV`` the total-variation distance between the normalised priority maps
-(half the L1 distance, in [0, 1]; :func:`uavsim.lanestate.total_variation`). Above ``dynamics.tau`` the emergency centre
+(half the L1 distance, in [0, 1]; :func:`uavsim.engine.lanestate.total_variation`). Above ``dynamics.tau`` the emergency centre
 allocates the lane again, with the strategies in force, from the UAVs'
 current positions and energies.
 """

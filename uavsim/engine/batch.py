@@ -24,17 +24,17 @@ from typing import Any, Callable
 import numpy as np
 import simpy
 
-from uavsim import events, interrupt, metrics
+from uavsim.engine import events, interrupt, metrics
 from uavsim.physics import rng as streams
-from uavsim.channelmaps import ChannelMaps
-from uavsim.lanestate import AllocationState, Fleet, SlotState
-from uavsim.emergency_centre import Allocation, StrategyError, allocate
-from uavsim.protocol import BatchView, MobilitySpec, SlotView, read_only
-from uavsim.slotrunner import SlotRunner
+from uavsim.engine.channelmaps import ChannelMaps
+from uavsim.engine.lanestate import AllocationState, Fleet, SlotState
+from uavsim.engine.emergency_centre import Allocation, StrategyError, allocate
+from uavsim.plugin.protocol import BatchView, MobilitySpec, SlotView, read_only
+from uavsim.engine.slotrunner import SlotRunner
 from uavsim.physics.ratemap import Radio, RateModel
-from uavsim.registry import EXTENSION_POINTS, Situation, StrategyRegistry
-from uavsim.io.params import available
-from uavsim.io.scenario import ScenarioError, parameters_for, uav_columns
+from uavsim.plugin.registry import EXTENSION_POINTS, Situation, StrategyRegistry
+from uavsim.plugin.params import available
+from uavsim.scenario.schema import ScenarioError, parameters_for, uav_columns
 from uavsim.physics.topology import (Regions, action_tables, default_nodes, draw_fleet, ec_priority, local_cells,
                        random_nodes, state_of)
 
@@ -140,12 +140,12 @@ class Batch:
     """The lanes simulated together: the world, the strategies in force, and the parts of their live state.
 
     Each part has one concern: ``slots`` the per-UAV arrays of the slots
-    (:class:`uavsim.lanestate.SlotState`), ``fleet`` which UAVs each lane has
-    (:class:`uavsim.lanestate.Fleet`), ``centre`` the emergency centre's inputs
-    and decisions (:class:`uavsim.lanestate.AllocationState`), ``channel`` the
-    rate maps and fading (:class:`uavsim.channelmaps.ChannelMaps`), and
+    (:class:`uavsim.engine.lanestate.SlotState`), ``fleet`` which UAVs each lane has
+    (:class:`uavsim.engine.lanestate.Fleet`), ``centre`` the emergency centre's inputs
+    and decisions (:class:`uavsim.engine.lanestate.AllocationState`), ``channel`` the
+    rate maps and fading (:class:`uavsim.engine.channelmaps.ChannelMaps`), and
     ``kernels`` the slot phases with the strategies' outputs checked
-    (:class:`uavsim.slotrunner.SlotRunner`). The hooks see ``view``, never this object.
+    (:class:`uavsim.engine.slotrunner.SlotRunner`). The hooks see ``view``, never this object.
     """
 
     scenario: dict
@@ -158,7 +158,7 @@ class Batch:
     label: str = ""
     env: simpy.Environment = field(default_factory=simpy.Environment)
     first_allocations: dict = field(default_factory=dict)  # see _first_allocation; the session shares one
-    driver: Any = None  # a uavsim.stepping.Driver: the moves come from outside, slot by slot (None: the strategy's)
+    driver: Any = None  # a uavsim.engine.stepping.Driver: the moves come from outside, slot by slot (None: the strategy's)
 
     def __post_init__(self) -> None:
         s, w = self.scenario, self.world
@@ -183,7 +183,7 @@ class Batch:
         self.kernels = SlotRunner(self.slots, self.channel.maps, self.centre.relay, self.available, self.next_state,
                                   s["energy"]["move_j"], self.tx_cost, metrics.slots_75(self.steps), self.chosen.names,
                                   self.agent, self.chosen.reward, bool(self.hook.uavsim_slot_end.get_hookimpls()))
-        # The dynamic world: each lane's event stream and disaster model (uavsim.events).
+        # The dynamic world: each lane's event stream and disaster model (uavsim.engine.events).
         self.event_streams = events.event_streams(s, self.runs) if self.dynamic else []
         self.disasters = events.disasters(s, self.chosen, w.regions, self.runs) if self.dynamic else []
         self.view = BatchView(self)  # what the hooks see of the batch: read-only
@@ -296,7 +296,7 @@ def episode(env: simpy.Environment, b: Batch, e: int):
     coherence = b.scenario["radio"]["coherence_slots"] or b.steps
     b.channel.redraw_fading(b.centre.relay)
     slots.start_rates(b.channel.maps)  # r(t-1) of the first slot (SPEC 5)
-    if b.driver is not None:  # the first moves come from outside (uavsim.stepping)
+    if b.driver is not None:  # the first moves come from outside (uavsim.engine.stepping)
         yield b.driver.wait(0)
     action = k.first_actions()
     if k.start(action):
@@ -327,15 +327,15 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
     """One slot of SPEC 6 for every lane at once. Returns the next actions.
 
     The UAVs have made the slot's moves, and whether each relay serves is known
-    (:meth:`uavsim.slotrunner.SlotRunner.start`). The arrays are updated in place
-    by the compiled kernels of :mod:`uavsim.slotkernels`.
+    (:meth:`uavsim.engine.slotrunner.SlotRunner.start`). The arrays are updated in place
+    by the compiled kernels of :mod:`uavsim.engine.slotkernels`.
     """
     k, slots = b.kernels, b.slots
     yield b.half_slot()  # first half: PT -> relay -> PR, where the relay serves
 
     yield b.half_slot()  # second half: sensing UAVs in turn, UAV i for lambda_i / 2
     if k.fused is not None and t + 1 < b.steps:
-        # The same calls as below, compiled into one (uavsim.fusion).
+        # The same calls as below, compiled into one (uavsim.engine.fusion).
         died = k.fused_end(t)
         if b.dynamic:
             b.timeline[int(env.now) - 1] = slots.rate.sum(axis=1)
@@ -352,7 +352,7 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
         b.hook.uavsim_slot_end(batch=b.view, slot=SlotView(env.now, t, *map(read_only, (
             slots.state, action, slots.moved, slots.sent, slots.rate, reward, slots.energy, slots.alive))))
     if t + 1 < b.steps:
-        if b.driver is not None:  # the next moves come from outside (uavsim.stepping): wait for them
+        if b.driver is not None:  # the next moves come from outside (uavsim.engine.stepping): wait for them
             yield b.driver.wait(t + 1, reward)
         action = k.next_actions(t, action, reward)
         died += k.end(reward, action)

@@ -1,8 +1,8 @@
 """One run driven slot by slot from outside: the stepping API of the engine, with no threads.
 
-The run is a one-lane :class:`uavsim.engine.Batch` on its own SimPy
-environment, simulated by the very processes of ``uavsim run`` (:func:`uavsim.engine.mission`,
-``episode``, ``slot``, ``battery`` and the dynamic processes of :mod:`uavsim.events`), with
+The run is a one-lane :class:`uavsim.engine.batch.Batch` on its own SimPy
+environment, simulated by the very processes of ``uavsim run`` (:func:`uavsim.engine.batch.mission`,
+``episode``, ``slot``, ``battery`` and the dynamic processes of :mod:`uavsim.engine.events`), with
 the same kernels and metrics. Only the mobility strategy is replaced, by a :class:`Driver`:
 
 * where the engine asks the mobility agent for the next actions (an episode's
@@ -24,7 +24,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from uavsim.engine import Batch, battery, build_world, mission
+from uavsim.engine.batch import Batch, battery, build_world, mission
 from uavsim.physics.topology import STAY
 
 
@@ -54,7 +54,7 @@ class Driver:
         self.t: int | None = None
         self.reward = None
 
-    # -- the mobility agent (uavsim.protocol.Mobility), as the engine calls it --
+    # -- the mobility agent (uavsim.plugin.protocol.Mobility), as the engine calls it --
     def mobility(self, spec):
         """The agent for ``spec`` (the engine's call in place of the mobility strategy's factory)."""
         self.spec = spec

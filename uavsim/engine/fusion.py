@@ -1,12 +1,12 @@
 """The end of a slot as one compiled call, with the strategies' own kernels inside.
 
 At the end of every slot the engine runs, in this order: the sensing half
-(:func:`uavsim.slotkernels.sensing_phase`), the reward strategy, the mobility
+(:func:`uavsim.engine.slotkernels.sensing_phase`), the reward strategy, the mobility
 strategy's learn-then-act, and the next slot's start
-(:func:`uavsim.slotkernels.end_slot`). Called one by one from Python they cost four
+(:func:`uavsim.engine.slotkernels.end_slot`). Called one by one from Python they cost four
 numba dispatches and their glue per slot, about as much as the work itself.
 
-When both strategies declare a compiled kernel (a :class:`uavsim.protocol.Kernel`:
+When both strategies declare a compiled kernel (a :class:`uavsim.plugin.protocol.Kernel`:
 a module-level ``numba.njit`` function with its fixed leading arguments), the
 four are compiled into one kernel here:
 
@@ -41,8 +41,8 @@ import numpy as np
 from numba.core.errors import NumbaError
 from numba.core.registry import CPUDispatcher
 
-from uavsim import slotkernels
-from uavsim.protocol import Kernel
+from uavsim.engine import slotkernels
+from uavsim.plugin.protocol import Kernel
 
 #: Set to False to run every slot on the unfused path (for checks and debugging).
 ENABLED = True

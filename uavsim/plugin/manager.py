@@ -22,9 +22,9 @@ from typing import Iterable
 
 import pluggy
 
-from uavsim import hookspec
-from uavsim.io.params import ScenarioError
-from uavsim.registry import DisasterModel, Strategy, StrategyRegistry
+from uavsim.plugin import hookspec
+from uavsim.plugin.params import ScenarioError
+from uavsim.plugin.registry import DisasterModel, Strategy, StrategyRegistry
 
 CMDLINE = "<command line>"
 ENTRY_POINTS = "<entry point>"

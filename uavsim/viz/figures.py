@@ -3,7 +3,7 @@
 Every figure is made from a table, and the table is written beside it as
 ``STEM.csv``: ``compare`` and ``reproduce`` compute the table from their
 results, ``uavsim plot`` from the files of an output folder, and both draw it
-with the same function (in the house style of :mod:`uavsim.style`).
+with the same function (in the house style of :mod:`uavsim.viz.style`).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from uavsim import style
+from uavsim.viz import style
 from uavsim.io.atomic import atomic_write_text
 from uavsim.io.results import Results
 

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import os
 
-from uavsim.io.params import ScenarioError
+from uavsim.plugin.params import ScenarioError
 
 ROW_BYTES = 600  # one episodes.csv row held as a Python tuple
 CSV_ROW_BYTES = 120

@@ -3,7 +3,7 @@
 Every array is ``(lanes, uavs)``. The functions here are the physics of a slot
 on those arrays, compiled with numba (cached on disk) because they run once
 per slot for every lane: they update the batch's arrays in place. The SimPy
-processes in :mod:`uavsim.engine` decide when they happen.
+processes in :mod:`uavsim.engine.batch` decide when they happen.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import numba
 import numpy as np
 
 from uavsim.physics.topology import STAY
-from uavsim.protocol import MobilitySpec, SlotView  # noqa: F401  (importable from here, where they used to live)
+from uavsim.plugin.protocol import MobilitySpec, SlotView  # noqa: F401  (importable from here, where they used to live)
 
 jit = numba.njit(cache=True, nogil=True)
 

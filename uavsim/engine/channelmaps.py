@@ -1,9 +1,9 @@
 """The channel part of a batch: every lane's rate maps, its relay's SNRs and the fading draws.
 
-One concern of the engine's batch (:mod:`uavsim.engine`): the slot kernels read
+One concern of the engine's batch (:mod:`uavsim.engine.batch`): the slot kernels read
 ``maps`` (each UAV's rate at every cell of its region, eq:R_PU / eq:R_SE), the
 emergency centre sets them at every allocation, fading redraws the relay's,
-and a moved PT or PR refreshes them (:mod:`uavsim.events`). The physics is in
+and a moved PT or PR refreshes them (:mod:`uavsim.engine.events`). The physics is in
 :mod:`uavsim.physics.ratemap` and :mod:`uavsim.physics.channel`.
 """
 

@@ -1,0 +1,19 @@
+"""The engine: time (SimPy processes and the batch, `batch`), the slot kernels (`slotkernels`,
+`fusion`, `slotrunner`), the lanes' state (`lanestate`, `channelmaps`), the emergency centre
+(`emergency_centre`), the dynamic world (`events`), per-episode metrics (`metrics`), safe
+interruption (`interrupt`) and stepping from outside (`stepping`)."""
+
+import importlib
+import warnings
+
+
+def __getattr__(name: str):
+    # `uavsim.engine` was one module until 0.2: its names now live in `uavsim.engine.batch`. Kept for one release.
+    if name.startswith("__"):
+        raise AttributeError(name)
+    batch = importlib.import_module("uavsim.engine.batch")
+    if not hasattr(batch, name):
+        raise AttributeError(f"module 'uavsim.engine' has no attribute {name!r}")
+    warnings.warn(f"uavsim.engine.{name} moved to uavsim.engine.batch.{name}; the old path goes in the next release",
+                  DeprecationWarning, stacklevel=2)
+    return getattr(batch, name)

@@ -83,7 +83,8 @@ class Lanes:
 
     def __init__(self, state, energy, alive=None, is_relay=None):
         state = np.asarray(state, dtype=np.int64)
-        self.F, self.B, self.I = slotkernels.stacks(*state.shape)
+        packed = slotkernels.stacks(*state.shape)
+        self.F, self.B, self.I = packed["F"], packed["B"], packed["I"]
         self.I[slotkernels.STATE] = state
         self.F[slotkernels.ENERGY] = energy
         self.B[slotkernels.ALIVE] = True if alive is None else alive
@@ -98,19 +99,30 @@ class Lanes:
     sent = property(lambda self: self.B[slotkernels.SENT].copy())
     rate = property(lambda self: self.F[slotkernels.RATE].copy())
 
+    def arrays(self, maps=None, relay=None, available=None, next_state=None, move_cost=0.0, tx_cost=0.0,
+               slots_75=10**9):
+        """The kernels' bundle of these stacks, with the given tables and costs."""
+        lanes, uavs = self.I.shape[1:]
+        return slotkernels.slot_arrays(
+            F=self.F, B=self.B, I=self.I, spectrum=np.zeros(lanes, dtype=bool),
+            maps=np.zeros((lanes, uavs, 1)) if maps is None else np.asarray(maps, dtype=float),
+            relay=np.full(lanes, -1, dtype=np.int64) if relay is None else np.asarray(relay, dtype=np.int64),
+            available=np.ones((1, 5), dtype=bool) if available is None else available,
+            next_state=np.zeros((1, 5), dtype=np.int64) if next_state is None else next_state,
+            move_cost=float(move_cost), tx_cost=float(tx_cost), slots_75=int(slots_75))
+
     def move(self, action, next_state, cost, available=None):
         if available is None:
             available = np.ones(next_state.shape, dtype=bool)
-        return slotkernels.move(self.I, self.B, self.F, np.asarray(action, dtype=np.int64), available, next_state,
-                          float(cost))
+        S = self.arrays(available=available, next_state=next_state, move_cost=cost)
+        return slotkernels.move(S, np.asarray(action, dtype=np.int64))
 
     def send(self, maps, relay, tx_cost, t=0, slots_75=10**9):
         """Both half-slots: the relay serves PT -> PR, then the sensing UAVs send."""
-        spectrum = np.zeros(len(relay), dtype=bool)
-        slotkernels.relay_phase(self.F, self.B, self.I, np.asarray(relay, dtype=np.int64), float(tx_cost), spectrum)
-        deaths = slotkernels.sensing_phase(np.asarray(maps, dtype=float), self.I, self.B, self.F, spectrum,
-                                     float(tx_cost), slots_75, t)
-        return spectrum, deaths
+        S = self.arrays(maps=maps, relay=relay, tx_cost=tx_cost, slots_75=slots_75)
+        slotkernels.relay_phase(S)
+        deaths = slotkernels.sensing_phase(S, t)
+        return S.spectrum, deaths
 
 
 @pytest.fixture(scope="module")

@@ -24,14 +24,14 @@ import pytest
 
 from conftest import EXAMPLES, run_cli
 import uavsim
-from uavsim.api import overrides_from
+from uavsim.scenario.options import RunOptions
 from uavsim.sweep.runner import run_sweep
 from uavsim.sweep.spec import build
 
 DONE_WHEN = ["--sweep", "learning.epsilon=0.05,0.2", "--modes", "0,4", "--runs", "2", "--episodes", "3",
              "--steps", "60"]
 #: Units long enough (about half a second each) to be caught in the middle.
-LONG = dict(options=["learning.epsilon=0.05,0.2"], modes=[0, 4], overrides=overrides_from(2, 3, 20000))
+LONG = dict(options=["learning.epsilon=0.05,0.2"], modes=[0, 4], overrides=RunOptions(runs=2, episodes=3, steps=20000).overrides())
 
 
 @pytest.fixture(scope="module")
@@ -111,7 +111,7 @@ def test_each_point_equals_uavsim_run_of_that_point(done_when, tmp_path):
 
 def test_the_dataset_does_not_depend_on_workers_or_unit_cut(done_when, client, tmp_path):
     out, _ = done_when
-    spec = build(None, DONE_WHEN[1:2], None, [0, 4], overrides_from(2, 3, 60))
+    spec = build(None, DONE_WHEN[1:2], None, [0, 4], RunOptions(runs=2, episodes=3, steps=60).overrides())
     manifest = run_sweep(spec, tmp_path, client=client)  # 2 workers, both runs of a point and mode in one unit
     assert manifest["cluster"]["workers"] == 2 and manifest["units"] == 4
     assert uavsim.load_sweep(tmp_path).equals(uavsim.load_sweep(out))
@@ -273,7 +273,7 @@ def test_bench_sweep_reports_overhead_and_speedup():
 
 
 def test_a_swept_strategy_labels_rows_as_compare_and_draws_one_line_per_mode(client, tmp_path):
-    spec = build(None, ["strategies.relay=random,max-residual-energy"], None, [0, 4], overrides_from(2, 2, 40))
+    spec = build(None, ["strategies.relay=random,max-residual-energy"], None, [0, 4], RunOptions(runs=2, episodes=2, steps=40).overrides())
     run_sweep(spec, tmp_path, client=client)
     df = uavsim.load_sweep(tmp_path)
     assert sorted(set(zip(df["strategies.relay"], df["mode"]))) == [
@@ -293,7 +293,7 @@ def test_a_sweep_file_with_zipped_axes_and_a_base(client, tmp_path):
     path.write_text('scenario = "../base.toml"\nmodes = [0, 4]\nruns = 1\n[base]\nseed = 7\n'
                     '[axes]\nlearning = {epsilon = [0.05, 0.2]}\n'
                     '[[zip]]\n"uav.count" = [5, 10]\n"world.regions" = [9, 16]\n')
-    spec = build(str(path), ["learning.alpha=0.1,0.3"], None, None, overrides_from(episodes=1))
+    spec = build(str(path), ["learning.alpha=0.1,0.3"], None, None, RunOptions(episodes=1).overrides())
     assert [(p.values["learning.epsilon"], p.values["uav.count"], p.values["world.regions"],
              p.values["learning.alpha"]) for p in spec.points][:3] == [
         (0.05, 5, [3, 3], 0.1), (0.05, 5, [3, 3], 0.3), (0.05, 10, [4, 4], 0.1)]

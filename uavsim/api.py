@@ -8,19 +8,22 @@
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
 from uavsim.engine import interrupt
 from uavsim.version import __version__
-from uavsim.engine.batch import LANE_UAVS, Batch, build_world, choose, run_batch, strategy_names
+from uavsim.engine.batch import LANE_UAVS, Batch, build_world, choose, offered, run_batch, strategy_names
 from uavsim.plugin.params import available, show
 from uavsim.plugin.manager import failure_text, build_registry, make_plugin_manager, missing_plugins
 from uavsim.io.results import Results
 from uavsim.engine.metrics import episode_columns
 from uavsim.io.columns import COLUMNS
+from uavsim.scenario.options import RunOptions
 from uavsim.scenario.schema import ScenarioError, apply_overrides, deep_update, is_module_name, load, nest, uav_columns
 
 
@@ -35,19 +38,6 @@ class Session:
     plugins: list[str] = field(default_factory=list)
     #: First allocations no strategy drew for, shared by every batch of the session (see Batch._first_allocation).
     first_allocations: dict = field(default_factory=dict)
-
-
-def overrides_from(runs=None, episodes=None, steps=None, grid=None, regions=None, uavs=None, seed=None,
-                   mode=None, sets: dict | None = None) -> dict:
-    """The nested override dict of the common options (``None`` leaves a key alone)."""
-    out: dict = {}
-    for key, value in (("runs", runs), ("episodes", episodes), ("steps", steps), ("world.grid", grid),
-                       ("world.regions", regions), ("uav.count", uavs), ("seed", seed), ("mode", mode)):
-        if value is not None:
-            deep_update(out, nest(key, value))
-    for key, value in (sets or {}).items():
-        deep_update(out, nest(key, value))
-    return out
 
 
 def open_session(scenario=None, overrides: dict | None = None, plugins: Iterable[str] = (),
@@ -145,12 +135,12 @@ class Unit:
 
 
 def _register_mode(sess: Session, s: dict, results: Results, label: str | None = None) -> str:
-    chosen = choose(sess.registry, s, sess.source)
-    label = label or chosen.label
+    names, plugins, mode_label = offered(sess.registry, s, sess.source)  # nothing built: the units build their own
+    label = label or mode_label
     if label in results.labels:
         raise ValueError(f"mode {label} requested twice")
     results.labels.append(label)
-    results.strategies[label] = {p: {"name": chosen.names[p], "plugin": chosen.plugins[p]} for p in chosen.names}
+    results.strategies[label] = {p: {"name": names[p], "plugin": plugins[p]} for p in names}
     return label
 
 
@@ -306,8 +296,9 @@ def simulate(scenario=None, *, mode=None, runs=None, episodes=None, steps=None, 
     ``executor(units, progress, finish)``, if given, runs the units instead of this process or its pool
     (``finish(unit, payload)`` for each; see :func:`uavsim.sweep.cluster.executor`).
     """
-    sess = session or open_session(scenario, overrides_from(runs, episodes, steps, grid, regions, uavs, seed,
-                                                            mode, sets), plugins)
+    options = RunOptions(runs=runs, episodes=episodes, steps=steps, grid=grid, regions=regions, uavs=uavs, seed=seed,
+                         mode=mode, sets=sets)
+    sess = session or open_session(scenario, options.overrides(), plugins)
     t0 = time.perf_counter()
     res = Results(sess.scenario, columns=COLUMNS + tuple(episode_columns(sess.pm.hook)))
     label = _register_mode(sess, sess.scenario, res)
@@ -329,8 +320,9 @@ def compare(scenario=None, *, modes: Sequence[int] = (0, 1, 2, 3, 4), runs=None,
     (``[strategies]``, ``--set strategies.X=...``) replaces that point's strategy
     in every mode compared, and every label says so: ``0+mobility=patrol``.
     """
-    sess = session or open_session(scenario, overrides_from(runs, episodes, steps, grid, regions, uavs, seed,
-                                                            None, sets), plugins)
+    options = RunOptions(runs=runs, episodes=episodes, steps=steps, grid=grid, regions=regions, uavs=uavs, seed=seed,
+                         sets=sets)
+    sess = session or open_session(scenario, options.overrides(), plugins)
     t0 = time.perf_counter()
     res = Results(sess.scenario, columns=COLUMNS + tuple(episode_columns(sess.pm.hook)))
     planned = [(_register_mode(sess, s, res, label), s) for label, s in mode_scenarios(sess, modes)]
@@ -350,7 +342,7 @@ def mode_scenarios(sess: Session, modes: Sequence[int]) -> list[tuple[str, dict]
     out = []
     for m in modes:
         s = apply_overrides(sess.scenario, {"mode": int(m)}, registry=sess.registry)
-        out.append((f"{int(m)}{forced}" if forced else choose(sess.registry, s, sess.source).label, s))
+        out.append((f"{int(m)}{forced}" if forced else strategy_names(sess.registry, s, sess.source)[1], s))
     return out
 
 
@@ -369,3 +361,159 @@ def manifest(res: Results, complete: bool, outputs: Sequence[str], command: str)
         "outputs": list(outputs),
         "complete": complete,
     }
+
+
+def check_budget(sess: Session, *, max_memory: int | None = None, modes: int = 1, jobs: int = 1,
+                 batch_size: int | None = None, trace: bool = False, out=None) -> None:
+    """Refuse, before anything runs, what would need more memory than ``max_memory`` (default: 75% of
+    the machine's RAM) or, with ``out``, more disk than that folder has."""
+    import shutil
+
+    from uavsim.scenario.budget import check, default_limit, human
+
+    limit = max_memory if max_memory is not None else default_limit()
+    est = check(sess.scenario, sess.source, limit, modes, jobs, batch_size, trace)
+    if out is None:
+        return
+    out = Path(out)
+    probe = next((p for p in [out, *out.parents] if p.exists()), None)
+    if probe is not None and probe.is_dir():
+        free = shutil.disk_usage(probe).free
+        if est["output"] > free:
+            raise ScenarioError(sess.source, "disk", f"the outputs need about {human(est['output'])}, more than the "
+                                f"{human(free)} free in {out}")
+
+
+@dataclass(frozen=True)
+class Output:
+    """Files a run folder may hold: their names, and what writes them (returning the names written)."""
+
+    names: tuple
+    write: Callable  # (results, out) -> list of the names written
+
+
+def folder_outputs(sess: Session, *, compare: bool, format: str = "csv", trace: bool = False,
+                   positions: int | None = None) -> list[Output]:
+    """What :func:`run_into` writes into a folder besides ``manifest.json``, in order. The names come from
+    the writers' own declarations, so that the folder is checked before the run for what will be written."""
+    from uavsim.record import positions as positions_record, trace as trace_record
+    from uavsim.viz.figures import COMPARE_FIGURES, TIMELINE, compare_figures, figure_files, timeline_figure
+
+    episodes = f"episodes.{format}"
+
+    def write_episodes(res, out):
+        (res.save_parquet if format == "parquet" else res.save_csv)(out / episodes)
+        return [episodes]
+
+    def close_trace(res, out):  # streamed by the observer while the runs go; complete once closed
+        sess.pm.get_plugin(trace_record.PLUGIN).close()
+        return [trace_record.FILE]
+
+    def write_table(name):
+        def write(res, out):
+            res.save_table(out / f"{name}.csv", name)
+            return [f"{name}.csv"]
+        return Output((f"{name}.csv",), write)
+
+    def observed(res, out):  # the observer plugins' own files (uavsim_write_outputs)
+        return [name for written in sess.pm.hook.uavsim_write_outputs(out=out, results=res, scenario=sess.scenario)
+                for name in written or []]
+
+    formats = ("png", "pdf") if compare else ("png",)
+    outputs = [Output((episodes,), write_episodes)]
+    if trace:
+        outputs.append(Output((trace_record.FILE,), close_trace))
+    outputs += [write_table("events"), write_table("allocations"),
+                Output((positions_record.FILE,) if positions is not None else (), observed)]
+    if compare:  # PNG and PDF, as reproduce writes them
+        outputs.append(Output(figure_files([stem for stem, _ in COMPARE_FIGURES.values()], formats),
+                              lambda res, out: compare_figures(res, out, formats)))
+    outputs.append(Output(figure_files([TIMELINE], formats), lambda res, out: timeline_figure(res, out, formats)))
+    return outputs
+
+
+def run_into(out, scenario=None, *, modes: Sequence[int] | None = None, options: RunOptions | None = None,
+             plugins: Sequence[str] = (), session: Session | None = None, batch_size: int | None = None,
+             jobs: int = 1, resume: bool = False, trace: bool = False, positions: int | None = None,
+             format: str = "csv", scheduler: str | None = None, max_memory: int | None = None,
+             progress: Callable[[int], None] | None = None) -> Results:
+    """Run a scenario into the output folder ``out``, as ``uavsim run`` does (``uavsim compare`` with ``modes``).
+
+    Writes ``episodes.csv`` (``format="parquet"``: ``episodes.parquet``), ``events.csv``,
+    ``allocations.csv``, the figures, the observers' files (``trace=True``: ``trace.csv``;
+    ``positions=K``: ``positions.npz`` every K slots) and ``manifest.json``, each atomically;
+    ``resume=True`` continues an interrupted run without redoing its finished runs.
+    ``scheduler`` runs the units on a Dask scheduler's workers. The returned
+    :class:`Results` has ``outputs``, the files written besides the manifest. Bad input is a
+    :class:`ScenarioError` before ``out`` is touched. ``progress(n)`` is told of ``n`` more
+    episodes done (at the start, those a resumed run had finished).
+    """
+    sess = session or open_session(scenario, (options or RunOptions()).overrides(), plugins, modes=modes)
+    s = sess.scenario
+    out = Path(out)
+    for name, value in (("batch", batch_size), ("jobs", jobs)):
+        if value is not None and value < 1:
+            raise ScenarioError(CMDLINE, f"--{name}", f"must be >= 1, got {value}")
+    is_compare = modes is not None
+    modes = list(modes) if is_compare else [s["mode"]]
+    if trace and resume:
+        raise ScenarioError(CMDLINE, "--trace", "cannot be resumed: run again without --resume")
+    if trace and jobs != 1:
+        raise ScenarioError(CMDLINE, "--trace", "needs --jobs 1 (the trace is written by this process)")
+    if scheduler and (trace or positions is not None):
+        raise ScenarioError(CMDLINE, "--trace" if trace else "--positions",
+                            "is recorded by this process's plugins: not with --scheduler")
+    check_budget(sess, max_memory=max_memory, modes=len(modes), jobs=jobs, batch_size=batch_size, trace=trace,
+                 out=out)
+    if scheduler:  # a scheduler out of reach, or workers unlike this process: refused before ``out`` is made
+        from uavsim.sweep.cluster import connect
+
+        with connect(scheduler, plugins=sess.plugins):
+            pass
+    command = "compare" if is_compare else "run"
+    from uavsim.io.checkpoint import Checkpoint
+
+    identity = {"command": command, "modes": modes, "scenario": s}
+    if positions is not None:
+        identity["positions"] = positions  # only then: without positions the manifest is as before
+    outputs = folder_outputs(sess, compare=is_compare, format=format, trace=trace, positions=positions)
+    checkpoint = Checkpoint(out, identity, {"uavsim_version": __version__, "command": command,
+                                            "source": sess.source, "seed": s["seed"], "scenario": s},
+                            resume=resume, outputs=[name for o in outputs for name in o.names])
+    recorder = None
+    if trace:
+        from uavsim.record.trace import FILE, PLUGIN, SlotTrace
+
+        recorder = SlotTrace(out / FILE)
+        sess.pm.register(recorder, name=PLUGIN)
+    if positions is not None:
+        from uavsim.record.positions import PositionRecord
+
+        sess.pm.register(PositionRecord(out, positions), name="uavsim.record.positions")
+    progress = _progress_or_nothing(progress)
+    progress(sum(len(r) for r in checkpoint.done_runs().values()) * s["episodes"])
+    try:
+        with contextlib.ExitStack() as stack:
+            executor = None
+            if scheduler:  # the units on a Dask cluster's workers, cut for all of them
+                from uavsim.sweep import cluster
+
+                client = stack.enter_context(cluster.connect(scheduler, plugins=sess.plugins))
+                jobs, executor = max(jobs, cluster.size(client)["workers"]), cluster.executor(client, sess)
+            if is_compare:
+                res = compare(session=sess, modes=modes, progress=progress, batch_size=batch_size, jobs=jobs,
+                              checkpoint=checkpoint, executor=executor)
+            else:
+                res = simulate(session=sess, progress=progress, batch_size=batch_size, jobs=jobs,
+                               checkpoint=checkpoint, executor=executor)
+    except BaseException:
+        if recorder is not None:
+            recorder.abort()
+        raise
+    interrupt.check()  # a stop asked for during the last unit: keep the finished runs, write nothing more
+    res.outputs = [name for o in outputs for name in o.write(res, out)]
+    final = manifest(res, True, res.outputs, command)
+    final["resumed"] = bool(resume)
+    checkpoint.close(final)
+    interrupt.finished()  # complete: a late signal no longer ends the process with 128 + n
+    return res

@@ -13,12 +13,13 @@ from pathlib import Path
 
 from uavsim.engine import interrupt
 from uavsim.version import __version__
-from uavsim.api import WorkerDied, compare, manifest, open_session, overrides_from, simulate
+from uavsim.api import WorkerDied, check_budget, open_session, run_into
 from uavsim.engine.emergency_centre import StrategyError
 from uavsim.io.atomic import OutputError
 from uavsim.plugin.manager import PluginError, build_registry, make_plugin_manager
 from uavsim.io.results import ResultError
 from uavsim.plugin.registry import EXTENSION_POINTS
+from uavsim.scenario.options import RunOptions
 from uavsim.scenario.schema import ScenarioError, parse_value
 
 EXIT_USAGE = 2
@@ -166,108 +167,22 @@ def _modes(text: str) -> list[int]:
 
 
 def _cmd_simulate(args, is_compare: bool) -> int:
+    """``uavsim run`` and ``uavsim compare``: :func:`uavsim.api.run_into` with the command line's options."""
     sets = _sets(args.set)
-    mode = None if is_compare else args.mode
-    requested = None
-    if is_compare:
-        requested = _modes(args.modes)
-    sess = open_session(args.scenario, overrides_from(args.runs, args.episodes, args.steps, args.grid,
-                                                      args.regions, args.uavs, args.seed, mode, sets),
-                        args.plugins, modes=requested)
+    requested = _modes(args.modes) if is_compare else None
+    sess = open_session(args.scenario, RunOptions.from_args(args, mode=None if is_compare else args.mode,
+                                                            sets=sets).overrides(), args.plugins, modes=requested)
     s = sess.scenario
-    out = Path(args.out)
-    for name in ("batch", "jobs"):
-        value = getattr(args, name)
-        if value is not None and value < 1:
-            raise ScenarioError("<command line>", f"--{name}", f"must be >= 1, got {value}")
-    modes = requested if is_compare else [s["mode"]]
-    if args.trace and args.resume:
-        raise ScenarioError("<command line>", "--trace", "cannot be resumed: run again without --resume")
-    if args.trace and args.jobs != 1:
-        raise ScenarioError("<command line>", "--trace", "needs --jobs 1 (the trace is written by this process)")
-    if args.scheduler and (args.trace or _positions_every(args) is not None):
-        raise ScenarioError("<command line>", "--trace" if args.trace else "--positions",
-                            "is recorded by this process's plugins: not with --scheduler")
-    _budget(sess, args, len(modes), out)
-    if args.scheduler:  # a scheduler out of reach, or workers unlike this process: refused before --out is made
-        from uavsim.sweep.cluster import connect
-
-        with connect(args.scheduler, plugins=sess.plugins):
-            pass
-    command = "compare" if is_compare else "run"
-    from uavsim.io.checkpoint import Checkpoint
-    from uavsim.viz.figures import COMPARE_FIGURES, TIMELINE
-
-    identity = {"command": command, "modes": modes, "scenario": s}
     every = _positions_every(args)
-    if every is not None:
-        identity["positions"] = every  # only then: without --positions the manifest is as before
-    stems = [TIMELINE, *(stem for stem, _ in COMPARE_FIGURES.values())]
-    names = ["episodes.csv", "episodes.parquet", "events.csv", "allocations.csv", "trace.csv", "positions.npz",
-             *(f"{stem}.{ext}" for stem in stems for ext in ("png", "pdf", "csv"))]
-    checkpoint = Checkpoint(out, identity, {"uavsim_version": __version__, "command": command,
-                                            "source": sess.source, "seed": s["seed"], "scenario": s},
-                            resume=args.resume, outputs=names)
-    trace = None
-    if args.trace:
-        from uavsim.record.trace import SlotTrace
-
-        trace = SlotTrace(out / "trace.csv")
-        sess.pm.register(trace, name="uavsim.record.trace")
-    if every is not None:
-        from uavsim.record.positions import PositionRecord
-
-        sess.pm.register(PositionRecord(out, every), name="uavsim.record.positions")
-    done = sum(len(r) for r in checkpoint.done_runs().values())
-    bar, tick = _progress(s["runs"] * s["episodes"] * len(modes), args.quiet)
-    bar.update(done * s["episodes"])
-    import contextlib
-
+    bar, tick = _progress(s["runs"] * s["episodes"] * len(requested or [s["mode"]]), args.quiet)
     try:
-        with contextlib.ExitStack() as stack:
-            jobs, executor = args.jobs, None
-            if args.scheduler:  # the units on a Dask cluster's workers, cut for all of them
-                from uavsim.sweep import cluster
-
-                client = stack.enter_context(cluster.connect(args.scheduler, plugins=sess.plugins))
-                jobs, executor = max(jobs, cluster.size(client)["workers"]), cluster.executor(client, sess)
-            if is_compare:
-                res = compare(session=sess, modes=modes, progress=tick, batch_size=args.batch, jobs=jobs,
-                              checkpoint=checkpoint, executor=executor)
-            else:
-                res = simulate(session=sess, progress=tick, batch_size=args.batch, jobs=jobs,
-                               checkpoint=checkpoint, executor=executor)
-    except BaseException:
-        if trace is not None:
-            trace.abort()
-        raise
+        res = run_into(args.out, session=sess, modes=requested, batch_size=args.batch, jobs=args.jobs,
+                       resume=args.resume, trace=args.trace, positions=every, format=args.format,
+                       scheduler=args.scheduler, max_memory=args.max_memory, progress=tick)
     finally:
         bar.close()
-    interrupt.check()  # a stop asked for during the last unit: keep the finished runs, write nothing more
-    outputs = [f"episodes.{args.format}"]
-    if trace is not None:
-        trace.close()
-        outputs.append("trace.csv")
-    if args.format == "parquet":
-        res.save_parquet(out / "episodes.parquet")
-    else:
-        res.save_csv(out / "episodes.csv")
-    res.save_table(out / "events.csv", "events")
-    res.save_table(out / "allocations.csv", "allocations")
-    outputs += ["events.csv", "allocations.csv"]
-    for written in sess.pm.hook.uavsim_write_outputs(out=out, results=res, scenario=s):  # observers' own files
-        outputs += list(written or [])
-    from uavsim.viz.figures import compare_figures, timeline_figure
-
-    if is_compare:
-        outputs += compare_figures(res, out)  # PNG and PDF, as reproduce writes them
-    outputs += timeline_figure(res, out, ("png", "pdf") if is_compare else ("png",))
-    final = manifest(res, True, outputs, command)
-    final["resumed"] = bool(args.resume)
-    checkpoint.close(final)
-    interrupt.finished()  # complete: a late signal no longer ends the process with 128 + n
     if not args.quiet:
-        print(f"wrote {', '.join(outputs)} and manifest.json to {out} ({res.wall_s:.1f} s)")
+        print(f"wrote {', '.join(res.outputs)} and manifest.json to {Path(args.out)} ({res.wall_s:.1f} s)")
     return 0
 
 
@@ -283,30 +198,10 @@ def _positions_every(args) -> int | None:
     return every or 10
 
 
-def _budget(sess, args, modes: int, out: Path | None) -> None:
-    """Refuse, before anything runs, what would need more memory than --max-memory or more disk than --out has."""
-    import shutil
-
-    from uavsim.scenario.budget import check, default_limit, human
-
-    limit = args.max_memory if args.max_memory is not None else default_limit()
-    est = check(sess.scenario, sess.source, limit, modes, getattr(args, "jobs", 1), getattr(args, "batch", None),
-                getattr(args, "trace", False))
-    if out is None:
-        return
-    probe = next((p for p in [out, *out.parents] if p.exists()), None)
-    if probe is not None and probe.is_dir():
-        free = shutil.disk_usage(probe).free
-        if est["output"] > free:
-            raise ScenarioError(sess.source, "disk", f"the outputs need about {human(est['output'])}, more than the "
-                                f"{human(free)} free in {out}")
-
-
 def _cmd_validate(args) -> int:
     """Everything ``run`` checks before it simulates; one ``ok:`` line on success."""
-    sess = open_session(args.scenario, overrides_from(args.runs, args.episodes, args.steps, args.grid, args.regions,
-                                                      args.uavs, args.seed, args.mode, _sets(args.set)), args.plugins)
-    _budget(sess, args, 1, None)
+    sess = open_session(args.scenario, RunOptions.from_args(args, sets=_sets(args.set)).overrides(), args.plugins)
+    check_budget(sess, max_memory=args.max_memory)
     s = sess.scenario
     (l1, l2), (mx, my) = s["world"]["grid"], s["world"]["regions"]
     preset = sess.registry.modes[s["mode"]]

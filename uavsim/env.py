@@ -37,8 +37,9 @@ except ImportError as exc:  # the optional extra is missing: say which
     raise ImportError(f"uavsim.env needs PettingZoo and Gymnasium: pip install 'uavsim[rl]' ({exc})") from None
 
 from uavsim.engine import slotkernels
-from uavsim.api import open_session, overrides_from
-from uavsim.engine.batch import choose
+from uavsim.api import open_session
+from uavsim.scenario.options import RunOptions
+from uavsim.engine.batch import choose, offered
 from uavsim.io.results import Results
 from uavsim.scenario.schema import apply_overrides, uav_columns
 from uavsim.engine.metrics import episode_columns
@@ -166,10 +167,9 @@ class UavEnv(ParallelEnv):
 
     def _new_results(self) -> None:
         sess, s = self.session, self.scenario
-        chosen = choose(sess.registry, s, sess.source)
-        self.label = chosen.label
+        names, plugins, self.label = offered(sess.registry, s, sess.source)  # nothing built: each run builds its own
         res = Results(s, labels=[self.label], columns=COLUMNS + tuple(episode_columns(sess.pm.hook)))
-        res.strategies[self.label] = {p: {"name": chosen.names[p], "plugin": chosen.plugins[p]} for p in chosen.names}
+        res.strategies[self.label] = {p: {"name": names[p], "plugin": plugins[p]} for p in names}
         res.strategies[self.label]["mobility"] = {"name": "external", "plugin": "uavsim.env"}
         res.session = sess
         self._results = res
@@ -250,6 +250,7 @@ def parallel_env(scenario=None, mode=0, *, runs=None, episodes=None, steps=None,
     :class:`uavsim.ScenarioError`). The env's moves replace the mode's mobility strategy; every
     other strategy (allocation, relay, reward, disaster model) is the mode's.
     """
-    sess = open_session(scenario, overrides_from(runs, episodes, steps, grid, regions, uavs, seed, mode, sets),
-                        plugins)
+    options = RunOptions(runs=runs, episodes=episodes, steps=steps, grid=grid, regions=regions, uavs=uavs, seed=seed,
+                         mode=mode, sets=sets)
+    sess = open_session(scenario, options.overrides(), plugins)
     return UavEnv(sess)

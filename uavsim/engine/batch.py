@@ -30,6 +30,7 @@ from uavsim.engine.channelmaps import ChannelMaps
 from uavsim.engine.lanestate import AllocationState, Fleet, SlotState
 from uavsim.engine.emergency_centre import Allocation, StrategyError, allocate
 from uavsim.plugin.protocol import BatchView, MobilitySpec, SlotView, read_only
+from uavsim.engine.slotkernels import slot_arrays
 from uavsim.engine.slotrunner import SlotRunner
 from uavsim.physics.ratemap import Radio, RateModel
 from uavsim.plugin.registry import EXTENSION_POINTS, Situation, StrategyRegistry
@@ -106,16 +107,11 @@ def strategy_names(registry: StrategyRegistry, s: dict, source: str = "<scenario
     return names, (str(mode) if names == preset else "custom")
 
 
-def choose(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> Chosen:
-    """Instantiate the strategies the scenario asks for."""
+def offered(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> tuple[dict, dict, str]:
+    """``(names, plugins, label)`` of the strategies the scenario asks for, without building any: the
+    strategy at every extension point (and the disaster model), the plugin offering it, the mode label."""
     names, label = strategy_names(registry, s, source)
-    impl, plugins = {}, {}
-    for point in EXTENSION_POINTS:
-        strat = registry.get(point, names[point])
-        # Declared defaults, then (mobility, reward) the [learning] table, then [plugin.NAME].
-        params = parameters_for(registry, names[point], s, learning=point in ("mobility", "reward"))
-        impl[point] = strat.factory(params)
-        plugins[point] = strat.plugin
+    plugins = {point: registry.get(point, names[point]).plugin for point in EXTENSION_POINTS}
     model = s["disaster"]["model"]
     if model is not None:
         try:
@@ -123,7 +119,20 @@ def choose(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> C
         except KeyError as exc:
             raise ScenarioError(source, "disaster.model", str(exc).strip("'\"")) from None
         names["disaster"], plugins["disaster"] = model, found.plugin
-        impl["disaster"] = found.factory
+    return names, plugins, label
+
+
+def choose(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> Chosen:
+    """Instantiate the strategies the scenario asks for (each factory called once)."""
+    names, plugins, label = offered(registry, s, source)
+    impl = {}
+    for point in EXTENSION_POINTS:
+        strat = registry.get(point, names[point])
+        # Declared defaults, then (mobility, reward) the [learning] table, then [plugin.NAME].
+        params = parameters_for(registry, names[point], s, learning=point in ("mobility", "reward"))
+        impl[point] = strat.factory(params)
+    if "disaster" in names:
+        impl["disaster"] = registry.disaster(names["disaster"]).factory
     return Chosen(names=names, plugins=plugins, label=label, **impl)
 
 
@@ -180,9 +189,12 @@ class Batch:
         spec = MobilitySpec(self.lanes, self.uavs, w.regions.shape, self.available, self.next_state)
         self.agent = self.chosen.mobility(spec) if self.driver is None else self.driver.mobility(spec)
         self.tx_cost = s["energy"]["tx_j"]
-        self.kernels = SlotRunner(self.slots, self.channel.maps, self.centre.relay, self.available, self.next_state,
-                                  s["energy"]["move_j"], self.tx_cost, metrics.slots_75(self.steps), self.chosen.names,
-                                  self.agent, self.chosen.reward, bool(self.hook.uavsim_slot_end.get_hookimpls()))
+        arrays = slot_arrays(F=self.slots.F, B=self.slots.B, I=self.slots.I, spectrum=self.slots.spectrum,
+                             maps=self.channel.maps, relay=self.centre.relay, available=self.available,
+                             next_state=self.next_state, move_cost=float(s["energy"]["move_j"]),
+                             tx_cost=float(self.tx_cost), slots_75=int(metrics.slots_75(self.steps)))
+        self.kernels = SlotRunner(self.slots, arrays, self.chosen.names, self.agent, self.chosen.reward,
+                                  trace=bool(self.hook.uavsim_slot_end.get_hookimpls()))
         # The dynamic world: each lane's event stream and disaster model (uavsim.engine.events).
         self.event_streams = events.event_streams(s, self.runs) if self.dynamic else []
         self.disasters = events.disasters(s, self.chosen, w.regions, self.runs) if self.dynamic else []

@@ -33,6 +33,7 @@ import numpy as np
 import simpy
 
 from uavsim.physics import rng as streams
+from uavsim.scenario.schema import EVENT_KINDS
 
 #: Dynamic events happen an instant after the slot events of the same time: at ``t + INSTANT``.
 #: A binary fraction, so ``t + INSTANT`` is exact; no slot event falls between (they are at
@@ -60,7 +61,7 @@ def reallocate(b, lane: int, time: float) -> None:
     b.agent.allocate(b.centre.region.copy())
     b.channel.apply_fading(b.centre.relay, [lane])
     b.slots.forget_transition(lane, b.channel.maps)
-    b.slots.relay_serves(b.centre.relay, b.tx_cost)
+    b.kernels.relay_serves()
     b.hook.uavsim_allocation(batch=b.view, time=time, allocations=[b.centre.allocations[lane]])
 
 
@@ -123,56 +124,67 @@ def scheduled_events(env: simpy.Environment, b, per_lane) -> simpy.events.Proces
         apply_event(b, lane, now, ev)
 
 
+def _move_node(b, lane: int, g, ev: dict):
+    """``move_pt`` / ``move_pr``: the node moves to ``to``, or to a random ground point."""
+    node = ev["kind"][-2:]
+    l1, l2 = b.world.regions.grid
+    to = np.array(ev["to"], dtype=float) if "to" in ev else np.array([g.uniform(0, l1), g.uniform(0, l2), 0.0])
+    b.centre.move_node(lane, node, to)
+    b.channel.refresh_relay(lane, b.centre.relay, b.centre.relay_region(lane), b.centre.nodes[lane])
+    return f"{node.upper()} to ({to[0]:g}, {to[1]:g}, {to[2]:g})", False
+
+
+def _priority(b, lane: int, g, ev: dict):
+    b.centre.set_priority(lane, np.array(ev["map"], dtype=float))
+    return "priority map set", False
+
+
+def _uav_failure(b, lane: int, g, ev: dict):
+    """A UAV fails for good (or none does, when there is none to fail)."""
+    who = ev.get("uav", "random")
+    live = b.fleet.live(lane)
+    if who == "relay":
+        u = int(b.centre.relay[lane])
+    elif who == "random":
+        u = int(g.choice(live)) if len(live) else -1
+    else:
+        u = int(who)
+    if not b.fleet.can_fail(lane, u):
+        return f"uav {u} (none to fail)", False
+    b.fleet.fail(lane, u)
+    b.centre.fleet_changed(lane)
+    relay_lost = u == b.centre.relay[lane]
+    b.kernels.relay_serves()
+    return f"uav {u}" + (" (the relay)" if relay_lost else ""), relay_lost
+
+
+def _uav_join(b, lane: int, g, ev: dict):
+    u = b.fleet.next_waiting(lane)
+    l1, l2 = b.world.regions.grid
+    cell = ev.get("cell") or [int(g.integers(l1)), int(g.integers(l2))]
+    lo, hi = b.scenario["uav"]["energy_min"], b.scenario["uav"]["energy_max"]
+    energy = float(ev["energy"]) if "energy" in ev else float(g.uniform(lo, hi))
+    b.fleet.join(lane, u, cell, energy)
+    b.centre.fleet_changed(lane)
+    return f"uav {u} at ({cell[0]}, {cell[1]}) with {energy:g} J", False
+
+
+#: What each event kind does, ``(batch, lane, event stream, event) -> (details, relay_lost)``: one handler
+#: for every kind of :data:`uavsim.scenario.schema.EVENT_KINDS` (the schema's declaration), no other.
+HANDLERS = {"move_pt": _move_node, "move_pr": _move_node, "priority": _priority, "uav_failure": _uav_failure,
+            "uav_join": _uav_join}
+if set(HANDLERS) != set(EVENT_KINDS):  # a kind declared without a handler (or one handled but never declared)
+    raise ImportError(f"uavsim.engine.events handles {sorted(HANDLERS)}, the schema declares {sorted(EVENT_KINDS)}")
+
+
 def apply_event(b, lane: int, time: float, ev: dict) -> None:
     """Change the world of ``lane`` as ``ev`` says, and log it."""
-    g = b.event_streams[lane]
     kind = ev["kind"]
-    relay_lost = False
-    if kind in ("move_pt", "move_pr"):
-        node = kind[-2:]
-        l1, l2 = b.world.regions.grid
-        to = np.array(ev["to"], dtype=float) if "to" in ev else np.array([g.uniform(0, l1), g.uniform(0, l2), 0.0])
-        b.centre.move_node(lane, node, to)
-        details = f"{node.upper()} to ({to[0]:g}, {to[1]:g}, {to[2]:g})"
-        b.channel.refresh_relay(lane, b.centre.relay, b.centre.relay_region(lane), b.centre.nodes[lane])
-    elif kind == "priority":
-        b.centre.set_priority(lane, np.array(ev["map"], dtype=float))
-        details = "priority map set"
-    elif kind == "uav_failure":
-        who = ev.get("uav", "random")
-        live = b.fleet.live(lane)
-        if who == "relay":
-            u = int(b.centre.relay[lane])
-        elif who == "random":
-            u = int(g.choice(live)) if len(live) else -1
-        else:
-            u = int(who)
-        if not b.fleet.can_fail(lane, u):
-            b.sink.add_event(b.label, (time, b.runs[lane], kind, f"uav {u} (none to fail)", dynamicity(b, lane), False))
-            return
-        b.fleet.fail(lane, u)
-        b.centre.fleet_changed(lane)
-        relay_lost = u == b.centre.relay[lane]
-        details = f"uav {u}" + (" (the relay)" if relay_lost else "")
-        b.slots.relay_serves(b.centre.relay, b.tx_cost)
-    elif kind == "uav_join":
-        u = b.fleet.next_waiting(lane)
-        l1, l2 = b.world.regions.grid
-        cell = ev.get("cell") or [int(g.integers(l1)), int(g.integers(l2))]
-        lo, hi = b.scenario["uav"]["energy_min"], b.scenario["uav"]["energy_max"]
-        energy = float(ev["energy"]) if "energy" in ev else float(g.uniform(lo, hi))
-        b.fleet.join(lane, u, cell, energy)
-        b.centre.fleet_changed(lane)
-        details = f"uav {u} at ({cell[0]}, {cell[1]}) with {energy:g} J"
-    else:  # refused when the scenario is loaded; a new kind must not pass silently here
-        raise ValueError(f"unknown event kind {kind!r}")
-    if relay_lost:
-        level = dynamicity(b, lane)
-        b.sink.add_event(b.label, (time, b.runs[lane], kind, details, level, False))
-        replace_relays(b, time, [lane])
-        return
-    # Events change the world; the emergency centre reacts at its next check (or at once to a lost relay).
+    details, relay_lost = HANDLERS[kind](b, lane, b.event_streams[lane], ev)
+    # Events change the world; the emergency centre reacts at its next check, or at once to a lost relay.
     b.sink.add_event(b.label, (time, b.runs[lane], kind, details, dynamicity(b, lane), False))
+    if relay_lost:
+        replace_relays(b, time, [lane])
 
 
 # -- processes ----------------------------------------------------------------

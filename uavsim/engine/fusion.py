@@ -48,22 +48,22 @@ from uavsim.plugin.protocol import Kernel
 ENABLED = True
 
 
-def _slot_end(maps, I, B, F, spectrum, tx_cost, slots_75, available, next_state, move_cost, relay,
-              reward_args, mobility_args, t):
+def _slot_end(S, reward_args, mobility_args, t):
     """Sensing half, reward, learn-then-act and the next slot's start for every lane (SPEC 6).
 
-    ``reward_kernel`` and ``mobility_kernel`` are globals of each fused copy
-    of this function (see :func:`slot_end`). The slot's actions are read
+    ``S`` is the batch's :class:`uavsim.engine.slotkernels.SlotArrays`, the argument of every
+    slot kernel. ``reward_kernel`` and ``mobility_kernel`` are globals of each fused copy
+    of this function (see :func:`slot_end`); they are called as the plugin protocol says
+    (:class:`uavsim.plugin.protocol.Kernel`). The slot's actions are read
     from, and the next slot's written to, ``I[ACTION]`` (returning an array
     would cost a Python call per slot). Returns ``(deaths, bad)``.
     """
-    died = slotkernels.sensing_phase(maps, I, B, F, spectrum, tx_cost, slots_75, t)
-    reward = reward_kernel(*(reward_args + (F[slotkernels.RATE], F[slotkernels.PREV_RATE], B[slotkernels.MOVED])))  # noqa: F821
-    action = mobility_kernel(*(mobility_args + (t, I[slotkernels.BEFORE], I[slotkernels.ACTION], reward,  # noqa: F821
-                                                I[slotkernels.STATE], B[slotkernels.LEARNS], B[slotkernels.ALIVE])))
-    I[slotkernels.ACTION] = action
-    bad, died_moving = slotkernels.end_slot(I, B, F, available, next_state, move_cost, relay, tx_cost, spectrum, reward,
-                                      action)
+    died = slotkernels.sensing_phase(S, t)
+    reward = reward_kernel(*(reward_args + slotkernels.reward_inputs(S)))  # noqa: F821
+    action = mobility_kernel(*(mobility_args + slotkernels.mobility_inputs(S, t, S.I[slotkernels.ACTION],  # noqa: F821
+                                                                           reward)))
+    S.I[slotkernels.ACTION] = action
+    bad, died_moving = slotkernels.end_slot(S, reward, action)
     return died + died_moving, bad
 
 
@@ -186,9 +186,8 @@ def fuse(reward, mobility):
     """``(kernel, reward_args, mobility_args)`` for the slot's end, or None unless both strategies declare kernels.
 
     ``reward`` and ``mobility`` are the ``(kernel, fixed_args)`` pairs of
-    :func:`compiled`. ``kernel(maps, I, B, F, spectrum, tx_cost, slots_75,
-    available, next_state, move_cost, relay, reward_args, mobility_args, t)``
-    returns ``(deaths, bad)`` and leaves the next actions in ``I[ACTION]``,
+    :func:`compiled`. ``kernel(S, reward_args, mobility_args, t)``, with ``S`` the batch's
+    :class:`uavsim.engine.slotkernels.SlotArrays`, returns ``(deaths, bad)`` and leaves the next actions in ``I[ACTION]``,
     as the unfused calls would.
     """
     if not ENABLED or reward is None or mobility is None:

@@ -27,8 +27,9 @@ class SlotState:
     """
 
     def __init__(self, lanes: int, uavs: int) -> None:
-        self.F, self.B, self.I = slotkernels.stacks(lanes, uavs)
-        self.rows = slotkernels.named_views(self.F, self.B, self.I)
+        self.stacks = slotkernels.stacks(lanes, uavs)
+        self.F, self.B, self.I = (self.stacks[s] for s in ("F", "B", "I"))
+        self.rows = slotkernels.named_views(self.stacks)
         clash = set(self.rows) & set(dir(type(self)))
         if clash:  # a LAYOUT row would hide a method
             raise ValueError(f"LAYOUT rows {sorted(clash)} clash with SlotState's methods")
@@ -43,7 +44,7 @@ class SlotState:
         self.state[:] = fleet.start_state
         self.energy[:] = fleet.start_energy
         self.alive[:] = fleet.start_alive & ~fleet.failed
-        slotkernels.clear_episode(self.F, self.B, self.I)
+        slotkernels.clear_episode(self.stacks)
 
     def place(self, lane: int, fleet: "Fleet", flight) -> None:
         """The UAVs of ``lane`` where the allocation put them, with what the flight left them, ``flight`` slots away."""
@@ -61,10 +62,6 @@ class SlotState:
         self.was_alive[lane] = False
         self.moved[lane] = False
         self.prev_rate[lane] = slotkernels.start_rates(maps[lane:lane + 1], self.state[lane:lane + 1])[0]
-
-    def relay_serves(self, relay: np.ndarray, tx_cost: float) -> None:
-        """Whether each lane's relay serves now (after a failure or a re-allocation changed it)."""
-        slotkernels.relay_phase(self.F, self.B, self.I, relay, tx_cost, self.spectrum)
 
     def just_died(self) -> tuple[np.ndarray, np.ndarray]:
         """``(lanes, uavs)`` of the UAVs that died in the last kernel call (the ``died`` row)."""

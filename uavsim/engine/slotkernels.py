@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba.core import types
+from numba.experimental import structref
 
 from uavsim.physics.topology import STAY
 from uavsim.plugin.protocol import MobilitySpec, SlotView  # noqa: F401  (importable from here, where they used to live)
@@ -43,26 +45,72 @@ ALIVE, WAS_ALIVE, MOVED, DIED, SENT, LEARNS, IS_RELAY = (ROW[n] for n, _ in LAYO
 STATE, BEFORE, ACTION, MOVES, TRANSMISSIONS, FLIGHT = (ROW[n] for n, _ in LAYOUT["I"])
 
 
-def stacks(lanes: int, uavs: int):
-    """Zeroed ``(F, B, I)`` stacks for a batch, as :data:`LAYOUT` declares them."""
-    return tuple(np.zeros((len(LAYOUT[s]), lanes, uavs), dtype=DTYPES[s]) for s in ("F", "B", "I"))
+@structref.register
+class SlotArraysType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
 
 
-def named_views(F, B, I) -> dict:
-    """Every row of the stacks by its name: ``{"energy": F[ENERGY], ...}``."""
-    packed = {"F": F, "B": B, "I": I}
-    return {name: packed[s][k] for s, rows in LAYOUT.items() for k, (name, _) in enumerate(rows)}
+class SlotArrays(structref.StructRefProxy):
+    """Everything the slot kernels read and change, bound once per batch: their one argument list.
+
+    Every kernel takes this bundle first, then only what changes from call to call (the slot's
+    actions or rewards, the slot ``t``). The arrays are changed in place, never replaced, so the
+    bundle made at a batch's start (:func:`slot_arrays`) stays true. A numba structref: a
+    kernel reads its fields by name, and numba passes it to a kernel as fast as one array
+    (a NamedTuple of the same arrays costs a few microseconds a call to type, measured: more
+    than a slot of a small fleet). Python reads the arrays where they live
+    (:class:`uavsim.engine.lanestate.SlotState`), not through this proxy.
+    """
 
 
-def clear_episode(F, B, I) -> None:
-    """Clear the rows :data:`LAYOUT` marks "zero" (the episode's sums and flags)."""
-    for stack, arr in (("F", F), ("B", B), ("I", I)):
-        if stack in ZEROED:
-            arr[ZEROED[stack]] = 0
+#: The bundle's fields, in the order numba stores them: name -> what it holds.
+FIELDS = {
+    "F": "the float stack, rows as LAYOUT['F'] names them, each (lanes, uavs)",
+    "B": "the bool stack",
+    "I": "the int stack",
+    "spectrum": "(lanes,) bool: whether the lane's relay serves in the current slot",
+    "maps": "(lanes, uavs, cells) each UAV's rate at each cell of its region",
+    "relay": "(lanes,) int: each lane's relay, -1 without one",
+    "available": "(cells, 5) bool: which actions stay inside the region",
+    "next_state": "(cells, 5) int: the cell each action leads to",
+    "move_cost": "Psi_move, J (float)",
+    "tx_cost": "psi_tx, J (float)",
+    "slots_75": "the slot after which the energy is kept, SPEC 9 (int)",
+}
+structref.define_proxy(SlotArrays, SlotArraysType, list(FIELDS))
 
 
 @jit
-def move(I, B, F, action, available, next_state, move_cost):
+def _new_slot_arrays(*fields):
+    return SlotArrays(*fields)
+
+
+def slot_arrays(**fields) -> SlotArrays:
+    """The bundle of :data:`FIELDS`, given by name (the arrays themselves, never copies)."""
+    if set(fields) != set(FIELDS):
+        raise TypeError(f"slot_arrays() needs exactly {', '.join(FIELDS)}; got {', '.join(fields)}")
+    return _new_slot_arrays(*(fields[name] for name in FIELDS))
+
+
+def stacks(lanes: int, uavs: int) -> dict:
+    """Zeroed stacks for a batch, ``{"F": ..., "B": ..., "I": ...}``, as :data:`LAYOUT` declares them."""
+    return {s: np.zeros((len(rows), lanes, uavs), dtype=DTYPES[s]) for s, rows in LAYOUT.items()}
+
+
+def named_views(packed: dict) -> dict:
+    """Every row of the stacks ``packed`` (as :func:`stacks` makes them) by its name: ``{"energy": F[ENERGY], ...}``."""
+    return {name: packed[s][k] for s, rows in LAYOUT.items() for k, (name, _) in enumerate(rows)}
+
+
+def clear_episode(packed: dict) -> None:
+    """Clear the rows :data:`LAYOUT` marks "zero" (the episode's sums and flags) of the stacks ``packed``."""
+    for stack, rows in ZEROED.items():
+        packed[stack][rows] = 0
+
+
+@jit
+def move(S, action):
     """Apply the RL actions in place: the moves a slot starts with.
 
     A move costs ``Psi_move``; a UAV that cannot pay dies where it is (SPEC 3).
@@ -70,6 +118,7 @@ def move(I, B, F, action, available, next_state, move_cost):
     the number of live UAVs whose action would leave their region (a faulty
     mobility strategy), and of UAVs that died.
     """
+    F, B, I = S.F, S.B, S.I
     bad = 0
     deaths = 0
     lanes, uavs = action.shape
@@ -82,14 +131,14 @@ def move(I, B, F, action, available, next_state, move_cost):
             B[MOVED, i, u] = False
             if not B[ALIVE, i, u] or I[FLIGHT, i, u] > 0:
                 continue
-            if a < 0 or a > STAY or not available[s, a]:
+            if a < 0 or a > STAY or not S.available[s, a]:
                 bad += 1
                 continue
             if a == STAY:
                 continue
-            if F[ENERGY, i, u] - move_cost >= 0:
-                I[STATE, i, u] = next_state[s, a]
-                F[ENERGY, i, u] -= move_cost
+            if F[ENERGY, i, u] - S.move_cost >= 0:
+                I[STATE, i, u] = S.next_state[s, a]
+                F[ENERGY, i, u] -= S.move_cost
                 B[MOVED, i, u] = True
                 I[MOVES, i, u] += 1
             else:
@@ -100,20 +149,21 @@ def move(I, B, F, action, available, next_state, move_cost):
 
 
 @jit
-def relay_phase(F, B, I, relay, tx_cost, spectrum):
+def relay_phase(S):
     """First half-slot: does each lane's relay serve PT -> PR (alive and able to pay ``psi_tx``)?
 
     Without a serving relay (none, dead, or still flying to its region) the
     primary network grants no spectrum (SPEC 2). Known once the slot's moves
     are made, so it is decided with them.
     """
+    F, B, I, relay = S.F, S.B, S.I, S.relay
     for i in range(relay.shape[0]):
         r = relay[i]
-        spectrum[i] = r >= 0 and B[ALIVE, i, r] and I[FLIGHT, i, r] == 0 and F[ENERGY, i, r] - tx_cost >= 0
+        S.spectrum[i] = r >= 0 and B[ALIVE, i, r] and I[FLIGHT, i, r] == 0 and F[ENERGY, i, r] - S.tx_cost >= 0
 
 
 @jit
-def sensing_phase(maps, I, B, F, spectrum, tx_cost, slots_75, t):
+def sensing_phase(S, t):
     """Second half-slot and the slot's end: transmissions, their energy, each UAV's rate ``r_i(t)``.
 
     The relay sent if it served; a sensing UAV sends when its lane has spectrum
@@ -124,6 +174,7 @@ def sensing_phase(maps, I, B, F, spectrum, tx_cost, slots_75, t):
     Adds the slot to the episode's throughput and transmissions, and keeps the
     energy after slot ``floor(0.75 T)`` (SPEC 9). Returns the number of deaths.
     """
+    F, B, I, maps, spectrum, tx_cost = S.F, S.B, S.I, S.maps, S.spectrum, S.tx_cost
     deaths = 0
     lanes, uavs = spectrum.shape[0], maps.shape[1]
     for i in range(lanes):
@@ -147,14 +198,15 @@ def sensing_phase(maps, I, B, F, spectrum, tx_cost, slots_75, t):
             B[LEARNS, i, u] = B[WAS_ALIVE, i, u] and B[ALIVE, i, u] and not flying
             if flying:
                 I[FLIGHT, i, u] -= 1
-            if t + 1 == slots_75:
+            if t + 1 == S.slots_75:
                 F[ENERGY_75, i, u] = F[ENERGY, i, u]
     return deaths
 
 
 @jit
-def add_reward(reward, B, F):
+def add_reward(S, reward):
     """Zero the rewards of UAVs that did not learn, add them to the episode's sum; ``r(t-1) <- r(t)``."""
+    F, B = S.F, S.B
     lanes, uavs = reward.shape
     for i in range(lanes):
         for u in range(uavs):
@@ -165,21 +217,36 @@ def add_reward(reward, B, F):
 
 
 @jit
-def start_slot(I, B, F, action, available, next_state, move_cost, relay, tx_cost, spectrum):
+def start_slot(S, action):
     """A slot's start: the moves (:func:`move`), then whether each relay can serve (:func:`relay_phase`)."""
-    result = move(I, B, F, action, available, next_state, move_cost)
-    relay_phase(F, B, I, relay, tx_cost, spectrum)
+    result = move(S, action)
+    relay_phase(S)
     return result
 
 
 @jit
-def end_slot(I, B, F, available, next_state, move_cost, relay, tx_cost, spectrum, reward, action):
-    """The slot's end (SPEC 6): settle the rewards (:func:`add_reward`), then start the next slot.
+def end_slot(S, reward, action):
+    """The slot's end (SPEC 6): settle the rewards (:func:`add_reward`), then start the next slot."""
+    add_reward(S, reward)
+    return start_slot(S, action)
 
-    (The arguments that change every slot come last, so that the others can be bound once.)
+
+@jit
+def reward_inputs(S):
+    """What a reward kernel (a :class:`uavsim.plugin.protocol.Kernel`) receives after its fixed arguments:
+    ``(rate, previous, moved)``, the arrays ``(lanes, uavs)`` of the slot just sent."""
+    return S.F[RATE], S.F[PREV_RATE], S.B[MOVED]
+
+
+@jit
+def mobility_inputs(S, t, action, reward):
+    """What learn-then-act receives after its fixed arguments (:class:`uavsim.plugin.protocol.Kernel`):
+    ``(t, state, action, reward, next_state, mask, alive)`` of slot ``t``, ``action`` and ``reward`` its own.
+
+    The unfused path calls the same function in Python (``mobility_inputs.py_func``, with the
+    :class:`uavsim.engine.lanestate.SlotState` for ``S``), so the protocol's order is written here only.
     """
-    add_reward(reward, B, F)
-    return start_slot(I, B, F, action, available, next_state, move_cost, relay, tx_cost, spectrum)
+    return t, S.I[BEFORE], action, reward, S.I[STATE], S.B[LEARNS], S.B[ALIVE]
 
 
 def start_rates(maps, state) -> np.ndarray:

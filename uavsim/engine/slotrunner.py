@@ -28,12 +28,10 @@ from uavsim.physics.topology import STAY
 class SlotRunner:
     """A batch's slot phases: the kernels with their fixed arguments, and the strategies' checked outputs."""
 
-    def __init__(self, slots: SlotState, maps: np.ndarray, relay: np.ndarray, available: np.ndarray,
-                 next_state: np.ndarray, move_cost: float, tx_cost: float, slots_75: int, names: dict,
-                 agent, reward, trace: bool) -> None:
-        self.slots, self.maps, self.relay = slots, maps, relay  # the live arrays, bound once
-        self.available, self.next_state = available, next_state
-        self.move_cost, self.tx_cost, self.slots_75 = move_cost, tx_cost, slots_75
+    def __init__(self, slots: SlotState, arrays: slotkernels.SlotArrays, names: dict, agent, reward,
+                 trace: bool) -> None:
+        self.slots = slots  # the rows by name
+        self.arrays = arrays  # the same arrays, with the tables and costs: every kernel's first argument
         self.names = names  # the strategy in force at every extension point, for the messages
         self.agent, self.reward, self.trace = agent, reward, trace
         self.shape = slots.state.shape
@@ -46,10 +44,10 @@ class SlotRunner:
         self.learn_act = self._learn_then_act
         self.checked_kernel = None  # the mobility kernel and arguments checked last (begin_episode)
         self.fused = None  # the fused slot end, set at each episode's start
-        s = slots
-        self.sensing_phase = partial(slotkernels.sensing_phase, maps, s.I, s.B, s.F, s.spectrum, tx_cost, slots_75)
-        self.end_slot = partial(slotkernels.end_slot, s.I, s.B, s.F, available, next_state, move_cost, relay,
-                                tx_cost, s.spectrum)
+        self.sensing_phase = partial(slotkernels.sensing_phase, arrays)
+        self.end_slot = partial(slotkernels.end_slot, arrays)
+        self.reward_inputs = slotkernels.reward_inputs.py_func
+        self.mobility_inputs = slotkernels.mobility_inputs.py_func
 
     def _learn_then_act(self, t, state, action, reward, next_state, mask, alive):
         self.agent.learn(t, state, action, reward, next_state, mask)
@@ -105,10 +103,7 @@ class SlotRunner:
         fused = None if self.trace else fusion.fuse(self.reward_kernel, mobility)
         if fused is not None:
             kernel, reward_args, mobility_args = fused
-            s = self.slots
-            self.fused = partial(kernel, self.maps, s.I, s.B, s.F, s.spectrum, self.tx_cost, self.slots_75,
-                                 self.available, self.next_state, self.move_cost, self.relay, reward_args,
-                                 mobility_args)
+            self.fused = partial(kernel, self.arrays, reward_args, mobility_args)
 
     def same_as_checked(self, mobility) -> bool:
         """Whether the agent binds what was checked last episode: the same arrays, scalars of the same types.
@@ -125,13 +120,13 @@ class SlotRunner:
         """The kernels' results, typed by numba for the engine's arrays: a wrong dtype never reaches the slots."""
         s = self.slots
         try:
-            fusion.returns_array(self.reward_kernel[0], self.reward_kernel[1] + (s.rate, s.prev_rate, s.moved),
+            fusion.returns_array(self.reward_kernel[0], self.reward_kernel[1] + self.reward_inputs(self.slots),
                                  np.float64, "rewards")
         except fusion.KernelError as exc:
             raise self.error("reward", str(exc)) from None
         try:
-            fusion.returns_array(mobility[0], mobility[1] + (0, s.before, s.action, s.rate, s.state, s.learns,
-                                                             s.alive), np.int64, "actions")
+            fusion.returns_array(mobility[0], mobility[1] + self.mobility_inputs(self.slots, 0, s.action, s.rate),
+                                 np.int64, "actions")
         except fusion.KernelError as exc:
             raise self.error("mobility", str(exc)) from None
         self.checked_kernel = mobility
@@ -147,26 +142,22 @@ class SlotRunner:
 
     def start(self, action: np.ndarray) -> int:
         """A slot's start: the moves, then whether each relay serves. Returns the number of deaths."""
-        s = self.slots
-        bad, deaths = slotkernels.start_slot(s.I, s.B, s.F, action, self.available, self.next_state,
-                                             self.move_cost, self.relay, self.tx_cost, s.spectrum)
+        bad, deaths = slotkernels.start_slot(self.arrays, action)
         self.check_actions(bad, action)
         return deaths
 
     def rewards(self) -> np.ndarray:
         """The reward strategy's rewards for the slot just sent, checked."""
-        s = self.slots
-        return self.checked("reward", "the reward", self.reward(s.rate, s.prev_rate, s.moved), np.float64)
+        return self.checked("reward", "the reward", self.reward(*self.reward_inputs(self.slots)), np.float64)
 
     def next_actions(self, t: int, action: np.ndarray, reward: np.ndarray) -> np.ndarray:
         """The agent learns from slot ``t`` and chooses the next slot's actions, checked."""
-        s = self.slots
-        return self.checked("mobility", "act()", self.learn_act(t, s.before, action, reward, s.state, s.learns,
-                                                                 s.alive), np.int64)
+        return self.checked("mobility", "act()", self.learn_act(*self.mobility_inputs(self.slots, t, action, reward)),
+                            np.int64)
 
     def settle(self, reward: np.ndarray) -> None:
         """Rewards of UAVs that did not learn to 0, the episode's sums, ``r(t-1) <- r(t)``."""
-        slotkernels.add_reward(reward, self.slots.B, self.slots.F)
+        slotkernels.add_reward(self.arrays, reward)
 
     def end(self, reward: np.ndarray, action: np.ndarray) -> int:
         """The slot's end: settle ``reward``, then start the next slot with ``action``. Returns the deaths."""
@@ -176,12 +167,15 @@ class SlotRunner:
         self.check_actions(bad, action)
         return deaths
 
+    def relay_serves(self) -> None:
+        """Whether each lane's relay serves now (after a failure or a re-allocation changed it)."""
+        slotkernels.relay_phase(self.arrays)
+
     def last_learning(self, t: int, action: np.ndarray, reward: np.ndarray) -> None:
         """The episode's last slot: settle the rewards, the agent learns, no next move."""
         if not self.trace:
             self.settle(reward)
-        s = self.slots
-        self.agent.learn(t, s.before, action, reward, s.state, s.learns)
+        self.agent.learn(*self.mobility_inputs(self.slots, t, action, reward)[:-1])  # learn(): all but alive
 
     def fused_end(self, t: int) -> int:
         """Sensing, rewards, learning and the next moves in one compiled call. Returns the deaths."""

@@ -18,7 +18,7 @@ import os
 import tempfile
 import time
 
-from uavsim.api import overrides_from
+from uavsim.scenario.options import RunOptions
 from uavsim.paper.bench import host_reference
 from uavsim.sweep import cluster
 from uavsim.sweep.runner import run_sweep
@@ -30,7 +30,7 @@ SPEEDUP_UNITS = 40
 def _sweep(units: int, runs: int, episodes: int, steps: int):
     """``units`` points of one mode (a grid of seeds: every unit simulates something different)."""
     return build(None, [f"seed={','.join(str(s) for s in range(1, units + 1))}"], None, [0],
-                 overrides_from(runs, episodes, steps))
+                 RunOptions(runs=runs, episodes=episodes, steps=steps).overrides())
 
 
 def _timed(specs: list, workers: int) -> list[dict]:

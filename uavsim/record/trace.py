@@ -22,6 +22,10 @@ COLUMNS = ("mode", "run", "episode", "slot", "time", "uav", "role", "x", "y", "a
            "rate", "reward", "energy", "alive")
 
 
+#: The file the trace streams to in an output folder, and the observer's plugin name.
+FILE, PLUGIN = "trace.csv", "uavsim.record.trace"
+
+
 class SlotTrace:
     """Stream one CSV row per UAV per slot to ``path``."""
 

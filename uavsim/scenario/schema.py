@@ -15,6 +15,7 @@ import sys
 import tomllib
 from importlib import resources
 from pathlib import Path
+from dataclasses import dataclass, field
 from typing import Any
 
 from uavsim.plugin.params import Key, ParameterSet, ScenarioError, coerce, number_text, show
@@ -352,13 +353,29 @@ def _at_uav_cell(p, grid, h_uav: float) -> str | None:
             f"must be >= {MIN_NODE_DISTANCE}")
 
 
-#: Event kinds and their keys (besides ``kind``, ``time`` and ``rate``): key -> schema kind.
-EVENT_KINDS: dict[str, dict[str, str]] = {
-    "move_pt": {"to": "point"},  # PT relocates to ``to``, or to a random ground point without it
-    "move_pr": {"to": "point"},  # PR likewise
-    "uav_failure": {"uav": "uav"},  # a UAV (index, "relay" or "random"; default "random") fails
-    "uav_join": {"cell": "cell", "energy": "float"},  # a new UAV appears (default: random cell, energy)
-    "priority": {"map": "floats"},  # the region priorities change to ``map``
+@dataclass(frozen=True)
+class EventKind:
+    """One kind of ``[[events]]`` table: its keys (besides ``kind``, ``time`` and ``rate``) and their rules.
+
+    The schema checks events against these declarations, and the engine
+    (:mod:`uavsim.engine.events`) keeps one handler per kind declared here.
+    """
+
+    keys: dict  # key -> schema kind ("point", "uav", "cell", "float", "floats")
+    doc: str
+    required: dict = field(default_factory=dict)  # key an event of this kind must give -> what it is
+    fixed_time: str = ""  # why it needs a fixed ``time`` (refuses a ``rate``); "" if it does not
+
+
+#: Every event kind, declared once.
+EVENT_KINDS: dict[str, EventKind] = {
+    "move_pt": EventKind({"to": "point"}, "PT relocates to ``to``, or to a random ground point without it"),
+    "move_pr": EventKind({"to": "point"}, "PR likewise"),
+    "uav_failure": EventKind({"uav": "uav"}, 'a UAV (index, "relay" or "random"; default "random") fails'),
+    "uav_join": EventKind({"cell": "cell", "energy": "float"}, "a new UAV appears (default: random cell, energy)",
+                          fixed_time="each join adds one UAV"),
+    "priority": EventKind({"map": "floats"}, "the region priorities change to ``map``",
+                          required={"map": "the new map (one value per region)"}),
 }
 _EVENT_ENERGY = Key("float", None, "energy of a joining UAV", "J", low=0, high=MAX_ENERGY)
 _EVENT_RATE = Key("float", None, "probability per slot", low=0, high=1, interval=True)
@@ -377,7 +394,8 @@ def check_events(s: dict, source: str) -> None:
             hint = f" (did you mean '{near[0]}'?)" if near else ""
             raise ScenarioError(source, f"{where}.kind",
                                 f"unknown event kind {show(kind)}{hint}; known: {', '.join(EVENT_KINDS)}")
-        allowed = {"kind", "time", "rate", *EVENT_KINDS[kind]}
+        declared = EVENT_KINDS[kind]
+        allowed = {"kind", "time", "rate", *declared.keys}
         for key in ev:
             if key not in allowed:
                 near = difflib.get_close_matches(key, sorted(allowed), n=1)
@@ -385,10 +403,11 @@ def check_events(s: dict, source: str) -> None:
                 raise ScenarioError(source, f"{where}.{key}", f"unknown key for a {kind} event{hint}")
         if ("time" in ev) == ("rate" in ev):
             raise ScenarioError(source, where, "needs exactly one of 'time' (a slot) or 'rate' (per slot)")
-        if kind == "uav_join" and "rate" in ev:
-            raise ScenarioError(source, f"{where}.rate", "a uav_join needs a fixed 'time' (each join adds one UAV)")
-        if kind == "priority" and "map" not in ev:
-            raise ScenarioError(source, f"{where}.map", "a priority event needs the new map (one value per region)")
+        if declared.fixed_time and "rate" in ev:
+            raise ScenarioError(source, f"{where}.rate", f"a {kind} needs a fixed 'time' ({declared.fixed_time})")
+        for key, what in declared.required.items():
+            if key not in ev:
+                raise ScenarioError(source, f"{where}.{key}", f"a {kind} event needs {what}")
         if "time" in ev:
             t = ev["time"]
             if isinstance(t, bool) or not isinstance(t, int):
@@ -401,7 +420,7 @@ def check_events(s: dict, source: str) -> None:
             if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0 <= r <= 1:
                 raise ScenarioError(source, f"{where}.rate", f"must be a probability in [0, 1], got {show(r)}")
             ev["rate"] = _checked(_EVENT_RATE, r, f"{where}.rate", source)
-        for key, kind_of in EVENT_KINDS[kind].items():
+        for key, kind_of in declared.keys.items():
             if key not in ev:
                 continue
             v = ev[key]

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from uavsim.api import CMDLINE, overrides_from
+from uavsim.api import CMDLINE
+from uavsim.scenario.options import RunOptions
 from uavsim.plugin.params import ScenarioError
 
 
@@ -56,8 +57,7 @@ def main(args, sets: dict, modes: list[int] | None) -> int:
                             "workers")
     limit = args.max_memory if args.max_memory is not None else default_limit()
     spec = build(args.sweep_file, args.sweep, args.scenario, modes,
-                 overrides_from(args.runs, args.episodes, args.steps, args.grid, args.regions, args.uavs, args.seed,
-                                None, sets), args.plugins, memory_limit=limit)
+                 RunOptions.from_args(args, mode=None, sets=sets).overrides(), args.plugins, memory_limit=limit)
     bar = tqdm(total=None, unit="unit", disable=args.quiet or not sys.stderr.isatty(), leave=False)
 
     def progress(n: int, total: int) -> None:

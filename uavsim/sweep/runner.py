@@ -14,7 +14,8 @@ import time
 from pathlib import Path
 
 from uavsim.engine import interrupt
-from uavsim.api import Unit, mode_scenarios, overrides_from, plan_units
+from uavsim.api import Unit, mode_scenarios, plan_units
+from uavsim.scenario.options import RunOptions
 from uavsim.io.dataset import DATASET, SweepStore, load_sweep, table
 from uavsim.engine.metrics import episode_columns
 from uavsim.io.columns import COLUMNS
@@ -148,7 +149,7 @@ def sweep(out, axes: dict | None = None, *, sweep_file=None, scenario=None, mode
     command line's ``uavsim sweep --sweep learning.epsilon=0.05,0.2 ...``.
     """
     spec = build(sweep_file, (), scenario, list(modes) if modes is not None else None,
-                 overrides_from(runs, episodes, steps, seed=seed, sets=sets), list(plugins), grid=axes)
+                 RunOptions(runs=runs, episodes=episodes, steps=steps, seed=seed, sets=sets).overrides(), list(plugins), grid=axes)
     run_sweep(spec, out, client=client, scheduler=scheduler, workers=workers, batch=batch, resume=resume)
     return load_sweep(out)
 

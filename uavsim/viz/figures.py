@@ -131,6 +131,11 @@ def curves(out: Path, stem: str, series: list[tuple[str, np.ndarray]], ylabel: s
     return files + [write_table(out, stem, header, rows)]
 
 
+def figure_files(stems, formats=("png", "pdf")) -> tuple[str, ...]:
+    """The files a figure of each stem is written to (:func:`curves`, :func:`timeline_figure`): one per format, and its CSV."""
+    return tuple(f"{stem}.{ext}" for stem in stems for ext in (*formats, "csv"))
+
+
 #: The figures of a comparison: metric -> (file stem, y label).
 COMPARE_FIGURES = {
     "throughput": ("sum_throughput", "sum throughput per episode (bit/s/Hz·slot)"),

@@ -100,11 +100,11 @@ class Lanes:
     rate = property(lambda self: self.F[slotkernels.RATE].copy())
 
     def arrays(self, maps=None, relay=None, available=None, next_state=None, move_cost=0.0, tx_cost=0.0,
-               slots_75=10**9):
+               slots_75=10**9, spectrum=None):
         """The kernels' bundle of these stacks, with the given tables and costs."""
         lanes, uavs = self.I.shape[1:]
         return slotkernels.slot_arrays(
-            F=self.F, B=self.B, I=self.I, spectrum=np.zeros(lanes, dtype=bool),
+            F=self.F, B=self.B, I=self.I, spectrum=np.zeros(lanes, dtype=bool) if spectrum is None else spectrum,
             maps=np.zeros((lanes, uavs, 1)) if maps is None else np.asarray(maps, dtype=float),
             relay=np.full(lanes, -1, dtype=np.int64) if relay is None else np.asarray(relay, dtype=np.int64),
             available=np.ones((1, 5), dtype=bool) if available is None else available,
@@ -119,10 +119,11 @@ class Lanes:
 
     def send(self, maps, relay, tx_cost, t=0, slots_75=10**9):
         """Both half-slots: the relay serves PT -> PR, then the sensing UAVs send."""
-        S = self.arrays(maps=maps, relay=relay, tx_cost=tx_cost, slots_75=slots_75)
+        spectrum = np.zeros(len(relay), dtype=bool)
+        S = self.arrays(maps=maps, relay=relay, tx_cost=tx_cost, slots_75=slots_75, spectrum=spectrum)
         slotkernels.relay_phase(S)
         deaths = slotkernels.sensing_phase(S, t)
-        return S.spectrum, deaths
+        return spectrum, deaths
 
 
 @pytest.fixture(scope="module")

@@ -435,7 +435,7 @@ def folder_outputs(sess: Session, *, compare: bool, format: str = "csv", trace: 
 def run_into(out, scenario=None, *, modes: Sequence[int] | None = None, options: RunOptions | None = None,
              plugins: Sequence[str] = (), session: Session | None = None, batch_size: int | None = None,
              jobs: int = 1, resume: bool = False, trace: bool = False, positions: int | None = None,
-             format: str = "csv", scheduler: str | None = None, max_memory: int | None = None,
+             format: str = "csv", cluster=None, max_memory: int | None = None,
              progress: Callable[[int], None] | None = None) -> Results:
     """Run a scenario into the output folder ``out``, as ``uavsim run`` does (``uavsim compare`` with ``modes``).
 
@@ -443,7 +443,8 @@ def run_into(out, scenario=None, *, modes: Sequence[int] | None = None, options:
     ``allocations.csv``, the figures, the observers' files (``trace=True``: ``trace.csv``;
     ``positions=K``: ``positions.npz`` every K slots) and ``manifest.json``, each atomically;
     ``resume=True`` continues an interrupted run without redoing its finished runs.
-    ``scheduler`` runs the units on a Dask scheduler's workers. The returned
+    ``cluster(session)``, a context manager yielding ``(workers, executor)``, runs the units on a
+    Dask cluster's workers (:func:`uavsim.sweep.cluster.run_on`, as ``--scheduler`` does). The returned
     :class:`Results` has ``outputs``, the files written besides the manifest. Bad input is a
     :class:`ScenarioError` before ``out`` is touched. ``progress(n)`` is told of ``n`` more
     episodes done (at the start, those a resumed run had finished).
@@ -460,15 +461,13 @@ def run_into(out, scenario=None, *, modes: Sequence[int] | None = None, options:
         raise ScenarioError(CMDLINE, "--trace", "cannot be resumed: run again without --resume")
     if trace and jobs != 1:
         raise ScenarioError(CMDLINE, "--trace", "needs --jobs 1 (the trace is written by this process)")
-    if scheduler and (trace or positions is not None):
+    if cluster is not None and (trace or positions is not None):
         raise ScenarioError(CMDLINE, "--trace" if trace else "--positions",
                             "is recorded by this process's plugins: not with --scheduler")
     check_budget(sess, max_memory=max_memory, modes=len(modes), jobs=jobs, batch_size=batch_size, trace=trace,
                  out=out)
-    if scheduler:  # a scheduler out of reach, or workers unlike this process: refused before ``out`` is made
-        from uavsim.sweep.cluster import connect
-
-        with connect(scheduler, plugins=sess.plugins):
+    if cluster is not None:  # a scheduler out of reach, or workers unlike this process: refused before ``out`` is made
+        with cluster(sess):
             pass
     command = "compare" if is_compare else "run"
     from uavsim.io.checkpoint import Checkpoint
@@ -495,11 +494,9 @@ def run_into(out, scenario=None, *, modes: Sequence[int] | None = None, options:
     try:
         with contextlib.ExitStack() as stack:
             executor = None
-            if scheduler:  # the units on a Dask cluster's workers, cut for all of them
-                from uavsim.sweep import cluster
-
-                client = stack.enter_context(cluster.connect(scheduler, plugins=sess.plugins))
-                jobs, executor = max(jobs, cluster.size(client)["workers"]), cluster.executor(client, sess)
+            if cluster is not None:  # the units on a Dask cluster's workers, cut for all of them
+                workers, executor = stack.enter_context(cluster(sess))
+                jobs = max(jobs, workers)
             if is_compare:
                 res = compare(session=sess, modes=modes, progress=progress, batch_size=batch_size, jobs=jobs,
                               checkpoint=checkpoint, executor=executor)

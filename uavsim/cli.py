@@ -174,11 +174,16 @@ def _cmd_simulate(args, is_compare: bool) -> int:
                                                             sets=sets).overrides(), args.plugins, modes=requested)
     s = sess.scenario
     every = _positions_every(args)
+    cluster = None
+    if args.scheduler:
+        from uavsim.sweep.cluster import run_on
+
+        cluster = run_on(args.scheduler)
     bar, tick = _progress(s["runs"] * s["episodes"] * len(requested or [s["mode"]]), args.quiet)
     try:
         res = run_into(args.out, session=sess, modes=requested, batch_size=args.batch, jobs=args.jobs,
                        resume=args.resume, trace=args.trace, positions=every, format=args.format,
-                       scheduler=args.scheduler, max_memory=args.max_memory, progress=tick)
+                       cluster=cluster, max_memory=args.max_memory, progress=tick)
     finally:
         bar.close()
     if not args.quiet:

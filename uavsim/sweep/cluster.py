@@ -221,3 +221,14 @@ def executor(client, sess: Session):
         run_tasks(client, [task(sess, u) for u in units], done)
 
     return execute
+
+
+def run_on(scheduler: str):
+    """``run_into``'s ``cluster`` for the Dask scheduler at ``scheduler``: connect, yield ``(workers, executor)``."""
+
+    @contextlib.contextmanager
+    def cluster(sess: Session):
+        with connect(scheduler, plugins=sess.plugins) as client:
+            yield size(client)["workers"], executor(client, sess)
+
+    return cluster

@@ -13,6 +13,7 @@ on first use, so that ``import uavsim.physics`` needs neither SimPy nor numba.
 from uavsim.plugin.params import show  # a value for a one-line message, cut to 60 characters
 from uavsim import _moved
 from uavsim.scenario import schema as _schema
+from uavsim.scenario.options import RunOptions
 from uavsim.scenario.schema import uav_columns
 from uavsim.plugin.protocol import (DOWN, EXTENSION_POINTS, LEFT, RIGHT, STAY, UP, DisasterModel, EpisodeRecord, Kernel, Key,
                              Mobility, MobilityOptions, MobilitySpec, ParameterSet, ScenarioError, Situation, SlotView,
@@ -35,7 +36,7 @@ def load(scenario=None, registry=None) -> dict:
 
 
 load_scenario = load
-_API = ("compare", "manifest", "open_session", "simulate")
+_API = ("compare", "manifest", "open_session", "run_into", "simulate")
 
 
 def __getattr__(name: str):
@@ -54,7 +55,7 @@ def __getattr__(name: str):
 
 __all__ = [
     "DOWN", "EXTENSION_POINTS", "LEFT", "RIGHT", "STAY", "UP", "DisasterModel", "EpisodeRecord", "Kernel", "Key",
-    "Mobility", "MobilityOptions", "MobilitySpec", "ParameterSet", "ScenarioError", "Situation", "SlotView",
-    "Strategy", "compare", "hookimpl", "load", "load_scenario", "load_sweep", "manifest", "open_session", "run_sweep",
-    "show", "simulate", "uav_columns", "__version__",
+    "Mobility", "MobilityOptions", "MobilitySpec", "ParameterSet", "RunOptions", "ScenarioError", "Situation",
+    "SlotView", "Strategy", "compare", "hookimpl", "load", "load_scenario", "load_sweep", "manifest", "open_session",
+    "run_into", "run_sweep", "show", "simulate", "uav_columns", "__version__",
 ]

@@ -163,7 +163,7 @@ def simulate_unit(sess: Session, unit: Unit, progress=None):
     sink = Results(unit.scenario, labels=[unit.label])
     # Fresh strategy objects per unit: nothing learnt leaks between runs.
     batch = Batch(unit.scenario, build_world(unit.scenario), choose(sess.registry, unit.scenario, sess.source),
-                  list(unit.runs), sess.pm.hook, sink, _progress_or_nothing(progress), unit.label,
+                  list(unit.runs), sess.pm.hook, sink, progress=_progress_or_nothing(progress), label=unit.label,
                   first_allocations=sess.first_allocations)
     run_batch(batch)
     timeline = [(run, series) for (label, run), series in sink.timeline.items()]
@@ -302,8 +302,8 @@ def simulate(scenario=None, *, mode=None, runs=None, episodes=None, steps=None, 
     t0 = time.perf_counter()
     res = Results(sess.scenario, columns=COLUMNS + tuple(episode_columns(sess.pm.hook)))
     label = _register_mode(sess, sess.scenario, res)
-    _execute(sess, [(label, sess.scenario)], res, _progress_or_nothing(progress), batch_size, jobs, checkpoint,
-             only_runs, executor)
+    _execute(sess, [(label, sess.scenario)], res, _progress_or_nothing(progress), batch_size=batch_size, jobs=jobs,
+             checkpoint=checkpoint, only_runs=only_runs, executor=executor)
     res.wall_s = time.perf_counter() - t0
     res.session = sess
     return res
@@ -326,7 +326,8 @@ def compare(scenario=None, *, modes: Sequence[int] = (0, 1, 2, 3, 4), runs=None,
     t0 = time.perf_counter()
     res = Results(sess.scenario, columns=COLUMNS + tuple(episode_columns(sess.pm.hook)))
     planned = [(_register_mode(sess, s, res, label), s) for label, s in mode_scenarios(sess, modes)]
-    _execute(sess, planned, res, _progress_or_nothing(progress), batch_size, jobs, checkpoint, executor=executor)
+    _execute(sess, planned, res, _progress_or_nothing(progress), batch_size=batch_size, jobs=jobs,
+             checkpoint=checkpoint, executor=executor)
     res.wall_s = time.perf_counter() - t0
     res.session = sess
     return res
@@ -372,7 +373,7 @@ def check_budget(sess: Session, *, max_memory: int | None = None, modes: int = 1
     from uavsim.scenario.budget import check, default_limit, human
 
     limit = max_memory if max_memory is not None else default_limit()
-    est = check(sess.scenario, sess.source, limit, modes, jobs, batch_size, trace)
+    est = check(sess.scenario, sess.source, limit, modes=modes, jobs=jobs, batch=batch_size, trace=trace)
     if out is None:
         return
     out = Path(out)

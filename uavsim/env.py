@@ -161,8 +161,8 @@ class UavEnv(ParallelEnv):
     def _start_run(self) -> None:
         s = self.scenario
         chosen = choose(self.session.registry, s, self.session.source)
-        self.run = SteppedRun(s, chosen, self.next_run, self.session.pm.hook, self._results, self.label,
-                              self.first_allocations)
+        self.run = SteppedRun(s, chosen, self.next_run, self.session.pm.hook, self._results, label=self.label,
+                              first_allocations=self.first_allocations)
         self.next_run += 1
 
     def _new_results(self) -> None:

@@ -178,8 +178,8 @@ class Batch:
         self.mobility_streams = streams.LaneStreams(s["seed"], self.runs, streams.MOBILITY)
         self.allocation_streams = [streams.run_stream(s["seed"], r, streams.ALLOCATION) for r in self.runs]
         self.slots = SlotState(self.lanes, self.uavs)
-        self.fleet = Fleet(self.lanes, self.uavs, s["uav"]["count"], w.cells, w.energy, self.slots.energy,
-                           self.slots.alive)
+        self.fleet = Fleet(self.lanes, self.uavs, s["uav"]["count"], w.cells, w.energy, energy=self.slots.energy,
+                           alive=self.slots.alive)
         self.centre = AllocationState(self.lanes, self.uavs, w.nodes, w.priority)
         self.channel = ChannelMaps(w, s, self.runs, self.uavs)  # rate maps, relay SNRs, fading
         self.local = local_cells(w.regions.shape)
@@ -321,8 +321,8 @@ def episode(env: simpy.Environment, b: Batch, e: int):
         if not t % poll:
             interrupt.check()
         action = yield from slot(env, b, t, action)
-    record = metrics.episode_record(b.runs, e, slots.rows, b.fleet.start_energy, b.centre.region, b.steps,
-                                    b.tx_cost, b.fleet.failed)
+    record = metrics.episode_record(b.runs, e, slots.rows, energy_start=b.fleet.start_energy, region=b.centre.region,
+                                    steps=b.steps, tx_cost=b.tx_cost, failed=b.fleet.failed)
     try:
         extra = [metrics.column_values(name, fn(record, b.view), b.lanes, b.uavs) for name, fn in b.columns.items()]
     except ValueError as exc:

@@ -41,7 +41,7 @@ class ChannelMaps:
         if key not in self.memo:
             if len(self.memo) >= 64:  # dynamic scenarios: nodes and priorities keep changing
                 self.memo.clear()
-            maps = lane_maps(w.regions, w.radio, nodes, priority, a.region, a.relay, (1.0, 1.0))
+            maps = lane_maps(w.regions, w.radio, nodes, priority, region=a.region, relay=a.relay, fade=(1.0, 1.0))
             snrs = relay_snrs(w.regions, int(a.region[a.relay]), w.radio, nodes["pt"], nodes["pr"]) \
                 if a.relay >= 0 else 0.0
             self.memo[key] = (maps, snrs)

@@ -70,8 +70,9 @@ def allocate(sit: Situation, chosen) -> Allocation:
     live = np.flatnonzero(sit.alive)
     region = np.full(n, -1, dtype=np.int64)
     if len(live) == 0:
-        return Allocation(-1, -1, region, sit.positions.copy(), np.zeros(n, dtype=np.int64), sit.energy.copy(),
-                          sit.energy.copy(), np.zeros(n, dtype=bool))
+        return Allocation(primary=-1, relay=-1, region=region, cells=sit.positions.copy(),
+                          hops=np.zeros(n, dtype=np.int64), energy_before=sit.energy.copy(),
+                          energy_after=sit.energy.copy(), alive=np.zeros(n, dtype=bool))
     primary = _index(chosen.primary_region(sit), m, "primary region", chosen.names["primary_region"])
     relay = _index(chosen.relay(sit, primary), n, "relay UAV", chosen.names["relay"])
     if not sit.alive[relay]:
@@ -106,4 +107,5 @@ def allocate(sit: Situation, chosen) -> Allocation:
     cells = np.where(alive[:, None], cells, sit.positions)
     after = np.where(alive, after, sit.energy)
     flown = np.where(alive, flown, 0)
-    return Allocation(primary, relay, region, cells, flown, sit.energy.copy(), after, alive)
+    return Allocation(primary=primary, relay=relay, region=region, cells=cells, hops=flown,
+                      energy_before=sit.energy.copy(), energy_after=after, alive=alive)

@@ -15,7 +15,7 @@ from uavsim import _moved
 from uavsim.scenario import schema as _schema
 from uavsim.scenario.schema import uav_columns
 from uavsim.plugin.protocol import (DOWN, EXTENSION_POINTS, LEFT, RIGHT, STAY, UP, DisasterModel, EpisodeRecord, Kernel, Key,
-                             Mobility, MobilityOptions, MobilitySpec, ParameterSet, ScenarioError, Situation, SlotView,
+                             Mobility, MobilityAgent, MobilityOptions, MobilitySpec, ParameterSet, ScenarioError, Situation, SlotView,
                              Strategy, hookimpl)
 from uavsim.version import __version__
 
@@ -54,7 +54,7 @@ def __getattr__(name: str):
 
 __all__ = [
     "DOWN", "EXTENSION_POINTS", "LEFT", "RIGHT", "STAY", "UP", "DisasterModel", "EpisodeRecord", "Kernel", "Key",
-    "Mobility", "MobilityOptions", "MobilitySpec", "ParameterSet", "ScenarioError", "Situation", "SlotView",
+    "Mobility", "MobilityAgent", "MobilityOptions", "MobilitySpec", "ParameterSet", "ScenarioError", "Situation", "SlotView",
     "Strategy", "compare", "hookimpl", "load", "load_scenario", "load_sweep", "manifest", "open_session", "run_sweep",
     "show", "simulate", "uav_columns", "__version__",
 ]

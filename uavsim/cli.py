@@ -16,7 +16,7 @@ from uavsim.version import __version__
 from uavsim.api import WorkerDied, compare, manifest, open_session, overrides_from, simulate
 from uavsim.engine.emergency_centre import StrategyError
 from uavsim.io.atomic import OutputError
-from uavsim.plugin.manager import PluginError, build_registry, make_plugin_manager
+from uavsim.plugin.manager import PluginError, PluginFault, build_registry, make_plugin_manager
 from uavsim.io.results import ResultError
 from uavsim.plugin.registry import EXTENSION_POINTS
 from uavsim.scenario.schema import ScenarioError, parse_value
@@ -437,6 +437,9 @@ def main(argv=None) -> int:
 
             return reproduce_main(args)
         return _cmd_simulate(args, args.command == "compare")
+    except PluginFault as exc:  # the plugin's code is wrong, not the input
+        print(f"uavsim: error: {exc}", file=sys.stderr)
+        return 1
     except (ScenarioError, PluginError) as exc:
         print(f"uavsim: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -28,6 +28,7 @@ from uavsim.engine import events, interrupt, metrics
 from uavsim.physics import rng as streams
 from uavsim.engine.channelmaps import ChannelMaps
 from uavsim.engine.lanestate import AllocationState, Fleet, SlotState
+from uavsim.engine.authored import authored
 from uavsim.engine.emergency_centre import Allocation, StrategyError, allocate
 from uavsim.plugin.protocol import BatchView, MobilitySpec, SlotView, read_only
 from uavsim.engine.slotrunner import SlotRunner
@@ -106,6 +107,18 @@ def strategy_names(registry: StrategyRegistry, s: dict, source: str = "<scenario
     return names, (str(mode) if names == preset else "custom")
 
 
+#: What each extension point's factory must return (for the one-line message when it does not).
+FACTORY_RETURNS = {
+    "primary_region": "it must return f(situation) -> region",
+    "sensing_regions": "it must return f(situation, primary, count) -> regions",
+    "relay": "it must return f(situation, primary) -> UAV",
+    "sensing_allocation": "it must return f(situation, uavs, regions, weight) -> regions",
+    "mobility": "it must return f(spec) -> agent (an agent class itself, e.g. `lambda params: MyAgent`, or "
+                "MyAgent.strategy(name) for a uavsim.MobilityAgent)",
+    "reward": "it must return f(rate, previous_rate, moved) -> rewards, or a uavsim.Kernel",
+}
+
+
 def choose(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> Chosen:
     """Instantiate the strategies the scenario asks for."""
     names, label = strategy_names(registry, s, source)
@@ -114,7 +127,12 @@ def choose(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> C
         strat = registry.get(point, names[point])
         # Declared defaults, then (mobility, reward) the [learning] table, then [plugin.NAME].
         params = parameters_for(registry, names[point], s, learning=point in ("mobility", "reward"))
-        impl[point] = strat.factory(params)
+        impl[point] = authored(strat.plugin, f"{point} strategy {names[point]!r}", "factory(params)", strat.factory,
+                               params)
+        if not callable(impl[point]):
+            raise StrategyError(f"plugin {strat.plugin!r}: {point} strategy {names[point]!r}: factory(params) returned "
+                                f"a {type(impl[point]).__name__}, which is not callable; "
+                                + FACTORY_RETURNS[point])
         plugins[point] = strat.plugin
     model = s["disaster"]["model"]
     if model is not None:
@@ -178,7 +196,9 @@ class Batch:
         if self.dynamic:
             self.timeline = np.zeros((s["episodes"] * s["steps"], self.lanes))  # sum throughput per slot
         spec = MobilitySpec(self.lanes, self.uavs, w.regions.shape, self.available, self.next_state)
-        self.agent = self.chosen.mobility(spec) if self.driver is None else self.driver.mobility(spec)
+        self.agent = (authored(self.chosen.plugins["mobility"], f"mobility strategy {self.chosen.names['mobility']!r}",
+                               "building the agent", self.chosen.mobility, spec)
+                      if self.driver is None else self.driver.mobility(spec))
         self.tx_cost = s["energy"]["tx_j"]
         self.kernels = SlotRunner(self.slots, self.channel.maps, self.centre.relay, self.available, self.next_state,
                                   s["energy"]["move_j"], self.tx_cost, metrics.slots_75(self.steps), self.chosen.names,

@@ -29,9 +29,12 @@ current positions and energies.
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 import simpy
 
+from uavsim.engine.authored import authored
 from uavsim.physics import rng as streams
 
 #: Dynamic events happen an instant after the slot events of the same time: at ``t + INSTANT``.
@@ -206,7 +209,9 @@ def disasters(s: dict, chosen, regions, runs) -> list:
     if s["disaster"]["model"] is None:
         return []
     params = s["plugin"].get(s["disaster"]["model"], {})
-    return [chosen.disaster(params, regions, streams.run_stream(s["seed"], r, streams.DISASTER)) for r in runs]
+    from_plugin = partial(authored, chosen.plugins["disaster"], f"disaster model {s['disaster']['model']!r}",
+                          "factory(params, regions, rng)", chosen.disaster)
+    return [from_plugin(params, regions, streams.run_stream(s["seed"], r, streams.DISASTER)) for r in runs]
 
 
 def depleted(b, time: float, lanes, uavs) -> None:

@@ -18,6 +18,9 @@ import dataclasses
 import functools
 import importlib
 import importlib.metadata
+import inspect
+import sys
+from pathlib import Path
 from typing import Iterable
 
 import pluggy
@@ -32,6 +35,37 @@ ENTRY_POINTS = "<entry point>"
 
 class PluginError(ScenarioError):
     """A plugin could not be loaded or offers something inconsistent (``source: key: reason``)."""
+
+
+class PluginFault(PluginError):
+    """A plugin's own code is wrong (a factory that cannot be called as the protocol says): the
+    author's mistake, not the user's input, so the command exits 1, not 2."""
+
+
+#: How each kind of factory is called (the protocol's contract), for the check at registration.
+FACTORY_CALLS = {Strategy: ("params",), DisasterModel: ("params", "regions", "rng")}
+
+
+def factory_problem(item) -> str | None:
+    """What is wrong with ``item.factory`` for the protocol's call, or None (read from its signature, not run)."""
+    f, call = item.factory, FACTORY_CALLS[type(item)]
+    what = f"factory({', '.join(call)})"
+    if not callable(f):
+        return f"its factory is a {type(f).__name__}, not callable as {what}"
+    if isinstance(item, Strategy) and isinstance(f, type) and not any("__call__" in vars(k) for k in f.__mro__ if k is not object):
+        hint = (f"; offer {f.__name__}.strategy({item.name!r}) (a uavsim.MobilityAgent) or `lambda params: {f.__name__}`"
+                if getattr(item, "point", None) == "mobility" else "")
+        return (f"its factory is the class {f.__name__}, whose objects are not callable: the engine calls {what} "
+                f"and then calls what it returns{hint}")
+    try:
+        sig = inspect.signature(f)
+    except (TypeError, ValueError):  # a builtin without a signature: nothing to check
+        return None
+    try:
+        sig.bind(*call)
+    except TypeError:
+        return f"its factory{sig} cannot be called as {what}"
+    return None
 
 
 def failure_text(exc: BaseException) -> str:
@@ -84,14 +118,45 @@ def load_module_plugin(pm: pluggy.PluginManager, name: str) -> None:
         return
     origin = (CMDLINE, f"-p {name}")
     try:
-        module = importlib.import_module(name)
+        module = _import_plugin(name)
     except ImportError as exc:
-        raise PluginError(*origin, f"could not be imported: {exc}") from None
+        raise PluginError(*origin, f"could not be imported: {exc}{_import_hint(name, exc)}") from None
     except BaseException as exc:  # the plugin's own code failed, exited or raised KeyboardInterrupt
         raise PluginError(*origin, f"failed while importing: {failure_text(exc)}") from None
     if pm.is_registered(module):
         return
     _register(pm, module, name, origin)
+
+
+def _in_working_directory(name: str) -> bool:
+    """Whether the top package or module of ``name`` is a file or folder of the working directory."""
+    top = Path.cwd() / name.split(".")[0]
+    return top.with_suffix(".py").is_file() or (top / "__init__.py").is_file()
+
+
+def _import_plugin(name: str):
+    """Import ``name`` as ``python -m`` would find it: the working directory first, then ``sys.path``.
+
+    As pytest's rootdir does for ``-p``, a plugin file beside the user (``-p my_strategies`` run
+    from its folder) is found without installing it or setting PYTHONPATH. Only the name given
+    on the command line is imported: a scenario never names code to import.
+    """
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as exc:
+        here = str(Path.cwd())
+        if exc.name != name.split(".")[0] or not _in_working_directory(name) or here in sys.path:
+            raise
+        sys.path.insert(0, here)  # kept: the --jobs worker processes start with this sys.path too
+        importlib.invalidate_caches()
+        return importlib.import_module(name)
+
+
+def _import_hint(name: str, exc: ImportError) -> str:
+    if not isinstance(exc, ModuleNotFoundError) or exc.name != name.split(".")[0]:
+        return ""
+    return (f" (looked in the working directory {Path.cwd()} and on sys.path: run uavsim from the folder that "
+            f"holds {name.split('.')[0]}.py, add that folder to PYTHONPATH, or pip install the plugin's package)")
 
 
 def registered_modules(pm: pluggy.PluginManager) -> set[str]:
@@ -129,6 +194,10 @@ def _offered(pm, hook, kind: type, add) -> None:
         for item in items:
             if not isinstance(item, kind):
                 raise PluginError(*origin, f"{hook.name} must return {kind.__name__} objects")
+            problem = factory_problem(item)
+            if problem:
+                label = f"{item.point} strategy" if kind is Strategy else "disaster model"
+                raise PluginFault(*origin, f"{label} {item.name!r}: {problem}")
             try:
                 add(dataclasses.replace(item, plugin=impl.plugin_name))
             except ValueError as exc:

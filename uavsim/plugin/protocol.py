@@ -217,6 +217,60 @@ class MobilityOptions(Protocol):
         """The greedy action int64 ``(lanes, uavs)`` in ``state`` (no exploration; for analysis)."""
 
 
+class MobilityAgent:
+    """A mobility agent with a default for every method: subclass it and override what you need.
+
+    As Mesa's ``Agent``: by default every UAV stays where it is (:meth:`act` returns ``STAY``) and
+    learns nothing. :meth:`strategy` offers the class as a strategy, so an always-stay plugin is::
+
+        from uavsim import MobilityAgent, hookimpl
+        @hookimpl
+        def uavsim_strategies(): return [MobilityAgent.strategy("always-stay", "every UAV hovers")]
+
+    ``self.spec`` is the :class:`MobilitySpec`, ``self.params`` the strategy's parameters (its
+    ``[plugin.NAME]`` table with the declared defaults), ``self.region`` the regions of the last
+    allocation, int ``(lanes, uavs)`` (-1: none). Without :meth:`kernel` the agent runs on the
+    plain numpy path (see "Staying fast" in the README for the compiled one).
+    """
+
+    def __init__(self, spec: MobilitySpec, params: dict | None = None) -> None:
+        self.spec = spec
+        self.params = dict(params or {})
+        self.region = np.full((spec.lanes, spec.uavs), -1, dtype=np.int64)
+        self._stay = np.full((spec.lanes, spec.uavs), STAY, dtype=np.int64)
+
+    def allocate(self, region: np.ndarray) -> None:
+        self.region = region
+
+    def begin_episode(self, episode: int, streams, steps: int) -> None:
+        pass
+
+    def act(self, t: int, state: np.ndarray, alive: np.ndarray) -> np.ndarray:
+        return self._stay
+
+    def learn(self, t: int, state, action, reward, next_state, mask) -> None:
+        pass
+
+    def greedy(self, state: np.ndarray) -> np.ndarray:
+        return np.full(np.shape(state), STAY, dtype=np.int64)
+
+    @classmethod
+    def strategy(cls, name: str, description: str = "") -> "Strategy":
+        """This class as the mobility strategy ``name``: each batch gets ``cls(spec, params)``."""
+        doc = description or (cls.__doc__ or "").strip().split("\n")[0] or f"{cls.__name__} agents"
+        return Strategy("mobility", name, _AgentFactory(cls), doc)
+
+
+@dataclass(frozen=True)
+class _AgentFactory:
+    """``factory(params) -> (spec -> agent)`` for a :class:`MobilityAgent` subclass."""
+
+    cls: type
+
+    def __call__(self, params: dict):
+        return lambda spec: self.cls(spec, params)
+
+
 #: Methods every mobility agent must have, and those it may have.
 MOBILITY_METHODS = ("allocate", "begin_episode", "act", "learn")
 MOBILITY_OPTIONAL = ("kernel", "greedy")

@@ -2,8 +2,9 @@
 
 One concern of the engine's batch (:mod:`uavsim.engine.batch`): the SimPy ``slot``
 process says *when* each phase happens; a :class:`SlotRunner` says *how*, with
-the compiled kernels of :mod:`uavsim.engine.slotkernels` bound once to the arrays of
-:class:`uavsim.engine.lanestate.SlotState` (they change in place), and with every
+the compiled kernels of :mod:`uavsim.engine.slotkernels` bound once to the batch's
+:class:`uavsim.engine.slotkernels.SlotArrays` (the arrays of
+:class:`uavsim.engine.lanestate.SlotState` with the tables and costs; they change in place), and with every
 value a strategy returns checked before a kernel reads it: a wrong dtype,
 shape or action is a one-line :class:`StrategyError` naming the strategy,
 never a numba traceback.

@@ -4,6 +4,7 @@
 interruption (`interrupt`) and stepping from outside (`stepping`)."""
 
 import importlib
+import importlib.util
 import warnings
 
 
@@ -11,6 +12,10 @@ def __getattr__(name: str):
     # `uavsim.engine` was one module until 0.2: its names now live in `uavsim.engine.batch`. Kept for one release.
     if name.startswith("__"):
         raise AttributeError(name)
+    if importlib.util.find_spec(f"{__name__}.{name}") is not None:
+        # `from uavsim.engine import slotkernels` before that submodule is loaded: the submodule itself,
+        # not batch's name for it (importing batch from here would start a cycle through lanestate).
+        return importlib.import_module(f"{__name__}.{name}")
     batch = importlib.import_module("uavsim.engine.batch")
     if not hasattr(batch, name):
         raise AttributeError(f"module 'uavsim.engine' has no attribute {name!r}")

@@ -381,8 +381,10 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
     reward = k.rewards()
     if k.trace:
         k.settle(reward)
-        b.hook.uavsim_slot_end(batch=b.view, slot=SlotView(env.now, t, *map(read_only, (
-            slots.state, action, slots.moved, slots.sent, slots.rate, reward, slots.energy, slots.alive))))
+        seen = dict(state=slots.state, action=action, moved=slots.moved, sent=slots.sent, rate=slots.rate,
+                    reward=reward, energy=slots.energy, alive=slots.alive)
+        b.hook.uavsim_slot_end(batch=b.view, slot=SlotView(time=env.now, slot=t,
+                                                           **{k: read_only(v) for k, v in seen.items()}))
     if t + 1 < b.steps:
         if b.driver is not None:  # the next moves come from outside (uavsim.engine.stepping): wait for them
             yield b.driver.wait(t + 1, reward)

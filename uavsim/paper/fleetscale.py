@@ -162,7 +162,7 @@ def scaling_figure(rows: list[dict], out) -> list[str]:
     y = [r["s_per_episode"] for r in rows]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    return loglog(out, "uav_scaling", x, y, "UAVs", "seconds per episode", fitted_slope(x, y),
+    return loglog(out, "uav_scaling", x, y, xlabel="UAVs", ylabel="seconds per episode", slope=fitted_slope(x, y),
                   extra=[("ns_per_uav_step", [r["ns_per_uav_step"] for r in rows]),
                          ("allocation_s", [r["allocation_s"] for r in rows]),
                          ("peak_rss_mb", [r["peak_rss_mb"] for r in rows])])

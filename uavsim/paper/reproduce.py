@@ -162,7 +162,7 @@ def run_reproduce(scale: str | Scale, out, progress=None) -> dict:
         topo = allocation(TOPOLOGY_WORLD)
     from uavsim.paper import scalability
 
-    rep = Reproduction(sc, scenario, res, best, table, topo, stages, sensitivity=sens,
+    rep = Reproduction(sc, scenario, res, best, table=table, topology=topo, stages=stages, sensitivity=sens,
                       scalability=scalability.run(sc.name, stage))
     with stage("figures"):
         files = write_figures(rep, out)

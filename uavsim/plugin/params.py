@@ -286,8 +286,9 @@ class ParameterSet:
         keys = self.owners.setdefault(owner, {})
         if name in keys:
             raise ValueError(f"parameter {owner}.{name} is declared twice")
-        keys[name] = Key(kind, default, doc, unit, check, low, high, low_open, high_open, interval, zero_or_low,
-                         relation, shared, max_items)
+        keys[name] = Key(kind, default, doc, unit, check=check, low=low, high=high, low_open=low_open,
+                         high_open=high_open, interval=interval, zero_or_low=zero_or_low, relation=relation,
+                         shared=shared, max_items=max_items)
 
     def shared(self, table: str) -> dict[str, tuple[str, Key]]:
         """Keys that may also be given in the core table ``table``: name -> (owner, key)."""

@@ -114,7 +114,7 @@ def axis_figures(out: Path, runs, points, axes, labels: list[str]) -> list[str]:
                 curves[(name, label)] = (np.array(mean), np.array(half))
         stem = figure_stem(axis.keys)
         names.append(write_table(out, stem, ["value", "mode", "metric", "mean", "ci95_low", "ci95_high"], table))
-        names += _draw(out, stem, axis, xs, ticks, curves, series)
+        names += _draw(out, stem, axis, xs, ticks=ticks, curves=curves, series=series)
     return names
 
 

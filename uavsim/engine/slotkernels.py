@@ -19,9 +19,9 @@ from uavsim.plugin.protocol import MobilitySpec, SlotView  # noqa: F401  (import
 jit = numba.njit(cache=True, nogil=True)
 
 
-# The batch's per-UAV arrays, declared once. They are packed into three stacks
-# so that a compiled kernel takes few arguments (numba's dispatch cost grows with
-# each one): floats F, bools B and ints I, one row per array ``(lanes, uavs)``.
+# The batch's per-UAV arrays, declared once. They are packed into three stacks,
+# always in the order floats F, bools B, ints I, one row per array ``(lanes, uavs)``;
+# the kernels take them inside one :class:`SlotArrays` with the batch's tables and costs.
 # What each row is at an episode's start (SPEC 7): "start" the post-allocation
 # value (cell, energy, liveness), "zero" an episode sum or flag cleared, "slot"
 # set by the slot kernels before it is read.

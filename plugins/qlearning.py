@@ -15,6 +15,7 @@ import numba
 import numpy as np
 
 from uavsim import Kernel, Strategy, hookimpl
+from uavsim.physics.transcendental import power
 
 jit = numba.njit(cache=True, nogil=True)
 
@@ -166,9 +167,10 @@ def epsilon_schedule(epsilon: float, decay: float, floor: float, episode: int) -
     """Exploration in episode ``episode`` of a run (SPEC 5): ``max(floor, epsilon * decay^episode)``.
 
     With ``decay = 1`` (the default, the paper's constant epsilon) it is
-    ``epsilon`` exactly, so runs without decay keep every byte.
+    ``epsilon`` exactly, so runs without decay keep every byte. The power is
+    uavsim's, correctly rounded, not the C library's (the same bits on every machine).
     """
-    return max(float(floor), float(epsilon) * float(decay) ** int(episode))
+    return max(float(floor), float(epsilon) * float(power(float(decay), float(int(episode)))))
 
 
 class QLearning:

@@ -7,6 +7,13 @@ long enough that every scheduled event happens). They were computed from main at
 8049ad0, before the refactor of issue 10 moved a line; the refactor must not
 change a byte.
 
+Issue 20 changed two entries: ``part1/mode2`` and ``table-10-grid81-regions9/mode2``
+(the same case), ``episodes.csv`` only. They had been made on a CPU with AVX-512,
+where numpy's ``log2`` and ``power`` (SVML) round some inputs the other way from
+other CPUs; the channel now uses the correctly rounded ones of
+``uavsim.physics.transcendental``, which give every other entry unchanged and
+these two as every CPU without AVX-512 had them (``tests/test_cpu_independence.py``).
+
 Regenerate only after a change that is meant to change results:
 ``python tests/test_golden_scenarios.py > tests/golden/scenarios.json``.
 """

@@ -6,6 +6,8 @@ interval, and first-k against last-k episodes paired by run.
 
 from __future__ import annotations
 
+from decimal import Decimal
+
 import numpy as np
 
 from uavsim.figures import mean_band
@@ -39,7 +41,9 @@ def f(x: float, digits: int = 3) -> str:
     x = float(x)
     if x == 0 or not np.isfinite(x):
         return f"{x:g}"
-    decimals = max(0, digits - 1 - int(np.floor(np.log10(abs(x)))))
+    # The exact decimal exponent of x, not floor(log10 |x|): numpy's log10 is CPU-dispatched, and at a power
+    # of ten one ulp below would print a digit more on one machine than on another.
+    decimals = max(0, digits - 1 - Decimal(abs(x)).adjusted())
     return f"{x:,.{decimals}f}"
 
 

@@ -1,2 +1,3 @@
-"""The physics layer: pure numpy functions of the paper's model (channel, energy,
-topology, rate maps, random streams). Nothing here imports SimPy or numba."""
+"""The physics layer: pure functions on numpy arrays of the paper's model (channel, energy,
+topology, rate maps, random streams). Nothing here imports SimPy; numba only compiles the
+machine-independent log2 and power of ``transcendental`` (issue 20)."""

@@ -9,6 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
+# log2 and power from here, not numpy's: numpy's are CPU-dispatched (AVX-512 or not) and differ in
+# the last bit between machines; these give the same bits everywhere (issue 20).
+from uavsim.physics.transcendental import log2, power
+
 
 def distance(a, b) -> np.ndarray:
     """3-D Euclidean distance between points ``a`` and ``b`` (``(..., 3)``), in cell units."""
@@ -25,7 +29,7 @@ def path_gain(d, cell_m: float = 1.0, exponent: float = 2.0) -> np.ndarray:
     d = np.asarray(d, dtype=float)
     if np.any(d <= 0):
         raise ValueError("path_gain needs positive distances (a node coincides with a UAV cell)")
-    return (d * cell_m) ** (-exponent)
+    return power(d * cell_m, -exponent)
 
 
 def snr(power_w, gain, noise_w) -> np.ndarray:
@@ -43,7 +47,7 @@ def relay_rate(g1, g2) -> np.ndarray:
     """
     g1 = np.asarray(g1, dtype=float)
     g2 = np.asarray(g2, dtype=float)
-    return 0.5 * np.log2(1.0 + g1 * g2 / (g1 + g2 + 1.0))
+    return 0.5 * log2(1.0 + g1 * g2 / (g1 + g2 + 1.0))
 
 
 def time_shares(priority) -> np.ndarray:
@@ -66,7 +70,7 @@ def sensing_rate(share, snr_ec) -> np.ndarray:
     is the second half of the slot, ``lambda_i`` the UAV's share of it. The
     network's sensing throughput is the sum over sensing UAVs (eq:R_SE_multi).
     """
-    return 0.5 * np.asarray(share, dtype=float) * np.log2(1.0 + np.asarray(snr_ec, dtype=float))
+    return 0.5 * np.asarray(share, dtype=float) * log2(1.0 + np.asarray(snr_ec, dtype=float))
 
 
 def sum_throughput(rates, axis=-1) -> np.ndarray:

@@ -118,7 +118,8 @@ def move(S, action):
     the number of live UAVs whose action would leave their region (a faulty
     mobility strategy), and of UAVs that died.
     """
-    F, B, I = S.F, S.B, S.I
+    # The fields read once, into locals: the loop then never reloads them through the struct.
+    F, B, I, available, next_state, move_cost = S.F, S.B, S.I, S.available, S.next_state, S.move_cost
     bad = 0
     deaths = 0
     lanes, uavs = action.shape
@@ -131,14 +132,14 @@ def move(S, action):
             B[MOVED, i, u] = False
             if not B[ALIVE, i, u] or I[FLIGHT, i, u] > 0:
                 continue
-            if a < 0 or a > STAY or not S.available[s, a]:
+            if a < 0 or a > STAY or not available[s, a]:
                 bad += 1
                 continue
             if a == STAY:
                 continue
-            if F[ENERGY, i, u] - S.move_cost >= 0:
-                I[STATE, i, u] = S.next_state[s, a]
-                F[ENERGY, i, u] -= S.move_cost
+            if F[ENERGY, i, u] - move_cost >= 0:
+                I[STATE, i, u] = next_state[s, a]
+                F[ENERGY, i, u] -= move_cost
                 B[MOVED, i, u] = True
                 I[MOVES, i, u] += 1
             else:
@@ -156,10 +157,10 @@ def relay_phase(S):
     primary network grants no spectrum (SPEC 2). Known once the slot's moves
     are made, so it is decided with them.
     """
-    F, B, I, relay = S.F, S.B, S.I, S.relay
+    F, B, I, relay, spectrum, tx_cost = S.F, S.B, S.I, S.relay, S.spectrum, S.tx_cost
     for i in range(relay.shape[0]):
         r = relay[i]
-        S.spectrum[i] = r >= 0 and B[ALIVE, i, r] and I[FLIGHT, i, r] == 0 and F[ENERGY, i, r] - S.tx_cost >= 0
+        spectrum[i] = r >= 0 and B[ALIVE, i, r] and I[FLIGHT, i, r] == 0 and F[ENERGY, i, r] - tx_cost >= 0
 
 
 @jit
@@ -174,7 +175,7 @@ def sensing_phase(S, t):
     Adds the slot to the episode's throughput and transmissions, and keeps the
     energy after slot ``floor(0.75 T)`` (SPEC 9). Returns the number of deaths.
     """
-    F, B, I, maps, spectrum, tx_cost = S.F, S.B, S.I, S.maps, S.spectrum, S.tx_cost
+    F, B, I, maps, spectrum, tx_cost, slots_75 = S.F, S.B, S.I, S.maps, S.spectrum, S.tx_cost, S.slots_75
     deaths = 0
     lanes, uavs = spectrum.shape[0], maps.shape[1]
     for i in range(lanes):
@@ -198,7 +199,7 @@ def sensing_phase(S, t):
             B[LEARNS, i, u] = B[WAS_ALIVE, i, u] and B[ALIVE, i, u] and not flying
             if flying:
                 I[FLIGHT, i, u] -= 1
-            if t + 1 == S.slots_75:
+            if t + 1 == slots_75:
                 F[ENERGY_75, i, u] = F[ENERGY, i, u]
     return deaths
 

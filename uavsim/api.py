@@ -24,7 +24,7 @@ from uavsim.io.results import Results
 from uavsim.engine.metrics import episode_columns
 from uavsim.io.columns import COLUMNS
 from uavsim.scenario.options import RunOptions
-from uavsim.scenario.schema import ScenarioError, apply_overrides, deep_update, is_module_name, load, nest, uav_columns
+from uavsim.scenario.schema import ScenarioError, apply_overrides, is_module_name, load, uav_columns
 
 
 @dataclass

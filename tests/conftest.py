@@ -1,4 +1,7 @@
+import contextlib
+import io
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -21,6 +24,28 @@ def run_cli(*args, cwd=None, env_extra=None):
     cmd = [str(script)] if script.exists() else [sys.executable, "-m", "uavsim.cli"]
     return subprocess.run([*cmd, *map(str, args)], cwd=cwd, env=env,
                           capture_output=True, text=True, timeout=600)
+
+
+def run_main(*args) -> subprocess.CompletedProcess:
+    """``uavsim ARGS`` through :func:`uavsim.cli.main`, the console script's entry, in this process.
+
+    For the faults that need no process of their own (a file, a folder, a manifest), this saves
+    the interpreter's start-up per case; the signal handlers are put back afterwards.
+    """
+    from uavsim.cli import main
+
+    err, out = io.StringIO(), io.StringIO()
+    handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    try:
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+            try:
+                code = main([str(a) for a in args])
+            except SystemExit as exc:
+                code = exc.code
+    finally:
+        signal.signal(signal.SIGINT, handlers[0])
+        signal.signal(signal.SIGTERM, handlers[1])
+    return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
 
 
 def run_on_terminal(*args) -> tuple[int, bytes]:

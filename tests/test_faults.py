@@ -11,9 +11,7 @@
 
 from __future__ import annotations
 
-import contextlib
 import fcntl
-import io
 import json
 import os
 import shutil
@@ -26,7 +24,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import EXAMPLES, run_cli
+from conftest import EXAMPLES, run_cli, run_main as cli
 
 INVALID = Path(__file__).parent / "invalid"
 SMALL = ["--runs", "4", "--episodes", "2", "--steps", "20", "--grid", "12", "--quiet"]
@@ -57,28 +55,6 @@ def parallel(calls: list[tuple], **kwargs) -> list:
     """``run_cli(*call)`` for every call, two at a time (each is mostly the interpreter starting)."""
     with ThreadPoolExecutor(max_workers=2) as pool:
         return list(pool.map(lambda call: run_cli(*call, **kwargs), calls))
-
-
-def cli(*args) -> subprocess.CompletedProcess:
-    """``uavsim ARGS`` through :func:`uavsim.cli.main`, the console script's entry, in this process.
-
-    For the faults that need no process of their own (a file, a folder, a manifest), this saves
-    the interpreter's start-up per case; the signal handlers are put back afterwards.
-    """
-    from uavsim.cli import main
-
-    err, out = io.StringIO(), io.StringIO()
-    handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
-    try:
-        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
-            try:
-                code = main([str(a) for a in args])
-            except SystemExit as exc:
-                code = exc.code
-    finally:
-        signal.signal(signal.SIGINT, handlers[0])
-        signal.signal(signal.SIGTERM, handlers[1])
-    return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
 
 
 def same_outputs(out: Path, reference: dict) -> None:

@@ -7,7 +7,10 @@ import sys
 import time
 from pathlib import Path
 
-from conftest import run_cli
+import pytest
+
+from conftest import run_cli, run_main
+from uavsim.provenance import provenance
 
 ARGS = ["--runs", "24", "--episodes", "20", "--steps", "600", "--grid", "27", "--batch", "1", "--quiet"]
 OUTPUTS = ("episodes.csv", "events.csv", "allocations.csv")
@@ -52,26 +55,66 @@ def test_sigterm_leaves_complete_files_and_resume_gives_the_same_bytes(tmp_path)
     assert not partial.exists()
 
 
-def test_resume_refuses_another_scenario_or_a_finished_run(tmp_path):
+SMALL = ["--runs", "2", "--episodes", "2", "--steps", "20", "--grid", "12", "--quiet"]
+
+
+def snapshot(folder: Path) -> dict:
+    """Every file of ``folder`` with its bytes and modification time."""
+    return {p.relative_to(folder): (p.read_bytes(), p.stat().st_mtime_ns) for p in sorted(folder.rglob("*"))
+            if p.is_file()}
+
+
+@pytest.mark.parametrize("command", ["run", "compare"])
+def test_resume_is_idempotent(tmp_path, command):
+    """A job script that retries with --resume succeeds in every case it meets (issue 20)."""
+    ref, missing, empty = tmp_path / "ref", tmp_path / "missing", tmp_path / "empty"
+    assert run_main(command, *SMALL, "--out", ref).returncode == 0
+    empty.mkdir()
+    # Nothing ran yet (no folder, or an empty one): --resume runs from the start, to the same bytes.
+    for out in (missing, empty):
+        r = run_main(command, *SMALL, "--resume", "--out", out)
+        assert r.returncode == 0, r.stderr
+        for name in OUTPUTS:
+            assert (out / name).read_bytes() == (ref / name).read_bytes(), name
+        assert json.loads((out / "manifest.json").read_text())["resumed"] is False
+    # Finished with the same scenario: exit 0, one line, nothing rewritten.
+    before = snapshot(missing)
+    r = run_main(command, *SMALL, "--resume", "--out", missing)
+    assert (r.returncode, r.stderr) == (0, "")
+    assert r.stdout == (f"uavsim: {missing}: the {command} is complete, with the same scenario: nothing to resume, "
+                        "nothing rewritten\n")
+    assert snapshot(missing) == before
+    # Another scenario is still refused, and nothing is rewritten either.
+    r = run_main(command, *SMALL, "--seed", "9", "--resume", "--out", missing)
+    assert r.returncode == 2 and r.stderr == (f"uavsim: error: {missing / 'manifest.json'}: scenario: differs from "
+                                              f"the finished {command}'s; resume with the same scenario, options "
+                                              "and modes\n")
+    assert snapshot(missing) == before
+
+
+def test_resume_refuses_another_scenario_and_warns_of_other_versions(tmp_path):
     out = tmp_path / "out"
-    small = ["--runs", "2", "--episodes", "2", "--steps", "20", "--grid", "12", "--quiet"]
-    assert run_cli("run", *small, "--resume", "--out", out).returncode == 2  # nothing to resume
-    assert run_cli("run", *small, "--out", out).returncode == 0
-    r = run_cli("run", *small, "--resume", "--out", out)
-    assert r.returncode == 2 and "nothing to resume" in r.stderr
-    # An interrupted run's manifest, but another scenario on the command line.
+    assert run_main("run", *SMALL, "--out", out).returncode == 0
+    # An interrupted run's manifest (no run finished), as another machine with another numpy left it.
     man = json.loads((out / "manifest.json").read_text())
-    man["complete"] = False
-    man["finished"] = []
+    man["complete"], man["finished"] = False, []
+    man["provenance"]["packages"]["numpy"] = "1.26.4"
+    man["provenance"]["numpy_simd"]["found"] = ["X86_V3", "X86_V4"]
     (out / "manifest.json").write_text(json.dumps(man))
-    r = run_cli("run", *small[:-1], "--seed", "9", "--quiet", "--resume", "--out", out)
-    assert r.returncode == 2 and "scenario: differs" in r.stderr
+    r = run_main("run", *SMALL[:-1], "--seed", "9", "--quiet", "--resume", "--out", out)
+    assert r.returncode == 2 and "scenario: differs from the interrupted run's" in r.stderr
+    r = run_main("run", *SMALL, "--resume", "--out", out)
+    assert r.returncode == 0
+    now = provenance()
+    assert r.stderr == (f"uavsim: warning: {out / 'manifest.json'}: the interrupted run ran with other software or "
+                        f"on another machine (numpy 1.26.4 -> {now['packages']['numpy']}; numpy_simd.found "
+                        f"X86_V3 X86_V4 -> {' '.join(now['numpy_simd']['found'])}); its finished runs are kept\n")
+    final = json.loads((out / "manifest.json").read_text())
+    assert final["complete"] is True and final["resumed"] is True and final["provenance"] == now
 
 
 def test_interrupted_compare_resumes_to_the_same_outputs(tmp_path):
     """In-process: a progress callback interrupts a comparison half-way, as Ctrl-C would."""
-    import pytest
-
     import uavsim
     from uavsim.io.checkpoint import Checkpoint
 

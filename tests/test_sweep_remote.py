@@ -50,8 +50,10 @@ def _end(procs) -> None:
 
 
 @contextlib.contextmanager
-def dask_cluster(workers: int, pythonpath: str = ""):
-    """``dask scheduler`` and ``workers`` x ``dask worker`` on 127.0.0.1; yields (address, processes)."""
+def dask_cluster(workers: int, pythonpath: str = "", worker_env: dict | None = None):
+    """``dask scheduler`` and ``workers`` x ``dask worker`` on 127.0.0.1; yields (address, processes).
+
+    ``worker_env``: more environment variables of the workers."""
     from distributed import Client
 
     port = _free_port()
@@ -67,7 +69,8 @@ def dask_cluster(workers: int, pythonpath: str = ""):
                                        "--dashboard-address", ":0"], **common))
         for k in range(workers):
             procs.append(subprocess.Popen([str(BIN / "dask"), "worker", address, "--nthreads", "1",
-                                           "--dashboard-address", ":0", "--name", f"w{k}"], **common))
+                                           "--dashboard-address", ":0", "--name", f"w{k}"],
+                                          **{**common, "env": {**env, **(worker_env or {})}}))
         deadline = time.monotonic() + 60
         while True:  # the scheduler takes a moment to listen
             try:
@@ -188,3 +191,26 @@ def test_a_worker_with_another_uavsim_version_is_refused(tmp_path):
     assert r.stderr.endswith(f" runs uavsim 0.0.1-other, this process {uavsim.version.__version__}: install the "
                              "same version on every worker\n")
     assert not (tmp_path / "out").exists()
+
+
+def test_a_worker_on_another_kind_of_cpu_gets_one_warning_line_and_the_same_rows(tmp_path):
+    # A worker whose numpy dispatches no AVX2 code, as on an older CPU: warned about, not refused, and
+    # its rows are those of this process (the results do not depend on the CPU).
+    from uavsim.provenance import provenance
+
+    found = provenance()["numpy_simd"]["found"]
+    if "X86_V3" not in found:
+        pytest.skip("this CPU has no X86_V3 (AVX2) dispatch to switch off on a worker")
+    with dask_cluster(1, worker_env={"NPY_DISABLE_CPU_FEATURES": "X86_V3 X86_V4 AVX512_ICL AVX512_SPR"}) \
+            as (address, _):
+        r = run_cli("sweep", *DONE_WHEN, "--scheduler", address, "--quiet", "--out", tmp_path / "other")
+    assert r.returncode == 0, r.stderr
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("uavsim: warning: worker tcp://127.0.0.1:")
+    assert f" differs from this process: numpy_simd.found none -> {' '.join(found)}; numpy_simd.not_found " in lines[0]
+    assert lines[0].endswith(f" -> {' '.join(provenance()['numpy_simd']['not_found']) or 'none'} "
+                             "(worker -> this process)")
+    here = run_cli("sweep", *DONE_WHEN, "--workers", "1", "--quiet", "--out", tmp_path / "here")
+    assert here.returncode == 0 and here.stderr == ""
+    assert uavsim.load_sweep(tmp_path / "other").equals(uavsim.load_sweep(tmp_path / "here"))
+

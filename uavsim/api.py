@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Iterable, Sequence
 
 from uavsim import interrupt
+from uavsim.provenance import provenance
 from uavsim.version import __version__
 from uavsim.engine import LANE_UAVS, Batch, build_world, choose, run_batch, strategy_names
 from uavsim.io.params import available, show
@@ -358,6 +359,7 @@ def manifest(res: Results, complete: bool, outputs: Sequence[str], command: str)
     sess = res.session
     return {
         "uavsim_version": __version__,
+        "provenance": provenance(),
         "command": command,
         "source": sess.source,
         "seed": res.scenario["seed"],

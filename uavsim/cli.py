@@ -16,6 +16,7 @@ from uavsim.version import __version__
 from uavsim.api import WorkerDied, compare, manifest, open_session, overrides_from, simulate
 from uavsim.emergency_centre import StrategyError
 from uavsim.io.atomic import OutputError
+from uavsim.io.checkpoint import AlreadyComplete
 from uavsim.pluginmanager import PluginError, build_registry, make_plugin_manager
 from uavsim.io.results import ResultError
 from uavsim.registry import EXTENSION_POINTS
@@ -73,6 +74,16 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="episodes.csv (default) or episodes.parquet")
 
 
+class VersionAction(argparse.Action):
+    """``--version``: the provenance every manifest records (computed only when asked)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from uavsim.provenance import describe
+
+        print("\n".join(describe()))
+        parser.exit(0)
+
+
 class _Parser(argparse.ArgumentParser):
     """Bad options end like any bad input: one line naming the option, exit code 2."""
 
@@ -82,7 +93,8 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="uavsim", description=__doc__.splitlines()[0])
-    parser.add_argument("--version", action="version", version=f"uavsim {__version__}")
+    parser.add_argument("--version", action=VersionAction, nargs=0,
+                        help="show uavsim's version, checkout, dependency versions and CPU, and exit")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="run one scenario and write episodes.csv and manifest.json")
     _common(run)
@@ -205,8 +217,11 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     stems = [TIMELINE, *(stem for stem, _ in COMPARE_FIGURES.values())]
     names = ["episodes.csv", "episodes.parquet", "events.csv", "allocations.csv", "trace.csv", "positions.npz",
              *(f"{stem}.{ext}" for stem in stems for ext in ("png", "pdf", "csv"))]
-    checkpoint = Checkpoint(out, identity, {"uavsim_version": __version__, "command": command,
-                                            "source": sess.source, "seed": s["seed"], "scenario": s},
+    from uavsim.provenance import provenance
+
+    checkpoint = Checkpoint(out, identity, {"uavsim_version": __version__, "provenance": provenance(),
+                                            "command": command, "source": sess.source, "seed": s["seed"],
+                                            "scenario": s},
                             resume=args.resume, outputs=names)
     trace = None
     if args.trace:
@@ -263,7 +278,7 @@ def _cmd_simulate(args, is_compare: bool) -> int:
         outputs += compare_figures(res, out)  # PNG and PDF, as reproduce writes them
     outputs += timeline_figure(res, out, ("png", "pdf") if is_compare else ("png",))
     final = manifest(res, True, outputs, command)
-    final["resumed"] = bool(args.resume)
+    final["resumed"] = checkpoint.resumed  # --resume that continued an interrupted run
     checkpoint.close(final)
     interrupt.finished()  # complete: a late signal no longer ends the process with 128 + n
     if not args.quiet:
@@ -437,6 +452,9 @@ def main(argv=None) -> int:
 
             return reproduce_main(args)
         return _cmd_simulate(args, args.command == "compare")
+    except AlreadyComplete as exc:  # --resume of a finished command: success, as make would say
+        print(exc)
+        return 0
     except (ScenarioError, PluginError) as exc:
         print(f"uavsim: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

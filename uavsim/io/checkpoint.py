@@ -37,6 +37,7 @@ import numpy as np
 
 from uavsim.io.atomic import OutputError, signals_held, atomic_write_text, atomic_write_json, file_mode
 from uavsim.io.params import ScenarioError, show
+from uavsim.provenance import differences, provenance
 
 CMDLINE = "<command line>"
 LOCK = ".uavsim.lock"
@@ -113,29 +114,48 @@ def lock_out(out: Path):
     return f
 
 
+class AlreadyComplete(Exception):
+    """``--resume`` on a folder whose command finished, with the same identity: nothing to do (exit 0)."""
+
+    def __init__(self, out: Path, noun: str) -> None:
+        super().__init__(f"uavsim: {out}: the {noun} is complete, with the same scenario: nothing to resume, "
+                         "nothing rewritten")
+
+
 def interrupted_manifest(out: Path, identity: dict, noun: str = "run",
-                         same: str = "scenario, options and modes") -> dict:
-    """The manifest of an interrupted command in ``out``, checked for ``--resume`` against ``identity``."""
+                         same: str = "scenario, options and modes", warn: bool = True) -> dict | None:
+    """The manifest of an interrupted command in ``out``, checked for ``--resume`` against ``identity``.
+
+    ``--resume`` is idempotent: None when there is no manifest (nothing ran, or it stopped before it
+    wrote one: the command starts from the beginning), and :class:`AlreadyComplete` when the command
+    finished with this identity. Another identity is refused. ``warn``: one warning line when the
+    interrupted command ran with other versions or on another CPU (:mod:`uavsim.provenance`).
+    """
     path = Path(out) / "manifest.json"
     src = str(path)
     if not path.exists():
-        raise ScenarioError(src, "", "no manifest to resume from (run without --resume first)")
+        return None
     try:
         old = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError, RecursionError) as exc:
         raise ScenarioError(src, "", f"unreadable manifest ({show(str(exc), 120)})") from None
     if not isinstance(old, dict):
         raise ScenarioError(src, "", f"not a uavsim manifest (a JSON object), got {type(old).__name__}")
-    if old.get("complete") is True:
-        raise ScenarioError(src, "complete", f"the {noun} finished already: nothing to resume")
-    if old.get("complete") is not False:
+    if old.get("complete") not in (True, False):
         raise ScenarioError(src, "complete", f"must be true or false, got {show(old.get('complete'))}")
     ident = old.get("identity")
     if not isinstance(ident, dict):
         raise ScenarioError(src, "identity", f"must be an object, got {show(ident)}")
     for key, value in identity.items():
         if ident.get(key) != value:
-            raise ScenarioError(src, key, f"differs from the interrupted {noun}'s; resume with the same {same}")
+            what = "finished" if old["complete"] else "interrupted"
+            raise ScenarioError(src, key, f"differs from the {what} {noun}'s; resume with the same {same}")
+    if old["complete"]:
+        raise AlreadyComplete(Path(out), noun)
+    changed = differences(old.get("provenance"), provenance()) if warn else []
+    if changed:
+        print(f"uavsim: warning: {src}: the interrupted {noun} ran with other software or on another machine "
+              f"({'; '.join(changed)}); its finished runs are kept", file=sys.stderr)
     return old
 
 
@@ -160,6 +180,7 @@ class Checkpoint:
         self.identity = json.loads(json.dumps(identity))  # as it will read back from JSON
         self.manifest = manifest
         self.finished: list[dict] = []
+        self.resumed = False  # True once an interrupted command's manifest is continued
         self.lock = claim_out(self.out, self.folder, outputs, "keeps finished runs")
         if resume:
             self._resume()
@@ -174,7 +195,12 @@ class Checkpoint:
     # -- resuming -------------------------------------------------------------
     def _resume(self) -> None:
         src = str(self.out / "manifest.json")
-        old = interrupted_manifest(self.out, self.identity)
+        old = interrupted_manifest(self.out, self.identity, str(self.identity.get("command", "run")))
+        if old is None:  # nothing to resume: a fresh start
+            if self.folder.exists():
+                shutil.rmtree(self.folder)
+            return
+        self.resumed = True
         finished = old.get("finished", [])
         if not isinstance(finished, list):
             raise ScenarioError(src, "finished", f"must be a list, got {show(finished)}")

@@ -65,6 +65,10 @@ def unit_file(point: int, label: str, runs) -> str:
     return f"point-{point:05d}-mode-{safe}-runs-{min(runs)}-{max(runs)}.parquet"
 
 
+#: What ``sweep --resume`` must be given again.
+SAME = "sweep, scenario, options and modes"
+
+
 class SweepStore:
     """The output folder of a sweep: its dataset's unit files and the manifest that lists them."""
 
@@ -74,6 +78,7 @@ class SweepStore:
         self.identity = json.loads(json.dumps(identity))  # as it reads back from JSON
         self.manifest = manifest
         self.finished: list[dict] = []
+        self.resumed = False  # True once an interrupted command's manifest is continued
         self.lock = claim_out(self.out, self.folder, outputs, "writes the dataset")
         self.journal = self.out / JOURNAL
         if resume:
@@ -87,7 +92,12 @@ class SweepStore:
 
     def _resume(self) -> None:
         src = str(self.out / "manifest.json")
-        old = interrupted_manifest(self.out, self.identity, "sweep", "sweep, scenario, options and modes")
+        old = interrupted_manifest(self.out, self.identity, "sweep", SAME)
+        if old is None:  # nothing to resume: a fresh sweep
+            if self.folder.exists():
+                shutil.rmtree(self.folder)
+            return
+        self.resumed = True
         if old.get("finished") != JOURNAL:
             raise ScenarioError(src, "finished", f"must be {JOURNAL!r} (the journal of finished units), got "
                                 f"{show(old.get('finished'))}")

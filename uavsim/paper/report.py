@@ -11,6 +11,7 @@ import os
 
 
 from uavsim.io.atomic import atomic_write_text
+from uavsim.provenance import describe
 # The small statistics live in uavsim.paper.stats (other paper-layer modules use them without importing
 # the report); report_parts imports them from here.
 from uavsim.paper.stats import ci, change, direction, f, pm, window  # noqa: F401
@@ -122,6 +123,15 @@ def topology_section(rep) -> str:
                       figure_section(rep, "topology_2d_after", setting, c2a, ref)])
 
 
+def provenance_section() -> str:
+    """Which software and machine made the report (also in summary.json's ``provenance``)."""
+    lines = describe()
+    return "\n".join(["## Provenance", "", "This report was made by " + lines[0] + ", on", "",
+                      *(f"- {line}" for line in lines[1:]), "",
+                      "Every simulated number above (not the wall times) is the same on any x86-64 CPU with these "
+                      "versions (see the README's *The same bytes on every machine*).", ""])
+
+
 def write_report(rep, out) -> dict:
     """Write ``out/report.md``; return the headline numbers for ``summary.json``."""
     import platform
@@ -149,6 +159,6 @@ def write_report(rep, out) -> dict:
         "[episodes.csv](episodes.csv) (all modes) and the headline numbers in [summary.json](summary.json).", "",
     ]
     text = "\n".join(head + [table, topology_section(rep), p1, p2, bey, scal]
-                     + ([rep.sensitivity.section()] if rep.sensitivity is not None else []))
+                     + ([rep.sensitivity.section()] if rep.sensitivity is not None else []) + [provenance_section()])
     atomic_write_text(out / "report.md", text.rstrip() + "\n")
     return {**s_table, **s1, **s2, **s3, **s4}

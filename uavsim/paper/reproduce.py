@@ -34,6 +34,7 @@ from uavsim.paper.reproduction import (FIGURES, MODES, PART1_WORLD, SCALES, TOPO
                                        normalised_sum_throughput, relay_of, uav_labels)
 from uavsim.paper.sensitivity import run_sensitivity
 from uavsim.physics.topology import Regions
+from uavsim.provenance import provenance
 
 
 def part1_scenario(scale: Scale) -> dict:
@@ -172,7 +173,7 @@ def run_reproduce(scale: str | Scale, out, progress=None) -> dict:
     rep.wall_s = time.perf_counter() - t0
     summary = write_report(rep, out)
     summary.update({
-        "uavsim_version": __version__, "scale": sc.name, "python": platform.python_version(),
+        "uavsim_version": __version__, "provenance": provenance(), "scale": sc.name, "python": platform.python_version(),
         "machine": platform.platform(), "wall_s": rep.wall_s, "stages_s": stages,
         "figures": list(FIGURES), "files": rep.files + ["report.md", "summary.json"],
     })

@@ -13,11 +13,13 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import sys
 import uuid
 
 from uavsim import interrupt
 from uavsim.api import CMDLINE, Session, WorkerDied
 from uavsim.io.params import ScenarioError, show
+from uavsim.provenance import differences
 from uavsim.sweep.work import environment, run_unit
 
 #: The environment variable Dask itself reads for a scheduler's address.
@@ -135,7 +137,8 @@ def check_workers(client, where: str, plugins: list[str]) -> dict:
         raise ScenarioError(where, "workers", f"no worker joined within {CONNECT_S} s ({_reason(exc)}); start "
                             "`dask worker ADDRESS` on the machines that should work") from None
     mine = environment(plugins)
-    for addr, theirs in sorted(client.run(environment, plugins).items()):
+    everyone = sorted(client.run(environment, plugins).items())
+    for addr, theirs in everyone:
         if theirs.get("uavsim") != mine["uavsim"]:
             raise ScenarioError(where, "workers", f"worker {addr} runs uavsim {theirs.get('uavsim')}, this "
                                 f"process {mine['uavsim']}: install the same version on every worker")
@@ -147,7 +150,22 @@ def check_workers(client, where: str, plugins: list[str]) -> dict:
                 k for k in mine["plugins"] if theirs["plugins"].get(k) != mine["plugins"][k])
             raise ScenarioError(where, "workers", f"worker {addr} has other plugins than this process "
                                 f"(differing: {', '.join(names)}): install the same plugins on every worker")
+    warn_other_environments(mine, everyone)
     return client.nthreads()
+
+
+def warn_other_environments(mine: dict, workers: list[tuple[str, dict]]) -> None:
+    """One warning line if some workers run other dependency versions, or on other CPUs, than this process.
+
+    Not refused: the results are the same for the same versions on any x86-64 CPU (see the README), but a
+    different numpy or numba is worth knowing about."""
+    other = [(addr, differences(theirs.get("provenance"), mine["provenance"])) for addr, theirs in workers]
+    other = [(addr, d) for addr, d in other if d]
+    if other:
+        addr, d = other[0]
+        more = f" (and {len(other) - 1} more worker{'s' if len(other) > 2 else ''})" if len(other) > 1 else ""
+        print(f"uavsim: warning: worker {addr}{more} differs from this process: {'; '.join(d)} "
+              "(worker -> this process)", file=sys.stderr)
 
 
 def size(client) -> dict:

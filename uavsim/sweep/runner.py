@@ -9,30 +9,20 @@ figure per axis, and ``manifest.json``.
 
 from __future__ import annotations
 
-import platform
+import json
 import time
 from pathlib import Path
 
 from uavsim import interrupt
 from uavsim.api import Unit, mode_scenarios, overrides_from, plan_units
-from uavsim.io.dataset import DATASET, SweepStore, load_sweep, table
+from uavsim.io.checkpoint import AlreadyComplete, interrupted_manifest
+from uavsim.io.dataset import DATASET, SAME, SweepStore, load_sweep, table
 from uavsim.metrics import COLUMNS, episode_columns
+from uavsim.provenance import provenance
 from uavsim.sweep import cluster as dask_cluster
 from uavsim.sweep.spec import Sweep, build
 from uavsim.sweep.summary import axis_figures, figure_stem, per_run, write_summary
 from uavsim.version import __version__
-
-
-def versions() -> dict:
-    import dask
-    import distributed
-    import numpy
-    import pandas
-    import pyarrow
-
-    return {"uavsim": __version__, "python": platform.python_version(), "numpy": numpy.__version__,
-            "dask": dask.__version__, "distributed": distributed.__version__, "pyarrow": pyarrow.__version__,
-            "pandas": pandas.__version__}
 
 
 def describe(sweep: Sweep) -> dict:
@@ -79,10 +69,12 @@ def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, w
     out = Path(out)
     first = sweep.points[0].session
     columns = COLUMNS + tuple(episode_columns(first.pm.hook))
-    base = {"uavsim_version": __version__, "command": "sweep", "versions": versions(), "sweep": describe(sweep)}
+    base = {"uavsim_version": __version__, "provenance": provenance(), "command": "sweep", "sweep": describe(sweep)}
     stems = ["summary.csv", *(f"{figure_stem(a.keys)}.{ext}" for a in sweep.axes for ext in ("png", "pdf", "csv"))]
     by_index = {p.index: p for p in sweep.points}
     compute = [0.0]
+    if resume:  # refused, or complete already (exit 0, nothing rewritten), before a cluster starts
+        interrupted_manifest(out, json.loads(json.dumps(sweep.identity())), "sweep", SAME, warn=False)
     with (_given(client) if client is not None else
           dask_cluster.connect(scheduler, workers, sweep.plugins)) as c:
         # Only now, with a cluster to run on: a refused scheduler leaves no output folder behind.
@@ -117,7 +109,7 @@ def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, w
     outputs += axis_figures(out, runs, sweep.points, sweep.axes, labels)
     final = {"units": len(store.finished), "units_this_time": len(units), "wall_s": round(time.perf_counter() - t0, 3),
              "units_wall_s": round(units_wall, 3), "compute_s": round(compute[0], 3), "outputs": outputs,
-             "resumed": bool(resume)}
+             "resumed": store.resumed}
     store.write_manifest(True, final)
     interrupt.finished()
     return {**store.manifest, **final, "finished": store.finished, "complete": True}
@@ -144,10 +136,14 @@ def sweep(out, axes: dict | None = None, *, sweep_file=None, scenario=None, mode
     ``axes`` maps dotted keys to lists of values (a grid); a ``sweep_file``
     may add zipped axes and a base. ``uavsim.run_sweep("OUT", {"learning.epsilon":
     [0.05, 0.2]}, modes=[0, 4], runs=2, episodes=3, steps=60)`` is the
-    command line's ``uavsim sweep --sweep learning.epsilon=0.05,0.2 ...``.
+    command line's ``uavsim sweep --sweep learning.epsilon=0.05,0.2 ...``. With ``resume=True`` a
+    finished sweep of the same points is returned as it is.
     """
     spec = build(sweep_file, (), scenario, list(modes) if modes is not None else None,
                  overrides_from(runs, episodes, steps, seed=seed, sets=sets), list(plugins), grid=axes)
-    run_sweep(spec, out, client=client, scheduler=scheduler, workers=workers, batch=batch, resume=resume)
+    try:
+        run_sweep(spec, out, client=client, scheduler=scheduler, workers=workers, batch=batch, resume=resume)
+    except AlreadyComplete:  # resume=True on a finished sweep of these points: its dataset as it is
+        pass
     return load_sweep(out)
 

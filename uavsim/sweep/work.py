@@ -14,6 +14,7 @@ import inspect
 import time
 
 from uavsim.api import Session, Unit, open_session, simulate_unit
+from uavsim.provenance import provenance
 from uavsim.version import __version__
 
 _SESSIONS: dict[tuple, Session] = {}  # per worker process: the plugins loaded, by the -p modules
@@ -45,11 +46,12 @@ def run_unit(task: dict):
 
 
 def environment(plugins: list[str]) -> dict:
-    """This process's uavsim version and plugins (name and SHA-256 of each plugin's source), or why not."""
+    """This process's uavsim version, provenance and plugins (name and SHA-256 of each plugin's source), or why not."""
     try:
         sess = _session(tuple(plugins))
     except Exception as exc:  # a -p module that does not import here: reported, not raised on the worker
-        return {"uavsim": __version__, "error": f"{type(exc).__name__}: {str(exc).splitlines()[0][:200]}"}
+        return {"uavsim": __version__, "provenance": provenance(),
+                "error": f"{type(exc).__name__}: {str(exc).splitlines()[0][:200]}"}
     out = {}
     for name, plugin in sorted(sess.pm.list_name_plugin(), key=lambda kv: kv[0]):
         try:
@@ -57,4 +59,4 @@ def environment(plugins: list[str]) -> dict:
         except (OSError, TypeError):
             source = type(plugin).__qualname__
         out[name] = hashlib.sha256(source.encode("utf-8")).hexdigest()[:16]
-    return {"uavsim": __version__, "plugins": out}
+    return {"uavsim": __version__, "provenance": provenance(), "plugins": out}

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from conftest import run_cli, run_main
-from uavsim.provenance import provenance
+from uavsim.io.provenance import provenance
 
 ARGS = ["--runs", "24", "--episodes", "20", "--steps", "600", "--grid", "27", "--batch", "1", "--quiet"]
 OUTPUTS = ("episodes.csv", "events.csv", "allocations.csv")

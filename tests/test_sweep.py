@@ -25,7 +25,7 @@ import pytest
 from conftest import EXAMPLES, run_cli, run_main
 import uavsim
 from uavsim.api import overrides_from
-from uavsim.provenance import provenance
+from uavsim.io.provenance import provenance
 from uavsim.sweep.runner import run_sweep
 from uavsim.sweep.spec import build
 

@@ -196,7 +196,7 @@ def test_a_worker_with_another_uavsim_version_is_refused(tmp_path):
 def test_a_worker_on_another_kind_of_cpu_gets_one_warning_line_and_the_same_rows(tmp_path):
     # A worker whose numpy dispatches no AVX2 code, as on an older CPU: warned about, not refused, and
     # its rows are those of this process (the results do not depend on the CPU).
-    from uavsim.provenance import provenance
+    from uavsim.io.provenance import provenance
 
     found = provenance()["numpy_simd"]["found"]
     if "X86_V3" not in found:

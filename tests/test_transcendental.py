@@ -84,14 +84,15 @@ def test_many_channel_like_inputs_are_correctly_rounded():
     assert power(d, -2.0).tolist() == [mpfr_pow(v, -2.0) for v in d]
 
 
-def test_compiled_without_fused_multiply_add():
-    # Dekker's products and the fixed rounding order need each * and + rounded on its own: numba
-    # compiles without fastmath, so LLVM must not have fused any into an FMA (vfmadd..., vfnmsub...).
-    import re
+def test_plain_numpy_no_compiler():
+    # The physics layer is pure numpy: the double-double arithmetic is numpy's + - * /, one ufunc per
+    # operation, so no compiler can fuse a multiply and an add (tests/test_protocol.py imports the
+    # physics with numba blocked).
+    import sys
 
     from uavsim.physics import transcendental as t
 
-    log2(np.array([3.0])), power(np.array([3.0]), np.array([-2.0]))
-    for kernel in (t.log2_into, t.power_into):
-        asm = "".join(kernel.inspect_asm(sig) for sig in kernel.signatures)
-        assert asm and not re.search(r"\bvf(n)?m(add|sub)", asm)
+    assert "numba" not in {m.split(".")[0] for m in vars(t) if not m.startswith("_")}
+    assert all(getattr(v, "__module__", "") != "numba" for v in vars(t).values())
+    assert "numba" not in t.__doc__ or "free of numba" in t.__doc__
+    assert sys.modules["uavsim.physics.transcendental"] is t

@@ -36,8 +36,8 @@ from pathlib import Path
 import numpy as np
 
 from uavsim.io.atomic import OutputError, signals_held, atomic_write_text, atomic_write_json, file_mode
-from uavsim.io.params import ScenarioError, show
-from uavsim.provenance import differences, provenance
+from uavsim.plugin.params import ScenarioError, show
+from uavsim.io.provenance import differences, provenance
 
 CMDLINE = "<command line>"
 LOCK = ".uavsim.lock"
@@ -129,7 +129,7 @@ def interrupted_manifest(out: Path, identity: dict, noun: str = "run",
     ``--resume`` is idempotent: None when there is no manifest (nothing ran, or it stopped before it
     wrote one: the command starts from the beginning), and :class:`AlreadyComplete` when the command
     finished with this identity. Another identity is refused. ``warn``: one warning line when the
-    interrupted command ran with other versions or on another CPU (:mod:`uavsim.provenance`).
+    interrupted command ran with other versions or on another CPU (:mod:`uavsim.io.provenance`).
     """
     path = Path(out) / "manifest.json"
     src = str(path)

@@ -11,7 +11,7 @@ import os
 
 
 from uavsim.io.atomic import atomic_write_text
-from uavsim.provenance import describe
+from uavsim.io.provenance import describe
 # The small statistics live in uavsim.paper.stats (other paper-layer modules use them without importing
 # the report); report_parts imports them from here.
 from uavsim.paper.stats import ci, change, direction, f, pm, window  # noqa: F401

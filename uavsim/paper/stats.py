@@ -10,7 +10,7 @@ from decimal import Decimal
 
 import numpy as np
 
-from uavsim.figures import mean_band
+from uavsim.viz.figures import mean_band
 
 
 def ci(v) -> tuple[float, float]:

@@ -8,9 +8,11 @@ the throughput sums in ``episodes.csv``, therefore depended on the CPU
 
 Here both are evaluated in double-double arithmetic (about 104 bits), built
 only from ``+ - * /`` in a fixed order, each one exactly rounded IEEE-754
-operation, then rounded once to float64. They are compiled by numba without
-``fastmath``, so LLVM neither reorders them nor fuses a multiply and an add
-into an FMA (``tests/test_transcendental.py`` checks the machine code). The
+operation, then rounded once to float64. They are plain numpy: each ``+ - * /``
+is its own ufunc over the array, so nothing reorders them or fuses a multiply and
+an add into an FMA, and elementwise arithmetic rounds the same way at any SIMD
+width (only numpy's transcendental ufuncs are dispatched to code that rounds
+differently). The physics layer stays free of numba. The
 result is the same bit pattern on every CPU, and it is the correctly rounded
 value except for inputs whose exact result lies within about 2^-100 (relative)
 of a halfway point between two doubles; the tests compare with MPFR and never
@@ -28,11 +30,7 @@ from __future__ import annotations
 import math
 from decimal import Decimal, localcontext
 
-import numba
 import numpy as np
-
-# No fastmath: every operation below is one IEEE-754 rounding, in the order written.
-jit = numba.njit(cache=True, nogil=True)
 
 #: Veltkamp's splitter 2^27 + 1: ``a`` = hi + lo with 26-bit halves, exactly.
 SPLIT = 134217729.0
@@ -66,27 +64,28 @@ EXP2_C_HI, EXP2_C_LO = np.ascontiguousarray(_EXP2_C[:, 0]), np.ascontiguousarray
 ATANH_DD, EXP_DD = 4, 6
 
 
-@jit
+# Each function works elementwise on float64 arrays: every ``+ - * /`` is one numpy ufunc, one
+# IEEE-754 rounding per element in the order written, whatever SIMD width numpy picks (only the
+# transcendental ufuncs are dispatched to code that rounds differently).
+
+
 def two_sum(a, b):
     s = a + b
     bb = s - a
     return s, (a - (s - bb)) + (b - bb)
 
 
-@jit
 def fast_two_sum(a, b):  # |a| >= |b|
     s = a + b
     return s, b - (s - a)
 
 
-@jit
 def split(a):
     t = SPLIT * a
     hi = t - (t - a)
     return hi, a - hi
 
 
-@jit
 def two_prod(a, b):
     p = a * b
     ah, al = split(a)
@@ -94,7 +93,6 @@ def two_prod(a, b):
     return p, ((ah * bh - p) + ah * bl + al * bh) + al * bl
 
 
-@jit
 def dd_add(ah, al, bh, bl):
     s, e = two_sum(ah, bh)
     t, f = two_sum(al, bl)
@@ -102,13 +100,11 @@ def dd_add(ah, al, bh, bl):
     return fast_two_sum(s, e + f)
 
 
-@jit
 def dd_mul(ah, al, bh, bl):
     p, e = two_prod(ah, bh)
     return fast_two_sum(p, e + (ah * bl + al * bh))
 
 
-@jit
 def dd_div(ah, al, bh, bl):
     q1 = ah / bh
     ph, pl = dd_mul(bh, bl, q1, 0.0)
@@ -121,28 +117,26 @@ def dd_div(ah, al, bh, bl):
     return dd_add(q1, q2, q3, 0.0)
 
 
-@jit
 def series(xh, xl, c_hi, c_lo, first_dd):
     """``sum_k c_k x^k`` by Horner's rule: float64 for ``k >= first_dd``, double-double below."""
     n = c_hi.shape[0]
-    t = c_hi[n - 1]
+    t = np.full_like(xh, c_hi[n - 1])
     for k in range(n - 2, first_dd - 1, -1):
         t = t * xh + c_hi[k]
-    ah, al = t, 0.0
+    ah, al = t, np.zeros_like(xh)
     for k in range(first_dd - 1, -1, -1):
         ah, al = dd_mul(ah, al, xh, xl)
         ah, al = dd_add(ah, al, c_hi[k], c_lo[k])
     return ah, al
 
 
-@jit
 def log2_dd(x):
-    """log2 of a positive finite ``x`` as a double-double ``(hi, lo)``."""
-    m, e = math.frexp(x)  # m in [0.5, 1)
-    if m < 0.75:
-        m *= 2.0
-        e -= 1
-    j = int(math.floor((m - 1.0) * TABLE_STEP + 0.5))  # -16..32
+    """log2 of positive finite ``x`` (a float64 array) as a double-double ``(hi, lo)``."""
+    m, e = np.frexp(x)  # m in [0.5, 1)
+    low = m < 0.75
+    m = np.where(low, m * 2.0, m)
+    e = np.where(low, e - 1, e)
+    j = np.floor((m - 1.0) * TABLE_STEP + 0.5).astype(np.int64)  # -16..32
     c = 1.0 + j / TABLE_STEP
     # s = (m - c) / (m + c); m - c is exact (Sterbenz), log m = log c + 2 atanh s
     dh, dl = two_sum(m, c)
@@ -152,35 +146,20 @@ def log2_dd(x):
     ph, pl = dd_mul(sh, sl, ph, pl)
     lh, ll = dd_add(LOG_C_HI[j + 16], LOG_C_LO[j + 16], 2.0 * ph, 2.0 * pl)
     lh, ll = dd_mul(lh, ll, INV_LN2_HI, INV_LN2_LO)
-    return dd_add(float(e), 0.0, lh, ll)
+    return dd_add(e.astype(np.float64), 0.0, lh, ll)
 
 
-@jit
 def exp2_dd(th, tl):
-    """``2 ** (th + tl)`` rounded to float64, for ``|th| < 2^52``."""
-    k = math.floor(th + 0.5)
+    """``2 ** (th + tl)`` rounded to float64, for ``|th| <= 1100``."""
+    k = np.floor(th + 0.5)
     f = th - k  # exact: k is th's nearest integer; |f| <= 1/2
-    i = int(math.floor(f * TABLE_STEP + 0.5))  # -32..32
+    i = np.floor(f * TABLE_STEP + 0.5).astype(np.int64)  # -32..32
     # 2^(f + tl) = 2^(i/64) exp(g), g = (f - i/64 + tl) ln 2; f - i/64 is exact (Sterbenz)
     rh, rl = two_sum(f - i / TABLE_STEP, tl)
     gh, gl = dd_mul(rh, rl, LN2_HI, LN2_LO)
     eh, el = series(gh, gl, EXP_HI, EXP_LO, EXP_DD)
     eh, _ = dd_mul(EXP2_C_HI[i + 32], EXP2_C_LO[i + 32], eh, el)
-    return math.ldexp(eh, int(max(-2000.0, min(2000.0, k))))
-
-
-@jit
-def log2_into(x, out):
-    for i in range(x.shape[0]):
-        out[i] = log2_dd(x[i])[0]
-
-
-@jit
-def power_into(x, y, out):
-    for i in range(x.shape[0]):
-        lh, ll = log2_dd(x[i])
-        th, tl = dd_mul(lh, ll, y[i], 0.0)
-        out[i] = np.inf if th > 1100.0 else 0.0 if th < -1100.0 else exp2_dd(th, tl)
+    return np.ldexp(eh, k.astype(np.int64))
 
 
 def _checked(x, what: str) -> np.ndarray:
@@ -193,10 +172,7 @@ def _checked(x, what: str) -> np.ndarray:
 def log2(x) -> np.ndarray:
     """``log2(x)`` for positive finite ``x`` (any shape), the same bits on every machine."""
     x = _checked(x, "log2")
-    flat = np.ascontiguousarray(x).reshape(-1)
-    out = np.empty_like(flat)
-    log2_into(flat, out)
-    return out.reshape(x.shape)
+    return log2_dd(x.reshape(-1))[0].reshape(x.shape)
 
 
 def power(x, y) -> np.ndarray:
@@ -211,7 +187,11 @@ def power(x, y) -> np.ndarray:
     if not np.all(np.isfinite(y)):
         raise ValueError("power needs a finite exponent")
     shape = np.broadcast_shapes(x.shape, y.shape)
-    out = np.empty(shape)
-    power_into(np.ascontiguousarray(np.broadcast_to(x, shape)).reshape(-1),
-               np.ascontiguousarray(np.broadcast_to(y, shape)).reshape(-1), out.reshape(-1))
-    return out
+    xs, ys = np.broadcast_to(x, shape).reshape(-1), np.broadcast_to(y, shape).reshape(-1)
+    lh, ll = log2_dd(xs)
+    th, tl = dd_mul(lh, ll, ys, 0.0)
+    inside = np.abs(th) <= 1100.0
+    out = np.where(th > 0, np.inf, 0.0)
+    if inside.any():
+        out[inside] = exp2_dd(th[inside], tl[inside])
+    return out.reshape(shape)

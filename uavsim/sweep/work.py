@@ -14,7 +14,7 @@ import inspect
 import time
 
 from uavsim.api import Session, Unit, open_session, simulate_unit
-from uavsim.provenance import provenance
+from uavsim.io.provenance import provenance
 from uavsim.version import __version__
 
 _SESSIONS: dict[tuple, Session] = {}  # per worker process: the plugins loaded, by the -p modules

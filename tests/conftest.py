@@ -87,3 +87,23 @@ def quick(tmp_path_factory):
     r = run_cli("reproduce", "--scale", "quick", "--out", out)
     assert r.returncode == 0, r.stderr
     return out, r
+
+
+#: Modules whose tests share an expensive module- or session-scoped fixture (a Dask cluster, the
+#: session's `uavsim reproduce --scale quick`, reference runs): under pytest-xdist's
+#: ``--dist loadgroup`` each group runs on one worker, so the fixture is built once.
+XDIST_GROUPS = {"test_reproduce": "reproduce-quick", "test_sensitivity": "reproduce-quick",
+                "test_sweep": "sweep", "test_sweep_remote": "sweep-remote", "test_faults": "faults",
+                "test_pictures": "pictures", "test_controller": "controller", "test_energy": "energy",
+                "test_primary_region": "primary-region", "test_validation": "validation"}
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.path.suffix == ".ipynb":  # the tutorials (nbmake): whole notebooks, in the full suite only
+            item.add_marker(pytest.mark.slow)
+        group = XDIST_GROUPS.get(item.path.stem)
+        if group:
+            item.add_marker(pytest.mark.xdist_group(group))
+

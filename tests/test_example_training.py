@@ -7,6 +7,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
+
+pytestmark = pytest.mark.slow  # `pytest -m "not slow"` leaves it out; the full suite runs it
 
 EXAMPLE = Path(__file__).parent.parent / "examples" / "train_your_own_agent.py"
 

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import uavsim
 from uavsim.api import plan_units
 from uavsim.engine.batch import LANE_UAVS, Batch, build_world, choose
 from uavsim.io.results import Results
+
+pytestmark = pytest.mark.slow  # `pytest -m "not slow"` leaves it out; the full suite runs it
 
 
 def test_large_fleets_run_their_runs_a_few_at_a_time():

@@ -20,12 +20,15 @@ import signal
 import tempfile
 from pathlib import Path
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from uavsim.cli import main
 from uavsim.plugin.manager import default_registry
 from uavsim.scenario.schema import SCHEMA
+
+pytestmark = pytest.mark.slow  # `pytest -m "not slow"` leaves it out; the full suite runs it
 
 HOSTILE_NUMBERS = [math.nan, math.inf, -math.inf, 5e-324, 1e-310, 1e308, -1e308, -1.0, 0.0, 10**30, 2**63, True,
                    "7", [1.0]]

@@ -13,6 +13,8 @@ from uavsim.paper.bestcell import BestCellObserver, best_cell_check, follow_gree
 from uavsim.paper.reproduce import FIGURES
 from uavsim.physics.topology import STAY, action_tables
 
+pytestmark = pytest.mark.slow  # `pytest -m "not slow"` leaves it out; the full suite runs it
+
 UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
 #: The paper's Table (tab:sim): "# of States" and "Q-Table Size" per column.
 PAPER_STATES = [9, 16, 81, 16, 64, 16, 64, 256, 81, 729]

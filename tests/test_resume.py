@@ -16,6 +16,7 @@ ARGS = ["--runs", "24", "--episodes", "20", "--steps", "600", "--grid", "27", "-
 OUTPUTS = ("episodes.csv", "events.csv", "allocations.csv")
 
 
+@pytest.mark.slow
 def test_sigterm_leaves_complete_files_and_resume_gives_the_same_bytes(tmp_path):
     ref, out = tmp_path / "ref", tmp_path / "out"
     r = run_cli("run", *ARGS, "--out", ref)
@@ -31,8 +32,8 @@ def test_sigterm_leaves_complete_files_and_resume_gives_the_same_bytes(tmp_path)
         except (OSError, ValueError, KeyError):
             return 0
 
-    deadline = time.time() + 120
-    while time.time() < deadline and finished_runs() < 2 and proc.poll() is None:
+    deadline = time.monotonic() + 600  # the event, however loaded the host
+    while time.monotonic() < deadline and finished_runs() < 2 and proc.poll() is None:
         time.sleep(0.005)
     assert proc.poll() is None, "the run ended before it could be interrupted"
     proc.send_signal(signal.SIGTERM)

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from uavsim.paper.scalability import Schedule, fleet_change_rows, joint_walk, table_bytes
 from uavsim.physics.topology import STAY, action_tables
+
+pytestmark = pytest.mark.slow  # `pytest -m "not slow"` leaves it out; the full suite runs it
 
 
 def test_joint_walk_settles_cycles_and_follows_the_joint_move():

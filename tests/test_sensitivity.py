@@ -15,6 +15,8 @@ import uavsim
 from uavsim.paper.bestcell import BestCellObserver
 from uavsim.paper.sensitivity import CLAIMS, MODES, SETTINGS, Outcome, run_sensitivity, run_setting
 
+pytestmark = pytest.mark.slow  # `pytest -m "not slow"` leaves it out; the full suite runs it
+
 SMALL = {"runs": 2, "episodes": 4, "steps": 80, "world": {"grid": 12, "regions": 9}, "uav": {"count": 5}}
 CLAIM_ROW = re.compile(r"^\| “(.+?)” \| .* \| \*\*(.+?)\*\* \|$")
 

@@ -29,6 +29,8 @@ from uavsim.io.provenance import provenance
 from uavsim.sweep.runner import run_sweep
 from uavsim.sweep.spec import build
 
+pytestmark = pytest.mark.slow  # `pytest -m "not slow"` leaves it out; the full suite runs it
+
 DONE_WHEN = ["--sweep", "learning.epsilon=0.05,0.2", "--modes", "0,4", "--runs", "2", "--episodes", "3",
              "--steps", "60"]
 #: Units long enough (about half a second each) to be caught in the middle.

@@ -25,6 +25,8 @@ from conftest import EXAMPLES, run_cli
 from test_sweep import units_recorded
 import uavsim
 
+pytestmark = pytest.mark.slow  # `pytest -m "not slow"` leaves it out; the full suite runs it
+
 BIN = Path(sys.executable).parent
 DONE_WHEN = ["--sweep", "learning.epsilon=0.05,0.2", "--modes", "0,4", "--runs", "2", "--episodes", "3",
              "--steps", "60"]

@@ -31,6 +31,7 @@ from uavsim.engine.lanestate import AllocationState, Fleet, SlotState
 from uavsim.engine.authored import authored
 from uavsim.engine.emergency_centre import Allocation, StrategyError, allocate
 from uavsim.plugin.protocol import BatchView, MobilitySpec, SlotView, read_only
+from uavsim.engine.slotkernels import slot_arrays
 from uavsim.engine.slotrunner import SlotRunner
 from uavsim.physics.ratemap import Radio, RateModel
 from uavsim.plugin.registry import EXTENSION_POINTS, Situation, StrategyRegistry
@@ -119,10 +120,25 @@ FACTORY_RETURNS = {
 }
 
 
-def choose(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> Chosen:
-    """Instantiate the strategies the scenario asks for."""
+def offered(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> tuple[dict, dict, str]:
+    """``(names, plugins, label)`` of the strategies the scenario asks for, without building any: the
+    strategy at every extension point (and the disaster model), the plugin offering it, the mode label."""
     names, label = strategy_names(registry, s, source)
-    impl, plugins = {}, {}
+    plugins = {point: registry.get(point, names[point]).plugin for point in EXTENSION_POINTS}
+    model = s["disaster"]["model"]
+    if model is not None:
+        try:
+            found = registry.disaster(model)
+        except KeyError as exc:
+            raise ScenarioError(source, "disaster.model", str(exc).strip("'\"")) from None
+        names["disaster"], plugins["disaster"] = model, found.plugin
+    return names, plugins, label
+
+
+def choose(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> Chosen:
+    """Instantiate the strategies the scenario asks for (each factory called once)."""
+    names, plugins, label = offered(registry, s, source)
+    impl = {}
     for point in EXTENSION_POINTS:
         strat = registry.get(point, names[point])
         # Declared defaults, then (mobility, reward) the [learning] table, then [plugin.NAME].
@@ -133,15 +149,8 @@ def choose(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> C
             raise StrategyError(f"plugin {strat.plugin!r}: {point} strategy {names[point]!r}: factory(params) returned "
                                 f"a {type(impl[point]).__name__}, which is not callable; "
                                 + FACTORY_RETURNS[point])
-        plugins[point] = strat.plugin
-    model = s["disaster"]["model"]
-    if model is not None:
-        try:
-            found = registry.disaster(model)
-        except KeyError as exc:
-            raise ScenarioError(source, "disaster.model", str(exc).strip("'\"")) from None
-        names["disaster"], plugins["disaster"] = model, found.plugin
-        impl["disaster"] = found.factory
+    if "disaster" in names:
+        impl["disaster"] = registry.disaster(names["disaster"]).factory
     return Chosen(names=names, plugins=plugins, label=label, **impl)
 
 
@@ -187,8 +196,8 @@ class Batch:
         self.mobility_streams = streams.LaneStreams(s["seed"], self.runs, streams.MOBILITY)
         self.allocation_streams = [streams.run_stream(s["seed"], r, streams.ALLOCATION) for r in self.runs]
         self.slots = SlotState(self.lanes, self.uavs)
-        self.fleet = Fleet(self.lanes, self.uavs, s["uav"]["count"], w.cells, w.energy, self.slots.energy,
-                           self.slots.alive)
+        self.fleet = Fleet(self.lanes, self.uavs, s["uav"]["count"], w.cells, w.energy, energy=self.slots.energy,
+                           alive=self.slots.alive)
         self.centre = AllocationState(self.lanes, self.uavs, w.nodes, w.priority)
         self.channel = ChannelMaps(w, s, self.runs, self.uavs)  # rate maps, relay SNRs, fading
         self.local = local_cells(w.regions.shape)
@@ -200,9 +209,12 @@ class Batch:
                                "building the agent", self.chosen.mobility, spec)
                       if self.driver is None else self.driver.mobility(spec))
         self.tx_cost = s["energy"]["tx_j"]
-        self.kernels = SlotRunner(self.slots, self.channel.maps, self.centre.relay, self.available, self.next_state,
-                                  s["energy"]["move_j"], self.tx_cost, metrics.slots_75(self.steps), self.chosen.names,
-                                  self.agent, self.chosen.reward, bool(self.hook.uavsim_slot_end.get_hookimpls()))
+        arrays = slot_arrays(F=self.slots.F, B=self.slots.B, I=self.slots.I, spectrum=self.slots.spectrum,
+                             maps=self.channel.maps, relay=self.centre.relay, available=self.available,
+                             next_state=self.next_state, move_cost=float(s["energy"]["move_j"]),
+                             tx_cost=float(self.tx_cost), slots_75=int(metrics.slots_75(self.steps)))
+        self.kernels = SlotRunner(self.slots, arrays, self.chosen.names, self.agent, self.chosen.reward,
+                                  trace=bool(self.hook.uavsim_slot_end.get_hookimpls()))
         # The dynamic world: each lane's event stream and disaster model (uavsim.engine.events).
         self.event_streams = events.event_streams(s, self.runs) if self.dynamic else []
         self.disasters = events.disasters(s, self.chosen, w.regions, self.runs) if self.dynamic else []
@@ -329,8 +341,8 @@ def episode(env: simpy.Environment, b: Batch, e: int):
         if not t % poll:
             interrupt.check()
         action = yield from slot(env, b, t, action)
-    record = metrics.episode_record(b.runs, e, slots.rows, b.fleet.start_energy, b.centre.region, b.steps,
-                                    b.tx_cost, b.fleet.failed)
+    record = metrics.episode_record(b.runs, e, slots.rows, energy_start=b.fleet.start_energy, region=b.centre.region,
+                                    steps=b.steps, tx_cost=b.tx_cost, failed=b.fleet.failed)
     try:
         extra = [metrics.column_values(name, fn(record, b.view), b.lanes, b.uavs) for name, fn in b.columns.items()]
     except ValueError as exc:
@@ -369,8 +381,10 @@ def slot(env: simpy.Environment, b: Batch, t: int, action):
     reward = k.rewards()
     if k.trace:
         k.settle(reward)
-        b.hook.uavsim_slot_end(batch=b.view, slot=SlotView(env.now, t, *map(read_only, (
-            slots.state, action, slots.moved, slots.sent, slots.rate, reward, slots.energy, slots.alive))))
+        seen = dict(state=slots.state, action=action, moved=slots.moved, sent=slots.sent, rate=slots.rate,
+                    reward=reward, energy=slots.energy, alive=slots.alive)
+        b.hook.uavsim_slot_end(batch=b.view, slot=SlotView(time=env.now, slot=t,
+                                                           **{k: read_only(v) for k, v in seen.items()}))
     if t + 1 < b.steps:
         if b.driver is not None:  # the next moves come from outside (uavsim.engine.stepping): wait for them
             yield b.driver.wait(t + 1, reward)

@@ -1,4 +1,7 @@
+import contextlib
+import io
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -21,6 +24,28 @@ def run_cli(*args, cwd=None, env_extra=None):
     cmd = [str(script)] if script.exists() else [sys.executable, "-m", "uavsim.cli"]
     return subprocess.run([*cmd, *map(str, args)], cwd=cwd, env=env,
                           capture_output=True, text=True, timeout=600)
+
+
+def run_main(*args) -> subprocess.CompletedProcess:
+    """``uavsim ARGS`` through :func:`uavsim.cli.main`, the console script's entry, in this process.
+
+    For the faults that need no process of their own (a file, a folder, a manifest), this saves
+    the interpreter's start-up per case; the signal handlers are put back afterwards.
+    """
+    from uavsim.cli import main
+
+    err, out = io.StringIO(), io.StringIO()
+    handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    try:
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+            try:
+                code = main([str(a) for a in args])
+            except SystemExit as exc:
+                code = exc.code
+    finally:
+        signal.signal(signal.SIGINT, handlers[0])
+        signal.signal(signal.SIGTERM, handlers[1])
+    return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
 
 
 def run_on_terminal(*args) -> tuple[int, bytes]:
@@ -62,3 +87,23 @@ def quick(tmp_path_factory):
     r = run_cli("reproduce", "--scale", "quick", "--out", out)
     assert r.returncode == 0, r.stderr
     return out, r
+
+
+#: Modules whose tests share an expensive module- or session-scoped fixture (a Dask cluster, the
+#: session's `uavsim reproduce --scale quick`, reference runs): under pytest-xdist's
+#: ``--dist loadgroup`` each group runs on one worker, so the fixture is built once.
+XDIST_GROUPS = {"test_reproduce": "reproduce-quick", "test_sensitivity": "reproduce-quick",
+                "test_sweep": "sweep", "test_sweep_remote": "sweep-remote", "test_faults": "faults",
+                "test_pictures": "pictures", "test_controller": "controller", "test_energy": "energy",
+                "test_primary_region": "primary-region", "test_validation": "validation"}
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.path.suffix == ".ipynb":  # the tutorials (nbmake): whole notebooks, in the full suite only
+            item.add_marker(pytest.mark.slow)
+        group = XDIST_GROUPS.get(item.path.stem)
+        if group:
+            item.add_marker(pytest.mark.xdist_group(group))
+

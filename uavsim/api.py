@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
 from uavsim.engine import interrupt
+from uavsim.io.provenance import provenance
 from uavsim.version import __version__
 from uavsim.engine.batch import LANE_UAVS, Batch, build_world, choose, offered, run_batch, strategy_names
 from uavsim.plugin.params import available, show
@@ -352,6 +353,7 @@ def manifest(res: Results, complete: bool, outputs: Sequence[str], command: str)
     sess = res.session
     return {
         "uavsim_version": __version__,
+        "provenance": provenance(),
         "command": command,
         "source": sess.source,
         "seed": res.scenario["seed"],
@@ -443,7 +445,9 @@ def run_into(out, scenario=None, *, modes: Sequence[int] | None = None, options:
     Writes ``episodes.csv`` (``format="parquet"``: ``episodes.parquet``), ``events.csv``,
     ``allocations.csv``, the figures, the observers' files (``trace=True``: ``trace.csv``;
     ``positions=K``: ``positions.npz`` every K slots) and ``manifest.json``, each atomically;
-    ``resume=True`` continues an interrupted run without redoing its finished runs.
+    ``resume=True`` continues an interrupted run without redoing its finished runs (with no manifest
+    in ``out`` it runs from the start; on a finished folder of the same scenario it raises
+    :class:`uavsim.io.checkpoint.AlreadyComplete` and writes nothing).
     ``cluster(session)``, a context manager yielding ``(workers, executor)``, runs the units on a
     Dask cluster's workers (:func:`uavsim.sweep.cluster.run_on`, as ``--scheduler`` does). The returned
     :class:`Results` has ``outputs``, the files written besides the manifest. Bad input is a
@@ -477,8 +481,9 @@ def run_into(out, scenario=None, *, modes: Sequence[int] | None = None, options:
     if positions is not None:
         identity["positions"] = positions  # only then: without positions the manifest is as before
     outputs = folder_outputs(sess, compare=is_compare, format=format, trace=trace, positions=positions)
-    checkpoint = Checkpoint(out, identity, {"uavsim_version": __version__, "command": command,
-                                            "source": sess.source, "seed": s["seed"], "scenario": s},
+    checkpoint = Checkpoint(out, identity, {"uavsim_version": __version__, "provenance": provenance(),
+                                            "command": command, "source": sess.source, "seed": s["seed"],
+                                            "scenario": s},
                             resume=resume, outputs=[name for o in outputs for name in o.names])
     recorder = None
     if trace:
@@ -511,7 +516,7 @@ def run_into(out, scenario=None, *, modes: Sequence[int] | None = None, options:
     interrupt.check()  # a stop asked for during the last unit: keep the finished runs, write nothing more
     res.outputs = [name for o in outputs for name in o.write(res, out)]
     final = manifest(res, True, res.outputs, command)
-    final["resumed"] = bool(resume)
+    final["resumed"] = checkpoint.resumed  # resume=True that continued an interrupted run
     checkpoint.close(final)
     interrupt.finished()  # complete: a late signal no longer ends the process with 128 + n
     return res

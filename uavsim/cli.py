@@ -12,10 +12,10 @@ import sys
 from pathlib import Path
 
 from uavsim.engine import interrupt
-from uavsim.version import __version__
 from uavsim.api import WorkerDied, check_budget, open_session, run_into
 from uavsim.engine.emergency_centre import StrategyError
 from uavsim.io.atomic import OutputError
+from uavsim.io.checkpoint import AlreadyComplete
 from uavsim.plugin.manager import PluginError, PluginFault, build_registry, make_plugin_manager
 from uavsim.io.results import ResultError
 from uavsim.plugin.registry import EXTENSION_POINTS
@@ -74,6 +74,16 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="episodes.csv (default) or episodes.parquet")
 
 
+class VersionAction(argparse.Action):
+    """``--version``: the provenance every manifest records (computed only when asked)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from uavsim.io.provenance import describe
+
+        print("\n".join(describe()))
+        parser.exit(0)
+
+
 class _Parser(argparse.ArgumentParser):
     """Bad options end like any bad input: one line naming the option, exit code 2."""
 
@@ -83,7 +93,8 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="uavsim", description=__doc__.splitlines()[0])
-    parser.add_argument("--version", action="version", version=f"uavsim {__version__}")
+    parser.add_argument("--version", action=VersionAction, nargs=0,
+                        help="show uavsim's version, checkout, dependency versions and CPU, and exit")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="run one scenario and write episodes.csv and manifest.json")
     _common(run)
@@ -337,6 +348,9 @@ def main(argv=None) -> int:
 
             return reproduce_main(args)
         return _cmd_simulate(args, args.command == "compare")
+    except AlreadyComplete as exc:  # --resume of a finished command: success, as make would say
+        print(exc)
+        return 0
     except PluginFault as exc:  # the plugin's code is wrong, not the input
         print(f"uavsim: error: {exc}", file=sys.stderr)
         return 1

@@ -8,7 +8,6 @@ with the same function (in the house style of :mod:`uavsim.style`).
 
 from __future__ import annotations
 
-import csv
 import io
 from pathlib import Path
 
@@ -16,7 +15,8 @@ import numpy as np
 
 from uavsim import style
 from uavsim.io.atomic import atomic_write_text
-from uavsim.io.results import Results
+from uavsim.io.csvcells import Writer
+from uavsim.io.results import ResultError, Results
 
 
 def mean_band(values: np.ndarray, level: float = 0.95):
@@ -56,9 +56,25 @@ def _num(v) -> str:
     return repr(float(v))
 
 
+def _non_finite(v) -> bool:
+    if isinstance(v, (float, np.floating)):
+        return not np.isfinite(v)
+    if isinstance(v, str) and v[-3:].lower() in ("nan", "inf"):
+        try:
+            return not np.isfinite(float(v))
+        except ValueError:
+            return False
+    return False
+
+
 def write_table(out: Path, stem: str, header, rows) -> str:
+    """``STEM.csv`` of a figure; a table holding NaN or infinity is a bug and is never written."""
+    rows = list(rows)
+    bad = next((v for row in rows for v in row if _non_finite(v)), None)
+    if bad is not None:
+        raise ResultError(f"{stem}.csv would hold {bad}: a non-finite figure value is a bug; it was not written")
     buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
+    w = Writer(buf)
     w.writerow(header)
     w.writerows(rows)
     atomic_write_text(Path(out) / f"{stem}.csv", buf.getvalue())

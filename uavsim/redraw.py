@@ -10,6 +10,7 @@ from ``throughput_over_time.csv`` with the re-allocation moments of
 from __future__ import annotations
 
 import csv
+import itertools
 import re
 from pathlib import Path
 
@@ -17,10 +18,12 @@ from uavsim import style
 from uavsim.figures import (COMPARE_FIGURES, TIMELINE, TIMELINE_HEADER, compare_figures, reallocation_moments,
                       timeline_plot, write_table)
 from uavsim.metrics import COLUMNS, CSV_METRICS
-from uavsim.io.outfolder import CMDLINE, read_manifest
+from uavsim.budget import default_limit, human
+from uavsim.io.csvcells import text_of
+from uavsim.io.outfolder import CMDLINE, check_out_folder, mode_labels, read_manifest
 from uavsim.io.results import ALLOCATION_COLUMNS, Results
-from uavsim.io.params import available as choices
-from uavsim.io.scenario import ScenarioError
+from uavsim.io.params import available as choices, show
+from uavsim.io.scenario import ScenarioError, uav_columns
 
 METRICS = (*COMPARE_FIGURES, "timeline")
 _INTS = {"run", "episode", "uav", *(m.name for m in CSV_METRICS if m.kind == "int")}
@@ -48,19 +51,67 @@ def _choice(text: str | None, key: str, available: list[str], what: str) -> list
     return list(dict.fromkeys(chosen))
 
 
-def _rows(path: Path, header: tuple) -> list[list[str]]:
+#: The largest magnitude of a number read back: no quantity uavsim computes comes near it, and sums, squares and
+#: means of such numbers over any fleet and any number of runs stay finite.
+MAX_VALUE = 1e100
+#: The most bytes a row of a CSV uavsim wrote takes, per column (a float's repr is at most 24 characters).
+ROW_BYTES_PER_COLUMN = 64
+#: A mode label, a header: no cell uavsim writes is longer.
+MAX_CELL = 4096
+#: Every role episodes.csv holds (see uavsim.io.results.roles_of).
+ROLES = ("relay", "sensing", "idle", "failed")
+
+
+def _bounded_size(path: Path, rows: int, columns: int) -> None:
+    """Refuse, unread, a file larger than ``rows`` rows of ``columns`` columns can be."""
+    limit = (rows + 1) * (ROW_BYTES_PER_COLUMN * columns + MAX_CELL)
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise ScenarioError(str(path), "", f"unreadable ({exc.strerror or exc})") from None
+    if size > limit:
+        raise ScenarioError(str(path), "size", f"{human(size)} is more than the {rows} rows manifest.json "
+                            f"announces can take ({human(limit)}): not the file uavsim wrote")
+
+
+def _csv_rows(path: Path, header: tuple, rows: int, extra_columns: bool = False):
+    """The header and then each row of ``path`` as ``(line, cells)``: at most ``rows`` rows, each as long as the
+    header; the header starts with ``header`` (``extra_columns``: columns may follow it)."""
+    _bounded_size(path, rows, len(header) + 64 * extra_columns)
     try:
         with open(path, encoding="utf-8", newline="") as f:
-            rows = list(csv.reader(f))
+            reader = csv.reader(f)
+            first = next(reader, None)
+            if first is None or tuple(first[:len(header)]) != tuple(header) or \
+                    (len(first) != len(header) and not extra_columns):
+                raise ScenarioError(str(path), "header", f"expected the columns {','.join(header)}")
+            yield 1, first
+            for n, row in enumerate(reader, start=2):
+                if n - 1 > rows:
+                    raise ScenarioError(str(path), f"line {n}", f"more rows than the {rows} manifest.json announces")
+                if len(row) != len(first):
+                    raise ScenarioError(str(path), f"line {n}", f"{len(row)} cells where the header has {len(first)}")
+                yield n, row
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise ScenarioError(str(path), "", f"unreadable ({exc})") from None
-    if not rows or tuple(rows[0][:len(header)]) != tuple(header):
-        raise ScenarioError(str(path), "header", f"expected the columns {','.join(header)}")
-    return rows[1:]
+        raise ScenarioError(str(path), "", f"unreadable ({str(exc)[:200]})") from None
 
 
 def _float(text: str) -> float:
-    return float(_FLOAT.match(text).group(1))
+    if len(text) > 40:
+        raise ValueError(text)
+    x = float(_FLOAT.match(text).group(1))
+    if not abs(x) <= MAX_VALUE:  # NaN, infinity or absurdly large
+        raise ValueError(text)
+    return x
+
+
+def _int(text: str) -> int:
+    if len(text) > 20:
+        raise ValueError(text)
+    x = int(text)
+    if abs(x) >= 2**53:
+        raise ValueError(text)
+    return x
 
 
 def episode_file(folder: Path) -> str:
@@ -69,69 +120,197 @@ def episode_file(folder: Path) -> str:
         (folder / "episodes.parquet").is_file() else "episodes.csv"
 
 
-def _parquet_rows(path: Path):
-    """The core columns of ``episodes.parquet`` as rows of Python values (row 2 is the first, as in the CSV)."""
+def _parquet_rows(path: Path, rows: int):
+    """The core columns of ``episodes.parquet`` as rows of Python values; its size read from its footer first."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     try:
-        tbl = pq.read_table(path)
+        size = path.stat().st_size
+        if size > (rows + 1) * ROW_BYTES_PER_COLUMN * 128 + (64 << 20):
+            raise ScenarioError(str(path), "size", f"{human(size)} is more than the {rows} rows manifest.json "
+                                "announces can take: not the file uavsim wrote")
+        pf = pq.ParquetFile(path)
+        meta = pf.metadata
+        if tuple(pf.schema_arrow.names[:len(COLUMNS)]) != COLUMNS:
+            raise ScenarioError(str(path), "header", f"expected the columns {','.join(COLUMNS)}")
+        if meta.num_rows != rows:
+            raise ScenarioError(str(path), "rows", f"{meta.num_rows} rows, where manifest.json announces {rows} "
+                                "(every mode x run x episode x UAV once)")
+        inflated = sum(meta.row_group(i).total_byte_size for i in range(meta.num_row_groups))
+        if inflated > (rows + 1) * ROW_BYTES_PER_COLUMN * meta.num_columns:
+            raise ScenarioError(str(path), "size", f"its row groups inflate to {human(inflated)}, more than "
+                                f"{rows} rows can take: not the file uavsim wrote")
+        tbl = pf.read(columns=list(COLUMNS))
+    except ScenarioError:
+        raise
     except (OSError, pa.ArrowException) as exc:
         raise ScenarioError(str(path), "", f"unreadable ({str(exc).splitlines()[0][:200]})") from None
-    if tuple(tbl.column_names[:len(COLUMNS)]) != COLUMNS:
-        raise ScenarioError(str(path), "header", f"expected the columns {','.join(COLUMNS)}")
-    return zip(*(tbl.column(c).to_pylist() for c in COLUMNS))
+    return enumerate(zip(*(tbl.column(c).to_pylist() for c in COLUMNS)), start=2)
+
+
+def _wanted(column: str) -> str:
+    return "text" if column in ("mode", "role") else "an integer of at most 2^53 in size" if column in _INTS else \
+        "a finite number of at most 1e100 in size"
 
 
 def _csv_values(row) -> tuple:
     # COLUMNS come first; columns added after them are not drawn.
-    return tuple(v if c in ("mode", "role") else int(v) if c in _INTS else _float(v)
-                 for c, v in zip(COLUMNS, row[:len(COLUMNS)], strict=True))
+    values = []
+    for c, v in zip(COLUMNS, row[:len(COLUMNS)], strict=True):
+        try:
+            values.append(text_of(v) if c == "mode" else v if c == "role" else _int(v) if c in _INTS else _float(v))
+        except (ValueError, AttributeError):
+            raise ValueError(f"{c}: {show(v)} is not {_wanted(c)}") from None
+    return tuple(values)
 
 
 def _parquet_values(row) -> tuple:
-    if any(v is None or not isinstance(v, str if c in ("mode", "role") else int if c in _INTS else float)
-           for c, v in zip(COLUMNS, row)):
-        raise ValueError("a value of the wrong type")
+    for c, v in zip(COLUMNS, row):
+        kind = str if c in ("mode", "role") else int if c in _INTS else float
+        if v is None or isinstance(v, bool) or not isinstance(v, kind) or \
+                (kind is not str and not abs(v) <= (2**53 - 1 if kind is int else MAX_VALUE)):
+            raise ValueError(f"{c}: {show(v)} is not {_wanted(c)}")
     return tuple(row)
 
 
+def _problem(values: tuple, labels: dict, shape: tuple) -> str | None:
+    """Why an episode row cannot be one uavsim wrote for the manifest, or None."""
+    label, run, episode, uav, role = values[:5]
+    if label not in labels:
+        return f"mode {show(label)} is not in manifest.json"
+    for what, v, n in (("run", run, shape[0]), ("episode", episode, shape[1]), ("UAV", uav, shape[2])):
+        if not 0 <= v < n:
+            return f"{what} {v} is outside 0..{n - 1}, the manifest's {what}s"
+    if role not in ROLES:
+        return f"role {show(role)} is none of {', '.join(ROLES)}"
+    return None
+
+
+def expected_rows(manifest: dict) -> tuple[int, int, int]:
+    """``(runs, episodes, UAV columns)``: every mode of the manifest has one row for each."""
+    s = manifest["scenario"]
+    return s["runs"], s["episodes"], uav_columns(s)
+
+
+def _memory_check(path: Path, rows: int) -> None:
+    need = rows * ROW_MEMORY
+    if need > default_limit():
+        raise ScenarioError(str(path), "rows", f"manifest.json announces {rows} rows, which need about {human(need)} "
+                            f"to draw, more than 75% of this machine's memory ({human(default_limit())})")
+
+
+#: Bytes of memory a row of episodes.csv takes once read (a tuple of Python values in a dict).
+ROW_MEMORY = 600
+
+
 def load_results(folder: Path, manifest: dict) -> Results:
-    """The rows of ``episodes.csv`` (or ``episodes.parquet``) as the :class:`Results` the command had."""
+    """The rows of ``episodes.csv`` (or ``episodes.parquet``) as the :class:`Results` the command had.
+
+    Every mode x run x episode x UAV of the manifest must have exactly one row; every number must be finite
+    (and at most :data:`MAX_VALUE` in size), every index in range.
+    """
     name = episode_file(folder)
     path = folder / name
-    rows, parse = (_parquet_rows(path), _parquet_values) if name.endswith(".parquet") else \
-        (_rows(path, COLUMNS), _csv_values)
-    res = Results(manifest["scenario"], labels=[str(m["mode"]) for m in manifest.get("modes", [])])
-    for n, row in enumerate(rows, start=2):
+    labels = mode_labels(manifest)
+    shape = expected_rows(manifest)
+    total = len(labels) * shape[0] * shape[1] * shape[2]
+    _memory_check(path, total)
+    if name.endswith(".parquet"):
+        rows, parse = _parquet_rows(path, total), _parquet_values
+    else:
+        rows, parse = _csv_rows(path, COLUMNS, total, extra_columns=True), _csv_values
+        next(rows)  # the header
+    at = {label: i for i, label in enumerate(labels)}
+    res = Results(manifest["scenario"], labels=labels)
+    for n, row in rows:
         try:
             values = parse(row)
-        except (ValueError, AttributeError):
-            raise ScenarioError(str(path), f"line {n}", f"not a row of uavsim's {name}") from None
-        if values[0] not in res.labels:
-            raise ScenarioError(str(path), f"line {n}", f"mode {values[0]!r} is not in manifest.json")
-        res.rows[(res.labels.index(values[0]), *values[1:4])] = values
-    for label in res.labels:
-        if not any(k[0] == res.labels.index(label) for k in res.rows):
-            raise ScenarioError(str(path), "mode", f"no rows for mode {label}, which manifest.json lists")
+        except ValueError as exc:
+            raise ScenarioError(str(path), f"line {n}", str(exc)) from None
+        reason = _problem(values, at, shape)
+        if reason:
+            raise ScenarioError(str(path), f"line {n}", reason)
+        key = (at[values[0]], *values[1:4])
+        if key in res.rows:
+            raise ScenarioError(str(path), f"line {n}", f"a second row for mode {values[0]}, run {values[1]}, "
+                                f"episode {values[2]}, UAV {values[3]}")
+        res.rows[key] = values
+    if len(res.rows) != total:
+        missing = next(k for k in itertools.product(range(len(labels)), *map(range, shape)) if k not in res.rows)
+        raise ScenarioError(str(path), "rows", f"no row for mode {labels[missing[0]]}, run {missing[1]}, episode "
+                            f"{missing[2]}, UAV {missing[3]}: {len(res.rows)} of the {total} rows manifest.json "
+                            "announces (every mode x run x episode x UAV once)")
     return res
 
 
-def load_timeline(folder: Path) -> tuple[list[list], dict]:
-    """The rows of ``throughput_over_time.csv`` and the re-allocation moments of ``allocations.csv``."""
+def timeline_windows(s: dict) -> tuple[int, int]:
+    """``(width, count)`` of the windows of ``throughput_over_time.csv`` (as :func:`uavsim.figures.timeline_table`)."""
+    total = s["episodes"] * s["steps"]
+    width = max(1, total // 400)
+    return width, total // width
+
+
+def load_timeline(folder: Path, manifest: dict) -> tuple[list[list], dict]:
+    """The rows of ``throughput_over_time.csv`` (every mode's every window once, finite) and the re-allocation
+    moments of ``allocations.csv``."""
+    s = manifest["scenario"]
+    labels = mode_labels(manifest)
+    width, count = timeline_windows(s)
     path = folder / f"{TIMELINE}.csv"
-    rows = []
-    for n, r in enumerate(_rows(path, TIMELINE_HEADER), start=2):
+    rows, seen = [], set()
+    lines = _csv_rows(path, tuple(TIMELINE_HEADER), len(labels) * count)
+    next(lines)
+    for n, r in lines:
         try:
-            rows.append([r[0], int(r[1]), int(r[2]), repr(_float(r[3])), repr(_float(r[4])), int(r[5])])
+            label, lo, hi, mean, band, moved = text_of(r[0]), _int(r[1]), _int(r[2]), _float(r[3]), _float(r[4]), \
+                _int(r[5])
         except (ValueError, IndexError, AttributeError):
             raise ScenarioError(str(path), f"line {n}", f"not a row of {TIMELINE}.csv") from None
-    alloc = folder / "allocations.csv"
-    try:
-        moments = reallocation_moments(_rows(alloc, ALLOCATION_COLUMNS))
-    except (ValueError, IndexError):
-        raise ScenarioError(str(alloc), "time", "not a row of allocations.csv") from None
-    return rows, moments
+        i = lo // width
+        reason = f"mode {show(label)} is not in manifest.json" if label not in labels else \
+            f"slots {lo}..{hi} are not a window of {width} slots of the mission" \
+            if lo % width or hi != lo + width or not 0 <= i < count else \
+            f"a second row for mode {label}, slots {lo}..{hi}" if (label, i) in seen else \
+            f"band_95 {band!r} is negative" if band < 0 else \
+            f"runs_reallocated {moved} is outside 0..{s['runs'] * width}" if not 0 <= moved <= s["runs"] * width \
+            else None
+        if reason:
+            raise ScenarioError(str(path), f"line {n}", reason)
+        seen.add((label, i))
+        rows.append([label, lo, hi, repr(mean), repr(band), moved])
+    drawn = {label for label, _ in seen}
+    for label in drawn:
+        gap = next((i for i in range(count) if (label, i) not in seen), None)
+        if gap is not None:
+            raise ScenarioError(str(path), "rows", f"no row for mode {label}, slots {gap * width}..{(gap + 1) * width}"
+                                f" (every mode's {count} windows once)")
+    if not rows:
+        raise ScenarioError(str(path), "rows", "no rows")
+    return rows, _moments(folder, s, labels)
+
+
+def _moments(folder: Path, s: dict, labels: list[str]) -> dict:
+    """The re-allocation moments of ``allocations.csv``: every row's mode, time and run checked."""
+    path = folder / "allocations.csv"
+    mission = s["episodes"] * s["steps"]
+    # At most one allocation per UAV per slot and run (and the first, at time 0).
+    bound = len(labels) * s["runs"] * uav_columns(s) * (mission + 1)
+    lines = _csv_rows(path, ALLOCATION_COLUMNS, bound)
+    next(lines)
+    checked = []
+    for n, row in lines:
+        try:
+            label, time, run = text_of(row[0]), _int(row[1]), _int(row[2])
+        except (ValueError, IndexError):
+            raise ScenarioError(str(path), f"line {n}", "not a row of allocations.csv") from None
+        reason = f"mode {show(label)} is not in manifest.json" if label not in labels else \
+            f"time {time} is outside the mission 0..{mission}" if not 0 <= time <= mission else \
+            f"run {run} is outside 0..{s['runs'] - 1}" if not 0 <= run < s["runs"] else None
+        if reason:
+            raise ScenarioError(str(path), f"line {n}", reason)
+        checked.append((label, time, run))
+    return reallocation_moments(checked)
 
 
 def needs(metric: str, folder: Path) -> list[str]:
@@ -144,8 +323,8 @@ def plot(folder, formats: str | None = "png,pdf", modes: str | None = None, metr
     folder = Path(folder)
     manifest = read_manifest(folder)
     fmts = _choice(formats, "--format", list(style.FORMATS), "formats")
-    labels = _choice(modes, "--modes", [str(m["mode"]) for m in manifest.get("modes", [])], "modes")
-    dynamic = f"{TIMELINE}.csv" in manifest.get("outputs", [])
+    labels = _choice(modes, "--modes", mode_labels(manifest), "modes")
+    dynamic = f"{TIMELINE}.csv" in manifest["outputs"]
     available = [m for m in METRICS if m != "timeline" or dynamic]
     if metrics is not None and "timeline" in metrics.split(",") and not dynamic:
         raise ScenarioError(CMDLINE, "--metrics", "timeline: the scenario is not dynamic, so there is no "
@@ -158,9 +337,11 @@ def plot(folder, formats: str | None = "png,pdf", modes: str | None = None, metr
         hint = f"draw the rest with --metrics {','.join(drawable)}" if drawable else "nothing else can be drawn"
         raise ScenarioError(str(folder / missing[metric][0]), "missing",
                             f"needed for the {metric} figure; {hint}")
-    res = load_results(folder, manifest) if any(m in COMPARE_FIGURES for m in chosen) else None
-    timeline = load_timeline(folder) if "timeline" in chosen else None
     target = Path(out) if out is not None else folder
+    check_out_folder(target)
+    # Everything is read and checked before the first file is written.
+    res = load_results(folder, manifest) if any(m in COMPARE_FIGURES for m in chosen) else None
+    timeline = load_timeline(folder, manifest) if "timeline" in chosen else None
     target.mkdir(parents=True, exist_ok=True)
     written = []
     if res is not None:

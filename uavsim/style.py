@@ -87,11 +87,19 @@ def figure(size=COLUMN, projection=None):
             pyplot.close(fig)
 
 
+#: Per format, the metadata that would change on every save: left out, so that the same figure is the same bytes.
+STABLE_METADATA = {"pdf": {"CreationDate": None}, "svg": {"Date": None}, "png": {}}
+
+
 def save(fig, out: Path, stem: str, formats=("png", "pdf")) -> list[str]:
-    """Write ``stem.<format>`` for each format, atomically; return the file names."""
+    """Write ``stem.<format>`` for each format, atomically; return the file names.
+
+    No date goes into a file (:data:`STABLE_METADATA`): two runs of a command give byte-identical figures.
+    """
     names = []
     for fmt in formats:
-        atomic_savefig(fig, Path(out) / f"{stem}.{fmt}", **({"dpi": DPI} if fmt == "png" else {}))
+        atomic_savefig(fig, Path(out) / f"{stem}.{fmt}", metadata=STABLE_METADATA.get(fmt, {}),
+                       **({"dpi": DPI} if fmt == "png" else {}))
         names.append(f"{stem}.{fmt}")
     return names
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from uavsim.hookspec import hookimpl
 from uavsim.io.atomic import file_mode
+from uavsim.io.csvcells import safe_text
 from uavsim.physics.topology import local_cells
 
 COLUMNS = ("mode", "run", "episode", "slot", "time", "uav", "role", "x", "y", "action", "moved", "sent",
@@ -46,10 +47,11 @@ class SlotTrace:
     def uavsim_slot_end(self, batch, slot):
         cells = self.origins + self.cells[slot.state]
         role = np.where(batch.is_relay, "relay", "sensing")
+        label = safe_text(batch.label)  # a label that looks like a formula is written as text
         for lane, run in enumerate(batch.runs):
             for u in range(batch.uavs):
                 self.writer.writerow((
-                    batch.label, run, self.episode, slot.slot, repr(float(slot.time)), u, role[lane, u],
+                    label, run, self.episode, slot.slot, repr(float(slot.time)), u, role[lane, u],
                     int(cells[lane, u, 0]), int(cells[lane, u, 1]), int(slot.action[lane, u]),
                     int(slot.moved[lane, u]), int(slot.sent[lane, u]), repr(float(slot.rate[lane, u])),
                     repr(float(slot.reward[lane, u])), repr(float(slot.energy[lane, u])),

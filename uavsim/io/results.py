@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import io
 from itertools import repeat
 from dataclasses import dataclass, field
@@ -11,6 +10,7 @@ import numpy as np
 
 from uavsim.metrics import COLUMNS, CSV_METRICS, EpisodeRecord
 from uavsim.io.atomic import atomic_write
+from uavsim.io.csvcells import Writer
 
 #: Columns of ``allocations.csv`` and ``events.csv``.
 ALLOCATION_COLUMNS = ("mode", "time", "run", "uav", "role", "region", "energy", "hops")
@@ -27,13 +27,6 @@ def _finite(values, what: str, label: str, where: str) -> None:
         bad = float(arr.ravel()[~np.isfinite(arr.ravel())][0])
         raise ResultError(f"{what} of mode {label} is {bad!r} ({where}): a non-finite result is a bug; "
                           "nothing of it was written")
-
-
-def _cell(v) -> str:
-    # repr gives the shortest string that round-trips: stable bytes, no lost digits.
-    if isinstance(v, (float, np.floating)):
-        return repr(float(v))
-    return str(v)
 
 
 def roles_of(r: EpisodeRecord) -> np.ndarray:
@@ -86,10 +79,9 @@ class Results:
         return [table[k] for k in sorted(table, key=lambda k: (k[0], k[1], table[k][1], k[2]))]
 
     def write_table(self, f, name: str) -> None:
-        w = csv.writer(f, lineterminator="\n")
+        w = Writer(f)
         w.writerow(ALLOCATION_COLUMNS if name == "allocations" else EVENT_COLUMNS)
-        for row in self._ordered(self.allocations if name == "allocations" else self.events):
-            w.writerow([_cell(v) for v in row])
+        w.writerows(self._ordered(self.allocations if name == "allocations" else self.events))
 
     def save_table(self, path, name: str) -> None:
         atomic_write(path, lambda f: self.write_table(f, name))
@@ -136,10 +128,9 @@ class Results:
         return buf.getvalue()
 
     def write_csv(self, f) -> None:
-        w = csv.writer(f, lineterminator="\n")
+        w = Writer(f)
         w.writerow(self.columns)
-        for row in self.sorted_rows():
-            w.writerow([_cell(v) for v in row])
+        w.writerows(self.sorted_rows())
 
     def save_csv(self, path) -> None:
         atomic_write(path, self.write_csv)

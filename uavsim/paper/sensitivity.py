@@ -15,7 +15,6 @@ The defaults are not changed by any of this: the table informs the reader.
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -25,6 +24,7 @@ from uavsim.api import compare, open_session, simulate
 from uavsim.paper.bestcell import BestCellObserver
 from uavsim.figures import per_episode
 from uavsim.io.atomic import atomic_write
+from uavsim.io.csvcells import Writer
 from uavsim.io.scenario import deep_update, nest
 from uavsim.paper.stats import change, ci, f, paired, pm
 
@@ -373,7 +373,7 @@ class Sensitivity:
 
     def write_csv(self, path) -> None:
         def write(fh):
-            w = csv.writer(fh, lineterminator="\n")
+            w = Writer(fh)
             w.writerow(("claim", "setting", "value", "holds"))
             w.writerows(self.rows())
 

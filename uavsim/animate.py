@@ -14,7 +14,6 @@ instead of redrawing the whole figure, which is what made frames slow.
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 import tempfile
@@ -23,12 +22,14 @@ from pathlib import Path
 import numpy as np
 
 from uavsim import interrupt, style
-from uavsim.io.outfolder import CMDLINE, episode_range, read_manifest
-from uavsim.io.atomic import replacing
-from uavsim.positions import FILE, FLIGHT_COLUMNS, ROLES
+from uavsim.io.outfolder import CMDLINE, check_out_file, episode_range, read_manifest
+from uavsim.io.atomic import OutputError, replacing
+from uavsim.io.positions_file import ROLES, Record
 from uavsim.io.scenario import ScenarioError
 
 SIZE, DPI, FPS = (5.6, 4.4), 100, 10  # 560 x 440 pixels: even sides, as H.264 wants
+#: The most frames one animation draws unless --max-frames says otherwise (about 2 minutes of drawing here).
+MAX_FRAMES = 2000
 
 
 def add_arguments(p) -> None:
@@ -39,37 +40,9 @@ def add_arguments(p) -> None:
     p.add_argument("--out", metavar="FILE", help="FILE.gif, FILE.mp4 (needs ffmpeg) or FILE.png (the last frame "
                    "as a still; default: OUT/animation-run-R.gif)")
     p.add_argument("--fps", type=int, default=FPS, help=f"frames per second (default {FPS})")
+    p.add_argument("--max-frames", type=int, default=MAX_FRAMES, metavar="N",
+                   help=f"refuse to draw more than N frames (default {MAX_FRAMES}; memory stays flat whatever N)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-
-
-class Record:
-    """The positions of one run, as recorded by ``run --positions``."""
-
-    def __init__(self, folder: Path, run: int) -> None:
-        path = folder / FILE
-        if not path.is_file():
-            raise ScenarioError(str(folder), FILE, "missing: make it with `uavsim run ... --positions`")
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                self.meta = json.loads(str(z["meta"]))
-                runs = self.meta["runs"]
-                if run not in runs:
-                    raise ScenarioError(CMDLINE, "--run", f"run {run} is not in {path} (runs {_span(runs)})")
-                arrays = {k[len(f"run{run}_"):]: z[k] for k in z.files if k.startswith(f"run{run}_")}
-        except ScenarioError:
-            raise
-        except (OSError, ValueError, KeyError) as exc:
-            raise ScenarioError(str(path), "", f"unreadable positions record ({exc})") from None
-        self.run = run
-        for key, value in arrays.items():
-            setattr(self, key, value)
-        self.hazard = arrays.get("hazard")
-        self.flights = arrays["flights"].reshape(-1, len(FLIGHT_COLUMNS))
-
-
-def _span(runs) -> str:
-    return f"{min(runs)}-{max(runs)}" if list(runs) == list(range(min(runs), max(runs) + 1)) else \
-        ", ".join(map(str, runs))
 
 
 def canvas_image(fig):
@@ -80,23 +53,51 @@ def canvas_image(fig):
                             0, 1)
 
 
-def _writer(path: Path, fps: int):
-    """A writer that takes the frame already drawn on the canvas: PillowWriter for GIF, FFMpegWriter for MP4."""
-    from matplotlib.animation import FFMpegWriter, PillowWriter
-    from PIL import Image
+def streaming_gif(fps: int):
+    """A matplotlib movie writer that writes each GIF frame to the file as it is grabbed.
 
-    class CanvasGIF(PillowWriter):
+    matplotlib's PillowWriter (and Pillow's own ``save_all``) keep every frame until the end, so memory grew
+    with the animation's length; here each frame (the canvas as drawn, quantized to its own 256 colours) is
+    encoded by Pillow's GIF encoder and written at once, and memory stays flat however many frames there are.
+    """
+    from matplotlib.animation import AbstractMovieWriter
+    from PIL import GifImagePlugin, Image
+
+    class StreamingGIF(AbstractMovieWriter):
+        def setup(self, fig, outfile, dpi=None):
+            super().setup(fig, outfile, dpi)
+            self.frames = 0
+            self.file = open(outfile, "wb")
+
         def grab_frame(self, **savefig_kwargs):
-            # A paletted frame is a quarter of an RGBA one; GIF needs the palette anyway.
-            self._frames.append(canvas_image(self.fig).convert("RGB").quantize(
-                256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE))
+            frame = canvas_image(self.fig).convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT,
+                                                                   dither=Image.Dither.NONE)
+            duration = int(1000 / self.fps)
+            if self.frames == 0:  # the file's header: the first frame's palette, loop for ever
+                header, _ = GifImagePlugin.getheader(frame, info={"loop": 0, "duration": duration})
+                self.file.write(b"".join(header))
+            self.file.write(b"".join(GifImagePlugin.getdata(frame, duration=duration, include_color_table=True)))
+            self.frames += 1
+
+        def finish(self):
+            self.file.write(b";")  # the GIF trailer
+            self.file.flush()
+            os.fsync(self.file.fileno())
+            self.file.close()
+
+    return StreamingGIF(fps=fps)
+
+
+def _writer(path: Path, fps: int):
+    """A writer that takes the frame already drawn on the canvas and streams it: GIF, or FFMpegWriter for MP4."""
+    from matplotlib.animation import FFMpegWriter
 
     class CanvasMP4(FFMpegWriter):
         def grab_frame(self, **savefig_kwargs):
             self._proc.stdin.write(bytes(self.fig.canvas.buffer_rgba()))
 
     if path.suffix.lower() == ".gif":
-        return CanvasGIF(fps=fps)
+        return streaming_gif(fps)
     writer = CanvasMP4(fps=fps, codec="h264")
     writer.frame_format = "rgba"
     return writer
@@ -112,8 +113,7 @@ def check_out(path: Path) -> None:
     if suffix == ".mp4" and not FFMpegWriter.isAvailable():
         raise ScenarioError(CMDLINE, "--out", "MP4 needs ffmpeg, which is not installed here: install it, "
                             "or write FILE.gif")
-    if not path.parent.is_dir():
-        raise ScenarioError(CMDLINE, "--out", f"no folder {str(path.parent)!r}")
+    check_out_file(path)
 
 
 def legend_handles(hazard: bool, fire, burnt) -> list:
@@ -286,25 +286,32 @@ class Scene:
 
 
 def animate(folder, run: int = 0, episodes: str | None = None, every: int = 1, out=None, fps: int = FPS,
-            progress: bool = False) -> Path:
-    """Write the animation of ``run`` of ``folder``; return its path."""
+            progress: bool = False, max_frames: int = MAX_FRAMES) -> Path:
+    """Write the animation of ``run`` of ``folder``; return its path.
+
+    At most ``max_frames`` frames are drawn (:data:`MAX_FRAMES` by default): more is refused before drawing.
+    """
     from tqdm import tqdm
 
     folder = Path(folder)
-    read_manifest(folder)  # a finished run's folder
-    if every < 1:
-        raise ScenarioError(CMDLINE, "--every", f"must be >= 1, got {every}")
-    if fps < 1:
-        raise ScenarioError(CMDLINE, "--fps", f"must be >= 1, got {fps}")
+    manifest = read_manifest(folder)  # a finished run's folder, checked
+    for key, value in (("--every", every), ("--fps", fps), ("--max-frames", max_frames)):
+        if value < 1:
+            raise ScenarioError(CMDLINE, key, f"must be >= 1, got {value}")
+    if fps > 1000:
+        raise ScenarioError(CMDLINE, "--fps", f"must be <= 1000, got {fps}")
     path = Path(out) if out is not None else folder / f"animation-run-{run}.gif"
     check_out(path)
-    rec = Record(folder, run)
+    rec = Record(folder, run, manifest)
     lo, hi = episode_range(episodes, rec.meta["episodes"])
     steps = rec.meta["steps"]
     frames = np.flatnonzero((rec.time > lo * steps) & (rec.time <= hi * steps))[::every]
     if len(frames) == 0:
         raise ScenarioError(CMDLINE, "--episodes", f"no recorded frame in episodes {lo}:{hi} (recorded every "
                             f"{rec.meta['every']} slots)")
+    if path.suffix.lower() != ".png" and len(frames) > max_frames:
+        raise ScenarioError(CMDLINE, "--max-frames", f"{len(frames)} frames chosen, more than {max_frames}: choose "
+                            "fewer with --episodes A:B or --every K, or raise --max-frames")
     scene = Scene(rec, frames)
     if path.suffix.lower() == ".png":  # a still: the selection's last frame
         try:
@@ -315,7 +322,11 @@ def animate(folder, run: int = 0, episodes: str | None = None, every: int = 1, o
             style.plt().close(scene.fig)
         return path
     writer = _writer(path, fps)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+    except OSError as exc:
+        style.plt().close(scene.fig)
+        raise OutputError(path, exc) from None
     os.close(fd)
     try:
         writer.setup(scene.fig, tmp, dpi=DPI)
@@ -335,7 +346,7 @@ def animate(folder, run: int = 0, episodes: str | None = None, every: int = 1, o
 
 def main(args) -> int:
     path = animate(args.folder, args.run, args.episodes, args.every, args.out, args.fps,
-                   progress=not args.quiet and sys.stderr.isatty())
+                   progress=not args.quiet and sys.stderr.isatty(), max_frames=args.max_frames)
     if not args.quiet:
         print(f"wrote {path}")
     return 0

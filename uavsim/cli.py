@@ -409,10 +409,16 @@ def _cmd_bench_uavs(args) -> int:
     return 0
 
 
+#: The commands that have --resume: only their messages tell the user to continue with it.
+RESUMABLE = ("run", "compare", "sweep")
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     interrupt.install()  # Ctrl-C and SIGTERM unwind at safe points: no half-written file stays
+    resume = args.command in RESUMABLE
+    kept = "; finished runs are kept: continue with --resume" if resume else ""
     try:
         if args.command == "plugins":
             return _cmd_plugins(args)
@@ -444,26 +450,26 @@ def main(argv=None) -> int:
         print(f"uavsim: strategy error: {exc}", file=sys.stderr)
         return 1
     except (ResultError, WorkerDied) as exc:  # a fault at run time: finished runs are kept
-        print(f"uavsim: error: {exc}; finished runs are kept: continue with --resume", file=sys.stderr)
+        print(f"uavsim: error: {exc}{kept}", file=sys.stderr)
         return 1
     except OutputError as exc:  # full disk, read-only file system, permissions: the manifest stays valid
-        print(f"uavsim: error: {exc.path}: cannot write ({exc.strerror}); manifest.json lists the finished "
-              "runs: fix this and continue with --resume", file=sys.stderr)
+        print(f"uavsim: error: {exc.path}: cannot write ({exc.strerror})" +
+              ("; manifest.json lists the finished runs: fix this and continue with --resume" if resume else
+               "; no half-written file was left"), file=sys.stderr)
         return 1
     except BrokenPipeError:  # e.g. `uavsim plugins | head`
         sys.stderr.close()
         return 0
     except MemoryError:
-        print("uavsim: error: out of memory; lower runs, steps, uav.count or the grid, or --max-memory; finished "
-              "runs are kept: continue with --resume", file=sys.stderr)
+        print("uavsim: error: out of memory; lower runs, steps, uav.count or the grid, or --max-memory" + kept
+              if resume else "uavsim: error: out of memory", file=sys.stderr)
         return 1
     except Exception as exc:  # a bug: one line, not a traceback (UAVSIM_DEBUG=1 shows it)
         if os.environ.get("UAVSIM_DEBUG"):
             raise
         text = str(exc).strip().splitlines()
         print(f"uavsim: internal error: {type(exc).__name__}: {text[0][:300] if text else ''} (a bug: please report "
-              "it; UAVSIM_DEBUG=1 shows the traceback); finished runs are kept: continue with --resume",
-              file=sys.stderr)
+              f"it; UAVSIM_DEBUG=1 shows the traceback){kept}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         interrupt.reported()

@@ -24,13 +24,9 @@ import numpy as np
 
 from uavsim.hookspec import hookimpl
 from uavsim.io.atomic import atomic_savez
+# The file, its role codes and flight columns are those its reader checks.
+from uavsim.io.positions_file import FILE, FLIGHT_COLUMNS, ROLES
 from uavsim.physics.topology import local_cells
-
-FILE = "positions.npz"
-#: Role codes of the record: a UAV that has not joined yet is ``absent``.
-ROLES = ("absent", "idle", "sensing", "relay", "failed")
-#: Columns of a run's ``flights`` array: one row per UAV flown by an allocation.
-FLIGHT_COLUMNS = ("time", "uav", "from_x", "from_y", "to_x", "to_y", "slots")
 
 
 def _part(out: Path, label: str, run: int) -> Path:

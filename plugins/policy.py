@@ -23,13 +23,14 @@ The policy does not learn. The file is read and checked when the scenario is
 
 from __future__ import annotations
 
+import hashlib
 import zipfile
 from pathlib import Path
 
 import numba
 import numpy as np
 
-from uavsim import STAY, Kernel, ScenarioError, Strategy, hookimpl, show, uav_columns
+from uavsim import STAY, Kernel, ScenarioError, Strategy, UntrustedFile, hookimpl, npz_headers, read_npz, show, uav_columns
 
 from .modes import MODES
 from .qlearning import epsilon_greedy, greedy_first
@@ -68,42 +69,54 @@ def read(path: str, shape: tuple[int, int], regions: int | None, uavs: int) -> t
         raise PolicyFileError(f"{show(path, PATH_SHOWN)}: not a regular file")
     if p.stat().st_size > MAX_BYTES:
         raise PolicyFileError(f"{show(path, PATH_SHOWN)}: larger than {MAX_BYTES >> 20} MiB: not a policy file")
+    if not zipfile.is_zipfile(p):
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: not a .npz archive (write it with numpy.savez)")
+    # Shapes and sizes come from the zip's directory and the arrays' headers: nothing is inflated before they
+    # are checked (a header may declare terabytes).
     try:
-        # A .npy file loads as one array, which is no context manager: TypeError or AttributeError.
-        with np.load(p, allow_pickle=False) as archive:
-            content = {k: archive[k] for k in archive.files}
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile, AttributeError, TypeError):
-        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: not a .npz archive (write it with numpy.savez)") from None
-    unknown = sorted(set(content) - {"index", "q", "actions"})
+        headers = npz_headers(p, MAX_BYTES)
+    except UntrustedFile as exc:
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: {exc}") from None
+    unknown = sorted(set(headers) - {"index", "q", "actions"})
     if unknown:
         raise PolicyFileError(f"{show(path, PATH_SHOWN)}: unknown array {unknown[0]!r} (a policy holds 'index' and 'q' or 'actions')")
-    tables = [k for k in ("q", "actions") if k in content]
+    tables = [k for k in ("q", "actions") if k in headers]
     if len(tables) != 1:
         raise PolicyFileError(f"{show(path, PATH_SHOWN)}: needs exactly one of 'q' (Q-values) or 'actions' (an action per state)")
-    index = content.get("index")
-    if index is None or index.shape != () or index.dtype.kind != "U" or str(index) not in INDEXES:
+    name = tables[0]
+    if "index" not in headers or headers["index"][0] != () or headers["index"][1].kind != "U" \
+            or headers["index"][1].itemsize > 64:
         raise PolicyFileError(f"{show(path, PATH_SHOWN)}: 'index' must be the string 'region' or 'uav'")
-    index = str(index)
     r1, r2 = shape
     states = r1 * r2
-    name = tables[0]
-    table = content[name]
-    count = uavs if index == "uav" else regions if regions is not None else table.shape[0] if table.ndim else 0
+    declared, dtype = headers[name]
+    try:
+        index = read_npz(p, ["index"], MAX_BYTES)["index"]
+    except UntrustedFile as exc:
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: {exc}") from None
+    if str(index) not in INDEXES:
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: 'index' must be the string 'region' or 'uav'")
+    index = str(index)
+    count = uavs if index == "uav" else regions if regions is not None else declared[0] if len(declared) else 0
     what = f"{count} regions" if index == "region" else f"{count} UAVs"
     want = (count, states, 5) if name == "q" else (count, states)
     kinds = "f" if name == "q" else "iu"
-    if table.dtype.kind not in kinds:
+    if dtype.kind not in kinds:
         raise PolicyFileError(f"{show(path, PATH_SHOWN)}: {name!r} must hold {'floats' if name == 'q' else 'integers'}, "
-                              f"got {table.dtype}")
-    if table.ndim != len(want) or (name == "q" and table.shape[2] != 5):
-        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: {name!r} has shape {table.shape}; expected {want} "
+                              f"got {dtype}")
+    if len(declared) != len(want) or (name == "q" and declared[2] != 5):
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: {name!r} has shape {declared}; expected {want} "
                               f"({what} x {states} states{' x 5 actions' if name == 'q' else ''})")
-    if table.shape[1] != states:
-        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: {name!r} has {table.shape[1]} states per table; the scenario's regions "
+    if declared[1] != states:
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: {name!r} has {declared[1]} states per table; the scenario's regions "
                               f"have {r1}x{r2} = {states} cells")
-    if table.shape[0] != count:
-        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: {name!r} has {table.shape[0]} tables; index {index!r} needs one per "
+    if declared[0] != count:
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: {name!r} has {declared[0]} tables; index {index!r} needs one per "
                               f"{'region' if index == 'region' else 'UAV'}: {count}")
+    try:
+        table = read_npz(p, [name], MAX_BYTES)[name]
+    except UntrustedFile as exc:
+        raise PolicyFileError(f"{show(path, PATH_SHOWN)}: {exc}") from None
     if name == "q" and not np.isfinite(table).all():
         raise PolicyFileError(f"{show(path, PATH_SHOWN)}: 'q' holds a value that is not finite")
     if name == "actions" and ((table < 0) | (table > STAY)).any():
@@ -164,6 +177,19 @@ class Policy:
                             np.zeros(np.shape(state), dtype=np.int64))
 
 
+#: The SHA-256 of each policy file when the scenario was checked (worker processes inherit it): a batch that
+#: finds another file there refuses it, rather than run with a policy the command did not check.
+CHECKED: dict[str, tuple[str, str]] = {}  # path -> (SHA-256, the scenario's source)
+
+
+def sha256(path: str) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
 NO_PATH = "the policy strategy needs a policy file: set plugin.policy.path (a .npz, see the README)"
 
 
@@ -173,11 +199,17 @@ def make(params):
         raise ScenarioError("<scenario>", "plugin.policy.path", NO_PATH)
 
     def build(spec):
-        # The file was checked against the scenario by uavsim_configure; read it for this batch.
+        # The file was checked against the scenario by uavsim_configure; read it for this batch, and make sure it
+        # is still that file (one run must not use two policies).
         try:
             table, index = read(path, spec.region_shape, None, spec.uavs)
-        except PolicyFileError as exc:  # changed since the scenario was checked
-            raise ScenarioError("<scenario>", "plugin.policy.path", str(exc)) from None
+            if path in CHECKED and sha256(path) != CHECKED[path][0]:
+                raise PolicyFileError(f"{show(path, PATH_SHOWN)}: a valid policy, but not the one checked when the "
+                                      "command started")
+        except (PolicyFileError, OSError) as exc:
+            raise ScenarioError(CHECKED.get(path, ("", "<scenario>"))[1], "plugin.policy.path",
+                                f"the policy file changed during the run: "
+                                f"{exc}; put the checked file back (finished runs are kept)") from None
         return Policy(spec, table, index, params["epsilon"])
 
     return build
@@ -197,7 +229,8 @@ def uavsim_configure(scenario, source):
     m = scenario["world"]["regions"]
     try:
         read(path, region_shape(scenario), m[0] * m[1], uav_columns(scenario))
-    except PolicyFileError as exc:
+        CHECKED[path] = (sha256(path), source)
+    except (PolicyFileError, OSError) as exc:
         raise ScenarioError(source, "plugin.policy.path", str(exc)) from None
 
 

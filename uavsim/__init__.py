@@ -10,8 +10,10 @@ The engine's entry points (:func:`simulate`, :func:`compare`, ...) are loaded
 on first use, so that ``import uavsim.physics`` needs neither SimPy nor numba.
 """
 
+from uavsim.errors import InvalidAction, UsageError
 from uavsim.io.params import show  # a value for a one-line message, cut to 60 characters
 from uavsim.io.scenario import load, uav_columns
+from uavsim.io.untrusted import UntrustedFile, npz_headers, read_npz  # .npz files read with every size checked
 from uavsim.protocol import (DOWN, EXTENSION_POINTS, LEFT, RIGHT, STAY, UP, DisasterModel, EpisodeRecord, Kernel, Key,
                              Mobility, MobilityOptions, MobilitySpec, ParameterSet, ScenarioError, Situation, SlotView,
                              Strategy, hookimpl)
@@ -36,8 +38,8 @@ def __getattr__(name: str):
 
 
 __all__ = [
-    "DOWN", "EXTENSION_POINTS", "LEFT", "RIGHT", "STAY", "UP", "DisasterModel", "EpisodeRecord", "Kernel", "Key",
-    "Mobility", "MobilityOptions", "MobilitySpec", "ParameterSet", "ScenarioError", "Situation", "SlotView",
-    "Strategy", "compare", "hookimpl", "load", "load_scenario", "load_sweep", "manifest", "open_session", "run_sweep",
-    "show", "simulate", "uav_columns", "__version__",
+    "DOWN", "EXTENSION_POINTS", "LEFT", "RIGHT", "STAY", "UP", "DisasterModel", "EpisodeRecord", "InvalidAction",
+    "Kernel", "Key", "Mobility", "MobilityOptions", "MobilitySpec", "ParameterSet", "ScenarioError", "Situation",
+    "SlotView", "Strategy", "UntrustedFile", "UsageError", "compare", "hookimpl", "load", "load_scenario", "load_sweep", "manifest",
+    "npz_headers", "open_session", "read_npz", "run_sweep", "show", "simulate", "uav_columns", "__version__",
 ]

@@ -11,10 +11,12 @@ from __future__ import annotations
 import gc
 import time
 from dataclasses import dataclass, field
+from collections.abc import Mapping
 from typing import Callable, Iterable, Sequence
 
 from uavsim import interrupt
 from uavsim.version import __version__
+from uavsim.errors import UsageError, check_integer, is_integer
 from uavsim.engine import LANE_UAVS, Batch, build_world, choose, run_batch, strategy_names
 from uavsim.io.params import available, show
 from uavsim.pluginmanager import failure_text, build_registry, make_plugin_manager, missing_plugins
@@ -39,6 +41,9 @@ class Session:
 def overrides_from(runs=None, episodes=None, steps=None, grid=None, regions=None, uavs=None, seed=None,
                    mode=None, sets: dict | None = None) -> dict:
     """The nested override dict of the common options (``None`` leaves a key alone)."""
+    if sets is not None and (not isinstance(sets, Mapping) or not all(isinstance(k, str) for k in sets)):
+        raise UsageError(f"sets must be a dict of dotted keys to values, like {{'learning.alpha': 0.2}}, got "
+                         f"{type(sets).__name__} {show(sets)}")
     out: dict = {}
     for key, value in (("runs", runs), ("episodes", episodes), ("steps", steps), ("world.grid", grid),
                        ("world.regions", regions), ("uav.count", uavs), ("seed", seed), ("mode", mode)):
@@ -61,6 +66,8 @@ def open_session(scenario=None, overrides: dict | None = None, plugins: Iterable
     run) must be offered by a loaded plugin: a :class:`ScenarioError` is raised
     here, before anything is simulated.
     """
+    if isinstance(plugins, (str, bytes)) or not isinstance(plugins, Iterable):
+        raise UsageError(f"plugins must be a list of module names, got {type(plugins).__name__} {show(plugins)}")
     plugins = list(plugins)
     for name in plugins:
         if not is_module_name(name):
@@ -291,6 +298,13 @@ def _progress_or_nothing(progress):
     return progress or (lambda n: None)
 
 
+def _check_work(batch_size, jobs) -> None:
+    """``batch_size`` and ``jobs`` as the command line takes them: integers >= 1 (``batch_size`` may be None)."""
+    check_integer("jobs", jobs, 1)
+    if batch_size is not None:
+        check_integer("batch_size", batch_size, 1)
+
+
 def simulate(scenario=None, *, mode=None, runs=None, episodes=None, steps=None, grid=None, regions=None,
              uavs=None, seed=None, sets: dict | None = None, plugins: Sequence[str] = (),
              progress: Callable[[int], None] | None = None, batch_size: int | None = None,
@@ -305,6 +319,7 @@ def simulate(scenario=None, *, mode=None, runs=None, episodes=None, steps=None, 
     ``executor(units, progress, finish)``, if given, runs the units instead of this process or its pool
     (``finish(unit, payload)`` for each; see :func:`uavsim.sweep.cluster.executor`).
     """
+    _check_work(batch_size, jobs)
     sess = session or open_session(scenario, overrides_from(runs, episodes, steps, grid, regions, uavs, seed,
                                                             mode, sets), plugins)
     t0 = time.perf_counter()
@@ -328,6 +343,11 @@ def compare(scenario=None, *, modes: Sequence[int] = (0, 1, 2, 3, 4), runs=None,
     (``[strategies]``, ``--set strategies.X=...``) replaces that point's strategy
     in every mode compared, and every label says so: ``0+mobility=patrol``.
     """
+    _check_work(batch_size, jobs)
+    if isinstance(modes, (str, bytes)) or not isinstance(modes, Iterable) or \
+            not all(map(is_integer, modes := list(modes))):
+        raise UsageError(f"modes must be a list of integer modes, got {type(modes).__name__} {show(modes)}")
+    modes = [int(m) for m in modes]
     sess = session or open_session(scenario, overrides_from(runs, episodes, steps, grid, regions, uavs, seed,
                                                             None, sets), plugins)
     t0 = time.perf_counter()

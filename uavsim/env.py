@@ -36,11 +36,15 @@ try:
 except ImportError as exc:  # the optional extra is missing: say which
     raise ImportError(f"uavsim.env needs PettingZoo and Gymnasium: pip install 'uavsim[rl]' ({exc})") from None
 
+from collections.abc import Mapping
+
 from uavsim import slotkernels
 from uavsim.api import open_session, overrides_from
 from uavsim.engine import choose
+from uavsim.errors import InvalidAction, UsageError, check_integer, is_integer
+from uavsim.io.params import show
 from uavsim.io.results import Results
-from uavsim.io.scenario import apply_overrides, uav_columns
+from uavsim.io.scenario import MAX_SEED, apply_overrides, uav_columns
 from uavsim.metrics import COLUMNS, episode_columns
 from uavsim.physics.topology import STAY, action_tables, local_cells
 from uavsim.stepping import SteppedRun
@@ -87,6 +91,7 @@ class UavEnv(ParallelEnv):
         s = session.scenario
         self.uavs = uav_columns(s)
         self.possible_agents = [f"uav_{u}" for u in range(self.uavs)]
+        self._known = frozenset(self.possible_agents)
         (l1, l2), (mx, my) = s["world"]["grid"], s["world"]["regions"]
         shape = (l1 // mx, l2 // my)
         available, _ = action_tables(shape)
@@ -135,9 +140,13 @@ class UavEnv(ParallelEnv):
         ``seed`` starts afresh: the scenario's seed becomes ``seed`` (topology and every stream,
         as ``uavsim run --seed``), at run 0, with no results yet.
         """
+        if seed is not None:
+            seed = check_integer("reset: seed", seed, 0, MAX_SEED)
+        if options is not None and not isinstance(options, Mapping):
+            raise UsageError(f"reset: options must be a dict or None, got {type(options).__name__}")
         if seed is not None or self._results is None:
             if seed is not None:
-                self.scenario = apply_overrides(self.session.scenario, {"seed": int(seed)},
+                self.scenario = apply_overrides(self.session.scenario, {"seed": seed},
                                                 registry=self.session.registry)
             self._new_results()
             self.next_run, self.run = 0, None
@@ -173,15 +182,33 @@ class UavEnv(ParallelEnv):
         res.session = sess
         self._results = res
 
+    def _actions(self, actions) -> list[int]:
+        """Every UAV column's action (Stay for an agent without one); :class:`InvalidAction` for anything that is
+        not a dict of known agents to integers 0..4 (nothing is rounded: 2.5 and True are refused)."""
+        if not isinstance(actions, Mapping):
+            raise InvalidAction(f"step: actions must be a dict {{agent: action}}, got {type(actions).__name__}")
+        if not self._known.issuperset(actions):
+            bad = next(a for a in actions if a not in self._known)
+            raise InvalidAction(f"step: unknown agent {show(bad)} (the agents are uav_0 .. uav_{self.uavs - 1})")
+        get = actions.get
+        chosen = [get(a, STAY) for a in self.possible_agents]  # an agent without an action stays
+        if not all(type(x) is int for x in chosen):  # numpy integers are fine; floats, bools and the rest are not
+            for a, x in zip(self.possible_agents, chosen):
+                if not is_integer(x):
+                    raise InvalidAction(f"step: {a}: action {show(x)} ({type(x).__name__}) is not an integer of "
+                                        f"Discrete(5) (0 UP, 1 DOWN, 2 LEFT, 3 RIGHT, 4 STAY)")
+            chosen = [int(x) for x in chosen]
+        if min(chosen) < 0 or max(chosen) > STAY:
+            bad = next((a, x) for a, x in zip(self.possible_agents, chosen) if not 0 <= x <= STAY)
+            raise InvalidAction(f"step: {bad[0]}: action {bad[1]} is outside Discrete(5) (0 UP, 1 DOWN, 2 LEFT, "
+                                "3 RIGHT, 4 STAY)")
+        return chosen
+
     def step(self, actions):
         agents = self.agents
         if not agents:
-            raise ValueError("no live agent: the episode is over, call reset()")
-        get = actions.get
-        chosen = [get(a, STAY) for a in self.possible_agents]  # an agent without an action stays
-        if min(chosen) < 0 or max(chosen) > STAY:
-            bad = next((a, x) for a, x in zip(self.possible_agents, chosen) if not 0 <= x <= STAY)
-            raise ValueError(f"{bad[0]}: action {bad[1]} is outside Discrete(5) (0 UP, 1 DOWN, 2 LEFT, 3 RIGHT, 4 STAY)")
+            raise UsageError("step: no live agent: the episode is over, call reset()")
+        chosen = self._actions(actions)
         run = self.run
         run.driver.given[0] = chosen
         run.advance()
@@ -246,8 +273,14 @@ def parallel_env(scenario=None, mode=0, *, runs=None, episodes=None, steps=None,
     """The env of ``scenario`` (a TOML path, a dict or None: the default) in ``mode``.
 
     The overrides are those of :func:`uavsim.simulate`, checked the same way (a bad one raises
-    :class:`uavsim.ScenarioError`). The env's moves replace the mode's mobility strategy; every
+    :class:`uavsim.ScenarioError`; ``sets`` that is no dict or ``plugins`` that is a string,
+    :class:`uavsim.UsageError`). The env's moves replace the mode's mobility strategy; every
     other strategy (allocation, relay, reward, disaster model) is the mode's.
+
+    ``step`` raises :class:`uavsim.InvalidAction` for actions that are not a dict, an agent not in
+    ``possible_agents``, or an action that is not an integer 0..4 (a float or a bool is refused,
+    never rounded); ``reset`` raises :class:`uavsim.UsageError` for a seed that is not an integer
+    in 0..2^64-1 or options that are not a dict.
     """
     sess = open_session(scenario, overrides_from(runs, episodes, steps, grid, regions, uavs, seed, mode, sets),
                         plugins)

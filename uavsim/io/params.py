@@ -65,6 +65,10 @@ class ScenarioError(ValueError):
         where = f"{_one_line(source)}: {_one_line(key)}" if key else _one_line(source)
         super().__init__(f"{where}: {_one_line(reason)}")
 
+    def __reduce__(self):
+        # Raised in a worker process, it must come back whole (not as "a worker process died").
+        return type(self), (self.source, self.key, self.reason)
+
 
 KINDS = {
     "int": "an integer", "float": "a number", "str": "a string", "bool": "true or false",

@@ -316,3 +316,28 @@ def test_the_gif_is_streamed_frame_by_frame(recorded, tmp_path):
     assert 0 < sizes[0] < sizes[1] < sizes[2] < path.stat().st_size
     with Image.open(path) as im:
         assert im.n_frames == 3 and im.info["duration"] == 100 and im.info["loop"] == 0
+
+
+@pytest.fixture
+def read_only(tmp_path):
+    """A read-only file system (a tmpfs remounted ro), or a skip where none can be mounted."""
+    import subprocess
+
+    path = tmp_path / "ro"
+    path.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(path)], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here (needs root and a kernel that allows it)")
+    (path / "sub").mkdir()
+    subprocess.run(["mount", "-o", "remount,ro", str(path)], check=True)
+    yield path
+    subprocess.run(["umount", "-l", str(path)], capture_output=True)
+
+
+def test_an_out_on_a_read_only_file_system_is_one_line_before_drawing(recorded, read_only):
+    code, err = cli("animate", recorded, "--out", read_only / "x.gif")
+    assert (code, err) == (2, f"uavsim: error: <command line>: --out: cannot write in '{read_only}' (Read-only file "
+                              "system)\n")
+    code, err = cli("plot", recorded, "--out", read_only / "sub" / "figures")
+    assert (code, err) == (2, f"uavsim: error: <command line>: --out: cannot write in '{read_only / 'sub'}' "
+                              "(Read-only file system)\n")
+    assert sorted(p.name for p in read_only.rglob("*")) == ["sub"]

@@ -32,7 +32,7 @@ FORMATS = ("png", "pdf", "svg")
 RC = {
     "font.size": 7, "axes.labelsize": 7, "axes.titlesize": 7, "xtick.labelsize": 6.5, "ytick.labelsize": 6.5,
     "legend.fontsize": 6, "legend.title_fontsize": 6, "lines.linewidth": 1.1, "axes.linewidth": 0.6,
-    "grid.linewidth": 0.4, "pdf.fonttype": 42, "svg.fonttype": "none", "savefig.bbox": "tight",
+    "grid.linewidth": 0.4, "pdf.fonttype": 42, "svg.fonttype": "none", "svg.hashsalt": "uavsim", "savefig.bbox": "tight",
     "savefig.pad_inches": 0.03, "axes.prop_cycle": None,  # set below, once cycler is imported
 }
 

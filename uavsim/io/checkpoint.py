@@ -295,6 +295,18 @@ class Checkpoint:
         """Everything is written: the final manifest, and no partial files."""
         self.write_manifest(True, manifest)
         shutil.rmtree(self.folder, ignore_errors=True)
+        release_pid(self.lock)
+
+
+def release_pid(lock) -> None:
+    """Empty the lock file of a finished command (the lock itself is held until the process ends): its pid
+    served only the message of a second writer, and a finished folder is the same bytes whoever wrote it."""
+    try:
+        lock.seek(0)
+        lock.truncate()
+        lock.flush()
+    except (OSError, ValueError, AttributeError):
+        pass
 
 
 def unit_stem(label: str, runs) -> str:

@@ -6,6 +6,12 @@ parameters the plugins declare): mostly values inside each key's range, sometime
 written as a TOML file and goes through :func:`uavsim.cli.main` (the console script's entry) as
 ``uavsim run FILE``, in-process, with a schedule kept tiny so that 500 scenarios take well under
 two minutes.
+
+The files ``plot`` and ``animate`` read are fuzzed the same way (at the end of this file): a real
+``run --positions`` folder, one of its files damaged (a row deleted or repeated, a hostile value in
+any cell, a file cut anywhere, a manifest key of the wrong type, an array of ``positions.npz``
+damaged, missing or of another shape): exit 0 with finite figure tables, or exit 2 with one line and
+nothing written.
 """
 
 from __future__ import annotations
@@ -196,3 +202,196 @@ def test_the_fuzzer_reaches_both_outcomes():
 
         pytest.skip("the fuzz test did not run in this session")
     assert SEEN["ran"] >= 50 and SEEN["refused"] >= 50, SEEN
+
+
+# ----------------------------------------------------------------------------- plot and animate inputs
+# Any damage to the files of an output folder gives exit 0 with finite figure tables, or exit 2 with one line and
+# nothing written: a row deleted, repeated or forged, a hostile number in any cell, a file cut anywhere, a manifest
+# key of the wrong type, an array of positions.npz damaged or missing.
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+FOLDER_FIRE = ["scenarios/dynamic-wildfire.toml", "--runs", "2", "--episodes", "2", "--steps", "40", "--grid", "12",
+               "--regions", "9", "--set", "plugin.wildfire.ignitions=[[1, 10]]", "--set", "dynamics.check_every=20",
+               "--set", "disaster.every=4", "--quiet", "--positions", "--every", "4"]
+HOSTILE_CELLS = ["nan", "inf", "-inf", "1e308", "-1e308", "5e-324", "-5", "-1", "0", "99", str(10**18), "", "x",
+                 "=1+1", "'", "1.5", "True", "np.float64(nan)"]
+HOSTILE_JSON = [5, -1, 0, 2**70, 1.5, "x", None, [], {}, [{}], True, "=1+1", [0, 0], [1, 2, 3], "runs"]
+MANIFEST_KEYS = ["modes", "outputs", "complete", "command", "scenario", "scenario.runs", "scenario.episodes",
+                 "scenario.steps", "scenario.uav.count", "scenario.world.grid", "scenario.world.regions",
+                 "scenario.name", "scenario.events", "modes.0.mode"]
+
+
+def _cli(*args) -> tuple[int, str]:
+    err = io.StringIO()
+    handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    try:
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            code = main([str(a) for a in args])
+    finally:
+        signal.signal(signal.SIGINT, handlers[0])
+        signal.signal(signal.SIGTERM, handlers[1])
+    return code, err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    root = Path(__file__).resolve().parents[1]
+    out = tmp_path_factory.mktemp("fuzz-folder") / "rec"
+    args = [str(root / a) if a.endswith(".toml") else a for a in FOLDER_FIRE]
+    code, err = _cli("run", *args, "--out", out)
+    assert code == 0, err
+    return out
+
+
+def _set_json(obj, dotted: str, value):
+    parts = dotted.split(".")
+    for part in parts[:-1]:
+        obj = obj[int(part)] if isinstance(obj, list) else obj.setdefault(part, {})
+        if not isinstance(obj, (dict, list)):
+            return
+    if isinstance(obj, list):
+        if obj:
+            obj[0] = value
+    else:
+        obj[parts[-1]] = value
+
+
+@st.composite
+def folder_damage(draw):
+    name = draw(st.sampled_from(["episodes.csv", "throughput_over_time.csv", "allocations.csv", "manifest.json"]))
+    if name == "manifest.json":
+        kind = draw(st.sampled_from(["key", "key", "key", "cut", "brackets"]))
+        if kind == "key":
+            return name, kind, (draw(st.sampled_from(MANIFEST_KEYS)), draw(st.sampled_from(HOSTILE_JSON)))
+        return name, kind, draw(st.integers(0, 100_000))
+    kind = draw(st.sampled_from(["cell", "cell", "cell", "delete", "repeat", "cut", "append"]))
+    return name, kind, (draw(st.integers(0, 200)), draw(st.integers(0, 20)), draw(st.sampled_from(HOSTILE_CELLS)))
+
+
+def _damage(path: Path, kind: str, arg) -> None:
+    if path.name == "manifest.json":
+        if kind == "key":
+            m = json.loads(path.read_text())
+            _set_json(m, *arg)
+            path.write_text(json.dumps(m))
+        elif kind == "cut":
+            data = path.read_bytes()
+            path.write_bytes(data[:arg % (len(data) + 1)])
+        else:
+            path.write_text("[" * arg)
+        return
+    line, column, value = arg
+    lines = path.read_text().splitlines()
+    i = line % len(lines)
+    if kind == "cell":
+        cells = lines[i].split(",")
+        cells[column % len(cells)] = value
+        lines[i] = ",".join(cells)
+    elif kind == "delete":
+        del lines[i]
+    elif kind == "repeat":
+        lines.insert(i, lines[i])
+    elif kind == "append":
+        lines.append(",".join([value] * (column + 1)))
+    else:
+        text = "\n".join(lines)
+        path.write_text(text[:(line * 97 + column) % (len(text) + 1)])
+        return
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _one_line_or_finite(code: int, err: str, out: Path, before: dict, folder: Path) -> None:
+    if code == 2:
+        assert err.count("\n") == 1 and err.startswith("uavsim: error: ") and "Traceback" not in err, err
+        assert not out.exists(), err
+        assert {p: p.stat().st_mtime_ns for p in folder.rglob("*")} == before
+        return
+    assert code == 0, err
+    for table in out.glob("*.csv"):
+        with open(table, newline="") as f:
+            rows = list(csv.reader(f))[1:]
+        for row in rows:
+            for value in row[1:]:
+                assert math.isfinite(float(value)), (table.name, row)
+
+
+@settings(max_examples=40, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                 HealthCheck.function_scoped_fixture])
+@given(folder_damage())
+def test_plot_of_any_damaged_folder_is_finite_or_refused_on_one_line(folder, damage):
+    work = Path(tempfile.mkdtemp(prefix="uavsim-fuzz-plot-"))
+    try:
+        copy = work / "f"
+        shutil.copytree(folder, copy)
+        name, kind, arg = damage
+        _damage(copy / name, kind, arg)
+        before = {p: p.stat().st_mtime_ns for p in copy.rglob("*")}
+        out = work / "out"
+        code, err = _cli("plot", copy, "--format", "png", "--out", out)
+        _one_line_or_finite(code, err, out, before, copy)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+POSITION_ARRAYS = ["time", "cells", "role", "alive", "flight", "priority", "nodes", "sum_rate", "hazard", "flights"]
+HOSTILE_VALUES = [np.nan, np.inf, -np.inf, 1e308, -1.0, -1, 99, 2**15 - 1, 0]
+META_KEYS = ["mode", "runs", "every", "grid", "regions", "steps", "episodes", "disaster", "name", "roles",
+             "flight_columns"]
+
+
+@st.composite
+def record_damage(draw):
+    kind = draw(st.sampled_from(["value", "value", "value", "drop", "meta", "cut"]))
+    if kind == "meta":
+        return kind, (draw(st.sampled_from(META_KEYS)), draw(st.sampled_from(HOSTILE_JSON)))
+    return kind, (draw(st.sampled_from(POSITION_ARRAYS)), draw(st.integers(0, 10**6)),
+                  draw(st.sampled_from(HOSTILE_VALUES)))
+
+
+def _damage_record(path: Path, kind: str, arg) -> None:
+    if kind == "cut":
+        data = path.read_bytes()
+        path.write_bytes(data[:arg[1] % len(data)])
+        return
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    if kind == "meta":
+        meta = json.loads(str(arrays["meta"]))
+        meta[arg[0]] = arg[1]
+        arrays["meta"] = np.array(json.dumps(meta))
+    elif kind == "drop":
+        arrays.pop(f"run0_{arg[0]}", None)
+    else:
+        a = arrays[f"run0_{arg[0]}"]
+        if a.size:
+            flat = a.reshape(-1)
+            with np.errstate(invalid="ignore", over="ignore"):
+                value = arg[2] if a.dtype.kind == "f" else (int(arg[2]) if np.isfinite(arg[2]) else 0)
+                flat[arg[1] % a.size] = np.array(value).astype(a.dtype) if a.dtype.kind != "b" else bool(value)
+    np.savez_compressed(path, **arrays)
+
+
+@settings(max_examples=25, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                 HealthCheck.function_scoped_fixture])
+@given(record_damage())
+def test_animate_of_any_damaged_record_draws_or_is_refused_on_one_line(folder, damage):
+    work = Path(tempfile.mkdtemp(prefix="uavsim-fuzz-animate-"))
+    try:
+        copy = work / "f"
+        shutil.copytree(folder, copy)
+        _damage_record(copy / "positions.npz", *damage)
+        before = {p: p.stat().st_mtime_ns for p in copy.rglob("*")}
+        out = work / "out"
+        out.mkdir()
+        code, err = _cli("animate", copy, "--out", out / "still.png")
+        if code == 2:
+            assert err.count("\n") == 1 and err.startswith("uavsim: error: ") and "Traceback" not in err, err
+            assert list(out.iterdir()) == [] and {p: p.stat().st_mtime_ns for p in copy.rglob("*")} == before
+        else:
+            assert code == 0 and (out / "still.png").stat().st_size > 0, err
+    finally:
+        shutil.rmtree(work, ignore_errors=True)

@@ -70,9 +70,9 @@ def _cells(data: str) -> list[str]:
 
 
 def test_every_csv_writer_escapes_formulas(tmp_path):
-    from uavsim.figures import curve_table, write_table
+    from uavsim.viz.figures import curve_table, write_table
     from uavsim.io.results import Results
-    from uavsim.metrics import COLUMNS
+    from uavsim.io.columns import COLUMNS
 
     bad = "=HYPERLINK(\"http://x\",\"y\")"
     # A figure's table (curves, the sweep's summary.csv and the paper's tables are written by write_table).

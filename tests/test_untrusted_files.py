@@ -252,7 +252,7 @@ def test_a_parquet_folder_is_held_to_the_same_rules(recorded, tmp_path):
     import pyarrow.parquet as pq
 
     from uavsim.io.outfolder import read_manifest
-    from uavsim.redraw import load_results
+    from uavsim.viz.redraw import load_results
 
     folder = tmp_path / "pq"
     shutil.copytree(recorded, folder)
@@ -276,7 +276,7 @@ def test_a_parquet_folder_is_held_to_the_same_rules(recorded, tmp_path):
 
 
 def test_every_figure_csv_of_plot_is_finite_and_a_non_finite_table_is_never_written(recorded, tmp_path):
-    from uavsim.figures import write_table
+    from uavsim.viz.figures import write_table
     from uavsim.io.results import ResultError
 
     code, err = cli("plot", recorded, "--out", tmp_path / "p", "--format", "png")
@@ -296,8 +296,8 @@ def test_the_gif_is_streamed_frame_by_frame(recorded, tmp_path):
     """Memory stays flat: each frame is in the file as soon as it is grabbed, none is kept for the end."""
     from PIL import Image
 
-    from uavsim import style
-    from uavsim.animate import streaming_gif
+    from uavsim.viz import style
+    from uavsim.viz.animate import streaming_gif
 
     fig = style.plt().figure(figsize=(2, 2), dpi=50)
     fig.canvas.draw()

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from uavsim.io.params import show
-from uavsim.io.scenario import MAX_EVENTS, MAX_MODE, SCHEMA, ScenarioError
 from uavsim.io.untrusted import UntrustedFile, read_json
+from uavsim.plugin.params import ScenarioError, show
+from uavsim.scenario.schema import MAX_EVENTS, MAX_MODE, SCHEMA
 
 CMDLINE = "<command line>"
 #: The largest manifest read: it holds the resolved scenario (itself at most 1 MiB of TOML, with maps).

@@ -18,12 +18,12 @@ from pathlib import Path
 import numpy as np
 
 from uavsim.io.outfolder import CMDLINE
-from uavsim.io.params import show
-from uavsim.io.scenario import MAX_COORD, ScenarioError, uav_columns
+from uavsim.plugin.params import ScenarioError, show
+from uavsim.scenario.schema import MAX_COORD, uav_columns
 from uavsim.io.untrusted import UntrustedFile, npz_headers, parse_json, read_npz
 
 FILE = "positions.npz"
-#: Role codes of the record: a UAV that has not joined yet is ``absent`` (as uavsim.positions writes them).
+#: Role codes of the record: a UAV that has not joined yet is ``absent`` (as uavsim.record.positions writes them).
 ROLES = ("absent", "idle", "sensing", "relay", "failed")
 #: Columns of a run's ``flights`` array: one row per UAV flown by an allocation.
 FLIGHT_COLUMNS = ("time", "uav", "from_x", "from_y", "to_x", "to_y", "slots")

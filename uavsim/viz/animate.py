@@ -21,11 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
-from uavsim import interrupt, style
+from uavsim.engine import interrupt
+
+from uavsim.viz import style
 from uavsim.io.outfolder import CMDLINE, check_out_file, episode_range, read_manifest
 from uavsim.io.atomic import OutputError, replacing
 from uavsim.io.positions_file import ROLES, Record
-from uavsim.io.scenario import ScenarioError
+from uavsim.plugin.params import ScenarioError
 
 SIZE, DPI, FPS = (5.6, 4.4), 100, 10  # 560 x 440 pixels: even sides, as H.264 wants
 #: The most frames one animation draws unless --max-frames says otherwise (about 2 minutes of drawing here).

@@ -14,16 +14,17 @@ import itertools
 import re
 from pathlib import Path
 
-from uavsim import style
-from uavsim.figures import (COMPARE_FIGURES, TIMELINE, TIMELINE_HEADER, compare_figures, reallocation_moments,
+from uavsim.viz import style
+from uavsim.viz.figures import (COMPARE_FIGURES, TIMELINE, TIMELINE_HEADER, compare_figures, reallocation_moments,
                       timeline_plot, write_table)
-from uavsim.metrics import COLUMNS, CSV_METRICS
-from uavsim.budget import default_limit, human
+from uavsim.io.columns import COLUMNS, CSV_METRICS
 from uavsim.io.csvcells import text_of
 from uavsim.io.outfolder import CMDLINE, check_out_folder, mode_labels, read_manifest
 from uavsim.io.results import ALLOCATION_COLUMNS, Results
-from uavsim.io.params import available as choices, show
-from uavsim.io.scenario import ScenarioError, uav_columns
+from uavsim.plugin.params import available as choices, show
+from uavsim.plugin.params import ScenarioError
+from uavsim.scenario.budget import default_limit, human
+from uavsim.scenario.schema import uav_columns
 
 METRICS = (*COMPARE_FIGURES, "timeline")
 _INTS = {"run", "episode", "uav", *(m.name for m in CSV_METRICS if m.kind == "int")}

@@ -85,7 +85,29 @@ def _validate(capsys, *args):
     return code, capsys.readouterr().err.strip()
 
 
+def _forged_header(p, shape=(5 * 10**12,)):
+    """A .npz whose 'q' header declares ``shape`` (40 TB by default) and holds 80 bytes."""
+    import io
+    import zipfile
+
+    header = io.BytesIO()
+    np.lib.format.write_array_header_1_0(header, {"descr": "<f8", "fortran_order": False, "shape": shape})
+    with zipfile.ZipFile(p, "w") as z:
+        z.writestr("index.npy", _npy(np.array("region")))
+        z.writestr("q.npy", header.getvalue() + bytes(80))
+
+
+def _npy(array) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    np.save(buf, array)
+    return buf.getvalue()
+
+
 BAD = {
+    "header-40-TB": (_forged_header, "array 'q' declares shape (5000000000000,) of float64 (36.4 TiB) but holds "
+                     "80 bytes"),
     "text": (lambda p: p.write_text("not an archive"), "not a .npz archive (write it with numpy.savez)"),
     "npy": (lambda p: np.save(p.with_suffix(".npy"), np.zeros(3)) or p.with_suffix(".npy").rename(p),
             "not a .npz archive (write it with numpy.savez)"),
@@ -136,3 +158,23 @@ def test_compare_with_mode_5_and_no_file_is_refused_before_any_output(tmp_path):
     assert r.stderr == ("uavsim: error: <command line>: --modes: mode 5: plugin.policy.path: the policy strategy needs "
                         "a policy file: set plugin.policy.path (a .npz, see the README)\n")
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_a_policy_file_swapped_during_a_run_is_reported_as_such(tmp_path, jobs):
+    """The swap_policy observer puts another file at the policy's path at every episode's end, as a user would."""
+    path = save(tmp_path / "policy.npz", index=np.array("uav"), actions=np.full((N, S), UP))
+    for other, reason in (
+            (save(tmp_path / "stay.npz", index=np.array("uav"), actions=np.full((N, S), STAY)),
+             "a valid policy, but not the one checked when the command started"),
+            (save(tmp_path / "short.npz", index=np.array("uav"), actions=np.full((N, S - 1), STAY)),
+             "'actions' has 80 states per table; the scenario's regions have 9x9 = 81 cells")):
+        save(path, index=np.array("uav"), actions=np.full((N, S), UP))
+        out = tmp_path / f"out-{len(reason)}"
+        r = run_cli("run", "--mode", "5", "--set", f"plugin.policy.path={path}", "-p", "swap_policy", "--runs", "4",
+                    "--batch", "1", "--jobs", jobs, "--episodes", "2", "--steps", "10", "--out", out, "--quiet",
+                    env_extra={"UAVSIM_SWAP_POLICY": str(path), "UAVSIM_SWAP_WITH": other})
+        assert (r.returncode, r.stderr) == (2, f"uavsim: error: <default scenario>: plugin.policy.path: the policy "
+                                               f"file changed during the run: {str(path)!r}: {reason}; put the "
+                                               "checked file back (finished runs are kept)\n")
+        assert not (out / "episodes.csv").exists()

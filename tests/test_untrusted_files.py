@@ -341,3 +341,16 @@ def test_an_out_on_a_read_only_file_system_is_one_line_before_drawing(recorded, 
     assert (code, err) == (2, f"uavsim: error: <command line>: --out: cannot write in '{read_only / 'sub'}' "
                               "(Read-only file system)\n")
     assert sorted(p.name for p in read_only.rglob("*")) == ["sub"]
+
+
+def test_read_npz_bounds_only_the_arrays_it_reads(tmp_path):
+    from uavsim.io.untrusted import UntrustedFile, npz_headers, read_npz
+
+    path = tmp_path / "a.npz"
+    np.savez_compressed(path, big=np.zeros(2 << 20, dtype=np.uint8), small=np.arange(3))
+    assert read_npz(path, ["small"], 1 << 20)["small"].tolist() == [0, 1, 2]
+    with pytest.raises(UntrustedFile, match=r"its arrays hold 2\.0 MiB once inflated, more than the 1\.0 MiB"):
+        read_npz(path, ["big"], 1 << 20)
+    with pytest.raises(UntrustedFile, match=r"its arrays hold 2\.0 MiB once inflated"):
+        npz_headers(path, 1 << 20)
+    assert npz_headers(path, 4 << 20) == {"big": ((2 << 20,), np.dtype(np.uint8)), "small": ((3,), np.dtype(int))}

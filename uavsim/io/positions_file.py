@@ -54,7 +54,9 @@ class Record:
         uavs = uav_columns(s)
         grid, regions = tuple(s["world"]["grid"]), tuple(s["world"]["regions"])
         # At most one flight per UAV per slot (and the first allocation), per run.
-        run_bytes = mission * (2 + 6 * uavs + 4 * regions[0] * regions[1] + 48 + grid[0] * grid[1]) \
+        # Per frame: time 4, cells 4 per UAV, role, alive 1 each, flight 2, priority 4 per region, nodes 36,
+        # sum_rate 8, hazard 1 per cell.
+        run_bytes = mission * (48 + 8 * uavs + 4 * regions[0] * regions[1] + grid[0] * grid[1]) \
             + (mission + 1) * uavs * 8 * len(FLIGHT_COLUMNS) + 10 * HEADER_BYTES
         try:
             headers = npz_headers(path, s["runs"] * run_bytes + MAX_META_BYTES + HEADER_BYTES)

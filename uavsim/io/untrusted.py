@@ -119,7 +119,8 @@ def _open_zip(path: Path) -> zipfile.ZipFile:
         raise UntrustedFile(f"not a .npz archive ({str(exc)[:100]})") from None
 
 
-def _infos(zf: zipfile.ZipFile, max_bytes: int) -> dict[str, zipfile.ZipInfo]:
+def _infos(zf: zipfile.ZipFile, max_bytes: int, wanted=None) -> dict[str, zipfile.ZipInfo]:
+    """The members by array name; those in ``wanted`` (default: all) may hold at most ``max_bytes`` together."""
     infos = zf.infolist()
     if len(infos) > MAX_MEMBERS:
         raise UntrustedFile(f"{len(infos)} members, more than {MAX_MEMBERS}")
@@ -129,6 +130,9 @@ def _infos(zf: zipfile.ZipFile, max_bytes: int) -> dict[str, zipfile.ZipInfo]:
         name = _member(info.filename)
         if not info.filename.endswith(".npy") or name in out:
             raise UntrustedFile(f"member {info.filename[:60]!r} is not one array of a numpy.savez archive")
+        if wanted is not None and name not in wanted:
+            out[name] = info
+            continue
         total += info.file_size
         if info.file_size > max_bytes or total > max_bytes:
             raise UntrustedFile(f"its arrays hold {human(max(info.file_size, total))} once inflated, more than the "
@@ -170,7 +174,7 @@ def read_npz(path: str | Path, names, max_bytes: int) -> dict[str, np.ndarray]:
     try:
         with _open_zip(Path(path)) as zf:
             out = {}
-            for name, info in _infos(zf, max_bytes).items():
+            for name, info in _infos(zf, max_bytes, wanted).items():
                 if name not in wanted:
                     continue
                 with zf.open(info) as f:

@@ -276,8 +276,8 @@ def test_a_parquet_folder_is_held_to_the_same_rules(recorded, tmp_path):
 
 
 def test_every_figure_csv_of_plot_is_finite_and_a_non_finite_table_is_never_written(recorded, tmp_path):
-    from uavsim.viz.figures import write_table
     from uavsim.io.results import ResultError
+    from uavsim.viz.figures import curve_table, write_table
 
     code, err = cli("plot", recorded, "--out", tmp_path / "p", "--format", "png")
     assert code == 0, err
@@ -288,8 +288,12 @@ def test_every_figure_csv_of_plot_is_finite_and_a_non_finite_table_is_never_writ
         numbers = [float(c) for line in t.read_text().splitlines()[1:] for c in line.split(",")[1:]]
         assert numbers and np.isfinite(numbers).all(), t.name
     with pytest.raises(ResultError, match=r"x.csv would hold nan: a non-finite figure value is a bug"):
-        write_table(tmp_path, "x", ["a"], [["mode 0", repr(float("nan"))]])
+        write_table(tmp_path, "x", ["a"], [["mode 0", float("nan")]])
+    with pytest.raises(ResultError, match=r"a figure table would hold inf: a non-finite figure value is a bug"):
+        curve_table([("mode 0", np.array([[1.0, np.inf]]))])
     assert not (tmp_path / "x.csv").exists()
+    write_table(tmp_path, "y", ["a"], [["nan", 1.0]])  # a text that reads "nan" is text
+    assert (tmp_path / "y.csv").read_text() == "a\nnan,1.0\n"
 
 
 def test_the_gif_is_streamed_frame_by_frame(recorded, tmp_path):

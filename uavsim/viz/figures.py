@@ -53,18 +53,17 @@ def per_episode(res: Results, label: str, metric: str) -> np.ndarray:
 
 
 def _num(v) -> str:
-    return repr(float(v))
+    """A figure table's number; NaN or infinity there is a bug, never written."""
+    x = float(v)
+    if not np.isfinite(x):
+        raise ResultError(f"a figure table would hold {x!r}: a non-finite figure value is a bug; it was not written")
+    return repr(x)
 
 
 def _non_finite(v) -> bool:
-    if isinstance(v, (float, np.floating)):
-        return not np.isfinite(v)
-    if isinstance(v, str) and v[-3:].lower() in ("nan", "inf"):
-        try:
-            return not np.isfinite(float(v))
-        except ValueError:
-            return False
-    return False
+    # Numbers reach a table as floats or as the text of _num, which refuses a non-finite one itself; a text
+    # cell such as a scenario named "nan" is text.
+    return isinstance(v, (float, np.floating)) and not np.isfinite(v)
 
 
 def write_table(out: Path, stem: str, header, rows) -> str:

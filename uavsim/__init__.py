@@ -14,6 +14,7 @@ from uavsim.plugin.errors import InvalidAction, UsageError
 from uavsim.plugin.params import show  # a value for a one-line message, cut to 60 characters
 from uavsim import _moved
 from uavsim.scenario import schema as _schema
+from uavsim.scenario.options import RunOptions
 from uavsim.scenario.schema import uav_columns
 from uavsim.io.untrusted import UntrustedFile, npz_headers, read_npz  # .npz files read with every size checked
 from uavsim.plugin.protocol import (DOWN, EXTENSION_POINTS, LEFT, RIGHT, STAY, UP, DisasterModel, EpisodeRecord, Kernel, Key,
@@ -37,7 +38,7 @@ def load(scenario=None, registry=None) -> dict:
 
 
 load_scenario = load
-_API = ("compare", "manifest", "open_session", "simulate")
+_API = ("compare", "manifest", "open_session", "run_into", "simulate")
 
 
 def __getattr__(name: str):
@@ -56,8 +57,8 @@ def __getattr__(name: str):
 
 __all__ = [
     "DOWN", "EXTENSION_POINTS", "LEFT", "RIGHT", "STAY", "UP", "DisasterModel", "EpisodeRecord", "InvalidAction",
-    "Kernel", "Key", "Mobility", "MobilityAgent", "MobilityOptions", "MobilitySpec", "ParameterSet", "ScenarioError",
-    "Situation", "SlotView", "Strategy", "UntrustedFile", "UsageError", "compare", "hookimpl", "load", "load_scenario",
-    "load_sweep", "manifest", "npz_headers", "open_session", "read_npz", "run_sweep", "show", "simulate",
-    "uav_columns", "__version__",
+    "Kernel", "Key", "Mobility", "MobilityAgent", "MobilityOptions", "MobilitySpec", "ParameterSet", "RunOptions",
+    "ScenarioError", "Situation", "SlotView", "Strategy", "UntrustedFile", "UsageError", "compare", "hookimpl", "load",
+    "load_scenario", "load_sweep", "manifest", "npz_headers", "open_session", "read_npz", "run_into", "run_sweep",
+    "show", "simulate", "uav_columns", "__version__",
 ]

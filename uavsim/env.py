@@ -39,8 +39,9 @@ except ImportError as exc:  # the optional extra is missing: say which
 from collections.abc import Mapping
 
 from uavsim.engine import slotkernels
-from uavsim.api import open_session, overrides_from
-from uavsim.engine.batch import choose
+from uavsim.api import open_session
+from uavsim.scenario.options import RunOptions
+from uavsim.engine.batch import choose, offered
 from uavsim.io.results import Results
 from uavsim.plugin.errors import InvalidAction, UsageError, check_integer, is_integer
 from uavsim.plugin.params import show
@@ -169,16 +170,15 @@ class UavEnv(ParallelEnv):
     def _start_run(self) -> None:
         s = self.scenario
         chosen = choose(self.session.registry, s, self.session.source)
-        self.run = SteppedRun(s, chosen, self.next_run, self.session.pm.hook, self._results, self.label,
-                              self.first_allocations)
+        self.run = SteppedRun(s, chosen, self.next_run, self.session.pm.hook, self._results, label=self.label,
+                              first_allocations=self.first_allocations)
         self.next_run += 1
 
     def _new_results(self) -> None:
         sess, s = self.session, self.scenario
-        chosen = choose(sess.registry, s, sess.source)
-        self.label = chosen.label
+        names, plugins, self.label = offered(sess.registry, s, sess.source)  # nothing built: each run builds its own
         res = Results(s, labels=[self.label], columns=COLUMNS + tuple(episode_columns(sess.pm.hook)))
-        res.strategies[self.label] = {p: {"name": chosen.names[p], "plugin": chosen.plugins[p]} for p in chosen.names}
+        res.strategies[self.label] = {p: {"name": names[p], "plugin": plugins[p]} for p in names}
         res.strategies[self.label]["mobility"] = {"name": "external", "plugin": "uavsim.env"}
         res.session = sess
         self._results = res
@@ -283,6 +283,7 @@ def parallel_env(scenario=None, mode=0, *, runs=None, episodes=None, steps=None,
     never rounded); ``reset`` raises :class:`uavsim.UsageError` for a seed that is not an integer
     in 0..2^64-1 or options that are not a dict.
     """
-    sess = open_session(scenario, overrides_from(runs, episodes, steps, grid, regions, uavs, seed, mode, sets),
-                        plugins)
+    options = RunOptions(runs=runs, episodes=episodes, steps=steps, grid=grid, regions=regions, uavs=uavs, seed=seed,
+                         mode=mode, sets=sets)
+    sess = open_session(scenario, options.overrides(), plugins)
     return UavEnv(sess)

@@ -252,8 +252,9 @@ def test_damaged_files_are_refused_naming_them(fire, tmp_path):
     r = run_cli("animate", folder)
     assert r.returncode == 2 and r.stderr.startswith(f"uavsim: error: {folder}/positions.npz: unreadable positions")
     r = run_cli("plot", folder, "--metrics", "throughput")
-    assert r.returncode == 2 and r.stderr == f"uavsim: error: {folder}/episodes.csv: line 2: not a row of " \
-        "uavsim's episodes.csv\n"
+    region = lines[1].split(",")[5]  # "x" and the region: no integer
+    assert r.returncode == 2 and r.stderr == f"uavsim: error: {folder}/episodes.csv: line 2: region: {region!r} is " \
+        "not an integer of at most 2^53 in size\n"
     assert listing(folder) == before
 
 

@@ -8,8 +8,11 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
 
+from uavsim.plugin.errors import UsageError
+from uavsim.plugin.params import show
 from uavsim.scenario.schema import deep_update, nest
 
 #: The scenario key each option sets (``sets`` holds any dotted keys besides).
@@ -39,7 +42,11 @@ class RunOptions:
         return cls(**{name: getattr(args, name, None) for name in names if name not in given}, **given)
 
     def overrides(self) -> dict:
-        """The nested override dict these options stand for."""
+        """The nested override dict these options stand for; :class:`UsageError` for ``sets`` that is no dict."""
+        sets = self.sets
+        if sets is not None and (not isinstance(sets, Mapping) or not all(isinstance(k, str) for k in sets)):
+            raise UsageError(f"sets must be a dict of dotted keys to values, like {{'learning.alpha': 0.2}}, got "
+                             f"{type(sets).__name__} {show(sets)}")
         out: dict = {}
         for name, key in KEYS.items():
             value = getattr(self, name)

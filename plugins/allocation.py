@@ -12,7 +12,8 @@ import numba
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from uavsim import Strategy, hookimpl
+from uavsim import AllocationWeights, Strategy, hookimpl
+from uavsim_plugins.matching import canonical_matching
 
 
 jit = numba.njit(cache=True, nogil=True)
@@ -104,36 +105,68 @@ def lex_smallest_perfect_matching(tight, mate):
     return mate
 
 
+#: ``bipartite`` works on candidate lists from this many UAVs on (below it the dense solve is as fast).
+SPARSE_FROM = 256
+
+
+def _tolerance(k: int, max_abs_weight: float) -> float:
+    """Reduced costs within this of 0 count as tight (equal totals within float rounding)."""
+    return 1e-9 * max(1.0, max_abs_weight * k)
+
+
+def _hops_decide(weight: AllocationWeights) -> bool:
+    """Whether the tight edges are exactly the pairs of integer reduced cost 0 (then :func:`canonical_matching`
+    gives what the dense solve gives): ``Psi`` is far above the tolerance that decides ties, so no two hop
+    totals can be taken for tied. ``max|w|`` is bounded from the bounding box of all cells (cheap, and larger)."""
+    psi = weight.flight_cost
+    cells = np.concatenate([weight.uav_cells, weight.region_cells])
+    longest = float((cells.max(axis=0) - cells.min(axis=0)).sum())
+    bound = float(np.abs(weight.energy).max()) + psi * longest
+    return psi > 0 and psi >= 4 * _tolerance(len(weight), bound)
+
+
 def bipartite(sit, uavs, regions, weight) -> list[int]:
     """Maximum-weight perfect matching on the complete bipartite graph, the paper's simulation.
 
-    It maximises the total residual energy after the flights (SciPy's
-    assignment solver). Ties (equal totals are common: hops are integers)
-    break by lower index (SPEC 4): among optimal matchings the one that gives
-    UAV ``uavs[0]`` the lowest region id, then ``uavs[1]``, and so on.
+    It maximises the total residual energy after the flights. Ties (equal
+    totals are common: hops are integers) break by lower index (SPEC 4):
+    among optimal matchings the one that gives UAV ``uavs[0]`` the lowest
+    region id, then ``uavs[1]``, and so on.
 
     The optimal matchings are exactly the perfect matchings on the edges that
-    an optimal dual makes tight (complementary slackness). So one assignment
-    solve, one dual (:func:`dual_potentials`) and one pass over the tight
-    edges (:func:`lex_smallest_perfect_matching`) give the canonical optimum,
-    instead of re-solving for every (UAV, region) pair. An edge counts as
-    tight when its reduced cost is within ``1e-9 * max(1, k * max|w|)`` of 0:
-    two matchings whose float totals differ by less are the same optimum.
+    an optimal dual makes tight (complementary slackness). From
+    :data:`SPARSE_FROM` UAVs on, with the emergency centre's weights, that is
+    :func:`uavsim_plugins.matching.canonical_matching`: candidate lists, never
+    ``k x k``. Otherwise one dense assignment solve (SciPy), one dual
+    (:func:`dual_potentials`) and one pass over the tight edges
+    (:func:`lex_smallest_perfect_matching`). An edge counts as tight when its
+    reduced cost is within ``1e-9 * max(1, k * max|w|)`` of 0: two matchings
+    whose float totals differ by less are the same optimum. Both give the same
+    matching wherever both apply.
     """
     k = len(uavs)
     if k == 0:  # a lone relay: nothing to match
         return []
     ids = np.asarray(regions, dtype=np.int64)
     order = np.argsort(ids, kind="stable")  # columns by region id: the lowest column is the lowest id
-    w = np.ascontiguousarray(np.asarray(weight, dtype=float)[:, order])
-    tol = 1e-9 * max(1.0, float(np.abs(w).max()) * k)
+    if isinstance(weight, AllocationWeights) and k >= SPARSE_FROM and _hops_decide(weight):
+        mate = canonical_matching(weight.uav_cells, weight.region_cells[order])
+    else:
+        mate = dense_canonical(np.asarray(weight, dtype=float)[:, order])
+    return [int(r) for r in ids[order[mate]]]
+
+
+def dense_canonical(w) -> np.ndarray:
+    """The lowest-index maximum-weight perfect matching of the square matrix ``w``: a column per row."""
+    k = w.shape[0]
+    w = np.ascontiguousarray(w)
+    tol = _tolerance(k, float(np.abs(w).max()))
     rows, cols = linear_sum_assignment(w, maximize=True)
     mate = np.empty(k, dtype=np.int64)
     mate[rows] = cols
     d = dual_potentials(w, mate, tol / (4 * k))
     reduced = (w[np.arange(k), mate] + d[mate])[:, None] - d[None, :] - w
-    mate = lex_smallest_perfect_matching(reduced <= tol, mate)
-    return [int(r) for r in ids[order[mate]]]
+    return lex_smallest_perfect_matching(reduced <= tol, mate)
 
 
 def preference(sit, uavs, regions, weight) -> list[int]:

@@ -9,9 +9,11 @@ simulated together; a unit is the runs of one ``--batch``):
 * the per-episode uniform draws of the mobility agent ``lanes x steps x UAVs``;
 * in dynamic scenarios the per-slot timeline ``episodes x steps x lanes``,
   kept again per run in the results;
-* the emergency centre's ``k x k`` matrices of one allocation (hops, weights,
-  reduced costs, tight edges: about 40 bytes per entry; measured 31), with
-  ``k = min(UAVs, regions)``;
+* the emergency centre's allocation, ``k = min(UAVs, regions)``: ``bipartite``
+  (modes 0, 3, 4, 5) works on candidate pairs, about 40 per UAV at about 100
+  bytes each; a strategy named in ``strategies.sensing_allocation`` other than
+  ``bipartite`` or ``random`` is taken to read the ``k x k`` matrices (about 40
+  bytes per entry; ``preference`` holds more, as Python lists);
 * the result rows ``modes x runs x episodes x UAVs`` (about 600 bytes each as
   Python tuples) and, with ``--trace``, nothing more in memory (it streams).
 
@@ -29,6 +31,8 @@ ROW_BYTES = 600  # one episodes.csv row held as a Python tuple
 CSV_ROW_BYTES = 120
 TRACE_ROW_BYTES = 90
 ALLOCATION_ENTRY_BYTES = 40  # per entry of the k x k allocation matrices (measured: about 31)
+CANDIDATE_BYTES_PER_UAV = 4000  # bipartite's candidate pairs and their arrays, per sensing UAV
+SPARSE_ALLOCATIONS = (None, "bipartite", "random")  # strategies that never build k x k
 
 
 def machine_memory() -> int:
@@ -77,8 +81,11 @@ def estimate(s: dict, modes: int = 1, jobs: int = 1, batch: int | None = None, t
         "slot stacks (lanes x UAVs)": lanes * uavs * 8 * 40,
         "timeline (episodes x steps x lanes)": (episodes * steps * lanes * 8 * 2) if dynamic else 0,
         "regions (M)": mx * my * 8 * 16,
-        # The EC's k x k matrices (bipartite: one assignment solve, its dual and the tight edges).
-        "allocation matrices (k x k)": min(uavs, mx * my) ** 2 * ALLOCATION_ENTRY_BYTES,
+        # The EC's allocation: bipartite's candidate pairs, or the k x k matrices of a strategy that reads them.
+        "allocation (candidate pairs, or k x k)": (
+            min(uavs, mx * my) * CANDIDATE_BYTES_PER_UAV
+            if s["strategies"].get("sensing_allocation") in SPARSE_ALLOCATIONS
+            else min(uavs, mx * my) ** 2 * ALLOCATION_ENTRY_BYTES),
     }
     together = max(1, min(jobs, modes * -(-runs // lanes)))
     parts = {k: v * together for k, v in per_unit.items()}

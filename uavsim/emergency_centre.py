@@ -21,6 +21,7 @@ import numpy as np
 
 from uavsim.physics.energy import hops as manhattan
 from uavsim.physics.energy import residual_energy
+from uavsim.protocol import AllocationWeights
 from uavsim.registry import Situation
 
 
@@ -85,7 +86,8 @@ def allocate(sit: Situation, chosen) -> Allocation:
 
     uavs = np.array([u for u in live if u != relay], dtype=np.int64)[:k]
     regions = np.array(sensing, dtype=np.int64)
-    weight = residual_energy(sit.energy[uavs][:, None], sit.hops(uavs, regions), sit.flight_cost)
+    # Built on demand: a strategy that reads np.asarray(weight) gets k x k, bipartite reads only pairs near each UAV.
+    weight = AllocationWeights(sit.energy[uavs], sit.positions[uavs], sit.region_centres[regions], sit.flight_cost)
     name = chosen.names["sensing_allocation"]
     assigned = [_index(r, m, "a region", name) for r in chosen.sensing_allocation(sit, uavs, regions, weight)]
     if sorted(assigned) != sorted(sensing):

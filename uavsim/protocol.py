@@ -143,6 +143,62 @@ class Situation:
         return self.region_centres[region] - np.array([r1 // 2, r2 // 2]) + local_cells(self.region_shape)
 
 
+class AllocationWeights:
+    """The weights of eq:searchsecondary, ``weight[i, j] = E_i - hops_i(regions[j]) * Psi_flight``, built on demand.
+
+    What a ``sensing_allocation`` strategy receives as ``weight``. ``np.asarray(weight)``
+    (or ``weight[i, j]``) gives the ``k x k`` matrix, computed once; a strategy that must
+    not hold ``k x k`` (10,000 UAVs: 800 MB) reads what it is made of instead:
+    ``energy`` (k,) J, ``uav_cells`` (k, 2) and ``region_cells`` (k, 2) int (the UAVs'
+    cells and the regions' centres, in the order of ``uavs`` and ``regions``), and
+    ``flight_cost``; :meth:`hops` and :meth:`pairs` give chosen entries only, the very
+    same numbers as the matrix, bit for bit.
+    """
+
+    def __init__(self, energy, uav_cells, region_cells, flight_cost: float) -> None:
+        self.energy = np.asarray(energy, dtype=float)
+        self.uav_cells = np.asarray(uav_cells, dtype=np.int64).reshape(-1, 2)
+        self.region_cells = np.asarray(region_cells, dtype=np.int64).reshape(-1, 2)
+        self.flight_cost = float(flight_cost)
+        self._matrix = None
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (len(self.uav_cells), len(self.region_cells))
+
+    ndim = 2
+    dtype = np.dtype(float)
+
+    def __len__(self) -> int:
+        return len(self.uav_cells)
+
+    def hops(self, rows, cols) -> np.ndarray:
+        """Manhattan hops of the pairs ``(rows[n], cols[n])`` (broadcast), int."""
+        p, c = self.uav_cells[np.asarray(rows)], self.region_cells[np.asarray(cols)]
+        return np.abs(p[..., 0] - c[..., 0]) + np.abs(p[..., 1] - c[..., 1])
+
+    def pairs(self, rows, cols) -> np.ndarray:
+        """``weight[rows[n], cols[n]]`` (broadcast), float: the matrix's entries without the matrix."""
+        from uavsim.physics.energy import residual_energy
+
+        return residual_energy(self.energy[np.asarray(rows)], self.hops(rows, cols), self.flight_cost)
+
+    def matrix(self) -> np.ndarray:
+        """The ``k x k`` matrix, a new array on every call (the strategy owns it, as before)."""
+        return self.pairs(np.arange(len(self))[:, None], np.arange(self.shape[1])[None, :])
+
+    def __array__(self, dtype=None, copy=None):
+        m = self.matrix()
+        return m if dtype is None else m.astype(dtype, copy=False)
+
+    def __getitem__(self, key):
+        # Entry by entry (a plugin's loop): the matrix once, kept for the next reads.
+        if self._matrix is None:
+            self._matrix = self.matrix()
+            self._matrix.flags.writeable = False
+        return self._matrix[key]
+
+
 @dataclass(frozen=True)
 class MobilitySpec:
     """What a mobility strategy's factory is given.

@@ -22,16 +22,19 @@ last allocation::
           + w_fleet        * (UAVs failed, depleted or joined) / UAVs allocated
 
 with ``TV`` the total-variation distance between the normalised priority maps
-(half the L1 distance, in [0, 1]; :func:`uavsim.lanestate.total_variation`). Above ``dynamics.tau`` the emergency centre
+(half the L1 distance, in [0, 1]; :func:`uavsim.engine.lanestate.total_variation`). Above ``dynamics.tau`` the emergency centre
 allocates the lane again, with the strategies in force, from the UAVs'
 current positions and energies.
 """
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 import simpy
 
+from uavsim.engine.authored import authored
 from uavsim.physics import rng as streams
 
 #: Dynamic events happen an instant after the slot events of the same time: at ``t + INSTANT``.
@@ -206,7 +209,9 @@ def disasters(s: dict, chosen, regions, runs) -> list:
     if s["disaster"]["model"] is None:
         return []
     params = s["plugin"].get(s["disaster"]["model"], {})
-    return [chosen.disaster(params, regions, streams.run_stream(s["seed"], r, streams.DISASTER)) for r in runs]
+    from_plugin = partial(authored, chosen.plugins["disaster"], f"disaster model {s['disaster']['model']!r}",
+                          "factory(params, regions, rng)", chosen.disaster)
+    return [from_plugin(params, regions, streams.run_stream(s["seed"], r, streams.DISASTER)) for r in runs]
 
 
 def depleted(b, time: float, lanes, uavs) -> None:

@@ -100,8 +100,11 @@ def build_parser() -> argparse.ArgumentParser:
     bch.add_argument("--no-scaling", action="store_true", help="skip the 10x steps/runs/UAVs scaling check")
     bch.add_argument("--jobs", type=_integer, default=1, help="share the work among J processes (default 1: all in one)")
     bch.add_argument("--uavs", action="store_true",
-                     help="instead: cost against fleet size (5 to 1,000 UAVs, 320x320 grid, 1,024 regions)")
-    bch.add_argument("--out", help="with --uavs: write the log-log figure of time against fleet size here")
+                     help="instead: cost against fleet size (5 to 1,000 UAVs, 320x320 grid, 1,024 regions; then "
+                          "1,000 to 10,000 UAVs with one 10x10-cell region each)")
+    bch.add_argument("--full", action="store_true",
+                     help="with --uavs: the large fleets up to 100,000 UAVs (20,000, 50,000, 100,000 as well)")
+    bch.add_argument("--out", help="with --uavs: write the log-log figures of time against fleet size here")
     bch.add_argument("--env", action="store_true",
                      help="instead: microseconds per uavsim.env step (one slot) for 5 and 50 UAVs")
     bch.add_argument("--sweep", action="store_true",
@@ -386,7 +389,8 @@ def _cmd_bench_uavs(args) -> int:
     import json
 
     from uavsim.paper.bench import host_reference
-    from uavsim.paper.fleetscale import format_uav_table, scaling_figure, uav_scaling
+    from uavsim.paper.fleetscale import (FULL, LARGE, allocation_figure, format_large_table, format_uav_table,
+                                         scaling_figure, uav_scaling)
 
     def show(row):
         if not args.json:
@@ -395,13 +399,17 @@ def _cmd_bench_uavs(args) -> int:
 
     reference = host_reference()
     rows = uav_scaling(quick=args.quick, progress=show)
-    result = {"uav_scaling": rows, "host_reference_s": (reference + host_reference()) / 2}
+    large = uav_scaling(FULL if args.full else LARGE, quick=args.quick, progress=show, large=True)
+    result = {"uav_scaling": rows, "large_fleets": large, "host_reference_s": (reference + host_reference()) / 2}
     if args.out:
-        result["figure"] = [str(Path(args.out) / f) for f in scaling_figure(rows, args.out)]
+        result["figure"] = [str(Path(args.out) / f) for f in scaling_figure(rows, args.out)
+                            + allocation_figure(large, args.out)]
     if args.json:
         print(json.dumps(result, indent=2))
     else:
         print(format_uav_table(rows))
+        print()
+        print(format_large_table(large))
         print(f"host reference: {result['host_reference_s']:.3f} s for a pure-Python loop of 1M additions "
               "(before and after; the host's speed varies)")
         if args.out:

@@ -33,6 +33,9 @@ from uavsim.plugin.hookspec import hookimpl
 SIZES = (5, 50, 100, 500, 1000)
 GRID, REGIONS = 320, 1024
 RUNS, EPISODES, STEPS = 20, 10, 600
+LARGE = (1000, 2000, 4000, 10000)
+FULL = LARGE + (20000, 50000, 100000)
+LARGE_EPISODES = 2
 
 _marks: dict = {}
 
@@ -52,6 +55,12 @@ def scenario(uavs: int, grid: int = GRID, regions: int = REGIONS, runs: int = RU
              steps: int = STEPS) -> dict:
     return {"name": f"fleet-{uavs}", "mode": 0, "runs": runs, "episodes": episodes, "steps": steps,
             "world": {"grid": grid, "regions": regions}, "uav": {"count": uavs}}
+
+
+def large_scenario(uavs: int, episodes: int = LARGE_EPISODES, steps: int = STEPS) -> dict:
+    """One run on a world with one 10x10-cell region per UAV (at least)."""
+    side = int(np.ceil(np.sqrt(uavs)))
+    return scenario(uavs, grid=10 * side, regions=side * side, runs=1, episodes=episodes, steps=steps)
 
 
 def time_allocation(s: dict) -> float:
@@ -113,15 +122,19 @@ def fitted_slope(x, y) -> float:
     return float(np.polyfit(np.log(np.asarray(x, float)), np.log(np.asarray(y, float)), 1)[0])
 
 
-def uav_scaling(sizes=SIZES, quick: bool = False, progress=None, rounds: int | None = None, **overrides) -> list[dict]:
+def uav_scaling(sizes=SIZES, quick: bool = False, progress=None, rounds: int | None = None, large: bool = False,
+                **overrides) -> list[dict]:
     """Measure every fleet size, each in a fresh process, in ``rounds`` interleaved rounds (default 3;
     ``quick``: one round of 2 episodes instead of 10). The host's speed drifts while the sizes run one
-    after the other: each timing is the best of the rounds, the peak memory the largest."""
+    after the other: each timing is the best of the rounds, the peak memory the largest.
+    ``large``: each size on its own world of one region per UAV (:func:`large_scenario`; ``quick``: 1 episode)."""
     episodes, rounds = (2, rounds or 1) if quick else (EPISODES, rounds or 3)
     best: dict[int, dict] = {}
     for _ in range(rounds):
         for n in sizes:
-            row = measure_in_child(scenario(n, episodes=episodes, **overrides))
+            s = large_scenario(n, 1 if quick else LARGE_EPISODES, **overrides) if large else \
+                scenario(n, episodes=episodes, **overrides)
+            row = measure_in_child(s)
             if n in best:
                 old = best[n]
                 row.update({k: min(row[k], old[k]) for k in ("allocation_s", "wall_s", "s_per_episode",
@@ -150,6 +163,35 @@ def format_uav_table(rows: list[dict]) -> str:
         lines.append(f"100 -> 1000 UAVs: {by[1000]['s_per_episode'] / by[100]['s_per_episode']:.1f}x the time, "
                      f"ns/UAV-step {by[100]['ns_per_uav_step']:.1f} -> {by[1000]['ns_per_uav_step']:.1f}")
     return "\n".join(lines)
+
+
+def format_large_table(rows: list[dict]) -> str:
+    """The large fleets: each on its own world; the allocation's fitted exponent in k, and ns/UAV-step from the first size."""
+    lines = [format_uav_table(rows).split("\n\n")[0], ""]
+    k = [r["uavs"] - 1 for r in rows]
+    lines.append(f"one 10x10-cell region per UAV, one run x {rows[0]['episodes']} episodes x {rows[0]['steps']} steps, "
+                 f"best of {rows[0]['rounds']} rounds; allocation time against k = N - 1 (log-log): fitted exponent "
+                 f"{fitted_slope(k, [r['allocation_s'] for r in rows]):.2f}")
+    first, last = rows[0], rows[-1]
+    lines.append(f"{first['uavs']} -> {last['uavs']} UAVs: ns/UAV-step {first['ns_per_uav_step']:.1f} -> "
+                 f"{last['ns_per_uav_step']:.1f} ({100 * (last['ns_per_uav_step'] / first['ns_per_uav_step'] - 1):+.0f}%)")
+    return "\n".join(lines)
+
+
+def allocation_figure(rows: list[dict], out) -> list[str]:
+    """Log-log figure of the allocation's seconds against k = N - 1, with its fitted exponent (``out``: a folder)."""
+    from pathlib import Path
+
+    from uavsim.paper.paperfigs import loglog
+
+    k = [r["uavs"] - 1 for r in rows]
+    y = [r["allocation_s"] for r in rows]
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    return loglog(out, "allocation_scaling", k, y, "sensing UAVs k", "allocation seconds", fitted_slope(k, y),
+                  extra=[("s_per_episode", [r["s_per_episode"] for r in rows]),
+                         ("ns_per_uav_step", [r["ns_per_uav_step"] for r in rows]),
+                         ("peak_rss_mb", [r["peak_rss_mb"] for r in rows])])
 
 
 def scaling_figure(rows: list[dict], out) -> list[str]:

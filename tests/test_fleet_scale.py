@@ -83,3 +83,21 @@ def test_rate_maps_of_many_uavs_at_once_equal_the_one_by_one_maps_bit_for_bit(mo
         assert np.array_equal(maps[u], sensing_map(regions, int(region[u]), radio, nodes["ec"], float(share)))
     assert np.array_equal(maps[2], relay_map(regions, int(region[2]), radio, nodes["pt"], nodes["pr"]))
     assert not maps[4].any()
+
+
+def test_large_fleets_get_one_region_each_and_the_allocation_exponent(tmp_path):
+    # `bench --uavs`'s second table on tiny fleets: one 10x10-cell region per UAV, one run.
+    from uavsim.paper.fleetscale import allocation_figure, format_large_table, large_scenario, uav_scaling
+
+    s = large_scenario(10000)
+    assert (s["world"]["grid"], s["world"]["regions"], s["runs"]) == (1000, 10000, 1)
+    assert large_scenario(2000)["world"] == {"grid": 450, "regions": 2025}
+    rows = uav_scaling((4, 9), quick=True, large=True, steps=20)
+    assert [(r["uavs"], r["grid"], r["regions"], r["runs"], r["episodes"]) for r in rows] == [
+        (4, 20, 4, 1, 1), (9, 30, 9, 1, 1)]
+    text = format_large_table(rows)
+    assert "fitted exponent" in text and "4 -> 9 UAVs: ns/UAV-step" in text
+    files = allocation_figure(rows, tmp_path)
+    assert sorted(files) == ["allocation_scaling.csv", "allocation_scaling.pdf", "allocation_scaling.png"]
+    assert (tmp_path / "allocation_scaling.csv").read_text().splitlines()[0] == (
+        "sensing_UAVs_k,allocation_seconds,s_per_episode,ns_per_uav_step,peak_rss_mb")

@@ -9,8 +9,9 @@ problem. :func:`canonical_matching` solves that one exactly on candidate lists:
    and the pairs of a rough perfect matching (UAVs and regions paired in the
    order of a Z-curve), so that the candidates always hold a perfect matching;
 2. a minimum-hop perfect matching on them, by auction with epsilon-scaling in
-   integers (:func:`auction`; SciPy's ``min_weight_full_bipartite_matching``
-   took 0.4-1.2 s at 2,000 UAVs on these tie-rich instances);
+   integers (:func:`auction`, warm-started from the former round's prices;
+   SciPy's ``min_weight_full_bipartite_matching`` took 0.4-1.2 s at 2,000 UAVs
+   on these tie-rich instances);
 3. integer column potentials ``D``, shortest paths in the exchange graph (no
    negative cycle: the matching is optimal on the candidates), so that the
    reduced cost ``r_ij = a_i + h_ij - D_j`` with ``a_i = D_mate(i) - h_i,mate(i)``
@@ -43,29 +44,49 @@ LOWEST = -(2**62)  # below every bid value
 
 
 @jit
-def auction(indptr, cols, hop, k, price):
-    """A perfect matching of least total ``hop`` on the candidates (one must exist): ``mate`` (row -> column).
+def auction(indptr, cols, hop, k, price, mate, owner, eps, budget):
+    """A perfect matching of least total ``hop`` on the candidates (one must exist), in ``mate`` (row -> column)
+    and ``owner`` (column -> row); returns False if it needed more than ``budget`` bids (then stop: ``price``,
+    ``mate`` and ``owner`` hold a half-way state).
 
     Forward auction with epsilon-scaling (Bertsekas) in integers: the benefits are
     ``-hop * (k + 1)``, so that at ``eps = 1`` a matching within ``k * eps`` of the optimum
-    is optimal. ``price`` (int, per column, zeros to start) holds the final prices.
+    is optimal. A warm start keeps the prices and the rows of ``mate`` that are still
+    within ``eps`` of their best column; each later phase (``eps`` / 5, down to 1) starts
+    with every row free.
     """
     scale = k + 1
     spread = 1
     for e in range(len(hop)):
         spread = max(spread, hop[e] * scale)
     big = 4 * spread * (k + 1)  # the second best of a row with one candidate
-    mate = np.full(k, -1, dtype=np.int64)
-    owner = np.full(k, -1, dtype=np.int64)
     queue = np.empty(k, dtype=np.int64)
-    eps = max(1, spread // 4)
+    bids = 0
+    first = True
     while True:
-        mate[:] = -1
-        owner[:] = -1
+        count = 0
         for i in range(k):
-            queue[i] = i
-        head, count = 0, k
+            if first and mate[i] >= 0:
+                best, mine = LOWEST, LOWEST
+                for e in range(indptr[i], indptr[i + 1]):
+                    v = -hop[e] * scale - price[cols[e]]
+                    best = max(best, v)
+                    if cols[e] == mate[i]:
+                        mine = v
+                if mine >= best - eps:
+                    continue  # still eps-happy: keeps its column
+                owner[mate[i]] = -1
+            elif not first and mate[i] >= 0:
+                owner[mate[i]] = -1
+            mate[i] = -1
+            queue[count] = i
+            count += 1
+        first = False
+        head = 0
         while count:
+            bids += 1
+            if bids > budget:
+                return False
             i = queue[head]
             head = (head + 1) % k
             count -= 1
@@ -89,7 +110,7 @@ def auction(indptr, cols, hop, k, price):
                 queue[(head + count) % k] = old
                 count += 1
         if eps == 1:
-            return mate
+            return True
         eps = max(1, eps // 5)
 
 
@@ -277,14 +298,25 @@ def canonical_matching(uav_cells, region_cells) -> np.ndarray:
     key = np.concatenate([(np.arange(k)[:, None] * k + near).ravel(), np.arange(k) * k + rough])
     bucket_ptr, bucket_cols, box = _buckets(region_cells)
     price = np.zeros(k, dtype=np.int64)
+    mate = np.full(k, -1, dtype=np.int64)
+    owner = np.full(k, -1, dtype=np.int64)
+    added = -1  # pairs added by the last proof (-1: none yet, a cold start)
     while True:
         key = np.sort(key)
         key = key[np.r_[True, key[1:] != key[:-1]]]  # CSR order, each pair once
         rows, cols = key // k, key % k
         hop = _hops(uav_cells, region_cells, rows, cols)
         indptr = np.searchsorted(rows, np.arange(k + 1))
-        price[:] = 0
-        mate = auction(indptr, cols, hop, k, price)
+        if added < 0:
+            auction(indptr, cols, hop, k, price, mate, owner, max(1, int(hop.max()) * (k + 1) // 4), 2**62)
+        else:
+            # Warm: the former prices and matching. At eps = 1 at once when few pairs came in (measured at
+            # 10,000 UAVs: 223 bids for 826 new pairs), else from one hop down (27,212 new pairs: 0.74 M bids
+            # against 1.09 M cold; at eps = 1 at once they took 108 M).
+            saved = price.copy(), mate.copy(), owner.copy()
+            if not auction(indptr, cols, hop, k, price, mate, owner, 1, 1000 + 4 * added):
+                price[:], mate[:], owner[:] = saved
+                auction(indptr, cols, hop, k, price, mate, owner, k + 1, 2**62)
         mate_hop = _hops(uav_cells, region_cells, np.arange(k), mate)
         d = column_potentials(indptr, cols, hop, mate, mate_hop)
         a = d[mate] - mate_hop
@@ -296,6 +328,7 @@ def canonical_matching(uav_cells, region_cells) -> np.ndarray:
         if n == 0:
             break
         key = np.concatenate([key, out[:n, 0] * k + out[:n, 1]])
+        added = n
     tight = a[rows] + hop - d[cols] == 0
     tight_ptr = np.searchsorted(rows[tight], np.arange(k + 1))
     return lex_smallest_sparse(tight_ptr, np.ascontiguousarray(cols[tight]), mate)

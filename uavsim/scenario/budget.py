@@ -73,6 +73,7 @@ def estimate(s: dict, modes: int = 1, jobs: int = 1, batch: int | None = None, t
     uavs = s["uav"]["count"] + sum(1 for ev in s["events"] if ev.get("kind") == "uav_join")
     runs, episodes, steps = s["runs"], s["episodes"], s["steps"]
     lanes = min(runs, batch or runs)
+    k_alloc = min(uavs, mx * my)
     dynamic = bool(s["events"]) or s["disaster"]["model"] is not None or s["dynamics"]["check_every"] > 0
     per_unit = {
         "Q-tables (lanes x UAVs x states x 5)": lanes * uavs * states * 5 * 8,
@@ -82,10 +83,11 @@ def estimate(s: dict, modes: int = 1, jobs: int = 1, batch: int | None = None, t
         "timeline (episodes x steps x lanes)": (episodes * steps * lanes * 8 * 2) if dynamic else 0,
         "regions (M)": mx * my * 8 * 16,
         # The EC's allocation: bipartite's candidate pairs, or the k x k matrices of a strategy that reads them.
+        # (Small fleets: bipartite's dense solve, k^2 entries below the candidate pairs' cost.)
         "allocation (candidate pairs, or k x k)": (
-            min(uavs, mx * my) * CANDIDATE_BYTES_PER_UAV
+            min(k_alloc ** 2 * ALLOCATION_ENTRY_BYTES, k_alloc * CANDIDATE_BYTES_PER_UAV)
             if s["strategies"].get("sensing_allocation") in SPARSE_ALLOCATIONS
-            else min(uavs, mx * my) ** 2 * ALLOCATION_ENTRY_BYTES),
+            else k_alloc ** 2 * ALLOCATION_ENTRY_BYTES),
     }
     together = max(1, min(jobs, modes * -(-runs // lanes)))
     parts = {k: v * together for k, v in per_unit.items()}

@@ -285,7 +285,7 @@ def canonical_matching(uav_cells, region_cells) -> np.ndarray:
     """Among the perfect matchings of least total Manhattan hops, the one that gives UAV 0 the lowest column
     (region ``region_cells[j]`` is column ``j``), then UAV 1, and so on: ``mate[i]``, a column per UAV.
 
-    Exact (see the module doc); memory grows with the candidate pairs (about 17 per UAV), time
+    Exact (see the module doc); memory grows with the candidate pairs (about 35-75 per UAV), time
     with them and with ``k^2 / 16`` bucket bounds for the proof.
     """
     uav_cells = np.ascontiguousarray(uav_cells, dtype=np.int64)

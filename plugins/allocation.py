@@ -218,7 +218,8 @@ def random_assignment(sit, uavs, regions, weight) -> list[int]:
 def uavsim_strategies():
     return [
         Strategy("sensing_allocation", "bipartite", lambda p: bipartite,
-                 "maximum-weight bipartite matching of UAVs to regions (exact; candidate lists from 256 UAVs on; lowest-index tie-break)"),
+                 "maximum-weight bipartite matching of UAVs to regions (exact; candidate lists from 256 UAVs on; "
+                 "lowest-index tie-break)"),
         Strategy("sensing_allocation", "preference", lambda p: preference,
                  "paper's preference lists: deferred acceptance, energy tie-break"),
         Strategy("sensing_allocation", "random", lambda p: random_assignment, "uniformly random assignment"),

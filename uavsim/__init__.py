@@ -17,9 +17,9 @@ from uavsim.scenario import schema as _schema
 from uavsim.scenario.options import RunOptions
 from uavsim.scenario.schema import uav_columns
 from uavsim.io.untrusted import UntrustedFile, npz_headers, read_npz  # .npz files read with every size checked
-from uavsim.plugin.protocol import (DOWN, EXTENSION_POINTS, LEFT, RIGHT, STAY, UP, DisasterModel, EpisodeRecord, Kernel, Key,
-                             Mobility, MobilityAgent, MobilityOptions, MobilitySpec, ParameterSet, ScenarioError, Situation, SlotView,
-                             Strategy, hookimpl)
+from uavsim.plugin.protocol import (DOWN, EXTENSION_POINTS, LEFT, RIGHT, STAY, UP, AllocationWeights, DisasterModel,
+                                    EpisodeRecord, Kernel, Key, Mobility, MobilityAgent, MobilityOptions, MobilitySpec,
+                                    ParameterSet, ScenarioError, Situation, SlotView, Strategy, hookimpl)
 from uavsim.version import __version__
 
 _moved.install()  # the pre-0.2 module paths keep working for one release, with a DeprecationWarning
@@ -56,7 +56,7 @@ def __getattr__(name: str):
 
 
 __all__ = [
-    "DOWN", "EXTENSION_POINTS", "LEFT", "RIGHT", "STAY", "UP", "DisasterModel", "EpisodeRecord", "InvalidAction",
+    "DOWN", "EXTENSION_POINTS", "LEFT", "RIGHT", "STAY", "UP", "AllocationWeights", "DisasterModel", "EpisodeRecord", "InvalidAction",
     "Kernel", "Key", "Mobility", "MobilityAgent", "MobilityOptions", "MobilitySpec", "ParameterSet", "RunOptions",
     "ScenarioError", "Situation", "SlotView", "Strategy", "UntrustedFile", "UsageError", "compare", "hookimpl", "load",
     "load_scenario", "load_sweep", "manifest", "npz_headers", "open_session", "read_npz", "run_into", "run_sweep",

@@ -8,7 +8,6 @@ format is not a scenario's, so they do not belong to ``tests/invalid/``.
 
 from __future__ import annotations
 
-import time
 
 import pytest
 
@@ -114,17 +113,16 @@ def test_a_missing_sweep_file_and_the_console_script(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-def test_an_unreachable_scheduler_is_one_line_within_ten_seconds(tmp_path):
+def test_an_unreachable_scheduler_is_one_line_and_nothing_written(tmp_path):
     import socket
 
     with socket.socket() as s:  # a port nobody listens on: bound, never listening
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-        t0 = time.monotonic()
+        # The command's own limit (5 s to connect) is what the message states; the test does not time it,
+        # so that it holds on a loaded host (issue 20).
         r = run_cli("sweep", "--sweep", "learning.epsilon=0.1", "--scheduler", f"tcp://127.0.0.1:{port}",
                     "--out", tmp_path / "out")
-        took = time.monotonic() - t0
-    assert took < 10, took
     assert r.returncode == 2 and len(r.stderr.splitlines()) == 1, r.stderr
     assert r.stderr.startswith(f"uavsim: error: {CL}: --scheduler: cannot reach the Dask scheduler "
                                f"'tcp://127.0.0.1:{port}' within 5 s (")

@@ -20,6 +20,7 @@ from uavsim.io.params import available, show
 from uavsim.pluginmanager import failure_text, build_registry, make_plugin_manager, missing_plugins
 from uavsim.io.results import Results
 from uavsim.metrics import COLUMNS, episode_columns
+from uavsim.modenames import mode_name
 from uavsim.io.scenario import ScenarioError, apply_overrides, deep_update, is_module_name, load, nest, uav_columns
 
 
@@ -150,6 +151,7 @@ def _register_mode(sess: Session, s: dict, results: Results, label: str | None =
         raise ValueError(f"mode {label} requested twice")
     results.labels.append(label)
     results.strategies[label] = {p: {"name": chosen.names[p], "plugin": chosen.plugins[p]} for p in chosen.names}
+    results.names[label] = mode_name(chosen.names, sess.registry.modes.get(0))
     return label
 
 
@@ -362,7 +364,8 @@ def manifest(res: Results, complete: bool, outputs: Sequence[str], command: str)
         "source": sess.source,
         "seed": res.scenario["seed"],
         "scenario": res.scenario,
-        "modes": [{"mode": label, "strategies": res.strategies[label]} for label in res.labels],
+        "modes": [{"mode": label, **({"name": res.names[label]} if res.names.get(label) else {}),
+                   "strategies": res.strategies[label]} for label in res.labels],
         "plugins": sorted(name for name, _ in sess.pm.list_name_plugin()),
         "wall_s": round(getattr(res, "wall_s", 0.0), 3),
         "outputs": list(outputs),

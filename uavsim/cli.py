@@ -267,7 +267,10 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     checkpoint.close(final)
     interrupt.finished()  # complete: a late signal no longer ends the process with 128 + n
     if not args.quiet:
+        from uavsim.meantable import mean_table
+
         print(f"wrote {', '.join(outputs)} and manifest.json to {out} ({res.wall_s:.1f} s)")
+        print(mean_table(res))
     return 0
 
 

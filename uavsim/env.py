@@ -34,7 +34,7 @@ try:
     from gymnasium import spaces
     from pettingzoo import ParallelEnv
 except ImportError as exc:  # the optional extra is missing: say which
-    raise ImportError(f"uavsim.env needs PettingZoo and Gymnasium: pip install 'uavsim[rl]' ({exc})") from None
+    raise ImportError(f"uavsim.env needs PettingZoo and Gymnasium: pip install 'uavsim-spectrum[rl]' ({exc})") from None
 
 from uavsim import slotkernels
 from uavsim.api import open_session, overrides_from

@@ -17,6 +17,7 @@ import numpy as np
 from uavsim import style
 from uavsim.io.atomic import atomic_write_text
 from uavsim.io.results import Results
+from uavsim.modenames import legend
 
 
 def mean_band(values: np.ndarray, level: float = 0.95):
@@ -65,6 +66,41 @@ def write_table(out: Path, stem: str, header, rows) -> str:
     return f"{stem}.csv"
 
 
+# ----------------------------------------------------------------------------- curves that coincide
+
+def resolution(ax) -> float:
+    """How far apart in y two curves of ``ax`` must be to be seen apart: a line's width, in data units."""
+    import matplotlib as mpl
+
+    height_pt = ax.get_window_extent().height * 72.0 / ax.figure.dpi
+    low, high = ax.get_ylim()
+    return float(mpl.rcParams["lines.linewidth"]) / max(height_pt, 1e-9) * (high - low)
+
+
+def coinciding(drawn: list[tuple[str, np.ndarray, np.ndarray]], tol: float, modes: bool = False) -> list[str]:
+    """Notes on the curves that hide one another: groups of ``(label, plotted y, data)`` whose plotted y
+    differ by at most ``tol`` at every point (:func:`resolution`); "identical data" when their data are equal.
+
+    ``modes``: name a curve by its mode number (the first word of its label)."""
+    groups: list[list[int]] = []
+    for i, (_, y, _) in enumerate(drawn):
+        for g in groups:
+            ref = drawn[g[0]][1]
+            if ref.shape == y.shape and np.all(np.abs(ref - y) <= tol):
+                g.append(i)
+                break
+        else:
+            groups.append([i])
+    notes = []
+    for g in (g for g in groups if len(g) > 1):
+        names = [drawn[i][0].split()[0] if modes else drawn[i][0] for i in g]
+        same = all(np.array_equal(drawn[g[0]][2], drawn[i][2]) for i in g[1:])
+        joined = ", ".join(names[:-1]) + " and " + names[-1]
+        notes.append(f"{'modes ' if modes else ''}{joined}: " + ("identical data, one line" if same else
+                                                                  "on one line at this scale"))
+    return notes
+
+
 # ----------------------------------------------------------------------------- curves over episodes
 
 def curve_table(series: list[tuple[str, np.ndarray]]) -> tuple[list[str], list[list]]:
@@ -103,7 +139,7 @@ def curves(out: Path, stem: str, series: list[tuple[str, np.ndarray]], ylabel: s
             look = {"color": style.mode_colour(label), "linestyle": style.mode_dash(label)} if modes else {}
             line, = ax.plot(x, mean * scale, label=label, **look)
             ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2, linewidth=0)
-            drawn.append((label, x, mean * scale, lo, hi, line.get_color(), line.get_linestyle()))
+            drawn.append((label, x, mean * scale, lo, hi, line.get_color(), line.get_linestyle(), values))
         ax.set_xlabel("episode")
         ax.set_ylabel(ylabel)
         ax.set_xlim(1, max(2, len(x)))
@@ -111,22 +147,25 @@ def curves(out: Path, stem: str, series: list[tuple[str, np.ndarray]], ylabel: s
             ax.set_ylim(*ylim)
         ax.grid(True, alpha=0.3)
         title = f"mean of {runs} runs, 95% CI band"
+        notes = coinciding([(d[0], d[2], d[7]) for d in drawn], resolution(ax), modes=modes)
         if len(series) == 1:
             ax.legend(loc="best", title=title, framealpha=0.85, handlelength=1.5, borderaxespad=0.3)
         else:
             longest = max(len(label) for label, _ in series)
-            ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=3 if longest <= 14 else 2,
-                      title=title, frameon=False, handlelength=1.4, columnspacing=0.8, handletextpad=0.4)
+            ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=3 if longest <= 14 else 2 if
+                      longest <= 24 else 1, title="\n".join([title, *notes]), frameon=False, handlelength=1.4,
+                      columnspacing=0.8, handletextpad=0.4)
         if inset:
             ins = ax.inset_axes([0.13, 0.22, 0.84, 0.5])
-            for label, x, m, lo, hi, colour, dash in drawn:
+            for label, x, m, lo, hi, colour, dash, _ in drawn:
                 if label in inset:
                     ins.plot(x, m, color=colour, linestyle=dash, linewidth=0.9)
                     ins.fill_between(x, lo, hi, color=colour, alpha=0.2, linewidth=0)
             ins.set_xlim(ax.get_xlim())
             ins.tick_params(labelsize=5.5, pad=1)
             ins.grid(True, alpha=0.3)
-            ins.set_title("zoom: " + ", ".join(lab.split(":")[0] for lab in inset), fontsize=5.5, pad=2)
+            ins.set_title("zoom: " + ("modes " + ", ".join(style.mode_key(lab) for lab in inset) if modes else
+                                      ", ".join(lab.split(":")[0] for lab in inset)), fontsize=5.5, pad=2)
         files = style.save(fig, out, stem, formats)
     return files + [write_table(out, stem, header, rows)]
 
@@ -144,7 +183,8 @@ def compare_figures(res: Results, out: Path, formats=("png", "pdf"), metrics=Non
     written = []
     for metric, (stem, ylabel) in COMPARE_FIGURES.items():
         if metrics is None or metric in metrics:
-            series = [(f"mode {label}", per_episode(res, label, metric)) for label in labels or res.labels]
+            series = [(legend(label, res.names.get(label)), per_episode(res, label, metric))
+                      for label in labels or res.labels]
             written += curves(out, stem, series, ylabel, modes=True, formats=formats)
     return written
 
@@ -186,10 +226,12 @@ def timeline_table(res: Results) -> list[list]:
     return rows
 
 
-def timeline_plot(out: Path, rows: list[list], moments: dict, scenario: dict, formats=("png",)) -> list[str]:
+def timeline_plot(out: Path, rows: list[list], moments: dict, scenario: dict, formats=("png",),
+                  names: dict | None = None) -> list[str]:
     """Sum throughput over mission time for each mode (``rows`` of :func:`timeline_table`), the re-allocation
-    moments dotted: the darker, the more runs."""
-    runs = scenario["runs"]
+    moments dotted: the darker, the more runs. ``names``: each mode's legend name (:mod:`uavsim.modenames`)."""
+    runs, names = scenario["runs"], names or {}
+    drawn = []
     with style.figure(size=(style.COLUMN[0], style.COLUMN[1] + 0.2)) as (fig, ax):
         labels = list(dict.fromkeys(str(r[0]) for r in rows))
         for label in labels:
@@ -198,7 +240,8 @@ def timeline_plot(out: Path, rows: list[list], moments: dict, scenario: dict, fo
             mean = np.array([float(r[3]) for r in mine])
             half = np.array([float(r[4]) for r in mine])
             colour = style.mode_colour(label)
-            ax.plot(x, mean, linewidth=0.9, color=colour, label=f"mode {label}")
+            ax.plot(x, mean, linewidth=0.9, color=colour, label=legend(label, names.get(label)))
+            drawn.append((label, mean, mean))
             ax.fill_between(x, mean - half, mean + half, color=colour, alpha=0.2, linewidth=0)
             for time, who in sorted(moments.get(label, {}).items()):
                 ax.axvline(time, color=colour, linestyle=":", linewidth=0.7, alpha=0.25 + 0.75 * len(who) / runs)
@@ -209,7 +252,8 @@ def timeline_plot(out: Path, rows: list[list], moments: dict, scenario: dict, fo
         ax.set_ylabel("sum throughput per slot (bit/s/Hz)")
         ax.set_title(f"{style.drawn_text(scenario['name'])}: mean of {runs} runs, 95% band\ndotted: re-allocations (darker: more runs)")
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", framealpha=0.85)
+        notes = coinciding(drawn, resolution(ax), modes=True)
+        ax.legend(loc="best", framealpha=0.85, title="\n".join(notes) or None)
         return style.save(fig, out, TIMELINE, formats)
 
 
@@ -218,5 +262,6 @@ def timeline_figure(res: Results, out: Path, formats=("png",)) -> list[str]:
     rows = timeline_table(res)
     if not rows:
         return []
-    files = timeline_plot(out, rows, reallocation_moments(res.allocations.values()), res.scenario, formats)
+    files = timeline_plot(out, rows, reallocation_moments(res.allocations.values()), res.scenario, formats,
+                          res.names)
     return files + [write_table(out, TIMELINE, TIMELINE_HEADER, rows)]

@@ -17,6 +17,7 @@ from uavsim import style
 from uavsim.figures import (COMPARE_FIGURES, TIMELINE, TIMELINE_HEADER, compare_figures, reallocation_moments,
                       timeline_plot, write_table)
 from uavsim.metrics import COLUMNS, CSV_METRICS
+from uavsim.modenames import names_of
 from uavsim.io.outfolder import CMDLINE, read_manifest
 from uavsim.io.results import ALLOCATION_COLUMNS, Results
 from uavsim.io.params import available as choices
@@ -103,6 +104,7 @@ def load_results(folder: Path, manifest: dict) -> Results:
     rows, parse = (_parquet_rows(path), _parquet_values) if name.endswith(".parquet") else \
         (_rows(path, COLUMNS), _csv_values)
     res = Results(manifest["scenario"], labels=[str(m["mode"]) for m in manifest.get("modes", [])])
+    res.names = legend_names(manifest)
     for n, row in enumerate(rows, start=2):
         try:
             values = parse(row)
@@ -132,6 +134,18 @@ def load_timeline(folder: Path) -> tuple[list[list], dict]:
     except (ValueError, IndexError):
         raise ScenarioError(str(alloc), "time", "not a row of allocations.csv") from None
     return rows, moments
+
+
+def legend_names(manifest: dict) -> dict[str, str]:
+    """Each mode's legend name: as ``manifest.json`` records it, or (a folder written before the names were
+    recorded) derived from its strategies against the proposed mode of the installed plugins."""
+    modes = manifest.get("modes", [])
+    reference = None
+    if any("name" not in m for m in modes):
+        from uavsim.pluginmanager import default_registry
+
+        reference = default_registry().modes.get(0)
+    return names_of(modes, reference)
 
 
 def needs(metric: str, folder: Path) -> list[str]:
@@ -167,7 +181,8 @@ def plot(folder, formats: str | None = "png,pdf", modes: str | None = None, metr
         written += compare_figures(res, target, fmts, metrics=chosen, labels=labels)
     if timeline is not None:
         rows = [r for r in timeline[0] if r[0] in labels]
-        written += timeline_plot(target, rows, timeline[1], manifest["scenario"], fmts)
+        names = res.names if res is not None else legend_names(manifest)
+        written += timeline_plot(target, rows, timeline[1], manifest["scenario"], fmts, names)
         written.append(write_table(target, TIMELINE, TIMELINE_HEADER, rows))
     return written
 

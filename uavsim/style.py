@@ -38,11 +38,11 @@ RC = {
 
 
 def mode_key(label: str) -> str:
-    """The mode number in a series label: ``"mode 3: random"`` and ``"3"`` both give ``"3"``."""
+    """The mode number in a series label: ``"mode 3: random"``, ``"3 random regions"`` and ``"3"`` give ``"3"``."""
     label = str(label)
     if label.startswith("mode "):
         label = label[5:]
-    return label.split(":")[0].strip()
+    return (label.split(":")[0].split() or [""])[0]
 
 
 def mode_colour(label: str) -> str:

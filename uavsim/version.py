@@ -1,3 +1,10 @@
-"""The package version, in its own module so that any module can read it without importing the package."""
+"""The package version, in its own module so that any module can read it without importing the package.
+
+``pyproject.toml`` reads the version from here. The distribution is ``uavsim-spectrum``
+(``uavsim`` on the public index is an unrelated project); the import package, the command and
+the plugins' entry-point group are ``uavsim``.
+"""
 
 __version__ = "0.1.0"
+#: The name to ``pip install`` and to ask ``importlib.metadata`` about.
+DISTRIBUTION = "uavsim-spectrum"

@@ -57,6 +57,7 @@ class Results:
     labels: list[str] = field(default_factory=list)  # mode labels in output order
     columns: tuple = COLUMNS  # of episodes.csv: the core ones, then those plugins add
     strategies: dict[str, dict] = field(default_factory=dict)  # label -> point -> {name, plugin}
+    names: dict[str, str] = field(default_factory=dict)  # label -> its legend name (uavsim.modenames)
     rows: dict[tuple, tuple] = field(default_factory=dict)  # (label index, run, episode, uav) -> row
     allocations: dict[tuple, tuple] = field(default_factory=dict)  # (label index, run, seq) -> row
     events: dict[tuple, tuple] = field(default_factory=dict)  # (label index, run, seq) -> row

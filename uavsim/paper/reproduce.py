@@ -28,9 +28,10 @@ from uavsim.engine import Batch, build_world, choose
 from uavsim.figures import per_episode
 from uavsim.io.atomic import atomic_write_json
 from uavsim.io.results import Results
+from uavsim.modenames import legend
 from uavsim.paper.report import write_report
 from uavsim.paper.reproduction import (FIGURES, MODES, PART1_WORLD, SCALES, TOPOLOGY_WORLD, Reproduction,  # noqa: F401
-                                       ACTIONS, MODE_NAMES, PAPER_QTABLE, PAPER_STATES, Scale,
+                                       ACTIONS, PAPER_QTABLE, PAPER_STATES, Scale,
                                        normalised_sum_throughput, relay_of, uav_labels)
 from uavsim.paper.sensitivity import run_sensitivity
 from uavsim.physics.topology import Regions
@@ -124,7 +125,7 @@ def write_figures(rep: Reproduction, out: Path) -> list[str]:
         ("part2_consumption_rate", "consumption_rate", "energy consumption rate (J/slot)", 1.0, ("0", "1", "2", "3")),
     ]
     for stem, metric, ylabel, scale, zoom in per_mode:
-        label = {m: f"mode {m}: {MODE_NAMES[m]}" for m in res.labels}
+        label = {m: legend(m, res.names.get(m)) for m in res.labels}
         series = [(label[m], per_episode(res, m, metric)) for m in res.labels]
         inset = [label[m] for m in zoom if m in label] if zoom else None
         files += pf.curves(out, stem, series, ylabel, scale=scale, inset=inset, modes=True)

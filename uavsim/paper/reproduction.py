@@ -28,8 +28,6 @@ SCALES = {
 PART1_WORLD = {"grid": 81, "regions": 9}
 TOPOLOGY_WORLD = {"grid": 64, "regions": 16}
 MODES = ("0", "1", "2", "3", "4")
-MODE_NAMES = {"0": "proposed", "1": "random UAVs", "2": "random regions+UAVs", "3": "random regions",
-              "4": "random walk"}
 #: The paper's Table rows "# of States" and "Q-Table Size" (tab:sim), to compare ours with.
 PAPER_STATES = (9, 16, 81, 16, 64, 16, 64, 256, 81, 729)
 PAPER_QTABLE = (45, 80, 405, 80, 320, 80, 320, 1280, 405, 3645)

@@ -6,6 +6,12 @@ UAV at its cell with its role (the relay linked to PT and PR), re-allocation
 flights as they happen, a clock in slots and episodes, and the sum throughput
 so far in a small inset.
 
+Legibility: a hazard cell is drawn as a tile smaller than its cell, so that a
+grout of the region's priority shade stays visible around it, and every
+region's label gives its priority; the EC is a purple diamond, never a square
+of the fire's colours; a flight is drawn only for a live UAV, from where it
+took off to where the UAV is drawn now.
+
 Speed: the static parts (axes, ticks, borders, legend, colour bar) are drawn
 once; each frame restores that background and draws only the artists that
 change (blitting on the Agg canvas). The writers take the canvas as it is
@@ -24,11 +30,15 @@ import numpy as np
 
 from uavsim import interrupt, style
 from uavsim.io.outfolder import CMDLINE, episode_range, read_manifest
-from uavsim.io.atomic import replacing
+from uavsim.io.atomic import file_mode, replacing
 from uavsim.positions import FILE, FLIGHT_COLUMNS, ROLES
 from uavsim.io.scenario import ScenarioError
 
 SIZE, DPI, FPS = (5.6, 4.4), 100, 10  # 560 x 440 pixels: even sides, as H.264 wants
+#: The image draws a cell as SUB x SUB pixels; a hazard tile leaves its first row and column (a fifth of the
+#: cell, on two sides) to the region's priority shade.
+SUB = 5
+EC_MARKER = "D"
 
 
 def add_arguments(p) -> None:
@@ -130,11 +140,12 @@ def legend_handles(hazard: bool, fire, burnt) -> list:
         Line2D([], [], color="k", linestyle="--", linewidth=0.9, label="re-allocation flight"),
         Line2D([], [], marker="^", color=style.PRIMARY_COLOUR, linestyle="none", label="PT"),
         Line2D([], [], marker="v", color=style.PRIMARY_COLOUR, linestyle="none", label="PR"),
-        Line2D([], [], marker="s", color=style.EC_COLOUR, linestyle="none", label="EC"),
+        Line2D([], [], marker=EC_MARKER, color=style.EC_COLOUR, markeredgecolor="k", linestyle="none", label="EC"),
     ]
     if hazard:
-        handles += [Line2D([], [], marker="s", color=fire, linestyle="none", label="burning"),
-                    Line2D([], [], marker="s", color=burnt, linestyle="none", label="burnt out")]
+        handles += [Line2D([], [], marker="s", color=fire, markeredgecolor="none", linestyle="none", label="burning"),
+                    Line2D([], [], marker="s", color=burnt, markeredgecolor="none", linestyle="none",
+                           label="burnt out")]
     return handles
 
 
@@ -160,21 +171,28 @@ class Scene:
         cell_region = (np.arange(l1)[:, None] // r1) * my + np.arange(l2)[None, :] // r2
         self.cell_region = cell_region.T  # rows are y for imshow
         self.hazard = None if rec.hazard is None else rec.hazard[:, :, :].transpose(0, 2, 1)
+        # The image at SUB pixels per cell: which cell each pixel is, and which pixels are a hazard tile.
+        self.up_y, self.up_x = np.arange(l2 * SUB) // SUB, np.arange(l1 * SUB) // SUB
+        self.tile = ((np.arange(l2 * SUB) % SUB)[:, None] > 0) & ((np.arange(l1 * SUB) % SUB)[None, :] > 0)
         self.cmap = pyplot.get_cmap("Blues")
         top = float(rec.priority[frames].max()) or 1.0
         self.norm = Normalize(0.0, top)
         fire, burnt = (np.array(to_rgba(c)) for c in (style.FIRE_COLOUR, style.BURNT_COLOUR))
         self.fire, self.burnt = fire, burnt
         anim = dict(animated=True)
-        self.image = ax.imshow(np.zeros((l2, l1, 4)), origin="lower", extent=(-0.5, l1 - 0.5, -0.5, l2 - 0.5),
+        self.image = ax.imshow(np.zeros((l2 * SUB, l1 * SUB, 4)), origin="lower", extent=(-0.5, l1 - 0.5, -0.5, l2 - 0.5),
                                interpolation="nearest", zorder=0, **anim)
         # Borders and region names go over the image, so they are redrawn with it.
         grid_lines = [ax.axvline(i * r1 - 0.5, color="0.35", linewidth=0.6, linestyle="--", **anim)
                       for i in range(mx + 1)]
         grid_lines += [ax.axhline(j * r2 - 0.5, color="0.35", linewidth=0.6, linestyle="--", **anim)
                        for j in range(my + 1)]
-        grid_lines += [ax.text(k // my * r1 + 0.1, (k % my + 1) * r2 - 1.3, f"R{k}", fontsize=6, color="0.3",
-                               style="italic", **anim) for k in range(mx * my)]
+        # Each region's name and priority, on a light box that stays legible over the fire.
+        self.region_labels = [ax.text(k // my * r1 + 0.1, (k % my + 1) * r2 - 1.4, f"R{k}", fontsize=5.5,
+                                      color="0.15", style="italic", zorder=1,
+                                      bbox=dict(boxstyle="square,pad=0.12", facecolor="white", edgecolor="none",
+                                                alpha=0.75), **anim) for k in range(mx * my)]
+        grid_lines += self.region_labels
         nodes = rec.nodes[frames]
         xs = np.concatenate([[-0.5, l1 - 0.5], nodes[:, :, 0].ravel()])
         ys = np.concatenate([[-0.5, l2 - 0.5], nodes[:, :, 1].ravel()])
@@ -193,7 +211,8 @@ class Scene:
         node = dict(markersize=8, markeredgecolor="white", markeredgewidth=0.8, linestyle="none", zorder=5, **anim)
         self.pt, = ax.plot([], [], marker="^", color=style.PRIMARY_COLOUR, **node)
         self.pr, = ax.plot([], [], marker="v", color=style.PRIMARY_COLOUR, **node)
-        self.ec, = ax.plot([], [], marker="s", color=style.EC_COLOUR, clip_on=False, **node)
+        self.ec, = ax.plot([], [], marker=EC_MARKER, color=style.EC_COLOUR, clip_on=False,
+                           **{**node, "markeredgecolor": "k"})
         uav = dict(linestyle="none", zorder=6, markeredgecolor="k", markeredgewidth=0.7, **anim)
         self.marks = {
             "sensing": ax.plot([], [], marker="o", markersize=7, color=style.UAV_COLOUR, **uav)[0],
@@ -227,19 +246,32 @@ class Scene:
         self.background = fig.canvas.copy_from_bbox(fig.bbox)
         self.stride = int(np.median(np.diff(rec.time[frames]))) if len(frames) > 1 else m["every"]
 
+    def live(self, i: int) -> np.ndarray:
+        """Which UAVs are drawn alive in frame ``i`` (not absent, failed or dead)."""
+        names = np.array(ROLES)[self.rec.role[i]]
+        return (names != "absent") & (names != "failed") & ((names == "idle") | self.rec.alive[i])
+
     def positions(self, i: int) -> tuple[np.ndarray, list]:
-        """Where each UAV is drawn in frame ``i``, and the flight paths shown."""
+        """Where each UAV is drawn in frame ``i``, and the flight paths shown.
+
+        A flight is shown for a live UAV while it flies and for two frames after (a flight of a few slots falls
+        between frames): from its take-off cell to where the UAV is drawn, through its landing cell once it has
+        landed, so that the line always ends at the UAV."""
         rec, t = self.rec, int(self.rec.time[i])
         pos = rec.cells[i].astype(float)
-        segments = []
+        live = self.live(i)
+        shown = []
         for time, u, fx, fy, tx, ty, slots in rec.flights:
-            if not time < t <= time + max(slots, 2 * self.stride):
+            if not time < t <= time + max(slots, 2 * self.stride) or not live[u]:
                 continue
-            segments.append([(fx, fy), (tx, ty)])
             left = int(rec.flight[i, u])
             if slots and left:  # still on its way: part of the flight done
                 done = (slots - left) / slots
                 pos[u] = (fx + (tx - fx) * done, fy + (ty - fy) * done)
+                shown.append((u, [(fx, fy)]))
+            else:
+                shown.append((u, [(fx, fy), (tx, ty)]))
+        segments = [[*path, tuple(pos[u])] for u, path in shown]
         return pos, segments
 
     def draw(self, k: int) -> None:
@@ -247,12 +279,14 @@ class Scene:
         rec, i = self.rec, int(self.frames[k])
         fig = self.fig
         fig.canvas.restore_region(self.background)
-        rgba = self.cmap(0.05 + 0.6 * self.norm(rec.priority[i]))[self.cell_region]
+        rgba = self.cmap(0.05 + 0.6 * self.norm(rec.priority[i]))[self.cell_region][self.up_y][:, self.up_x]
         if self.hazard is not None:
-            h = self.hazard[i]
-            rgba[h > 0] = self.fire
-            rgba[h < 0] = 0.45 * rgba[h < 0] + 0.55 * self.burnt  # burnt out: the priority still shows
+            h = self.hazard[i][self.up_y][:, self.up_x]
+            rgba[(h > 0) & self.tile] = self.fire
+            rgba[(h < 0) & self.tile] = self.burnt
         self.image.set_data(rgba)
+        for region, text in enumerate(self.region_labels):
+            text.set_text(f"R{region} {rec.priority[i][region]:.2f}")
         pos, segments = self.positions(i)
         role, alive = rec.role[i], rec.alive[i]
         names = np.array(ROLES)[role]
@@ -316,7 +350,10 @@ def animate(folder, run: int = 0, episodes: str | None = None, every: int = 1, o
         return path
     writer = _writer(path, fps)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
+    try:
+        os.fchmod(fd, file_mode())  # as every other output: the umask's mode, not mkstemp's 0600
+    finally:
+        os.close(fd)
     try:
         writer.setup(scene.fig, tmp, dpi=DPI)
         for k in tqdm(range(len(frames)), unit="frame", leave=False, disable=not progress):

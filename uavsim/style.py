@@ -22,8 +22,9 @@ PALETTE = (BLUE, ORANGE, GREEN, VERMILLION, PURPLE, SKY, BLACK, YELLOW)
 MODE_COLOURS = {"0": BLUE, "1": ORANGE, "2": GREEN, "3": VERMILLION, "4": PURPLE}
 _OTHER = (SKY, BLACK, YELLOW)
 _DASHES = ("-", "--", "-.", ":", (0, (5, 1, 1, 1)))
-#: The paper's node colours in the palette: emergency centre red, primary users blue, UAVs green.
-EC_COLOUR, PRIMARY_COLOUR, UAV_COLOUR = VERMILLION, BLUE, GREEN
+#: The paper's node colours in the palette: primary users blue, UAVs green. The emergency centre is reddish
+#: purple, not the paper's red: vermillion beside the wildfire's orange looked alike, also to colour-blind eyes.
+EC_COLOUR, PRIMARY_COLOUR, UAV_COLOUR = PURPLE, BLUE, GREEN
 FIRE_COLOUR, BURNT_COLOUR = ORANGE, "#6e6e6e"
 
 COLUMN = (3.5, 2.6)  # inches: one column

@@ -86,7 +86,7 @@ def topology_3d(out: Path, stem: str, regions, nodes, cells, h_uav: float) -> li
         for key, marker in (("pt", "^"), ("pr", "v")):
             ax.scatter(*nodes[key], color=PRIMARY_COLOUR, marker=marker, s=22, depthshade=False,
                        label="primary " + ("transmitter" if key == "pt" else "receiver"))
-        ax.scatter(*nodes["ec"], color=EC_COLOUR, marker="s", s=22, depthshade=False, label="emergency centre")
+        ax.scatter(*nodes["ec"], color=EC_COLOUR, marker="D", s=22, depthshade=False, label="emergency centre")
         ax.scatter(cells[:, 0], cells[:, 1], np.full(len(cells), h_uav), color=UAV_COLOUR, marker="o", s=16,
                    depthshade=False, label="UAV")
         for u, (x, y) in enumerate(cells):
@@ -148,7 +148,7 @@ def topology_2d(out: Path, stem: str, regions, nodes, cells, h_uav: float, after
         ax.scatter(*nodes["pt"][:2], color=PRIMARY_COLOUR, marker="^", s=26, label="primary TX", clip_on=False,
                    zorder=5)
         ax.scatter(*nodes["pr"][:2], color=PRIMARY_COLOUR, marker="v", s=26, label="primary RX", zorder=5)
-        ax.scatter(*nodes["ec"][:2], color=EC_COLOUR, marker="s", s=22, label="emergency centre", clip_on=False,
+        ax.scatter(*nodes["ec"][:2], color=EC_COLOUR, marker="D", s=22, label="emergency centre", clip_on=False,
                    zorder=5)
         ax.set_xlim(-1, max(l1, nodes["ec"][0]) + 2)
         ax.set_ylim(-1, l2 + 1)

@@ -173,7 +173,7 @@ def test_compare_writes_pdf_and_plot_redraws_the_same_data(compared, tmp_path):
     rows = np.loadtxt(compared / "episodes.csv", delimiter=",", skiprows=1, usecols=(0, 1, 2, 6))
     table = [line.split(",") for line in (compared / "sum_throughput.csv").read_text().splitlines()[1:]]
     for series, episode, mean, *_ in table:
-        mode = int(series.split()[-1])
+        mode = int(series.split()[0])  # "0 proposed", "4 random-walk mobility"
         mine = rows[(rows[:, 0] == mode) & (rows[:, 2] == int(episode) - 1)]
         assert float(mean) == pytest.approx(mine[:, 3].sum() / 2)
 
@@ -201,7 +201,7 @@ def test_plot_one_mode_one_metric(compared, tmp_path):
     assert r.returncode == 0, r.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["sum_throughput.csv", "sum_throughput.png"]
     assert {line.split(",")[0] for line in (tmp_path / "sum_throughput.csv").read_text().splitlines()[1:]} \
-        == {"mode 4"}
+        == {"4 random-walk mobility"}
     with Image.open(tmp_path / "sum_throughput.png") as im:
         assert 3.0 * 200 < im.size[0] <= 3.5 * 200  # one column (3.5 in, cropped tight) at 200 dpi
 

@@ -97,7 +97,8 @@ def test_mode_names_come_from_the_declared_strategies():
                    3: "random regions", 4: "random-walk mobility", 5: "policy mobility"}
     # A strategy set of one's own: what differs, grouped by strategy, in the order of the extension points.
     own = {**modes[0], "relay": "random", "mobility": "random-walk", "sensing_regions": "random"}
-    assert mode_name(own, modes[0]) == "random sensing regions + relay, random-walk mobility"
+    assert mode_name(own, modes[0]) == "random sensing regions + relay; random-walk mobility"
+    assert mode_name({**own, "disaster": "wildfire"}, modes[0]) == mode_name(own, modes[0])  # the scenario's, not the mode's
     assert mode_name(own, None) == "" and legend("custom", "") == "mode custom"
 
 

@@ -2,7 +2,7 @@
 
 The name says how the mode differs from the proposed one (mode 0, SPEC 7): the
 strategies that differ, grouped by strategy name, in the order of the extension
-points. Modes 0-4 of ``uavsim_plugins.modes`` come out as "proposed", "random
+points, the groups joined by "; " (no comma: the name is a cell of the figures' CSVs). Modes 0-4 of ``uavsim_plugins.modes`` come out as "proposed", "random
 relay + allocation", "random regions + relay + allocation", "random regions" and
 "random-walk mobility"; a plugin's mode gets its name the same way (mode 5:
 "policy mobility"). Nothing here is a hand-kept list of modes.
@@ -31,14 +31,17 @@ def mode_name(strategies: dict[str, str], reference: dict[str, str] | None) -> s
     (the proposed mode's); ``""`` when there is no reference to compare with."""
     if not reference:
         return ""
-    order = [p for p in EXTENSION_POINTS if p in strategies] + sorted(set(strategies) - set(EXTENSION_POINTS))
+    # The extension points, and any other point the reference names (what a run's scenario adds, such as its
+    # disaster model, is not the mode's).
+    order = [p for p in EXTENSION_POINTS if p in strategies] + sorted(
+        p for p in set(strategies) & set(reference) if p not in EXTENSION_POINTS)
     differing: dict[str, list[str]] = {}
     for point in order:
         if strategies[point] != reference.get(point):
             differing.setdefault(strategies[point], []).append(point)
     if not differing:
         return PROPOSED
-    return ", ".join(f"{name} {' + '.join(_words(points))}" for name, points in differing.items())
+    return "; ".join(f"{name} {' + '.join(_words(points))}" for name, points in differing.items())
 
 
 def legend(label: str, name: str | None) -> str:

@@ -31,19 +31,19 @@ def rec(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def scene(rec):
-    from uavsim import animate
+    from uavsim.viz import animate
 
     record = animate.Record(rec, 0)
     s = animate.Scene(record, np.arange(len(record.time)))
     yield s
-    from uavsim import style
+    from uavsim.viz import style
 
     style.plt().close(s.fig)
 
 
 def _pixels(scene, k):
     """Frame ``k`` as an RGB array (rows from the top), and a function from data (x, y) to its pixel."""
-    from uavsim import animate
+    from uavsim.viz import animate
 
     scene.draw(k)
     rgb = np.asarray(animate.canvas_image(scene.fig).convert("RGB"), dtype=float)
@@ -70,7 +70,7 @@ CVD = {"deuteranopia": [[0.367322, 0.860646, -0.227968], [0.280085, 0.672501, 0.
 
 
 def test_the_ec_and_a_burning_cell_differ_in_shape_and_colour_also_to_colour_blind_eyes(scene):
-    from uavsim import animate
+    from uavsim.viz import animate
 
     k = next(k for k in range(len(scene.frames)) if (scene.hazard[scene.frames[k]] > 0).any())
     _, at = _pixels(scene, k)
@@ -86,7 +86,7 @@ def test_the_ec_and_a_burning_cell_differ_in_shape_and_colour_also_to_colour_bli
 
 
 def test_the_priorities_show_under_the_fire(scene):
-    from uavsim.animate import SUB
+    from uavsim.viz.animate import SUB
 
     frames = [k for k in range(len(scene.frames)) if (scene.hazard[scene.frames[k]] > 0).sum() >= 3]
     assert frames

@@ -10,9 +10,9 @@ import pytest
 from scipy import stats
 
 from conftest import run_cli
-from uavsim.figures import coinciding, curves
-from uavsim.modenames import legend, mode_name
-from uavsim.paper.stats import f
+from uavsim.viz.figures import coinciding, curves
+from uavsim.plugin.modenames import legend, mode_name
+from uavsim.viz.numbers import f
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = ["--runs", "3", "--episodes", "2", "--steps", "30", "--grid", "12", "--regions", "9"]
@@ -89,7 +89,7 @@ def test_run_ends_with_the_table_of_its_one_mode_and_quiet_prints_nothing(tmp_pa
 
 
 def test_mode_names_come_from_the_declared_strategies():
-    from uavsim.pluginmanager import default_registry
+    from uavsim.plugin.manager import default_registry
 
     modes = default_registry().modes
     got = {m: mode_name(preset, modes[0]) for m, preset in modes.items()}
@@ -98,7 +98,8 @@ def test_mode_names_come_from_the_declared_strategies():
     # A strategy set of one's own: what differs, grouped by strategy, in the order of the extension points.
     own = {**modes[0], "relay": "random", "mobility": "random-walk", "sensing_regions": "random"}
     assert mode_name(own, modes[0]) == "random sensing regions + relay; random-walk mobility"
-    assert mode_name({**own, "disaster": "wildfire"}, modes[0]) == mode_name(own, modes[0])  # the scenario's, not the mode's
+    # A scenario's disaster model is the scenario's, not the mode's.
+    assert mode_name({**own, "disaster": "wildfire"}, modes[0]) == mode_name(own, modes[0])
     assert mode_name(own, None) == "" and legend("custom", "") == "mode custom"
 
 

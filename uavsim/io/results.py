@@ -9,8 +9,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from uavsim.metrics import COLUMNS, CSV_METRICS, EpisodeRecord
 from uavsim.io.atomic import atomic_write
+from uavsim.io.columns import COLUMNS, CSV_METRICS
+from uavsim.plugin.protocol import EpisodeRecord
 
 #: Columns of ``allocations.csv`` and ``events.csv``.
 ALLOCATION_COLUMNS = ("mode", "time", "run", "uav", "role", "region", "energy", "hops")
@@ -57,7 +58,7 @@ class Results:
     labels: list[str] = field(default_factory=list)  # mode labels in output order
     columns: tuple = COLUMNS  # of episodes.csv: the core ones, then those plugins add
     strategies: dict[str, dict] = field(default_factory=dict)  # label -> point -> {name, plugin}
-    names: dict[str, str] = field(default_factory=dict)  # label -> its legend name (uavsim.modenames)
+    names: dict[str, str] = field(default_factory=dict)  # label -> its legend name (uavsim.plugin.modenames)
     rows: dict[tuple, tuple] = field(default_factory=dict)  # (label index, run, episode, uav) -> row
     allocations: dict[tuple, tuple] = field(default_factory=dict)  # (label index, run, seq) -> row
     events: dict[tuple, tuple] = field(default_factory=dict)  # (label index, run, seq) -> row

@@ -24,11 +24,11 @@ from uavsim.version import __version__
 from uavsim.api import compare, open_session
 from uavsim.paper.bench import UAVS, compile_kernels, run_table
 from uavsim.paper.bestcell import BestCellObserver
-from uavsim.engine import Batch, build_world, choose
-from uavsim.figures import per_episode
+from uavsim.engine.batch import Batch, build_world, choose
+from uavsim.viz.figures import per_episode
 from uavsim.io.atomic import atomic_write_json
 from uavsim.io.results import Results
-from uavsim.modenames import legend
+from uavsim.plugin.modenames import legend
 from uavsim.paper.report import write_report
 from uavsim.paper.reproduction import (FIGURES, MODES, PART1_WORLD, SCALES, TOPOLOGY_WORLD, Reproduction,  # noqa: F401
                                        ACTIONS, PAPER_QTABLE, PAPER_STATES, Scale,

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from uavsim.figures import mean_band
+from uavsim.viz.figures import mean_band
+from uavsim.viz.numbers import f  # noqa: F401  (the number format of the paper's report, shared with viz)
 
 
 def ci(v) -> tuple[float, float]:
@@ -32,15 +33,6 @@ def change(v: np.ndarray, k: int = 3) -> dict:
 
 def direction(c: dict) -> str:
     return "rises" if c["up"] else "falls" if c["down"] else "no significant change"
-
-
-def f(x: float, digits: int = 3) -> str:
-    """A number with ``digits`` significant digits, thousands separated."""
-    x = float(x)
-    if x == 0 or not np.isfinite(x):
-        return f"{x:g}"
-    decimals = max(0, digits - 1 - int(np.floor(np.log10(abs(x)))))
-    return f"{x:,.{decimals}f}"
 
 
 def pm(c: dict, digits=3, scale=1.0) -> str:

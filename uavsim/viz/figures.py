@@ -3,7 +3,7 @@
 Every figure is made from a table, and the table is written beside it as
 ``STEM.csv``: ``compare`` and ``reproduce`` compute the table from their
 results, ``uavsim plot`` from the files of an output folder, and both draw it
-with the same function (in the house style of :mod:`uavsim.style`).
+with the same function (in the house style of :mod:`uavsim.viz.style`).
 """
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from uavsim import style
+from uavsim.viz import style
 from uavsim.io.atomic import atomic_write_text
 from uavsim.io.results import Results
-from uavsim.modenames import legend
+from uavsim.plugin.modenames import legend
 
 
 def mean_band(values: np.ndarray, level: float = 0.95):
@@ -229,7 +229,7 @@ def timeline_table(res: Results) -> list[list]:
 def timeline_plot(out: Path, rows: list[list], moments: dict, scenario: dict, formats=("png",),
                   names: dict | None = None) -> list[str]:
     """Sum throughput over mission time for each mode (``rows`` of :func:`timeline_table`), the re-allocation
-    moments dotted: the darker, the more runs. ``names``: each mode's legend name (:mod:`uavsim.modenames`)."""
+    moments dotted: the darker, the more runs. ``names``: each mode's legend name (:mod:`uavsim.plugin.modenames`)."""
     runs, names = scenario["runs"], names or {}
     drawn = []
     with style.figure(size=(style.COLUMN[0], style.COLUMN[1] + 0.2)) as (fig, ax):

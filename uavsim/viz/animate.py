@@ -28,11 +28,13 @@ from pathlib import Path
 
 import numpy as np
 
-from uavsim import interrupt, style
+from uavsim.engine import interrupt
+
+from uavsim.viz import style
 from uavsim.io.outfolder import CMDLINE, episode_range, read_manifest
 from uavsim.io.atomic import file_mode, replacing
-from uavsim.positions import FILE, FLIGHT_COLUMNS, ROLES
-from uavsim.io.scenario import ScenarioError
+from uavsim.record.positions import FILE, FLIGHT_COLUMNS, ROLES
+from uavsim.plugin.params import ScenarioError
 
 SIZE, DPI, FPS = (5.6, 4.4), 100, 10  # 560 x 440 pixels: even sides, as H.264 wants
 #: The image draws a cell as SUB x SUB pixels; a hazard tile leaves its first row and column (a fifth of the
@@ -180,7 +182,8 @@ class Scene:
         fire, burnt = (np.array(to_rgba(c)) for c in (style.FIRE_COLOUR, style.BURNT_COLOUR))
         self.fire, self.burnt = fire, burnt
         anim = dict(animated=True)
-        self.image = ax.imshow(np.zeros((l2 * SUB, l1 * SUB, 4)), origin="lower", extent=(-0.5, l1 - 0.5, -0.5, l2 - 0.5),
+        self.image = ax.imshow(np.zeros((l2 * SUB, l1 * SUB, 4)), origin="lower",
+                               extent=(-0.5, l1 - 0.5, -0.5, l2 - 0.5),
                                interpolation="nearest", zorder=0, **anim)
         # Borders and region names go over the image, so they are redrawn with it.
         grid_lines = [ax.axvline(i * r1 - 0.5, color="0.35", linewidth=0.6, linestyle="--", **anim)

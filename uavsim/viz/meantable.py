@@ -3,15 +3,16 @@ metric.
 
 The numbers are those of the figures and of a sweep's ``summary.csv``: an episode's network-level value
 (:func:`uavsim.figures.per_episode`), a run's mean over its episodes, and over the runs (the samples) the mean
-with the half-width of its Student-t 95% interval (:func:`uavsim.paper.stats.ci`; 0 with one run).
+with the half-width of its Student-t 95% interval (:func:`uavsim.viz.figures.mean_band`, which
+``uavsim.paper.stats.ci`` also is; 0 with one run).
 """
 
 from __future__ import annotations
 
-from uavsim.figures import per_episode
 from uavsim.io.results import Results
-from uavsim.modenames import legend
-from uavsim.paper.stats import ci, f
+from uavsim.plugin.modenames import legend
+from uavsim.viz.figures import mean_band, per_episode
+from uavsim.viz.numbers import f
 
 #: (metric of per_episode, column heading)
 COLUMNS = (("throughput", "sum throughput"), ("lifetime", "network lifetime"),
@@ -21,7 +22,11 @@ MEAN_DIGITS, HALF_DIGITS = 4, 2  # significant digits of a mean and of its inter
 
 def mode_means(res: Results, label: str) -> dict[str, tuple[float, float]]:
     """``{metric: (mean, 95% half-width)}`` of one mode, over its runs."""
-    return {metric: ci(per_episode(res, label, metric).mean(axis=1)) for metric, _ in COLUMNS}
+    out = {}
+    for metric, _ in COLUMNS:
+        mean, half = mean_band(per_episode(res, label, metric).mean(axis=1).reshape(-1, 1))
+        out[metric] = (float(mean[0]), float(half[0]))
+    return out
 
 
 def cell(mean: float, half: float) -> str:

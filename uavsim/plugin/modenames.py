@@ -2,7 +2,8 @@
 
 The name says how the mode differs from the proposed one (mode 0, SPEC 7): the
 strategies that differ, grouped by strategy name, in the order of the extension
-points, the groups joined by "; " (no comma: the name is a cell of the figures' CSVs). Modes 0-4 of ``uavsim_plugins.modes`` come out as "proposed", "random
+points, the groups joined by "; " (no comma: the name is a cell of the figures'
+CSVs). Modes 0-4 of ``uavsim_plugins.modes`` come out as "proposed", "random
 relay + allocation", "random regions + relay + allocation", "random regions" and
 "random-walk mobility"; a plugin's mode gets its name the same way (mode 5:
 "policy mobility"). Nothing here is a hand-kept list of modes.
@@ -10,7 +11,7 @@ relay + allocation", "random regions + relay + allocation", "random regions" and
 
 from __future__ import annotations
 
-from uavsim.protocol import EXTENSION_POINTS
+from uavsim.plugin.protocol import EXTENSION_POINTS
 
 #: How a legend names an extension point (a point not listed here: its name with spaces).
 POINT_WORDS = {"primary_region": "primary region", "sensing_regions": "sensing regions", "relay": "relay",

@@ -6,8 +6,6 @@ interval, and first-k against last-k episodes paired by run.
 
 from __future__ import annotations
 
-from decimal import Decimal
-
 import numpy as np
 
 from uavsim.viz.figures import mean_band

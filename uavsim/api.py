@@ -27,6 +27,7 @@ from uavsim.engine.metrics import episode_columns
 from uavsim.io.columns import COLUMNS
 from uavsim.scenario.options import RunOptions
 from uavsim.scenario.schema import ScenarioError, apply_overrides, is_module_name, load, uav_columns
+from uavsim.plugin.modenames import mode_name
 
 
 @dataclass
@@ -145,6 +146,7 @@ def _register_mode(sess: Session, s: dict, results: Results, label: str | None =
         raise ValueError(f"mode {label} requested twice")
     results.labels.append(label)
     results.strategies[label] = {p: {"name": names[p], "plugin": plugins[p]} for p in names}
+    results.names[label] = mode_name(names, sess.registry.modes.get(0))
     return label
 
 
@@ -374,7 +376,8 @@ def manifest(res: Results, complete: bool, outputs: Sequence[str], command: str)
         "source": sess.source,
         "seed": res.scenario["seed"],
         "scenario": res.scenario,
-        "modes": [{"mode": label, "strategies": res.strategies[label]} for label in res.labels],
+        "modes": [{"mode": label, **({"name": res.names[label]} if res.names.get(label) else {}),
+                   "strategies": res.strategies[label]} for label in res.labels],
         "plugins": sorted(name for name, _ in sess.pm.list_name_plugin()),
         "wall_s": round(getattr(res, "wall_s", 0.0), 3),
         "outputs": list(outputs),

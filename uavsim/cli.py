@@ -202,6 +202,9 @@ def _cmd_simulate(args, is_compare: bool) -> int:
         bar.close()
     if not args.quiet:
         print(f"wrote {', '.join(res.outputs)} and manifest.json to {Path(args.out)} ({res.wall_s:.1f} s)")
+        from uavsim.viz.meantable import mean_table
+
+        print(mean_table(res))
     return 0
 
 

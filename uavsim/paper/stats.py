@@ -6,11 +6,10 @@ interval, and first-k against last-k episodes paired by run.
 
 from __future__ import annotations
 
-from decimal import Decimal
-
 import numpy as np
 
 from uavsim.viz.figures import mean_band
+from uavsim.viz.numbers import f  # noqa: F401  (the number format of the paper's report, shared with viz)
 
 
 def ci(v) -> tuple[float, float]:
@@ -34,17 +33,6 @@ def change(v: np.ndarray, k: int = 3) -> dict:
 
 def direction(c: dict) -> str:
     return "rises" if c["up"] else "falls" if c["down"] else "no significant change"
-
-
-def f(x: float, digits: int = 3) -> str:
-    """A number with ``digits`` significant digits, thousands separated."""
-    x = float(x)
-    if x == 0 or not np.isfinite(x):
-        return f"{x:g}"
-    # The exact decimal exponent of x, not floor(log10 |x|): numpy's log10 is CPU-dispatched, and at a power
-    # of ten one ulp below would print a digit more on one machine than on another.
-    decimals = max(0, digits - 1 - Decimal(abs(x)).adjusted())
-    return f"{x:,.{decimals}f}"
 
 
 def pm(c: dict, digits=3, scale=1.0) -> str:

@@ -17,6 +17,7 @@ from pathlib import Path
 from uavsim.viz import style
 from uavsim.viz.figures import (COMPARE_FIGURES, TIMELINE, TIMELINE_HEADER, compare_figures, reallocation_moments,
                       timeline_plot, write_table)
+from uavsim.plugin.modenames import names_of
 from uavsim.io.columns import COLUMNS, CSV_METRICS
 from uavsim.io.csvcells import text_of
 from uavsim.io.outfolder import CMDLINE, check_out_folder, mode_labels, read_manifest
@@ -224,6 +225,7 @@ def load_results(folder: Path, manifest: dict) -> Results:
         next(rows)  # the header
     at = {label: i for i, label in enumerate(labels)}
     res = Results(manifest["scenario"], labels=labels)
+    res.names = legend_names(manifest)
     for n, row in rows:
         try:
             values = parse(row)
@@ -314,6 +316,18 @@ def _moments(folder: Path, s: dict, labels: list[str]) -> dict:
     return reallocation_moments(checked)
 
 
+def legend_names(manifest: dict) -> dict[str, str]:
+    """Each mode's legend name: as ``manifest.json`` records it, or (a folder written before the names were
+    recorded) derived from its strategies against the proposed mode of the installed plugins."""
+    modes = manifest.get("modes", [])
+    reference = None
+    if any("name" not in m for m in modes):
+        from uavsim.plugin.manager import default_registry
+
+        reference = default_registry().modes.get(0)
+    return names_of(modes, reference)
+
+
 def needs(metric: str, folder: Path) -> list[str]:
     return [episode_file(folder)] if metric in COMPARE_FIGURES else [f"{TIMELINE}.csv", "allocations.csv"]
 
@@ -349,7 +363,8 @@ def plot(folder, formats: str | None = "png,pdf", modes: str | None = None, metr
         written += compare_figures(res, target, fmts, metrics=chosen, labels=labels)
     if timeline is not None:
         rows = [r for r in timeline[0] if r[0] in labels]
-        written += timeline_plot(target, rows, timeline[1], manifest["scenario"], fmts)
+        names = res.names if res is not None else legend_names(manifest)
+        written += timeline_plot(target, rows, timeline[1], manifest["scenario"], fmts, names)
         written.append(write_table(target, TIMELINE, TIMELINE_HEADER, rows))
     return written
 

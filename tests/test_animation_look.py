@@ -33,7 +33,9 @@ def rec(tmp_path_factory):
 def scene(rec):
     from uavsim.viz import animate
 
-    record = animate.Record(rec, 0)
+    from uavsim.io.outfolder import read_manifest
+
+    record = animate.Record(rec, 0, read_manifest(rec))
     s = animate.Scene(record, np.arange(len(record.time)))
     yield s
     from uavsim.viz import style

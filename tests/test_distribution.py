@@ -33,4 +33,4 @@ def test_the_installed_metadata_is_the_new_name_with_the_package_version():
 
 def test_the_command_still_answers_as_uavsim():
     r = run_cli("--version")
-    assert r.returncode == 0 and r.stdout == f"uavsim {__version__}\n"
+    assert r.returncode == 0 and r.stdout.splitlines()[0] == f"uavsim {__version__}"  # then the provenance lines

@@ -176,6 +176,22 @@ def preference(sit, uavs, regions, weight) -> list[int]:
     return out
 
 
+def serial_dictatorship(sit, uavs, regions, weight) -> list[int]:
+    """The authors' code (``basestation.search_secondary_uav``): the UAVs in index order, each to the free
+    region of largest weight (the nearest, for equal energies); among equal weights the later region in
+    ``regions`` (their ``rankdata(method="ordinal")`` ranks the later one higher)."""
+    w = np.asarray(weight, dtype=float)
+    order = np.argsort(np.asarray(uavs), kind="stable")
+    free = np.ones(len(regions), dtype=bool)
+    out = [None] * len(uavs)
+    for i in order:
+        cand = np.flatnonzero(free)
+        j = cand[np.flatnonzero(w[i, cand] == w[i, cand].max())[-1]]
+        free[j] = False
+        out[i] = int(regions[j])
+    return out
+
+
 def random_assignment(sit, uavs, regions, weight) -> list[int]:
     """A uniformly random assignment, from the run's allocation stream."""
     return [int(r) for r in sit.rng.permutation(np.asarray(regions))]
@@ -189,4 +205,6 @@ def uavsim_strategies():
         Strategy("sensing_allocation", "preference", lambda p: preference,
                  "paper's preference lists: deferred acceptance, energy tie-break"),
         Strategy("sensing_allocation", "random", lambda p: random_assignment, "uniformly random assignment"),
+        Strategy("sensing_allocation", "serial-dictatorship", lambda p: serial_dictatorship,
+                 "the authors' code: UAVs in index order, each to its best free region (ties to the later)"),
     ]

@@ -3,7 +3,10 @@
 One Q-table per UAV per lane, ``(lanes, uavs, states, 5)``, zero at the start
 of each run and kept from episode to episode. Unavailable actions (leaving the
 region) are never chosen and left out of ``max_a' Q(s', a')``. Ties between
-equal Q-values break uniformly at random (SPEC 5).
+equal Q-values break uniformly at random (SPEC 5), or, with ``tie = "first"``,
+to the first of them in the order Up, Down, Left, Right, Stay (the authors'
+code: ``np.argmax`` over the available actions). Both rules use the same one
+uniform per UAV per slot, so the exploration draws are the same.
 
 The per-slot work is compiled with numba (cached on disk) and declared to the
 engine through :meth:`QLearning.kernel`, so that it runs fused with the slot.
@@ -35,13 +38,13 @@ def pick(mask, u):
 
 
 @jit
-def epsilon_greedy(q, available, state, u, t, epsilon, out):
+def epsilon_greedy(q, available, state, u, t, epsilon, tie_first, out):
     """eq:epsgreedy for every UAV of every lane, from one uniform ``u[lane, t, uav]`` each.
 
     ``u < epsilon`` explores, and ``u / epsilon`` then picks uniformly among
     the available actions; otherwise ``(u - epsilon) / (1 - epsilon)`` picks
-    uniformly among the greedy ones. Each is uniform on [0, 1) given the
-    branch, so one draw does the work of two.
+    uniformly among the greedy ones (``tie_first``: the first greedy one). Each is
+    uniform on [0, 1) given the branch, so one draw does the work of two.
     """
     lanes, uavs = state.shape
     cand = np.zeros(5, dtype=np.bool_)
@@ -60,7 +63,7 @@ def epsilon_greedy(q, available, state, u, t, epsilon, out):
                         best = q[i, n, s, a]
                 for a in range(5):
                     cand[a] = available[s, a] and q[i, n, s, a] == best
-                x = (x - epsilon) / (1.0 - epsilon)
+                x = 0.0 if tie_first else (x - epsilon) / (1.0 - epsilon)
             out[i, n] = pick(cand, x)
     return out
 
@@ -106,14 +109,16 @@ def best_available(q, i, n, s, available):
 
 
 @jit
-def learn_then_act(q, available, alpha, gamma, u, epsilon, out, t, state, action, reward, next_state, mask, alive):
+def learn_then_act(q, available, alpha, gamma, u, epsilon, tie_first, out, t, state, action, reward, next_state, mask,
+                   alive):
     """:func:`q_update` for slot ``t``, then :func:`epsilon_greedy` for slot ``t + 1``, in one pass.
 
     Both read the row of ``Q(s', .)``: its maximum (and how many actions reach
     it) is found once per UAV, and again only when the update changed that row
     (the UAV stayed, ``s == s'``). A greedy step with a single best action
-    takes it without a second pass. The results equal the two functions
-    called one after the other.
+    takes it without a second pass, and so does a greedy step under
+    ``tie_first`` (the first action that reaches the maximum). The results equal
+    the two functions called one after the other.
     """
     lanes, uavs = state.shape
     for i in range(lanes):
@@ -127,7 +132,7 @@ def learn_then_act(q, available, alpha, gamma, u, epsilon, out, t, state, action
                     best, ties, first = best_available(q, i, n, s2, available)
             x = u[i, t + 1, n]
             explore = x < epsilon
-            if not explore and ties == 1:
+            if not explore and (ties == 1 or tie_first):
                 out[i, n] = first
                 continue
             if explore:
@@ -162,6 +167,10 @@ def greedy_first(q, available, state, out):
     return out
 
 
+#: The greedy step's rules for equal Q-values: uniformly at random (SPEC 5), or the first (the authors' code).
+TIES = ("uniform", "first")
+
+
 def epsilon_schedule(epsilon: float, decay: float, floor: float, episode: int) -> float:
     """Exploration in episode ``episode`` of a run (SPEC 5): ``max(floor, epsilon * decay^episode)``.
 
@@ -179,8 +188,11 @@ class QLearning:
     """
 
     def __init__(self, spec, alpha: float, gamma: float, epsilon: float, epsilon_decay: float = 1.0,
-                 epsilon_min: float = 0.0) -> None:
+                 epsilon_min: float = 0.0, tie: str = "uniform") -> None:
+        if tie not in TIES:
+            raise ValueError(f"tie must be one of {', '.join(TIES)}, got {tie!r}")
         self.spec, self.alpha, self.gamma, self.epsilon = spec, float(alpha), float(gamma), float(epsilon)
+        self.tie, self.first = tie, tie == "first"
         self.base_epsilon, self.epsilon_decay, self.epsilon_min = self.epsilon, float(epsilon_decay), float(epsilon_min)
         self.q = np.zeros((spec.lanes, spec.uavs, spec.available.shape[0], 5))
         self.actions = np.zeros((spec.lanes, spec.uavs), dtype=np.int64)
@@ -205,7 +217,7 @@ class QLearning:
         self.u = streams.uniform(steps, self.spec.uavs, out=self.u)
 
     def act(self, t, state, alive):
-        return epsilon_greedy(self.q, self.spec.available, state, self.u, t, self.epsilon, self.actions)
+        return epsilon_greedy(self.q, self.spec.available, state, self.u, t, self.epsilon, self.first, self.actions)
 
     def learn(self, t, state, action, reward, next_state, mask):
         q_update(self.q, self.spec.available, state, action, reward, next_state, mask, self.alpha, self.gamma)
@@ -214,7 +226,7 @@ class QLearning:
         """The fast path (uavsim.protocol.Mobility.kernel): learn from slot ``t`` and choose the actions of
         ``t + 1`` in one compiled call, with this episode's arguments bound."""
         return Kernel(learn_then_act, (self.q, self.spec.available, self.alpha, self.gamma, self.u, self.epsilon,
-                                       self.actions))
+                                       self.first, self.actions))
 
     def greedy(self, state):
         return greedy_first(self.q, self.spec.available, np.asarray(state, dtype=np.int64),
@@ -223,7 +235,8 @@ class QLearning:
 
 def make(params):
     return lambda spec: QLearning(spec, params["alpha"], params["gamma"], params["epsilon"],
-                                  params.get("epsilon_decay", 1.0), params.get("epsilon_min", 0.0))
+                                  params.get("epsilon_decay", 1.0), params.get("epsilon_min", 0.0),
+                                  params.get("tie", "uniform"))
 
 
 @hookimpl
@@ -248,3 +261,6 @@ def uavsim_addparameters(parameters):
     add("q-learning", "epsilon_min", "float", 0.0, "floor of the decaying epsilon, in [0, epsilon]", low=0, high=1,
         interval=True, shared="learning",
         relation=lambda v, table: None if v <= table["epsilon"] else f"must not exceed learning.epsilon ({table['epsilon']:g})")
+    add("q-learning", "tie", "str", "uniform", "greedy step among equal Q-values: 'uniform' (SPEC 5) or 'first' "
+        "(Up, Down, Left, Right, Stay: the authors' code)", shared="learning",
+        check=lambda v: None if v in TIES else f"must be one of {', '.join(map(repr, TIES))}")

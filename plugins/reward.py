@@ -40,6 +40,61 @@ def rate_change(beta1: float, beta2: float, beta3: float):
 MAX_REWARD = 1e6
 
 
+# -- best-so-far: the authors' code (gain_util_jain.reward_val_single) ------------------------------------------------
+
+#: The cases of ``best-so-far`` and the authors' constants: (key, default, when).
+BEST_SO_FAR_CASES = (
+    ("moved_above", 10.0, "moved and r(t) above the best rate so far in the episode"),
+    ("stayed_equal", 2.0, "stayed and r(t) equal to the best so far"),
+    ("moved_equal", 4.0, "moved and r(t) equal to the best so far"),
+    ("stayed_below", -0.2, "stayed and r(t) below the best so far"),
+    ("moved_below", -0.5, "moved and r(t) below the best so far"),
+    # The authors' code has no case for it (the reward stays 0); it only happens in an episode's
+    # first slot, where the best so far is 0 (their max over no slots is a vector of zeros).
+    ("stayed_above", 0.0, "stayed and r(t) above the best so far (in the authors' code: an episode's first slot only)"),
+)
+
+
+@numba.njit(cache=True, nogil=True)
+def best_so_far_kernel(moved_above, stayed_equal, moved_equal, stayed_below, moved_below, stayed_above, tol, best,
+                       rate, previous, moved):
+    """The authors' reward: ``r(t)`` against ``best``, the highest rate of this episode's earlier slots
+    (0 before the first), and whether the UAV moved; then ``best <- max(best, r(t))``.
+
+    Equal means within ``tol`` relative, as in :func:`rate_change_kernel`.
+    ``previous`` (``r(t-1)``) is not used: the comparison is with the best so far.
+    """
+    out = np.empty(rate.shape)
+    lanes, uavs = rate.shape
+    for i in range(lanes):
+        for n in range(uavs):
+            r, b = rate[i, n], best[i, n]
+            margin = tol * max(abs(r), abs(b))
+            if r - b > margin:
+                out[i, n] = moved_above if moved[i, n] else stayed_above
+            elif b - r > margin:
+                out[i, n] = moved_below if moved[i, n] else stayed_below
+            else:
+                out[i, n] = moved_equal if moved[i, n] else stayed_equal
+            if r > b:
+                best[i, n] = r
+    return out
+
+
+class BestSoFar:
+    """A reward with memory through an episode (uavsim.protocol, ``reward``): the best rate so far.
+
+    ``begin_episode(lanes, uavs)`` returns the episode's reward, a :class:`uavsim.Kernel` binding a
+    fresh ``best`` array of zeros, so the fused slot end updates it in place.
+    """
+
+    def __init__(self, constants) -> None:
+        self.constants = tuple(float(c) for c in constants)
+
+    def begin_episode(self, lanes: int, uavs: int) -> Kernel:
+        return Kernel(best_so_far_kernel, self.constants + (RELATIVE_TOLERANCE, np.zeros((lanes, uavs))))
+
+
 @hookimpl
 def uavsim_addparameters(parameters):
     for name, default, doc in (("beta1", 1.0, "reward: moved and the rate rose (eq:reward)"),
@@ -47,9 +102,15 @@ def uavsim_addparameters(parameters):
                                ("beta3", -1.0, "reward: moved and the rate did not rise (eq:reward)")):
         parameters.add("rate-change", name, "float", default, doc, low=-MAX_REWARD, high=MAX_REWARD, interval=True,
                        shared="learning")
+    for name, default, doc in BEST_SO_FAR_CASES:
+        parameters.add("best-so-far", name, "float", default, "reward: " + doc, low=-MAX_REWARD, high=MAX_REWARD,
+                       interval=True)
 
 
 @hookimpl
 def uavsim_strategies():
     return [Strategy("reward", "rate-change", lambda p: rate_change(p["beta1"], p["beta2"], p["beta3"]),
-                     "beta1 for a move that raised the rate, beta3 for other moves, beta2 for staying")]
+                     "beta1 for a move that raised the rate, beta3 for other moves, beta2 for staying"),
+            Strategy("reward", "best-so-far", lambda p: BestSoFar(p[name] for name, _, _ in BEST_SO_FAR_CASES),
+                     "the authors' code: r(t) against the best rate so far in the episode and whether the UAV "
+                     "moved (10, 2, 4, -0.2, -0.5)")]

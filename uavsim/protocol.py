@@ -24,7 +24,11 @@ extension point expects (:data:`EXTENSION_POINTS`):
 ``reward``
     ``f(rate, previous_rate, moved) -> float64 (lanes, uavs)``: the per-slot
     reward (eq:reward); ``rate``/``previous_rate`` float64 and ``moved`` bool,
-    all ``(lanes, uavs)``.
+    all ``(lanes, uavs)``. A reward with memory through an episode (e.g. the
+    best rate so far) is instead an object with a method
+    ``begin_episode(lanes, uavs)``, called at every episode's start, that
+    returns the episode's reward (a function as above, or a :class:`Kernel`
+    binding the arrays it keeps, fresh).
 
 Allocation strategies see one lane (one run) at a time and run once per
 (re-)allocation. ``mobility`` and ``reward`` see whole batches every slot.

@@ -35,14 +35,14 @@ class SlotRunner:
         self.available, self.next_state = available, next_state
         self.move_cost, self.tx_cost, self.slots_75 = move_cost, tx_cost, slots_75
         self.names = names  # the strategy in force at every extension point, for the messages
-        self.agent, self.reward, self.trace = agent, reward, trace
+        self.agent, self.trace = agent, trace
         self.shape = slots.state.shape
         self.check_agent()
-        if not callable(self.reward):
-            raise self.error("reward", f"the factory returned a {type(self.reward).__name__}; "
-                             "expected a function (rate, previous, moved) or a uavsim.Kernel")
-        # A reward declares its compiled kernel by being a Kernel; any other function runs unfused.
-        self.reward_kernel = self.declared("reward", lambda: self.reward if isinstance(self.reward, Kernel) else None)
+        # A reward with memory through an episode gives a fresh reward at each episode's start (uavsim.protocol).
+        self.episode_reward = getattr(reward, "begin_episode", None)
+        if self.episode_reward is not None and not callable(self.episode_reward):
+            raise self.error("reward", "the reward's 'begin_episode' is not a method")
+        self.set_reward(reward if self.episode_reward is None else self.episode_reward(*self.shape))
         self.learn_act = self._learn_then_act
         self.checked_kernel = None  # the mobility kernel and arguments checked last (begin_episode)
         self.fused = None  # the fused slot end, set at each episode's start
@@ -50,6 +50,16 @@ class SlotRunner:
         self.sensing_phase = partial(slotkernels.sensing_phase, maps, s.I, s.B, s.F, s.spectrum, tx_cost, slots_75)
         self.end_slot = partial(slotkernels.end_slot, s.I, s.B, s.F, available, next_state, move_cost, relay,
                                 tx_cost, s.spectrum)
+
+    def set_reward(self, reward) -> None:
+        """The reward in force: a function ``(rate, previous, moved)``, or a Kernel (its compiled fast path)."""
+        if not callable(reward):
+            raise self.error("reward", f"the {'factory' if self.episode_reward is None else 'begin_episode()'} "
+                             f"returned a {type(reward).__name__}; expected a function (rate, previous, moved) "
+                             "or a uavsim.Kernel")
+        self.reward = reward
+        # A reward declares its compiled kernel by being a Kernel; any other function runs unfused.
+        self.reward_kernel = self.declared("reward", lambda: reward if isinstance(reward, Kernel) else None)
 
     def _learn_then_act(self, t, state, action, reward, next_state, mask, alive):
         self.agent.learn(t, state, action, reward, next_state, mask)
@@ -94,6 +104,9 @@ class SlotRunner:
 
     def begin_episode(self) -> None:
         """At an episode's start: the agent's declared kernel (checked), and the fused slot end if both declare one."""
+        if self.episode_reward is not None:
+            self.set_reward(self.episode_reward(*self.shape))
+            self.checked_kernel = None  # new reward arguments: check the kernels again (a few microseconds)
         kernel = getattr(self.agent, "kernel", None)
         mobility = self.declared("mobility", lambda: None if kernel is None else kernel())
         self.learn_act = Kernel(mobility[0], mobility[1]) if mobility else self._learn_then_act

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from uavsim.paper.profiles import TEXT
 from uavsim.paper.reproduction import FIGURES
 from uavsim.physics.topology import Regions
 
@@ -17,6 +18,7 @@ class Claim:
     quote: str
     shows: str
     verdict: str
+    key: str = ""  # a claim of uavsim.paper.verdicts: its verdict is the single rule's (paper text profile)
 
 
 def ranking(values: dict[str, float], reverse: bool = True) -> list[str]:
@@ -36,9 +38,15 @@ def claims_table(claims: list[Claim], ref: str) -> str:
 
 def figure_section(rep, stem: str, setting: str, claims: list[Claim], ref: str) -> str:
     title = FIGURES[stem]
-    parts = [f"### {title}", "", f"![{title}]({stem}.png)", "",
-             f"*Setting:* {setting} Files: [{stem}.png]({stem}.png) · [{stem}.pdf]({stem}.pdf) · "
-             f"[{stem}.csv]({stem}.csv)", ""]
+    judged = getattr(rep, "judged", None) or {}
+    keyed = [c for c in claims if c.key and (c.key, TEXT) in judged]
+    for c in keyed:  # the single rule decides (uavsim.paper.verdicts); the numbers it used go beside
+        j = judged[(c.key, TEXT)]
+        c.shows, c.verdict = f"{c.shows}. Rule: {j.text()}", j.verdict
+    files = f"[{stem}.png]({stem}.png) · [{stem}.pdf]({stem}.pdf) · [{stem}.csv]({stem}.csv)"
+    if keyed:
+        files += f" · verdicts' inputs: [{stem}_verdicts.csv]({stem}_verdicts.csv)"
+    parts = [f"### {title}", "", f"![{title}]({stem}.png)", "", f"*Setting:* {setting} Files: {files}", ""]
     if claims:
         parts += [claims_table(claims, ref), ""]
     return "\n".join(parts)

@@ -148,7 +148,10 @@ def write_report(rep, out) -> dict:
         "paper and where it does not. The data of every figure is in its CSV, the run's rows in "
         "[episodes.csv](episodes.csv) (all modes) and the headline numbers in [summary.json](summary.json).", "",
     ]
-    text = "\n".join(head + [table, topology_section(rep), p1, p2, bey, scal]
+    from uavsim.paper import report_profiles
+
+    prof = [report_profiles.section(rep)] if rep.judged else []
+    text = "\n".join(head + [table, topology_section(rep), p1, p2, bey] + prof + [scal]
                      + ([rep.sensitivity.section()] if rep.sensitivity is not None else []))
     atomic_write_text(out / "report.md", text.rstrip() + "\n")
-    return {**s_table, **s1, **s2, **s3, **s4}
+    return {**s_table, **s1, **s2, **s3, **s4, **(report_profiles.summary(rep) if rep.judged else {})}

@@ -14,6 +14,12 @@ from uavsim.paper.reproduction import normalised_sum_throughput, relay_of
 from uavsim.paper.stats import change, direction, f, pm
 
 
+def keyed(claims: list[Claim], *keys) -> None:
+    """Name the claims of :mod:`uavsim.paper.verdicts` (None: a claim the single rule does not judge)."""
+    for c, k in zip(claims, keys):
+        c.key = k or ""
+
+
 def part1_section(rep) -> tuple[str, dict]:
     res, s = rep.results, rep.scenario
     R = s["runs"]
@@ -62,6 +68,7 @@ def part1_section(rep) -> tuple[str, dict]:
               "agrees" if c["up"] else "disagrees: no significant rise over the episodes" if not c["down"]
               else "disagrees: it falls"),
     ]
+    keyed(claims, None, None, 'part1_throughput_rises')
     out.append(figure_section(rep, "part1_sum_throughput", setting, claims, "fig:sumutility"))
 
     ch = {m: [change(col[m][:, :, u]) for u in range(uavs)] for m in col}
@@ -91,6 +98,7 @@ def part1_section(rep) -> tuple[str, dict]:
                                                               for u, c in enumerate(ch["reward"])) + "." + why,
               "agrees" if len(dirs) == 1 and len(signs) == 1 else "disagrees: the UAVs behave differently"),
     ]
+    keyed(claims, 'part1_reward_rises', 'part1_reward_alike')
     out.append(figure_section(rep, "part1_reward", setting, claims, "fig:reward"))
 
     early = sum(1500 <= c["first"] <= 2500 for c in ch["moves"])
@@ -113,6 +121,7 @@ def part1_section(rep) -> tuple[str, dict]:
               "disagrees: " + ", ".join(x for x, ok in (("not around 2000 early", most(early)),
                                                          ("not below 500 late", most(late))) if not ok)),
     ]
+    keyed(claims, 'part1_fewer_moves', 'part1_moves_2000_500')
     out.append(figure_section(rep, "part1_moves", setting, claims, "fig:movement"))
 
     life_mean = col["lifetime"].mean(axis=(0, 1))
@@ -131,6 +140,7 @@ def part1_section(rep) -> tuple[str, dict]:
                   f"{name(u)} {f(v, 5)}" for u, v in enumerate(life_mean)) + f"; the relay ranks {life_rank} of {uavs}",
               "agrees" if life_rank == 1 else f"disagrees: the relay ranks {life_rank} of {uavs}"),
     ]
+    keyed(claims, 'part1_lifetime_rises', 'part1_relay_longest_life')
     out.append(figure_section(rep, "part1_lifetime", setting + " Lifetime = transmissions + ⌊energy left / ψ_tx⌋ "
                        "(SPEC 9).", claims, "fig:lifetime"))
 
@@ -148,6 +158,7 @@ def part1_section(rep) -> tuple[str, dict]:
               f"disagrees: UAV {least} consumes less than the relay ({f(100 * (cons[relay] / cons[least] - 1), 2)}% "
               "less)"),
     ]
+    keyed(claims, 'part1_relay_least_consumption')
     out.append(figure_section(rep, "part1_consumption_rate", setting + " Consumption rate = (energy at the start − "
                        "energy after slot ⌊0.75 T⌋) / ⌊0.75 T⌋ (SPEC 9).", claims, "fig:consumptionrate"))
     return "\n".join(out), summary
@@ -204,6 +215,7 @@ def part2_section(rep) -> tuple[str, dict]:
         Claim("Obviously, case 4 with all random actions has the worst performance.",
               f"lowest mode: {rank[-1]}", "agrees" if rank[-1] == "4" else f"disagrees: mode {rank[-1]} is lowest"),
     ]
+    keyed(claims, 'part2_modes01_top', 'part2_mode1_as_mode0', 'part2_modes23_lower', 'part2_mode4_worst')
     out.append(figure_section(rep, "part2_sum_throughput", setting, claims, "fig:Modes_throughput"))
 
     best_ep = np.array([[data[m]["lifetime"][:, e].mean() for m in labels] for e in range(E)])
@@ -231,6 +243,7 @@ def part2_section(rep) -> tuple[str, dict]:
               f"({f(100 * d21 / lv['1'], 2)}%)",
               "agrees (a significant effect)" if sig30 or sig21 else "disagrees: no significant effect"),
     ]
+    keyed(claims, 'part2_mode0_longest_life', 'part2_modes03_live_longer', 'part2_regions_affect_life')
     out.append(figure_section(rep, "part2_network_lifetime", setting + " Network lifetime = the relay's lifetime "
                        "(SPEC 9).", claims, "fig:Mode_lifetime"))
 
@@ -248,6 +261,7 @@ def part2_section(rep) -> tuple[str, dict]:
               "disagrees" + (" on the order of modes 0–3; mode 4 is the most, as in the paper"
                              if ours[-1] == "4" else "")),
     ]
+    keyed(claims, 'part2_consumption_order')
     out.append(figure_section(rep, "part2_consumption_rate", setting + " Consumption rate: mean over the 5 UAVs.",
                        claims, "fig:Modes_energyconsump"))
     return "\n".join(out), {"part2_throughput_ranking": rank, "part2_consumption_order": ours,
@@ -286,12 +300,14 @@ def beyond_section(rep) -> tuple[str, dict]:
                     f"{f(100 * (1 - settled[:, -1]).mean(), 3)}%",
                     "agrees" if last_all == 1 else "partly" if share[:, -1].mean() > share[:, 0].mean()
                     else "disagrees")]
+    keyed(claims, 'beyond_greedy_at_best_cell')
     out.append(figure_section(rep, "beyond_best_cell_share", setting, claims, "Conclusion"))
     claims = [Claim("they converge faster to the best or optimal location for maximizing the individual "
                     "throughput. (fig:sumutility)",
                     f"throughput gap, mean over UAVs: episodes 1–{c['k']} {f(100 * c['first'], 3)}% → last "
                     f"{c['k']} {f(100 * c['last'], 3)}% (paired change {pm(c, 2, 100)} points, {direction(c)})",
                     "agrees" if c["down"] else "disagrees: the gap does not shrink")]
+    keyed(claims, 'beyond_gap_shrinks')
     out.append(figure_section(rep, "beyond_best_cell_gap", setting, claims, "fig:sumutility"))
     return "\n".join(out), {"best_cell_share_first": float(share[:, 0].mean()), "best_cell_share_last": last_all,
                             "gap_first": c["first"], "gap_last": c["last"]}

@@ -162,12 +162,15 @@ def run_reproduce(scale: str | Scale, out, progress=None) -> dict:
         topo = allocation(TOPOLOGY_WORLD)
     from uavsim.paper import scalability
 
+    from uavsim.paper import report_profiles
+
     rep = Reproduction(sc, scenario, res, best, table, topo, stages, sensitivity=sens,
-                      scalability=scalability.run(sc.name, stage))
+                      scalability=scalability.run(sc.name, stage), judged=report_profiles.judge_all(sens))
     with stage("figures"):
-        files = write_figures(rep, out)
+        files = write_figures(rep, out) + report_profiles.write_figures(rep, out)
     res.save_csv(out / "episodes.csv")
     sens.write_csv(out / "sensitivity.csv")
+    files += report_profiles.write_csvs(rep, out) + scalability.write_csvs(rep.scalability, out)
     rep.files = files + ["episodes.csv", "sensitivity.csv"]
     rep.wall_s = time.perf_counter() - t0
     summary = write_report(rep, out)

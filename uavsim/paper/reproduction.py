@@ -50,6 +50,10 @@ FIGURES = {
     "part2_consumption_rate": "Part-2: energy consumption rate per mode",
     "beyond_best_cell_share": "Beyond the paper: greedy policy at the best cell",
     "beyond_best_cell_gap": "Beyond the paper: throughput gap to the best cells",
+    "part1_profiles_sum_throughput": "Part-1 under three rule sets: normalised sum throughput",
+    "part1_profiles_reward": "Part-1 under three rule sets: accumulated reward",
+    "part1_profiles_moves": "Part-1 under three rule sets: moves",
+    "part1_profiles_lifetime": "Part-1 under three rule sets: lifetime",
 }
 
 
@@ -69,6 +73,7 @@ class Reproduction:
     files: list[str] = field(default_factory=list)
     sensitivity: object = None  # uavsim.paper.sensitivity.Sensitivity: the paper's open choices
     scalability: dict = field(default_factory=dict)  # uavsim.paper.scalability.run
+    judged: dict = field(default_factory=dict)  # (claim key, profile) -> uavsim.paper.verdicts.Judgement
 
 
 def relay_of(res: Results, label: str = "0") -> np.ndarray:

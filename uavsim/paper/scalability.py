@@ -92,9 +92,16 @@ class GreedyCheck:
     def __init__(self) -> None:
         self.reached: dict[tuple[int, int], bool] = {}
         self.share: dict[tuple[int, int], np.ndarray] = {}
+        self.seconds: dict[tuple[int, int], float] = {}  # the episode's wall time / the lanes that ran it
+        self.t0 = 0.0
+
+    @hookimpl
+    def uavsim_episode_start(self, batch, episode):
+        self.t0 = time.perf_counter()
 
     @hookimpl
     def uavsim_episode_end(self, batch, episode, record):
+        wall = (time.perf_counter() - self.t0) / batch.lanes
         final, settled = joint_walk(batch.greedy, batch.next_state, batch.start_state)
         maps = batch.maps
         li, ui = np.indices(final.shape)
@@ -105,6 +112,13 @@ class GreedyCheck:
         for lane, run in enumerate(batch.runs):
             self.reached[(int(run), int(episode))] = bool(settled[lane] and on_best[lane])
             self.share[(int(run), int(episode))] = share[lane].copy()
+            self.seconds[(int(run), int(episode))] = wall
+
+    def raw(self, runs: int, episodes: int) -> list[dict]:
+        """Per run and episode: seconds, mean share of the best-cell bound over the UAVs, best cells reached."""
+        return [{"run": r, "episode": e, "seconds": self.seconds[(r, e)],
+                 "share_best": float(self.share[(r, e)].mean()), "reached_best": self.reached[(r, e)]}
+                for r in range(runs) for e in range(episodes)]
 
     def first_reached(self, runs: int, episodes: int) -> list[int | None]:
         """Per run, the first episode (1-based) after which the greedy policy reaches the best cells."""
@@ -156,13 +170,21 @@ def cost_rows(sc: Schedule) -> list[dict]:
                 learners, states, size = table_bytes(learner, cells, uavs)
                 row = {"region": f"{shape[0]}x{shape[1]}", "uavs": uavs, "learner": learner, "learners": learners,
                        "states": states, "q_table_bytes": size, "refused": size > TEAM_CAP_MB * 2**20}
+                row["raw"] = []
                 if not row["refused"]:
-                    check, wall = observed(base_scenario(shape, uavs, learner, sc))
-                    first = check.first_reached(sc.runs, sc.episodes)
-                    row.update(s_per_episode=wall / (sc.runs * sc.episodes), first_reached=first,
-                               reached_by_end=sum(check.reached[(r, sc.episodes - 1)] for r in range(sc.runs)))
+                    check, _ = observed(base_scenario(shape, uavs, learner, sc))
+                    row["raw"] = check.raw(sc.runs, sc.episodes)
+                    row.update(derived(row["raw"], sc))
                 rows.append(row)
     return rows
+
+
+def derived(raw: list[dict], sc: Schedule) -> dict:
+    """What the section reports of a learner and fleet, from its per-run, per-episode rows (scalability.csv)."""
+    reached = {(x["run"], x["episode"]): x["reached_best"] for x in raw}
+    first = [next((e + 1 for e in range(sc.episodes) if reached[(r, e)]), None) for r in range(sc.runs)]
+    return {"s_per_episode": float(np.mean([x["seconds"] for x in raw])), "first_reached": first,
+            "reached_by_end": sum(reached[(r, sc.episodes - 1)] for r in range(sc.runs))}
 
 
 def sensing_uav(shape, uavs: int) -> int:
@@ -195,15 +217,55 @@ def fleet_change_rows(sc: Schedule, shape=(3, 3), uavs: int = 3) -> list[dict]:
             for label, t in (("event", at), ("baseline", never)):
                 s = {**base_scenario(shape, uavs, learner, sc), "events": make(t)}
                 runs[label], _ = observed(s)
-            share = {label: np.array([[runs[label].share[(r, e)][others].mean() for e in range(sc.episodes)]
+            raw = [{"event": kind, "learner": learner, "scenario": label, "run": r, "episode": e,
+                    "share_others": float(runs[label].share[(r, e)][others].mean())}
+                   for label in runs for r in range(sc.runs) for e in range(sc.episodes)]
+            share = {label: np.array([[x["share_others"] for x in raw if x["scenario"] == label and x["run"] == r]
                                       for r in range(sc.runs)]) for label in runs}
             before = share["event"][:, :mid].mean(axis=1)
             after = share["event"][:, mid:].mean(axis=1)
             base_after = share["baseline"][:, mid:].mean(axis=1)
             rows.append({"event": kind, "learner": learner, "others": others, "episode": mid + 1,
                          "before": before, "after": after, "baseline_after": base_after,
-                         "same_before": bool(np.array_equal(share["event"][:, :mid], share["baseline"][:, :mid]))})
+                         "same_before": bool(np.array_equal(share["event"][:, :mid], share["baseline"][:, :mid])),
+                         "raw": raw})
     return rows
+
+
+COST_COLUMNS = ("learner", "uavs", "region_side", "states", "q_table_bytes", "refused", "run", "episode", "seconds",
+                "share_best", "reached_best")
+FLEET_COLUMNS = ("event", "learner", "scenario", "run", "episode", "share_others")
+
+
+def write_csvs(data: dict, out) -> list[str]:
+    """The section's raw data: ``scalability.csv`` (per learner, fleet, run and episode; a refused team table is
+    one row without runs) and ``scalability_fleet.csv`` (the fleet changes, per run and episode)."""
+    import csv
+
+    from uavsim.io.atomic import atomic_write
+
+    def cost(fh):
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(COST_COLUMNS)
+        for r in data["cost"]:
+            head = (r["learner"], r["uavs"], r["region"].split("x")[0], r["states"], r["q_table_bytes"],
+                    int(r["refused"]))
+            if not r["raw"]:
+                w.writerow(head + ("", "", "", "", ""))
+            for x in r["raw"]:
+                w.writerow(head + (x["run"], x["episode"], repr(x["seconds"]), repr(x["share_best"]),
+                                   int(x["reached_best"])))
+
+    def fleet(fh):
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(FLEET_COLUMNS)
+        for r in data["fleet"]:
+            for x in r["raw"]:
+                w.writerow((x["event"], x["learner"], x["scenario"], x["run"], x["episode"], repr(x["share_others"])))
+
+    atomic_write(out / "scalability.csv", cost)
+    atomic_write(out / "scalability_fleet.csv", fleet)
+    return ["scalability.csv", "scalability_fleet.csv"]
 
 
 def run(scale: str, stage) -> dict:
@@ -316,7 +378,8 @@ def section(data: dict) -> tuple[str, dict]:
              f"{sc.steps} steps, seed 1. *Best cells*: the greedy policy of all UAVs, followed together from the "
              "start cells, comes to rest with every UAV on a cell of maximal rate (brute force over its region). "
              f"A team table over {TEAM_CAP_MB} MiB is refused (`plugin.team-q-learning.max_table_mb`), as "
-             "`uavsim run` would.", "",
+             "`uavsim run` would. Raw data (per learner, fleet, run and episode; the numbers below are computed "
+             "from it): [scalability.csv](scalability.csv), [scalability_fleet.csv](scalability_fleet.csv).", "",
              "| region | UAVs | learner | learners × states | Q-tables (bytes) | s per episode | episodes to best cells | at best cells after the last episode |",
              "|---|---|---|---|---|---|---|---|"]
     for r in data["cost"]:

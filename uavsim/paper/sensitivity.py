@@ -26,7 +26,7 @@ from uavsim.paper.bestcell import BestCellObserver
 from uavsim.figures import per_episode
 from uavsim.io.atomic import atomic_write
 from uavsim.io.scenario import deep_update, nest
-from uavsim.paper.stats import change, ci, f, paired, pm
+from uavsim.paper import profiles, verdicts
 
 PAPER_CONSUMPTION_ORDER = ("0", "3", "1", "2", "4")  # least to most (Part-2)
 MODES = ("0", "1", "2", "3", "4")
@@ -41,6 +41,7 @@ class Setting:
     sets: dict  # dotted scenario keys
     modes: tuple[str, ...] = MODES  # modes the overrides change; the others keep the default runs
     effect: str = ""  # one sentence: what the setting changes in the model
+    per_mode: dict | None = None  # mode -> dotted keys for that mode only (a profile's strategies)
 
 
 SETTINGS = (
@@ -60,7 +61,12 @@ SETTINGS = (
                    "a battery holds."),
     Setting("radio.fading", "none", {"radio.fading": "none"},
             effect="the relay's links lose their Exp(1) gains, so its rate map is the same in every episode."),
+    Setting("profile", "authors-code", dict(profiles.AUTHORS_SETS), MODES, profiles.PROFILES[2].effect,
+            per_mode=profiles.AUTHORS_PER_MODE),
 )
+#: The setting that is each profile of :mod:`uavsim.paper.profiles` (index into SETTINGS).
+SYMBOL = {verdicts.AGREES: "✓", verdicts.NOISE: "≈", verdicts.DISAGREES: "✗"}
+PROFILE_SETTING = {profiles.TEXT: 0, profiles.DECAY: 2, profiles.AUTHORS: len(SETTINGS) - 1}
 
 
 @dataclass
@@ -95,233 +101,88 @@ class Claim:
     why: str  # one sentence: what in the model decides it
 
 
-# ----------------------------------------------------------------------------- the report's rules
+# ----------------------------------------------------------------------------- the report's rule
 
-def _relay(o: Outcome) -> int:
-    relays = np.argmax(o.col("0", "role")[:, 0, :] == "relay", axis=1)
-    return int(np.bincount(relays).argmax())
+def _judged(key: str):
+    """The claim's rule: the single statistical rule of :mod:`uavsim.paper.verdicts` on its tests."""
+    def rule(o: Outcome) -> tuple[bool, str]:
+        j = verdicts.judge(key, o, o.setting.value)
+        return j.verdict == verdicts.AGREES, f"{j.verdict}: {j.short()}"
 
-
-def _per_uav(o: Outcome, name: str) -> list[dict]:
-    v = o.col("0", name)
-    return [change(v[:, :, u]) for u in range(v.shape[2])]
-
-
-def _trend(o: Outcome, name: str, want: str) -> tuple[bool, str]:
-    ch = _per_uav(o, name)
-    n = sum(c[want] for c in ch)
-    mean = change(o.col("0", name).mean(axis=2))
-    return n == len(ch), (f"{n}/{len(ch)} UAVs {'rise' if want == 'up' else 'fall'} significantly; mean over UAVs, "
-                          f"last {mean['k']} − first {mean['k']} episodes: {pm(mean)}")
-
-
-def reward_rises(o):
-    return _trend(o, "reward", "up")
-
-
-def reward_alike(o):
-    ch = _per_uav(o, "reward")
-    dirs = ["+" if c["up"] else "−" if c["down"] else "0" for c in ch]
-    signs = {bool(c["last"] > 0) for c in ch}
-    last = [ci(o.col("0", "reward")[:, -c["k"]:, u].mean(axis=1)) for u, c in enumerate(ch)]
-    return len(set(dirs)) == 1 and len(signs) == 1, ("trend per UAV " + " ".join(dirs) + "; last episodes "
-                                                     + ", ".join(f"{f(m)} ± {f(h, 2)}" for m, h in last))
-
-
-def fewer_moves(o):
-    return _trend(o, "moves", "down")
-
-
-def moves_2000_500(o):
-    ch = _per_uav(o, "moves")
-    early = sum(1500 <= c["first"] <= 2500 for c in ch)
-    late = sum(c["last"] < 500 for c in ch)
-    v = o.col("0", "moves").mean(axis=2)
-    k = ch[0]["k"]
-    (a, ha), (b, hb) = ci(v[:, :k].mean(axis=1)), ci(v[:, -k:].mean(axis=1))
-    most = len(ch) / 2
-    return early > most and late > most, (f"moves per UAV and episode, first {k}: {f(a)} ± {f(ha, 2)}, last {k}: "
-                                          f"{f(b)} ± {f(hb, 2)}; {early}/{len(ch)} near 2000 early, "
-                                          f"{late}/{len(ch)} below 500 late")
-
-
-def lifetime_rises(o):
-    return _trend(o, "lifetime", "up")
-
-
-def _relay_rank(o: Outcome, name: str, best_is_high: bool) -> tuple[bool, str]:
-    v = o.col("0", name)
-    relay = _relay(o)
-    mean = v.mean(axis=(0, 1))
-    rank = int(((mean > mean[relay]) if best_is_high else (mean < mean[relay])).sum()) + 1
-    others = np.delete(v.mean(axis=1), relay, axis=1)
-    best_other = others.max(axis=1) if best_is_high else others.min(axis=1)
-    d, h = ci(v.mean(axis=1)[:, relay] - best_other)
-    return rank == 1, f"relay (UAV {relay}) ranks {rank} of {v.shape[2]}; relay − best other UAV: {f(d)} ± {f(h, 2)}"
-
-
-def relay_longest_life(o):
-    return _relay_rank(o, "lifetime", True)
-
-
-def relay_least_consumption(o):
-    return _relay_rank(o, "consumption_rate", False)
-
-
-def normalised_throughput_rises(o):
-    thr = o.col("0", "throughput").sum(axis=2)
-    c = change(thr / (o.steps * o.best_array("best_rate").sum(axis=2)))
-    return bool(c["up"]), f"% of the best-cell bound, last {c['k']} − first {c['k']} episodes: {pm(c, 2, 100)} points"
-
-
-def _tail(o: Outcome, metric: str) -> dict:
-    w = min(10, o.net("0", metric).shape[1])
-    return {m: o.net(m, metric)[:, -w:].mean(axis=1) for m in MODES}
-
-
-def _means(per_run: dict, scale: float = 1e-3) -> str:
-    return ", ".join(f"mode {m} {f(ci(v)[0] * scale, 4)} ± {f(ci(v)[1] * scale, 2)}" for m, v in per_run.items())
-
-
-def modes01_top(o):
-    t = _tail(o, "throughput")
-    mean = {m: float(v.mean()) for m, v in t.items()}
-    rank = sorted(mean, key=lambda m: mean[m], reverse=True)
-    return set(rank[:2]) == {"0", "1"}, f"×10³, last 10 episodes: {_means(t)}"
-
-
-def mode1_as_mode0(o):
-    t = _tail(o, "throughput")
-    d, h, sig = paired(t["0"], t["1"])
-    return not sig, f"mode 1 − mode 0, paired by run: {f(d / 1e3, 3)} ± {f(h / 1e3, 2)} ×10³"
-
-
-def modes23_lower(o):
-    t = _tail(o, "throughput")
-    mean = {m: float(v.mean()) for m, v in t.items()}
-    low = max(mean["2"], mean["3"]) < min(mean["0"], mean["1"])
-    return low, f"×10³: {_means({m: t[m] for m in '0123'})}"
-
-
-def mode4_worst(o):
-    t = _tail(o, "throughput")
-    mean = {m: float(v.mean()) for m, v in t.items()}
-    return min(mean, key=mean.get) == "4", f"×10³: {_means(t)}"
-
-
-def mode0_longest_life(o):
-    life = {m: o.net(m, "lifetime") for m in MODES}
-    per_ep = np.array([[life[m][:, e].mean() for m in MODES] for e in range(life["0"].shape[1])])
-    n = int((per_ep[:, 0] >= per_ep.max(axis=1) * (1 - 1e-12)).sum())
-    return n == len(per_ep), f"mode 0 longest in {n}/{len(per_ep)} episodes; means {_means(life_mean(life), 1)}"
-
-
-def life_mean(life: dict) -> dict:
-    return {m: v.mean(axis=1) for m, v in life.items()}
-
-
-def modes03_live_longer(o):
-    lv = life_mean({m: o.net(m, "lifetime") for m in MODES})
-    mean = {m: float(v.mean()) for m, v in lv.items()}
-    good = min(mean["0"], mean["3"]) > max(mean["1"], mean["2"], mean["4"])
-    return good, f"network lifetime: {_means(lv, 1)}"
-
-
-def regions_affect_life(o):
-    lv = life_mean({m: o.net(m, "lifetime") for m in MODES})
-    d30, h30, s30 = paired(lv["0"], lv["3"])
-    d21, h21, s21 = paired(lv["1"], lv["2"])
-    return s30 or s21, f"mode 3 − mode 0: {f(d30)} ± {f(h30, 2)}; mode 2 − mode 1: {f(d21)} ± {f(h21, 2)}"
-
-
-def consumption_order(o):
-    cv = {m: o.net(m, "consumption_rate").mean(axis=1) for m in MODES}
-    mean = {m: float(v.mean()) for m, v in cv.items()}
-    ours = tuple(sorted(mean, key=lambda m: mean[m]))
-    return ours == PAPER_CONSUMPTION_ORDER, f"least to most {' < '.join(ours)}; J/slot: {_means(cv, 1)}"
-
-
-def greedy_at_best_cell(o):
-    share = o.best_array("reached").mean(axis=2)
-    m, h = ci(share[:, -1])
-    return bool(share[:, -1].mean() == 1), f"last episode: {f(100 * m, 3)}% ± {f(100 * h, 2)}% of the UAVs"
-
-
-def gap_shrinks(o):
-    c = change(o.best_array("gap").mean(axis=2))
-    return bool(c["down"]), f"throughput gap, last {c['k']} − first {c['k']} episodes: {pm(c, 2, 100)} points"
+    rule.key = key
+    return rule
 
 
 CLAIMS = (
     Claim("part1_throughput_rises", "fig:sumutility", "the UAVs start learning the optimal locations",
-          normalised_throughput_rises,
+          _judged("part1_throughput_rises"),
           "every episode starts from the region centres and the UAVs find their best cells within the first "
           "one, so later episodes can gain only what exploration (ε) stops costing."),
     Claim("part1_reward_rises", "fig:reward", "the agents start the learning and the exploring",
-          reward_rises,
+          _judged("part1_reward_rises"),
           "a settled UAV's reward per episode is β2 per stay plus β1 or β3 per exploring move, so it changes "
           "over the episodes only if ε or β2 do."),
     Claim("part1_reward_alike", "fig:reward", "there is no correlation between the UAVs",
-          reward_alike,
+          _judged("part1_reward_alike"),
           "each UAV's reward follows the rate field of its own region: where neighbouring cells have equal rates "
           "every move between them earns β3, elsewhere it does not."),
     Claim("part1_fewer_moves", "fig:movement", "the expectation is to have less mobility",
-          fewer_moves,
+          _judged("part1_fewer_moves"),
           "with a constant ε a UAV takes a random action in about ε·T slots of every episode whatever it has "
           "learnt, so only a decaying ε lets the moves fall."),
     Claim("part1_moves_2000_500", "fig:movement", "At the early episodes, most UAVs took around 2000",
-          moves_2000_500,
+          _judged("part1_moves_2000_500"),
           "exploration makes about 0.8·ε·T random moves per episode (four of the five actions move; 480 at "
           "ε = 0.1 and T = 6000) and a settled UAV about as many moves back, about 1000 in all."),
     Claim("part1_lifetime_rises", "fig:lifetime", "at the early episodes, because of more movements",
-          lifetime_rises,
+          _judged("part1_lifetime_rises"),
           "lifetime = transmissions + ⌊energy left / ψ_tx⌋ rises only if a UAV spends less on moves in later "
           "episodes, which needs fewer moves or costlier ones to save."),
     Claim("part1_relay_longest_life", "fig:lifetime", "Based on the emergency center search algorithm, UAV[4]",
-          relay_longest_life,
+          _judged("part1_relay_longest_life"),
           "every UAV pays the same ψ_tx per slot, so the relay lives longest only if it starts with the most "
           "energy after its flight and moves no more than the others."),
     Claim("part1_relay_least_consumption", "fig:consumptionrate", "Based on the figure, UAV[4] has the least",
-          relay_least_consumption,
+          _judged("part1_relay_least_consumption"),
           "every UAV pays the same ψ_tx per slot, so consumption rates differ only by Ψ_move times the moves per "
           "slot: the relay consumes least only if it moves least."),
     Claim("part2_modes01_top", "fig:Modes_throughput", "In cases 0 and 1, the optimal summation throughput",
-          modes01_top,
+          _judged("part2_modes01_top"),
           "the primary region decides the relay's rate, the largest single rate, and which region the sensing "
           "UAVs lose; mode 1 has the best region but a random relay, which can run dry (next line), while mode "
           "3's random regions keep the relay with the most energy."),
     Claim("part2_mode1_as_mode0", "fig:Modes_throughput", "However, the UAVs are chosen randomly in case 1",
-          mode1_as_mode0,
+          _judged("part2_mode1_as_mode0"),
           "an episode of 6000 slots costs 3000 J of transmissions plus Ψ_move per move, so a random relay left "
           "with less than that after its flight dies before the episode ends, and the sensing UAVs lose the "
           "spectrum with it."),
     Claim("part2_modes23_lower", "fig:Modes_throughput", "On the other hand, in cases 2 and 3",
-          modes23_lower,
+          _judged("part2_modes23_lower"),
           "random regions lose against a good fixed choice on average, but how much depends on where the random "
           "draw puts the relay relative to PT and PR."),
     Claim("part2_mode4_worst", "fig:Modes_throughput", "Obviously, case 4 with all random actions",
-          mode4_worst,
+          _judged("part2_mode4_worst"),
           "a random walk never rests at the best cell and pays Ψ_move on four of five slots."),
     Claim("part2_mode0_longest_life", "fig:Mode_lifetime", "Case 0, the proposed method, has the longest",
-          mode0_longest_life,
+          _judged("part2_mode0_longest_life"),
           "network lifetime is the relay's; the max-residual-energy relay of modes 0 and 3 starts with the most "
           "energy, and which of the two lives longer depends on the flight to the region."),
     Claim("part2_modes03_live_longer", "fig:Mode_lifetime", "cases 0 and 3 where the emergency center",
-          modes03_live_longer,
+          _judged("part2_modes03_live_longer"),
           "modes 0 and 3 pick the relay with the most energy after the flight; the others pick it at random."),
     Claim("part2_regions_affect_life", "fig:Mode_lifetime", "Moreover, choosing the regions also affects",
-          regions_affect_life,
+          _judged("part2_regions_affect_life"),
           "the primary region sets the relay's flight, and thereby its energy at the start of every episode."),
     Claim("part2_consumption_order", "fig:Modes_energyconsump", "the proposed method (case 0) has the least",
-          consumption_order,
+          _judged("part2_consumption_order"),
           "ψ_tx is the same in every mode, so the modes differ only through moves and deaths; the random walk "
           "(mode 4) moves most."),
     Claim("beyond_greedy_at_best_cell", "Conclusion", "The simulation results show that after a certain",
-          greedy_at_best_cell,
+          _judged("beyond_greedy_at_best_cell"),
           "a greedy walk that meets two cells of equal best Q-value can cycle between them instead of resting, "
           "which exploration, fading and the betas all influence."),
     Claim("beyond_gap_shrinks", "fig:sumutility", "they converge faster to the best or optimal location",
-          gap_shrinks,
+          _judged("beyond_gap_shrinks"),
           "the gap is mostly the slots lost to exploration, the same ε·T in every episode unless ε decays."),
 )
 
@@ -337,15 +198,20 @@ def _observed(base: dict, overrides: dict):
 
 def run_setting(setting: Setting, base: dict, default: Outcome) -> Outcome:
     """Modes 0-4 under ``setting``; modes it does not change keep the default outcome's runs."""
-    overrides: dict = {}
-    for key, value in setting.sets.items():
-        deep_update(overrides, nest(key, value))
+    def nested(keys: dict) -> dict:
+        out: dict = {}
+        for key, value in keys.items():
+            deep_update(out, nest(key, value))
+        return out
+
+    overrides = nested(setting.sets)
+    per_mode = setting.per_mode or {}
     runs = {m: default.runs[m] for m in MODES if m not in setting.modes}
-    if "strategies" in overrides:
+    if "strategies" in overrides or per_mode:
         # compare() runs every mode as its preset: a strategy override needs one run per mode.
         best = default.best
         for m in setting.modes:
-            sess, obs = _observed(base, {**overrides, "mode": int(m)})
+            sess, obs = _observed(base, {**nested({**setting.sets, **per_mode.get(m, {})}), "mode": int(m)})
             res = simulate(session=sess)
             runs[m] = (res, res.labels[0])
             if m == "0":
@@ -366,15 +232,30 @@ class Sensitivity:
     verdict: dict = field(default_factory=dict)
     runs: int = 0
     wall_s: dict = field(default_factory=dict)
+    outcomes: dict = field(default_factory=dict)  # setting index -> Outcome, for the profiles' verdicts
 
-    def rows(self) -> list[tuple[str, str, str, str]]:
-        return [(c.key, s.name, s.value, "true" if self.verdict[c.key][i][0] else "false")
+    def profile(self, name: str) -> Outcome:
+        """The outcome of one profile of :mod:`uavsim.paper.profiles` (modes 0-4 under its rules)."""
+        return self.outcomes[PROFILE_SETTING[name]]
+
+    def rows(self) -> list[tuple[str, str, str, str, str]]:
+        return [(c.key, s.name, s.value, "true" if self.verdict[c.key][i][0] else "false",
+                 self.verdict[c.key][i][1].split(":", 1)[0])
                 for c in self.claims for i, s in enumerate(self.settings)]
+
+    def judgements(self) -> list:
+        """Every (claim, setting) judged by the single rule, for ``sensitivity_verdicts.csv``."""
+        out = []
+        for i, s in enumerate(self.settings):
+            if i in self.outcomes:
+                out += [verdicts.judge(c.key, self.outcomes[i], f"{s.name} = {s.value}" if i else "defaults")
+                        for c in self.claims]
+        return out
 
     def write_csv(self, path) -> None:
         def write(fh):
             w = csv.writer(fh, lineterminator="\n")
-            w.writerow(("claim", "setting", "value", "holds"))
+            w.writerow(("claim", "setting", "value", "holds", "verdict"))
             w.writerows(self.rows())
 
         atomic_write(path, write)
@@ -383,19 +264,21 @@ class Sensitivity:
         """The report's section (markdown)."""
         heads = [f"{s.name} = {s.value}" if i else "SPEC defaults" for i, s in enumerate(self.settings)]
         lines = ["## What the paper's open choices do to its claims", "",
-                 "Every statement below is one the verdicts above mark as disagreeing or partly agreeing under the "
+                 "Every statement below is one the verdicts above do not mark as agreeing under the "
                  "SPEC defaults (plus the Part-2 ranking of modes 0 and 1, which the primary-region search "
                  "decides). Each column runs the Part-1/Part-2 setting again with one choice changed, "
                  f"{self.runs} runs each, seed 1; a cell says whether the statement holds under the report's own "
-                 "rule (✓ holds, ✗ does not) and the measured number with its Student-t 95% confidence interval "
+                 "single rule (✓ agrees, ≈ within noise, ✗ disagrees; see the section on the three profiles) and the "
+                 "deciding test's mean with its Student-t 95% half-width "
                  "over the runs. The defaults stay as SPEC.md says: the table informs, it tunes nothing. All "
-                 "cells: [sensitivity.csv](sensitivity.csv) (`claim,setting,value,holds`).", "",
+                 "cells: [sensitivity.csv](sensitivity.csv) (`claim,setting,value,holds,verdict`); every test's "
+                 "per-run values: [sensitivity_verdicts.csv](sensitivity_verdicts.csv).", "",
                  "The settings:", ""]
         lines += [f"- **{h}**: {s.effect}" for h, s in zip(heads, self.settings)]
         lines += ["", "| claim (the paper) | " + " | ".join(heads) + " | why |",
                   "|---|" + "---|" * (len(heads) + 1)]
         for c in self.claims:
-            cells = [f"{'✓' if ok else '✗'} {text}" for ok, text in self.verdict[c.key]]
+            cells = [f"{SYMBOL[text.split(':', 1)[0]]} {text}" for ok, text in self.verdict[c.key]]
             lines.append(f"| `{c.key}` ({c.ref}): “{c.quote} …” | " + " | ".join(cells) + f" | {c.why} |")
         lines += ["", "In one line per statement, the settings under which it holds:", ""]
         for c in self.claims:
@@ -419,10 +302,11 @@ def run_sensitivity(base: dict, default_results, default_best) -> Sensitivity:
     first = {c.key: c.rule(default) for c in CLAIMS}
     claims = [c for c in CLAIMS if not first[c.key][0] or c.key == "part2_modes01_top"]
     sens = Sensitivity(claims, SETTINGS, {c.key: [first[c.key]] for c in claims},
-                       runs=default_results.scenario["runs"])
-    for s in SETTINGS[1:]:
+                       runs=default_results.scenario["runs"], outcomes={0: default})
+    for i, s in enumerate(SETTINGS[1:], 1):
         t0 = time.perf_counter()
         outcome = run_setting(s, base, default)
+        sens.outcomes[i] = outcome
         for c in claims:
             sens.verdict[c.key].append(c.rule(outcome))
         sens.wall_s[f"{s.name} = {s.value}"] = time.perf_counter() - t0

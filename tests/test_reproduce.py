@@ -23,7 +23,10 @@ EXPECTED = {
     "part1_sum_throughput", "part1_reward", "part1_moves", "part1_lifetime", "part1_consumption_rate",
     "part2_sum_throughput", "part2_network_lifetime", "part2_consumption_rate",
     "beyond_best_cell_share", "beyond_best_cell_gap",
+    "part1_profiles_sum_throughput", "part1_profiles_reward", "part1_profiles_moves", "part1_profiles_lifetime",
 }
+#: The Part-1 curves under the three rule sets: their claims are judged in one table after the four figures.
+PROFILE_STEMS = {s for s in EXPECTED if s.startswith("part1_profiles_")}
 
 
 # The command runs once per test session: the ``quick`` fixture is in conftest.py (test_sensitivity shares it).
@@ -49,11 +52,14 @@ def test_report_embeds_every_figure_with_its_setting_and_the_papers_statements(q
         assert len(section) == 2, f"{stem}.png is not embedded exactly once"
         after = section[1].split("\n### ")[0]
         assert "*Setting:*" in after and f"({stem}.pdf)" in after and f"({stem}.csv)" in after, stem
-        assert "| the paper says" in after, f"no statement of the paper next to {stem}"
+        if stem not in PROFILE_STEMS:
+            assert "| the paper says" in after, f"no statement of the paper next to {stem}"
     assert "81×81 grid, 9 regions" in report and "64×64 grid, 16 regions" in report
     assert "5 runs × 40 episodes × 6000 steps" in report
     claims = [line for line in report.splitlines() if line.startswith("| “")]
-    assert len(claims) >= len(EXPECTED) and all(re.search(r"\| \*\*[^*]+\*\* \|$", c) for c in claims)
+    assert len(claims) >= len(EXPECTED - PROFILE_STEMS) and all(re.search(r"\| \*\*[^*]+\*\* \|$", c) for c in claims)
+    profiles = report.split("## Which rules reproduce which claim", 1)[1].split("\n## ", 1)[0]
+    assert "| claim | figure | paper text | text + ε decay | authors' code | reproduced by |" in profiles
     assert "wrote report.md" in r.stdout
 
 

@@ -36,14 +36,17 @@ def default_outcome(base):
 def test_csv_columns_claims_settings_and_the_link(quick):
     out, _ = quick
     rows = list(csv.reader((out / "sensitivity.csv").open()))
-    assert rows[0] == ["claim", "setting", "value", "holds"]
+    assert rows[0] == ["claim", "setting", "value", "holds", "verdict"]
     body = rows[1:]
     assert {r[3] for r in body} <= {"true", "false"}
+    assert {r[4] for r in body} <= {"agrees", "within noise", "disagrees"}
+    assert all((r[3] == "true") == (r[4] == "agrees") for r in body)
     claims = {r[0] for r in body}
     settings = {(r[1], r[2]) for r in body}
     assert len(claims) >= 5 and len(settings) >= 5  # the defaults and at least 4 alternatives
     assert len(body) == len(claims) * len(settings)
-    for key in ("primary_region", "learning.epsilon_decay", "learning.beta2", "energy.move_j", "radio.fading"):
+    for key in ("primary_region", "learning.epsilon_decay", "learning.beta2", "energy.move_j", "radio.fading",
+                "profile"):
         assert any(s == key for s, _ in settings), key
     report = (out / "report.md").read_text()
     assert "## What the paper's open choices do to its claims" in report
@@ -58,7 +61,7 @@ def test_the_claims_are_those_the_report_marks_as_not_agreeing(quick):
     by_key = {c.key: c for c in CLAIMS}
     for quote, verdict in verdicts:
         mine = [c for c in CLAIMS if quote.startswith(c.quote)]
-        if verdict.startswith(("disagrees", "partly")):
+        if verdict.startswith(("disagrees", "partly", "within noise")):
             # every statement the report does not agree with is in the table ...
             assert len(mine) == 1 and mine[0].key in holds, quote
         for c in mine:  # ... and the table's rule gives the report's verdict under the defaults

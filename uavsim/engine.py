@@ -182,7 +182,8 @@ class Batch:
         self.tx_cost = s["energy"]["tx_j"]
         self.kernels = SlotRunner(self.slots, self.channel.maps, self.centre.relay, self.available, self.next_state,
                                   s["energy"]["move_j"], self.tx_cost, metrics.slots_75(self.steps), self.chosen.names,
-                                  self.agent, self.chosen.reward, bool(self.hook.uavsim_slot_end.get_hookimpls()))
+                                  self.agent, self.chosen.reward, bool(self.hook.uavsim_slot_end.get_hookimpls()),
+                                  s["energy"]["depletion"] == "clamps")
         # The dynamic world: each lane's event stream and disaster model (uavsim.events).
         self.event_streams = events.event_streams(s, self.runs) if self.dynamic else []
         self.disasters = events.disasters(s, self.chosen, w.regions, self.runs) if self.dynamic else []

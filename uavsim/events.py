@@ -60,7 +60,7 @@ def reallocate(b, lane: int, time: float) -> None:
     b.agent.allocate(b.centre.region.copy())
     b.channel.apply_fading(b.centre.relay, [lane])
     b.slots.forget_transition(lane, b.channel.maps)
-    b.slots.relay_serves(b.centre.relay, b.tx_cost)
+    b.slots.relay_serves(b.centre.relay, b.tx_cost, b.kernels.clamp)
     b.hook.uavsim_allocation(batch=b.view, time=time, allocations=[b.centre.allocations[lane]])
 
 
@@ -154,7 +154,7 @@ def apply_event(b, lane: int, time: float, ev: dict) -> None:
         b.centre.fleet_changed(lane)
         relay_lost = u == b.centre.relay[lane]
         details = f"uav {u}" + (" (the relay)" if relay_lost else "")
-        b.slots.relay_serves(b.centre.relay, b.tx_cost)
+        b.slots.relay_serves(b.centre.relay, b.tx_cost, b.kernels.clamp)
     elif kind == "uav_join":
         u = b.fleet.next_waiting(lane)
         l1, l2 = b.world.regions.grid

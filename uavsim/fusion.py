@@ -48,7 +48,7 @@ from uavsim.protocol import Kernel
 ENABLED = True
 
 
-def _slot_end(maps, I, B, F, spectrum, tx_cost, slots_75, available, next_state, move_cost, relay,
+def _slot_end(maps, I, B, F, spectrum, tx_cost, slots_75, available, next_state, move_cost, relay, clamp,
               reward_args, mobility_args, t):
     """Sensing half, reward, learn-then-act and the next slot's start for every lane (SPEC 6).
 
@@ -57,13 +57,13 @@ def _slot_end(maps, I, B, F, spectrum, tx_cost, slots_75, available, next_state,
     from, and the next slot's written to, ``I[ACTION]`` (returning an array
     would cost a Python call per slot). Returns ``(deaths, bad)``.
     """
-    died = slotkernels.sensing_phase(maps, I, B, F, spectrum, tx_cost, slots_75, t)
+    died = slotkernels.sensing_phase(maps, I, B, F, spectrum, tx_cost, slots_75, t, move_cost, clamp)
     reward = reward_kernel(*(reward_args + (F[slotkernels.RATE], F[slotkernels.PREV_RATE], B[slotkernels.MOVED])))  # noqa: F821
     action = mobility_kernel(*(mobility_args + (t, I[slotkernels.BEFORE], I[slotkernels.ACTION], reward,  # noqa: F821
                                                 I[slotkernels.STATE], B[slotkernels.LEARNS], B[slotkernels.ALIVE])))
     I[slotkernels.ACTION] = action
-    bad, died_moving = slotkernels.end_slot(I, B, F, available, next_state, move_cost, relay, tx_cost, spectrum, reward,
-                                      action)
+    bad, died_moving = slotkernels.end_slot(I, B, F, available, next_state, move_cost, relay, tx_cost, spectrum, clamp,
+                                            reward, action)
     return died + died_moving, bad
 
 
@@ -187,7 +187,7 @@ def fuse(reward, mobility):
 
     ``reward`` and ``mobility`` are the ``(kernel, fixed_args)`` pairs of
     :func:`compiled`. ``kernel(maps, I, B, F, spectrum, tx_cost, slots_75,
-    available, next_state, move_cost, relay, reward_args, mobility_args, t)``
+    available, next_state, move_cost, relay, clamp, reward_args, mobility_args, t)``
     returns ``(deaths, bad)`` and leaves the next actions in ``I[ACTION]``,
     as the unfused calls would.
     """

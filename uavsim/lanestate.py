@@ -62,9 +62,9 @@ class SlotState:
         self.moved[lane] = False
         self.prev_rate[lane] = slotkernels.start_rates(maps[lane:lane + 1], self.state[lane:lane + 1])[0]
 
-    def relay_serves(self, relay: np.ndarray, tx_cost: float) -> None:
+    def relay_serves(self, relay: np.ndarray, tx_cost: float, clamp: bool = False) -> None:
         """Whether each lane's relay serves now (after a failure or a re-allocation changed it)."""
-        slotkernels.relay_phase(self.F, self.B, self.I, relay, tx_cost, self.spectrum)
+        slotkernels.relay_phase(self.F, self.B, self.I, relay, tx_cost, self.spectrum, clamp)
 
     def just_died(self) -> tuple[np.ndarray, np.ndarray]:
         """``(lanes, uavs)`` of the UAVs that died in the last kernel call (the ``died`` row)."""

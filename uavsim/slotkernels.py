@@ -62,10 +62,12 @@ def clear_episode(F, B, I) -> None:
 
 
 @jit
-def move(I, B, F, action, available, next_state, move_cost):
+def move(I, B, F, action, available, next_state, move_cost, clamp=False):
     """Apply the RL actions in place: the moves a slot starts with.
 
     A move costs ``Psi_move``; a UAV that cannot pay dies where it is (SPEC 3).
+    With ``clamp`` (``energy.depletion = "clamps"``, the authors' code) nothing
+    dies: the move is made and paid, the energy may go below 0.
     Records the states and liveness before the move. Returns ``(bad, deaths)``:
     the number of live UAVs whose action would leave their region (a faulty
     mobility strategy), and of UAVs that died.
@@ -87,7 +89,7 @@ def move(I, B, F, action, available, next_state, move_cost):
                 continue
             if a == STAY:
                 continue
-            if F[ENERGY, i, u] - move_cost >= 0:
+            if clamp or F[ENERGY, i, u] - move_cost >= 0:
                 I[STATE, i, u] = next_state[s, a]
                 F[ENERGY, i, u] -= move_cost
                 B[MOVED, i, u] = True
@@ -100,20 +102,20 @@ def move(I, B, F, action, available, next_state, move_cost):
 
 
 @jit
-def relay_phase(F, B, I, relay, tx_cost, spectrum):
+def relay_phase(F, B, I, relay, tx_cost, spectrum, clamp=False):
     """First half-slot: does each lane's relay serve PT -> PR (alive and able to pay ``psi_tx``)?
 
     Without a serving relay (none, dead, or still flying to its region) the
     primary network grants no spectrum (SPEC 2). Known once the slot's moves
-    are made, so it is decided with them.
+    are made, so it is decided with them. With ``clamp`` energy never stops the relay.
     """
     for i in range(relay.shape[0]):
         r = relay[i]
-        spectrum[i] = r >= 0 and B[ALIVE, i, r] and I[FLIGHT, i, r] == 0 and F[ENERGY, i, r] - tx_cost >= 0
+        spectrum[i] = r >= 0 and B[ALIVE, i, r] and I[FLIGHT, i, r] == 0 and (clamp or F[ENERGY, i, r] - tx_cost >= 0)
 
 
 @jit
-def sensing_phase(maps, I, B, F, spectrum, tx_cost, slots_75, t):
+def sensing_phase(maps, I, B, F, spectrum, tx_cost, slots_75, t, move_cost=0.0, clamp=False):
     """Second half-slot and the slot's end: transmissions, their energy, each UAV's rate ``r_i(t)``.
 
     The relay sent if it served; a sensing UAV sends when its lane has spectrum
@@ -123,6 +125,11 @@ def sensing_phase(maps, I, B, F, spectrum, tx_cost, slots_75, t):
     was alive before and after it.
     Adds the slot to the episode's throughput and transmissions, and keeps the
     energy after slot ``floor(0.75 T)`` (SPEC 9). Returns the number of deaths.
+
+    With ``clamp`` (the authors' code) a UAV always sends: a transmission
+    takes ``psi_tx`` from a positive energy and leaves a non-positive one at
+    0, and ``moved`` becomes their energy test: the slot took more than
+    ``move_cost`` (a move made at an empty battery then counts as a stay).
     """
     deaths = 0
     lanes, uavs = spectrum.shape[0], maps.shape[1]
@@ -131,14 +138,19 @@ def sensing_phase(maps, I, B, F, spectrum, tx_cost, slots_75, t):
             B[DIED, i, u] = False
             flying = I[FLIGHT, i, u] > 0
             must = B[ALIVE, i, u] and not flying and (B[IS_RELAY, i, u] or spectrum[i])
-            ok = must and F[ENERGY, i, u] - tx_cost >= 0
+            ok = must and (clamp or F[ENERGY, i, u] - tx_cost >= 0)
             if must and not ok:
                 B[ALIVE, i, u] = False
                 B[DIED, i, u] = True
                 deaths += 1
             B[SENT, i, u] = ok
-            if ok:
+            if ok and clamp:
+                before = F[ENERGY, i, u] + (move_cost if B[MOVED, i, u] else 0.0)
+                F[ENERGY, i, u] = F[ENERGY, i, u] - tx_cost if F[ENERGY, i, u] > 0 else 0.0
+                B[MOVED, i, u] = before - F[ENERGY, i, u] > move_cost
+            elif ok:
                 F[ENERGY, i, u] -= tx_cost
+            if ok:
                 F[RATE, i, u] = maps[i, u, I[STATE, i, u]]
                 I[TRANSMISSIONS, i, u] += 1
             else:
@@ -165,21 +177,21 @@ def add_reward(reward, B, F):
 
 
 @jit
-def start_slot(I, B, F, action, available, next_state, move_cost, relay, tx_cost, spectrum):
+def start_slot(I, B, F, action, available, next_state, move_cost, relay, tx_cost, spectrum, clamp=False):
     """A slot's start: the moves (:func:`move`), then whether each relay can serve (:func:`relay_phase`)."""
-    result = move(I, B, F, action, available, next_state, move_cost)
-    relay_phase(F, B, I, relay, tx_cost, spectrum)
+    result = move(I, B, F, action, available, next_state, move_cost, clamp)
+    relay_phase(F, B, I, relay, tx_cost, spectrum, clamp)
     return result
 
 
 @jit
-def end_slot(I, B, F, available, next_state, move_cost, relay, tx_cost, spectrum, reward, action):
+def end_slot(I, B, F, available, next_state, move_cost, relay, tx_cost, spectrum, clamp, reward, action):
     """The slot's end (SPEC 6): settle the rewards (:func:`add_reward`), then start the next slot.
 
     (The arguments that change every slot come last, so that the others can be bound once.)
     """
     add_reward(reward, B, F)
-    return start_slot(I, B, F, action, available, next_state, move_cost, relay, tx_cost, spectrum)
+    return start_slot(I, B, F, action, available, next_state, move_cost, relay, tx_cost, spectrum, clamp)
 
 
 def start_rates(maps, state) -> np.ndarray:

@@ -30,8 +30,9 @@ class SlotRunner:
 
     def __init__(self, slots: SlotState, maps: np.ndarray, relay: np.ndarray, available: np.ndarray,
                  next_state: np.ndarray, move_cost: float, tx_cost: float, slots_75: int, names: dict,
-                 agent, reward, trace: bool) -> None:
+                 agent, reward, trace: bool, clamp: bool = False) -> None:
         self.slots, self.maps, self.relay = slots, maps, relay  # the live arrays, bound once
+        self.clamp = bool(clamp)  # energy.depletion = "clamps": nothing dies (the authors' code)
         self.available, self.next_state = available, next_state
         self.move_cost, self.tx_cost, self.slots_75 = move_cost, tx_cost, slots_75
         self.names = names  # the strategy in force at every extension point, for the messages
@@ -47,9 +48,13 @@ class SlotRunner:
         self.checked_kernel = None  # the mobility kernel and arguments checked last (begin_episode)
         self.fused = None  # the fused slot end, set at each episode's start
         s = slots
-        self.sensing_phase = partial(slotkernels.sensing_phase, maps, s.I, s.B, s.F, s.spectrum, tx_cost, slots_75)
+        self._sensing = partial(slotkernels.sensing_phase, maps, s.I, s.B, s.F, s.spectrum, tx_cost, slots_75)
         self.end_slot = partial(slotkernels.end_slot, s.I, s.B, s.F, available, next_state, move_cost, relay,
-                                tx_cost, s.spectrum)
+                                tx_cost, s.spectrum, self.clamp)
+
+    def sensing_phase(self, t: int) -> int:
+        """The second half-slot (:func:`uavsim.slotkernels.sensing_phase`). Returns the deaths."""
+        return self._sensing(t, self.move_cost, self.clamp)
 
     def set_reward(self, reward) -> None:
         """The reward in force: a function ``(rate, previous, moved)``, or a Kernel (its compiled fast path)."""
@@ -120,8 +125,8 @@ class SlotRunner:
             kernel, reward_args, mobility_args = fused
             s = self.slots
             self.fused = partial(kernel, self.maps, s.I, s.B, s.F, s.spectrum, self.tx_cost, self.slots_75,
-                                 self.available, self.next_state, self.move_cost, self.relay, reward_args,
-                                 mobility_args)
+                                 self.available, self.next_state, self.move_cost, self.relay, self.clamp,
+                                 reward_args, mobility_args)
 
     def same_as_checked(self, mobility) -> bool:
         """Whether the agent binds what was checked last episode: the same arrays, scalars of the same types.
@@ -162,7 +167,7 @@ class SlotRunner:
         """A slot's start: the moves, then whether each relay serves. Returns the number of deaths."""
         s = self.slots
         bad, deaths = slotkernels.start_slot(s.I, s.B, s.F, action, self.available, self.next_state,
-                                             self.move_cost, self.relay, self.tx_cost, s.spectrum)
+                                             self.move_cost, self.relay, self.tx_cost, s.spectrum, self.clamp)
         self.check_actions(bad, action)
         return deaths
 

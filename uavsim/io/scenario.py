@@ -105,6 +105,9 @@ SCHEMA: dict[str, Any] = {
                            high=MAX_COST),
         "tx_j": _bounded("float", 0.5, "psi_tx, energy per transmission (one per slot)", "J/slot", low=MIN_TX,
                          high=MAX_COST),
+        "depletion": Key("str", "dies", "an empty battery: 'dies' (SPEC 3) or 'clamps' (the authors' code: the UAV "
+                         "keeps flying and sending at 0 J, and a move counts as one only if the slot took more "
+                         "than Psi_move)", check=_one_of("dies", "clamps")),
     },
     "priority": {
         "map": _bounded("floats", None, "priority of each region (M values >= 0); default 1/distance to the EC",

@@ -29,6 +29,7 @@ class Profile:
 AUTHORS_SETS = {
     "strategies.reward": "best-so-far",
     "learning.tie": "first",
+    "energy.depletion": "clamps",
     "radio.fading": "none",
     "radio.path_loss_exponent": 4.0,
     "radio.p_pt_mw": 20.0,
@@ -48,5 +49,6 @@ PROFILES = (
             effect="the paper's text with ε = max(0.01, 0.1 · 0.9^e) in episode e."),
     Profile(AUTHORS, AUTHORS_SETS, AUTHORS_PER_MODE,
             effect="the authors' code: best-so-far reward (10, 2, 4, −0.2, −0.5), first-index ties, primary region "
-                   "nearest PR, greedy sensing allocation, no fading, |h|² ∝ d⁻⁴ with their powers."),
+                   "nearest PR, greedy sensing allocation, an empty battery that stops nothing (and a move at 0 J "
+                   "that counts as a stay), no fading, |h|² ∝ d⁻⁴ with their powers."),
 )

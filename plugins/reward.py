@@ -82,7 +82,7 @@ def best_so_far_kernel(moved_above, stayed_equal, moved_equal, stayed_below, mov
 
 
 class BestSoFar:
-    """A reward with memory through an episode (uavsim.protocol, ``reward``): the best rate so far.
+    """A reward with memory through an episode (uavsim.plugin.protocol, ``reward``): the best rate so far.
 
     ``begin_episode(lanes, uavs)`` returns the episode's reward, a :class:`uavsim.Kernel` binding a
     fresh ``best`` array of zeros, so the fused slot end updates it in place.

@@ -16,7 +16,7 @@ import pytest
 from uavsim.cli import main
 from uavsim.physics.rng import MOBILITY, LaneStreams
 from uavsim.physics.topology import STAY, action_tables
-from uavsim.protocol import Kernel, MobilitySpec
+from uavsim.plugin.protocol import Kernel, MobilitySpec
 from uavsim_plugins.allocation import serial_dictatorship
 from uavsim_plugins.qlearning import QLearning
 from uavsim_plugins.reward import BEST_SO_FAR_CASES, BestSoFar

@@ -164,3 +164,58 @@ def test_plugins_lists_the_new_strategies_and_parameters(capsys):
     assert "plugin.q-learning.tie  str, default 'uniform'" in text
     for name in CONSTANTS:
         assert f"plugin.best-so-far.{name}" in text
+
+
+# --------------------------------------------------------------------------- energy.depletion, by hand
+
+def _one_uav(energy: float, relay: bool = True):
+    from uavsim.engine import slotkernels as sk
+
+    F, B, I = sk.stacks(1, 1)
+    I[sk.STATE] = 4  # the centre of a 3x3 region
+    F[sk.ENERGY] = energy
+    B[sk.ALIVE] = True
+    B[sk.IS_RELAY] = relay
+    return sk, F, B, I
+
+
+def _slot(sk, F, B, I, action: int, clamp: bool):
+    available, nxt = action_tables((3, 3))
+    spectrum = np.zeros(1, dtype=bool)
+    sk.start_slot(I, B, F, np.array([[action]]), available, nxt, 1.0, np.array([0]), 0.5, spectrum, clamp)
+    maps = np.full((1, 1, 9), 0.25)
+    deaths = sk.sensing_phase(maps, I, B, F, spectrum, 0.5, 10**9, 0, 1.0, clamp)
+    return deaths, float(F[sk.ENERGY, 0, 0]), bool(B[sk.MOVED, 0, 0]), bool(B[sk.ALIVE, 0, 0]), float(F[sk.RATE, 0, 0])
+
+
+def test_clamps_keeps_an_empty_uav_flying_and_reads_its_moves_by_the_energy_drop():
+    sk, F, B, I = _one_uav(1.2)
+    # 1.2 J, Up: the move takes it to 0.2, the transmission (energy > 0) to -0.3: 1.5 J taken, > 1: moved.
+    assert _slot(sk, F, B, I, UP, True) == (0, pytest.approx(-0.3), True, True, 0.25)
+    # -0.3 J, Down: -1.3 after the move, the transmission sets a non-positive energy to 0: -0.3 J taken: a stay.
+    assert _slot(sk, F, B, I, DOWN, True) == (0, 0.0, False, True, 0.25)
+    assert int(I[sk.MOVES, 0, 0]) == 2 and int(I[sk.STATE, 0, 0]) == 4  # both moves made: (1, 1) -> (1, 2) -> (1, 1)
+    # 0 J, Stay: 0 taken, a stay; still sending at its cell's rate.
+    assert _slot(sk, F, B, I, STAY, True) == (0, 0.0, False, True, 0.25)
+    # With energy left, the energy test is the move itself: 10 J, Right: 1.5 J taken; Stay: 0.5 J.
+    sk, F, B, I = _one_uav(10.0)
+    assert _slot(sk, F, B, I, RIGHT, True)[1:3] == (8.5, True)
+    assert _slot(sk, F, B, I, STAY, True)[1:3] == (8.0, False)
+
+
+def test_dies_is_unchanged_spec_3():
+    sk, F, B, I = _one_uav(1.2)
+    # 1.2 J, Up: the move is paid (0.2 left), the transmission cannot be: the relay dies, sends nothing.
+    deaths, energy, moved, alive, rate = _slot(sk, F, B, I, UP, False)
+    assert (deaths, alive, rate) == (1, False, 0.0) and energy == pytest.approx(0.2) and moved
+
+
+def test_a_clamped_run_never_dies_and_its_moves_continue(tmp_path):
+    # 81x81-like exhaustion on a small world: 200 J (less after the flight) for 600 slots of 0.5 J and the moves.
+    out = tmp_path / "o"
+    assert main(["run", str(AUTHORS), "--runs", "1", "--episodes", "2", "--steps", "600", "--grid", "12", "--quiet",
+                 "--set", "uav.energy_min=200", "--set", "uav.energy_max=210", "--out", str(out)]) == 0
+    rows = _rows(out / "episodes.csv")
+    assert all(int(r["transmissions"]) == 600 for r in rows)  # every UAV sent in every slot
+    assert all(float(r["energy_end"]) <= 0.0 for r in rows)
+    assert not (out / "events.csv").exists() or "depletion" not in (out / "events.csv").read_text()

@@ -5,7 +5,8 @@
 short schedule (one run, static scenarios two episodes of 20 slots, dynamic ones
 long enough that every scheduled event happens). They were computed from main at
 8049ad0, before the refactor of issue 10 moved a line; the refactor must not
-change a byte.
+change a byte. ``authors-code.toml`` came later (issue 19): its entries were added then, the
+others left as they were.
 
 Regenerate only after a change that is meant to change results:
 ``python tests/test_golden_scenarios.py > tests/golden/scenarios.json``.

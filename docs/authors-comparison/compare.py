@@ -101,6 +101,8 @@ def main(argv=None) -> int:
         data[grid] = {"uavsim": ours, "authors": theirs}
     rows = []
     lines = []
+    table = ["| grid | per episode | CIs overlap | first 3 episodes: uavsim | the authors | last 3 episodes: uavsim "
+             "| the authors |", "|---|---|---|---|---|---|---|"]
     for grid, sides in data.items():
         for m in METRICS:
             b = {s: band(v[m]) for s, v in sides.items()}
@@ -113,6 +115,10 @@ def main(argv=None) -> int:
             eps = np.flatnonzero(both)
             first, last = (eps[:3], eps[-3:]) if len(eps) else ([], [])
             fmt = lambda mm, hh, idx: f"{np.mean(mm[idx]):.4g} ± {np.mean(hh[idx]):.2g}"  # noqa: E731
+            span = lambda idx: f"{idx[0] + 1}–{idx[-1] + 1}" if len(idx) else "–"  # noqa: E731
+            table.append(f"| {grid}×{grid} | {LABELS[m]} | {int(overlap.sum())} of {int(both.sum())} | "
+                         f"{fmt(m1, h1, first)} | {fmt(m2, h2, first)} (ep. {span(first)}) | {fmt(m1, h1, last)} | "
+                         f"{fmt(m2, h2, last)} (ep. {span(last)}) |")
             lines.append(f"{grid}x{grid} {LABELS[m]}: CIs overlap in {int(overlap.sum())}/{int(both.sum())} episodes "
                          f"(authors' runs per episode {int(n2.min())}-{int(n2.max())}, uavsim {int(n1.max())}); "
                          f"episodes {first[0] + 1 if len(first) else '-'}-{first[-1] + 1 if len(first) else '-'}: "
@@ -123,6 +129,14 @@ def main(argv=None) -> int:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(("grid", "metric", "source", "episode", "runs", "mean", "ci95_half"))
         w.writerows(rows)
+    runs = {g: {s: (int(np.sum(~np.isnan(v["moves"][:, -1]))), v["moves"].shape[0]) for s, v in sides.items()}
+            for g, sides in data.items()}
+    table.append("")
+    table.append("Runs (complete / started): " + "; ".join(
+        f"{g}×{g}: uavsim {r['uavsim'][0]}/{r['uavsim'][1]}, the authors {r['authors'][0]}/{r['authors'][1]}"
+        for g, r in runs.items()) + ". A mean ± half-width is the average over the episodes named of the "
+        "per-episode mean and 95% half-width; an episode counts when both sides have at least 2 runs there.")
+    (out / "summary.md").write_text("\n".join(table) + "\n")
     draw(data, out / "comparison.png")
     print("\n".join(lines))
     return 0

@@ -75,8 +75,10 @@ def read(path: Path) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
-def uavsim_side(grid: int, runs: int, out: Path) -> list[dict]:
+def uavsim_side(grid: int, runs: int, out: Path, reuse: bool = False) -> list[dict]:
     folder = out / f"uavsim_{grid}"
+    if reuse and (folder / "episodes.csv").exists():
+        return read(folder / "episodes.csv")
     cmd = [sys.executable, "-m", "uavsim.cli", "run", str(PROFILE), "--runs", str(runs), "--grid", str(grid),
            "--steps", str(GRIDS[grid]), "--out", str(folder), "--quiet"]
     subprocess.run(cmd, check=True)
@@ -88,6 +90,7 @@ def main(argv=None) -> int:
     p.add_argument("--runs", type=int, default=10)
     p.add_argument("--out", default=str(HERE))
     p.add_argument("--work", default=None, help="where uavsim's runs go (default: a temporary folder)")
+    p.add_argument("--reuse", action="store_true", help="use uavsim's runs already in --work")
     a = p.parse_args(argv)
     out = Path(a.out)
     import tempfile
@@ -95,7 +98,7 @@ def main(argv=None) -> int:
     work = Path(a.work) if a.work else Path(tempfile.mkdtemp(prefix="uavsim-authors-"))
     data = {}
     for grid in GRIDS:
-        ours = per_episode(uavsim_side(grid, a.runs, work), lambda r: r["run"], lambda r: r["role"] == "relay")
+        ours = per_episode(uavsim_side(grid, a.runs, work, a.reuse), lambda r: r["run"], lambda r: r["role"] == "relay")
         theirs = per_episode(read(HERE / f"authors_{grid}.csv"), lambda r: (r["proc"], r["run"]),
                              lambda r: r["relay"] == "1")
         data[grid] = {"uavsim": ours, "authors": theirs}

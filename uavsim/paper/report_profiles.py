@@ -23,7 +23,8 @@ RULE = ("**The rule** (every verdict of this report on an ordering, a trend or a
         "no effect agrees when the interval contains 0 and disagrees when it does not; a stated number (“around "
         "2000”: within ±25%; “less than 500”) agrees when the interval lies inside the paper's range, disagrees "
         "when it lies wholly outside, and is within noise otherwise. A claim agrees when all its tests agree, "
-        "disagrees when any disagrees, and is within noise otherwise. Every test's per-run values are in the CSV "
+        "disagrees when any disagrees, and is within noise otherwise; the Part-1 trends of reward, moves and "
+        "lifetime test every UAV, as their figures draw one curve per UAV. Every test's per-run values are in the CSV "
         "beside its figure (`STEM_verdicts.csv`: `claim, figure, profile, test, kind, direction, low, high, run, "
         "value, mean, half, test_verdict, claim_verdict`), so each verdict can be recomputed from it.")
 

@@ -117,6 +117,13 @@ def _relay_vs_others(o, name: str, direction: int) -> list[Test]:
     return out
 
 
+def _per_uav(o, name: str, direction: int) -> list[Test]:
+    """The trend of every UAV: the paper's Part-1 figures draw one curve per UAV and speak of "the UAVs"."""
+    v = o.col("0", name)
+    return [Test(f"{name} of UAV {u}, last 3 − first 3 episodes", "trend", trend(v[:, :, u]), direction)
+            for u in range(v.shape[2])]
+
+
 def norm_throughput(o) -> np.ndarray:
     thr = o.col("0", "throughput").sum(axis=2)
     return thr / (o.steps * o.best_array("best_rate").sum(axis=2))
@@ -127,13 +134,13 @@ def tests_for(key: str, o) -> list[Test]:
     if key == "part1_throughput_rises":
         return [Test("normalised sum throughput, last 3 − first 3 episodes", "trend", trend(norm_throughput(o)), +1)]
     if key == "part1_reward_rises":
-        return [Test("reward (mean over UAVs), last 3 − first 3 episodes", "trend", trend(_uav_mean(o, "reward")), +1)]
+        return _per_uav(o, "reward", +1)
     if key == "part1_reward_alike":
         v = o.col("0", "reward")
         return [Test(f"reward of UAV {u}, last 3 − first 3 episodes", "trend", trend(v[:, :, u]), +1)
                 for u in range(v.shape[2])]
     if key == "part1_fewer_moves":
-        return [Test("moves (mean over UAVs), last 3 − first 3 episodes", "trend", trend(_uav_mean(o, "moves")), -1)]
+        return _per_uav(o, "moves", -1)
     if key == "part1_moves_2000_500":
         v = _uav_mean(o, "moves")
         k = window(v.shape[1], K)
@@ -142,8 +149,7 @@ def tests_for(key: str, o) -> list[Test]:
                 Test("moves per UAV, last 3 episodes, less than 500", "level", v[:, -k:].mean(axis=1),
                      low=-np.inf, high=500.0)]
     if key == "part1_lifetime_rises":
-        return [Test("lifetime (mean over UAVs), last 3 − first 3 episodes", "trend", trend(_uav_mean(o, "lifetime")),
-                     +1)]
+        return _per_uav(o, "lifetime", +1)
     if key == "part1_relay_longest_life":
         return _relay_vs_others(o, "lifetime", +1)
     if key == "part1_relay_least_consumption":

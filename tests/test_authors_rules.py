@@ -171,7 +171,8 @@ def test_plugins_lists_the_new_strategies_and_parameters(capsys):
 def _one_uav(energy: float, relay: bool = True):
     from uavsim.engine import slotkernels as sk
 
-    F, B, I = sk.stacks(1, 1)
+    packed = sk.stacks(1, 1)
+    F, B, I = packed["F"], packed["B"], packed["I"]
     I[sk.STATE] = 4  # the centre of a 3x3 region
     F[sk.ENERGY] = energy
     B[sk.ALIVE] = True
@@ -181,10 +182,11 @@ def _one_uav(energy: float, relay: bool = True):
 
 def _slot(sk, F, B, I, action: int, clamp: bool):
     available, nxt = action_tables((3, 3))
-    spectrum = np.zeros(1, dtype=bool)
-    sk.start_slot(I, B, F, np.array([[action]]), available, nxt, 1.0, np.array([0]), 0.5, spectrum, clamp)
-    maps = np.full((1, 1, 9), 0.25)
-    deaths = sk.sensing_phase(maps, I, B, F, spectrum, 0.5, 10**9, 0, 1.0, clamp)
+    S = sk.slot_arrays(F=F, B=B, I=I, spectrum=np.zeros(1, dtype=bool), maps=np.full((1, 1, 9), 0.25),
+                       relay=np.array([0]), available=available, next_state=nxt, move_cost=1.0, tx_cost=0.5,
+                       slots_75=10**9, clamp=clamp)
+    sk.start_slot(S, np.array([[action]]))
+    deaths = sk.sensing_phase(S, 0)
     return deaths, float(F[sk.ENERGY, 0, 0]), bool(B[sk.MOVED, 0, 0]), bool(B[sk.ALIVE, 0, 0]), float(F[sk.RATE, 0, 0])
 
 

@@ -23,7 +23,7 @@ test_verdict, claim_verdict``.
 
 from __future__ import annotations
 
-import csv
+
 from dataclasses import dataclass
 
 import numpy as np

@@ -8,7 +8,6 @@ with the same function (in the house style of :mod:`uavsim.viz.style`).
 
 from __future__ import annotations
 
-import csv
 import io
 from pathlib import Path
 
@@ -16,7 +15,8 @@ import numpy as np
 
 from uavsim.viz import style
 from uavsim.io.atomic import atomic_write_text
-from uavsim.io.results import Results
+from uavsim.io.csvcells import Writer
+from uavsim.io.results import ResultError, Results
 
 
 def mean_band(values: np.ndarray, level: float = 0.95):
@@ -53,12 +53,27 @@ def per_episode(res: Results, label: str, metric: str) -> np.ndarray:
 
 
 def _num(v) -> str:
-    return repr(float(v))
+    """A figure table's number; NaN or infinity there is a bug, never written."""
+    x = float(v)
+    if not np.isfinite(x):
+        raise ResultError(f"a figure table would hold {x!r}: a non-finite figure value is a bug; it was not written")
+    return repr(x)
+
+
+def _non_finite(v) -> bool:
+    # Numbers reach a table as floats or as the text of _num, which refuses a non-finite one itself; a text
+    # cell such as a scenario named "nan" is text.
+    return isinstance(v, (float, np.floating)) and not np.isfinite(v)
 
 
 def write_table(out: Path, stem: str, header, rows) -> str:
+    """``STEM.csv`` of a figure; a table holding NaN or infinity is a bug and is never written."""
+    rows = list(rows)
+    bad = next((v for row in rows for v in row if _non_finite(v)), None)
+    if bad is not None:
+        raise ResultError(f"{stem}.csv would hold {bad}: a non-finite figure value is a bug; it was not written")
     buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
+    w = Writer(buf)
     w.writerow(header)
     w.writerows(rows)
     atomic_write_text(Path(out) / f"{stem}.csv", buf.getvalue())
@@ -129,6 +144,11 @@ def curves(out: Path, stem: str, series: list[tuple[str, np.ndarray]], ylabel: s
             ins.set_title("zoom: " + ", ".join(lab.split(":")[0] for lab in inset), fontsize=5.5, pad=2)
         files = style.save(fig, out, stem, formats)
     return files + [write_table(out, stem, header, rows)]
+
+
+def figure_files(stems, formats=("png", "pdf")) -> tuple[str, ...]:
+    """The files a figure of each stem is written to (:func:`curves`, :func:`timeline_figure`): one per format, and its CSV."""
+    return tuple(f"{stem}.{ext}" for stem in stems for ext in (*formats, "csv"))
 
 
 #: The figures of a comparison: metric -> (file stem, y label).

@@ -23,12 +23,12 @@ test_verdict, claim_verdict``.
 
 from __future__ import annotations
 
-
 from dataclasses import dataclass
 
 import numpy as np
 
 from uavsim.io.atomic import atomic_write
+from uavsim.io.csvcells import Writer
 from uavsim.paper.stats import ci, f, window
 
 AGREES, NOISE, DISAGREES = "agrees", "within noise", "disagrees"
@@ -241,7 +241,7 @@ def rows(judgements) -> list[tuple]:
 
 def write_csv(path, judgements) -> None:
     def write(fh):
-        w = csv.writer(fh, lineterminator="\n")
+        w = Writer(fh)
         w.writerow(COLUMNS)
         w.writerows(rows(judgements))
 

@@ -100,7 +100,7 @@ class Lanes:
     rate = property(lambda self: self.F[slotkernels.RATE].copy())
 
     def arrays(self, maps=None, relay=None, available=None, next_state=None, move_cost=0.0, tx_cost=0.0,
-               slots_75=10**9, spectrum=None):
+               slots_75=10**9, spectrum=None, clamp=False):
         """The kernels' bundle of these stacks, with the given tables and costs."""
         lanes, uavs = self.I.shape[1:]
         return slotkernels.slot_arrays(
@@ -109,7 +109,7 @@ class Lanes:
             relay=np.full(lanes, -1, dtype=np.int64) if relay is None else np.asarray(relay, dtype=np.int64),
             available=np.ones((1, 5), dtype=bool) if available is None else available,
             next_state=np.zeros((1, 5), dtype=np.int64) if next_state is None else next_state,
-            move_cost=float(move_cost), tx_cost=float(tx_cost), slots_75=int(slots_75))
+            move_cost=float(move_cost), tx_cost=float(tx_cost), slots_75=int(slots_75), clamp=bool(clamp))
 
     def move(self, action, next_state, cost, available=None):
         if available is None:

@@ -5,7 +5,8 @@
 short schedule (one run, static scenarios two episodes of 20 slots, dynamic ones
 long enough that every scheduled event happens). They were computed from main at
 8049ad0, before the refactor of issue 10 moved a line; the refactor must not
-change a byte.
+change a byte. ``authors-code.toml`` came later (issue 19): its entries were added then, the
+others left as they were.
 
 Issue 20 changed two entries: ``part1/mode2`` and ``table-10-grid81-regions9/mode2``
 (the same case), ``episodes.csv`` only. They had been made on a CPU with AVX-512,

@@ -116,7 +116,8 @@ FACTORY_RETURNS = {
     "sensing_allocation": "it must return f(situation, uavs, regions, weight) -> regions",
     "mobility": "it must return f(spec) -> agent (an agent class itself, e.g. `lambda params: MyAgent`, or "
                 "MyAgent.strategy(name) for a uavsim.MobilityAgent)",
-    "reward": "it must return f(rate, previous_rate, moved) -> rewards, or a uavsim.Kernel",
+    "reward": "it must return f(rate, previous_rate, moved) -> rewards, or a uavsim.Kernel, or an object with "
+              "begin_episode(lanes, uavs) returning one of these",
 }
 
 
@@ -145,7 +146,9 @@ def choose(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> C
         params = parameters_for(registry, names[point], s, learning=point in ("mobility", "reward"))
         impl[point] = authored(strat.plugin, f"{point} strategy {names[point]!r}", "factory(params)", strat.factory,
                                params)
-        if not callable(impl[point]):
+        # A reward with memory through an episode is an object with begin_episode (uavsim.plugin.protocol).
+        stateful = point == "reward" and callable(getattr(impl[point], "begin_episode", None))
+        if not callable(impl[point]) and not stateful:
             raise StrategyError(f"plugin {strat.plugin!r}: {point} strategy {names[point]!r}: factory(params) returned "
                                 f"a {type(impl[point]).__name__}, which is not callable; "
                                 + FACTORY_RETURNS[point])
@@ -212,7 +215,8 @@ class Batch:
         arrays = slot_arrays(F=self.slots.F, B=self.slots.B, I=self.slots.I, spectrum=self.slots.spectrum,
                              maps=self.channel.maps, relay=self.centre.relay, available=self.available,
                              next_state=self.next_state, move_cost=float(s["energy"]["move_j"]),
-                             tx_cost=float(self.tx_cost), slots_75=int(metrics.slots_75(self.steps)))
+                             tx_cost=float(self.tx_cost), slots_75=int(metrics.slots_75(self.steps)),
+                             clamp=s["energy"]["depletion"] == "clamps")  # the authors' code: nothing dies
         self.kernels = SlotRunner(self.slots, arrays, self.chosen.names, self.agent, self.chosen.reward,
                                   trace=bool(self.hook.uavsim_slot_end.get_hookimpls()))
         # The dynamic world: each lane's event stream and disaster model (uavsim.engine.events).

@@ -77,6 +77,7 @@ FIELDS = {
     "move_cost": "Psi_move, J (float)",
     "tx_cost": "psi_tx, J (float)",
     "slots_75": "the slot after which the energy is kept, SPEC 9 (int)",
+    "clamp": "energy.depletion = \"clamps\" (the authors' code): nothing dies of an empty battery (bool)",
 }
 structref.define_proxy(SlotArrays, SlotArraysType, list(FIELDS))
 
@@ -114,12 +115,15 @@ def move(S, action):
     """Apply the RL actions in place: the moves a slot starts with.
 
     A move costs ``Psi_move``; a UAV that cannot pay dies where it is (SPEC 3).
+    With ``S.clamp`` (``energy.depletion = "clamps"``, the authors' code) nothing
+    dies: the move is made and paid, the energy may go below 0.
     Records the states and liveness before the move. Returns ``(bad, deaths)``:
     the number of live UAVs whose action would leave their region (a faulty
     mobility strategy), and of UAVs that died.
     """
     # The fields read once, into locals: the loop then never reloads them through the struct.
     F, B, I, available, next_state, move_cost = S.F, S.B, S.I, S.available, S.next_state, S.move_cost
+    clamp = S.clamp
     bad = 0
     deaths = 0
     lanes, uavs = action.shape
@@ -137,7 +141,7 @@ def move(S, action):
                 continue
             if a == STAY:
                 continue
-            if F[ENERGY, i, u] - move_cost >= 0:
+            if clamp or F[ENERGY, i, u] - move_cost >= 0:
                 I[STATE, i, u] = next_state[s, a]
                 F[ENERGY, i, u] -= move_cost
                 B[MOVED, i, u] = True
@@ -155,12 +159,12 @@ def relay_phase(S):
 
     Without a serving relay (none, dead, or still flying to its region) the
     primary network grants no spectrum (SPEC 2). Known once the slot's moves
-    are made, so it is decided with them.
+    are made, so it is decided with them. With ``S.clamp`` energy never stops the relay.
     """
-    F, B, I, relay, spectrum, tx_cost = S.F, S.B, S.I, S.relay, S.spectrum, S.tx_cost
+    F, B, I, relay, spectrum, tx_cost, clamp = S.F, S.B, S.I, S.relay, S.spectrum, S.tx_cost, S.clamp
     for i in range(relay.shape[0]):
         r = relay[i]
-        spectrum[i] = r >= 0 and B[ALIVE, i, r] and I[FLIGHT, i, r] == 0 and F[ENERGY, i, r] - tx_cost >= 0
+        spectrum[i] = r >= 0 and B[ALIVE, i, r] and I[FLIGHT, i, r] == 0 and (clamp or F[ENERGY, i, r] - tx_cost >= 0)
 
 
 @jit
@@ -174,8 +178,14 @@ def sensing_phase(S, t):
     was alive before and after it.
     Adds the slot to the episode's throughput and transmissions, and keeps the
     energy after slot ``floor(0.75 T)`` (SPEC 9). Returns the number of deaths.
+
+    With ``S.clamp`` (the authors' code) a UAV always sends: a transmission
+    takes ``psi_tx`` from a positive energy and leaves a non-positive one at
+    0, and ``moved`` becomes their energy test: the slot took more than
+    ``move_cost`` (a move made at an empty battery then counts as a stay).
     """
     F, B, I, maps, spectrum, tx_cost, slots_75 = S.F, S.B, S.I, S.maps, S.spectrum, S.tx_cost, S.slots_75
+    move_cost, clamp = S.move_cost, S.clamp
     deaths = 0
     lanes, uavs = spectrum.shape[0], maps.shape[1]
     for i in range(lanes):
@@ -183,14 +193,19 @@ def sensing_phase(S, t):
             B[DIED, i, u] = False
             flying = I[FLIGHT, i, u] > 0
             must = B[ALIVE, i, u] and not flying and (B[IS_RELAY, i, u] or spectrum[i])
-            ok = must and F[ENERGY, i, u] - tx_cost >= 0
+            ok = must and (clamp or F[ENERGY, i, u] - tx_cost >= 0)
             if must and not ok:
                 B[ALIVE, i, u] = False
                 B[DIED, i, u] = True
                 deaths += 1
             B[SENT, i, u] = ok
-            if ok:
+            if ok and clamp:
+                before = F[ENERGY, i, u] + (move_cost if B[MOVED, i, u] else 0.0)
+                F[ENERGY, i, u] = F[ENERGY, i, u] - tx_cost if F[ENERGY, i, u] > 0 else 0.0
+                B[MOVED, i, u] = before - F[ENERGY, i, u] > move_cost
+            elif ok:
                 F[ENERGY, i, u] -= tx_cost
+            if ok:
                 F[RATE, i, u] = maps[i, u, I[STATE, i, u]]
                 I[TRANSMISSIONS, i, u] += 1
             else:

@@ -17,18 +17,20 @@ starts the next run. :meth:`UavEnv.results` holds the usual episode rows.
 
 Per agent, the observation is a ``Dict``: ``observation`` (float32, 7, see
 :data:`FIELDS`) and ``action_mask`` (int8, 5: the actions that stay in the
-region; only Stay while the UAV flies to a new region or has no task). Actions are
+region; only Stay while the UAV flies to a new region or has no task), or with
+``observation="box"`` both in one float32 ``Box`` of 12; ``normalize=True`` maps
+the fields into [0, 1] with finite bounds (:mod:`uavsim.observations`). Actions are
 ``Discrete(5)`` (0 UP, 1 DOWN, 2 LEFT, 3 RIGHT, 4 STAY); an action that would
 leave the region is taken as Stay. The reward is the scenario's reward
 strategy's (eq:reward), 0 in a slot the UAV does not learn from (flying, or
 dead before or after it), as summed in ``episodes.csv``. An agent terminates
 when its battery is depleted or it fails; every live agent is truncated after
-the episode's ``steps`` slots.
+the episode's ``steps`` slots. ``render_mode="rgb_array"`` or ``"human"`` draws
+the run as ``uavsim animate`` does (:mod:`uavsim.render`).
 """
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 try:
     from gymnasium import spaces
@@ -36,83 +38,47 @@ try:
 except ImportError as exc:  # the optional extra is missing: say which
     raise ImportError(f"uavsim.env needs PettingZoo and Gymnasium: pip install 'uavsim[rl]' ({exc})") from None
 
-from uavsim import slotkernels
 from uavsim.api import open_session, overrides_from
 from uavsim.engine import choose
 from uavsim.io.results import Results
 from uavsim.io.scenario import apply_overrides, uav_columns
 from uavsim.metrics import COLUMNS, episode_columns
-from uavsim.physics.topology import STAY, action_tables, local_cells
+from uavsim.observations import FIELDS, NO_TASK, RELAY, SENSING, ObservationModel, observe  # noqa: F401
+from uavsim.physics.topology import STAY
 from uavsim.stepping import SteppedRun
 
-#: The entries of an agent's ``observation`` vector, in order.
-FIELDS = ("cell", "x", "y", "role", "region", "energy", "rate")
-#: ``role``'s values.
-SENSING, RELAY, NO_TASK = 0, 1, 2
+#: The render modes of the env and the vector env.
+RENDER_MODES = ("rgb_array", "human")
 
 
-@numba.njit(cache=True, nogil=True)
-def observe(F, B, I, region, relay, joined, failed, local, first, reward, learns, stay_row, obs, mask_row, present,
-            rewards):
-    """Lane 0's observations, action-mask rows, live agents and settled rewards, written into the buffers.
-
-    ``rate`` is the last slot's ``r_i(t)``, or at an episode's first slot the rate at the start cell
-    (``r(t-1)`` of SPEC 5).
-    """
-    for u in range(obs.shape[0]):
-        s = I[slotkernels.STATE, 0, u]
-        r = region[0, u]
-        alive = B[slotkernels.ALIVE, 0, u]
-        obs[u, 0] = s
-        obs[u, 1] = local[s, 0]
-        obs[u, 2] = local[s, 1]
-        obs[u, 3] = RELAY if relay[0] == u else SENSING if r >= 0 else NO_TASK
-        obs[u, 4] = r
-        obs[u, 5] = F[slotkernels.ENERGY, 0, u]
-        obs[u, 6] = F[slotkernels.PREV_RATE, 0, u] if first else F[slotkernels.RATE, 0, u]
-        mask_row[u] = s if alive and I[slotkernels.FLIGHT, 0, u] == 0 else stay_row
-        # Live: alive, or waiting: for a task (a joiner before its allocation) or to join. Not failed.
-        present[u] = not joined[0, u] or (not failed[0, u] and (alive or r < 0))
-        rewards[u] = reward[0, u] if learns[0, u] else 0.0
+def check_render_mode(render_mode) -> None:
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise ValueError(f"render_mode must be None or one of {', '.join(RENDER_MODES)}, got {render_mode!r}")
 
 
 class UavEnv(ParallelEnv):
     """The env (see the module doc); build it with :func:`parallel_env`."""
 
-    metadata = {"name": "uavsim_v0", "render_modes": [], "is_parallelizable": True}
-    render_mode = None
+    metadata = {"name": "uavsim_v0", "render_modes": list(RENDER_MODES), "is_parallelizable": True, "render_fps": 10}
 
-    def __init__(self, session) -> None:
+    def __init__(self, session, observation: str = "dict", normalize: bool = False, render_mode=None) -> None:
+        check_render_mode(render_mode)
         self.session = session
         s = session.scenario
         self.uavs = uav_columns(s)
         self.possible_agents = [f"uav_{u}" for u in range(self.uavs)]
-        (l1, l2), (mx, my) = s["world"]["grid"], s["world"]["regions"]
-        shape = (l1 // mx, l2 // my)
-        available, _ = action_tables(shape)
-        states = shape[0] * shape[1]
-        self.local = local_cells(shape)
-        # Every mask an agent can have is a row of this table (the last: Stay only): shown as read-only views.
-        masks = np.zeros((states + 1, 5), dtype=np.int8)
-        masks[:states] = available
-        masks[states, STAY] = 1
-        masks.flags.writeable = False
-        self.mask_rows = list(masks)
-        self.stay_row = states
-        energy = max([s["uav"]["energy_max"]] + [float(ev["energy"]) for ev in s["events"]
-                                                 if ev["kind"] == "uav_join" and "energy" in ev])
-        low = np.array([0, 0, 0, 0, -1, 0, 0], dtype=np.float32)
-        high = np.array([states - 1, shape[0] - 1, shape[1] - 1, NO_TASK, mx * my - 1, energy, np.inf],
-                        dtype=np.float32)
-        self._observation_spaces = {a: spaces.Dict({"observation": spaces.Box(low, high, dtype=np.float32),
-                                                    "action_mask": spaces.Box(0, 1, (5,), dtype=np.int8)})
-                                    for a in self.possible_agents}
+        self.model = model = ObservationModel(s, observation, normalize)
+        self.local, self.stay_row = model.local, model.stay_row
+        # Every mask an agent can have is a row of the model's table: shown as read-only views.
+        self.mask_rows = list(model.masks)
+        self._raw = observation == "dict" and not normalize  # the fields as read: no transform
+        self._observation_spaces = {a: model.space for a in self.possible_agents}
         self._action_spaces = {a: spaces.Discrete(5) for a in self.possible_agents}
-        # The buffers the engine's arrays are read into, every step.
-        self.obs = np.zeros((self.uavs, len(FIELDS)), dtype=np.float32)
-        self.mask_index = np.zeros(self.uavs, dtype=np.int64)
-        self.present = np.zeros(self.uavs, dtype=np.bool_)
-        self.rewards = np.zeros(self.uavs)
+        # The buffers the engine's arrays are read into, every step (one lane).
+        self.obs = np.zeros((1, self.uavs, len(FIELDS)), dtype=np.float32)
+        self.mask_index = np.zeros((1, self.uavs), dtype=np.int64)
+        self.present = np.zeros((1, self.uavs), dtype=np.bool_)
+        self.rewards = np.zeros((1, self.uavs))
         self.agents: list[str] = []
         self.cols: list[int] = []  # the agents' UAV columns
         self.run = None
@@ -120,6 +86,8 @@ class UavEnv(ParallelEnv):
         self.next_run = 0
         self._results = None
         self.first_allocations: dict = {}
+        self.render_mode = render_mode
+        self.renderer = None
 
     # -- spaces (one object per agent, the same at every call) --
     def observation_space(self, agent):
@@ -133,8 +101,10 @@ class UavEnv(ParallelEnv):
         """The next episode of the run (the next run after the last one, or when called mid-episode).
 
         ``seed`` starts afresh: the scenario's seed becomes ``seed`` (topology and every stream,
-        as ``uavsim run --seed``), at run 0, with no results yet.
+        as ``uavsim run --seed``), at run 0, with no results yet. ``options={"run": k}`` starts
+        run ``k`` of the scenario (afresh when given with a seed), as lane ``k`` of :func:`uavsim.vector.vector_env`.
         """
+        run = None if not options or options.get("run") is None else int(options["run"])
         if seed is not None or self._results is None:
             if seed is not None:
                 self.scenario = apply_overrides(self.session.scenario, {"seed": int(seed)},
@@ -142,19 +112,36 @@ class UavEnv(ParallelEnv):
             self._new_results()
             self.next_run, self.run = 0, None
             self.first_allocations = {}
+        if run is not None:
+            if not 0 <= run < self.scenario["runs"]:
+                raise ValueError(f"options['run']: run {run} is not one of the scenario's runs 0..{self.scenario['runs'] - 1}")
+            self.next_run, self.run = run, None
         r = self.run
         if r is not None and r.t is None and not r.finished:
             r.advance()  # after an episode's end: on to the next episode's first slot
         if r is None or r.finished or r.t != 0:
             self._start_run()
         self._read(first=True)
-        self.cols = [u for u, p in enumerate(self.present.tolist()) if p]
+        self.cols = [u for u, p in enumerate(self.present[0].tolist()) if p]
         self.agents = [self.possible_agents[u] for u in self.cols]
-        rows, masks, index = list(self.obs.copy()), self.mask_rows, self.mask_index.tolist()
-        obs = {a: {"observation": rows[u], "action_mask": masks[index[u]]} for a, u in zip(self.agents, self.cols)}
+        obs = self._observations(self.agents, self.cols)
+        if self.renderer is not None:
+            self.renderer.restart(self.run.batch)
         if not self.agents:  # no UAV could start (the flight to its region took its energy)
             self._play_out()
         return obs, {a: {} for a in self.agents}
+
+    def _observations(self, agents, cols) -> dict:
+        """Each agent's observation, in the env's format: one fresh array per agent (kept ones stay as they were)."""
+        if self._raw:
+            rows, masks, index = list(self.obs[0].copy()), self.mask_rows, self.mask_index[0].tolist()
+            return {a: {"observation": rows[u], "action_mask": masks[index[u]]} for a, u in zip(agents, cols)}
+        batch = self.model.batched(self.obs[0], self.mask_index[0])
+        if isinstance(batch, dict):
+            rows, masks = list(batch["observation"]), list(batch["action_mask"])
+            return {a: {"observation": rows[u], "action_mask": masks[u]} for a, u in zip(agents, cols)}
+        rows = list(batch)
+        return {a: rows[u] for a, u in zip(agents, cols)}
 
     def _start_run(self) -> None:
         s = self.scenario
@@ -187,14 +174,12 @@ class UavEnv(ParallelEnv):
         run.advance()
         end = run.t is None
         self._read(first=False)
-        present, rewards = self.present.tolist(), self.rewards.tolist()
+        present, rewards = self.present[0].tolist(), self.rewards[0].tolist()
         learns = run.batch.slots.learns[0].tolist()
-        rows, masks, index = list(self.obs.copy()), self.mask_rows, self.mask_index.tolist()
         cols = self.cols
+        obs = self._observations(agents, cols)
         if len(cols) < self.uavs:  # some agents have ended: pick the live ones' columns
-            present, rewards, learns, rows, index = ([x[u] for u in cols] for x in (present, rewards, learns, rows,
-                                                                                    index))
-        obs = {a: {"observation": row, "action_mask": masks[k]} for a, row, k in zip(agents, rows, index)}
+            present, rewards, learns = ([x[u] for u in cols] for x in (present, rewards, learns))
         rew = dict(zip(agents, rewards))
         if all(present):
             term = dict.fromkeys(agents, False)
@@ -203,6 +188,8 @@ class UavEnv(ParallelEnv):
             term = {a: not p for a, p in zip(agents, present)}
             trunc = {a: end and p for a, p in zip(agents, present)}
         infos = {a: {"learns": x} for a, x in zip(agents, learns)}
+        if self.renderer is not None:
+            self.renderer.record(run.batch)
         if end:
             self.agents, self.cols = [], []
         elif not all(present):  # terminated agents leave until the next episode
@@ -225,6 +212,23 @@ class UavEnv(ParallelEnv):
                 self.run.driver.reward, s.learns, self.stay_row, self.obs, self.mask_index, self.present,
                 self.rewards)
 
+    # -- pictures --
+    def render(self):
+        """The current slot drawn as ``uavsim animate`` draws a frame: an RGB array ``(H, W, 3)`` uint8
+        (``render_mode="rgb_array"``), or shown in a window (``"human"``). None without a render mode."""
+        if self.render_mode is None:
+            import warnings
+
+            warnings.warn("render() without a render_mode: pass render_mode='rgb_array' or 'human' to parallel_env")
+            return None
+        if self.run is None:
+            raise ValueError("render() before reset(): there is no run to draw yet")
+        if self.renderer is None:
+            from uavsim.render import Renderer
+
+            self.renderer = Renderer(self.scenario, self.run.batch, self.render_mode)
+        return self.renderer.render(self.run.batch, lane=0)
+
     def results(self) -> Results:
         """The episodes finished since the last seeded reset, as ``uavsim run`` records them
         (``results().save_csv(path)`` writes ``episodes.csv``)."""
@@ -238,17 +242,24 @@ class UavEnv(ParallelEnv):
         return self.run.batch.view
 
     def close(self) -> None:
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None
         self.run = None
 
 
 def parallel_env(scenario=None, mode=0, *, runs=None, episodes=None, steps=None, grid=None, regions=None, uavs=None,
-                 seed=None, sets: dict | None = None, plugins=()) -> UavEnv:
+                 seed=None, sets: dict | None = None, plugins=(), observation: str = "dict", normalize: bool = False,
+                 render_mode=None) -> UavEnv:
     """The env of ``scenario`` (a TOML path, a dict or None: the default) in ``mode``.
 
     The overrides are those of :func:`uavsim.simulate`, checked the same way (a bad one raises
     :class:`uavsim.ScenarioError`). The env's moves replace the mode's mobility strategy; every
-    other strategy (allocation, relay, reward, disaster model) is the mode's.
+    other strategy (allocation, relay, reward, disaster model) is the mode's. ``observation``
+    (``"dict"`` or ``"box"``) and ``normalize`` shape the observations (:mod:`uavsim.observations`);
+    ``render_mode`` is None, ``"rgb_array"`` or ``"human"``.
     """
+    check_render_mode(render_mode)
     sess = open_session(scenario, overrides_from(runs, episodes, steps, grid, regions, uavs, seed, mode, sets),
                         plugins)
-    return UavEnv(sess)
+    return UavEnv(sess, observation, normalize, render_mode)

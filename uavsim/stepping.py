@@ -97,17 +97,19 @@ class Driver:
 
 
 class SteppedRun:
-    """Run ``run`` of scenario ``s`` as a one-lane batch whose moves come from outside.
+    """Run ``run`` of scenario ``s`` (or the runs of a list, one lane each) as a batch whose moves come from outside.
 
     After construction the run waits for the actions of episode 0's first slot.
-    ``advance()`` goes on with the waited-for slot's actions, written into ``driver.given[0]``
-    (int ``(uavs,)``), or after an episode's end; ``finished`` tells when the run's last episode is over. The
+    ``advance()`` goes on with the waited-for slot's actions, written into ``driver.given``
+    (int ``(lanes, uavs)``), or after an episode's end; ``finished`` tells when the run's last episode is over.
+    The lanes go through the same slots together (one SimPy slot for all, as in ``uavsim run``). The
     episodes' records go to ``sink`` (a :class:`uavsim.io.results.Results`) as in ``uavsim run``.
     """
 
-    def __init__(self, s: dict, chosen, run: int, hook, sink, label: str = "", first_allocations=None) -> None:
+    def __init__(self, s: dict, chosen, run, hook, sink, label: str = "", first_allocations=None) -> None:
+        runs = [int(run)] if np.ndim(run) == 0 else [int(r) for r in run]
         self.driver = Driver()
-        self.batch = b = Batch(s, build_world(s), chosen, [run], hook, sink, label=label, driver=self.driver,
+        self.batch = b = Batch(s, build_world(s), chosen, runs, hook, sink, label=label, driver=self.driver,
                                first_allocations={} if first_allocations is None else first_allocations)
         self.driver.env = env = b.env
         env.process(battery(env, b))

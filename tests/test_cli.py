@@ -107,7 +107,7 @@ def test_third_party_plugin_from_the_command_line(tmp_path):
     (["--steps", "0"], "steps: must be > 0"),
     (["--grid", "10"], "world.regions: a 10x10 grid cannot be cut into 3x3 equal regions"),
     (["--regions", "4", "--grid", "12"], "world.regions: 4 regions are fewer than the 5 UAVs need"),
-    (["--mode", "7"], "mode: mode 7 is not defined by any plugin (available: 0, 1, 2, 3, 4, 5)"),
+    (["--mode", "7"], "mode: mode 7 is not defined by any plugin (available: 0, 1, 2, 3, 4, 5, 6)"),
     (["--set", "strategies.mobility=teleport"], "strategies.mobility: no strategy named 'teleport'"),
     (["-p", "no_such_plugin_module"], "<command line>: -p no_such_plugin_module: could not be imported"),
     (["--set", "noequals"], "--set: expected KEY=VALUE"),

@@ -41,7 +41,7 @@ OPTIONS = [
     (["--sweep", "noequals"], f"{CL}: --sweep: expected KEY=V1,V2,..., got 'noequals'"),
     (["--sweep", "world..grid=9"], f"{CL}: --sweep: 'world..grid' is not a dotted key like learning.epsilon"),
     (["--sweep", "learning.epsilon=0.1", "--modes", "0,9"],
-     f"{CL}: --modes: mode 9 is not defined by any plugin (available: 0, 1, 2, 3, 4, 5)"),
+     f"{CL}: --modes: mode 9 is not defined by any plugin (available: 0, 1, 2, 3, 4, 5, 6)"),
     (["--sweep", "learning.epsilon=0.1", "--modes", "0,0"], f"{CL}: --modes: expected distinct modes, got '0,0'"),
     (["--sweep", "learning.epsilon=0.1", "--set", "learning.gama=0.5"],
      f"{CL}: learning.gama: unknown key (did you mean 'learning.gamma'?)"),
@@ -74,7 +74,7 @@ FILES = {
     '[base]\nstepz = 3\n[axes]\n"learning.epsilon" = [0.1]\n': "base.stepz: unknown key (did you mean 'steps'?)",
     'runs = 0\n[axes]\n"learning.epsilon" = [0.1]\n': "runs: must be > 0, got 0",
     'modes = [0, 9]\n[axes]\n"learning.epsilon" = [0.1]\n':
-        "modes: mode 9 is not defined by any plugin (available: 0, 1, 2, 3, 4, 5)",
+        "modes: mode 9 is not defined by any plugin (available: 0, 1, 2, 3, 4, 5, 6)",
     'modes = 4\n[axes]\n"learning.epsilon" = [0.1]\n': "modes: must be a list, got int 4",
     'zip = 3\n': "zip: must be a list, got int 3",
     '[axes]\n"mode" = [0, 1]\n': "axes.mode: modes are swept with --modes (or modes = [...] in the sweep file), not "

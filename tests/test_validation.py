@@ -98,7 +98,7 @@ COMMAND_LINE = [
      "<command line>: events[0].time: slot 10 is outside the schedule (0 .. 9 = episodes x steps - 1)"),
     (["--set", "strategies.relay=strongest"],
      "<command line>: strategies.relay: no strategy named 'strongest' (available: max-residual-energy, random)"),
-    (["--mode", "9"], "<command line>: mode: mode 9 is not defined by any plugin (available: 0, 1, 2, 3, 4, 5)"),
+    (["--mode", "9"], "<command line>: mode: mode 9 is not defined by any plugin (available: 0, 1, 2, 3, 4, 5, 6)"),
     (["--set", "disaster.model=earthquake"],
      "<command line>: disaster.model: no disaster model named 'earthquake' (available: wildfire)"),
     (["-p", ""], "<command line>: -p: '' is not a module name (like 'package.module')"),
@@ -279,7 +279,7 @@ def test_run_and_compare_refuse_before_writing_anything(tmp_path):
     outs.append(tmp_path / "modes")
     for r, out, path in zip(_parallel(calls), outs, files + [None]):
         refused(r, path, error_line(path)[len("uavsim: error: "):] if path else
-                "<command line>: --modes: mode 9 is not defined by any plugin (available: 0, 1, 2, 3, 4, 5)")
+                "<command line>: --modes: mode 9 is not defined by any plugin (available: 0, 1, 2, 3, 4, 5, 6)")
         assert not out.exists()
 
 
@@ -303,7 +303,7 @@ def test_open_session_checks_every_name_before_simulating():
     with pytest.raises(ScenarioError) as e:
         open_session(None, modes=[0, 3, 9])
     assert (e.value.source, e.value.key) == ("<command line>", "--modes")
-    assert "mode 9 is not defined by any plugin (available: 0, 1, 2, 3, 4, 5)" in str(e.value)
+    assert "mode 9 is not defined by any plugin (available: 0, 1, 2, 3, 4, 5, 6)" in str(e.value)
     with pytest.raises(ScenarioError, match="requested twice"):
         open_session(None, modes=[0, 0])
     assert open_session(None, modes=[0, 1, 2, 3, 4]).scenario["mode"] == 0

@@ -13,8 +13,8 @@ on first use, so that ``import uavsim.physics`` needs neither SimPy nor numba.
 from uavsim.io.params import show  # a value for a one-line message, cut to 60 characters
 from uavsim.io.scenario import load, uav_columns
 from uavsim.protocol import (DOWN, EXTENSION_POINTS, LEFT, RIGHT, STAY, UP, DisasterModel, EpisodeRecord, Kernel, Key,
-                             Mobility, MobilityOptions, MobilitySpec, ParameterSet, ScenarioError, Situation, SlotView,
-                             Strategy, hookimpl)
+                             Mobility, MobilityOptions, MobilitySpec, ParameterSet, Policy, ScenarioError, Situation,
+                             SlotView, Strategy, hookimpl)
 from uavsim.version import __version__
 
 load_scenario = load
@@ -37,7 +37,7 @@ def __getattr__(name: str):
 
 __all__ = [
     "DOWN", "EXTENSION_POINTS", "LEFT", "RIGHT", "STAY", "UP", "DisasterModel", "EpisodeRecord", "Kernel", "Key",
-    "Mobility", "MobilityOptions", "MobilitySpec", "ParameterSet", "ScenarioError", "Situation", "SlotView",
+    "Mobility", "MobilityOptions", "MobilitySpec", "ParameterSet", "Policy", "ScenarioError", "Situation", "SlotView",
     "Strategy", "compare", "hookimpl", "load", "load_scenario", "load_sweep", "manifest", "open_session", "run_sweep",
     "show", "simulate", "uav_columns", "__version__",
 ]

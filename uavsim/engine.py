@@ -19,6 +19,7 @@ import dataclasses
 import gc
 from dataclasses import dataclass, field
 from functools import partial
+from types import MappingProxyType
 from typing import Any, Callable
 
 import numpy as np
@@ -28,6 +29,7 @@ from uavsim import events, interrupt, metrics
 from uavsim.physics import rng as streams
 from uavsim.channelmaps import ChannelMaps
 from uavsim.lanestate import AllocationState, Fleet, SlotState
+from uavsim.observations import BatchObserver
 from uavsim.emergency_centre import Allocation, StrategyError, allocate
 from uavsim.protocol import BatchView, MobilitySpec, SlotView, read_only
 from uavsim.slotrunner import SlotRunner
@@ -81,6 +83,7 @@ class Chosen:
     reward: Callable
     label: str  # the mode number, or "custom" when [strategies] departs from the preset
     disaster: Callable | None = None  # factory of the scenario's disaster model, if any
+    policies: Any = None  # the registered uavsim.protocol.Policy objects, by name (MobilitySpec.policies)
 
 
 def strategy_names(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> tuple[dict, str]:
@@ -124,7 +127,7 @@ def choose(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> C
             raise ScenarioError(source, "disaster.model", str(exc).strip("'\"")) from None
         names["disaster"], plugins["disaster"] = model, found.plugin
         impl["disaster"] = found.factory
-    return Chosen(names=names, plugins=plugins, label=label, **impl)
+    return Chosen(names=names, plugins=plugins, label=label, policies=dict(registry.policies), **impl)
 
 
 #: The most UAVs (lanes x UAVs) one batch holds by default. A slot makes several passes over the
@@ -177,7 +180,8 @@ class Batch:
         self.dynamic = events.is_dynamic(s)
         if self.dynamic:
             self.timeline = np.zeros((s["episodes"] * s["steps"], self.lanes))  # sum throughput per slot
-        spec = MobilitySpec(self.lanes, self.uavs, w.regions.shape, self.available, self.next_state)
+        spec = MobilitySpec(self.lanes, self.uavs, w.regions.shape, self.available, self.next_state,
+                            observer=BatchObserver(self), policies=MappingProxyType(self.chosen.policies or {}))
         self.agent = self.chosen.mobility(spec) if self.driver is None else self.driver.mobility(spec)
         self.tx_cost = s["energy"]["tx_j"]
         self.kernels = SlotRunner(self.slots, self.channel.maps, self.centre.relay, self.available, self.next_state,

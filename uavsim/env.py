@@ -51,6 +51,17 @@ from uavsim.stepping import SteppedRun
 RENDER_MODES = ("rgb_array", "human")
 
 
+def new_results(sess, s: dict, plugin: str):
+    """``(label, results)``: the mode's label and an empty :class:`Results` for the episodes an env plays
+    (its mobility recorded as ``external``, from ``plugin``)."""
+    chosen = choose(sess.registry, s, sess.source)
+    res = Results(s, labels=[chosen.label], columns=COLUMNS + tuple(episode_columns(sess.pm.hook)))
+    res.strategies[chosen.label] = {p: {"name": chosen.names[p], "plugin": chosen.plugins[p]} for p in chosen.names}
+    res.strategies[chosen.label]["mobility"] = {"name": "external", "plugin": plugin}
+    res.session = sess
+    return chosen.label, res
+
+
 def check_render_mode(render_mode) -> None:
     if render_mode is not None and render_mode not in RENDER_MODES:
         raise ValueError(f"render_mode must be None or one of {', '.join(RENDER_MODES)}, got {render_mode!r}")
@@ -113,8 +124,8 @@ class UavEnv(ParallelEnv):
             self.next_run, self.run = 0, None
             self.first_allocations = {}
         if run is not None:
-            if not 0 <= run < self.scenario["runs"]:
-                raise ValueError(f"options['run']: run {run} is not one of the scenario's runs 0..{self.scenario['runs'] - 1}")
+            if run < 0:
+                raise ValueError(f"options['run']: runs are counted from 0, got {run}")
             self.next_run, self.run = run, None
         r = self.run
         if r is not None and r.t is None and not r.finished:
@@ -136,11 +147,11 @@ class UavEnv(ParallelEnv):
         if self._raw:
             rows, masks, index = list(self.obs[0].copy()), self.mask_rows, self.mask_index[0].tolist()
             return {a: {"observation": rows[u], "action_mask": masks[index[u]]} for a, u in zip(agents, cols)}
-        batch = self.model.batched(self.obs[0], self.mask_index[0])
+        batch = self.model.batched(self.obs, self.mask_index)
         if isinstance(batch, dict):
-            rows, masks = list(batch["observation"]), list(batch["action_mask"])
+            rows, masks = list(batch["observation"][0]), list(batch["action_mask"][0])
             return {a: {"observation": rows[u], "action_mask": masks[u]} for a, u in zip(agents, cols)}
-        rows = list(batch)
+        rows = list(batch[0])
         return {a: rows[u] for a, u in zip(agents, cols)}
 
     def _start_run(self) -> None:
@@ -151,14 +162,7 @@ class UavEnv(ParallelEnv):
         self.next_run += 1
 
     def _new_results(self) -> None:
-        sess, s = self.session, self.scenario
-        chosen = choose(sess.registry, s, sess.source)
-        self.label = chosen.label
-        res = Results(s, labels=[self.label], columns=COLUMNS + tuple(episode_columns(sess.pm.hook)))
-        res.strategies[self.label] = {p: {"name": chosen.names[p], "plugin": chosen.plugins[p]} for p in chosen.names}
-        res.strategies[self.label]["mobility"] = {"name": "external", "plugin": "uavsim.env"}
-        res.session = sess
-        self._results = res
+        self.label, self._results = new_results(self.session, self.scenario, "uavsim.env")
 
     def step(self, actions):
         agents = self.agents

@@ -53,6 +53,16 @@ def uavsim_strategies() -> "list[Strategy]":
 
 
 @hookspec
+def uavsim_policies() -> "list[Policy]":
+    """Return a list of :class:`uavsim.protocol.Policy` objects this plugin registers.
+
+    The mobility strategy ``plugin-policy`` (mode 6: the proposed allocation with it) calls the one
+    named by ``plugin.plugin-policy.name`` on the observations of :mod:`uavsim.env`, batched over lanes.
+    Names are unique across plugins.
+    """
+
+
+@hookspec
 def uavsim_modes() -> "dict[int, dict[str, str]]":
     """Return a ``dict`` mapping a mode number to a preset of strategy names.
 

@@ -5,7 +5,7 @@ are read from the batch's stacks by one compiled call (:func:`observe`), for
 every lane at once. Two options shape what a learner gets:
 
 * ``normalize``: every field mapped into [0, 1] with finite bounds
-  (:meth:`ObservationModel.normalise`): ``cell``, ``x``, ``y``, ``role``,
+  (:func:`show`): ``cell``, ``x``, ``y``, ``role``,
   ``region`` and ``energy`` linearly between their bounds (``region`` -1, no
   region, is 0); ``rate`` squashed as ``r / (r + RATE_SCALE)``, which keeps
   its order and needs no bound the physics does not give (a faded rate has none);
@@ -63,6 +63,58 @@ def observe(F, B, I, region, relay, joined, failed, local, first, reward, learns
             rewards[i, u] = reward[i, u] if learns[i, u] else 0.0
 
 
+@numba.njit(cache=True, nogil=True)
+def settle(obs, mask_row, present, reward, learns, ended, begin, end, masks, stay_row, low, span, normalize,
+           fields, mask, rewards, terminations, truncations, active, learnt):
+    """The vector env's outputs of one step (or, ``begin``, of an episode's start), in one pass over ``(lanes, uavs)``.
+
+    ``ended`` (in/out) marks the UAVs that terminated this episode (before it began: no agent). A UAV that
+    was an agent before the step shows its observation; one that ended earlier shows zeros and Stay only.
+    ``fields``/``mask`` are the output views (of one box array or of a dict's two).
+    """
+    for i in range(obs.shape[0]):
+        for u in range(obs.shape[1]):
+            was = begin or not ended[i, u]
+            now = was and present[i, u]
+            if begin:
+                ended[i, u] = not now
+            elif was and not now:
+                ended[i, u] = True
+            terminations[i, u] = ended[i, u]
+            truncations[i, u] = end and now
+            active[i, u] = now
+            rewards[i, u] = reward[i, u] if was and not begin else 0.0
+            learnt[i, u] = was and learns[i, u] and not begin
+            show(obs, mask_row, i, u, was, masks, stay_row, low, span, normalize, fields, mask)
+
+
+@numba.njit(cache=True, nogil=True)
+def show(obs, mask_row, i, u, shown, masks, stay_row, low, span, normalize, fields, mask):
+    """UAV ``u`` of lane ``i``'s observation into the output views: raw or normalised, or zeros (not ``shown``)."""
+    row = mask_row[i, u] if shown else stay_row
+    for k in range(mask.shape[2]):
+        mask[i, u, k] = masks[row, k]
+    if not shown:
+        for k in range(fields.shape[2]):
+            fields[i, u, k] = 0.0
+    elif normalize:
+        for k in range(6):
+            fields[i, u, k] = (obs[i, u, k] - low[k]) / span[k]
+        r = obs[i, u, 6]
+        fields[i, u, 6] = r / (r + RATE_SCALE)
+    else:
+        for k in range(fields.shape[2]):
+            fields[i, u, k] = obs[i, u, k]
+
+
+@numba.njit(cache=True, nogil=True)
+def show_all(obs, mask_row, masks, stay_row, low, span, normalize, fields, mask):
+    """Every UAV's observation into the output views (:func:`show`)."""
+    for i in range(obs.shape[0]):
+        for u in range(obs.shape[1]):
+            show(obs, mask_row, i, u, True, masks, stay_row, low, span, normalize, fields, mask)
+
+
 def largest_energy(s: dict) -> float:
     """The most energy a UAV of scenario ``s`` can hold, J: the initial draw's top or a joiner's."""
     return float(max([s["uav"]["energy_max"]] + [float(ev["energy"]) for ev in s["events"]
@@ -78,8 +130,6 @@ class ObservationModel:
     """
 
     def __init__(self, s: dict, observation: str = "dict", normalize: bool = False) -> None:
-        from gymnasium import spaces
-
         if observation not in FORMATS:
             raise ValueError(f"observation must be one of {', '.join(FORMATS)}, got {observation!r}")
         self.format, self.normalize = observation, bool(normalize)
@@ -99,37 +149,44 @@ class ObservationModel:
         self.high = np.array([states - 1, shape[0] - 1, shape[1] - 1, NO_TASK, mx * my - 1, largest_energy(s), np.inf],
                              dtype=np.float32)
         # The linear fields' span (a region of one cell has x, y and cell always 0: divide by 1).
-        self._span = np.maximum(self.high[:6] - self.low[:6], 1.0)
-        if self.normalize:
-            low, high = np.zeros(len(FIELDS), np.float32), np.ones(len(FIELDS), np.float32)
-        else:
-            low, high = self.low, self.high
-        fields = spaces.Box(low, high, dtype=np.float32)
-        mask = spaces.Box(0, 1, (MASK,), dtype=np.int8)
-        if observation == "dict":
-            self.space = spaces.Dict({"observation": fields, "action_mask": mask})
-        else:
-            self.space = spaces.Box(np.concatenate([low, np.zeros(MASK, np.float32)]),
-                                    np.concatenate([high, np.ones(MASK, np.float32)]), dtype=np.float32)
-        self.fields_space = fields
+        self.span = np.maximum(self.high[:6] - self.low[:6], 1.0)
+        self._space = None
 
-    def normalise(self, obs: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """Raw fields ``(..., 7)`` into [0, 1] (see the module doc)."""
-        out = np.empty_like(obs) if out is None else out
-        np.subtract(obs[..., :6], self.low[:6], out=out[..., :6])
-        np.divide(out[..., :6], self._span, out=out[..., :6])
-        r = obs[..., 6]
-        np.divide(r, r + np.float32(RATE_SCALE), out=out[..., 6])
-        return out
+    @property
+    def space(self):
+        """One agent's Gymnasium space (built on first use: the engine's observer needs no Gymnasium)."""
+        if self._space is None:
+            from gymnasium import spaces
+
+            if self.normalize:
+                low, high = np.zeros(len(FIELDS), np.float32), np.ones(len(FIELDS), np.float32)
+            else:
+                low, high = self.low, self.high
+            if self.format == "dict":
+                self._space = spaces.Dict({"observation": spaces.Box(low, high, dtype=np.float32),
+                                           "action_mask": spaces.Box(0, 1, (MASK,), dtype=np.int8)})
+            else:
+                self._space = spaces.Box(np.concatenate([low, np.zeros(MASK, np.float32)]),
+                                         np.concatenate([high, np.ones(MASK, np.float32)]), dtype=np.float32)
+        return self._space
 
     def batched(self, obs: np.ndarray, mask_row: np.ndarray):
-        """The observations of raw fields ``obs`` ``(..., 7)`` and mask rows ``(...)``, in this model's format:
-        a float32 array ``(..., 12)`` (box) or ``{"observation": (..., 7), "action_mask": (..., 5)}`` (dict); new arrays."""
-        fields = self.normalise(obs) if self.normalize else obs.copy()
-        mask = self.masks[mask_row]
+        """The observations of raw fields ``obs`` ``(lanes, uavs, 7)`` and mask rows ``(lanes, uavs)``, in this
+        model's format: a float32 array ``(lanes, uavs, 12)`` (box) or ``{"observation": (lanes, uavs, 7),
+        "action_mask": (lanes, uavs, 5)}`` (dict); new arrays."""
+        out, fields, mask = self.buffers(obs.shape[:2])
+        show_all(obs, mask_row, self.masks, self.stay_row, self.low, self.span, self.normalize, fields, mask)
+        return out
+
+    def buffers(self, lead: tuple):
+        """Fresh output arrays for observations of leading shape ``lead``: ``(out, fields, mask)``, where
+        ``out`` is what a caller is given and ``fields``/``mask`` are views of it that :func:`settle` fills."""
         if self.format == "dict":
-            return {"observation": fields, "action_mask": mask}
-        return np.concatenate([fields, mask.astype(np.float32)], axis=-1)
+            fields = np.empty(lead + (len(FIELDS),), np.float32)
+            mask = np.empty(lead + (MASK,), np.int8)
+            return {"observation": fields, "action_mask": mask}, fields, mask
+        out = np.empty(lead + (len(FIELDS) + MASK,), np.float32)
+        return out, out[..., :len(FIELDS)], out[..., len(FIELDS):]
 
     def zeros(self):
         """One agent's observation of a UAV that is gone (SuperSuit's black death: zeros, Stay only in the mask)."""
@@ -138,6 +195,38 @@ class ObservationModel:
         if self.format == "dict":
             return {"observation": fields, "action_mask": mask}
         return np.concatenate([fields, mask.astype(np.float32)])
+
+
+class BatchObserver:
+    """What :mod:`uavsim.env` observes, for every UAV of every lane of a batch (``MobilitySpec.observer``).
+
+    A mobility strategy calls :meth:`observe` in ``act(t, ...)`` with ``first = t == 0``: the same
+    compiled reading of the batch's arrays as the env's, at the same point of the slot.
+    """
+
+    def __init__(self, batch) -> None:
+        self._b = batch
+        self._models: dict = {}
+        lanes, uavs = batch.lanes, batch.uavs
+        self.obs = np.zeros((lanes, uavs, len(FIELDS)), dtype=np.float32)
+        self.mask_row = np.zeros((lanes, uavs), dtype=np.int64)
+        self._present = np.zeros((lanes, uavs), dtype=np.bool_)
+        self._rewards = np.zeros((lanes, uavs))
+        self._zero = np.zeros((lanes, uavs))
+
+    def model(self, observation: str = "dict", normalize: bool = False) -> ObservationModel:
+        key = (observation, bool(normalize))
+        if key not in self._models:
+            self._models[key] = ObservationModel(self._b.scenario, observation, normalize)
+        return self._models[key]
+
+    def observe(self, first: bool, observation: str = "dict", normalize: bool = False):
+        """Every UAV's observation now, ``(lanes, uavs, ...)`` in the format asked (new arrays)."""
+        m, b = self.model(observation, normalize), self._b
+        s = b.slots
+        observe(s.F, s.B, s.I, b.centre.region, b.centre.relay, b.fleet.joined, b.fleet.failed, m.local, bool(first),
+                self._zero, s.learns, m.stay_row, self.obs, self.mask_row, self._present, self._rewards)
+        return m.batched(self.obs, self.mask_row)
 
 
 def mask_of(obs) -> np.ndarray:

@@ -24,7 +24,7 @@ import pluggy
 
 from uavsim import hookspec
 from uavsim.io.params import ScenarioError
-from uavsim.registry import DisasterModel, Strategy, StrategyRegistry
+from uavsim.registry import DisasterModel, Policy, Strategy, StrategyRegistry
 
 CMDLINE = "<command line>"
 ENTRY_POINTS = "<entry point>"
@@ -140,6 +140,7 @@ def build_registry(pm: pluggy.PluginManager) -> StrategyRegistry:
     registry = StrategyRegistry()
     _offered(pm, pm.hook.uavsim_strategies, Strategy, registry.add)
     _offered(pm, pm.hook.uavsim_disaster_models, DisasterModel, registry.add_disaster)
+    _offered(pm, pm.hook.uavsim_policies, Policy, registry.add_policy)
     for impl in pm.hook.uavsim_modes.get_hookimpls():
         origin = pm.origins.get(impl.plugin_name, (ENTRY_POINTS, impl.plugin_name))
         modes = _call(pm, impl, "uavsim_modes") or {}

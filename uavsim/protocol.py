@@ -149,6 +149,10 @@ class MobilitySpec:
 
     States are cell indices inside a UAV's region, ``0 .. S-1`` with
     ``S = R1 * R2`` and ``s = lx * R2 + ly``.
+
+    ``observer.observe(first, observation="dict", normalize=False)`` gives every UAV of every lane
+    what :mod:`uavsim.env` observes now (``first``: at an episode's first slot), batched ``(lanes, uavs, ...)``;
+    ``policies`` the :class:`Policy` objects the loaded plugins registered, by name.
     """
 
     lanes: int
@@ -156,6 +160,28 @@ class MobilitySpec:
     region_shape: tuple[int, int]  # (R1, R2)
     available: np.ndarray  # bool (S, 5): the actions that stay inside the region
     next_state: np.ndarray  # int64 (S, 5): the state each action reaches
+    observer: Any = None  # uavsim.observations.BatchObserver of the batch (None outside a batch)
+    policies: Any = field(default_factory=lambda: MappingProxyType({}))  # name -> Policy
+
+
+@dataclass(frozen=True)
+class Policy:
+    """A policy object a plugin registers (``uavsim_policies``), for the mobility strategy ``plugin-policy``.
+
+    ``act(obs)`` takes the observations of ``K`` UAVs (every UAV of every lane of a batch, ``K = lanes * uavs``)
+    as :mod:`uavsim.env` builds them with ``observation`` (``"dict"``: ``{"observation": float32 (K, 7),
+    "action_mask": int8 (K, 5)}``; ``"box"``: float32 ``(K, 12)``) and ``normalize``, and returns an
+    integer action for each, ``(K,)`` in ``0..4`` (one that would leave the region is taken as Stay).
+    It is called once per slot; it must be deterministic or draw from its own seeded generator.
+    Code only: a policy is registered by a plugin module (``-p``), never named by a data file.
+    """
+
+    name: str
+    act: Callable[[Any], Any]
+    observation: str = "dict"
+    normalize: bool = False
+    description: str = ""
+    plugin: str = ""  # filled in by the registry: the plugin that registered it
 
 
 @dataclass(frozen=True)
@@ -437,5 +463,5 @@ EpisodeRecord.__doc__ = "Aggregates of one episode (SPEC 9), arrays ``(lanes, ua
 __all__ = [
     "BatchView", "DOWN", "EXTENSION_POINTS", "LEFT", "MOBILITY_METHODS", "MOBILITY_OPTIONAL", "RIGHT", "STAY", "UP",
     "DisasterModel", "EPISODE_METRICS", "EpisodeRecord", "Metric", "Kernel", "Key", "Mobility", "MobilityOptions", "MobilitySpec", "ParameterSet", "ScenarioError",
-    "Situation", "SlotView", "Strategy", "hookimpl",
+    "Policy", "Situation", "SlotView", "Strategy", "hookimpl",
 ]

@@ -8,7 +8,7 @@ importable from here too, where they used to live.
 from __future__ import annotations
 
 from uavsim.io.params import ParameterSet, available
-from uavsim.protocol import EXTENSION_POINTS, DisasterModel, Mobility, Situation, Strategy  # noqa: F401
+from uavsim.protocol import EXTENSION_POINTS, DisasterModel, Mobility, Policy, Situation, Strategy  # noqa: F401
 
 class StrategyRegistry:
     """All strategies and mode presets offered by the registered plugins."""
@@ -18,6 +18,7 @@ class StrategyRegistry:
         self.modes: dict[int, dict[str, str]] = {}
         self.mode_plugin: dict[int, str] = {}
         self.disasters: dict[str, DisasterModel] = {}
+        self.policies: dict[str, Policy] = {}  # what plugins registered through uavsim_policies
         self.parameters = ParameterSet()  # what plugins declared through uavsim_addparameters
 
     def table_names(self) -> set[str]:
@@ -29,6 +30,16 @@ class StrategyRegistry:
             raise ValueError(f"disaster model {model.name!r} is offered by both "
                              f"{self.disasters[model.name].plugin!r} and {model.plugin!r}")
         self.disasters[model.name] = model
+
+    def add_policy(self, policy: "Policy") -> None:
+        if policy.name in self.policies:
+            raise ValueError(f"policy {policy.name!r} is registered by both {self.policies[policy.name].plugin!r} "
+                             f"and {policy.plugin!r}")
+        if not callable(policy.act):
+            raise ValueError(f"policy {policy.name!r}: act must be callable, got {type(policy.act).__name__}")
+        if policy.observation not in ("dict", "box"):
+            raise ValueError(f"policy {policy.name!r}: observation must be 'dict' or 'box', got {policy.observation!r}")
+        self.policies[policy.name] = policy
 
     def disaster(self, name: str) -> "DisasterModel":
         try:

@@ -1,0 +1,249 @@
+"""R runs of one scenario stepped together, on the engine's lanes: a Gymnasium ``VectorEnv`` of multi-agent runs.
+
+>>> from uavsim.vector import vector_env
+>>> venv = vector_env(num_envs=16, observation="box", normalize=True, steps=50)
+>>> obs, infos = venv.reset(seed=1)                      # (16, 5, 12)
+>>> obs, rewards, terminations, truncations, infos = venv.step(venv.action_space.sample())
+
+Sub-env ``i`` is run ``first + i`` of the scenario, one lane of one
+:class:`uavsim.stepping.SteppedRun`: one ``step`` is one SimPy slot for every
+lane, the engine's batch (``uavsim run`` simulates its runs the same way). The
+arrays are ``(R, N, ...)``: ``N`` UAV columns per run (every UAV that can ever
+exist), actions int ``(R, N)`` (``Discrete(5)`` each; out of region: Stay),
+rewards, ``terminations`` and ``truncations`` ``(R, N)``. Lane ``i`` gives the same
+trajectories as ``parallel_env(...)`` reset with the same seed and
+``options={"run": first + i}``, driven with the same actions (a test shows it).
+
+Conventions (Gymnasium ``VectorEnv``, ``autoreset_mode`` ``SAME_STEP``):
+
+* the topology is the scenario seed's, shared by the lanes (they are runs of one
+  scenario); ``reset(seed=S)`` sets that seed and starts at run 0, so lane ``i`` is run ``i``;
+* a UAV that terminates (depleted, failed) has ``terminations`` true from that
+  step to the episode's end, zero observations (Stay only in the mask: SuperSuit's
+  black death) and reward 0 after it; ``infos["active"]`` ``(R, N)`` says which
+  UAV columns are agents now (PettingZoo's ``agents``), ``infos["learns"]`` which
+  steps are transitions to learn from;
+* every lane's episode has the same ``steps`` slots, so the lanes end together:
+  at the last slot, live UAVs are truncated and the step returns the next
+  episode's first observations, with the last ones in ``infos["final_obs"]``
+  (and the next R runs after the scenario's ``episodes``). A lane whose UAVs all
+  terminated earlier waits for that end (its rows stay terminated).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+try:
+    import gymnasium
+    from gymnasium import spaces
+    from gymnasium.vector.utils import batch_space
+except ImportError as exc:  # the optional extra is missing: say which
+    raise ImportError(f"uavsim.vector needs Gymnasium: pip install 'uavsim[rl]' ({exc})") from None
+
+from uavsim.api import open_session, overrides_from
+from uavsim.engine import choose
+from uavsim.env import RENDER_MODES, check_render_mode, new_results
+from uavsim.io.scenario import apply_overrides, uav_columns
+from uavsim.observations import FIELDS, ObservationModel, observe, settle
+from uavsim.physics.topology import STAY
+from uavsim.stepping import SteppedRun
+
+try:
+    AUTORESET = {"autoreset_mode": gymnasium.vector.AutoresetMode.SAME_STEP}
+except AttributeError:  # Gymnasium < 1.1 names no modes
+    AUTORESET = {}
+
+
+class VectorUavEnv(gymnasium.vector.VectorEnv):
+    """R runs as one vector env (see the module doc); build it with :func:`vector_env`."""
+
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10, **AUTORESET}
+
+    def __init__(self, session, num_envs: int, observation: str = "dict", normalize: bool = False,
+                 render_mode=None) -> None:
+        check_render_mode(render_mode)
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        self.session = session
+        self.scenario = s = session.scenario
+        self.num_envs = R = int(num_envs)
+        self.uavs = N = uav_columns(s)
+        self.model = model = ObservationModel(s, observation, normalize)
+        self.possible_agents = [f"uav_{u}" for u in range(N)]
+        one = model.space  # one agent's space
+        if isinstance(one, spaces.Dict):
+            self.single_observation_space = spaces.Dict({k: batch_space(v, N) for k, v in one.spaces.items()})
+        else:
+            self.single_observation_space = batch_space(one, N)
+        self.single_action_space = spaces.MultiDiscrete(np.full(N, 5, dtype=np.int64))
+        self.observation_space = batch_space(self.single_observation_space, R)
+        self.action_space = batch_space(self.single_action_space, R)
+        self.agent_observation_space, self.agent_action_space = one, spaces.Discrete(5)
+        self.obs = np.zeros((R, N, len(FIELDS)), dtype=np.float32)
+        self.mask_index = np.zeros((R, N), dtype=np.int64)
+        self.present = np.zeros((R, N), dtype=np.bool_)
+        self.rewards = np.zeros((R, N))
+        self.ended = np.zeros((R, N), dtype=np.bool_)  # terminated during this episode
+        self.actions = np.full((R, N), STAY, dtype=np.int64)
+        self.run = None
+        self.next_run = 0
+        self._results = None
+        self.first_allocations: dict = {}
+        self.render_mode = render_mode
+        self.renderer = None
+        self.closed = False
+
+    # -- episodes --
+    def reset(self, seed=None, options=None):
+        """The next episode of every lane; with ``seed`` afresh at runs ``0 .. R-1`` of that scenario seed.
+
+        ``options={"run": k}``: lanes are runs ``k .. k+R-1``. ``seed`` may be an int, or a list of R
+        equal ints (the lanes share one topology: one scenario seed).
+        """
+        if seed is not None and not np.isscalar(seed):
+            seeds = {int(x) for x in seed if x is not None}
+            if len(seeds) > 1:
+                raise ValueError("the lanes are runs of one scenario and share its topology: give one seed, "
+                                 f"not {sorted(seeds)} (use separate vector envs for other topologies)")
+            seed = seeds.pop() if seeds else None
+        run = None if not options or options.get("run") is None else int(options["run"])
+        if seed is not None or self._results is None:
+            if seed is not None:
+                self.scenario = apply_overrides(self.session.scenario, {"seed": int(seed)},
+                                                registry=self.session.registry)
+            self.label, self._results = new_results(self.session, self.scenario, "uavsim.vector")
+            self.next_run, self.run = 0, None
+            self.first_allocations = {}
+        if run is not None:
+            if run < 0:
+                raise ValueError(f"options['run']: runs are counted from 0, got {run}")
+            self.next_run, self.run = run, None
+        self._next_episode()
+        obs, info = self._begin()
+        return obs, info
+
+    def _next_episode(self) -> None:
+        """Go on to the next episode's first slot: of this batch of runs, or of the next R runs."""
+        r = self.run
+        if r is not None and r.t is None and not r.finished:
+            r.advance()
+        if r is None or r.finished or r.t != 0:
+            chosen = choose(self.session.registry, self.scenario, self.session.source)
+            runs = list(range(self.next_run, self.next_run + self.num_envs))
+            self.run = SteppedRun(self.scenario, chosen, runs, self.session.pm.hook, self._results, self.label,
+                                  self.first_allocations)
+            self.next_run += self.num_envs
+
+    def _begin(self):
+        """The first observations of an episode (and the play-out of lanes where no UAV could start)."""
+        self._read(first=True)
+        obs, _, _, _, active, _ = self._settle(begin=True, end=False)
+        if self.renderer is not None:
+            self.renderer.restart(self.run.batch)
+        if not active.any():
+            self._play_out()
+        return obs, {"active": active}
+
+    def _settle(self, begin: bool, end: bool):
+        """``(obs, rewards, terminations, truncations, active, learns)`` of the step just read (fresh arrays)."""
+        m, lead = self.model, (self.num_envs, self.uavs)
+        obs, fields, mask = m.buffers(lead)
+        rewards = np.empty(lead, np.float32)
+        terminations, truncations, active, learns = (np.empty(lead, np.bool_) for _ in range(4))
+        settle(self.obs, self.mask_index, self.present, self.rewards, self.run.batch.slots.learns, self.ended, begin,
+               end, m.masks, m.stay_row, m.low, m.span, m.normalize, fields, mask, rewards, terminations,
+               truncations, active, learns)
+        return obs, rewards, terminations, truncations, active, learns
+
+    def step(self, actions):
+        if self.run is None:
+            raise ValueError("step() before reset()")
+        given = np.asarray(actions)
+        if given.shape != (self.num_envs, self.uavs):
+            raise ValueError(f"actions must have shape (num_envs, uavs) = ({self.num_envs}, {self.uavs}), "
+                             f"got {given.shape}")
+        if given.dtype.kind not in "iu":
+            if given.dtype.kind != "f" or not np.all(given == np.round(given)):
+                raise ValueError(f"actions must be integers 0..4, got dtype {given.dtype}")
+        low, high = given.min(), given.max()
+        if low < 0 or high > STAY:
+            raise ValueError("actions must be in Discrete(5) (0 UP, 1 DOWN, 2 LEFT, 3 RIGHT, 4 STAY), got "
+                             f"{int(low) if low < 0 else int(high)}")
+        run = self.run
+        run.driver.given[:] = given
+        run.advance()
+        end = run.t is None
+        self._read(first=False)
+        obs, rewards, terminations, truncations, active, learns = self._settle(begin=False, end=end)
+        if self.renderer is not None:
+            self.renderer.record(run.batch)
+        info = {"active": active, "learns": learns}
+        if not end and not active.any():  # every UAV of every lane has terminated: the episode ends at once
+            self._play_out()
+            end = True
+        if end:  # every lane's episode ends at this slot: on to the next (SAME_STEP autoreset)
+            info["final_obs"] = obs
+            self._next_episode()
+            obs, begin = self._begin()
+            info["active"] = begin["active"]
+        return obs, rewards, terminations, truncations, info
+
+    def _play_out(self) -> None:
+        run = self.run
+        run.driver.given[:] = STAY
+        while run.t is not None:
+            run.advance()
+
+    def _read(self, first: bool) -> None:
+        b, s = self.run.batch, self.run.batch.slots
+        observe(s.F, s.B, s.I, b.centre.region, b.centre.relay, b.fleet.joined, b.fleet.failed, self.model.local,
+                first, self.run.driver.reward, s.learns, self.model.stay_row, self.obs, self.mask_index,
+                self.present, self.rewards)
+
+    # -- what else a VectorEnv offers --
+    def render(self):
+        """Lane 0's current slot, drawn as ``uavsim animate`` draws a frame (see :meth:`uavsim.env.UavEnv.render`)."""
+        if self.render_mode is None:
+            return None
+        if self.run is None:
+            raise ValueError("render() before reset(): there is no run to draw yet")
+        if self.renderer is None:
+            from uavsim.render import Renderer
+
+            self.renderer = Renderer(self.scenario, self.run.batch, self.render_mode)
+        return self.renderer.render(self.run.batch, lane=0)
+
+    def results(self):
+        """The episodes finished since the last seeded reset, every lane's, as ``uavsim run`` records them."""
+        if self._results is None:
+            self.label, self._results = new_results(self.session, self.scenario, "uavsim.vector")
+        return self._results
+
+    @property
+    def view(self):
+        """The read-only :class:`uavsim.protocol.BatchView` of the current batch of runs."""
+        return self.run.batch.view
+
+    def sb3(self):
+        """This vector env as a Stable-Baselines3 ``VecEnv`` of ``R * N`` single agents sharing one policy
+        (:class:`uavsim.sb3.SharedPolicyVecEnv`; needs stable-baselines3)."""
+        from uavsim.sb3 import SharedPolicyVecEnv
+
+        return SharedPolicyVecEnv(self)
+
+    def close_extras(self, **kwargs) -> None:
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None
+        self.run = None
+
+
+def vector_env(num_envs: int = 16, scenario=None, mode=0, *, episodes=None, steps=None, grid=None, regions=None,
+               uavs=None, seed=None, sets: dict | None = None, plugins=(), observation: str = "dict",
+               normalize: bool = False, render_mode=None) -> VectorUavEnv:
+    """``num_envs`` runs of ``scenario`` in ``mode`` as one :class:`VectorUavEnv` (overrides as :func:`uavsim.env.parallel_env`)."""
+    check_render_mode(render_mode)
+    sess = open_session(scenario, overrides_from(None, episodes, steps, grid, regions, uavs, seed, mode, sets),
+                        plugins)
+    return VectorUavEnv(sess, num_envs, observation, normalize, render_mode)

@@ -242,6 +242,11 @@ class Scene:
                 pos[u] = (fx + (tx - fx) * done, fy + (ty - fy) * done)
         return pos, segments
 
+    def clock_text(self, t: int) -> str:
+        """The clock of a frame after ``t`` mission slots (at 0: the first episode's start)."""
+        e = max(t - 1, 0) // self.steps
+        return f"episode {e + 1}/{self.episodes}   slot {t - e * self.steps}/{self.steps}   (mission slot {t})"
+
     def draw(self, k: int) -> None:
         """Frame ``k`` of the selection onto the canvas."""
         rec, i = self.rec, int(self.frames[k])
@@ -275,10 +280,7 @@ class Scene:
         else:
             self.link.set_data([], [])
         self.paths.set_segments(segments)
-        t = int(rec.time[i])
-        e = (t - 1) // self.steps
-        self.clock.set_text(f"episode {e + 1}/{self.episodes}   slot {t - e * self.steps}/{self.steps}   "
-                            f"(mission slot {t})")
+        self.clock.set_text(self.clock_text(int(rec.time[i])))
         upto = self.frames[:k + 1]
         self.curve.set_data(rec.time[upto], rec.sum_rate[upto])
         for artist in self.dynamic:

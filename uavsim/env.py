@@ -99,6 +99,10 @@ class UavEnv(ParallelEnv):
         self.first_allocations: dict = {}
         self.render_mode = render_mode
         self.renderer = None
+        if render_mode is not None:  # its record must see every run from the start
+            from uavsim.render import Renderer
+
+            self.renderer = Renderer(session, render_mode)
 
     # -- spaces (one object per agent, the same at every call) --
     def observation_space(self, agent):
@@ -136,8 +140,6 @@ class UavEnv(ParallelEnv):
         self.cols = [u for u, p in enumerate(self.present[0].tolist()) if p]
         self.agents = [self.possible_agents[u] for u in self.cols]
         obs = self._observations(self.agents, self.cols)
-        if self.renderer is not None:
-            self.renderer.restart(self.run.batch)
         if not self.agents:  # no UAV could start (the flight to its region took its energy)
             self._play_out()
         return obs, {a: {} for a in self.agents}
@@ -192,8 +194,6 @@ class UavEnv(ParallelEnv):
             term = {a: not p for a, p in zip(agents, present)}
             trunc = {a: end and p for a, p in zip(agents, present)}
         infos = {a: {"learns": x} for a, x in zip(agents, learns)}
-        if self.renderer is not None:
-            self.renderer.record(run.batch)
         if end:
             self.agents, self.cols = [], []
         elif not all(present):  # terminated agents leave until the next episode
@@ -227,10 +227,6 @@ class UavEnv(ParallelEnv):
             return None
         if self.run is None:
             raise ValueError("render() before reset(): there is no run to draw yet")
-        if self.renderer is None:
-            from uavsim.render import Renderer
-
-            self.renderer = Renderer(self.scenario, self.run.batch, self.render_mode)
         return self.renderer.render(self.run.batch, lane=0)
 
     def results(self) -> Results:

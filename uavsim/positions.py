@@ -95,7 +95,14 @@ class PositionRecord:
         cells = self.last_cells = self._cells(batch)  # where a re-allocation flight would start
         if done % self.every:
             return
-        f, k = self.frames, self.frame
+        self.capture(batch, self.frame, done, cells, self.rate_sum / self.rate_slots)
+        self.frame += 1
+        self.rate_sum[:] = 0.0
+        self.rate_slots = 0
+
+    def capture(self, batch, k: int, done: int, cells, sum_rate) -> None:
+        """Frame ``k``: the batch as it is after ``done`` mission slots, UAVs at ``cells``."""
+        f = self.frames
         f["time"][k] = done
         f["cells"][:, k] = cells
         f["role"][:, k] = np.select([~batch.joined, batch.is_relay, batch.region >= 0, batch.failed], [0, 3, 2, 4], 1)
@@ -104,12 +111,9 @@ class PositionRecord:
         f["priority"][:, k] = batch.priority
         for lane, nodes in enumerate(batch.nodes):
             f["nodes"][lane, k] = (nodes["pt"], nodes["pr"], nodes["ec"])
-        f["sum_rate"][:, k] = self.rate_sum / self.rate_slots
+        f["sum_rate"][:, k] = sum_rate
         for lane, hazard in enumerate(self.hazards):
             f["hazard"][lane, k] = hazard()
-        self.frame += 1
-        self.rate_sum[:] = 0.0
-        self.rate_slots = 0
 
     @hookimpl
     def uavsim_episode_end(self, batch, episode, record):

@@ -43,7 +43,7 @@ except ImportError as exc:  # the optional extra is missing: say which
 
 from uavsim.api import open_session, overrides_from
 from uavsim.engine import choose
-from uavsim.env import RENDER_MODES, check_render_mode, new_results
+from uavsim.env import new_results
 from uavsim.io.scenario import apply_overrides, uav_columns
 from uavsim.observations import FIELDS, ObservationModel, observe, settle
 from uavsim.physics.topology import STAY
@@ -58,11 +58,9 @@ except AttributeError:  # Gymnasium < 1.1 names no modes
 class VectorUavEnv(gymnasium.vector.VectorEnv):
     """R runs as one vector env (see the module doc); build it with :func:`vector_env`."""
 
-    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10, **AUTORESET}
+    metadata = {"render_modes": [], **AUTORESET}
 
-    def __init__(self, session, num_envs: int, observation: str = "dict", normalize: bool = False,
-                 render_mode=None) -> None:
-        check_render_mode(render_mode)
+    def __init__(self, session, num_envs: int, observation: str = "dict", normalize: bool = False) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         self.session = session
@@ -90,8 +88,7 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
         self.next_run = 0
         self._results = None
         self.first_allocations: dict = {}
-        self.render_mode = render_mode
-        self.renderer = None
+        self.render_mode = None  # render a run with parallel_env(render_mode=...): lanes are not drawn
         self.closed = False
 
     # -- episodes --
@@ -139,8 +136,6 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
         """The first observations of an episode (and the play-out of lanes where no UAV could start)."""
         self._read(first=True)
         obs, _, _, _, active, _ = self._settle(begin=True, end=False)
-        if self.renderer is not None:
-            self.renderer.restart(self.run.batch)
         if not active.any():
             self._play_out()
         return obs, {"active": active}
@@ -176,8 +171,6 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
         end = run.t is None
         self._read(first=False)
         obs, rewards, terminations, truncations, active, learns = self._settle(begin=False, end=end)
-        if self.renderer is not None:
-            self.renderer.record(run.batch)
         info = {"active": active, "learns": learns}
         if not end and not active.any():  # every UAV of every lane has terminated: the episode ends at once
             self._play_out()
@@ -202,18 +195,6 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
                 self.present, self.rewards)
 
     # -- what else a VectorEnv offers --
-    def render(self):
-        """Lane 0's current slot, drawn as ``uavsim animate`` draws a frame (see :meth:`uavsim.env.UavEnv.render`)."""
-        if self.render_mode is None:
-            return None
-        if self.run is None:
-            raise ValueError("render() before reset(): there is no run to draw yet")
-        if self.renderer is None:
-            from uavsim.render import Renderer
-
-            self.renderer = Renderer(self.scenario, self.run.batch, self.render_mode)
-        return self.renderer.render(self.run.batch, lane=0)
-
     def results(self):
         """The episodes finished since the last seeded reset, every lane's, as ``uavsim run`` records them."""
         if self._results is None:
@@ -233,17 +214,13 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
         return SharedPolicyVecEnv(self)
 
     def close_extras(self, **kwargs) -> None:
-        if self.renderer is not None:
-            self.renderer.close()
-            self.renderer = None
         self.run = None
 
 
 def vector_env(num_envs: int = 16, scenario=None, mode=0, *, episodes=None, steps=None, grid=None, regions=None,
                uavs=None, seed=None, sets: dict | None = None, plugins=(), observation: str = "dict",
-               normalize: bool = False, render_mode=None) -> VectorUavEnv:
+               normalize: bool = False) -> VectorUavEnv:
     """``num_envs`` runs of ``scenario`` in ``mode`` as one :class:`VectorUavEnv` (overrides as :func:`uavsim.env.parallel_env`)."""
-    check_render_mode(render_mode)
     sess = open_session(scenario, overrides_from(None, episodes, steps, grid, regions, uavs, seed, mode, sets),
                         plugins)
-    return VectorUavEnv(sess, num_envs, observation, normalize, render_mode)
+    return VectorUavEnv(sess, num_envs, observation, normalize)

@@ -263,3 +263,72 @@ def parallel_env(scenario=None, mode=0, *, runs=None, episodes=None, steps=None,
     sess = open_session(scenario, overrides_from(runs, episodes, steps, grid, regions, uavs, seed, mode, sets),
                         plugins)
     return UavEnv(sess, observation, normalize, render_mode)
+
+
+class BlackDeath(ParallelEnv):
+    """``env`` with a fixed set of agents, for SuperSuit's vector envs and SB3 (``black_death(env)``).
+
+    Every possible agent is in every step's dictionaries until the episode's end. A UAV that is no
+    agent now (terminated, or failed for good) shows the zero observation (Stay only in the mask), reward
+    0 and ``terminations`` true at every step: one-step episodes that teach nothing. So the episode ends
+    for all at once, at the truncation of the live agents (or when every UAV has terminated), which
+    ``supersuit.pettingzoo_env_to_vec_env_v1`` reads correctly. (``supersuit.black_death_v3`` combines
+    terminations and truncations with AND, so that a truncated episode never ends for it.)
+    """
+
+    def __init__(self, env: UavEnv) -> None:
+        self.env = env
+        self.possible_agents = env.possible_agents
+        self.metadata, self.render_mode = env.metadata, env.render_mode
+        self.agents: list[str] = []
+        self._zero = env.model.zeros()
+
+    def __getattr__(self, name):
+        if name == "env":  # not set yet (while unpickling: SuperSuit copies envs with cloudpickle)
+            raise AttributeError(name)
+        return getattr(self.env, name)
+
+    @property
+    def unwrapped(self):
+        return self.env
+
+    def observation_space(self, agent):
+        return self.env.observation_space(agent)
+
+    def action_space(self, agent):
+        return self.env.action_space(agent)
+
+    def _fill(self, obs):
+        zero = self._zero
+        return {a: obs[a] if a in obs else (dict(zero) if isinstance(zero, dict) else zero.copy())
+                for a in self.possible_agents}
+
+    def reset(self, seed=None, options=None):
+        obs, infos = self.env.reset(seed=seed, options=options)
+        self.agents = list(self.possible_agents) if self.env.agents else []
+        return self._fill(obs), {a: infos.get(a, {}) for a in self.possible_agents}
+
+    def step(self, actions):
+        if not self.agents:
+            raise ValueError("no live agent: the episode is over, call reset()")
+        live = set(self.env.agents)
+        obs, rewards, term, trunc, infos = self.env.step({a: x for a, x in actions.items() if a in live})
+        out = self._fill(obs)
+        rew = {a: rewards.get(a, 0.0) for a in self.possible_agents}
+        terminated = {a: term.get(a, a not in live) for a in self.possible_agents}
+        truncated = {a: trunc.get(a, False) for a in self.possible_agents}
+        info = {a: infos.get(a, {"learns": False}) for a in self.possible_agents}
+        if not self.env.agents:  # the episode is over, for every agent
+            self.agents = []
+        return out, rew, terminated, truncated, info
+
+    def render(self):
+        return self.env.render()
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def black_death(env: UavEnv) -> BlackDeath:
+    """``env`` with a fixed set of agents for SuperSuit and SB3 (see :class:`BlackDeath`)."""
+    return BlackDeath(env)

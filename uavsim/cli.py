@@ -103,7 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="instead: cost against fleet size (5 to 1,000 UAVs, 320x320 grid, 1,024 regions)")
     bch.add_argument("--out", help="with --uavs: write the log-log figure of time against fleet size here")
     bch.add_argument("--env", action="store_true",
-                     help="instead: microseconds per uavsim.env step (one slot) for 5 and 50 UAVs")
+                     help="instead: microseconds per uavsim.env step (one slot) for 5 and 50 UAVs, and per agent-step of the vector env (1, 16, 64 runs) and of SuperSuit's concatenation")
     bch.add_argument("--sweep", action="store_true",
                      help="instead: uavsim sweep's overhead per unit and its speed-up on 2 workers against 1")
     swp = sub.add_parser("sweep", help="many points x modes x runs on Dask distributed, into a Parquet dataset")

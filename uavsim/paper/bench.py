@@ -205,15 +205,85 @@ def env_step_cost(uavs: int, slots: int = 20_000, steps: int = 500) -> dict:
     return {"uavs": uavs, "us_per_step": best * 1e6, "slots": slots, "steps": steps}
 
 
+#: ``bench --env``: the vector env's lane counts, and how many envs SuperSuit concatenates.
+VECTOR_LANES = (1, 16, 64)
+SUPERSUIT_ENVS = 4
+
+
+def vector_step_cost(lanes: int, slots: int = 10_000, steps: int = 500) -> dict:
+    """Microseconds per agent-step of :func:`uavsim.vector.vector_env` with ``lanes`` runs of the default
+    scenario's 5 UAVs (box, normalised: the SB3 recipe's), best of three blocks of ``slots`` slots."""
+    import numpy as np
+
+    from uavsim.vector import vector_env
+
+    venv = vector_env(lanes, None, 0, steps=steps, episodes=10**6, observation="box", normalize=True)
+    plan = np.random.default_rng(0).integers(0, 5, size=(steps, lanes, venv.uavs))
+    venv.reset(seed=0)
+    best = float("inf")
+    for block in range(4):  # the first block warms up
+        t0 = time.perf_counter()
+        for t in range(slots):
+            venv.step(plan[t % steps])
+        if block:
+            best = min(best, (time.perf_counter() - t0) / slots)
+    return {"lanes": lanes, "uavs": venv.uavs, "us_per_agent_step": best * 1e6 / (lanes * venv.uavs),
+            "us_per_step": best * 1e6, "slots": slots}
+
+
+def supersuit_step_cost(envs: int = SUPERSUIT_ENVS, slots: int = 10_000, steps: int = 500) -> dict | None:
+    """The same for SuperSuit's concatenation of ``envs`` single envs (``black_death``, box, normalised), in
+    one process; None without SuperSuit."""
+    try:
+        import supersuit
+    except ImportError:
+        return None
+    import numpy as np
+
+    from uavsim.env import black_death, parallel_env
+
+    env = black_death(parallel_env(None, 0, steps=steps, episodes=10**6, observation="box", normalize=True))
+    vec = supersuit.concat_vec_envs_v1(supersuit.pettingzoo_env_to_vec_env_v1(env), envs, num_cpus=0,
+                                       base_class="gymnasium")
+    plan = np.random.default_rng(0).integers(0, 5, size=(steps, vec.num_envs))
+    vec.reset(seed=0)
+    best = float("inf")
+    for block in range(4):
+        t0 = time.perf_counter()
+        for t in range(slots):
+            vec.step(plan[t % steps])
+        if block:
+            best = min(best, (time.perf_counter() - t0) / slots)
+    vec.close()
+    return {"envs": envs, "uavs": len(env.possible_agents), "us_per_agent_step": best * 1e6 / vec.num_envs,
+            "us_per_step": best * 1e6, "slots": slots, "supersuit": supersuit.__version__}
+
+
 def env_bench(fleets=tuple(ENV_FLEETS), quick: bool = False) -> dict:
+    """The single env (5 and 50 UAVs), the vector env at :data:`VECTOR_LANES` and SuperSuit, in one sitting."""
     reference = host_reference()
     rows = [env_step_cost(n, slots=2_000 if quick else 20_000) for n in fleets]
-    return {"env": rows, "host_reference_s": (reference + host_reference()) / 2}
+    for r in rows:
+        r["us_per_agent_step"] = r["us_per_step"] / r["uavs"]
+    slots = 1_000 if quick else 10_000
+    vector = [vector_step_cost(r, slots=slots) for r in VECTOR_LANES]
+    concat = supersuit_step_cost(slots=slots)
+    return {"env": rows, "vector": vector, "supersuit": concat, "host_reference_s": (reference + host_reference()) / 2}
 
 
 def format_env(result: dict) -> str:
     lines = [f"uavsim.env: {r['uavs']:>3} UAVs: {r['us_per_step']:.1f} us per step (one slot; best of 3 x "
-             f"{r['slots']} slots, resets included)" for r in result["env"]]
+             f"{r['slots']} slots, resets included), {r['us_per_agent_step']:.2f} us per agent-step"
+             for r in result["env"]]
+    for r in result.get("vector", []):
+        lines.append(f"uavsim.vector: {r['lanes']:>3} runs x {r['uavs']} UAVs: {r['us_per_agent_step']:.2f} us per "
+                     f"agent-step ({r['us_per_step']:.1f} us per step; box, normalised; best of 3 x {r['slots']} slots)")
+    s = result.get("supersuit")
+    if s is not None:
+        lines.append(f"SuperSuit {s['supersuit']}: concat_vec_envs_v1 of {s['envs']} envs x {s['uavs']} UAVs: "
+                     f"{s['us_per_agent_step']:.2f} us per agent-step ({s['us_per_step']:.1f} us per step)")
+    elif "supersuit" in result:
+        lines.append("SuperSuit: not installed (pip install 'uavsim[train]'): not timed")
     lines.append(f"host reference: {result['host_reference_s']:.3f} s for a pure-Python loop of 1M additions "
                  "(before and after; the host's speed varies)")
     return "\n".join(lines)

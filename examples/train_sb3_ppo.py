@@ -39,17 +39,18 @@ def uavsim_policies():
                    observation="box", normalize=True, description="PPO trained by examples/train_sb3_ppo.py")]
 
 
-def compare(out: Path, model: Path, args) -> dict[str, float]:
-    """``uavsim compare -p train_sb3_ppo --modes 0,4,6`` into ``out``; each mode's mean sum throughput per episode."""
+def compare(out: Path, model: Path, args, plugin: str = "train_sb3_ppo", variable: str = MODEL) -> dict[str, float]:
+    """``uavsim compare -p PLUGIN --modes 0,4,6`` into ``out`` (the plugin finds ``model`` in the environment
+    variable ``variable``); each mode's mean sum throughput per episode."""
     sys.path.insert(0, str(HERE))
     from train_your_own_agent import mean_throughput
 
-    cmd = [sys.executable, "-m", "uavsim", "compare", *([args.scenario] if args.scenario else []), "-p", "train_sb3_ppo",
+    cmd = [sys.executable, "-m", "uavsim", "compare", *([args.scenario] if args.scenario else []), "-p", plugin,
            "--modes", "0,4,6", "--seed", str(args.seed), "--out", str(out), "--quiet"]
     for option in ("steps", "runs", "episodes"):
         if getattr(args, option) is not None:
             cmd += [f"--{option}", str(getattr(args, option))]
-    env = {**os.environ, MODEL: str(model), "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])}
+    env = {**os.environ, variable: str(model), "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])}
     subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL)
     return mean_throughput(out / "episodes.csv")
 

@@ -80,12 +80,13 @@ def train(args, out: Path) -> tuple[int, float]:
                       depth=2, num_cells=WIDTH, activation_class=torch.nn.Tanh),
         in_keys=[obs], out_keys=[("uav", "state_value")])
     loss = ClipPPOLoss(actor_network=actor, critic_network=critic, clip_epsilon=0.2, entropy_coeff=0.01,
-                       normalize_advantage=True)
+                       normalize_advantage=True, normalize_advantage_exclude_dims=(-2,))
     loss.set_keys(reward=("uav", "reward"), action=("uav", "action"), sample_log_prob=("uav", "sample_log_prob"),
                   value=("uav", "state_value"), done=("uav", "done"), terminated=("uav", "terminated"))
     loss.make_value_estimator(ValueEstimators.GAE, gamma=0.95, lmbda=0.95)
     optim = torch.optim.Adam(loss.parameters(), 3e-4)
-    collector = Collector(env, actor, frames_per_batch=args.batch, total_frames=args.frames, device="cpu")
+    collector = Collector(env, actor, frames_per_batch=args.batch, total_frames=args.frames, device="cpu",
+                          auto_register_policy_transforms=False)
     start, frames = time.perf_counter(), 0
     for data in collector:
         frames += data.numel()

@@ -230,7 +230,7 @@ def test_bad_overrides_are_scenario_errors():
         parallel_env(mode=9)
 
 
-def test_bench_env_reports_microseconds_per_step_for_5_and_50_uavs():
+def test_bench_env_reports_the_env_the_vector_env_and_supersuit():
     import json
 
     r = run_cli("bench", "--env", "--quick", "--json")
@@ -238,6 +238,14 @@ def test_bench_env_reports_microseconds_per_step_for_5_and_50_uavs():
     d = json.loads(r.stdout)
     assert [row["uavs"] for row in d["env"]] == [5, 50]
     assert all(row["us_per_step"] > 0 and row["slots"] == 2000 for row in d["env"])
+    # The vector env at 1, 16 and 64 runs, and SuperSuit's concatenation where it is installed, per agent-step.
+    assert [(row["lanes"], row["uavs"]) for row in d["vector"]] == [(1, 5), (16, 5), (64, 5)]
+    assert all(row["us_per_agent_step"] > 0 for row in d["vector"])
+    try:
+        import supersuit  # noqa: F401
+        assert d["supersuit"]["envs"] == 4 and d["supersuit"]["us_per_agent_step"] > 0
+    except ImportError:
+        assert d["supersuit"] is None and "SuperSuit: not installed" in run_cli("bench", "--env", "--quick").stdout
     assert 0 < d["host_reference_s"] < 10
 
 

@@ -2,7 +2,7 @@
 
     python examples/train_rllib_ppo.py --out trained-rllib
 
-1. ``register_env("uavsim", lambda config: rllib_env(**config))`` (:mod:`uavsim.rllib`: RLlib's
+1. ``register_env("uavsim", lambda config: rllib_env(**config))`` (:mod:`uavsim.env.rllib`: RLlib's
    ``ParallelPettingZooEnv`` with the episode's end told right) on the normalised box observations; every
    agent maps to the module ``uav``.
 2. ``PPOConfig`` on the new API stack, sampling in this process (one CPU), for ``--iterations``; the module
@@ -60,7 +60,7 @@ def main(argv=None) -> int:
     from ray.rllib.algorithms.ppo import PPOConfig
     from ray.tune.registry import register_env
 
-    from uavsim.rllib import rllib_env
+    from uavsim.env.rllib import rllib_env
 
     torch.set_num_threads(1)
     out = Path(args.out).resolve()

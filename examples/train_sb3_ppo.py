@@ -3,7 +3,7 @@
     python examples/train_sb3_ppo.py --out trained-ppo
 
 1. ``vector_env(16, observation="box", normalize=True).sb3()``: 16 runs stepped together on the engine's
-   lanes, each UAV of each run one index of a Stable-Baselines3 ``VecEnv`` (``uavsim.sb3``): truncation at
+   lanes, each UAV of each run one index of a Stable-Baselines3 ``VecEnv`` (``uavsim.env.sb3``): truncation at
    the episode's end bootstraps, a terminated UAV stops, ``PPO(..., seed=S)`` seeds the scenario.
 2. ``PPO("MlpPolicy", ...)`` learns for ``--timesteps`` agent-steps (one thread), saved as ``OUT/ppo.zip``.
 3. ``uavsim compare -p train_sb3_ppo --modes 0,4,6``: this file is also the plugin that registers the model
@@ -69,7 +69,7 @@ def main(argv=None) -> int:
     import torch
     from stable_baselines3 import PPO
 
-    from uavsim.vector import vector_env
+    from uavsim.env import vector_env
 
     torch.set_num_threads(1)
     out = Path(args.out)

@@ -26,8 +26,8 @@ import linear_policy
 from conftest import run_cli
 from test_env import RELAY_FAILURE, SHORT_EVENTS, drive_with_q_learning
 from uavsim.env import FIELDS, black_death, parallel_env
-from uavsim.observations import RATE_SCALE
-from uavsim.vector import vector_env
+from uavsim.engine.observations import RATE_SCALE
+from uavsim.env import vector_env
 
 VARIANTS = [("dict", False), ("dict", True), ("box", False), ("box", True)]
 # A world where UAVs run out of energy within an episode: terminations happen.

@@ -215,7 +215,7 @@ def vector_step_cost(lanes: int, slots: int = 10_000, steps: int = 500) -> dict:
     scenario's 5 UAVs (box, normalised: the SB3 recipe's), best of three blocks of ``slots`` slots."""
     import numpy as np
 
-    from uavsim.vector import vector_env
+    from uavsim.env import vector_env
 
     venv = vector_env(lanes, None, 0, steps=steps, episodes=10**6, observation="box", normalize=True)
     plan = np.random.default_rng(0).integers(0, 5, size=(steps, lanes, venv.uavs))

@@ -1,0 +1,109 @@
+"""The emergency centre: task and region allocation (SPEC section 4, Algorithm 1).
+
+The order is fixed by the model; every decision in it is a strategy:
+
+1. the primary region (``primary_region``),
+2. the relay UAV (``relay``), which flies to the primary region's centre,
+3. the sensing regions (``sensing_regions``), ``N - 1`` of them,
+4. the assignment of the other UAVs to them (``sensing_allocation``), with
+   weights ``E_i - hops_i(r) * Psi_flight`` (eq:searchsecondary),
+5. every UAV flies to its region's centre and pays ``Psi_flight`` per hop.
+
+What a strategy returns is checked here, so a faulty plugin fails with a clear
+message instead of a wrong simulation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from uavsim.physics.energy import hops as manhattan
+from uavsim.physics.energy import residual_energy
+from uavsim.plugin.registry import Situation
+
+
+class StrategyError(RuntimeError):
+    """A strategy returned something the model cannot use."""
+
+
+@dataclass(frozen=True)
+class Allocation:
+    """The emergency centre's decision for one lane, and its cost."""
+
+    primary: int
+    relay: int
+    region: np.ndarray  # (N,) region served by each UAV
+    cells: np.ndarray  # (N, 2) cell of each UAV after the flight (its region's centre)
+    hops: np.ndarray  # (N,) hops flown (0 for a UAV that could not pay for its flight)
+    energy_before: np.ndarray  # (N,) J
+    energy_after: np.ndarray  # (N,) J, after paying for the flight
+    alive: np.ndarray  # (N,) bool: could pay for the flight
+
+    @property
+    def is_relay(self) -> np.ndarray:
+        return np.arange(len(self.region)) == self.relay
+
+
+def _index(value, limit: int, what: str, strategy: str) -> int:
+    try:
+        i = int(value)
+    except (TypeError, ValueError):
+        raise StrategyError(f"{strategy} returned {value!r} as {what}; expected an integer") from None
+    if not 0 <= i < limit or i != value:
+        raise StrategyError(f"{strategy} returned {value!r} as {what}; expected 0..{limit - 1}")
+    return i
+
+
+def allocate(sit: Situation, chosen) -> Allocation:
+    """Run the allocation of SPEC 4 with the strategies ``chosen`` (a :class:`uavsim.engine.batch.Chosen`).
+
+    Only the UAVs with ``sit.alive`` take part: one relays, the others sense
+    (as many sensing regions as there are live UAVs besides the relay, at most
+    ``M - 1``). The others keep region ``-1`` (no task) and stay where they are.
+    At a re-allocation (``sit.current_region`` given) a UAV that keeps its
+    region stays at its cell; the others fly to their new region's centre.
+    """
+    n = len(sit.energy)
+    m = len(sit.region_centres)
+    live = np.flatnonzero(sit.alive)
+    region = np.full(n, -1, dtype=np.int64)
+    if len(live) == 0:
+        return Allocation(-1, -1, region, sit.positions.copy(), np.zeros(n, dtype=np.int64), sit.energy.copy(),
+                          sit.energy.copy(), np.zeros(n, dtype=bool))
+    primary = _index(chosen.primary_region(sit), m, "primary region", chosen.names["primary_region"])
+    relay = _index(chosen.relay(sit, primary), n, "relay UAV", chosen.names["relay"])
+    if not sit.alive[relay]:
+        raise StrategyError(f"{chosen.names['relay']} chose UAV {relay}, which cannot serve")
+
+    k = min(len(live) - 1, m - 1)  # with more UAVs than regions the surplus stays idle
+    name = chosen.names["sensing_regions"]
+    sensing = [_index(r, m, "a sensing region", name) for r in chosen.sensing_regions(sit, primary, k)]
+    if len(sensing) != k or len(set(sensing)) != k or primary in sensing:
+        raise StrategyError(f"{name} returned {sensing}; expected {k} distinct regions other than {primary}")
+
+    uavs = np.array([u for u in live if u != relay], dtype=np.int64)[:k]
+    regions = np.array(sensing, dtype=np.int64)
+    weight = residual_energy(sit.energy[uavs][:, None], sit.hops(uavs, regions), sit.flight_cost)
+    name = chosen.names["sensing_allocation"]
+    assigned = [_index(r, m, "a region", name) for r in chosen.sensing_allocation(sit, uavs, regions, weight)]
+    if sorted(assigned) != sorted(sensing):
+        raise StrategyError(f"{name} returned {assigned}; expected a permutation of {sensing}")
+
+    region[relay] = primary
+    region[uavs] = assigned
+    tasked = region >= 0
+    cells = np.where(tasked[:, None], sit.region_centres[np.maximum(region, 0)], sit.positions)
+    if sit.current_region is not None:
+        # A UAV that keeps its region at a re-allocation stays where it is: no flight.
+        keeps = tasked & (region == sit.current_region)
+        cells = np.where(keeps[:, None], sit.positions, cells)
+    flown = np.where(tasked, manhattan(sit.positions, cells), 0)
+    after = residual_energy(sit.energy, flown, sit.flight_cost)
+    alive = tasked & (after >= 0)
+    # A UAV that cannot pay for the whole flight never arrives: it is dead where it stands.
+    cells = np.where(alive[:, None], cells, sit.positions)
+    after = np.where(alive, after, sit.energy)
+    flown = np.where(alive, flown, 0)
+    return Allocation(primary, relay, region, cells, flown, sit.energy.copy(), after, alive)

@@ -1,0 +1,54 @@
+"""Per-episode metrics (SPEC section 9): the record of an episode from the batch's stacks.
+
+The engine hands each record to its results sink, then to the observers
+(``uavsim_episode_end``), which see it but cannot change what is written.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from uavsim.io.columns import COLUMNS, CSV_METRICS  # noqa: F401 (the columns are the results table's)
+from uavsim.physics import energy as en
+from uavsim.plugin.protocol import EPISODE_METRICS, EpisodeRecord
+
+
+def episode_columns(hook) -> dict:
+    """The columns observer plugins add to ``episodes.csv`` (``uavsim_episode_columns``), in plugin order."""
+    out: dict = {}
+    for declared in reversed(hook.uavsim_episode_columns()):  # pluggy calls the last registered first
+        for name, fn in dict(declared).items():
+            if name in COLUMNS or name in out or not isinstance(name, str) or not callable(fn):
+                raise ValueError(f"episode column {name!r} is declared twice, is a core column, or has no function")
+            out[name] = fn
+    return out
+
+
+def column_values(name: str, values, lanes: int, uavs: int) -> list:
+    """A plugin column's values for the rows of one episode (lane by lane, UAV by UAV), checked."""
+    arr = np.asarray(values)
+    if arr.shape != (lanes, uavs) or arr.dtype.kind not in "iuf":
+        raise ValueError(f"episode column {name!r} gave {arr.dtype} values of shape {arr.shape}; "
+                         f"expected numbers of shape (lanes, uavs) = {(lanes, uavs)}")
+    return arr.ravel().tolist()
+
+
+def slots_75(steps: int) -> int:
+    """The slot after which ``energy_75`` is read: ``floor(0.75 T)``."""
+    return int(np.floor(0.75 * steps))
+
+
+def episode_record(runs, episode: int, rows: dict, energy_start, region, steps: int, tx_cost: float,
+                   failed=None) -> EpisodeRecord:
+    """The record of an episode from the batch's per-UAV rows (``SlotState.rows``, by LAYOUT name), copied.
+
+    Metrics with a LAYOUT row are copied from it; the derived ones are computed here."""
+    k = slots_75(steps)
+    values = {m.name: rows[m.row].copy() for m in EPISODE_METRICS if m.row is not None}
+    values["region"] = region.copy()
+    values["energy_start"] = energy_start.copy()
+    values["energy_75"] = rows["energy_75"].copy() if k > 0 else energy_start.copy()
+    values["consumption_rate"] = en.consumption_rate(energy_start, values["energy_75"], k)
+    values["lifetime"] = en.lifetime(values["transmissions"], values["energy_end"], tx_cost)
+    return EpisodeRecord(runs=np.asarray(runs), episode=episode, failed=None if failed is None else failed.copy(),
+                         **values)

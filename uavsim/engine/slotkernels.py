@@ -1,0 +1,187 @@
+"""The UAVs of a batch of lanes, and what happens to them in one slot (SPEC 3, 6).
+
+Every array is ``(lanes, uavs)``. The functions here are the physics of a slot
+on those arrays, compiled with numba (cached on disk) because they run once
+per slot for every lane: they update the batch's arrays in place. The SimPy
+processes in :mod:`uavsim.engine.batch` decide when they happen.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from uavsim.physics.topology import STAY
+from uavsim.plugin.protocol import MobilitySpec, SlotView  # noqa: F401  (importable from here, where they used to live)
+
+jit = numba.njit(cache=True, nogil=True)
+
+
+# The batch's per-UAV arrays, declared once. They are packed into three stacks
+# so that a compiled kernel takes few arguments (numba's dispatch cost grows with
+# each one): floats F, bools B and ints I, one row per array ``(lanes, uavs)``.
+# What each row is at an episode's start (SPEC 7): "start" the post-allocation
+# value (cell, energy, liveness), "zero" an episode sum or flag cleared, "slot"
+# set by the slot kernels before it is read.
+LAYOUT = {
+    "F": (("energy", "start"), ("rate", "slot"), ("prev_rate", "slot"), ("throughput", "zero"), ("reward", "zero"),
+          ("energy_75", "zero")),
+    "B": (("alive", "start"), ("was_alive", "slot"), ("moved", "slot"), ("died", "zero"), ("sent", "slot"),
+          ("learns", "slot"), ("is_relay", "slot")),
+    # action: the actions the slot starts with; flight: slots left flying to a new region.
+    "I": (("state", "start"), ("before", "slot"), ("action", "slot"), ("moves", "zero"), ("transmissions", "zero"),
+          ("flight", "zero")),
+}
+DTYPES = {"F": np.float64, "B": np.bool_, "I": np.int64}
+ROW = {name: k for rows in LAYOUT.values() for k, (name, _) in enumerate(rows)}
+#: The rows each stack clears at an episode's start: a slice when they are adjacent (a view, no copy).
+ZEROED = {stack: [k for k, (_, start) in enumerate(rows) if start == "zero"] for stack, rows in LAYOUT.items()}
+ZEROED = {s: slice(k[0], k[-1] + 1) if k == list(range(k[0], k[-1] + 1)) else k for s, k in ZEROED.items() if k}
+# Module-level integers: numba freezes them into the kernels as constants.
+ENERGY, RATE, PREV_RATE, THROUGHPUT, REWARD, ENERGY_75 = (ROW[n] for n, _ in LAYOUT["F"])
+ALIVE, WAS_ALIVE, MOVED, DIED, SENT, LEARNS, IS_RELAY = (ROW[n] for n, _ in LAYOUT["B"])
+STATE, BEFORE, ACTION, MOVES, TRANSMISSIONS, FLIGHT = (ROW[n] for n, _ in LAYOUT["I"])
+
+
+def stacks(lanes: int, uavs: int):
+    """Zeroed ``(F, B, I)`` stacks for a batch, as :data:`LAYOUT` declares them."""
+    return tuple(np.zeros((len(LAYOUT[s]), lanes, uavs), dtype=DTYPES[s]) for s in ("F", "B", "I"))
+
+
+def named_views(F, B, I) -> dict:
+    """Every row of the stacks by its name: ``{"energy": F[ENERGY], ...}``."""
+    packed = {"F": F, "B": B, "I": I}
+    return {name: packed[s][k] for s, rows in LAYOUT.items() for k, (name, _) in enumerate(rows)}
+
+
+def clear_episode(F, B, I) -> None:
+    """Clear the rows :data:`LAYOUT` marks "zero" (the episode's sums and flags)."""
+    for stack, arr in (("F", F), ("B", B), ("I", I)):
+        if stack in ZEROED:
+            arr[ZEROED[stack]] = 0
+
+
+@jit
+def move(I, B, F, action, available, next_state, move_cost):
+    """Apply the RL actions in place: the moves a slot starts with.
+
+    A move costs ``Psi_move``; a UAV that cannot pay dies where it is (SPEC 3).
+    Records the states and liveness before the move. Returns ``(bad, deaths)``:
+    the number of live UAVs whose action would leave their region (a faulty
+    mobility strategy), and of UAVs that died.
+    """
+    bad = 0
+    deaths = 0
+    lanes, uavs = action.shape
+    for i in range(lanes):
+        for u in range(uavs):
+            s = I[STATE, i, u]
+            a = action[i, u]
+            I[BEFORE, i, u] = s
+            B[WAS_ALIVE, i, u] = B[ALIVE, i, u]
+            B[MOVED, i, u] = False
+            if not B[ALIVE, i, u] or I[FLIGHT, i, u] > 0:
+                continue
+            if a < 0 or a > STAY or not available[s, a]:
+                bad += 1
+                continue
+            if a == STAY:
+                continue
+            if F[ENERGY, i, u] - move_cost >= 0:
+                I[STATE, i, u] = next_state[s, a]
+                F[ENERGY, i, u] -= move_cost
+                B[MOVED, i, u] = True
+                I[MOVES, i, u] += 1
+            else:
+                B[ALIVE, i, u] = False
+                B[DIED, i, u] = True
+                deaths += 1
+    return bad, deaths
+
+
+@jit
+def relay_phase(F, B, I, relay, tx_cost, spectrum):
+    """First half-slot: does each lane's relay serve PT -> PR (alive and able to pay ``psi_tx``)?
+
+    Without a serving relay (none, dead, or still flying to its region) the
+    primary network grants no spectrum (SPEC 2). Known once the slot's moves
+    are made, so it is decided with them.
+    """
+    for i in range(relay.shape[0]):
+        r = relay[i]
+        spectrum[i] = r >= 0 and B[ALIVE, i, r] and I[FLIGHT, i, r] == 0 and F[ENERGY, i, r] - tx_cost >= 0
+
+
+@jit
+def sensing_phase(maps, I, B, F, spectrum, tx_cost, slots_75, t):
+    """Second half-slot and the slot's end: transmissions, their energy, each UAV's rate ``r_i(t)``.
+
+    The relay sent if it served; a sensing UAV sends when its lane has spectrum
+    and it can pay ``psi_tx``. A UAV that had to send but could not pay dies
+    (SPEC 3). A UAV flying to a new region neither sends nor learns; its
+    flight is one slot shorter afterwards. A UAV learns from the slot if it
+    was alive before and after it.
+    Adds the slot to the episode's throughput and transmissions, and keeps the
+    energy after slot ``floor(0.75 T)`` (SPEC 9). Returns the number of deaths.
+    """
+    deaths = 0
+    lanes, uavs = spectrum.shape[0], maps.shape[1]
+    for i in range(lanes):
+        for u in range(uavs):
+            B[DIED, i, u] = False
+            flying = I[FLIGHT, i, u] > 0
+            must = B[ALIVE, i, u] and not flying and (B[IS_RELAY, i, u] or spectrum[i])
+            ok = must and F[ENERGY, i, u] - tx_cost >= 0
+            if must and not ok:
+                B[ALIVE, i, u] = False
+                B[DIED, i, u] = True
+                deaths += 1
+            B[SENT, i, u] = ok
+            if ok:
+                F[ENERGY, i, u] -= tx_cost
+                F[RATE, i, u] = maps[i, u, I[STATE, i, u]]
+                I[TRANSMISSIONS, i, u] += 1
+            else:
+                F[RATE, i, u] = 0.0
+            F[THROUGHPUT, i, u] += F[RATE, i, u]
+            B[LEARNS, i, u] = B[WAS_ALIVE, i, u] and B[ALIVE, i, u] and not flying
+            if flying:
+                I[FLIGHT, i, u] -= 1
+            if t + 1 == slots_75:
+                F[ENERGY_75, i, u] = F[ENERGY, i, u]
+    return deaths
+
+
+@jit
+def add_reward(reward, B, F):
+    """Zero the rewards of UAVs that did not learn, add them to the episode's sum; ``r(t-1) <- r(t)``."""
+    lanes, uavs = reward.shape
+    for i in range(lanes):
+        for u in range(uavs):
+            if not B[LEARNS, i, u]:
+                reward[i, u] = 0.0
+            F[REWARD, i, u] += reward[i, u]
+            F[PREV_RATE, i, u] = F[RATE, i, u]
+
+
+@jit
+def start_slot(I, B, F, action, available, next_state, move_cost, relay, tx_cost, spectrum):
+    """A slot's start: the moves (:func:`move`), then whether each relay can serve (:func:`relay_phase`)."""
+    result = move(I, B, F, action, available, next_state, move_cost)
+    relay_phase(F, B, I, relay, tx_cost, spectrum)
+    return result
+
+
+@jit
+def end_slot(I, B, F, available, next_state, move_cost, relay, tx_cost, spectrum, reward, action):
+    """The slot's end (SPEC 6): settle the rewards (:func:`add_reward`), then start the next slot.
+
+    (The arguments that change every slot come last, so that the others can be bound once.)
+    """
+    add_reward(reward, B, F)
+    return start_slot(I, B, F, action, available, next_state, move_cost, relay, tx_cost, spectrum)
+
+
+def start_rates(maps, state) -> np.ndarray:
+    """Each UAV's rate at its current cell, as if it sent: ``r(t-1)`` of an episode's first slot."""
+    return np.take_along_axis(maps, state[..., None], axis=2)[..., 0]

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import json
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -205,7 +204,6 @@ def test_black_death_ends_episodes_at_truncation_for_supersuit():
 
 def test_the_sb3_view_marks_dones_timeouts_and_terminal_observations():
     pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 is not installed (pip install 'uavsim[train]')")
-    from stable_baselines3.common.vec_env.util import obs_space_info  # noqa: F401  (SB3's own helpers import)
 
     venv = vector_env(3, steps=4, episodes=2, observation="box", normalize=True).sb3()
     assert venv.num_envs == 15 and venv.observation_space.shape == (12,)

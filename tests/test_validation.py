@@ -77,7 +77,7 @@ MORE = {
     "[[events]]\nkind = 'priority'\ntime = 1\nmap = [1, 1, 1, 1, -1, 1, 1, 1, 1]\n":
         "events[0].map: needs 9 priorities >= 0 (one per region)",
     "mode = 3\n[strategies]\nmobility = 'teleport'\n":
-        "strategies.mobility: no strategy named 'teleport' (available: policy, q-learning, random-walk, team-q-learning)",
+        "strategies.mobility: no strategy named 'teleport' (available: plugin-policy, policy, q-learning, random-walk, team-q-learning)",
     "[plugin.wildfire]\nburn_steps = -1\n": "plugin.wildfire.burn_steps: must be >= 0, got -1",
     "[disaster]\nmodel = 'wildfire'\n[plugin.wildfire]\nwind = [1.0]\n": "plugin.wildfire.wind: must be a list of two numbers [x, y], got list [1.0]",
     "plugins = ['.relative']\n": "plugins[0]: '.relative' is not a module name (like 'package.module')",

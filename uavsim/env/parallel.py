@@ -38,10 +38,15 @@ try:
 except ImportError as exc:  # the optional extra is missing: say which
     raise ImportError(f"uavsim.env needs PettingZoo and Gymnasium: pip install 'uavsim[rl]' ({exc})") from None
 
-from uavsim.api import open_session, overrides_from
-from uavsim.engine.batch import choose
+from collections.abc import Mapping
+
+from uavsim.api import open_session
+from uavsim.scenario.options import RunOptions
+from uavsim.engine.batch import choose, offered
 from uavsim.io.results import Results
-from uavsim.scenario.schema import apply_overrides, uav_columns
+from uavsim.plugin.errors import InvalidAction, UsageError, check_integer, is_integer
+from uavsim.plugin.params import show
+from uavsim.scenario.schema import MAX_SEED, apply_overrides, uav_columns
 from uavsim.engine.metrics import episode_columns
 from uavsim.engine.observations import FIELDS, NO_TASK, RELAY, SENSING, ObservationModel, observe  # noqa: F401
 from uavsim.io.columns import COLUMNS
@@ -55,17 +60,17 @@ RENDER_MODES = ("rgb_array", "human")
 def new_results(sess, s: dict, plugin: str):
     """``(label, results)``: the mode's label and an empty :class:`Results` for the episodes an env plays
     (its mobility recorded as ``external``, from ``plugin``)."""
-    chosen = choose(sess.registry, s, sess.source)
-    res = Results(s, labels=[chosen.label], columns=COLUMNS + tuple(episode_columns(sess.pm.hook)))
-    res.strategies[chosen.label] = {p: {"name": chosen.names[p], "plugin": chosen.plugins[p]} for p in chosen.names}
-    res.strategies[chosen.label]["mobility"] = {"name": "external", "plugin": plugin}
+    names, plugins, label = offered(sess.registry, s, sess.source)  # nothing built: each run builds its own
+    res = Results(s, labels=[label], columns=COLUMNS + tuple(episode_columns(sess.pm.hook)))
+    res.strategies[label] = {p: {"name": names[p], "plugin": plugins[p]} for p in names}
+    res.strategies[label]["mobility"] = {"name": "external", "plugin": plugin}
     res.session = sess
-    return chosen.label, res
+    return label, res
 
 
 def check_render_mode(render_mode) -> None:
     if render_mode is not None and render_mode not in RENDER_MODES:
-        raise ValueError(f"render_mode must be None or one of {', '.join(RENDER_MODES)}, got {render_mode!r}")
+        raise UsageError(f"render_mode must be None or one of {', '.join(RENDER_MODES)}, got {render_mode!r}")
 
 
 class UavEnv(ParallelEnv):
@@ -79,6 +84,7 @@ class UavEnv(ParallelEnv):
         s = session.scenario
         self.uavs = uav_columns(s)
         self.possible_agents = [f"uav_{u}" for u in range(self.uavs)]
+        self._known = frozenset(self.possible_agents)
         self.model = model = ObservationModel(s, observation, normalize)
         self.local, self.stay_row = model.local, model.stay_row
         # Every mask an agent can have is a row of the model's table: shown as read-only views.
@@ -120,17 +126,20 @@ class UavEnv(ParallelEnv):
         as ``uavsim run --seed``), at run 0, with no results yet. ``options={"run": k}`` starts
         run ``k`` of the scenario (afresh when given with a seed), as lane ``k`` of :func:`uavsim.env.vector_env`.
         """
-        run = None if not options or options.get("run") is None else int(options["run"])
+        if seed is not None:
+            seed = check_integer("reset: seed", seed, 0, MAX_SEED)
+        if options is not None and not isinstance(options, Mapping):
+            raise UsageError(f"reset: options must be a dict or None, got {type(options).__name__}")
+        run = None if not options or options.get("run") is None else check_integer("reset: options['run']",
+                                                                                   options["run"], 0)
         if seed is not None or self._results is None:
             if seed is not None:
-                self.scenario = apply_overrides(self.session.scenario, {"seed": int(seed)},
+                self.scenario = apply_overrides(self.session.scenario, {"seed": seed},
                                                 registry=self.session.registry)
             self._new_results()
             self.next_run, self.run = 0, None
             self.first_allocations = {}
         if run is not None:
-            if run < 0:
-                raise ValueError(f"options['run']: runs are counted from 0, got {run}")
             self.next_run, self.run = run, None
         r = self.run
         if r is not None and r.t is None and not r.finished:
@@ -160,22 +169,40 @@ class UavEnv(ParallelEnv):
     def _start_run(self) -> None:
         s = self.scenario
         chosen = choose(self.session.registry, s, self.session.source)
-        self.run = SteppedRun(s, chosen, self.next_run, self.session.pm.hook, self._results, self.label,
-                              self.first_allocations)
+        self.run = SteppedRun(s, chosen, self.next_run, self.session.pm.hook, self._results, label=self.label,
+                              first_allocations=self.first_allocations)
         self.next_run += 1
 
     def _new_results(self) -> None:
         self.label, self._results = new_results(self.session, self.scenario, "uavsim.env")
 
+    def _actions(self, actions) -> list[int]:
+        """Every UAV column's action (Stay for an agent without one); :class:`InvalidAction` for anything that is
+        not a dict of known agents to integers 0..4 (nothing is rounded: 2.5 and True are refused)."""
+        if not isinstance(actions, Mapping):
+            raise InvalidAction(f"step: actions must be a dict {{agent: action}}, got {type(actions).__name__}")
+        if not self._known.issuperset(actions):
+            bad = next(a for a in actions if a not in self._known)
+            raise InvalidAction(f"step: unknown agent {show(bad)} (the agents are uav_0 .. uav_{self.uavs - 1})")
+        get = actions.get
+        chosen = [get(a, STAY) for a in self.possible_agents]  # an agent without an action stays
+        if not all(type(x) is int for x in chosen):  # numpy integers are fine; floats, bools and the rest are not
+            for a, x in zip(self.possible_agents, chosen):
+                if not is_integer(x):
+                    raise InvalidAction(f"step: {a}: action {show(x)} ({type(x).__name__}) is not an integer of "
+                                        f"Discrete(5) (0 UP, 1 DOWN, 2 LEFT, 3 RIGHT, 4 STAY)")
+            chosen = [int(x) for x in chosen]
+        if min(chosen) < 0 or max(chosen) > STAY:
+            bad = next((a, x) for a, x in zip(self.possible_agents, chosen) if not 0 <= x <= STAY)
+            raise InvalidAction(f"step: {bad[0]}: action {bad[1]} is outside Discrete(5) (0 UP, 1 DOWN, 2 LEFT, "
+                                "3 RIGHT, 4 STAY)")
+        return chosen
+
     def step(self, actions):
         agents = self.agents
         if not agents:
-            raise ValueError("no live agent: the episode is over, call reset()")
-        get = actions.get
-        chosen = [get(a, STAY) for a in self.possible_agents]  # an agent without an action stays
-        if min(chosen) < 0 or max(chosen) > STAY:
-            bad = next((a, x) for a, x in zip(self.possible_agents, chosen) if not 0 <= x <= STAY)
-            raise ValueError(f"{bad[0]}: action {bad[1]} is outside Discrete(5) (0 UP, 1 DOWN, 2 LEFT, 3 RIGHT, 4 STAY)")
+            raise UsageError("step: no live agent: the episode is over, call reset()")
+        chosen = self._actions(actions)
         run = self.run
         run.driver.given[0] = chosen
         run.advance()
@@ -255,14 +282,21 @@ def parallel_env(scenario=None, mode=0, *, runs=None, episodes=None, steps=None,
     """The env of ``scenario`` (a TOML path, a dict or None: the default) in ``mode``.
 
     The overrides are those of :func:`uavsim.simulate`, checked the same way (a bad one raises
-    :class:`uavsim.ScenarioError`). The env's moves replace the mode's mobility strategy; every
+    :class:`uavsim.ScenarioError`; ``sets`` that is no dict or ``plugins`` that is a string,
+    :class:`uavsim.UsageError`). The env's moves replace the mode's mobility strategy; every
     other strategy (allocation, relay, reward, disaster model) is the mode's. ``observation``
     (``"dict"`` or ``"box"``) and ``normalize`` shape the observations (:mod:`uavsim.engine.observations`);
     ``render_mode`` is None, ``"rgb_array"`` or ``"human"``.
+
+    ``step`` raises :class:`uavsim.InvalidAction` for actions that are not a dict, an agent not in
+    ``possible_agents``, or an action that is not an integer 0..4 (a float or a bool is refused,
+    never rounded); ``reset`` raises :class:`uavsim.UsageError` for a seed that is not an integer
+    in 0..2^64-1, options that are not a dict, or an ``options["run"]`` that is not an integer >= 0.
     """
     check_render_mode(render_mode)
-    sess = open_session(scenario, overrides_from(runs, episodes, steps, grid, regions, uavs, seed, mode, sets),
-                        plugins)
+    options = RunOptions(runs=runs, episodes=episodes, steps=steps, grid=grid, regions=regions, uavs=uavs, seed=seed,
+                         mode=mode, sets=sets)
+    sess = open_session(scenario, options.overrides(), plugins)
     return UavEnv(sess, observation, normalize, render_mode)
 
 
@@ -311,9 +345,11 @@ class BlackDeath(ParallelEnv):
 
     def step(self, actions):
         if not self.agents:
-            raise ValueError("no live agent: the episode is over, call reset()")
-        live = set(self.env.agents)
-        obs, rewards, term, trunc, infos = self.env.step({a: x for a, x in actions.items() if a in live})
+            raise UsageError("step: no live agent: the episode is over, call reset()")
+        live, known = set(self.env.agents), self.env._known
+        if isinstance(actions, Mapping):  # a gone agent's action is dropped; an unknown agent is refused by env.step
+            actions = {a: x for a, x in actions.items() if a in live or a not in known}
+        obs, rewards, term, trunc, infos = self.env.step(actions)
         out = self._fill(obs)
         rew = {a: rewards.get(a, 0.0) for a in self.possible_agents}
         terminated = {a: term.get(a, a not in live) for a in self.possible_agents}

@@ -32,6 +32,8 @@ Conventions (Gymnasium ``VectorEnv``, ``autoreset_mode`` ``SAME_STEP``):
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
 try:
@@ -41,10 +43,12 @@ try:
 except ImportError as exc:  # the optional extra is missing: say which
     raise ImportError(f"uavsim.vector needs Gymnasium: pip install 'uavsim[rl]' ({exc})") from None
 
-from uavsim.api import open_session, overrides_from
+from uavsim.api import open_session
 from uavsim.engine.batch import choose
 from uavsim.env.parallel import new_results
-from uavsim.scenario.schema import apply_overrides, uav_columns
+from uavsim.plugin.errors import InvalidAction, UsageError, check_integer
+from uavsim.scenario.options import RunOptions
+from uavsim.scenario.schema import MAX_SEED, apply_overrides, uav_columns
 from uavsim.engine.observations import FIELDS, ObservationModel, observe, settle
 from uavsim.physics.topology import STAY
 from uavsim.engine.stepping import SteppedRun
@@ -61,11 +65,10 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
     metadata = {"render_modes": [], **AUTORESET}
 
     def __init__(self, session, num_envs: int, observation: str = "dict", normalize: bool = False) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        R = check_integer("vector_env: num_envs", num_envs, 1)
         self.session = session
         self.scenario = s = session.scenario
-        self.num_envs = R = int(num_envs)
+        self.num_envs = R
         self.uavs = N = uav_columns(s)
         self.model = model = ObservationModel(s, observation, normalize)
         self.possible_agents = [f"uav_{u}" for u in range(N)]
@@ -96,25 +99,29 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
         """The next episode of every lane; with ``seed`` afresh at runs ``0 .. R-1`` of that scenario seed.
 
         ``options={"run": k}``: lanes are runs ``k .. k+R-1``. ``seed`` may be an int, or a list of R
-        equal ints (the lanes share one topology: one scenario seed).
+        equal ints (the lanes share one topology: one scenario seed); each an integer in 0..2^64-1, else
+        :class:`uavsim.UsageError` (as for options that are not a dict, or an ``options["run"]`` below 0).
         """
-        if seed is not None and not np.isscalar(seed):
-            seeds = {int(x) for x in seed if x is not None}
+        if isinstance(seed, (list, tuple, np.ndarray)):
+            seeds = {check_integer("reset: seed", x, 0, MAX_SEED) for x in seed if x is not None}
             if len(seeds) > 1:
-                raise ValueError("the lanes are runs of one scenario and share its topology: give one seed, "
+                raise UsageError("reset: the lanes are runs of one scenario and share its topology: give one seed, "
                                  f"not {sorted(seeds)} (use separate vector envs for other topologies)")
             seed = seeds.pop() if seeds else None
-        run = None if not options or options.get("run") is None else int(options["run"])
+        elif seed is not None:
+            seed = check_integer("reset: seed", seed, 0, MAX_SEED)
+        if options is not None and not isinstance(options, Mapping):
+            raise UsageError(f"reset: options must be a dict or None, got {type(options).__name__}")
+        run = None if not options or options.get("run") is None else check_integer("reset: options['run']",
+                                                                                   options["run"], 0)
         if seed is not None or self._results is None:
             if seed is not None:
-                self.scenario = apply_overrides(self.session.scenario, {"seed": int(seed)},
+                self.scenario = apply_overrides(self.session.scenario, {"seed": seed},
                                                 registry=self.session.registry)
             self.label, self._results = new_results(self.session, self.scenario, "uavsim.vector")
             self.next_run, self.run = 0, None
             self.first_allocations = {}
         if run is not None:
-            if run < 0:
-                raise ValueError(f"options['run']: runs are counted from 0, got {run}")
             self.next_run, self.run = run, None
         self._next_episode()
         obs, info = self._begin()
@@ -128,8 +135,8 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
         if r is None or r.finished or r.t != 0:
             chosen = choose(self.session.registry, self.scenario, self.session.source)
             runs = list(range(self.next_run, self.next_run + self.num_envs))
-            self.run = SteppedRun(self.scenario, chosen, runs, self.session.pm.hook, self._results, self.label,
-                                  self.first_allocations)
+            self.run = SteppedRun(self.scenario, chosen, runs, self.session.pm.hook, self._results, label=self.label,
+                                  first_allocations=self.first_allocations)
             self.next_run += self.num_envs
 
     def _begin(self):
@@ -153,18 +160,20 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
 
     def step(self, actions):
         if self.run is None:
-            raise ValueError("step() before reset()")
+            raise UsageError("step: step() before reset()")
+        if actions is None or isinstance(actions, Mapping):
+            raise InvalidAction(f"step: actions must be an integer array (num_envs, uavs), got {type(actions).__name__}")
         given = np.asarray(actions)
         if given.shape != (self.num_envs, self.uavs):
-            raise ValueError(f"actions must have shape (num_envs, uavs) = ({self.num_envs}, {self.uavs}), "
-                             f"got {given.shape}")
-        if given.dtype.kind not in "iu":
-            if given.dtype.kind != "f" or not np.all(given == np.round(given)):
-                raise ValueError(f"actions must be integers 0..4, got dtype {given.dtype}")
+            raise InvalidAction(f"step: actions must have shape (num_envs, uavs) = ({self.num_envs}, {self.uavs}), "
+                                f"got {given.shape}")
+        if given.dtype.kind not in "iu":  # nothing is rounded: floats (even 2.0), bools and objects are refused
+            raise InvalidAction(f"step: actions must be integers of Discrete(5) (0 UP, 1 DOWN, 2 LEFT, 3 RIGHT, "
+                                f"4 STAY), got dtype {given.dtype}")
         low, high = given.min(), given.max()
         if low < 0 or high > STAY:
-            raise ValueError("actions must be in Discrete(5) (0 UP, 1 DOWN, 2 LEFT, 3 RIGHT, 4 STAY), got "
-                             f"{int(low) if low < 0 else int(high)}")
+            raise InvalidAction("step: actions must be in Discrete(5) (0 UP, 1 DOWN, 2 LEFT, 3 RIGHT, 4 STAY), got "
+                                f"{int(low) if low < 0 else int(high)}")
         run = self.run
         run.driver.given[:] = given
         run.advance()
@@ -220,7 +229,10 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
 def vector_env(num_envs: int = 16, scenario=None, mode=0, *, episodes=None, steps=None, grid=None, regions=None,
                uavs=None, seed=None, sets: dict | None = None, plugins=(), observation: str = "dict",
                normalize: bool = False) -> VectorUavEnv:
-    """``num_envs`` runs of ``scenario`` in ``mode`` as one :class:`VectorUavEnv` (overrides as :func:`uavsim.env.parallel_env`)."""
-    sess = open_session(scenario, overrides_from(None, episodes, steps, grid, regions, uavs, seed, mode, sets),
-                        plugins)
+    """``num_envs`` runs of ``scenario`` in ``mode`` as one :class:`VectorUavEnv` (overrides as :func:`uavsim.env.parallel_env`,
+    checked the same way; ``step`` raises :class:`uavsim.InvalidAction` for actions that are not an integer array of
+    shape ``(num_envs, uavs)`` in 0..4)."""
+    options = RunOptions(episodes=episodes, steps=steps, grid=grid, regions=regions, uavs=uavs, seed=seed, mode=mode,
+                         sets=sets)
+    sess = open_session(scenario, options.overrides(), plugins)
     return VectorUavEnv(sess, num_envs, observation, normalize)

@@ -32,7 +32,7 @@ FORMATS = ("png", "pdf", "svg")
 RC = {
     "font.size": 7, "axes.labelsize": 7, "axes.titlesize": 7, "xtick.labelsize": 6.5, "ytick.labelsize": 6.5,
     "legend.fontsize": 6, "legend.title_fontsize": 6, "lines.linewidth": 1.1, "axes.linewidth": 0.6,
-    "grid.linewidth": 0.4, "pdf.fonttype": 42, "svg.fonttype": "none", "savefig.bbox": "tight",
+    "grid.linewidth": 0.4, "pdf.fonttype": 42, "svg.fonttype": "none", "svg.hashsalt": "uavsim", "savefig.bbox": "tight",
     "savefig.pad_inches": 0.03, "axes.prop_cycle": None,  # set below, once cycler is imported
 }
 
@@ -87,11 +87,19 @@ def figure(size=COLUMN, projection=None):
             pyplot.close(fig)
 
 
+#: Per format, the metadata that would change on every save: left out, so that the same figure is the same bytes.
+STABLE_METADATA = {"pdf": {"CreationDate": None}, "svg": {"Date": None}, "png": {}}
+
+
 def save(fig, out: Path, stem: str, formats=("png", "pdf")) -> list[str]:
-    """Write ``stem.<format>`` for each format, atomically; return the file names."""
+    """Write ``stem.<format>`` for each format, atomically; return the file names.
+
+    No date goes into a file (:data:`STABLE_METADATA`): two runs of a command give byte-identical figures.
+    """
     names = []
     for fmt in formats:
-        atomic_savefig(fig, Path(out) / f"{stem}.{fmt}", **({"dpi": DPI} if fmt == "png" else {}))
+        atomic_savefig(fig, Path(out) / f"{stem}.{fmt}", metadata=STABLE_METADATA.get(fmt, {}),
+                       **({"dpi": DPI} if fmt == "png" else {}))
         names.append(f"{stem}.{fmt}")
     return names
 

@@ -313,3 +313,47 @@ def test_plugin_policy_without_a_registered_policy_is_one_line(tmp_path):
     r = run_cli("compare", "-p", "linear_policy", "--modes", "6", "--runs", 1, "--episodes", 1, "--steps", 5,
                 "--out", tmp_path / "o2")
     assert r.returncode == 2 and "several policies are registered (linear, linear-box): name one" in r.stderr
+
+
+@pytest.mark.parametrize("case", ["float-actions", "bool-actions", "dict-actions", "none-actions", "float-seed",
+                                  "negative-seed", "seed-list-float", "options-list", "run-negative", "run-float",
+                                  "num-envs-zero", "num-envs-float", "sets-5"])
+def test_the_vector_env_refuses_what_parallel_env_refuses(case):
+    """The vector env's checks are parallel_env's (issue 23b): nothing rounded, one typed error with its argument."""
+    from uavsim import InvalidAction, UsageError
+
+    calls = {
+        "float-actions": (lambda v: v.step(np.full((2, 5), 2.0)), InvalidAction, "dtype float64"),
+        "bool-actions": (lambda v: v.step(np.ones((2, 5), dtype=bool)), InvalidAction, "dtype bool"),
+        "dict-actions": (lambda v: v.step({"uav_0": 4}), InvalidAction, "integer array"),
+        "none-actions": (lambda v: v.step(None), InvalidAction, "integer array"),
+        "float-seed": (lambda v: v.reset(seed=1.5), UsageError, "reset: seed must be an integer"),
+        "negative-seed": (lambda v: v.reset(seed=-1), UsageError, "reset: seed must be 0.."),
+        "seed-list-float": (lambda v: v.reset(seed=[1, 1.5]), UsageError, "reset: seed must be an integer"),
+        "options-list": (lambda v: v.reset(options=[("run", 1)]), UsageError, "options must be a dict"),
+        "run-negative": (lambda v: v.reset(options={"run": -1}), UsageError, r"options\['run'\] must be >= 0"),
+        "run-float": (lambda v: v.reset(options={"run": 1.5}), UsageError, r"options\['run'\] must be an integer"),
+        "num-envs-zero": (lambda v: vector_env(0, steps=3), UsageError, "num_envs must be >= 1"),
+        "num-envs-float": (lambda v: vector_env(2.0, steps=3), UsageError, "num_envs must be an integer"),
+        "sets-5": (lambda v: vector_env(2, steps=3, sets=5), UsageError, "sets must be a dict"),
+    }
+    venv = vector_env(2, steps=3, episodes=1)
+    venv.reset(seed=1)
+    call, kind, message = calls[case]
+    with pytest.raises(kind, match=message):
+        call(venv)
+    obs, rewards, *_ = venv.step(np.full((2, 5), 4))  # still usable: nothing was played or changed
+    assert rewards.shape == (2, 5)
+
+
+def test_black_death_refuses_an_unknown_agent_and_drops_only_gone_ones():
+    from uavsim import InvalidAction
+
+    env = black_death(parallel_env(steps=3))
+    env.reset(seed=1)
+    with pytest.raises(InvalidAction, match="unknown agent 'uav_99'"):
+        env.step({"uav_99": 4})
+    with pytest.raises(InvalidAction, match="not an integer"):
+        env.step({a: 2.5 for a in env.possible_agents})
+    obs, rewards, *_ = env.step({a: 4 for a in env.possible_agents})
+    assert set(rewards) == set(env.possible_agents)

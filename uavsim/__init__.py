@@ -19,7 +19,7 @@ from uavsim.scenario.schema import uav_columns
 from uavsim.io.untrusted import UntrustedFile, npz_headers, read_npz  # .npz files read with every size checked
 from uavsim.plugin.protocol import (DOWN, EXTENSION_POINTS, LEFT, RIGHT, STAY, UP, AllocationWeights, DisasterModel,
                                     EpisodeRecord, Kernel, Key, Mobility, MobilityAgent, MobilityOptions, MobilitySpec,
-                                    ParameterSet, ScenarioError, Situation, SlotView, Strategy, hookimpl)
+                                    ParameterSet, Policy, ScenarioError, Situation, SlotView, Strategy, hookimpl)
 from uavsim.version import __version__
 
 _moved.install()  # the pre-0.2 module paths keep working for one release, with a DeprecationWarning
@@ -57,7 +57,7 @@ def __getattr__(name: str):
 
 __all__ = [
     "DOWN", "EXTENSION_POINTS", "LEFT", "RIGHT", "STAY", "UP", "AllocationWeights", "DisasterModel", "EpisodeRecord", "InvalidAction",
-    "Kernel", "Key", "Mobility", "MobilityAgent", "MobilityOptions", "MobilitySpec", "ParameterSet", "RunOptions",
+    "Kernel", "Key", "Mobility", "MobilityAgent", "MobilityOptions", "MobilitySpec", "ParameterSet", "Policy", "RunOptions",
     "ScenarioError", "Situation", "SlotView", "Strategy", "UntrustedFile", "UsageError", "compare", "hookimpl", "load",
     "load_scenario", "load_sweep", "manifest", "npz_headers", "open_session", "read_npz", "run_into", "run_sweep",
     "show", "simulate", "uav_columns", "__version__",

@@ -118,7 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="with --uavs: the large fleets up to 100,000 UAVs (20,000, 50,000, 100,000 as well)")
     bch.add_argument("--out", help="with --uavs: write the log-log figures of time against fleet size here")
     bch.add_argument("--env", action="store_true",
-                     help="instead: microseconds per uavsim.env step (one slot) for 5 and 50 UAVs")
+                     help="instead: microseconds per uavsim.env step (one slot) for 5 and 50 UAVs, and per agent-step of the vector env (1, 16, 64 runs) and of SuperSuit's concatenation")
     bch.add_argument("--sweep", action="store_true",
                      help="instead: uavsim sweep's overhead per unit and its speed-up on 2 workers against 1")
     swp = sub.add_parser("sweep", help="many points x modes x runs on Dask distributed, into a Parquet dataset")

@@ -27,7 +27,7 @@ import pluggy
 
 from uavsim.plugin import hookspec
 from uavsim.plugin.params import ScenarioError
-from uavsim.plugin.registry import DisasterModel, Strategy, StrategyRegistry
+from uavsim.plugin.registry import DisasterModel, Policy, Strategy, StrategyRegistry
 
 CMDLINE = "<command line>"
 ENTRY_POINTS = "<entry point>"
@@ -194,7 +194,7 @@ def _offered(pm, hook, kind: type, add) -> None:
         for item in items:
             if not isinstance(item, kind):
                 raise PluginError(*origin, f"{hook.name} must return {kind.__name__} objects")
-            problem = factory_problem(item)
+            problem = factory_problem(item) if type(item) in FACTORY_CALLS else None  # a Policy has no factory
             if problem:
                 label = f"{item.point} strategy" if kind is Strategy else "disaster model"
                 raise PluginFault(*origin, f"{label} {item.name!r}: {problem}")
@@ -209,6 +209,7 @@ def build_registry(pm: pluggy.PluginManager) -> StrategyRegistry:
     registry = StrategyRegistry()
     _offered(pm, pm.hook.uavsim_strategies, Strategy, registry.add)
     _offered(pm, pm.hook.uavsim_disaster_models, DisasterModel, registry.add_disaster)
+    _offered(pm, pm.hook.uavsim_policies, Policy, registry.add_policy)
     for impl in pm.hook.uavsim_modes.get_hookimpls():
         origin = pm.origins.get(impl.plugin_name, (ENTRY_POINTS, impl.plugin_name))
         modes = _call(pm, impl, "uavsim_modes") or {}

@@ -17,18 +17,20 @@ starts the next run. :meth:`UavEnv.results` holds the usual episode rows.
 
 Per agent, the observation is a ``Dict``: ``observation`` (float32, 7, see
 :data:`FIELDS`) and ``action_mask`` (int8, 5: the actions that stay in the
-region; only Stay while the UAV flies to a new region or has no task). Actions are
+region; only Stay while the UAV flies to a new region or has no task), or with
+``observation="box"`` both in one float32 ``Box`` of 12; ``normalize=True`` maps
+the fields into [0, 1] with finite bounds (:mod:`uavsim.engine.observations`). Actions are
 ``Discrete(5)`` (0 UP, 1 DOWN, 2 LEFT, 3 RIGHT, 4 STAY); an action that would
 leave the region is taken as Stay. The reward is the scenario's reward
 strategy's (eq:reward), 0 in a slot the UAV does not learn from (flying, or
 dead before or after it), as summed in ``episodes.csv``. An agent terminates
 when its battery is depleted or it fails; every live agent is truncated after
-the episode's ``steps`` slots.
+the episode's ``steps`` slots. ``render_mode="rgb_array"`` or ``"human"`` draws
+the run as ``uavsim animate`` does (:mod:`uavsim.viz.render`).
 """
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 try:
     from gymnasium import spaces
@@ -38,7 +40,6 @@ except ImportError as exc:  # the optional extra is missing: say which
 
 from collections.abc import Mapping
 
-from uavsim.engine import slotkernels
 from uavsim.api import open_session
 from uavsim.scenario.options import RunOptions
 from uavsim.engine.batch import choose, offered
@@ -47,79 +48,55 @@ from uavsim.plugin.errors import InvalidAction, UsageError, check_integer, is_in
 from uavsim.plugin.params import show
 from uavsim.scenario.schema import MAX_SEED, apply_overrides, uav_columns
 from uavsim.engine.metrics import episode_columns
+from uavsim.engine.observations import FIELDS, NO_TASK, RELAY, SENSING, ObservationModel, observe  # noqa: F401
 from uavsim.io.columns import COLUMNS
-from uavsim.physics.topology import STAY, action_tables, local_cells
+from uavsim.physics.topology import STAY
 from uavsim.engine.stepping import SteppedRun
 
-#: The entries of an agent's ``observation`` vector, in order.
-FIELDS = ("cell", "x", "y", "role", "region", "energy", "rate")
-#: ``role``'s values.
-SENSING, RELAY, NO_TASK = 0, 1, 2
+#: The render modes of the env and the vector env.
+RENDER_MODES = ("rgb_array", "human")
 
 
-@numba.njit(cache=True, nogil=True)
-def observe(F, B, I, region, relay, joined, failed, local, first, reward, learns, stay_row, obs, mask_row, present,
-            rewards):
-    """Lane 0's observations, action-mask rows, live agents and settled rewards, written into the buffers.
+def new_results(sess, s: dict, plugin: str):
+    """``(label, results)``: the mode's label and an empty :class:`Results` for the episodes an env plays
+    (its mobility recorded as ``external``, from ``plugin``)."""
+    names, plugins, label = offered(sess.registry, s, sess.source)  # nothing built: each run builds its own
+    res = Results(s, labels=[label], columns=COLUMNS + tuple(episode_columns(sess.pm.hook)))
+    res.strategies[label] = {p: {"name": names[p], "plugin": plugins[p]} for p in names}
+    res.strategies[label]["mobility"] = {"name": "external", "plugin": plugin}
+    res.session = sess
+    return label, res
 
-    ``rate`` is the last slot's ``r_i(t)``, or at an episode's first slot the rate at the start cell
-    (``r(t-1)`` of SPEC 5).
-    """
-    for u in range(obs.shape[0]):
-        s = I[slotkernels.STATE, 0, u]
-        r = region[0, u]
-        alive = B[slotkernels.ALIVE, 0, u]
-        obs[u, 0] = s
-        obs[u, 1] = local[s, 0]
-        obs[u, 2] = local[s, 1]
-        obs[u, 3] = RELAY if relay[0] == u else SENSING if r >= 0 else NO_TASK
-        obs[u, 4] = r
-        obs[u, 5] = F[slotkernels.ENERGY, 0, u]
-        obs[u, 6] = F[slotkernels.PREV_RATE, 0, u] if first else F[slotkernels.RATE, 0, u]
-        mask_row[u] = s if alive and I[slotkernels.FLIGHT, 0, u] == 0 else stay_row
-        # Live: alive, or waiting: for a task (a joiner before its allocation) or to join. Not failed.
-        present[u] = not joined[0, u] or (not failed[0, u] and (alive or r < 0))
-        rewards[u] = reward[0, u] if learns[0, u] else 0.0
+
+def check_render_mode(render_mode) -> None:
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise UsageError(f"render_mode must be None or one of {', '.join(RENDER_MODES)}, got {render_mode!r}")
 
 
 class UavEnv(ParallelEnv):
     """The env (see the module doc); build it with :func:`parallel_env`."""
 
-    metadata = {"name": "uavsim_v0", "render_modes": [], "is_parallelizable": True}
-    render_mode = None
+    metadata = {"name": "uavsim_v0", "render_modes": list(RENDER_MODES), "is_parallelizable": True, "render_fps": 10}
 
-    def __init__(self, session) -> None:
+    def __init__(self, session, observation: str = "dict", normalize: bool = False, render_mode=None) -> None:
+        check_render_mode(render_mode)
         self.session = session
         s = session.scenario
         self.uavs = uav_columns(s)
         self.possible_agents = [f"uav_{u}" for u in range(self.uavs)]
         self._known = frozenset(self.possible_agents)
-        (l1, l2), (mx, my) = s["world"]["grid"], s["world"]["regions"]
-        shape = (l1 // mx, l2 // my)
-        available, _ = action_tables(shape)
-        states = shape[0] * shape[1]
-        self.local = local_cells(shape)
-        # Every mask an agent can have is a row of this table (the last: Stay only): shown as read-only views.
-        masks = np.zeros((states + 1, 5), dtype=np.int8)
-        masks[:states] = available
-        masks[states, STAY] = 1
-        masks.flags.writeable = False
-        self.mask_rows = list(masks)
-        self.stay_row = states
-        energy = max([s["uav"]["energy_max"]] + [float(ev["energy"]) for ev in s["events"]
-                                                 if ev["kind"] == "uav_join" and "energy" in ev])
-        low = np.array([0, 0, 0, 0, -1, 0, 0], dtype=np.float32)
-        high = np.array([states - 1, shape[0] - 1, shape[1] - 1, NO_TASK, mx * my - 1, energy, np.inf],
-                        dtype=np.float32)
-        self._observation_spaces = {a: spaces.Dict({"observation": spaces.Box(low, high, dtype=np.float32),
-                                                    "action_mask": spaces.Box(0, 1, (5,), dtype=np.int8)})
-                                    for a in self.possible_agents}
+        self.model = model = ObservationModel(s, observation, normalize)
+        self.local, self.stay_row = model.local, model.stay_row
+        # Every mask an agent can have is a row of the model's table: shown as read-only views.
+        self.mask_rows = list(model.masks)
+        self._raw = observation == "dict" and not normalize  # the fields as read: no transform
+        self._observation_spaces = {a: model.space for a in self.possible_agents}
         self._action_spaces = {a: spaces.Discrete(5) for a in self.possible_agents}
-        # The buffers the engine's arrays are read into, every step.
-        self.obs = np.zeros((self.uavs, len(FIELDS)), dtype=np.float32)
-        self.mask_index = np.zeros(self.uavs, dtype=np.int64)
-        self.present = np.zeros(self.uavs, dtype=np.bool_)
-        self.rewards = np.zeros(self.uavs)
+        # The buffers the engine's arrays are read into, every step (one lane).
+        self.obs = np.zeros((1, self.uavs, len(FIELDS)), dtype=np.float32)
+        self.mask_index = np.zeros((1, self.uavs), dtype=np.int64)
+        self.present = np.zeros((1, self.uavs), dtype=np.bool_)
+        self.rewards = np.zeros((1, self.uavs))
         self.agents: list[str] = []
         self.cols: list[int] = []  # the agents' UAV columns
         self.run = None
@@ -127,6 +104,12 @@ class UavEnv(ParallelEnv):
         self.next_run = 0
         self._results = None
         self.first_allocations: dict = {}
+        self.render_mode = render_mode
+        self.renderer = None
+        if render_mode is not None:  # its record must see every run from the start
+            from uavsim.viz.render import Renderer
+
+            self.renderer = Renderer(session, render_mode)
 
     # -- spaces (one object per agent, the same at every call) --
     def observation_space(self, agent):
@@ -140,12 +123,15 @@ class UavEnv(ParallelEnv):
         """The next episode of the run (the next run after the last one, or when called mid-episode).
 
         ``seed`` starts afresh: the scenario's seed becomes ``seed`` (topology and every stream,
-        as ``uavsim run --seed``), at run 0, with no results yet.
+        as ``uavsim run --seed``), at run 0, with no results yet. ``options={"run": k}`` starts
+        run ``k`` of the scenario (afresh when given with a seed), as lane ``k`` of :func:`uavsim.env.vector_env`.
         """
         if seed is not None:
             seed = check_integer("reset: seed", seed, 0, MAX_SEED)
         if options is not None and not isinstance(options, Mapping):
             raise UsageError(f"reset: options must be a dict or None, got {type(options).__name__}")
+        run = None if not options or options.get("run") is None else check_integer("reset: options['run']",
+                                                                                   options["run"], 0)
         if seed is not None or self._results is None:
             if seed is not None:
                 self.scenario = apply_overrides(self.session.scenario, {"seed": seed},
@@ -153,19 +139,32 @@ class UavEnv(ParallelEnv):
             self._new_results()
             self.next_run, self.run = 0, None
             self.first_allocations = {}
+        if run is not None:
+            self.next_run, self.run = run, None
         r = self.run
         if r is not None and r.t is None and not r.finished:
             r.advance()  # after an episode's end: on to the next episode's first slot
         if r is None or r.finished or r.t != 0:
             self._start_run()
         self._read(first=True)
-        self.cols = [u for u, p in enumerate(self.present.tolist()) if p]
+        self.cols = [u for u, p in enumerate(self.present[0].tolist()) if p]
         self.agents = [self.possible_agents[u] for u in self.cols]
-        rows, masks, index = list(self.obs.copy()), self.mask_rows, self.mask_index.tolist()
-        obs = {a: {"observation": rows[u], "action_mask": masks[index[u]]} for a, u in zip(self.agents, self.cols)}
+        obs = self._observations(self.agents, self.cols)
         if not self.agents:  # no UAV could start (the flight to its region took its energy)
             self._play_out()
         return obs, {a: {} for a in self.agents}
+
+    def _observations(self, agents, cols) -> dict:
+        """Each agent's observation, in the env's format: one fresh array per agent (kept ones stay as they were)."""
+        if self._raw:
+            rows, masks, index = list(self.obs[0].copy()), self.mask_rows, self.mask_index[0].tolist()
+            return {a: {"observation": rows[u], "action_mask": masks[index[u]]} for a, u in zip(agents, cols)}
+        batch = self.model.batched(self.obs, self.mask_index)
+        if isinstance(batch, dict):
+            rows, masks = list(batch["observation"][0]), list(batch["action_mask"][0])
+            return {a: {"observation": rows[u], "action_mask": masks[u]} for a, u in zip(agents, cols)}
+        rows = list(batch[0])
+        return {a: rows[u] for a, u in zip(agents, cols)}
 
     def _start_run(self) -> None:
         s = self.scenario
@@ -175,13 +174,7 @@ class UavEnv(ParallelEnv):
         self.next_run += 1
 
     def _new_results(self) -> None:
-        sess, s = self.session, self.scenario
-        names, plugins, self.label = offered(sess.registry, s, sess.source)  # nothing built: each run builds its own
-        res = Results(s, labels=[self.label], columns=COLUMNS + tuple(episode_columns(sess.pm.hook)))
-        res.strategies[self.label] = {p: {"name": names[p], "plugin": plugins[p]} for p in names}
-        res.strategies[self.label]["mobility"] = {"name": "external", "plugin": "uavsim.env"}
-        res.session = sess
-        self._results = res
+        self.label, self._results = new_results(self.session, self.scenario, "uavsim.env")
 
     def _actions(self, actions) -> list[int]:
         """Every UAV column's action (Stay for an agent without one); :class:`InvalidAction` for anything that is
@@ -215,14 +208,12 @@ class UavEnv(ParallelEnv):
         run.advance()
         end = run.t is None
         self._read(first=False)
-        present, rewards = self.present.tolist(), self.rewards.tolist()
+        present, rewards = self.present[0].tolist(), self.rewards[0].tolist()
         learns = run.batch.slots.learns[0].tolist()
-        rows, masks, index = list(self.obs.copy()), self.mask_rows, self.mask_index.tolist()
         cols = self.cols
+        obs = self._observations(agents, cols)
         if len(cols) < self.uavs:  # some agents have ended: pick the live ones' columns
-            present, rewards, learns, rows, index = ([x[u] for u in cols] for x in (present, rewards, learns, rows,
-                                                                                    index))
-        obs = {a: {"observation": row, "action_mask": masks[k]} for a, row, k in zip(agents, rows, index)}
+            present, rewards, learns = ([x[u] for u in cols] for x in (present, rewards, learns))
         rew = dict(zip(agents, rewards))
         if all(present):
             term = dict.fromkeys(agents, False)
@@ -253,6 +244,19 @@ class UavEnv(ParallelEnv):
                 self.run.driver.reward, s.learns, self.stay_row, self.obs, self.mask_index, self.present,
                 self.rewards)
 
+    # -- pictures --
+    def render(self):
+        """The current slot drawn as ``uavsim animate`` draws a frame: an RGB array ``(H, W, 3)`` uint8
+        (``render_mode="rgb_array"``), or shown in a window (``"human"``). None without a render mode."""
+        if self.render_mode is None:
+            import warnings
+
+            warnings.warn("render() without a render_mode: pass render_mode='rgb_array' or 'human' to parallel_env")
+            return None
+        if self.run is None:
+            raise ValueError("render() before reset(): there is no run to draw yet")
+        return self.renderer.render(self.run.batch, lane=0)
+
     def results(self) -> Results:
         """The episodes finished since the last seeded reset, as ``uavsim run`` records them
         (``results().save_csv(path)`` writes ``episodes.csv``)."""
@@ -266,24 +270,102 @@ class UavEnv(ParallelEnv):
         return self.run.batch.view
 
     def close(self) -> None:
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None
         self.run = None
 
 
 def parallel_env(scenario=None, mode=0, *, runs=None, episodes=None, steps=None, grid=None, regions=None, uavs=None,
-                 seed=None, sets: dict | None = None, plugins=()) -> UavEnv:
+                 seed=None, sets: dict | None = None, plugins=(), observation: str = "dict", normalize: bool = False,
+                 render_mode=None) -> UavEnv:
     """The env of ``scenario`` (a TOML path, a dict or None: the default) in ``mode``.
 
     The overrides are those of :func:`uavsim.simulate`, checked the same way (a bad one raises
     :class:`uavsim.ScenarioError`; ``sets`` that is no dict or ``plugins`` that is a string,
     :class:`uavsim.UsageError`). The env's moves replace the mode's mobility strategy; every
-    other strategy (allocation, relay, reward, disaster model) is the mode's.
+    other strategy (allocation, relay, reward, disaster model) is the mode's. ``observation``
+    (``"dict"`` or ``"box"``) and ``normalize`` shape the observations (:mod:`uavsim.engine.observations`);
+    ``render_mode`` is None, ``"rgb_array"`` or ``"human"``.
 
     ``step`` raises :class:`uavsim.InvalidAction` for actions that are not a dict, an agent not in
     ``possible_agents``, or an action that is not an integer 0..4 (a float or a bool is refused,
     never rounded); ``reset`` raises :class:`uavsim.UsageError` for a seed that is not an integer
-    in 0..2^64-1 or options that are not a dict.
+    in 0..2^64-1, options that are not a dict, or an ``options["run"]`` that is not an integer >= 0.
     """
+    check_render_mode(render_mode)
     options = RunOptions(runs=runs, episodes=episodes, steps=steps, grid=grid, regions=regions, uavs=uavs, seed=seed,
                          mode=mode, sets=sets)
     sess = open_session(scenario, options.overrides(), plugins)
-    return UavEnv(sess)
+    return UavEnv(sess, observation, normalize, render_mode)
+
+
+class BlackDeath(ParallelEnv):
+    """``env`` with a fixed set of agents, for SuperSuit's vector envs and SB3 (``black_death(env)``).
+
+    Every possible agent is in every step's dictionaries until the episode's end. A UAV that is no
+    agent now (terminated, or failed for good) shows the zero observation (Stay only in the mask), reward
+    0 and ``terminations`` true at every step: one-step episodes that teach nothing. So the episode ends
+    for all at once, at the truncation of the live agents (or when every UAV has terminated), which
+    ``supersuit.pettingzoo_env_to_vec_env_v1`` reads correctly. (``supersuit.black_death_v3`` combines
+    terminations and truncations with AND, so that a truncated episode never ends for it.)
+    """
+
+    def __init__(self, env: UavEnv) -> None:
+        self.env = env
+        self.possible_agents = env.possible_agents
+        self.metadata, self.render_mode = env.metadata, env.render_mode
+        self.agents: list[str] = []
+        self._zero = env.model.zeros()
+
+    def __getattr__(self, name):
+        if name == "env":  # not set yet (while unpickling: SuperSuit copies envs with cloudpickle)
+            raise AttributeError(name)
+        return getattr(self.env, name)
+
+    @property
+    def unwrapped(self):
+        return self.env
+
+    def observation_space(self, agent):
+        return self.env.observation_space(agent)
+
+    def action_space(self, agent):
+        return self.env.action_space(agent)
+
+    def _fill(self, obs):
+        zero = self._zero
+        return {a: obs[a] if a in obs else (dict(zero) if isinstance(zero, dict) else zero.copy())
+                for a in self.possible_agents}
+
+    def reset(self, seed=None, options=None):
+        obs, infos = self.env.reset(seed=seed, options=options)
+        self.agents = list(self.possible_agents) if self.env.agents else []
+        return self._fill(obs), {a: infos.get(a, {}) for a in self.possible_agents}
+
+    def step(self, actions):
+        if not self.agents:
+            raise UsageError("step: no live agent: the episode is over, call reset()")
+        live, known = set(self.env.agents), self.env._known
+        if isinstance(actions, Mapping):  # a gone agent's action is dropped; an unknown agent is refused by env.step
+            actions = {a: x for a, x in actions.items() if a in live or a not in known}
+        obs, rewards, term, trunc, infos = self.env.step(actions)
+        out = self._fill(obs)
+        rew = {a: rewards.get(a, 0.0) for a in self.possible_agents}
+        terminated = {a: term.get(a, a not in live) for a in self.possible_agents}
+        truncated = {a: trunc.get(a, False) for a in self.possible_agents}
+        info = {a: infos.get(a, {"learns": False}) for a in self.possible_agents}
+        if not self.env.agents:  # the episode is over, for every agent
+            self.agents = []
+        return out, rew, terminated, truncated, info
+
+    def render(self):
+        return self.env.render()
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def black_death(env: UavEnv) -> BlackDeath:
+    """``env`` with a fixed set of agents for SuperSuit and SB3 (see :class:`BlackDeath`)."""
+    return BlackDeath(env)

@@ -1,0 +1,236 @@
+"""What an agent observes of the engine's arrays: one builder for the env, the vector env and policy strategies.
+
+Per UAV, seven fields (:data:`FIELDS`) and an action mask of five. The fields
+are read from the batch's stacks by one compiled call (:func:`observe`), for
+every lane at once. Two options shape what a learner gets:
+
+* ``normalize``: every field mapped into [0, 1] with finite bounds
+  (:func:`show`): ``cell``, ``x``, ``y``, ``role``,
+  ``region`` and ``energy`` linearly between their bounds (``region`` -1, no
+  region, is 0); ``rate`` squashed as ``r / (r + RATE_SCALE)``, which keeps
+  its order and needs no bound the physics does not give (a faded rate has none);
+* ``observation="box"``: the fields and the mask in one float32 ``Box`` of 12
+  (the mask's five 0/1 entries last), for libraries that take one array
+  (SuperSuit's black death, Stable-Baselines3's ``MlpPolicy``); ``"dict"``
+  keeps ``{"observation", "action_mask"}`` (TorchRL, RLlib).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from uavsim.engine import slotkernels
+from uavsim.physics.topology import STAY, action_tables, local_cells
+
+#: The entries of an agent's ``observation`` vector, in order.
+FIELDS = ("cell", "x", "y", "role", "region", "energy", "rate")
+#: ``role``'s values.
+SENSING, RELAY, NO_TASK = 0, 1, 2
+#: The rate, bit/s/Hz, that a normalised observation shows as 0.5 (``r / (r + RATE_SCALE)``): about a
+#: sensing UAV's rate on the default scenario (10,000 bit/s/Hz per 600-slot episode over 4 UAVs).
+RATE_SCALE = 4.0
+#: The observation formats.
+FORMATS = ("dict", "box")
+MASK = 5
+
+
+@numba.njit(cache=True, nogil=True)
+def observe(F, B, I, region, relay, joined, failed, local, first, reward, learns, stay_row, obs, mask_row, present,
+            rewards):
+    """Every lane's observations ``(lanes, uavs, 7)``, action-mask rows, live agents and settled rewards,
+    written into the buffers.
+
+    ``rate`` is the last slot's ``r_i(t)``, or at an episode's first slot the rate at the start cell
+    (``r(t-1)`` of SPEC 5). ``mask_row`` indexes the table of :class:`ObservationModel` (its last
+    row: Stay only, for a UAV that flies to its region or has no task).
+    """
+    for i in range(obs.shape[0]):
+        for u in range(obs.shape[1]):
+            s = I[slotkernels.STATE, i, u]
+            r = region[i, u]
+            alive = B[slotkernels.ALIVE, i, u]
+            obs[i, u, 0] = s
+            obs[i, u, 1] = local[s, 0]
+            obs[i, u, 2] = local[s, 1]
+            obs[i, u, 3] = RELAY if relay[i] == u else SENSING if r >= 0 else NO_TASK
+            obs[i, u, 4] = r
+            obs[i, u, 5] = F[slotkernels.ENERGY, i, u]
+            obs[i, u, 6] = F[slotkernels.PREV_RATE, i, u] if first else F[slotkernels.RATE, i, u]
+            mask_row[i, u] = s if alive and I[slotkernels.FLIGHT, i, u] == 0 else stay_row
+            # Live: alive, or waiting: for a task (a joiner before its allocation) or to join. Not failed.
+            present[i, u] = not joined[i, u] or (not failed[i, u] and (alive or r < 0))
+            rewards[i, u] = reward[i, u] if learns[i, u] else 0.0
+
+
+@numba.njit(cache=True, nogil=True)
+def settle(obs, mask_row, present, reward, learns, ended, begin, end, masks, stay_row, low, span, normalize,
+           fields, mask, rewards, terminations, truncations, active, learnt):
+    """The vector env's outputs of one step (or, ``begin``, of an episode's start), in one pass over ``(lanes, uavs)``.
+
+    ``ended`` (in/out) marks the UAVs that terminated this episode (before it began: no agent). A UAV that
+    was an agent before the step shows its observation; one that ended earlier shows zeros and Stay only.
+    ``fields``/``mask`` are the output views (of one box array or of a dict's two).
+    """
+    for i in range(obs.shape[0]):
+        for u in range(obs.shape[1]):
+            was = begin or not ended[i, u]
+            now = was and present[i, u]
+            if begin:
+                ended[i, u] = not now
+            elif was and not now:
+                ended[i, u] = True
+            terminations[i, u] = ended[i, u]
+            truncations[i, u] = end and now
+            active[i, u] = now
+            rewards[i, u] = reward[i, u] if was and not begin else 0.0
+            learnt[i, u] = was and learns[i, u] and not begin
+            show(obs, mask_row, i, u, was, masks, stay_row, low, span, normalize, fields, mask)
+
+
+@numba.njit(cache=True, nogil=True)
+def show(obs, mask_row, i, u, shown, masks, stay_row, low, span, normalize, fields, mask):
+    """UAV ``u`` of lane ``i``'s observation into the output views: raw or normalised, or zeros (not ``shown``)."""
+    row = mask_row[i, u] if shown else stay_row
+    for k in range(mask.shape[2]):
+        mask[i, u, k] = masks[row, k]
+    if not shown:
+        for k in range(fields.shape[2]):
+            fields[i, u, k] = 0.0
+    elif normalize:
+        for k in range(6):
+            fields[i, u, k] = (obs[i, u, k] - low[k]) / span[k]
+        r = obs[i, u, 6]
+        fields[i, u, 6] = r / (r + RATE_SCALE)
+    else:
+        for k in range(fields.shape[2]):
+            fields[i, u, k] = obs[i, u, k]
+
+
+@numba.njit(cache=True, nogil=True)
+def show_all(obs, mask_row, masks, stay_row, low, span, normalize, fields, mask):
+    """Every UAV's observation into the output views (:func:`show`)."""
+    for i in range(obs.shape[0]):
+        for u in range(obs.shape[1]):
+            show(obs, mask_row, i, u, True, masks, stay_row, low, span, normalize, fields, mask)
+
+
+def largest_energy(s: dict) -> float:
+    """The most energy a UAV of scenario ``s`` can hold, J: the initial draw's top or a joiner's."""
+    return float(max([s["uav"]["energy_max"]] + [float(ev["energy"]) for ev in s["events"]
+                                                 if ev["kind"] == "uav_join" and "energy" in ev]))
+
+
+class ObservationModel:
+    """The bounds, spaces and transforms of one scenario's observations, in a chosen format.
+
+    ``low``/``high`` (float32, 7) are the raw fields' bounds (``rate``'s high is ``inf``);
+    :attr:`space` is one agent's Gymnasium space, :meth:`batched` turns the raw buffers of
+    :func:`observe` into that format for any leading shape (lanes, UAVs).
+    """
+
+    def __init__(self, s: dict, observation: str = "dict", normalize: bool = False) -> None:
+        if observation not in FORMATS:
+            raise ValueError(f"observation must be one of {', '.join(FORMATS)}, got {observation!r}")
+        self.format, self.normalize = observation, bool(normalize)
+        (l1, l2), (mx, my) = s["world"]["grid"], s["world"]["regions"]
+        self.shape = shape = (l1 // mx, l2 // my)
+        available, _ = action_tables(shape)
+        self.states = states = shape[0] * shape[1]
+        self.local = local_cells(shape)
+        # Every mask an agent can have is a row of this table (the last: Stay only).
+        masks = np.zeros((states + 1, MASK), dtype=np.int8)
+        masks[:states] = available
+        masks[states, STAY] = 1
+        masks.flags.writeable = False
+        self.masks = masks
+        self.stay_row = states
+        self.low = np.array([0, 0, 0, 0, -1, 0, 0], dtype=np.float32)
+        self.high = np.array([states - 1, shape[0] - 1, shape[1] - 1, NO_TASK, mx * my - 1, largest_energy(s), np.inf],
+                             dtype=np.float32)
+        # The linear fields' span (a region of one cell has x, y and cell always 0: divide by 1).
+        self.span = np.maximum(self.high[:6] - self.low[:6], 1.0)
+        self._space = None
+
+    @property
+    def space(self):
+        """One agent's Gymnasium space (built on first use: the engine's observer needs no Gymnasium)."""
+        if self._space is None:
+            from gymnasium import spaces
+
+            if self.normalize:
+                low, high = np.zeros(len(FIELDS), np.float32), np.ones(len(FIELDS), np.float32)
+            else:
+                low, high = self.low, self.high
+            if self.format == "dict":
+                self._space = spaces.Dict({"observation": spaces.Box(low, high, dtype=np.float32),
+                                           "action_mask": spaces.Box(0, 1, (MASK,), dtype=np.int8)})
+            else:
+                self._space = spaces.Box(np.concatenate([low, np.zeros(MASK, np.float32)]),
+                                         np.concatenate([high, np.ones(MASK, np.float32)]), dtype=np.float32)
+        return self._space
+
+    def batched(self, obs: np.ndarray, mask_row: np.ndarray):
+        """The observations of raw fields ``obs`` ``(lanes, uavs, 7)`` and mask rows ``(lanes, uavs)``, in this
+        model's format: a float32 array ``(lanes, uavs, 12)`` (box) or ``{"observation": (lanes, uavs, 7),
+        "action_mask": (lanes, uavs, 5)}`` (dict); new arrays."""
+        out, fields, mask = self.buffers(obs.shape[:2])
+        show_all(obs, mask_row, self.masks, self.stay_row, self.low, self.span, self.normalize, fields, mask)
+        return out
+
+    def buffers(self, lead: tuple):
+        """Fresh output arrays for observations of leading shape ``lead``: ``(out, fields, mask)``, where
+        ``out`` is what a caller is given and ``fields``/``mask`` are views of it that :func:`settle` fills."""
+        if self.format == "dict":
+            fields = np.empty(lead + (len(FIELDS),), np.float32)
+            mask = np.empty(lead + (MASK,), np.int8)
+            return {"observation": fields, "action_mask": mask}, fields, mask
+        out = np.empty(lead + (len(FIELDS) + MASK,), np.float32)
+        return out, out[..., :len(FIELDS)], out[..., len(FIELDS):]
+
+    def zeros(self):
+        """One agent's observation of a UAV that is gone (SuperSuit's black death: zeros, Stay only in the mask)."""
+        fields = np.zeros(len(FIELDS), np.float32)
+        mask = self.masks[self.stay_row]
+        if self.format == "dict":
+            return {"observation": fields, "action_mask": mask}
+        return np.concatenate([fields, mask.astype(np.float32)])
+
+
+class BatchObserver:
+    """What :mod:`uavsim.env` observes, for every UAV of every lane of a batch (``MobilitySpec.observer``).
+
+    A mobility strategy calls :meth:`observe` in ``act(t, ...)`` with ``first = t == 0``: the same
+    compiled reading of the batch's arrays as the env's, at the same point of the slot.
+    """
+
+    def __init__(self, batch) -> None:
+        self._b = batch
+        self._models: dict = {}
+        lanes, uavs = batch.lanes, batch.uavs
+        self.obs = np.zeros((lanes, uavs, len(FIELDS)), dtype=np.float32)
+        self.mask_row = np.zeros((lanes, uavs), dtype=np.int64)
+        self._present = np.zeros((lanes, uavs), dtype=np.bool_)
+        self._rewards = np.zeros((lanes, uavs))
+        self._zero = np.zeros((lanes, uavs))
+
+    def model(self, observation: str = "dict", normalize: bool = False) -> ObservationModel:
+        key = (observation, bool(normalize))
+        if key not in self._models:
+            self._models[key] = ObservationModel(self._b.scenario, observation, normalize)
+        return self._models[key]
+
+    def observe(self, first: bool, observation: str = "dict", normalize: bool = False):
+        """Every UAV's observation now, ``(lanes, uavs, ...)`` in the format asked (new arrays)."""
+        m, b = self.model(observation, normalize), self._b
+        s = b.slots
+        observe(s.F, s.B, s.I, b.centre.region, b.centre.relay, b.fleet.joined, b.fleet.failed, m.local, bool(first),
+                self._zero, s.learns, m.stay_row, self.obs, self.mask_row, self._present, self._rewards)
+        return m.batched(self.obs, self.mask_row)
+
+
+def mask_of(obs) -> np.ndarray:
+    """The action mask ``(..., 5)`` (bool) of observations in either format."""
+    if isinstance(obs, dict):
+        return np.asarray(obs["action_mask"]).astype(bool)
+    return np.asarray(obs)[..., len(FIELDS):] > 0.5

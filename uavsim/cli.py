@@ -69,6 +69,9 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="also write trace.csv: every UAV in every slot (large; needs --jobs 1)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="run the units on this Dask scheduler's workers (see `uavsim sweep`)")
+    from uavsim.sweep.cli import add_tls_arguments
+
+    add_tls_arguments(p)
     p.add_argument("--format", choices=("csv", "parquet"), default="csv",
                    help="episodes.csv (default) or episodes.parquet")
 
@@ -189,10 +192,14 @@ def _cmd_simulate(args, is_compare: bool) -> int:
         raise ScenarioError("<command line>", "--trace" if args.trace else "--positions",
                             "is recorded by this process's plugins: not with --scheduler")
     _budget(sess, args, len(modes), out)
-    if args.scheduler:  # a scheduler out of reach, or workers unlike this process: refused before --out is made
+    from uavsim.sweep.cli import tls_files
+    from uavsim.sweep.cluster import scheduler_address
+
+    scheduler = scheduler_address(args.scheduler, tls_files(args), environment=False)
+    if scheduler:  # a scheduler out of reach, or workers unlike this process: refused before --out is made
         from uavsim.sweep.cluster import connect
 
-        with connect(args.scheduler, plugins=sess.plugins):
+        with connect(scheduler, plugins=sess.plugins):
             pass
     command = "compare" if is_compare else "run"
     from uavsim.io.checkpoint import Checkpoint
@@ -226,10 +233,10 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     try:
         with contextlib.ExitStack() as stack:
             jobs, executor = args.jobs, None
-            if args.scheduler:  # the units on a Dask cluster's workers, cut for all of them
+            if scheduler:  # the units on a Dask cluster's workers, cut for all of them
                 from uavsim.sweep import cluster
 
-                client = stack.enter_context(cluster.connect(args.scheduler, plugins=sess.plugins))
+                client = stack.enter_context(cluster.connect(scheduler, plugins=sess.plugins))
                 jobs, executor = max(jobs, cluster.size(client)["workers"]), cluster.executor(client, sess)
             if is_compare:
                 res = compare(session=sess, modes=modes, progress=tick, batch_size=args.batch, jobs=jobs,

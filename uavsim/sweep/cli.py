@@ -28,6 +28,7 @@ def add_arguments(p, integer, size) -> None:
     p.add_argument("--out", default="out", help="output folder (default: ./out)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="run on this Dask scheduler (default: $DASK_SCHEDULER_ADDRESS, else a LocalCluster)")
+    add_tls_arguments(p)
     p.add_argument("--workers", type=integer, default=None,
                    help="worker processes of the LocalCluster (default: one per core)")
     p.add_argument("--batch", type=integer, default=None, help="most runs per unit of work (never changes results)")
@@ -36,6 +37,19 @@ def add_arguments(p, integer, size) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted sweep into the same --out without redoing finished units")
+
+
+def add_tls_arguments(p) -> None:
+    """``--tls-ca-file``, ``--tls-cert``, ``--tls-key``: as ``dask scheduler`` and ``dask worker`` name them."""
+    for opt, doc in (("--tls-ca-file", "the CA certificate a tls:// scheduler's certificate is checked against"),
+                     ("--tls-cert", "this client's certificate for a tls:// scheduler"),
+                     ("--tls-key", "this client's private key (if not in --tls-cert)")):
+        p.add_argument(opt, default=None, metavar="FILE",
+                       help=f"{doc} (default: Dask's configuration, distributed.comm.tls.*)")
+
+
+def tls_files(args) -> tuple:
+    return args.tls_ca_file, args.tls_cert, args.tls_key
 
 
 def main(args, sets: dict, modes: list[int] | None) -> int:
@@ -50,7 +64,7 @@ def main(args, sets: dict, modes: list[int] | None) -> int:
         value = getattr(args, name)
         if value is not None and value < 1:
             raise ScenarioError(CMDLINE, f"--{name}", f"must be >= 1, got {value}")
-    scheduler = scheduler_address(args.scheduler)
+    scheduler = scheduler_address(args.scheduler, tls_files(args))
     if scheduler and args.workers is not None:
         raise ScenarioError(CMDLINE, "--workers", "sizes the LocalCluster; with a scheduler the cluster has its own "
                             "workers")

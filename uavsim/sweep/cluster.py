@@ -13,7 +13,9 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import time
 import uuid
+from dataclasses import dataclass
 
 from uavsim import interrupt
 from uavsim.api import CMDLINE, Session, WorkerDied
@@ -22,17 +24,52 @@ from uavsim.sweep.work import environment, run_unit
 
 #: The environment variable Dask itself reads for a scheduler's address.
 SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
-CONNECT_S = 5  # seconds to reach a scheduler (and for its first worker): the error comes within 10 s
+ENVIRONMENT = "<environment>"  # how messages name a value that came from an environment variable
+CONNECT_S = 5  # seconds to reach a scheduler, handshake included (and for its first worker): the error comes within 10 s
 POLL_S = 0.1  # how often the command looks for finished units and for Ctrl-C / SIGTERM
+LOOPBACK = "127.0.0.1"
+#: The LocalCluster's HTTP servers (the scheduler's and each worker's) serve nothing, and the scheduler has no
+#: dashboard: Dask's pages (/info/logs, /info/call-stacks, /eventstream, /metrics, /proxy, the Bokeh dashboard)
+#: answer anyone who can connect, without a certificate. Dask starts the servers all the same (on loopback here).
+NO_HTTP_ROUTES = {"distributed.scheduler.http.routes": [], "distributed.worker.http.routes": []}
 
 
 class ClusterError(WorkerDied):
     """The cluster failed the command: the scheduler was lost, or a unit killed worker after worker."""
 
 
-def scheduler_address(given: str | None) -> str | None:
-    """``--scheduler``, else ``DASK_SCHEDULER_ADDRESS``, else None (a LocalCluster)."""
-    return given or os.environ.get(SCHEDULER_ENV) or None
+@dataclass(frozen=True)
+class Scheduler:
+    """A scheduler's address, where it was given (for messages), and the TLS files of ``--tls-*`` (None: Dask's config)."""
+
+    address: str
+    source: str = CMDLINE
+    key: str = "--scheduler"
+    tls: tuple = (None, None, None)  # (ca_file, cert, key)
+
+    def error(self, reason: str) -> ScenarioError:
+        return ScenarioError(self.source, self.key, reason)
+
+
+def scheduler_address(given: str | None, tls=(None, None, None), environment: bool = True) -> Scheduler | None:
+    """``--scheduler``, else ``DASK_SCHEDULER_ADDRESS`` (if ``environment``), else None (a LocalCluster).
+
+    ``tls``: the ``--tls-ca-file``, ``--tls-cert`` and ``--tls-key`` files (None: Dask's configuration).
+    """
+    if given:
+        return Scheduler(given, tls=tuple(tls))
+    if environment and os.environ.get(SCHEDULER_ENV):
+        return Scheduler(os.environ[SCHEDULER_ENV], ENVIRONMENT, SCHEDULER_ENV, tuple(tls))
+    if any(tls):
+        raise ScenarioError(CMDLINE, "--tls-ca-file" if tls[0] else "--tls-cert" if tls[1] else "--tls-key",
+                            "is for a tls:// --scheduler; the LocalCluster makes its own credentials")
+    return None
+
+
+def as_scheduler(scheduler) -> Scheduler | None:
+    if scheduler is None or isinstance(scheduler, Scheduler):
+        return scheduler
+    return Scheduler(str(scheduler), "<python>", "scheduler")
 
 
 def _reason(exc: BaseException) -> str:
@@ -40,15 +77,63 @@ def _reason(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text[0][:160]}" if text else type(exc).__name__
 
 
+def local_security():
+    """Dask's TLS with credentials made for this cluster alone (in memory, never on disk), required both ways.
+
+    Every process of the cluster and its client hold the same self-signed
+    certificate and key; a connection without them (another user's process,
+    a plain ``tcp://`` client) fails its TLS handshake before any message.
+    """
+    from distributed.security import Security
+
+    try:
+        return Security.temporary()
+    except ImportError:
+        raise ScenarioError("LocalCluster", "security", "needs the package cryptography for its TLS credentials "
+                            "(pip install cryptography)") from None
+
+
+def scheduler_security(sched: Scheduler):
+    """The client's side of a ``tls://`` scheduler: ``--tls-*`` files, else Dask's configuration
+    (``distributed.comm.tls.ca-file``, ``.client.cert``, ``.client.key``); None for ``tcp://``."""
+    from distributed.security import Security
+
+    ca, cert, key = sched.tls
+    if not sched.address.startswith("tls://"):
+        if any(sched.tls):
+            raise ScenarioError(CMDLINE, "--tls-ca-file" if ca else "--tls-cert" if cert else "--tls-key",
+                                f"is for a tls:// scheduler, not {show(sched.address)}")
+        return None
+    for opt, path in (("--tls-ca-file", ca), ("--tls-cert", cert), ("--tls-key", key)):
+        if path is not None and not os.path.isfile(path):
+            raise ScenarioError(CMDLINE, opt, f"{show(path)}: no such file")
+    given = {k: v for k, v in (("tls_ca_file", ca), ("tls_client_cert", cert), ("tls_client_key", key)) if v}
+    sec = Security(require_encryption=True, **given)
+    if not (sec.tls_ca_file and sec.tls_client_cert):
+        raise sched.error(f"{show(sched.address)} needs TLS credentials: give --tls-ca-file and --tls-cert (and "
+                          "--tls-key unless the certificate holds it), or set Dask's distributed.comm.tls.ca-file, "
+                          "distributed.comm.tls.client.cert and distributed.comm.tls.client.key")
+    try:
+        sec.get_connection_args("client")
+    except (OSError, ValueError) as exc:  # ssl.SSLError is an OSError: a file that holds no certificate or key
+        raise sched.error(f"cannot use the TLS credentials for {show(sched.address)} ({_reason(exc)})") from None
+    return sec
+
+
 @contextlib.contextmanager
-def connect(scheduler: str | None = None, workers: int | None = None, plugins=()):
+def connect(scheduler=None, workers: int | None = None, plugins=()):
     """Yield a ``distributed.Client`` whose workers all run this uavsim and these plugins; close it after.
 
-    Without ``scheduler``, a ``LocalCluster`` of ``workers`` (default: one per
-    core) single-threaded worker processes, started here and stopped on exit.
+    ``scheduler``: a :class:`Scheduler` (or an address). Without it, a
+    ``LocalCluster`` of ``workers`` (default: one per core) single-threaded
+    worker processes, started here and stopped on exit: TLS with credentials
+    of its own (:func:`local_security`), every listener on the loopback
+    interface, HTTP servers that serve nothing.
     """
+    import dask
     from distributed import Client, LocalCluster
 
+    sched = as_scheduler(scheduler)
     # Dask logs its own view of a lost connection with tracebacks; the command says it in one line.
     loggers = [logging.getLogger(name) for name in ("distributed", "distributed.client", "distributed.core",
                                                     "distributed.comm")]
@@ -57,19 +142,24 @@ def connect(scheduler: str | None = None, workers: int | None = None, plugins=()
         lg.setLevel(logging.CRITICAL)
     try:
         cluster = None
-        if scheduler:
-            where = scheduler
-            probe(scheduler)
+        if sched:
+            where = sched.address
+            security = scheduler_security(sched)
+            deadline = time.monotonic() + CONNECT_S
+            probe(sched, security, deadline)
             try:
-                client = Client(scheduler, timeout=f"{CONNECT_S}s", set_as_default=False)
+                client = Client(sched.address, timeout=max(0.5, deadline - time.monotonic()), security=security,
+                                set_as_default=False)
             except (OSError, TimeoutError) as exc:
-                raise ScenarioError(CMDLINE, "--scheduler", f"cannot reach the Dask scheduler {show(scheduler)} "
-                                    f"within {CONNECT_S} s ({_reason(exc)})") from None
+                raise sched.error(f"cannot reach the Dask scheduler {show(sched.address)} within {CONNECT_S} s "
+                                  f"({_reason(exc)})") from None
         else:
             where = "LocalCluster"
-            # dashboard_address ":0": a free port (None would still bind the scheduler's HTTP server to 8787).
-            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=logging.ERROR)
+            with dask.config.set(NO_HTTP_ROUTES):  # the workers' processes get this configuration from their nanny
+                cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                                       host=LOOPBACK, protocol="tls://", security=local_security(),
+                                       dashboard_address=f"{LOOPBACK}:0", scheduler_kwargs={"dashboard": False},
+                                       silence_logs=logging.ERROR)
             client = Client(cluster, set_as_default=False)
         try:
             _register_children(client, cluster)
@@ -87,37 +177,50 @@ def connect(scheduler: str | None = None, workers: int | None = None, plugins=()
             lg.setLevel(level)
 
 
-def probe(address: str) -> None:
-    """Refuse, within :data:`CONNECT_S` seconds, an address that is malformed or where no scheduler answers.
+def probe(sched, security=None, deadline: float | None = None) -> None:
+    """Refuse, within :data:`CONNECT_S` seconds in all, an address that is malformed or where no scheduler answers.
 
-    A plain connection first: a ``Client`` that fails to connect still waits
-    10 s to close itself when it is collected.
+    A plain connection and Dask's handshake, under one deadline: a peer that
+    accepts and then says nothing (a silent listener, an HTTP server waiting
+    for a request line) would otherwise hold the handshake for ever. And a
+    ``Client`` that fails to connect still waits 10 s to close itself.
     """
     import asyncio
 
     from distributed.comm import connect, parse_address
     from distributed.comm.addressing import parse_host_port
 
+    sched = as_scheduler(sched)
+    address = sched.address
     try:
         scheme, location = parse_address(address)
         if scheme in ("tcp", "tls"):
             parse_host_port(location)
+        else:
+            raise ValueError(f"unknown protocol {scheme!r}")
     except (ValueError, TypeError) as exc:
-        raise ScenarioError(CMDLINE, "--scheduler", f"{show(address)} is not a scheduler address like "
-                            f"tcp://HOST:PORT ({_reason(exc)})") from None
+        raise sched.error(f"{show(address)} is not a scheduler address like tcp://HOST:PORT or tls://HOST:PORT "
+                          f"({_reason(exc)})") from None
+    deadline = deadline if deadline is not None else time.monotonic() + CONNECT_S
+    args = security.get_connection_args("client") if security is not None else {}
 
     async def handshake() -> None:
-        comm = await connect(address, timeout=CONNECT_S)
+        comm = await connect(address, timeout=max(0.1, deadline - time.monotonic()), **args)
         await comm.close()
 
+    async def bounded() -> None:
+        await asyncio.wait_for(handshake(), max(0.1, deadline - time.monotonic()))
+
     try:
-        asyncio.run(handshake())
-    except (OSError, TimeoutError) as exc:
-        raise ScenarioError(CMDLINE, "--scheduler", f"cannot reach the Dask scheduler {show(address)} within "
-                            f"{CONNECT_S} s ({_reason(exc)})") from None
+        asyncio.run(bounded())
+    except TimeoutError:
+        raise sched.error(f"{show(address)} did not answer as a Dask scheduler within {CONNECT_S} s (it accepts "
+                          "connections, but says nothing)") from None
+    except OSError as exc:
+        raise sched.error(f"cannot reach the Dask scheduler {show(address)} within {CONNECT_S} s "
+                          f"({_reason(exc)})") from None
     except Exception as exc:  # something answered, but not a Dask scheduler (its reply is garbage to Dask)
-        raise ScenarioError(CMDLINE, "--scheduler", f"{show(address)} answered, but not as a Dask scheduler "
-                            f"({type(exc).__name__})") from None
+        raise sched.error(f"{show(address)} answered, but not as a Dask scheduler ({type(exc).__name__})") from None
 
 
 def _register_children(client, cluster) -> None:

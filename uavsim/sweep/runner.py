@@ -83,12 +83,13 @@ def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, w
     stems = ["summary.csv", *(f"{figure_stem(a.keys)}.{ext}" for a in sweep.axes for ext in ("png", "pdf", "csv"))]
     by_index = {p.index: p for p in sweep.points}
     compute = [0.0]
+    scheduler = dask_cluster.as_scheduler(scheduler)
     with (_given(client) if client is not None else
           dask_cluster.connect(scheduler, workers, sweep.plugins)) as c:
         # Only now, with a cluster to run on: a refused scheduler leaves no output folder behind.
         store = SweepStore(out, sweep.identity(), base, resume, outputs=stems)
         size = dask_cluster.size(c)
-        where = scheduler or ("LocalCluster" if client is None else str(c.scheduler.address))
+        where = scheduler.address if scheduler else ("LocalCluster" if client is None else str(c.scheduler.address))
         store.manifest["cluster"] = {"scheduler": where, **size}
         units, labels = plan(sweep, store.done(), batch, size["workers"])
         store.manifest["mode_labels"] = labels

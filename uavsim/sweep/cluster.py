@@ -106,7 +106,7 @@ def scheduler_security(sched: Scheduler):
         return None
     for opt, path in (("--tls-ca-file", ca), ("--tls-cert", cert), ("--tls-key", key)):
         if path is not None and not os.path.isfile(path):
-            raise ScenarioError(CMDLINE, opt, f"{show(path)}: no such file")
+            raise ScenarioError(CMDLINE, opt, f"{show(path, 300)}: no such file")
     given = {k: v for k, v in (("tls_ca_file", ca), ("tls_client_cert", cert), ("tls_client_key", key)) if v}
     sec = Security(require_encryption=True, **given)
     if not (sec.tls_ca_file and sec.tls_client_cert):

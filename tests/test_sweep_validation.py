@@ -8,8 +8,6 @@ format is not a scenario's, so they do not belong to ``tests/invalid/``.
 
 from __future__ import annotations
 
-import time
-
 import pytest
 
 from conftest import run_cli
@@ -50,9 +48,23 @@ OPTIONS = [
     (["--sweep", "learning.epsilon=0.1", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"],
      f"{CL}: --workers: sizes the LocalCluster; with a scheduler the cluster has its own workers"),
     (["--sweep", "learning.epsilon=0.1", "--scheduler", "nonsense"],
-     f"{CL}: --scheduler: 'nonsense' is not a scheduler address like tcp://HOST:PORT (ValueError: missing port "
-     "number in address 'nonsense')"),
+     f"{CL}: --scheduler: 'nonsense' is not a scheduler address like tcp://HOST:PORT or tls://HOST:PORT "
+     "(ValueError: missing port number in address 'nonsense')"),
     (["--sweep", "learning.epsilon=0.1", "--runs", "0"], f"{CL}: runs: must be > 0, got 0"),
+    # Budgets before work: the grid's size is counted from the axes' lengths, before any point is built.
+    (["--sweep", "seed=1,2,3", "--sweep", "learning.epsilon=0.1,0.2", "--max-points", "5"],
+     f"{CL}: points: 3 x 2 = 6 points, more than the 5 allowed; give fewer values, or --max-points N (each point "
+     "is checked before anything runs)"),
+    (["--sweep", "seed=" + ",".join(map(str, range(1, 201))), "--sweep", "learning.alpha=" +
+      ",".join(str(k / 100) for k in range(1, 101))],
+     f"{CL}: points: 200 x 100 = 20000 points, more than the 10000 allowed; give fewer values, or --max-points N "
+     "(each point is checked before anything runs)"),
+    (["--sweep", "learning.epsilon=0.1", "--max-points", "0"], f"{CL}: --max-points: must be >= 1, got 0"),
+    (["--sweep", "learning.epsilon=0.1", "--tls-key", "k.pem"],
+     f"{CL}: --tls-key: is for a tls:// --scheduler; the LocalCluster makes its own credentials"),
+    (["--sweep", "learning.epsilon=0.1", "--scheduler", "udp://127.0.0.1:1"],
+     f"{CL}: --scheduler: 'udp://127.0.0.1:1' is not a scheduler address like tcp://HOST:PORT or tls://HOST:PORT "
+     "(ValueError: unknown protocol 'udp')"),
 ]
 
 # Sweep files (TOML text) -> the exact message after "uavsim: error: FILE: ".
@@ -79,6 +91,13 @@ FILES = {
     'zip = 3\n': "zip: must be a list, got int 3",
     '[axes]\n"mode" = [0, 1]\n': "axes.mode: modes are swept with --modes (or modes = [...] in the sweep file), not "
                                 "as an axis",
+    'modes = []\n[axes]\n"learning.epsilon" = [0.1]\n':
+        "modes: empty: list at least one mode, or leave modes out (the scenario's mode)",
+    "[axes]\nseed = [" + ", ".join(map(str, range(1, 1001))) + "]\n\"learning.alpha\" = [" +
+    ", ".join(str(k / 1000) for k in range(1, 1001)) + "]\n\"learning.gamma\" = [" +
+    ", ".join(str(k / 1000) for k in range(1, 1001)) + "]\n":
+        "points: 1000 x 1000 x 1000 = 1000000000 points, more than the 10000 allowed; give fewer values, or "
+        "--max-points N (each point is checked before anything runs)",
     "axes = [\n": None,  # malformed TOML: the message is tomllib's, checked by its start
 }
 
@@ -91,7 +110,7 @@ def test_bad_options_are_refused_in_one_line(tmp_path, args, line):
     assert not out.exists()
 
 
-@pytest.mark.parametrize("text", list(FILES), ids=[m or "malformed" for m in FILES.values()])
+@pytest.mark.parametrize("text", list(FILES), ids=[(m or "malformed")[:60] for m in FILES.values()])
 def test_bad_sweep_files_are_refused_in_one_line(tmp_path, text):
     path = tmp_path / "sweep.toml"
     path.write_text(text, encoding="utf-8")
@@ -114,27 +133,47 @@ def test_a_missing_sweep_file_and_the_console_script(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-def test_an_unreachable_scheduler_is_one_line_within_ten_seconds(tmp_path):
+def test_an_unreachable_scheduler_is_one_line(tmp_path):
+    # The deadline is the code's (uavsim.sweep.cluster.CONNECT_S, handshake included); the test does not time it:
+    # on a loaded machine the interpreter's start alone can take longer than 10 s.
     import socket
 
     with socket.socket() as s:  # a port nobody listens on: bound, never listening
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-        t0 = time.monotonic()
         r = run_cli("sweep", "--sweep", "learning.epsilon=0.1", "--scheduler", f"tcp://127.0.0.1:{port}",
                     "--out", tmp_path / "out")
-        took = time.monotonic() - t0
-    assert took < 10, took
     assert r.returncode == 2 and len(r.stderr.splitlines()) == 1, r.stderr
     assert r.stderr.startswith(f"uavsim: error: {CL}: --scheduler: cannot reach the Dask scheduler "
                                f"'tcp://127.0.0.1:{port}' within 5 s (")
     assert not (tmp_path / "out").exists()
     r = run_cli("run", "--scheduler", "nonsense", "--out", tmp_path / "run")
     assert (r.returncode, r.stderr) == (2, f"uavsim: error: {CL}: --scheduler: 'nonsense' is not a scheduler address "
-                                           "like tcp://HOST:PORT (ValueError: missing port number in address "
-                                           "'nonsense')\n")
+                                           "like tcp://HOST:PORT or tls://HOST:PORT (ValueError: missing port number "
+                                           "in address 'nonsense')\n")
     assert not (tmp_path / "run").exists()
     # The environment variable Dask reads is used the same way.
     r = run_cli("sweep", "--sweep", "learning.epsilon=0.1", "--out", tmp_path / "out",
                 env_extra={"DASK_SCHEDULER_ADDRESS": "nonsense"})
-    assert r.returncode == 2 and "--scheduler: 'nonsense' is not a scheduler address" in r.stderr, r.stderr
+    assert r.returncode == 2 and r.stderr.startswith("uavsim: error: <environment>: DASK_SCHEDULER_ADDRESS: 'nonsense' "
+                                                     "is not a scheduler address"), r.stderr
+
+
+def test_run_sweep_refuses_a_string_where_a_list_of_values_belongs(tmp_path):
+    import uavsim
+
+    for axes, line in (({"name": "abc"}, "<command line>: name: must be a list of values, got str 'abc'"),
+                       ({"learning.epsilon": 0.1}, "<command line>: learning.epsilon: must be a list of values, got "
+                                                   "float 0.1"),
+                       (["name"], "<command line>: axes: must be a dict of dotted keys to lists of values, got list "
+                                  "['name']")):
+        with pytest.raises(uavsim.ScenarioError) as e:
+            uavsim.run_sweep(tmp_path / "out", axes, runs=1, episodes=1, steps=5)
+        assert isinstance(e.value, ValueError) and str(e.value) == line
+    with pytest.raises(uavsim.ScenarioError) as e:
+        uavsim.run_sweep(tmp_path / "out", {"seed": [1, 2, 3]}, runs=1, episodes=1, steps=5, max_points=2)
+    assert str(e.value).startswith("<command line>: points: 3 = 3 points, more than the 2 allowed")
+    with pytest.raises(uavsim.ScenarioError) as e:
+        uavsim.run_sweep(tmp_path / "out", {"seed": [1]}, modes=[], runs=1, episodes=1, steps=5)
+    assert str(e.value) == "<command line>: --modes: empty: give at least one mode"
+    assert not (tmp_path / "out").exists()

@@ -68,8 +68,11 @@ def unit_file(point: int, label: str, runs) -> str:
 class SweepStore:
     """The output folder of a sweep: its dataset's unit files and the manifest that lists them."""
 
-    def __init__(self, out, identity: dict, manifest: dict, resume: bool, outputs=()) -> None:
+    def __init__(self, out, identity: dict, manifest: dict, resume: bool, outputs=(), expected: dict | None = None) -> None:
+        """``expected``: the sweep's own plan, the runs of every (point, mode label); a journal entry outside it
+        (a mode not in the sweep, run 7 of 2) is refused on ``--resume``."""
         self.out = Path(out)
+        self.expected = expected
         self.folder = self.out / DATASET
         self.identity = json.loads(json.dumps(identity))  # as it reads back from JSON
         self.manifest = manifest
@@ -131,9 +134,17 @@ class SweepStore:
             return f"point: not a point of this sweep, got {show(point)}"
         if not isinstance(label, str):
             return f"mode: must be a mode label, got {show(label)}"
+        total = None
+        if self.expected is not None:
+            total = self.expected.get((point, label))
+            if total is None:
+                labels = [m for p, m in self.expected if p == point]
+                return f"mode: {show(label)} is not a mode of point {point} of this sweep (its modes: {', '.join(labels)})"
         if (not isinstance(runs, list) or not runs or runs != sorted(set(runs))
-                or not all(isinstance(r, int) and not isinstance(r, bool) and r >= 0 for r in runs)):
-            return f"runs: must be distinct sorted run indices, got {show(runs)}"
+                or not all(isinstance(r, int) and not isinstance(r, bool) and r >= 0 and (total is None or r < total)
+                           for r in runs)):
+            span = f" in 0 .. {total - 1}" if total is not None else ""
+            return f"runs: must be distinct sorted run indices{span}, got {show(runs)}"
         if seen & {(point, label, r) for r in runs}:
             return f"runs: {show(runs)} overlap another entry's"
         seen.update((point, label, r) for r in runs)

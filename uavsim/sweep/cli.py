@@ -6,6 +6,7 @@ import sys
 
 from uavsim.api import CMDLINE, overrides_from
 from uavsim.io.params import ScenarioError
+from uavsim.sweep.spec import MAX_POINTS
 
 
 def add_arguments(p, integer, size) -> None:
@@ -34,6 +35,8 @@ def add_arguments(p, integer, size) -> None:
     p.add_argument("--batch", type=integer, default=None, help="most runs per unit of work (never changes results)")
     p.add_argument("--max-memory", type=size, default=None, metavar="SIZE",
                    help="refuse a point estimated to need more memory (default: 75%% of the machine's RAM)")
+    p.add_argument("--max-points", type=integer, default=None, metavar="N",
+                   help=f"refuse a sweep of more than N points (default {MAX_POINTS:,}), counted before any is built")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted sweep into the same --out without redoing finished units")
@@ -60,10 +63,10 @@ def main(args, sets: dict, modes: list[int] | None) -> int:
     from uavsim.sweep.runner import run_sweep
     from uavsim.sweep.spec import build
 
-    for name in ("batch", "workers"):
+    for name in ("batch", "workers", "max_points"):
         value = getattr(args, name)
         if value is not None and value < 1:
-            raise ScenarioError(CMDLINE, f"--{name}", f"must be >= 1, got {value}")
+            raise ScenarioError(CMDLINE, f"--{name.replace('_', '-')}", f"must be >= 1, got {value}")
     scheduler = scheduler_address(args.scheduler, tls_files(args))
     if scheduler and args.workers is not None:
         raise ScenarioError(CMDLINE, "--workers", "sizes the LocalCluster; with a scheduler the cluster has its own "
@@ -71,7 +74,8 @@ def main(args, sets: dict, modes: list[int] | None) -> int:
     limit = args.max_memory if args.max_memory is not None else default_limit()
     spec = build(args.sweep_file, args.sweep, args.scenario, modes,
                  overrides_from(args.runs, args.episodes, args.steps, args.grid, args.regions, args.uavs, args.seed,
-                                None, sets), args.plugins, memory_limit=limit)
+                                None, sets), args.plugins, memory_limit=limit,
+                 max_points=args.max_points if args.max_points is not None else MAX_POINTS)
     bar = tqdm(total=None, unit="unit", disable=args.quiet or not sys.stderr.isatty(), leave=False)
 
     def progress(n: int, total: int) -> None:

@@ -18,7 +18,7 @@ from uavsim.api import Unit, mode_scenarios, overrides_from, plan_units
 from uavsim.io.dataset import DATASET, SweepStore, load_sweep, table
 from uavsim.metrics import COLUMNS, episode_columns
 from uavsim.sweep import cluster as dask_cluster
-from uavsim.sweep.spec import Sweep, build
+from uavsim.sweep.spec import MAX_POINTS, Sweep, build
 from uavsim.sweep.summary import axis_figures, figure_stem, per_run, write_summary
 from uavsim.version import __version__
 
@@ -53,11 +53,16 @@ def _distinct(sweep: Sweep, axis):
     return out
 
 
-def plan(sweep: Sweep, done: dict, batch: int | None, workers: int) -> tuple[list[tuple[int, Unit]], list[str]]:
+def modes_at(sweep: Sweep) -> list[tuple]:
+    """Every point with its modes' labels and scenarios, as :func:`uavsim.api.mode_scenarios` gives them."""
+    return [(p, mode_scenarios(p.session, sweep.modes)) for p in sweep.points]
+
+
+def plan(per_point: list[tuple], done: dict, batch: int | None, workers: int) -> tuple[list[tuple[int, Unit]], list[str]]:
     """The units still to simulate, each with its point; and every mode label, in order."""
     todo, labels = [], []
-    for p in sweep.points:
-        for label, s in mode_scenarios(p.session, sweep.modes):
+    for p, modes in per_point:
+        for label, s in modes:
             if label not in labels:
                 labels.append(label)
             runs = [r for r in range(s["runs"]) if r not in done.get((p.index, label), set())]
@@ -83,15 +88,17 @@ def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, w
     stems = ["summary.csv", *(f"{figure_stem(a.keys)}.{ext}" for a in sweep.axes for ext in ("png", "pdf", "csv"))]
     by_index = {p.index: p for p in sweep.points}
     compute = [0.0]
+    per_point = modes_at(sweep)
+    expected = {(p.index, label): s["runs"] for p, modes in per_point for label, s in modes}
     scheduler = dask_cluster.as_scheduler(scheduler)
     with (_given(client) if client is not None else
           dask_cluster.connect(scheduler, workers, sweep.plugins)) as c:
         # Only now, with a cluster to run on: a refused scheduler leaves no output folder behind.
-        store = SweepStore(out, sweep.identity(), base, resume, outputs=stems)
+        store = SweepStore(out, sweep.identity(), base, resume, outputs=stems, expected=expected)
         size = dask_cluster.size(c)
         where = scheduler.address if scheduler else ("LocalCluster" if client is None else str(c.scheduler.address))
         store.manifest["cluster"] = {"scheduler": where, **size}
-        units, labels = plan(sweep, store.done(), batch, size["workers"])
+        units, labels = plan(per_point, store.done(), batch, size["workers"])
         store.manifest["mode_labels"] = labels
         store.write_manifest(False)
         if progress:
@@ -139,16 +146,18 @@ class _given:
 
 def sweep(out, axes: dict | None = None, *, sweep_file=None, scenario=None, modes=None, runs=None, episodes=None,
           steps=None, seed=None, sets: dict | None = None, plugins=(), scheduler=None, workers=None, batch=None,
-          resume=False, client=None):
+          resume=False, client=None, max_points=None):
     """Run a sweep from Python and return its dataset (:func:`uavsim.load_sweep`).
 
     ``axes`` maps dotted keys to lists of values (a grid); a ``sweep_file``
     may add zipped axes and a base. ``uavsim.run_sweep("OUT", {"learning.epsilon":
     [0.05, 0.2]}, modes=[0, 4], runs=2, episodes=3, steps=60)`` is the
     command line's ``uavsim sweep --sweep learning.epsilon=0.05,0.2 ...``.
+    ``max_points``: as ``--max-points`` (default :data:`uavsim.sweep.spec.MAX_POINTS`).
     """
     spec = build(sweep_file, (), scenario, list(modes) if modes is not None else None,
-                 overrides_from(runs, episodes, steps, seed=seed, sets=sets), list(plugins), grid=axes)
+                 overrides_from(runs, episodes, steps, seed=seed, sets=sets), list(plugins), grid=axes,
+                 max_points=MAX_POINTS if max_points is None else max_points)
     run_sweep(spec, out, client=client, scheduler=scheduler, workers=workers, batch=batch, resume=resume)
     return load_sweep(out)
 

@@ -34,6 +34,9 @@ from uavsim.io.scenario import apply_overrides, deep_update, nest, parse_value, 
 
 #: The keys of a sweep file.
 FILE_KEYS = ("scenario", "modes", "runs", "seed", "base", "axes", "zip")
+#: The most points a sweep may have unless ``--max-points`` says more: every point is opened and checked
+#: before anything runs (a few milliseconds each), and each is at least one unit of work.
+MAX_POINTS = 10_000
 
 
 @dataclass(frozen=True)
@@ -157,9 +160,28 @@ def _axes(doc: dict, path: str, options: list[str], grid: dict | None) -> list[A
     for text in options:
         key, values = axis_option(text)
         axes.append(Axis((key,), tuple((v,) for v in values), CMDLINE, key))
-    for key, values in (grid or {}).items():  # from Python: values as they are
+    if grid is not None and not isinstance(grid, dict):
+        raise ScenarioError(CMDLINE, "axes", f"must be a dict of dotted keys to lists of values, got "
+                            f"{type(grid).__name__} {show(grid)}")
+    for key, values in (grid or {}).items():  # from Python: values as they are, but a list of them
+        if not isinstance(values, (list, tuple)):
+            raise ScenarioError(CMDLINE, str(key), f"must be a list of values, got {type(values).__name__} "
+                                f"{show(values)}")
         axes.append(Axis((key,), tuple((v,) for v in values), CMDLINE, key))
     return axes
+
+
+def count_points(axes: list[Axis], limit: int | None) -> int:
+    """The grid's size from the axes' lengths, refused above ``limit`` before any point is built."""
+    total = 1
+    for axis in axes:
+        total *= len(axis.values)
+    if limit is not None and total > limit:
+        sizes = " x ".join(str(len(a.values)) for a in axes)
+        raise ScenarioError(next((a.source for a in axes if a.source != CMDLINE), CMDLINE), "points",
+                            f"{sizes} = {total} points, more than the {limit} allowed; give fewer values, or "
+                            "--max-points N (each point is checked before anything runs)")
+    return total
 
 
 def _value_at(s: dict, dotted: str):
@@ -213,12 +235,13 @@ def _check_distinct(axis: Axis, resolved: dict[int, tuple]) -> None:
 
 def build(sweep_file: str | None = None, options: list[str] = (), scenario: str | None = None,
           modes: list[int] | None = None, overrides: dict | None = None, plugins: list[str] = (),
-          memory_limit: int | None = None, grid: dict | None = None) -> Sweep:
+          memory_limit: int | None = None, grid: dict | None = None, max_points: int | None = MAX_POINTS) -> Sweep:
     """Read and check a sweep: the file (optional), ``--sweep`` options, the common overrides; every point.
 
     ``grid`` maps more keys to lists of values (from Python). ``overrides`` are
     the command line's (``--runs``, ``--set``, ...); they replace the file's
-    ``[base]``, ``runs`` and ``seed``. Raises
+    ``[base]``, ``runs`` and ``seed``. ``max_points`` caps the grid (None: no
+    cap), counted from the axes' lengths before any point is built. Raises
     :class:`ScenarioError` on the first problem, before anything runs.
     """
     doc = _read_file(sweep_file) if sweep_file is not None else {}
@@ -231,6 +254,10 @@ def build(sweep_file: str | None = None, options: list[str] = (), scenario: str 
             base[k] = doc[k]
     deep_update(base, doc.get("base", {}))
     file_modes = doc.get("modes")
+    if file_modes is not None and not file_modes:
+        raise ScenarioError(source, "modes", "empty: list at least one mode, or leave modes out (the scenario's mode)")
+    if modes is not None and not list(modes):
+        raise ScenarioError(CMDLINE, "--modes", "empty: give at least one mode")
     try:
         open_session(scenario, base, plugins)
     except ScenarioError as exc:
@@ -255,6 +282,7 @@ def build(sweep_file: str | None = None, options: list[str] = (), scenario: str 
     if not axes:
         raise ScenarioError(CMDLINE, "--sweep", "no axis: give --sweep KEY=V1,V2,... or [axes] in a sweep file")
     _check_keys(axes)
+    count_points(axes, max_points)
     for axis in axes:
         _check_values(axis, fixed_sess)
     resolved: list[dict[int, tuple]] = [{} for _ in axes]

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from uavsim.hookspec import hookimpl
+from uavsim.io import safepath
 from uavsim.io.atomic import atomic_savez
 from uavsim.physics.topology import local_cells
 
@@ -135,7 +136,8 @@ def merge(out: str | Path, label: str, runs, every: int, scenario: dict) -> str:
     out = Path(out)
     arrays = {}
     for run in runs:
-        with np.load(_part(out, label, run)) as z:
+        with safepath.open_file(_part(out, label, run), "rb", "keeps finished runs") as f, \
+                np.load(f, allow_pickle=False) as z:
             arrays.update({f"run{run}_{k}": z[k] for k in z.files})
     w = scenario["world"]
     meta = {"mode": label, "runs": list(runs), "every": every, "grid": list(w["grid"]),

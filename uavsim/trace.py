@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from uavsim.hookspec import hookimpl
+from uavsim.io import safepath
 from uavsim.io.atomic import file_mode
 from uavsim.physics.topology import local_cells
 
@@ -27,6 +28,7 @@ class SlotTrace:
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
+        safepath.no_link(self.path, "writes the trace")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fd, self.tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
         os.fchmod(fd, file_mode())  # readable as the umask says, like every output

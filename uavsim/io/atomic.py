@@ -5,7 +5,9 @@ the old file (or none) or the complete new one. The files get the mode the
 umask gives a new file (``0666 & ~umask``), as any other tool writes them,
 not ``mkstemp``'s private 0600. A write that fails (full disk, read-only
 file system, no permission) raises :class:`OutputError`, with the file and
-the reason, after removing its temporary file.
+the reason, after removing its temporary file. No write follows a symbolic
+link: the temporary file is new (``O_EXCL``) and a link at the file's name is
+refused (see :mod:`uavsim.io.safepath`).
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ import signal
 import tempfile
 import threading
 from pathlib import Path
+
+from uavsim.io import safepath
 
 _STOPS = {signal.SIGINT, signal.SIGTERM}
 
@@ -61,6 +65,7 @@ def signals_held():
 def _replacing(path: str | Path, suffix: str):
     """Yield a temporary path beside ``path``; rename it to ``path`` on success, remove it on failure."""
     path = Path(path)
+    safepath.no_link(path, "writes an output")  # a rename would replace the link; refused, so that it is noticed
     with signals_held():
         WRITING.set()
         tmp = None

@@ -35,7 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
-from uavsim.io.atomic import OutputError, signals_held, atomic_write_text, atomic_write_json, file_mode
+from uavsim.io import safepath
+from uavsim.io.atomic import atomic_write_json, atomic_write_text, file_mode, replacing
 from uavsim.io.params import ScenarioError, show
 
 CMDLINE = "<command line>"
@@ -50,8 +51,9 @@ def _plain(value):
 
 
 def file_sha256(path: Path) -> str:
+    """The SHA-256 of a file uavsim wrote, read without following a link (a planted one is refused)."""
     h = hashlib.sha256()
-    with open(path, "rb") as f:
+    with safepath.open_file(path, "rb", "keeps a file of its own") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
@@ -74,6 +76,7 @@ def prepare_out(out: Path, outputs=()) -> None:
     except OSError as exc:
         raise ScenarioError(CMDLINE, "--out", f"cannot create {out} ({exc.strerror})") from None
     for name in outputs:
+        safepath.no_link(out / name, "writes an output")
         if (out / name).is_dir():
             raise ScenarioError(CMDLINE, "--out", f"{out / name} is a folder, where uavsim writes a file")
 
@@ -88,7 +91,7 @@ def lock_out(out: Path):
     if key in _HELD:
         return _HELD[key]
     try:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, file_mode())
+        fd = safepath.open_fd(path, os.O_RDWR | os.O_CREAT, "keeps its lock", file_mode())
     except OSError as exc:
         raise ScenarioError(CMDLINE, "--out", f"cannot create the lock file {path} ({exc.strerror})") from None
     f = os.fdopen(fd, "r+")
@@ -118,10 +121,11 @@ def interrupted_manifest(out: Path, identity: dict, noun: str = "run",
     """The manifest of an interrupted command in ``out``, checked for ``--resume`` against ``identity``."""
     path = Path(out) / "manifest.json"
     src = str(path)
+    safepath.no_link(path, "keeps its manifest")
     if not path.exists():
         raise ScenarioError(src, "", "no manifest to resume from (run without --resume first)")
     try:
-        old = json.loads(path.read_text(encoding="utf-8"))
+        old = json.loads(safepath.read_text(path, "keeps its manifest"))
     except (OSError, ValueError, RecursionError) as exc:
         raise ScenarioError(src, "", f"unreadable manifest ({show(str(exc), 120)})") from None
     if not isinstance(old, dict):
@@ -146,6 +150,7 @@ def claim_out(out: Path, folder: Path, outputs, holds: str):
     """
     prepare_out(out, [*outputs, "manifest.json"])
     lock = lock_out(out)
+    safepath.no_link(folder, holds)
     if folder.exists() and not folder.is_dir():
         raise ScenarioError(CMDLINE, "--out", f"{folder} is a file, where uavsim {holds}; remove it")
     return lock
@@ -163,10 +168,10 @@ class Checkpoint:
         self.lock = claim_out(self.out, self.folder, outputs, "keeps finished runs")
         if resume:
             self._resume()
-        elif self.folder.exists():
-            shutil.rmtree(self.folder)  # a fresh start: an older interrupted attempt is dropped
+        else:
+            safepath.remove_folder(self.folder, "keeps finished runs")  # a fresh start: an older attempt is dropped
         try:
-            self.folder.mkdir(parents=True, exist_ok=True)
+            safepath.make_folder(self.folder, "keeps finished runs")
         except OSError as exc:
             raise ScenarioError(CMDLINE, "--out", f"cannot create {self.folder} ({exc.strerror})") from None
         self.write_manifest(False)
@@ -229,7 +234,7 @@ class Checkpoint:
             if file_sha256(path) != entry.get(key):
                 return "checksum differs from the manifest's (the file was changed)"
         try:
-            data = json.loads((self.folder / entry["file"]).read_text(encoding="utf-8"))
+            data = json.loads(safepath.read_text(self.folder / entry["file"], "keeps finished runs"))
         except (OSError, ValueError, RecursionError):
             return "not valid JSON"
         if not isinstance(data, dict) or not all(isinstance(data.get(k), list) for k in ("rows", "allocations",
@@ -249,10 +254,11 @@ class Checkpoint:
     def load_into(self, results) -> None:
         """Put the finished units' rows into ``results``."""
         for entry in self.finished:
-            data = json.loads((self.folder / entry["file"]).read_text(encoding="utf-8"))
+            data = json.loads(safepath.read_text(self.folder / entry["file"], "keeps finished runs"))
             timeline = []
             if entry.get("timeline"):
-                with np.load(self.folder / entry["timeline"], allow_pickle=False) as z:
+                with safepath.open_file(self.folder / entry["timeline"], "rb", "keeps finished runs") as f, \
+                        np.load(f, allow_pickle=False) as z:
                     timeline = [(int(k[1:]), z[k]) for k in sorted(z.files, key=lambda k: int(k[1:]))]
             results.add_rows(entry["mode"], [tuple(r) for r in data["rows"]],
                              [tuple(r) for r in data["allocations"]], [tuple(r) for r in data["events"]],
@@ -270,18 +276,9 @@ class Checkpoint:
         entry["sha256"] = hashlib.sha256(text.encode("utf-8")).hexdigest()
         if timeline:
             entry["timeline"] = stem + ".npz"
-            path = self.folder / entry["timeline"]
-            tmp = path.with_name("." + path.name + ".tmp.npz")
-            with signals_held():
-                try:
-                    np.savez(tmp, **{f"r{run}": series for run, series in timeline})
-                    os.chmod(tmp, file_mode())
-                    entry["timeline_sha256"] = file_sha256(tmp)
-                    tmp.replace(path)
-                except OSError as exc:
-                    raise OutputError(path, exc) from None
-                finally:
-                    tmp.unlink(missing_ok=True)
+            with replacing(self.folder / entry["timeline"], ".npz") as tmp:  # a fresh file, renamed: no link followed
+                np.savez(tmp, **{f"r{run}": series for run, series in timeline})
+                entry["timeline_sha256"] = file_sha256(tmp)
         self.finished.append(entry)
         self.write_manifest(False)
 
@@ -294,7 +291,10 @@ class Checkpoint:
     def close(self, manifest: dict) -> None:
         """Everything is written: the final manifest, and no partial files."""
         self.write_manifest(True, manifest)
-        shutil.rmtree(self.folder, ignore_errors=True)
+        if safepath.is_link(self.folder):  # planted during the command: the link goes, never what it points to
+            os.unlink(self.folder)
+        else:
+            shutil.rmtree(self.folder, ignore_errors=True)
 
 
 def unit_stem(label: str, runs) -> str:

@@ -16,10 +16,10 @@ from __future__ import annotations
 import json
 import os
 import re
-import shutil
 import sys
 from pathlib import Path
 
+from uavsim.io import safepath
 from uavsim.io.atomic import OutputError, atomic_write_json, atomic_write_text, replacing, signals_held
 from uavsim.io.checkpoint import claim_out, file_sha256, interrupted_manifest
 from uavsim.io.params import ScenarioError, show
@@ -81,9 +81,9 @@ class SweepStore:
         self.journal = self.out / JOURNAL
         if resume:
             self._resume()
-        elif self.folder.exists():
-            shutil.rmtree(self.folder)  # a fresh sweep: nothing of an older one may mix into the dataset
-        self.folder.mkdir(parents=True, exist_ok=True)
+        else:  # a fresh sweep: nothing of an older one may mix into the dataset
+            safepath.remove_folder(self.folder, "writes the dataset")
+        safepath.make_folder(self.folder, "writes the dataset")
         # The journal starts again from what was kept (an entry dropped on resume must not come back).
         atomic_write_text(self.journal, "".join(json.dumps(e) + "\n" for e in self.finished))
         self.write_manifest(False)
@@ -96,7 +96,7 @@ class SweepStore:
                                 f"{show(old.get('finished'))}")
         src = str(self.journal)
         try:
-            lines = self.journal.read_text(encoding="utf-8").split("\n")
+            lines = safepath.read_text(self.journal, "keeps its journal of finished units").split("\n")
         except (OSError, UnicodeDecodeError) as exc:
             raise ScenarioError(src, "", f"unreadable journal ({show(str(exc), 120)})") from None
         finished = []
@@ -117,14 +117,8 @@ class SweepStore:
                       "again", file=sys.stderr)
                 continue
             self.finished.append(entry)
-        keep = {e["file"] for e in self.finished}
-        if self.folder.is_dir():
-            for file in self.folder.iterdir():  # written but not recorded (interrupted in between), or dropped
-                if file.name not in keep:
-                    if file.is_dir():
-                        shutil.rmtree(file)
-                    else:
-                        file.unlink()
+        if self.folder.is_dir():  # written but not recorded (interrupted in between), or dropped; never followed
+            safepath.clear_folder(self.folder, {e["file"] for e in self.finished})
 
     def _bad_entry(self, entry, seen: set) -> str | None:
         if not isinstance(entry, dict):
@@ -171,7 +165,7 @@ class SweepStore:
         self.finished.append(entry)
         with signals_held():  # a whole line or none (a line cut by a crash is ignored on resume)
             try:
-                with open(self.journal, "a", encoding="utf-8") as f:
+                with safepath.open_file(self.journal, "a", "keeps its journal of finished units") as f:
                     f.write(json.dumps(entry) + "\n")
                     f.flush()
                     os.fsync(f.fileno())
@@ -187,23 +181,52 @@ class SweepStore:
             self.journal.unlink(missing_ok=True)
 
 
+def read_units(out, finished, source: str):
+    """The dataset as one table: the units ``finished`` lists, each read without following a link.
+
+    Only the files uavsim names for those units are read (a file planted in
+    the folder is not), so the table is what the sweep wrote.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    folder = Path(out) / DATASET
+    safepath.no_link(folder, "writes the dataset")
+    if not isinstance(finished, list) or not finished:
+        raise ScenarioError(source, "finished", f"must list the finished units, got {show(finished)}")
+    names = []
+    for k, e in enumerate(finished):
+        try:
+            names.append(unit_file(int(e["point"]), str(e["mode"]), [int(r) for r in e["runs"]]))
+        except (TypeError, KeyError, ValueError):
+            raise ScenarioError(source, f"finished[{k}]", f"not a unit entry, got {show(e)}") from None
+    tables = []
+    for name in sorted(names):  # the order pyarrow reads the folder in (by file name), whatever order units finished
+        try:
+            tables.append(pq.read_table(pa.BufferReader(safepath.read_bytes(folder / name, "writes the dataset"))))
+        except (OSError, pa.ArrowException) as exc:
+            raise ScenarioError(str(folder / name), "", f"unreadable unit file ({show(str(exc), 120)})") from None
+    return pa.concat_tables(tables, promote_options="default")
+
+
 def load_sweep(out):
     """The dataset of a finished sweep in ``out`` as a pandas DataFrame, sorted by point, mode, run, episode, UAV."""
     import pyarrow.parquet as pq
 
     out = Path(out)
     path = out / "manifest.json"
+    safepath.no_link(path, "keeps its manifest")
     if not path.is_file():
         raise ScenarioError(str(out), "manifest.json", "missing: not an output folder of `uavsim sweep`")
     try:
-        manifest = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
+        manifest = json.loads(safepath.read_text(path, "keeps its manifest"))
+    except (OSError, ValueError, RecursionError) as exc:
         raise ScenarioError(str(path), "", f"unreadable manifest ({show(str(exc), 120)})") from None
     if not isinstance(manifest, dict) or manifest.get("command") != "sweep":
         raise ScenarioError(str(path), "command", "not the manifest of `uavsim sweep`")
     if manifest.get("complete") is not True:
         raise ScenarioError(str(path), "complete", "the sweep did not finish: finish it with --resume")
-    df = pq.read_table(out / DATASET).to_pandas()
+    df = read_units(out, manifest.get("finished"), str(path)).to_pandas()
     order = {label: i for i, label in enumerate(manifest.get("mode_labels", []))}
     df["_mode_order"] = df["mode"].map(lambda m: order.get(m, len(order)))
     df = df.sort_values(["point", "_mode_order", "mode", "run", "episode", "uav"], kind="stable")

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from uavsim import interrupt
 from uavsim.api import Unit, mode_scenarios, overrides_from, plan_units
-from uavsim.io.dataset import DATASET, SweepStore, load_sweep, table
+from uavsim.io.dataset import DATASET, SweepStore, load_sweep, read_units, table
 from uavsim.metrics import COLUMNS, episode_columns
 from uavsim.sweep import cluster as dask_cluster
 from uavsim.sweep.spec import MAX_POINTS, Sweep, build
@@ -118,9 +118,7 @@ def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, w
                                    for index, unit in units], done)
         units_wall = time.perf_counter() - t_units
     interrupt.check()  # a stop during the last unit: the dataset is complete, but nothing more is written
-    import pyarrow.parquet as pq
-
-    runs = per_run(pq.read_table(out / DATASET).to_pandas())
+    runs = per_run(read_units(out, store.finished, str(out / "manifest.json")).to_pandas())
     outputs = [DATASET, write_summary(out, runs, sweep.points, sweep.keys, labels)]
     outputs += axis_figures(out, runs, sweep.points, sweep.axes, labels)
     final = {"units": len(store.finished), "units_this_time": len(units), "wall_s": round(time.perf_counter() - t0, 3),

@@ -440,3 +440,106 @@ def test_a_non_finite_result_stops_with_exit_1_and_is_never_written(tmp_path):
                          "result is a bug; nothing of it was written")
     assert not (out / "episodes.csv").exists()
     assert json.loads((out / "manifest.json").read_text())["complete"] is False
+
+
+# -- a stop after the final manifest ----------------------------------------------------------------
+def test_sigterm_after_the_final_manifest_exits_0(tmp_path):
+    """The signal lands while the interpreter frees its modules, after the command returned (see hold_at_exit)."""
+    ready, go, out = tmp_path / "ready", tmp_path / "go", tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(EXAMPLES), os.environ.get("PYTHONPATH", "")]),
+           "UAVSIM_HOLD_READY": str(ready), "UAVSIM_HOLD_GO": str(go)}
+    proc = subprocess.Popen([str(SCRIPT), "run", *SMALL, "-p", "hold_at_exit", "--out", str(out)], env=env,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        while not ready.exists():
+            assert proc.poll() is None, proc.stderr.read()
+            time.sleep(0.02)
+        assert json.loads((out / "manifest.json").read_text())["complete"] is True
+        proc.send_signal(signal.SIGTERM)
+        proc.send_signal(signal.SIGINT)
+        go.touch()
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert (proc.returncode, err) == (0, "")
+
+
+# -- links planted in an output folder ------------------------------------------------------------
+LINKED = "uavsim never follows a link inside an output folder: remove it"
+
+
+def _victim(tmp_path: Path, folder: bool) -> Path:
+    """A user's file or folder that a planted link points at."""
+    if folder:
+        victim = tmp_path / "users-folder"
+        victim.mkdir()
+        (victim / "thesis.tex").write_text("precious")
+    else:
+        victim = tmp_path / "users-file"
+        victim.write_text("precious")
+    return victim
+
+
+def _untouched(victim: Path) -> None:
+    if victim.is_dir():
+        assert sorted(p.name for p in victim.iterdir()) == ["thesis.tex"]
+        assert (victim / "thesis.tex").read_text() == "precious"
+    else:
+        assert victim.read_text() == "precious"
+
+
+@pytest.mark.parametrize("name, folder, what", [
+    (".uavsim.lock", False, "keeps its lock"),
+    (".partial", True, "keeps finished runs"),
+    ("episodes.csv", False, "writes an output"),
+    ("manifest.json", False, "writes an output"),
+    ("allocations.csv", True, "writes an output"),
+])
+def test_a_planted_link_in_out_is_refused_and_never_followed(tmp_path, name, folder, what):
+    victim = _victim(tmp_path, folder)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / name).symlink_to(victim)
+    r = cli("run", *SMALL, "--out", out)
+    one_line(r, 2, f"uavsim: error: {out / name}: symlink: a symbolic link, where uavsim {what}; {LINKED}")
+    _untouched(victim)
+    assert (out / name).is_symlink()
+
+
+@pytest.mark.parametrize("name, folder, what", [
+    (".partial", True, "keeps finished runs"),
+    (".partial/mode-0-runs-0-0.json", False, "keeps a file of its own"),
+    ("manifest.json", False, "writes an output"),
+    (".uavsim.lock", False, "keeps its lock"),
+])
+def test_resume_never_follows_a_planted_link(interrupted, tmp_path, name, folder, what):
+    out = _copy(interrupted, tmp_path)
+    victim = _victim(tmp_path, folder)
+    if folder:  # the folder's real content moved to the user's place: a link that looks right
+        for p in (out / name).iterdir():
+            shutil.copy(p, victim / p.name)
+        shutil.rmtree(out / name)
+        keep = sorted(p.name for p in victim.iterdir())
+    else:
+        (out / name).unlink()
+    (out / name).symlink_to(victim)
+    r = cli("run", *SMALL, "--batch", "1", "--out", out, "--resume")
+    one_line(r, 2, f"uavsim: error: {out / name}: symlink: a symbolic link, where uavsim {what}; {LINKED}")
+    if folder:
+        assert sorted(p.name for p in victim.iterdir()) == keep
+    else:
+        _untouched(victim)
+
+
+def test_a_command_that_cannot_resume_never_says_resume(tmp_path):
+    """``plot`` writing into a place it cannot: the line says why, not to continue with --resume."""
+    folder = tmp_path / "run"
+    r = cli("compare", *SMALL, "--modes", "0,1", "--out", folder)
+    assert r.returncode == 0, r.stderr
+    target = tmp_path / "figures"
+    target.mkdir()
+    (target / "sum_throughput.csv").mkdir()  # a folder where plot writes a figure's CSV
+    r = cli("plot", folder, "--out", target, "--quiet")
+    assert r.returncode in (1, 2) and len(r.stderr.splitlines()) == 1, r.stderr
+    assert "sum_throughput.csv" in r.stderr and "--resume" not in r.stderr, r.stderr

@@ -22,6 +22,8 @@ from uavsim.registry import EXTENSION_POINTS
 from uavsim.io.scenario import ScenarioError, parse_value
 
 EXIT_USAGE = 2
+#: The commands that keep finished work and continue it with ``--resume``.
+RESUMABLE = ("run", "compare", "sweep")
 
 
 def _integer(text: str) -> int:
@@ -419,7 +421,9 @@ def _cmd_bench_uavs(args) -> int:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    interrupt.install()  # Ctrl-C and SIGTERM unwind at safe points: no half-written file stays
+    resumable = args.command in RESUMABLE
+    kept = "; finished runs are kept: continue with --resume" if resumable else ""
+    interrupt.install(resumable)  # Ctrl-C and SIGTERM unwind at safe points: no half-written file stays
     try:
         if args.command == "plugins":
             return _cmd_plugins(args)
@@ -451,34 +455,29 @@ def main(argv=None) -> int:
         print(f"uavsim: strategy error: {exc}", file=sys.stderr)
         return 1
     except (ResultError, WorkerDied) as exc:  # a fault at run time: finished runs are kept
-        print(f"uavsim: error: {exc}; finished runs are kept: continue with --resume", file=sys.stderr)
+        print(f"uavsim: error: {exc}{kept}", file=sys.stderr)
         return 1
     except OutputError as exc:  # full disk, read-only file system, permissions: the manifest stays valid
-        print(f"uavsim: error: {exc.path}: cannot write ({exc.strerror}); manifest.json lists the finished "
-              "runs: fix this and continue with --resume", file=sys.stderr)
+        then = "; manifest.json lists the finished runs: fix this and continue with --resume" if resumable else ""
+        print(f"uavsim: error: {exc.path}: cannot write ({exc.strerror}){then}", file=sys.stderr)
         return 1
     except BrokenPipeError:  # e.g. `uavsim plugins | head`
         sys.stderr.close()
         return 0
     except MemoryError:
-        print("uavsim: error: out of memory; lower runs, steps, uav.count or the grid, or --max-memory; finished "
-              "runs are kept: continue with --resume", file=sys.stderr)
+        hint = "; lower runs, steps, uav.count or the grid, or --max-memory" if resumable else ""
+        print(f"uavsim: error: out of memory{hint}{kept}", file=sys.stderr)
         return 1
     except Exception as exc:  # a bug: one line, not a traceback (UAVSIM_DEBUG=1 shows it)
         if os.environ.get("UAVSIM_DEBUG"):
             raise
         text = str(exc).strip().splitlines()
         print(f"uavsim: internal error: {type(exc).__name__}: {text[0][:300] if text else ''} (a bug: please report "
-              "it; UAVSIM_DEBUG=1 shows the traceback); finished runs are kept: continue with --resume",
-              file=sys.stderr)
+              f"it; UAVSIM_DEBUG=1 shows the traceback){kept}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         interrupt.reported()
-        if args.command in ("plot", "animate"):  # they simulate nothing: there is nothing to resume
-            print("uavsim: interrupted; no half-written file was left", file=sys.stderr)
-            return interrupt.exit_code()
-        print("uavsim: interrupted; only complete files were written, and manifest.json lists the "
-              "finished runs: continue with --resume", file=sys.stderr)
+        print(interrupt.message(), file=sys.stderr)  # --resume only where the command has it
         return interrupt.exit_code()
 
 

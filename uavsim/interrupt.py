@@ -12,10 +12,16 @@ seconds after the signal if it has not unwound by then. It waits for an
 atomic write in progress to finish (:data:`uavsim.io.atomic.WRITING`), ends the
 worker processes, and exits with 128 + the signal: the files already written
 are complete, and the manifest lists the finished runs for ``--resume``.
+
+Once the command has returned, the interpreter's own teardown (which puts the
+default handlers back before it frees the modules) ignores both signals: a
+stop that comes after the final manifest changes nothing and the exit code
+stays the command's (0), never a death by the signal.
 """
 
 from __future__ import annotations
 
+import atexit
 import os
 import signal
 import sys
@@ -24,6 +30,7 @@ import time
 
 GRACE_S = 1.5  # the watchdog's delay: the process is gone within 2 s of the signal
 _seen: dict = {}
+_STOPS = (signal.SIGINT, signal.SIGTERM)
 children: set[int] = set()  # worker processes to end with us (pids)
 
 
@@ -46,8 +53,7 @@ def _watchdog(number: int) -> None:
     end_children()
     try:
         if not _seen.get("reported"):
-            sys.stderr.write("uavsim: interrupted; only complete files were written, and manifest.json lists the "
-                             "finished runs: continue with --resume\n")
+            sys.stderr.write(message() + "\n")
         sys.stderr.flush()
     finally:
         os._exit(128 + int(number))
@@ -63,11 +69,39 @@ def end_children() -> None:
     children.clear()
 
 
-def install() -> None:
-    """Route SIGINT and SIGTERM to :func:`check` (the command line does this)."""
+def message() -> str:
+    """What an interrupted command says: ``--resume`` only for a command that has it."""
+    if _seen.get("resumable", True):
+        return ("uavsim: interrupted; only complete files were written, and manifest.json lists the finished runs: "
+                "continue with --resume")
+    return "uavsim: interrupted; no half-written file was left"
+
+
+def install(resumable: bool = True) -> None:
+    """Route SIGINT and SIGTERM to :func:`check` (the command line does this).
+
+    ``resumable``: whether the command has ``--resume`` (what the watchdog's message says).
+    """
     _seen.clear()
+    _seen["resumable"] = resumable
     signal.signal(signal.SIGINT, _note)
     signal.signal(signal.SIGTERM, _note)
+    if not _installed:
+        _installed.append(True)
+        atexit.register(_ignore_stops)
+
+
+_installed: list = []
+
+
+def _ignore_stops() -> None:
+    """At the interpreter's exit (after the command returned): a late signal is ignored, not fatal."""
+    if threading.current_thread() is threading.main_thread():
+        for number in _STOPS:
+            try:
+                signal.signal(number, signal.SIG_IGN)
+            except (OSError, ValueError):
+                pass
 
 
 def requested() -> bool:

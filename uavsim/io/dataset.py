@@ -21,7 +21,7 @@ from pathlib import Path
 
 from uavsim.io import safepath
 from uavsim.io.atomic import OutputError, atomic_write_json, atomic_write_text, replacing, signals_held
-from uavsim.io.checkpoint import claim_out, file_sha256, interrupted_manifest
+from uavsim.io.checkpoint import LOCK, claim_out, file_sha256, interrupted_manifest
 from uavsim.io.params import ScenarioError, show
 from uavsim.metrics import CSV_METRICS
 
@@ -63,6 +63,15 @@ def unit_file(point: int, label: str, runs) -> str:
     """A unit's file name: from its point, mode and runs, never taken from a file."""
     safe = re.sub(r"[^A-Za-z0-9+=.-]", "_", label)
     return f"point-{point:05d}-mode-{safe}-runs-{min(runs)}-{max(runs)}.parquet"
+
+
+def refuse_links(out, outputs=()) -> None:
+    """A link planted at a name the sweep uses in ``out`` is refused at once (before a cluster is started)."""
+    out = Path(out)
+    for name, what in ((LOCK, "keeps its lock"), (DATASET, "writes the dataset"),
+                       (JOURNAL, "keeps its journal of finished units"), ("manifest.json", "writes an output"),
+                       *((n, "writes an output") for n in outputs)):
+        safepath.no_link(out / name, what)
 
 
 class SweepStore:

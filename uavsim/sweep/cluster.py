@@ -155,11 +155,13 @@ def connect(scheduler=None, workers: int | None = None, plugins=()):
                                   f"({_reason(exc)})") from None
         else:
             where = "LocalCluster"
-            with dask.config.set(NO_HTTP_ROUTES):  # the workers' processes get this configuration from their nanny
+            # silence_logs: a worker whose scheduler closes under its heartbeat logs an ERROR with a traceback; the
+            # command says in one line what went wrong. The workers' processes get NO_HTTP_ROUTES from their nanny.
+            with dask.config.set(NO_HTTP_ROUTES):
                 cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
                                        host=LOOPBACK, protocol="tls://", security=local_security(),
                                        dashboard_address=f"{LOOPBACK}:0", scheduler_kwargs={"dashboard": False},
-                                       silence_logs=logging.ERROR)
+                                       silence_logs=logging.CRITICAL)
             client = Client(cluster, set_as_default=False)
         try:
             _register_children(client, cluster)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from uavsim import interrupt
 from uavsim.api import Unit, mode_scenarios, overrides_from, plan_units
-from uavsim.io.dataset import DATASET, SweepStore, load_sweep, read_units, table
+from uavsim.io.dataset import DATASET, SweepStore, load_sweep, read_units, refuse_links, table
 from uavsim.metrics import COLUMNS, episode_columns
 from uavsim.sweep import cluster as dask_cluster
 from uavsim.sweep.spec import MAX_POINTS, Sweep, build
@@ -91,6 +91,7 @@ def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, w
     per_point = modes_at(sweep)
     expected = {(p.index, label): s["runs"] for p, modes in per_point for label, s in modes}
     scheduler = dask_cluster.as_scheduler(scheduler)
+    refuse_links(out, stems)  # what the store refuses too, but before a cluster is started for nothing
     with (_given(client) if client is not None else
           dask_cluster.connect(scheduler, workers, sweep.plugins)) as c:
         # Only now, with a cluster to run on: a refused scheduler leaves no output folder behind.

@@ -1,0 +1,108 @@
+"""Hostile output folders for ``uavsim sweep``: planted links, forged journal entries (through the real CLI).
+
+An interrupted sweep is made from a finished one, as the sweep leaves it
+while it works: ``manifest.json`` with ``"complete": false`` and
+``"finished": ".units.jsonl"``, and the journal holding the first unit.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from conftest import run_cli
+from test_faults import LINKED, _untouched, _victim, one_line
+from uavsim.io.checkpoint import file_sha256
+from uavsim.io.dataset import unit_file
+
+SWEEP = ["sweep", "--sweep", "seed=1,2", "--modes", "0", "--runs", "2", "--episodes", "1", "--steps", "5",
+         "--batch", "1", "--workers", "1", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("sweep") / "out"
+    r = run_cli(*SWEEP, "--out", out)
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+def _interrupted(finished: Path, tmp_path: Path, extra: list[dict] = ()) -> Path:
+    out = tmp_path / "out"
+    shutil.copytree(finished, out)
+    m = json.loads((out / "manifest.json").read_text())
+    units = m.pop("finished")
+    m.update(complete=False, finished=".units.jsonl")
+    (out / "manifest.json").write_text(json.dumps(m))
+    (out / ".units.jsonl").write_text("".join(json.dumps(e) + "\n" for e in [units[0], *extra]))
+    return out
+
+
+def _forged(out: Path, point: int, mode: str, runs: list[int]) -> dict:
+    """A journal entry that passes every check but the plan's: a real unit's file under the forged name."""
+    first = sorted((out / "episodes.parquet").iterdir())[0]
+    name = unit_file(point, mode, runs)
+    shutil.copy(first, out / "episodes.parquet" / name)
+    return {"point": point, "mode": mode, "runs": runs, "file": name, "rows": 5,
+            "sha256": file_sha256(out / "episodes.parquet" / name)}
+
+
+@pytest.mark.parametrize("point, mode, runs, reason", [
+    (0, "7", [0], "mode: '7' is not a mode of point 0 of this sweep (its modes: 0)"),
+    (1, "0", [7], "runs: must be distinct sorted run indices in 0 .. 1, got [7]"),
+])
+def test_a_forged_journal_entry_is_refused(finished, tmp_path, point, mode, runs, reason):
+    out = _interrupted(finished, tmp_path)
+    entry = _forged(out, point, mode, runs)
+    with open(out / ".units.jsonl", "a") as f:
+        f.write(json.dumps(entry) + "\n")
+    r = run_cli(*SWEEP, "--out", out, "--resume")
+    one_line(r, 2, f"uavsim: error: {out / '.units.jsonl'}: line 2: {reason}")
+
+
+def test_an_untouched_interrupted_sweep_resumes(finished, tmp_path):
+    out = _interrupted(finished, tmp_path)
+    r = run_cli(*SWEEP, "--out", out, "--resume")
+    assert (r.returncode, r.stderr) == (0, "")
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["complete"] is True and m["units_this_time"] == 3
+    assert not (out / ".units.jsonl").exists()
+
+
+@pytest.mark.parametrize("name, folder, what, resume", [
+    (".uavsim.lock", False, "keeps its lock", False),
+    ("episodes.parquet", True, "writes the dataset", False),
+    ("episodes.parquet", True, "writes the dataset", True),
+    (".units.jsonl", False, "keeps its journal of finished units", True),
+    ("manifest.json", False, "writes an output", True),
+    ("summary.csv", False, "writes an output", False),
+])
+def test_a_planted_link_in_a_sweeps_out_is_refused_and_never_followed(finished, tmp_path, name, folder, what,
+                                                                       resume):
+    out = _interrupted(finished, tmp_path) if resume else tmp_path / "out"
+    out.mkdir(exist_ok=True)
+    victim = _victim(tmp_path, folder)
+    if (out / name).is_dir():
+        shutil.rmtree(out / name)
+    elif (out / name).exists():
+        (out / name).unlink()
+    (out / name).symlink_to(victim)
+    r = run_cli(*SWEEP, "--out", out, *(["--resume"] if resume else []))
+    one_line(r, 2, f"uavsim: error: {out / name}: symlink: a symbolic link, where uavsim {what}; {LINKED}")
+    _untouched(victim)
+
+
+def test_a_link_planted_inside_the_dataset_is_not_read(finished, tmp_path):
+    """A recorded unit replaced by a link: refused on resume, and the link's target is never read or removed."""
+    out = _interrupted(finished, tmp_path)
+    first = json.loads((out / ".units.jsonl").read_text().splitlines()[0])["file"]
+    victim = _victim(tmp_path, False)
+    (out / "episodes.parquet" / first).unlink()
+    (out / "episodes.parquet" / first).symlink_to(victim)
+    r = run_cli(*SWEEP, "--out", out, "--resume")
+    one_line(r, 2, f"uavsim: error: {out / 'episodes.parquet' / first}: symlink: a symbolic link, where uavsim "
+                   f"keeps a file of its own; {LINKED}")
+    _untouched(victim)

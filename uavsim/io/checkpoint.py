@@ -37,7 +37,7 @@ import numpy as np
 
 from uavsim.io import safepath
 from uavsim.io.atomic import atomic_write_json, atomic_write_text, file_mode, replacing
-from uavsim.io.params import ScenarioError, show
+from uavsim.plugin.params import ScenarioError, show
 
 CMDLINE = "<command line>"
 LOCK = ".uavsim.lock"

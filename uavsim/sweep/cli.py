@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from uavsim.api import CMDLINE, overrides_from
-from uavsim.io.params import ScenarioError
+from uavsim.plugin.params import ScenarioError
 from uavsim.sweep.spec import MAX_POINTS
 
 
@@ -58,7 +58,7 @@ def tls_files(args) -> tuple:
 def main(args, sets: dict, modes: list[int] | None) -> int:
     from tqdm import tqdm
 
-    from uavsim.budget import default_limit
+    from uavsim.scenario.budget import default_limit
     from uavsim.sweep.cluster import scheduler_address
     from uavsim.sweep.runner import run_sweep
     from uavsim.sweep.spec import build

@@ -543,3 +543,21 @@ def test_a_command_that_cannot_resume_never_says_resume(tmp_path):
     r = cli("plot", folder, "--out", target, "--quiet")
     assert r.returncode in (1, 2) and len(r.stderr.splitlines()) == 1, r.stderr
     assert "sum_throughput.csv" in r.stderr and "--resume" not in r.stderr, r.stderr
+
+
+def test_plot_and_animate_refuse_a_link_where_they_write(tmp_path):
+    folder = tmp_path / "run"
+    r = cli("run", *SMALL, "--positions", "--out", folder)
+    assert r.returncode == 0, r.stderr
+    victim = _victim(tmp_path, False)
+    target = tmp_path / "figures"
+    target.mkdir()
+    (target / "sum_throughput.png").symlink_to(victim)
+    r = cli("plot", folder, "--out", target, "--quiet")
+    one_line(r, 2, f"uavsim: error: {target / 'sum_throughput.png'}: symlink: a symbolic link, where uavsim writes "
+                   f"an output; {LINKED}")
+    (folder / "animation-run-0.gif").symlink_to(victim)
+    r = cli("animate", folder, "--quiet")
+    one_line(r, 2, f"uavsim: error: {folder / 'animation-run-0.gif'}: symlink: a symbolic link, where uavsim writes "
+                   f"an output; {LINKED}")
+    _untouched(victim)

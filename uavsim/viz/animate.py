@@ -26,6 +26,7 @@ from uavsim.engine import interrupt
 
 from uavsim.viz import style
 from uavsim.io.outfolder import CMDLINE, episode_range, read_manifest
+from uavsim.io import safepath
 from uavsim.io.atomic import replacing
 from uavsim.record.positions import FILE, FLIGHT_COLUMNS, ROLES
 from uavsim.plugin.params import ScenarioError
@@ -116,6 +117,7 @@ def check_out(path: Path) -> None:
                             "or write FILE.gif")
     if not path.parent.is_dir():
         raise ScenarioError(CMDLINE, "--out", f"no folder {str(path.parent)!r}")
+    safepath.no_link(path, "writes an output")  # as every atomic write (the GIF's writer needs a path of its own)
 
 
 def legend_handles(hazard: bool, fire, burnt) -> list:

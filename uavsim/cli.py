@@ -12,13 +12,14 @@ import sys
 from pathlib import Path
 
 from uavsim.engine import interrupt
-from uavsim.version import __version__
-from uavsim.api import WorkerDied, compare, manifest, open_session, overrides_from, simulate
+from uavsim.api import WorkerDied, check_budget, open_session, run_into
 from uavsim.engine.emergency_centre import StrategyError
 from uavsim.io.atomic import OutputError
+from uavsim.io.checkpoint import AlreadyComplete
 from uavsim.plugin.manager import PluginError, PluginFault, build_registry, make_plugin_manager
 from uavsim.io.results import ResultError
 from uavsim.plugin.registry import EXTENSION_POINTS
+from uavsim.scenario.options import RunOptions
 from uavsim.scenario.schema import ScenarioError, parse_value
 
 EXIT_USAGE = 2
@@ -78,6 +79,16 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="episodes.csv (default) or episodes.parquet")
 
 
+class VersionAction(argparse.Action):
+    """``--version``: the provenance every manifest records (computed only when asked)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from uavsim.io.provenance import describe
+
+        print("\n".join(describe()))
+        parser.exit(0)
+
+
 class _Parser(argparse.ArgumentParser):
     """Bad options end like any bad input: one line naming the option, exit code 2."""
 
@@ -87,7 +98,8 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="uavsim", description=__doc__.splitlines()[0])
-    parser.add_argument("--version", action="version", version=f"uavsim {__version__}")
+    parser.add_argument("--version", action=VersionAction, nargs=0,
+                        help="show uavsim's version, checkout, dependency versions and CPU, and exit")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="run one scenario and write episodes.csv and manifest.json")
     _common(run)
@@ -105,8 +117,11 @@ def build_parser() -> argparse.ArgumentParser:
     bch.add_argument("--no-scaling", action="store_true", help="skip the 10x steps/runs/UAVs scaling check")
     bch.add_argument("--jobs", type=_integer, default=1, help="share the work among J processes (default 1: all in one)")
     bch.add_argument("--uavs", action="store_true",
-                     help="instead: cost against fleet size (5 to 1,000 UAVs, 320x320 grid, 1,024 regions)")
-    bch.add_argument("--out", help="with --uavs: write the log-log figure of time against fleet size here")
+                     help="instead: cost against fleet size (5 to 1,000 UAVs, 320x320 grid, 1,024 regions; then "
+                          "1,000 to 10,000 UAVs with one 10x10-cell region each)")
+    bch.add_argument("--full", action="store_true",
+                     help="with --uavs: the large fleets up to 100,000 UAVs (20,000, 50,000, 100,000 as well)")
+    bch.add_argument("--out", help="with --uavs: write the log-log figures of time against fleet size here")
     bch.add_argument("--env", action="store_true",
                      help="instead: microseconds per uavsim.env step (one slot) for 5 and 50 UAVs")
     bch.add_argument("--sweep", action="store_true",
@@ -171,112 +186,27 @@ def _modes(text: str) -> list[int]:
 
 
 def _cmd_simulate(args, is_compare: bool) -> int:
+    """``uavsim run`` and ``uavsim compare``: :func:`uavsim.api.run_into` with the command line's options."""
     sets = _sets(args.set)
-    mode = None if is_compare else args.mode
-    requested = None
-    if is_compare:
-        requested = _modes(args.modes)
-    sess = open_session(args.scenario, overrides_from(args.runs, args.episodes, args.steps, args.grid,
-                                                      args.regions, args.uavs, args.seed, mode, sets),
-                        args.plugins, modes=requested)
+    requested = _modes(args.modes) if is_compare else None
+    sess = open_session(args.scenario, RunOptions.from_args(args, mode=None if is_compare else args.mode,
+                                                            sets=sets).overrides(), args.plugins, modes=requested)
     s = sess.scenario
-    out = Path(args.out)
-    for name in ("batch", "jobs"):
-        value = getattr(args, name)
-        if value is not None and value < 1:
-            raise ScenarioError("<command line>", f"--{name}", f"must be >= 1, got {value}")
-    modes = requested if is_compare else [s["mode"]]
-    if args.trace and args.resume:
-        raise ScenarioError("<command line>", "--trace", "cannot be resumed: run again without --resume")
-    if args.trace and args.jobs != 1:
-        raise ScenarioError("<command line>", "--trace", "needs --jobs 1 (the trace is written by this process)")
-    if args.scheduler and (args.trace or _positions_every(args) is not None):
-        raise ScenarioError("<command line>", "--trace" if args.trace else "--positions",
-                            "is recorded by this process's plugins: not with --scheduler")
-    _budget(sess, args, len(modes), out)
+    every = _positions_every(args)
     from uavsim.sweep.cli import tls_files
-    from uavsim.sweep.cluster import scheduler_address
+    from uavsim.sweep.cluster import run_on, scheduler_address
 
     scheduler = scheduler_address(args.scheduler, tls_files(args), environment=False)
-    if scheduler:  # a scheduler out of reach, or workers unlike this process: refused before --out is made
-        from uavsim.sweep.cluster import connect
-
-        with connect(scheduler, plugins=sess.plugins):
-            pass
-    command = "compare" if is_compare else "run"
-    from uavsim.io.checkpoint import Checkpoint
-    from uavsim.viz.figures import COMPARE_FIGURES, TIMELINE
-
-    identity = {"command": command, "modes": modes, "scenario": s}
-    every = _positions_every(args)
-    if every is not None:
-        identity["positions"] = every  # only then: without --positions the manifest is as before
-    stems = [TIMELINE, *(stem for stem, _ in COMPARE_FIGURES.values())]
-    names = ["episodes.csv", "episodes.parquet", "events.csv", "allocations.csv", "trace.csv", "positions.npz",
-             *(f"{stem}.{ext}" for stem in stems for ext in ("png", "pdf", "csv"))]
-    checkpoint = Checkpoint(out, identity, {"uavsim_version": __version__, "command": command,
-                                            "source": sess.source, "seed": s["seed"], "scenario": s},
-                            resume=args.resume, outputs=names)
-    trace = None
-    if args.trace:
-        from uavsim.record.trace import SlotTrace
-
-        trace = SlotTrace(out / "trace.csv")
-        sess.pm.register(trace, name="uavsim.record.trace")
-    if every is not None:
-        from uavsim.record.positions import PositionRecord
-
-        sess.pm.register(PositionRecord(out, every), name="uavsim.record.positions")
-    done = sum(len(r) for r in checkpoint.done_runs().values())
-    bar, tick = _progress(s["runs"] * s["episodes"] * len(modes), args.quiet)
-    bar.update(done * s["episodes"])
-    import contextlib
-
+    cluster = run_on(scheduler) if scheduler else None
+    bar, tick = _progress(s["runs"] * s["episodes"] * len(requested or [s["mode"]]), args.quiet)
     try:
-        with contextlib.ExitStack() as stack:
-            jobs, executor = args.jobs, None
-            if scheduler:  # the units on a Dask cluster's workers, cut for all of them
-                from uavsim.sweep import cluster
-
-                client = stack.enter_context(cluster.connect(scheduler, plugins=sess.plugins))
-                jobs, executor = max(jobs, cluster.size(client)["workers"]), cluster.executor(client, sess)
-            if is_compare:
-                res = compare(session=sess, modes=modes, progress=tick, batch_size=args.batch, jobs=jobs,
-                              checkpoint=checkpoint, executor=executor)
-            else:
-                res = simulate(session=sess, progress=tick, batch_size=args.batch, jobs=jobs,
-                               checkpoint=checkpoint, executor=executor)
-    except BaseException:
-        if trace is not None:
-            trace.abort()
-        raise
+        res = run_into(args.out, session=sess, modes=requested, batch_size=args.batch, jobs=args.jobs,
+                       resume=args.resume, trace=args.trace, positions=every, format=args.format,
+                       cluster=cluster, max_memory=args.max_memory, progress=tick)
     finally:
         bar.close()
-    interrupt.check()  # a stop asked for during the last unit: keep the finished runs, write nothing more
-    outputs = [f"episodes.{args.format}"]
-    if trace is not None:
-        trace.close()
-        outputs.append("trace.csv")
-    if args.format == "parquet":
-        res.save_parquet(out / "episodes.parquet")
-    else:
-        res.save_csv(out / "episodes.csv")
-    res.save_table(out / "events.csv", "events")
-    res.save_table(out / "allocations.csv", "allocations")
-    outputs += ["events.csv", "allocations.csv"]
-    for written in sess.pm.hook.uavsim_write_outputs(out=out, results=res, scenario=s):  # observers' own files
-        outputs += list(written or [])
-    from uavsim.viz.figures import compare_figures, timeline_figure
-
-    if is_compare:
-        outputs += compare_figures(res, out)  # PNG and PDF, as reproduce writes them
-    outputs += timeline_figure(res, out, ("png", "pdf") if is_compare else ("png",))
-    final = manifest(res, True, outputs, command)
-    final["resumed"] = bool(args.resume)
-    checkpoint.close(final)
-    interrupt.finished()  # complete: a late signal no longer ends the process with 128 + n
     if not args.quiet:
-        print(f"wrote {', '.join(outputs)} and manifest.json to {out} ({res.wall_s:.1f} s)")
+        print(f"wrote {', '.join(res.outputs)} and manifest.json to {Path(args.out)} ({res.wall_s:.1f} s)")
     return 0
 
 
@@ -292,30 +222,10 @@ def _positions_every(args) -> int | None:
     return every or 10
 
 
-def _budget(sess, args, modes: int, out: Path | None) -> None:
-    """Refuse, before anything runs, what would need more memory than --max-memory or more disk than --out has."""
-    import shutil
-
-    from uavsim.scenario.budget import check, default_limit, human
-
-    limit = args.max_memory if args.max_memory is not None else default_limit()
-    est = check(sess.scenario, sess.source, limit, modes, getattr(args, "jobs", 1), getattr(args, "batch", None),
-                getattr(args, "trace", False))
-    if out is None:
-        return
-    probe = next((p for p in [out, *out.parents] if p.exists()), None)
-    if probe is not None and probe.is_dir():
-        free = shutil.disk_usage(probe).free
-        if est["output"] > free:
-            raise ScenarioError(sess.source, "disk", f"the outputs need about {human(est['output'])}, more than the "
-                                f"{human(free)} free in {out}")
-
-
 def _cmd_validate(args) -> int:
     """Everything ``run`` checks before it simulates; one ``ok:`` line on success."""
-    sess = open_session(args.scenario, overrides_from(args.runs, args.episodes, args.steps, args.grid, args.regions,
-                                                      args.uavs, args.seed, args.mode, _sets(args.set)), args.plugins)
-    _budget(sess, args, 1, None)
+    sess = open_session(args.scenario, RunOptions.from_args(args, sets=_sets(args.set)).overrides(), args.plugins)
+    check_budget(sess, max_memory=args.max_memory)
     s = sess.scenario
     (l1, l2), (mx, my) = s["world"]["grid"], s["world"]["regions"]
     preset = sess.registry.modes[s["mode"]]
@@ -395,7 +305,8 @@ def _cmd_bench_uavs(args) -> int:
     import json
 
     from uavsim.paper.bench import host_reference
-    from uavsim.paper.fleetscale import format_uav_table, scaling_figure, uav_scaling
+    from uavsim.paper.fleetscale import (FULL, LARGE, allocation_figure, format_large_table, format_uav_table,
+                                         scaling_figure, uav_scaling)
 
     def show(row):
         if not args.json:
@@ -404,13 +315,17 @@ def _cmd_bench_uavs(args) -> int:
 
     reference = host_reference()
     rows = uav_scaling(quick=args.quick, progress=show)
-    result = {"uav_scaling": rows, "host_reference_s": (reference + host_reference()) / 2}
+    large = uav_scaling(FULL if args.full else LARGE, quick=args.quick, progress=show, large=True)
+    result = {"uav_scaling": rows, "large_fleets": large, "host_reference_s": (reference + host_reference()) / 2}
     if args.out:
-        result["figure"] = [str(Path(args.out) / f) for f in scaling_figure(rows, args.out)]
+        result["figure"] = [str(Path(args.out) / f) for f in scaling_figure(rows, args.out)
+                            + allocation_figure(large, args.out)]
     if args.json:
         print(json.dumps(result, indent=2))
     else:
         print(format_uav_table(rows))
+        print()
+        print(format_large_table(large))
         print(f"host reference: {result['host_reference_s']:.3f} s for a pure-Python loop of 1M additions "
               "(before and after; the host's speed varies)")
         if args.out:
@@ -448,6 +363,9 @@ def main(argv=None) -> int:
 
             return reproduce_main(args)
         return _cmd_simulate(args, args.command == "compare")
+    except AlreadyComplete as exc:  # --resume of a finished command: success, as make would say
+        print(exc)
+        return 0
     except PluginFault as exc:  # the plugin's code is wrong, not the input
         print(f"uavsim: error: {exc}", file=sys.stderr)
         return 1
@@ -461,8 +379,9 @@ def main(argv=None) -> int:
         print(f"uavsim: error: {exc}{kept}", file=sys.stderr)
         return 1
     except OutputError as exc:  # full disk, read-only file system, permissions: the manifest stays valid
-        then = "; manifest.json lists the finished runs: fix this and continue with --resume" if resumable else ""
-        print(f"uavsim: error: {exc.path}: cannot write ({exc.strerror}){then}", file=sys.stderr)
+        print(f"uavsim: error: {exc.path}: cannot write ({exc.strerror})" +
+              ("; manifest.json lists the finished runs: fix this and continue with --resume" if resumable else
+               "; no half-written file was left"), file=sys.stderr)
         return 1
     except BrokenPipeError:  # e.g. `uavsim plugins | head`
         sys.stderr.close()

@@ -21,6 +21,7 @@ import numpy as np
 
 from uavsim.physics.energy import hops as manhattan
 from uavsim.physics.energy import residual_energy
+from uavsim.plugin.protocol import AllocationWeights
 from uavsim.plugin.registry import Situation
 
 
@@ -70,8 +71,9 @@ def allocate(sit: Situation, chosen) -> Allocation:
     live = np.flatnonzero(sit.alive)
     region = np.full(n, -1, dtype=np.int64)
     if len(live) == 0:
-        return Allocation(-1, -1, region, sit.positions.copy(), np.zeros(n, dtype=np.int64), sit.energy.copy(),
-                          sit.energy.copy(), np.zeros(n, dtype=bool))
+        return Allocation(primary=-1, relay=-1, region=region, cells=sit.positions.copy(),
+                          hops=np.zeros(n, dtype=np.int64), energy_before=sit.energy.copy(),
+                          energy_after=sit.energy.copy(), alive=np.zeros(n, dtype=bool))
     primary = _index(chosen.primary_region(sit), m, "primary region", chosen.names["primary_region"])
     relay = _index(chosen.relay(sit, primary), n, "relay UAV", chosen.names["relay"])
     if not sit.alive[relay]:
@@ -85,7 +87,8 @@ def allocate(sit: Situation, chosen) -> Allocation:
 
     uavs = np.array([u for u in live if u != relay], dtype=np.int64)[:k]
     regions = np.array(sensing, dtype=np.int64)
-    weight = residual_energy(sit.energy[uavs][:, None], sit.hops(uavs, regions), sit.flight_cost)
+    # Built on demand: a strategy that reads np.asarray(weight) gets k x k, bipartite reads only pairs near each UAV.
+    weight = AllocationWeights(sit.energy[uavs], sit.positions[uavs], sit.region_centres[regions], sit.flight_cost)
     name = chosen.names["sensing_allocation"]
     assigned = [_index(r, m, "a region", name) for r in chosen.sensing_allocation(sit, uavs, regions, weight)]
     if sorted(assigned) != sorted(sensing):
@@ -106,4 +109,5 @@ def allocate(sit: Situation, chosen) -> Allocation:
     cells = np.where(alive[:, None], cells, sit.positions)
     after = np.where(alive, after, sit.energy)
     flown = np.where(alive, flown, 0)
-    return Allocation(primary, relay, region, cells, flown, sit.energy.copy(), after, alive)
+    return Allocation(primary=primary, relay=relay, region=region, cells=cells, hops=flown,
+                      energy_before=sit.energy.copy(), energy_after=after, alive=alive)

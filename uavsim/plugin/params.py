@@ -65,6 +65,10 @@ class ScenarioError(ValueError):
         where = f"{_one_line(source)}: {_one_line(key)}" if key else _one_line(source)
         super().__init__(f"{where}: {_one_line(reason)}")
 
+    def __reduce__(self):
+        # Raised in a worker process, it must come back whole (not as "a worker process died").
+        return type(self), (self.source, self.key, self.reason)
+
 
 KINDS = {
     "int": "an integer", "float": "a number", "str": "a string", "bool": "true or false",
@@ -286,8 +290,9 @@ class ParameterSet:
         keys = self.owners.setdefault(owner, {})
         if name in keys:
             raise ValueError(f"parameter {owner}.{name} is declared twice")
-        keys[name] = Key(kind, default, doc, unit, check, low, high, low_open, high_open, interval, zero_or_low,
-                         relation, shared, max_items)
+        keys[name] = Key(kind, default, doc, unit, check=check, low=low, high=high, low_open=low_open,
+                         high_open=high_open, interval=interval, zero_or_low=zero_or_low, relation=relation,
+                         shared=shared, max_items=max_items)
 
     def shared(self, table: str) -> dict[str, tuple[str, Key]]:
         """Keys that may also be given in the core table ``table``: name -> (owner, key)."""

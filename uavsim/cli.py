@@ -23,6 +23,8 @@ from uavsim.scenario.options import RunOptions
 from uavsim.scenario.schema import ScenarioError, parse_value
 
 EXIT_USAGE = 2
+#: The commands that keep finished work and continue it with ``--resume``.
+RESUMABLE = ("run", "compare", "sweep")
 
 
 def _integer(text: str) -> int:
@@ -70,6 +72,9 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="also write trace.csv: every UAV in every slot (large; needs --jobs 1)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="run the units on this Dask scheduler's workers (see `uavsim sweep`)")
+    from uavsim.sweep.cli import add_tls_arguments
+
+    add_tls_arguments(p)
     p.add_argument("--format", choices=("csv", "parquet"), default="csv",
                    help="episodes.csv (default) or episodes.parquet")
 
@@ -188,11 +193,11 @@ def _cmd_simulate(args, is_compare: bool) -> int:
                                                             sets=sets).overrides(), args.plugins, modes=requested)
     s = sess.scenario
     every = _positions_every(args)
-    cluster = None
-    if args.scheduler:
-        from uavsim.sweep.cluster import run_on
+    from uavsim.sweep.cli import tls_files
+    from uavsim.sweep.cluster import run_on, scheduler_address
 
-        cluster = run_on(args.scheduler)
+    scheduler = scheduler_address(args.scheduler, tls_files(args), environment=False)
+    cluster = run_on(scheduler) if scheduler else None
     bar, tick = _progress(s["runs"] * s["episodes"] * len(requested or [s["mode"]]), args.quiet)
     try:
         res = run_into(args.out, session=sess, modes=requested, batch_size=args.batch, jobs=args.jobs,
@@ -331,16 +336,12 @@ def _cmd_bench_uavs(args) -> int:
     return 0
 
 
-#: The commands that have --resume: only their messages tell the user to continue with it.
-RESUMABLE = ("run", "compare", "sweep")
-
-
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    interrupt.install()  # Ctrl-C and SIGTERM unwind at safe points: no half-written file stays
-    resume = args.command in RESUMABLE
-    kept = "; finished runs are kept: continue with --resume" if resume else ""
+    resumable = args.command in RESUMABLE
+    kept = "; finished runs are kept: continue with --resume" if resumable else ""
+    interrupt.install(resumable)  # Ctrl-C and SIGTERM unwind at safe points: no half-written file stays
     try:
         if args.command == "plugins":
             return _cmd_plugins(args)
@@ -382,15 +383,15 @@ def main(argv=None) -> int:
         return 1
     except OutputError as exc:  # full disk, read-only file system, permissions: the manifest stays valid
         print(f"uavsim: error: {exc.path}: cannot write ({exc.strerror})" +
-              ("; manifest.json lists the finished runs: fix this and continue with --resume" if resume else
+              ("; manifest.json lists the finished runs: fix this and continue with --resume" if resumable else
                "; no half-written file was left"), file=sys.stderr)
         return 1
     except BrokenPipeError:  # e.g. `uavsim plugins | head`
         sys.stderr.close()
         return 0
     except MemoryError:
-        print("uavsim: error: out of memory; lower runs, steps, uav.count or the grid, or --max-memory" + kept
-              if resume else "uavsim: error: out of memory", file=sys.stderr)
+        hint = "; lower runs, steps, uav.count or the grid, or --max-memory" if resumable else ""
+        print(f"uavsim: error: out of memory{hint}{kept}", file=sys.stderr)
         return 1
     except Exception as exc:  # a bug: one line, not a traceback (UAVSIM_DEBUG=1 shows it)
         if os.environ.get("UAVSIM_DEBUG"):
@@ -401,11 +402,7 @@ def main(argv=None) -> int:
         return 1
     except KeyboardInterrupt:
         interrupt.reported()
-        if args.command in ("plot", "animate"):  # they simulate nothing: there is nothing to resume
-            print("uavsim: interrupted; no half-written file was left", file=sys.stderr)
-            return interrupt.exit_code()
-        print("uavsim: interrupted; only complete files were written, and manifest.json lists the "
-              "finished runs: continue with --resume", file=sys.stderr)
+        print(interrupt.message(), file=sys.stderr)  # --resume only where the command has it
         return interrupt.exit_code()
 
 

@@ -7,6 +7,7 @@ import sys
 from uavsim.api import CMDLINE
 from uavsim.scenario.options import RunOptions
 from uavsim.plugin.params import ScenarioError
+from uavsim.sweep.spec import MAX_POINTS
 
 
 def add_arguments(p, integer, size) -> None:
@@ -29,14 +30,30 @@ def add_arguments(p, integer, size) -> None:
     p.add_argument("--out", default="out", help="output folder (default: ./out)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="run on this Dask scheduler (default: $DASK_SCHEDULER_ADDRESS, else a LocalCluster)")
+    add_tls_arguments(p)
     p.add_argument("--workers", type=integer, default=None,
                    help="worker processes of the LocalCluster (default: one per core)")
     p.add_argument("--batch", type=integer, default=None, help="most runs per unit of work (never changes results)")
     p.add_argument("--max-memory", type=size, default=None, metavar="SIZE",
                    help="refuse a point estimated to need more memory (default: 75%% of the machine's RAM)")
+    p.add_argument("--max-points", type=integer, default=None, metavar="N",
+                   help=f"refuse a sweep of more than N points (default {MAX_POINTS:,}), counted before any is built")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted sweep into the same --out without redoing finished units")
+
+
+def add_tls_arguments(p) -> None:
+    """``--tls-ca-file``, ``--tls-cert``, ``--tls-key``: as ``dask scheduler`` and ``dask worker`` name them."""
+    for opt, doc in (("--tls-ca-file", "the CA certificate a tls:// scheduler's certificate is checked against"),
+                     ("--tls-cert", "this client's certificate for a tls:// scheduler"),
+                     ("--tls-key", "this client's private key (if not in --tls-cert)")):
+        p.add_argument(opt, default=None, metavar="FILE",
+                       help=f"{doc} (default: Dask's configuration, distributed.comm.tls.*)")
+
+
+def tls_files(args) -> tuple:
+    return args.tls_ca_file, args.tls_cert, args.tls_key
 
 
 def main(args, sets: dict, modes: list[int] | None) -> int:
@@ -47,17 +64,18 @@ def main(args, sets: dict, modes: list[int] | None) -> int:
     from uavsim.sweep.runner import run_sweep
     from uavsim.sweep.spec import build
 
-    for name in ("batch", "workers"):
+    for name in ("batch", "workers", "max_points"):
         value = getattr(args, name)
         if value is not None and value < 1:
-            raise ScenarioError(CMDLINE, f"--{name}", f"must be >= 1, got {value}")
-    scheduler = scheduler_address(args.scheduler)
+            raise ScenarioError(CMDLINE, f"--{name.replace('_', '-')}", f"must be >= 1, got {value}")
+    scheduler = scheduler_address(args.scheduler, tls_files(args))
     if scheduler and args.workers is not None:
         raise ScenarioError(CMDLINE, "--workers", "sizes the LocalCluster; with a scheduler the cluster has its own "
                             "workers")
     limit = args.max_memory if args.max_memory is not None else default_limit()
     spec = build(args.sweep_file, args.sweep, args.scenario, modes,
-                 RunOptions.from_args(args, mode=None, sets=sets).overrides(), args.plugins, memory_limit=limit)
+                 RunOptions.from_args(args, mode=None, sets=sets).overrides(), args.plugins, memory_limit=limit,
+                 max_points=args.max_points if args.max_points is not None else MAX_POINTS)
     bar = tqdm(total=None, unit="unit", disable=args.quiet or not sys.stderr.isatty(), leave=False)
 
     def progress(n: int, total: int) -> None:

@@ -17,12 +17,12 @@ from uavsim.engine import interrupt
 from uavsim.api import Unit, mode_scenarios, plan_units
 from uavsim.scenario.options import RunOptions
 from uavsim.io.checkpoint import AlreadyComplete, interrupted_manifest
-from uavsim.io.dataset import DATASET, SAME, SweepStore, load_sweep, table
+from uavsim.io.dataset import DATASET, SAME, SweepStore, load_sweep, read_units, refuse_links, table
 from uavsim.engine.metrics import episode_columns
 from uavsim.io.columns import COLUMNS
 from uavsim.io.provenance import provenance
 from uavsim.sweep import cluster as dask_cluster
-from uavsim.sweep.spec import Sweep, build
+from uavsim.sweep.spec import MAX_POINTS, Sweep, build
 from uavsim.sweep.summary import axis_figures, figure_stem, per_run, write_summary
 from uavsim.version import __version__
 
@@ -45,11 +45,16 @@ def _distinct(sweep: Sweep, axis):
     return out
 
 
-def plan(sweep: Sweep, done: dict, batch: int | None, workers: int) -> tuple[list[tuple[int, Unit]], list[str]]:
+def modes_at(sweep: Sweep) -> list[tuple]:
+    """Every point with its modes' labels and scenarios, as :func:`uavsim.api.mode_scenarios` gives them."""
+    return [(p, mode_scenarios(p.session, sweep.modes)) for p in sweep.points]
+
+
+def plan(per_point: list[tuple], done: dict, batch: int | None, workers: int) -> tuple[list[tuple[int, Unit]], list[str]]:
     """The units still to simulate, each with its point; and every mode label, in order."""
     todo, labels = [], []
-    for p in sweep.points:
-        for label, s in mode_scenarios(p.session, sweep.modes):
+    for p, modes in per_point:
+        for label, s in modes:
             if label not in labels:
                 labels.append(label)
             runs = [r for r in range(s["runs"]) if r not in done.get((p.index, label), set())]
@@ -75,16 +80,20 @@ def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, w
     stems = ["summary.csv", *(f"{figure_stem(a.keys)}.{ext}" for a in sweep.axes for ext in ("png", "pdf", "csv"))]
     by_index = {p.index: p for p in sweep.points}
     compute = [0.0]
+    per_point = modes_at(sweep)
+    expected = {(p.index, label): s["runs"] for p, modes in per_point for label, s in modes}
+    scheduler = dask_cluster.as_scheduler(scheduler)
+    refuse_links(out, stems)  # what the store refuses too, but before a cluster is started for nothing
     if resume:  # refused, or complete already (exit 0, nothing rewritten), before a cluster starts
         interrupted_manifest(out, json.loads(json.dumps(sweep.identity())), "sweep", SAME, warn=False)
     with (_given(client) if client is not None else
           dask_cluster.connect(scheduler, workers, sweep.plugins)) as c:
         # Only now, with a cluster to run on: a refused scheduler leaves no output folder behind.
-        store = SweepStore(out, sweep.identity(), base, resume, outputs=stems)
+        store = SweepStore(out, sweep.identity(), base, resume, outputs=stems, expected=expected)
         size = dask_cluster.size(c)
-        where = scheduler or ("LocalCluster" if client is None else str(c.scheduler.address))
+        where = scheduler.address if scheduler else ("LocalCluster" if client is None else str(c.scheduler.address))
         store.manifest["cluster"] = {"scheduler": where, **size}
-        units, labels = plan(sweep, store.done(), batch, size["workers"])
+        units, labels = plan(per_point, store.done(), batch, size["workers"])
         store.manifest["mode_labels"] = labels
         store.write_manifest(False)
         if progress:
@@ -104,9 +113,7 @@ def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, w
                                    for index, unit in units], done)
         units_wall = time.perf_counter() - t_units
     interrupt.check()  # a stop during the last unit: the dataset is complete, but nothing more is written
-    import pyarrow.parquet as pq
-
-    runs = per_run(pq.read_table(out / DATASET).to_pandas())
+    runs = per_run(read_units(out, store.finished, str(out / "manifest.json")).to_pandas())
     outputs = [DATASET, write_summary(out, runs, sweep.points, sweep.keys, labels)]
     outputs += axis_figures(out, runs, sweep.points, sweep.axes, labels)
     final = {"units": len(store.finished), "units_this_time": len(units), "wall_s": round(time.perf_counter() - t0, 3),
@@ -132,7 +139,7 @@ class _given:
 
 def sweep(out, axes: dict | None = None, *, sweep_file=None, scenario=None, modes=None, runs=None, episodes=None,
           steps=None, seed=None, sets: dict | None = None, plugins=(), scheduler=None, workers=None, batch=None,
-          resume=False, client=None):
+          resume=False, client=None, max_points=None):
     """Run a sweep from Python and return its dataset (:func:`uavsim.load_sweep`).
 
     ``axes`` maps dotted keys to lists of values (a grid); a ``sweep_file``
@@ -140,9 +147,11 @@ def sweep(out, axes: dict | None = None, *, sweep_file=None, scenario=None, mode
     [0.05, 0.2]}, modes=[0, 4], runs=2, episodes=3, steps=60)`` is the
     command line's ``uavsim sweep --sweep learning.epsilon=0.05,0.2 ...``. With ``resume=True`` a
     finished sweep of the same points is returned as it is.
+    ``max_points``: as ``--max-points`` (default :data:`uavsim.sweep.spec.MAX_POINTS`).
     """
     spec = build(sweep_file, (), scenario, list(modes) if modes is not None else None,
-                 RunOptions(runs=runs, episodes=episodes, steps=steps, seed=seed, sets=sets).overrides(), list(plugins), grid=axes)
+                 RunOptions(runs=runs, episodes=episodes, steps=steps, seed=seed, sets=sets).overrides(),
+                 list(plugins), grid=axes, max_points=MAX_POINTS if max_points is None else max_points)
     try:
         run_sweep(spec, out, client=client, scheduler=scheduler, workers=workers, batch=batch, resume=resume)
     except AlreadyComplete:  # resume=True on a finished sweep of these points: its dataset as it is

@@ -30,6 +30,7 @@ import numpy as np
 from uavsim.engine import interrupt
 
 from uavsim.viz import style
+from uavsim.io import safepath
 from uavsim.io.outfolder import CMDLINE, check_out_file, episode_range, read_manifest
 from uavsim.io.atomic import OutputError, file_mode, replacing
 from uavsim.io.positions_file import ROLES, Record
@@ -126,6 +127,7 @@ def check_out(path: Path) -> None:
         raise ScenarioError(CMDLINE, "--out", "MP4 needs ffmpeg, which is not installed here: install it, "
                             "or write FILE.gif")
     check_out_file(path)
+    safepath.no_link(path, "writes an output")  # as every atomic write (the GIF's writer needs a path of its own)
 
 
 def legend_handles(hazard: bool, fire, burnt) -> list:

@@ -140,7 +140,7 @@ def q_values(table: np.ndarray, available: np.ndarray) -> np.ndarray:
 @numba.njit(cache=True, nogil=True)
 def greedy_next(q, available, u, epsilon, out, t, state, action, reward, next_state, mask, alive):
     """The fast path: nothing to learn, then the (epsilon-)greedy actions of slot ``t + 1``."""
-    return epsilon_greedy(q, available, next_state, u, t + 1, epsilon, out)
+    return epsilon_greedy(q, available, next_state, u, t + 1, epsilon, False, out)  # ties uniform (SPEC 5)
 
 
 class Policy:
@@ -164,7 +164,7 @@ class Policy:
         self.u = streams.uniform(steps, self.spec.uavs, out=self.u)
 
     def act(self, t, state, alive):
-        return epsilon_greedy(self.q, self.spec.available, state, self.u, t, self.epsilon, self.actions)
+        return epsilon_greedy(self.q, self.spec.available, state, self.u, t, self.epsilon, False, self.actions)
 
     def learn(self, t, state, action, reward, next_state, mask) -> None:
         pass  # a trained policy is evaluated, not trained further

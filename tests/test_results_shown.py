@@ -94,7 +94,8 @@ def test_mode_names_come_from_the_declared_strategies():
     modes = default_registry().modes
     got = {m: mode_name(preset, modes[0]) for m, preset in modes.items()}
     assert got == {0: "proposed", 1: "random relay + allocation", 2: "random regions + relay + allocation",
-                   3: "random regions", 4: "random-walk mobility", 5: "policy mobility"}
+                   3: "random regions", 4: "random-walk mobility", 5: "policy mobility",
+                   6: "plugin-policy mobility"}
     # A strategy set of one's own: what differs, grouped by strategy, in the order of the extension points.
     own = {**modes[0], "relay": "random", "mobility": "random-walk", "sensing_regions": "random"}
     assert mode_name(own, modes[0]) == "random sensing regions + relay; random-walk mobility"

@@ -14,6 +14,23 @@ sys.path.insert(0, str(EXAMPLES))
 
 SMALL = {"runs": 2, "episodes": 3, "steps": 40, "world": {"grid": 12, "regions": 9}}
 
+#: Whether this session is the developers' fast loop (``-m "not slow"``): see :func:`examples`.
+FAST = False
+
+
+def pytest_configure(config):
+    global FAST
+    FAST = "not slow" in (config.getoption("markexpr") or "")
+
+
+def examples(n: int) -> int:
+    """Hypothesis examples for a property: ``n`` in the full suite, a tenth (at least 10) in the fast loop.
+
+    Test modules are imported after ``pytest_configure``, so ``@settings(max_examples=examples(n))``
+    sees the session's choice. The full suite (the README's ``pytest``, CI) always runs all ``n``.
+    """
+    return n if not FAST else max(10, n // 10)
+
 
 def run_cli(*args, cwd=None, env_extra=None):
     """Run the installed ``uavsim`` console script in a subprocess."""

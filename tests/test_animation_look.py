@@ -71,6 +71,7 @@ CVD = {"deuteranopia": [[0.367322, 0.860646, -0.227968], [0.280085, 0.672501, 0.
                       [0.004733, 0.691367, 0.303900]]}
 
 
+@pytest.mark.slow
 def test_the_ec_and_a_burning_cell_differ_in_shape_and_colour_also_to_colour_blind_eyes(scene):
     from uavsim.viz import animate
 
@@ -139,6 +140,7 @@ def test_no_flight_line_for_a_uav_that_is_not_alive(scene):
         scene.rec = original
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("umask, mode", [(0o022, 0o644), (0o027, 0o640)])
 def test_the_animation_file_follows_the_umask(rec, tmp_path, umask, mode):
     from uavsim.cli import main
@@ -179,6 +181,7 @@ def test_the_shipped_wildfire_burns_until_the_end_of_the_mission():
         assert any((a != b).any() for a, b in zip(late, late[1:])), seed  # and the picture still changes
 
 
+@pytest.mark.slow
 def test_the_last_frames_of_the_shipped_wildfire_differ(tmp_path):
     out = tmp_path / "wf"
     r = run_cli("run", SCENARIO, "--runs", "1", "--positions", "--every", "100", "--quiet", "--out", out)

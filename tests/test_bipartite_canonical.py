@@ -14,6 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linear_sum_assignment
 
+from conftest import examples
 from uavsim_plugins.allocation import bipartite
 
 
@@ -71,14 +72,14 @@ def tied_instances(draw):
     return np.arange(k), regions, weight
 
 
-@settings(max_examples=400, deadline=None)
+@settings(max_examples=examples(400), deadline=None)
 @given(tied_instances())
 def test_bipartite_equals_the_reference_on_tied_instances(case):
     uavs, regions, weight = case
     assert bipartite(None, uavs, regions, weight) == reference_bipartite(None, uavs, regions, weight)
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=examples(150), deadline=None)
 @given(st.integers(1, 8), st.integers(0, 2**32 - 1), st.sampled_from([0, 1, 3, 1000]))
 def test_bipartite_equals_the_reference_on_integer_weights(k, seed, spread):
     # Integer weights from a tiny range: ties everywhere (spread 0: every matching is optimal).
@@ -135,7 +136,7 @@ def reference_preference(sit, uavs, regions, weight) -> list[int]:
     return out
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(tied_instances())
 def test_preference_equals_the_reference_on_tied_instances(case):
     from types import SimpleNamespace

@@ -12,6 +12,7 @@ from uavsim.io.columns import COLUMNS
 SMALL = ["--runs", "2", "--episodes", "3", "--steps", "30", "--grid", "12", "--quiet"]
 
 
+@pytest.mark.slow
 def test_run_writes_episodes_and_manifest(tmp_path):
     r = run_cli("run", *SMALL, "--mode", "0", "--out", tmp_path)
     assert r.returncode == 0, r.stderr
@@ -27,6 +28,7 @@ def test_run_writes_episodes_and_manifest(tmp_path):
     assert not list(tmp_path.glob(".*tmp"))  # no temporary files left behind
 
 
+@pytest.mark.slow
 def test_run_is_byte_reproducible_and_runs_do_not_depend_on_each_other(tmp_path):
     a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
     assert run_cli("run", *SMALL, "--runs", "3", "--out", a).returncode == 0
@@ -38,6 +40,7 @@ def test_run_is_byte_reproducible_and_runs_do_not_depend_on_each_other(tmp_path)
     assert three == [five[0]] + [line for line in five[1:] if line.split(",")[1] in ("0", "1", "2")]
 
 
+@pytest.mark.slow
 def test_compare_writes_one_csv_for_all_modes_and_figures(tmp_path):
     r = run_cli("compare", *SMALL, "--modes", "0,2,4", "--out", tmp_path)
     assert r.returncode == 0, r.stderr
@@ -51,6 +54,7 @@ def test_compare_writes_one_csv_for_all_modes_and_figures(tmp_path):
     assert man["modes"][2]["strategies"]["mobility"]["name"] == "random-walk"
 
 
+@pytest.mark.slow
 def test_no_progress_bar_when_not_a_terminal(tmp_path):
     args = [a for a in SMALL if a != "--quiet"]
     r = run_cli("run", *args, "--jobs", "2", "--out", tmp_path)
@@ -87,6 +91,7 @@ def test_plugins_lists_every_strategys_parameters():
     assert len(titles) == sum(1 for line in lines[:start] if line[:1] in "prsm" and len(line.split()) > 2) + 1
 
 
+@pytest.mark.slow
 def test_third_party_plugin_from_the_command_line(tmp_path):
     r = run_cli("plugins", "-p", "greedy_allocation")
     assert "greedy_allocation" in r.stdout and "greedy" in r.stdout
@@ -113,6 +118,7 @@ def test_third_party_plugin_from_the_command_line(tmp_path):
     (["--set", "noequals"], "--set: expected KEY=VALUE"),
     (["--jobs", "0"], "--jobs: must be >= 1"),
 ])
+@pytest.mark.slow
 def test_bad_command_line_input_is_one_line_and_exit_2(tmp_path, args, needle):
     r = run_cli("run", *SMALL, *args, "--out", tmp_path)
     assert r.returncode == 2
@@ -131,6 +137,7 @@ def test_bad_command_line_input_is_one_line_and_exit_2(tmp_path, args, needle):
     (b"[learning]\ngamma = 1.0\n", "learning.gamma: must be in [0, 1)"),
     (b"[radio]\nfading = 'ricean'\n", "radio.fading: must be one of 'rayleigh', 'none'"),
 ])
+@pytest.mark.slow
 def test_bad_scenario_file_is_refused_naming_file_and_key(tmp_path, content, needle):
     path = tmp_path / "bad.toml"
     if content is not None:
@@ -153,6 +160,7 @@ def test_scenario_files_in_the_repository_are_valid():
     assert load(folder / "default.toml") == load(None)
 
 
+@pytest.mark.slow
 def test_progress_bar_on_a_terminal(tmp_path):
     args = [a for a in SMALL if a != "--quiet"]
     returncode, seen = run_on_terminal("run", *args, "--out", tmp_path)
@@ -160,6 +168,7 @@ def test_progress_bar_on_a_terminal(tmp_path):
     assert b"0/6 [" in seen and b"episode/s" in seen  # a bar over 2 runs x 3 episodes
 
 
+@pytest.mark.slow
 def test_trace_only_when_asked_and_consistent_with_episodes(tmp_path):
     assert run_cli("run", *SMALL, "--out", tmp_path / "plain").returncode == 0
     assert not (tmp_path / "plain" / "trace.csv").exists()
@@ -182,6 +191,7 @@ def test_trace_only_when_asked_and_consistent_with_episodes(tmp_path):
     assert run_cli("run", *SMALL, "--trace", "--jobs", "2", "--out", tmp_path / "x").returncode == 2
 
 
+@pytest.mark.slow
 def test_bench_quick_json_reports_every_column():
     r = run_cli("bench", "--quick", "--json", "--no-scaling")
     assert r.returncode == 0, r.stderr

@@ -246,6 +246,7 @@ def under_hash_seeds():
     return out
 
 
+@pytest.mark.slow
 def test_mode0_allocation_is_the_same_in_every_process(under_hash_seeds):
     runs = list(under_hash_seeds.values())
     assert all(r["alloc"] == runs[0]["alloc"] for r in runs)

@@ -5,6 +5,8 @@ import importlib.metadata as metadata
 import tomllib
 from pathlib import Path
 
+import pytest
+
 import uavsim
 from conftest import run_cli
 from uavsim.version import DISTRIBUTION, __version__
@@ -31,6 +33,7 @@ def test_the_installed_metadata_is_the_new_name_with_the_package_version():
     assert {ep.name for ep in ours} >= {"uavsim_plugins.modes", "uavsim_plugins.wildfire"}
 
 
+@pytest.mark.slow
 def test_the_command_still_answers_as_uavsim():
     r = run_cli("--version")
     assert r.returncode == 0 and r.stdout.splitlines()[0] == f"uavsim {__version__}"  # then the provenance lines

@@ -128,6 +128,7 @@ def test_flight_takes_hops_over_speed_slots_without_sensing():
     assert tx.min() <= 40 - min(longest, 20)  # some UAV lost its flight's slots
 
 
+@pytest.mark.slow
 def test_dynamic_results_do_not_depend_on_batching():
     s = {**BASE, "runs": 4, "disaster": {"model": "wildfire", "every": 5}, "dynamics": {"tau": 0.05, "check_every": 25},
          "plugin": {"wildfire": {"spread": 0.4}},
@@ -142,6 +143,7 @@ def test_dynamic_results_do_not_depend_on_batching():
     assert any(r[3] == "uav_failure" for r in a.events.values())
 
 
+@pytest.mark.slow
 def test_dynamic_scenarios_run_from_the_cli_with_their_figure(tmp_path):
     from pathlib import Path
 

@@ -107,6 +107,7 @@ def drive_with_q_learning(env) -> None:
                 state = after
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", [*CASES, "static-observed"])
 def test_the_env_driven_by_q_learning_is_uavsim_run_mode_0(case, tmp_path):
     scenario, sets = CASES[case.removesuffix("-observed")]
@@ -230,6 +231,7 @@ def test_bad_overrides_are_scenario_errors():
         parallel_env(mode=9)
 
 
+@pytest.mark.slow
 def test_bench_env_reports_the_env_the_vector_env_and_supersuit():
     import json
 

@@ -77,6 +77,7 @@ def test_decay_lowers_the_moves():
     assert decay[:, -5:].mean() < 0.5 * const[:, -5:].mean()
 
 
+@pytest.mark.slow
 def test_validate_accepts_and_refuses():
     r = run_cli("validate", "--set", "learning.epsilon_decay=0.9", "--set", "learning.epsilon_min=0.01")
     assert r.returncode == 0 and r.stdout.startswith("ok: "), r.stderr

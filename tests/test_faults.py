@@ -63,6 +63,7 @@ def same_outputs(out: Path, reference: dict) -> None:
 
 
 # -- no code from a data file ---------------------------------------------------------------------
+@pytest.mark.slow
 def test_a_scenario_never_imports_code(tmp_path):
     marker = tmp_path / "marker"
     env = {"UAVSIM_MARKER": str(marker)}
@@ -134,6 +135,7 @@ def tmpfs(tmp_path):
     subprocess.run(["umount", "-l", str(path)], capture_output=True)
 
 
+@pytest.mark.slow
 def test_a_full_disk_keeps_the_manifest_valid_and_resumable(tmpfs, tmp_path):
     # About 70 kB of outputs: the estimate fits in the 96 kB file system, the finished units kept beside them do not.
     args = [*SMALL, "--episodes", "30", "--batch", "1"]
@@ -153,6 +155,7 @@ def test_a_full_disk_keeps_the_manifest_valid_and_resumable(tmpfs, tmp_path):
         assert (out / name).read_bytes() == (ref / name).read_bytes(), name
 
 
+@pytest.mark.slow
 def test_a_read_only_file_system_is_refused_up_front(tmpfs):
     subprocess.run(["mount", "-o", "remount,ro", str(tmpfs)], check=True)
     one_line(run_cli("run", *SMALL, "--out", tmpfs / "out"), 2,
@@ -162,6 +165,7 @@ def test_a_read_only_file_system_is_refused_up_front(tmpfs):
              "(Read-only file system)")
 
 
+@pytest.mark.slow
 def test_a_folder_without_write_permission_is_refused(tmp_path):
     setpriv = shutil.which("setpriv")
     if os.geteuid() != 0 or setpriv is None:
@@ -195,6 +199,7 @@ def _copy(interrupted: Path, tmp_path: Path) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_resume_of_an_untouched_checkpoint_gives_the_same_bytes(interrupted, tmp_path, reference):
     out = _copy(interrupted, tmp_path)
     r = cli("run", *SMALL, "--batch", "1", "--out", out, "--resume")
@@ -296,6 +301,7 @@ def test_a_manifest_that_is_not_json_is_refused(interrupted, tmp_path):
 
 
 # -- one writer, dead workers, signals ------------------------------------------------------------------
+@pytest.mark.slow
 def test_a_second_writer_is_refused_at_once(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
@@ -318,6 +324,7 @@ def started(proc, out: Path) -> None:
         time.sleep(0.01)
 
 
+@pytest.mark.slow
 def test_two_real_writers(tmp_path):
     out = tmp_path / "out"
     # The first writer is long (minutes), so that it still holds the lock however fast the host is; it is
@@ -345,6 +352,7 @@ def _children(pid: int) -> list[int]:
         return []
 
 
+@pytest.mark.slow
 def test_a_killed_worker_ends_the_command_and_resume_continues(tmp_path):
     ref, out = tmp_path / "ref", tmp_path / "out"
     args = ["--runs", "4", "--episodes", "10", "--steps", "400", "--quiet", "--batch", "1", "--jobs", "2"]
@@ -388,6 +396,7 @@ def terminated_within_two_seconds(proc, out: Path, after: float) -> str:
     return err
 
 
+@pytest.mark.slow
 def test_sigterm_takes_effect_within_two_seconds_in_a_long_episode(tmp_path):
     out = tmp_path / "out"
     proc = subprocess.Popen([str(SCRIPT), "run", "--runs", "1", "--episodes", "1", "--steps", "5000000", "--quiet",
@@ -397,6 +406,7 @@ def test_sigterm_takes_effect_within_two_seconds_in_a_long_episode(tmp_path):
     assert json.loads((out / "manifest.json").read_text())["complete"] is False
 
 
+@pytest.mark.slow
 def test_sigterm_takes_effect_within_two_seconds_in_a_phase_without_a_safe_point(tmp_path):
     """A minute-long allocation: the watchdog ends the process, with the same message and exit code."""
     out = tmp_path / "out"
@@ -410,6 +420,7 @@ def test_sigterm_takes_effect_within_two_seconds_in_a_phase_without_a_safe_point
     assert json.loads((out / "manifest.json").read_text())["complete"] is False
 
 
+@pytest.mark.slow
 def test_a_non_finite_result_stops_with_exit_1_and_is_never_written(tmp_path):
     out = tmp_path / "out"
     r = run_cli("run", *SMALL, "-p", "nan_reward", "--set", "strategies.reward=nan-reward", "--out", out)
@@ -420,6 +431,7 @@ def test_a_non_finite_result_stops_with_exit_1_and_is_never_written(tmp_path):
 
 
 # -- a stop after the final manifest ----------------------------------------------------------------
+@pytest.mark.slow
 def test_sigterm_after_the_final_manifest_exits_0(tmp_path):
     """The signal lands while the interpreter frees its modules, after the command returned (see hold_at_exit)."""
     ready, go, out = tmp_path / "ready", tmp_path / "go", tmp_path / "out"
@@ -509,6 +521,7 @@ def test_resume_never_follows_a_planted_link(interrupted, tmp_path, name, folder
         _untouched(victim)
 
 
+@pytest.mark.slow
 def test_a_command_that_cannot_resume_never_says_resume(tmp_path):
     """``plot`` writing into a place it cannot: the line says why, not to continue with --resume."""
     folder = tmp_path / "run"

@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from conftest import examples
 from uavsim.engine.batch import choose
 from uavsim.engine.slotkernels import MobilitySpec
 from uavsim.plugin.manager import build_registry, make_plugin_manager
@@ -58,7 +59,7 @@ def test_action_tables_hand_values():
     np.testing.assert_array_equal(nxt, [[0, 0, 0, 0, 0]])
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(r1=st.integers(1, 8), r2=st.integers(1, 8))
 def test_action_tables_match_per_cell_rule(r1, r2):
     avail, nxt = action_tables((r1, r2))
@@ -115,7 +116,7 @@ def walk_and_check(agent, spec, start, steps, q=None):
     return state
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=examples(80), deadline=None)
 @given(r1=st.integers(1, 8), r2=st.integers(1, 8), lanes=st.integers(1, 3), uavs=st.integers(1, 4),
        seed=st.integers(0, 2**32 - 1), eps=st.sampled_from([0.0, 0.1, 0.5, 1.0]), ties=st.booleans())
 def test_qlearning_acts_inside_the_region(r1, r2, lanes, uavs, seed, eps, ties):
@@ -132,7 +133,7 @@ def test_qlearning_acts_inside_the_region(r1, r2, lanes, uavs, seed, eps, ties):
     walk_and_check(agent, spec, start, steps, q=q)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(r1=st.integers(1, 8), r2=st.integers(1, 8), lanes=st.integers(1, 3), uavs=st.integers(1, 4),
        seed=st.integers(0, 2**32 - 1))
 def test_randomwalk_acts_inside_the_region(r1, r2, lanes, uavs, seed):
@@ -144,7 +145,7 @@ def test_randomwalk_acts_inside_the_region(r1, r2, lanes, uavs, seed):
     walk_and_check(agent, spec, start, steps)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(r1=st.integers(1, 8), r2=st.integers(1, 8), data=st.data())
 def test_qlearning_act_with_hypothesis_uniforms(r1, r2, data):
     # uniforms straight from hypothesis, including the edges 0 and just below 1
@@ -231,7 +232,7 @@ def test_q_update_sequence_from_zero():
     np.testing.assert_array_equal(agent.greedy(np.array([[1]])), [[STAY]])
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=examples(40), deadline=None)
 @given(r1=st.integers(1, 6), r2=st.integers(1, 6), lanes=st.integers(1, 3), uavs=st.integers(1, 4),
        seed=st.integers(0, 2**32 - 1))
 def test_learn_act_fast_path_equals_learn_then_act(r1, r2, lanes, uavs, seed):

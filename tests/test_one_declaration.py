@@ -48,6 +48,7 @@ def _sha(path):
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+@pytest.mark.slow
 def test_run_into_is_the_command(tmp_path):
     """The Python function writes the folder the command writes, byte for byte, and lists what it wrote."""
     cmd = ["compare", "--modes", "0,4", "--runs", "2", "--episodes", "2", "--steps", "30", "--quiet"]

@@ -14,6 +14,7 @@ from conftest import run_cli
 TINY = ["--runs", "2", "--episodes", "2", "--steps", "20", "--modes", "0,4", "--quiet"]
 
 
+@pytest.mark.slow
 def test_two_compare_runs_give_byte_identical_folders_pdfs_included(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     for out in (a, b):

@@ -33,6 +33,7 @@ def fire(tmp_path_factory):
     return plain, rec
 
 
+@pytest.mark.slow
 def test_positions_change_no_result_and_record_every_k_slots(fire):
     plain, rec = fire
     for name in RESULTS:
@@ -67,6 +68,7 @@ def test_positions_change_no_result_and_record_every_k_slots(fire):
             assert np.allclose(per_episode, expected)
 
 
+@pytest.mark.slow
 def test_positions_do_not_depend_on_batching_or_workers(fire, tmp_path):
     _, rec = fire
     r = run_cli("run", *FIRE, "--positions", "--every", "4", "--batch", "1", "--jobs", "2", "--out", tmp_path)
@@ -77,6 +79,7 @@ def test_positions_do_not_depend_on_batching_or_workers(fire, tmp_path):
             assert np.array_equal(a[key], b[key]), key
 
 
+@pytest.mark.slow
 def test_positions_survive_an_interruption_and_resume(fire, tmp_path):
     _, rec = fire
     args = [*FIRE, "--positions", "--every", "4", "--batch", "1", "--out", tmp_path]
@@ -89,6 +92,7 @@ def test_positions_survive_an_interruption_and_resume(fire, tmp_path):
     assert not (tmp_path / ".partial").exists()
 
 
+@pytest.mark.slow
 def test_animate_writes_a_gif_of_the_chosen_frames(fire, tmp_path):
     _, rec = fire
     out = tmp_path / "fire.gif"
@@ -108,6 +112,7 @@ def test_animate_writes_a_gif_of_the_chosen_frames(fire, tmp_path):
         assert im.n_frames == 10 and im.size == (560, 440)
 
 
+@pytest.mark.slow
 def test_animate_shows_a_progress_bar_on_a_terminal(fire, tmp_path):
     _, rec = fire
     returncode, seen = run_on_terminal("animate", rec, "--every", "3", "--out", tmp_path / "a.gif")
@@ -115,6 +120,7 @@ def test_animate_shows_a_progress_bar_on_a_terminal(fire, tmp_path):
     assert b"0/10 [" in seen and b"frame/s" in seen
 
 
+@pytest.mark.slow
 def test_animate_mp4_needs_ffmpeg(fire, tmp_path):
     _, rec = fire
     out = tmp_path / "fire.mp4"
@@ -138,6 +144,7 @@ def test_animate_mp4_needs_ffmpeg(fire, tmp_path):
     (["plot", "{rec}", "--modes", "3", "--out", "{tmp}/p"], "<command line>: --modes: unknown mode '3' (available: 0)"),
     (["plot", "{rec}", "--metrics", "speed", "--out", "{tmp}/p"], "<command line>: --metrics: unknown metric 'speed'"),
 ])
+@pytest.mark.slow
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(fire, tmp_path, args, needle):
     plain, rec = fire
     empty = tmp_path / "empty"
@@ -158,6 +165,7 @@ def compared(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_compare_writes_pdf_and_plot_redraws_the_same_data(compared, tmp_path):
     figures = ("sum_throughput", "network_lifetime", "energy_consumption_rate", "throughput_over_time")
     for stem in figures:
@@ -178,6 +186,7 @@ def test_compare_writes_pdf_and_plot_redraws_the_same_data(compared, tmp_path):
         assert float(mean) == pytest.approx(mine[:, 3].sum() / 2)
 
 
+@pytest.mark.slow
 def test_plot_redraws_a_parquet_folder_as_its_csv_twin(compared, tmp_path):
     # `compare --format parquet` writes episodes.parquet instead of episodes.csv; plot reads either.
     pq_out = tmp_path / "pq"
@@ -196,6 +205,7 @@ def test_plot_redraws_a_parquet_folder_as_its_csv_twin(compared, tmp_path):
     assert not (tmp_path / "q").exists()
 
 
+@pytest.mark.slow
 def test_plot_one_mode_one_metric(compared, tmp_path):
     r = run_cli("plot", compared, "--modes", "4", "--metrics", "throughput", "--format", "png", "--out", tmp_path)
     assert r.returncode == 0, r.stderr
@@ -206,6 +216,7 @@ def test_plot_one_mode_one_metric(compared, tmp_path):
         assert 3.0 * 200 < im.size[0] <= 3.5 * 200  # one column (3.5 in, cropped tight) at 200 dpi
 
 
+@pytest.mark.slow
 def test_plot_incomplete_folder_says_what_is_missing_and_draws_the_rest_when_asked(compared, tmp_path):
     folder = tmp_path / "cut"
     shutil.copytree(compared, folder)
@@ -240,6 +251,7 @@ def test_tutorials_are_stored_without_outputs():
         assert code and all(c.outputs == [] and c.execution_count is None for c in code), book.name
 
 
+@pytest.mark.slow
 def test_damaged_files_are_refused_naming_them(fire, tmp_path):
     _, rec = fire
     folder = tmp_path / "damaged"

@@ -23,6 +23,7 @@ def write(folder, name, text):
     (folder / f"{name}.py").write_text(textwrap.dedent(text))
 
 
+@pytest.mark.slow
 def test_a_three_line_plugin_from_its_own_folder_makes_an_always_stay_mobility(tmp_path):
     write(tmp_path, "stay3", STAY3)
     assert len(STAY3.strip().splitlines()) == 3
@@ -47,6 +48,7 @@ def test_the_base_class_defaults():
     assert isinstance(built, MobilityAgent) and built.params == {"y": 2}
 
 
+@pytest.mark.slow
 def test_a_module_not_found_says_how_to_make_it_importable(tmp_path):
     done = run_cli("plugins", "-p", "stay_prio", cwd=tmp_path)
     assert done.returncode == 2
@@ -82,6 +84,7 @@ def uavsim_strategies(): return [Strategy("mobility", "stay", lambda: MobilityAg
                                         "not callable"),
     ("no_params", NO_PARAMS, "mobility strategy 'stay': its factory() cannot be called as factory(params)"),
 ])
+@pytest.mark.slow
 def test_a_factory_that_breaks_the_protocol_is_blamed_when_the_plugin_registers(tmp_path, name, text, says):
     write(tmp_path, name, text)
     done = run_cli("plugins", "-p", name, cwd=tmp_path)
@@ -109,6 +112,7 @@ def uavsim_strategies(): return [Strategy("mobility", "broken", factory, "fails"
 '''
 
 
+@pytest.mark.slow
 def test_an_agent_that_fails_to_build_is_one_line_naming_the_plugin_and_strategy(tmp_path):
     write(tmp_path, "broken_agent", RAISES)
     done = run_cli("run", "-p", "broken_agent", "--set", "strategies.mobility=broken", *TINY, "--out", "out",

@@ -26,6 +26,7 @@ def rows_without_mode(res) -> list[str]:
     return [line.split(",", 1)[1] for line in res.csv_text().splitlines()[1:]]
 
 
+@pytest.mark.slow
 def test_plugins_lists_the_policy_strategy_and_mode_5():
     r = run_cli("plugins")
     assert r.returncode == 0, r.stderr
@@ -144,6 +145,7 @@ def test_a_bad_policy_file_is_one_line_and_exit_2(case, tmp_path, capsys):
     assert err == f"uavsim: error: <default scenario>: plugin.policy.path: {str(path)!r}: {reason}"
 
 
+@pytest.mark.slow
 def test_a_bad_file_is_refused_before_compare_writes_anything(tmp_path):
     bad = tmp_path / "bad.npz"
     bad.write_text("x")
@@ -152,6 +154,7 @@ def test_a_bad_file_is_refused_before_compare_writes_anything(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_compare_with_mode_5_and_no_file_is_refused_before_any_output(tmp_path):
     r = run_cli("compare", "--modes", "0,5", "--runs", "1", "--episodes", "1", "--out", tmp_path / "out", "--quiet")
     assert r.returncode == 2
@@ -160,6 +163,7 @@ def test_compare_with_mode_5_and_no_file_is_refused_before_any_output(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("jobs", ["1", "2"])
 def test_a_policy_file_swapped_during_a_run_is_reported_as_such(tmp_path, jobs):
     """The swap_policy observer puts another file at the policy's path at every episode's end, as a user would."""

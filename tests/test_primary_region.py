@@ -127,6 +127,7 @@ def _hand_choice(case):
                      r["path_loss_exponent"], w["cell_m"]) for cx, cy in hand_centres(w["grid"], w["regions"])]
 
 
+@pytest.mark.slow
 def test_best_throughput_against_brute_force(registry, pm):
     g = np.random.default_rng(20260914)
     checked = 0
@@ -194,6 +195,7 @@ def test_strategy_reads_only_the_situation(registry, pm):
     assert nearest_receiver is not best_throughput
 
 
+@pytest.mark.slow
 def test_reallocation_after_the_receiver_moves(tmp_path):
     # The shipped moving-receiver scenario with PR sent to the far corner (26, 26, 0) at slot 1050:
     # the centre re-allocates at the next episode start and must pick the new best region.
@@ -220,6 +222,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # ----------------------------------------------------------------------------- a third-party plugin using it
 
+@pytest.mark.slow
 def test_example_plugin_uses_the_rate_model(tmp_path):
     import rate_aware_regions as plugin
 

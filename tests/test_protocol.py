@@ -29,6 +29,7 @@ def test_the_physics_imports_without_simpy_or_numba():
     assert r.returncode == 0, r.stderr
 
 
+@pytest.mark.slow
 def test_a_one_file_mobility_plugin_runs_through_p_and_is_listed(tmp_path):
     r = run_cli("run", *SMALL_ARGS, "-p", "patrol", "--set", "strategies.mobility=patrol",
                 "--set", "plugin.patrol.stay_every=5", "--quiet", "--out", tmp_path)
@@ -70,6 +71,7 @@ def test_the_one_file_plugin_is_fused_and_equals_its_numpy_twin(monkeypatch):
     ("partial-kernel", "mobility strategy 'partial-kernel': declares partial as its kernel; expected a "
                        "uavsim.Kernel or None"),
 ])
+@pytest.mark.slow
 def test_a_broken_agent_stops_with_one_line_naming_it(tmp_path, name, says):
     r = run_cli("run", *SMALL_ARGS, "-p", "bad_agents", "--set", f"strategies.mobility={name}", "--quiet",
                 "--out", tmp_path / "out")
@@ -78,6 +80,7 @@ def test_a_broken_agent_stops_with_one_line_naming_it(tmp_path, name, says):
     assert "Traceback" not in r.stderr and "numba" not in r.stderr.lower()
 
 
+@pytest.mark.slow
 def test_compare_applies_a_strategy_override_to_every_mode_and_says_so(tmp_path):
     r = run_cli("compare", *SMALL_ARGS, "--modes", "0,4", "-p", "patrol", "--set", "strategies.mobility=patrol",
                 "--quiet", "--out", tmp_path)
@@ -102,6 +105,7 @@ def _split(path):
     return [x.rsplit(",", 1) for x in lines]
 
 
+@pytest.mark.slow
 def test_an_observer_plugin_adds_a_column_and_a_file_of_its_own(tmp_path):
     plain = run_cli("run", *ARGS_4, "--out", tmp_path / "plain")
     r = run_cli("run", *ARGS_4, "-p", "energy_used", "--jobs", "2", "--batch", "1", "--out", tmp_path / "col")
@@ -119,6 +123,7 @@ def test_an_observer_plugin_adds_a_column_and_a_file_of_its_own(tmp_path):
     assert "energy_used.txt" in (tmp_path / "col" / "manifest.json").read_text()
 
 
+@pytest.mark.slow
 def test_a_plugin_column_survives_resume(tmp_path):
     out = tmp_path / "out"
     r = run_cli("run", *ARGS_4, "--batch", "1", "-p", "stop_after", "-p", "energy_used", "--out", out,

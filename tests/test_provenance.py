@@ -9,6 +9,7 @@ from importlib import metadata
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from conftest import run_main
 from uavsim.io.provenance import PACKAGES, describe, differences, git_commit, provenance
@@ -49,6 +50,7 @@ def test_differences_name_what_changed():
     assert differences(None, p) == ["no provenance recorded"]
 
 
+@pytest.mark.slow
 def test_version_and_every_manifest_carry_it(tmp_path):
     r = run_main("--version")
     assert r.returncode == 0 and r.stdout.splitlines() == describe()

@@ -58,6 +58,7 @@ def table_rows(stdout: str) -> dict[str, list[str]]:
     return rows
 
 
+@pytest.mark.slow
 def test_compare_ends_with_the_table_of_episodes_csv_and_names_the_modes(tmp_path):
     out = tmp_path / "c"
     r = run_cli("compare", *SHORT, "--modes", "0,1,4", "--out", out)
@@ -79,6 +80,7 @@ def test_compare_ends_with_the_table_of_episodes_csv_and_names_the_modes(tmp_pat
         assert (tmp_path / "p" / f"{stem}.csv").read_bytes() == (out / f"{stem}.csv").read_bytes(), stem
 
 
+@pytest.mark.slow
 def test_run_ends_with_the_table_of_its_one_mode_and_quiet_prints_nothing(tmp_path):
     r = run_cli("run", *SHORT, "--mode", "3", "--out", tmp_path / "r")
     assert r.returncode == 0, r.stderr

@@ -65,6 +65,7 @@ def snapshot(folder: Path) -> dict:
             if p.is_file()}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", ["run", "compare"])
 def test_resume_is_idempotent(tmp_path, command):
     """A job script that retries with --resume succeeds in every case it meets (issue 20)."""

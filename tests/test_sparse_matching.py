@@ -17,6 +17,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from conftest import examples
 from uavsim import AllocationWeights
 from uavsim.cli import main
 from uavsim_plugins import allocation
@@ -49,7 +50,7 @@ def tied_fleets(draw):
     return AllocationWeights(energy, uav_cells, region_cells, psi), np.array(regions)
 
 
-@settings(max_examples=250, deadline=None)
+@settings(max_examples=examples(250), deadline=None)
 @given(tied_fleets())
 def test_candidate_lists_give_the_dense_matching_on_tied_instances(case):
     weights, regions = case
@@ -57,7 +58,7 @@ def test_candidate_lists_give_the_dense_matching_on_tied_instances(case):
     assert sparse == dense
 
 
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=examples(20), deadline=None)
 @given(st.integers(0, 2**32 - 1), st.sampled_from(["uniform", "corner", "line"]))
 def test_candidate_lists_give_the_dense_matching_where_the_optimum_flies_far(seed, layout):
     # 400 UAVs to a 20 x 20 lattice of region centres: spread over the grid, or crowded into a corner or

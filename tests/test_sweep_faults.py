@@ -54,6 +54,7 @@ def _forged(out: Path, point: int, mode: str, runs: list[int]) -> dict:
     (0, "7", [0], "mode: '7' is not a mode of point 0 of this sweep (its modes: 0)"),
     (1, "0", [7], "runs: must be distinct sorted run indices in 0 .. 1, got [7]"),
 ])
+@pytest.mark.slow
 def test_a_forged_journal_entry_is_refused(finished, tmp_path, point, mode, runs, reason):
     out = _interrupted(finished, tmp_path)
     entry = _forged(out, point, mode, runs)
@@ -63,6 +64,7 @@ def test_a_forged_journal_entry_is_refused(finished, tmp_path, point, mode, runs
     one_line(r, 2, f"uavsim: error: {out / '.units.jsonl'}: line 2: {reason}")
 
 
+@pytest.mark.slow
 def test_an_untouched_interrupted_sweep_resumes(finished, tmp_path):
     out = _interrupted(finished, tmp_path)
     r = run_cli(*SWEEP, "--out", out, "--resume")
@@ -80,6 +82,7 @@ def test_an_untouched_interrupted_sweep_resumes(finished, tmp_path):
     ("manifest.json", False, "writes an output", True),
     ("summary.csv", False, "writes an output", False),
 ])
+@pytest.mark.slow
 def test_a_planted_link_in_a_sweeps_out_is_refused_and_never_followed(finished, tmp_path, name, folder, what,
                                                                        resume):
     out = _interrupted(finished, tmp_path) if resume else tmp_path / "out"
@@ -95,6 +98,7 @@ def test_a_planted_link_in_a_sweeps_out_is_refused_and_never_followed(finished, 
     _untouched(victim)
 
 
+@pytest.mark.slow
 def test_a_link_planted_inside_the_dataset_is_not_read(finished, tmp_path):
     """A recorded unit replaced by a link: refused on resume, and the link's target is never read or removed."""
     out = _interrupted(finished, tmp_path)

@@ -86,6 +86,7 @@ def _listening(pids: set[int]) -> list:
     return [c for c in psutil.net_connections("inet") if c.status == psutil.CONN_LISTEN and c.pid in pids]
 
 
+@pytest.mark.slow
 def test_another_user_cannot_run_code_on_the_local_cluster(tmp_path):
     marker = tmp_path / "planted"
     with connect(None, 1) as client:
@@ -100,6 +101,7 @@ def test_another_user_cannot_run_code_on_the_local_cluster(tmp_path):
     assert not marker.exists()
 
 
+@pytest.mark.slow
 def test_every_listener_of_the_local_cluster_is_on_loopback_and_http_serves_nothing():
     with connect(None, 2) as client:
         pids = _cluster_pids()
@@ -180,6 +182,7 @@ def tls_cluster(tmp_path_factory):
                 p.wait(timeout=10)
 
 
+@pytest.mark.slow
 def test_a_tls_scheduler_with_the_certificate_options(tls_cluster, tmp_path):
     address, ca, cert, key = tls_cluster
     out = tmp_path / "out"
@@ -190,6 +193,7 @@ def test_a_tls_scheduler_with_the_certificate_options(tls_cluster, tmp_path):
     assert json.loads((out / "manifest.json").read_text())["cluster"]["scheduler"] == address
 
 
+@pytest.mark.slow
 def test_a_tls_scheduler_with_dasks_own_configuration(tls_cluster, tmp_path):
     address, ca, cert, key = tls_cluster
     env = {"DASK_DISTRIBUTED__COMM__TLS__CA_FILE": str(ca), "DASK_DISTRIBUTED__COMM__TLS__CLIENT__CERT": str(cert),
@@ -199,6 +203,7 @@ def test_a_tls_scheduler_with_dasks_own_configuration(tls_cluster, tmp_path):
     assert pq.read_table(tmp_path / "out" / "episodes.parquet").num_rows == 2 * 5
 
 
+@pytest.mark.slow
 def test_a_tls_scheduler_refuses_a_client_without_credentials(tls_cluster, tmp_path):
     address, ca, cert, key = tls_cluster
     out = tmp_path / "out"
@@ -274,6 +279,7 @@ def _http_server():
         server.server_close()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scheme", ["tcp", "tls"])
 def test_a_silent_listener_is_one_line(tmp_path, scheme):
     with _silent_listener() as port:
@@ -294,6 +300,7 @@ def test_a_silent_listener_is_one_line(tmp_path, scheme):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_an_http_server_is_one_line(tmp_path):
     with _http_server() as port:
         address = f"tcp://127.0.0.1:{port}"
@@ -307,6 +314,7 @@ def test_an_http_server_is_one_line(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_the_environment_variable_is_blamed_for_its_address(tmp_path):
     r = run_cli("sweep", *TINY, "--out", tmp_path / "out", env_extra={"DASK_SCHEDULER_ADDRESS": "garbage"})
     assert r.returncode == 2

@@ -125,6 +125,7 @@ def test_bad_sweep_files_are_refused_in_one_line(tmp_path, text):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_a_missing_sweep_file_and_the_console_script(tmp_path):
     r = run_cli("sweep", tmp_path / "missing.toml", "--out", tmp_path / "out")
     assert (r.returncode, r.stderr) == (2, f"uavsim: error: {tmp_path / 'missing.toml'}: no such file\n")
@@ -134,6 +135,7 @@ def test_a_missing_sweep_file_and_the_console_script(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_an_unreachable_scheduler_is_one_line_and_nothing_written(tmp_path):
     import socket
 

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import run_cli
+from conftest import examples, run_cli
 from uavsim.engine.slotkernels import MobilitySpec
 from uavsim.physics.topology import STAY, action_tables
 from uavsim_plugins.teamq import TeamQLearning, table_size
@@ -50,7 +50,7 @@ def test_table_size_hand_values():
     assert table_size(9, 5) == (59049, 3125, 1476225000)
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=examples(80), deadline=None)
 @given(r1=st.integers(1, 3), r2=st.integers(1, 3), lanes=st.integers(1, 2), uavs=st.integers(1, 3),
        seed=st.integers(0, 2**32 - 1), eps=st.sampled_from([0.0, 0.1, 0.5, 1.0]), ties=st.booleans())
 def test_team_act_is_epsilon_greedy_over_the_joint_moves(r1, r2, lanes, uavs, seed, eps, ties):
@@ -124,6 +124,7 @@ def test_team_greedy_finds_the_joint_optimum_of_a_tiny_problem():
         np.testing.assert_array_equal(s[0], best, err_msg=f"from {start}")
 
 
+@pytest.mark.slow
 def test_team_q_learning_runs_through_the_cli_and_is_reproducible(tmp_path):
     args = ("run", "--grid", "6", "--regions", "4", "--uavs", "2", "--runs", "2", "--episodes", "3", "--steps", "50",
             "--set", "strategies.mobility=team-q-learning", "--quiet")
@@ -134,6 +135,7 @@ def test_team_q_learning_runs_through_the_cli_and_is_reproducible(tmp_path):
     assert man["modes"][0]["strategies"]["mobility"] == {"name": "team-q-learning", "plugin": "uavsim_plugins.teamq"}
 
 
+@pytest.mark.slow
 def test_an_oversized_team_table_is_refused_before_anything_runs(tmp_path):
     # 3 UAVs in 3x3 regions: 9^3 x 5^3 x 8 bytes = 0.7 MiB; a cap of 0.5 MiB refuses it, 1 MiB allows it
     base = ("--grid", "9", "--regions", "9", "--uavs", "3", "--set", "strategies.mobility=team-q-learning")

@@ -231,6 +231,7 @@ def test_ppo_learns_on_the_sb3_view():
     assert actions.shape == (10,) and ((0 <= actions) & (actions <= 4)).all()
 
 
+@pytest.mark.slow
 def test_render_returns_the_animation_frame_of_the_slot(tmp_path):
     """render() after the last slot is `uavsim animate`'s frame of that slot (the map; the inset's scale may differ)."""
     schedule = {"runs": 1, "episodes": 1, "steps": 40}
@@ -283,6 +284,7 @@ def drive_with_policy(env, act, observation, normalize):
                 obs, *_ = env.step(dict(zip(agents, actions.tolist())))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["linear", "linear-box"])
 def test_a_policy_object_in_compare_gives_the_episodes_of_the_env(name, tmp_path):
     schedule = {"runs": 2, "episodes": 2, "steps": 40}
@@ -304,6 +306,7 @@ def test_a_policy_object_in_compare_gives_the_episodes_of_the_env(name, tmp_path
     assert "plugin-policy" in json.dumps(manifest)
 
 
+@pytest.mark.slow
 def test_plugin_policy_without_a_registered_policy_is_one_line(tmp_path):
     r = run_cli("compare", "--modes", "0,6", "--runs", 1, "--episodes", 1, "--steps", 5, "--out", tmp_path / "o")
     assert r.returncode == 2

@@ -15,6 +15,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from conftest import examples
 from uavsim.physics.transcendental import log2, power
 
 F64 = gmpy2.context(precision=53, emin=-1073, emax=1024, subnormalize=True)
@@ -62,13 +63,13 @@ def test_refuses_a_nonfinite_exponent():
         power(2.0, np.inf)
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=examples(150), deadline=None)
 @given(st.lists(st.one_of(positive, near_one), min_size=1, max_size=64))
 def test_log2_is_correctly_rounded(xs):
     assert log2(np.array(xs)).tolist() == [mpfr_log2(x) for x in xs]
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=examples(150), deadline=None)
 @given(st.lists(st.tuples(base, exponent), min_size=1, max_size=64))
 def test_power_is_correctly_rounded(pairs):
     x, y = np.array(pairs).T

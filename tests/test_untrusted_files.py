@@ -229,6 +229,7 @@ def _check(recorded, tmp_path, command, case):
     assert listing(folder) == before  # nothing written, nothing left behind
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(CASES))
 def test_plot_refuses_a_damaged_file_in_one_line_and_writes_nothing(recorded, tmp_path, case):
     _check(recorded, tmp_path, "plot", CASES[case])

@@ -28,7 +28,8 @@ from pathlib import Path
 
 import pytest
 
-from conftest import run_cli
+import conftest
+from conftest import run_cli, run_main
 from uavsim import ScenarioError, open_session
 from uavsim.cli import main
 
@@ -162,6 +163,11 @@ def messages_table() -> str:
 
 
 def _parallel(calls: list[tuple]) -> list:
+    """Each call through the real console script, in parallel processes; in the developers' fast loop
+    (``pytest -m "not slow"``) through :func:`uavsim.cli.main` in this process, one after another, which
+    checks the same messages and exit codes without an interpreter start-up per call."""
+    if conftest.FAST:
+        return [run_main(*args) for args in calls]
     with ThreadPoolExecutor(max_workers=max(2, os.cpu_count() or 1)) as pool:
         return list(pool.map(lambda args: run_cli(*args), calls))
 

@@ -12,6 +12,7 @@ import math
 from collections import defaultdict
 
 import numpy as np
+import pytest
 from scipy import stats
 
 from uavsim.paper.verdicts import AGREES, DISAGREES, NOISE, combine, rule
@@ -51,6 +52,7 @@ def recompute(values, kind, direction, low, high):
     return "disagrees" if lo > 0 or hi < 0 else "within noise"
 
 
+@pytest.mark.slow
 def test_every_verdict_recomputed_from_the_csvs(quick):
     out, _ = quick
     files = sorted(out.glob("*_verdicts.csv"))
@@ -88,6 +90,7 @@ def test_every_verdict_recomputed_from_the_csvs(quick):
         assert cells[col].startswith(f"**{v}**"), (claim, profile, cells[col])
 
 
+@pytest.mark.slow
 def test_the_issues_four_verdicts_follow_the_data(quick):
     # Issue 19: four verdicts of the old report were kinder than the data. Under the rule each is what its
     # CSV says, and none of them reads "partly".

@@ -83,7 +83,7 @@ def test_every_csv_writer_escapes_formulas(tmp_path):
     res = Results({}, labels=[bad])
     row = (bad, 0, 0, 0, "sensing", 0, 1.0, -1.0, 0, 0, 1.0, 1.0, 1.0, 0.5, 3)
     assert len(row) == len(COLUMNS)
-    res.rows[(0, 0, 0, 0)] = row
+    res.add_row(bad, row)
     res.add_event(bad, (5, 0, "@kind", "-x+1", 0.5, 1))
     res.add_allocation(bad, (0, 0, 0, "sensing", 0, 1.0, 2))
     texts = [res.csv_text()]

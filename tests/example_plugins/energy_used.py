@@ -15,7 +15,6 @@ def uavsim_episode_columns():
 
 @hookimpl
 def uavsim_write_outputs(out, results, scenario):
-    column = results.columns.index("energy_used")
-    total = sum(row[column] for row in results.rows.values())
+    total = sum(results.values("energy_used").tolist())  # in the order of episodes.csv
     atomic_write_text(out / "energy_used.txt", f"{total!r}\n")
     return ["energy_used.txt"]

@@ -24,13 +24,13 @@ def episode_columns(hook) -> dict:
     return out
 
 
-def column_values(name: str, values, lanes: int, uavs: int) -> list:
-    """A plugin column's values for the rows of one episode (lane by lane, UAV by UAV), checked."""
+def column_values(name: str, values, lanes: int, uavs: int) -> np.ndarray:
+    """A plugin column's values for the rows of one episode, ``(lanes, uavs)``, checked."""
     arr = np.asarray(values)
     if arr.shape != (lanes, uavs) or arr.dtype.kind not in "iuf":
         raise ValueError(f"episode column {name!r} gave {arr.dtype} values of shape {arr.shape}; "
                          f"expected numbers of shape (lanes, uavs) = {(lanes, uavs)}")
-    return arr.ravel().tolist()
+    return arr
 
 
 def slots_75(steps: int) -> int:

@@ -2,7 +2,9 @@
 
 While ``uavsim run`` or ``compare`` works, ``DIR/manifest.json`` says
 ``"complete": false`` and lists the finished runs of every mode; each finished
-unit (a group of runs simulated together) is kept in ``DIR/.partial/``. An
+unit (a group of runs simulated together) is kept in ``DIR/.partial/``: its episode rows by column in
+``.rows.npz`` (plain arrays, read back with ``allow_pickle=False``), its allocations and events as
+JSON, its throughput timeline in ``.npz``. An
 interrupted command (Ctrl-C, SIGTERM, a crash) therefore leaves complete files
 only. ``--resume`` checks that the scenario is the one that was interrupted,
 loads the finished runs and simulates the rest; since a run never depends on
@@ -31,10 +33,12 @@ import json
 import os
 import shutil
 import sys
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
+from uavsim.io import episode_blocks as eb
 from uavsim.io import safepath
 from uavsim.io.atomic import atomic_write_json, atomic_write_text, file_mode, replacing
 from uavsim.plugin.params import ScenarioError, show
@@ -42,6 +46,10 @@ from uavsim.io.provenance import differences, provenance
 
 CMDLINE = "<command line>"
 LOCK = ".uavsim.lock"
+#: How the finished units are kept, recorded in the manifest while a command works. 2: a unit's episode
+#: rows by column in ``.rows.npz`` (:func:`uavsim.io.episode_blocks.pack`); 1 (before issue 24, no
+#: field): as JSON lists, which this version does not read.
+CHECKPOINT_FORMAT = 2
 
 
 def _plain(value):
@@ -205,6 +213,11 @@ class Checkpoint:
             safepath.remove_folder(self.folder, "keeps finished runs")
             return
         self.resumed = True
+        if old.get("checkpoint_format", 1) != CHECKPOINT_FORMAT:
+            raise ScenarioError(src, "checkpoint_format", f"the finished runs in {self.folder} were kept by an "
+                                f"older uavsim (format {show(old.get('checkpoint_format', 1))}: rows as JSON), which "
+                                f"this version (format {CHECKPOINT_FORMAT}: rows by column) cannot read; rerun "
+                                "without --resume, or resume with the uavsim that was interrupted")
         finished = old.get("finished", [])
         if not isinstance(finished, list):
             raise ScenarioError(src, "finished", f"must be a list, got {show(finished)}")
@@ -241,16 +254,19 @@ class Checkpoint:
             return f"file: must be {stem + '.json'!r}, got {show(entry.get('file'))}"
         if "timeline" in entry and entry["timeline"] != stem + ".npz":
             return f"timeline: must be {stem + '.npz'!r}, got {show(entry.get('timeline'))}"
-        for key in ("sha256", "timeline_sha256"):
+        if entry.get("columns") != stem + ".rows.npz":
+            return f"columns: must be {stem + '.rows.npz'!r}, got {show(entry.get('columns'))}"
+        for key in ("sha256", "timeline_sha256", "columns_sha256"):
             if key in entry and not (isinstance(entry[key], str) and len(entry[key]) == 64):
                 return f"{key}: must be a SHA-256 in hex, got {show(entry[key])}"
-        if "sha256" not in entry:
-            return "sha256: missing"
+        for key in ("sha256", "columns_sha256"):
+            if key not in entry:
+                return f"{key}: missing"
         return None
 
     def _bad_unit(self, entry: dict) -> str | None:
         """Why a unit's files do not hold what the manifest says, or None."""
-        for name, key in (("file", "sha256"), ("timeline", "timeline_sha256")):
+        for name, key in (("file", "sha256"), ("timeline", "timeline_sha256"), ("columns", "columns_sha256")):
             if name not in entry:
                 continue
             path = self.folder / entry[name]
@@ -262,12 +278,26 @@ class Checkpoint:
             data = json.loads(safepath.read_text(self.folder / entry["file"], "keeps finished runs"))
         except (OSError, ValueError, RecursionError):
             return "not valid JSON"
-        if not isinstance(data, dict) or not all(isinstance(data.get(k), list) for k in ("rows", "allocations",
-                                                                                          "events")):
+        if not isinstance(data, dict) or not all(isinstance(data.get(k), list) for k in ("allocations", "events")):
             return "not a unit file"
-        if {r[1] for r in data["rows"] if isinstance(r, list) and len(r) > 1} != set(entry["runs"]):
+        try:
+            with self._columns(entry) as z:
+                eb.unpack(z)
+                runs = eb.runs_of(z)
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, eb.PackError) as exc:
+            return f"its rows are not a uavsim column file ({show(str(exc), 80)})"
+        if runs != set(entry["runs"]):
             return "its rows are not those of the runs the manifest lists"
         return None
+
+    def _columns(self, entry: dict):
+        """The unit's packed rows (a plain ``.npz``: never a pickle), open; close it after use."""
+        f = safepath.open_file(self.folder / entry["columns"], "rb", "keeps finished runs")
+        try:
+            return _Loaded(f, np.load(f, allow_pickle=False))
+        except BaseException:
+            f.close()
+            raise
 
     def done_runs(self) -> dict[str, set[int]]:
         """Runs already finished, by mode label."""
@@ -285,9 +315,10 @@ class Checkpoint:
                 with safepath.open_file(self.folder / entry["timeline"], "rb", "keeps finished runs") as f, \
                         np.load(f, allow_pickle=False) as z:
                     timeline = [(int(k[1:]), z[k]) for k in sorted(z.files, key=lambda k: int(k[1:]))]
-            results.add_rows(entry["mode"], [tuple(r) for r in data["rows"]],
-                             [tuple(r) for r in data["allocations"]], [tuple(r) for r in data["events"]],
-                             timeline)
+            with self._columns(entry) as z:
+                packed = {k: z[k] for k in z.files}
+            results.add_unit(entry["mode"], packed, [tuple(r) for r in data["allocations"]],
+                             [tuple(r) for r in data["events"]], timeline)
 
     # -- saving ---------------------------------------------------------------
     def save(self, label: str, runs, payload) -> None:
@@ -295,10 +326,13 @@ class Checkpoint:
         rows, allocations, events, timeline = payload
         runs = sorted(int(r) for r in runs)
         stem = unit_stem(label, runs)
-        entry = {"mode": label, "runs": runs, "file": stem + ".json"}
-        text = json.dumps({"rows": rows, "allocations": allocations, "events": events}, default=_plain)
+        entry = {"mode": label, "runs": runs, "file": stem + ".json", "columns": stem + ".rows.npz"}
+        text = json.dumps({"allocations": allocations, "events": events}, default=_plain)
         atomic_write_text(self.folder / entry["file"], text)
         entry["sha256"] = hashlib.sha256(text.encode("utf-8")).hexdigest()
+        with replacing(self.folder / entry["columns"], ".npz") as tmp:  # a fresh file, renamed: no link followed
+            np.savez(tmp, **rows)
+            entry["columns_sha256"] = file_sha256(tmp)
         if timeline:
             entry["timeline"] = stem + ".npz"
             with replacing(self.folder / entry["timeline"], ".npz") as tmp:  # a fresh file, renamed: no link followed
@@ -310,6 +344,7 @@ class Checkpoint:
     def write_manifest(self, complete: bool, extra: dict | None = None) -> None:
         body = {**self.manifest, **(extra or {}), "identity": self.identity, "complete": complete}
         if not complete:
+            body["checkpoint_format"] = CHECKPOINT_FORMAT
             body["finished"] = self.finished
         atomic_write_json(self.out / "manifest.json", body)
 
@@ -321,6 +356,20 @@ class Checkpoint:
         else:
             shutil.rmtree(self.folder, ignore_errors=True)
         release_pid(self.lock)
+
+
+class _Loaded:
+    """An open ``.npz`` and the file under it, closed together."""
+
+    def __init__(self, f, z) -> None:
+        self.f, self.z = f, z
+
+    def __enter__(self):
+        return self.z
+
+    def __exit__(self, *exc) -> None:
+        self.z.close()
+        self.f.close()
 
 
 def release_pid(lock) -> None:

@@ -65,3 +65,8 @@ class Writer:
     def writerows(self, rows) -> None:
         for row in rows:
             self.writerow(row)
+
+    def writerows_plain(self, rows) -> None:
+        """Rows of Python ints, Python floats and texts already through :func:`safe_text`, as they are: the
+        csv module writes a float as ``str``, which is its ``repr``, so the cells are those of :func:`cell`."""
+        self._w.writerows(rows)

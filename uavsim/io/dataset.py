@@ -39,15 +39,23 @@ def _types():
     return types
 
 
-def table(columns, rows, extra: dict | None = None):
-    """A ``pyarrow.Table`` of episode rows (``columns`` as in episodes.csv), then one constant column per ``extra``."""
+def table(columns, frame: dict, extra: dict | None = None):
+    """A ``pyarrow.Table`` of episode rows from their columns (``frame``: ``{name: array}``, as
+    :meth:`uavsim.io.results.Results.frame` gives them; ``columns`` as in episodes.csv), then one constant
+    column per ``extra``."""
     import pyarrow as pa
 
     types = _types()
-    data = list(zip(*rows)) if rows else [()] * len(columns)
-    arrays = {name: pa.array(list(col), type=types.get(name)) for name, col in zip(columns, data)}
+    rows = len(frame["run"]) if "run" in frame else 0
+    arrays = {}
+    for name in columns:
+        if name not in frame:
+            continue
+        # A plugin column has no declared type: pyarrow's from its numbers (none: null, as from an empty list).
+        values = frame[name] if rows or name in types else []
+        arrays[name] = pa.array(values, type=types.get(name))
     for name, value in (extra or {}).items():
-        arrays[name] = pa.array([value] * len(rows), type=types.get(name))
+        arrays[name] = pa.array([value] * rows, type=types.get(name))
     return pa.table(arrays)
 
 

@@ -21,6 +21,7 @@ from uavsim.io.dataset import DATASET, SAME, SweepStore, load_sweep, read_units,
 from uavsim.engine.metrics import episode_columns
 from uavsim.io.columns import COLUMNS
 from uavsim.io.provenance import provenance
+from uavsim.io.results import unit_frame
 from uavsim.sweep import cluster as dask_cluster
 from uavsim.sweep.spec import MAX_POINTS, Sweep, build
 from uavsim.sweep.summary import axis_figures, figure_stem, per_run, write_summary
@@ -103,7 +104,8 @@ def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, w
             payload, seconds = result
             index, unit = units[i]
             point = by_index[index]
-            store.save(index, unit.label, unit.runs, table(columns, payload[0], {"point": index, **point.values}))
+            store.save(index, unit.label, unit.runs, table(columns, unit_frame(columns, unit.label, payload[0]),
+                                                                {"point": index, **point.values}))
             compute[0] += seconds
             if progress:
                 progress(1, len(units))

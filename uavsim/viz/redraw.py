@@ -10,9 +10,10 @@ from ``throughput_over_time.csv`` with the re-allocation moments of
 from __future__ import annotations
 
 import csv
-import itertools
 import re
 from pathlib import Path
+
+import numpy as np
 
 from uavsim.viz import style
 from uavsim.viz.figures import (COMPARE_FIGURES, TIMELINE, TIMELINE_HEADER, compare_figures, reallocation_moments,
@@ -21,6 +22,7 @@ from uavsim.plugin.modenames import names_of
 from uavsim.io.columns import COLUMNS, CSV_METRICS
 from uavsim.io.csvcells import text_of
 from uavsim.io.outfolder import CMDLINE, check_out_folder, mode_labels, read_manifest
+from uavsim.io.episode_blocks import ROLES, Block
 from uavsim.io.results import ALLOCATION_COLUMNS, Results
 from uavsim.plugin.params import available as choices, show
 from uavsim.plugin.params import ScenarioError
@@ -60,8 +62,6 @@ MAX_VALUE = 1e100
 ROW_BYTES_PER_COLUMN = 64
 #: A mode label, a header: no cell uavsim writes is longer.
 MAX_CELL = 4096
-#: Every role episodes.csv holds (see uavsim.io.results.roles_of).
-ROLES = ("relay", "sensing", "idle", "failed")
 
 
 def _bounded_size(path: Path, rows: int, columns: int) -> None:
@@ -202,7 +202,8 @@ def _memory_check(path: Path, rows: int) -> None:
                             f"to draw, more than 75% of this machine's memory ({human(default_limit())})")
 
 
-#: Bytes of memory a row of episodes.csv takes once read (a tuple of Python values in a dict).
+#: Bytes of memory a row of episodes.csv takes while it is read (the Python values of a Parquet file's
+#: columns, read at once; kept, a row takes 82 B of numpy columns).
 ROW_MEMORY = 600
 
 
@@ -224,8 +225,15 @@ def load_results(folder: Path, manifest: dict) -> Results:
         rows, parse = _csv_rows(path, COLUMNS, total, extra_columns=True), _csv_values
         next(rows)  # the header
     at = {label: i for i, label in enumerate(labels)}
+    role_code = {role: i for i, role in enumerate(ROLES)}
     res = Results(manifest["scenario"], labels=labels)
     res.names = legend_names(manifest)
+    # Every row has its place in arrays (mode, run, episode, UAV), filled as the rows are read.
+    grid = (len(labels), *shape)
+    seen = np.zeros(grid, dtype=bool)
+    role = np.zeros(grid, dtype=np.int8)
+    metrics = [np.zeros(grid, dtype=np.float64 if m.kind == "float" else np.int64) for m in CSV_METRICS]
+    count = 0
     for n, row in rows:
         try:
             values = parse(row)
@@ -235,15 +243,23 @@ def load_results(folder: Path, manifest: dict) -> Results:
         if reason:
             raise ScenarioError(str(path), f"line {n}", reason)
         key = (at[values[0]], *values[1:4])
-        if key in res.rows:
+        if seen[key]:
             raise ScenarioError(str(path), f"line {n}", f"a second row for mode {values[0]}, run {values[1]}, "
                                 f"episode {values[2]}, UAV {values[3]}")
-        res.rows[key] = values
-    if len(res.rows) != total:
-        missing = next(k for k in itertools.product(range(len(labels)), *map(range, shape)) if k not in res.rows)
+        seen[key] = True
+        count += 1
+        role[key] = role_code[values[4]]
+        for column, v in zip(metrics, values[5:]):
+            column[key] = v
+    if count != total:
+        missing = tuple(int(i) for i in np.argwhere(~seen)[0])
         raise ScenarioError(str(path), "rows", f"no row for mode {labels[missing[0]]}, run {missing[1]}, episode "
-                            f"{missing[2]}, UAV {missing[3]}: {len(res.rows)} of the {total} rows manifest.json "
+                            f"{missing[2]}, UAV {missing[3]}: {count} of the {total} rows manifest.json "
                             "announces (every mode x run x episode x UAV once)")
+    runs = np.arange(shape[0], dtype=np.int64)
+    for li in range(len(labels)):
+        for e in range(shape[1]):
+            res.add_block(li, Block(e, runs, None, role[li, :, e], tuple(m[li, :, e] for m in metrics)))
     return res
 
 

@@ -213,7 +213,8 @@ class Checkpoint:
             safepath.remove_folder(self.folder, "keeps finished runs")
             return
         self.resumed = True
-        if old.get("checkpoint_format", 1) != CHECKPOINT_FORMAT:
+        # Units kept in another format are refused whole (a manifest with none finished has nothing to read).
+        if old.get("finished") and old.get("checkpoint_format", 1) != CHECKPOINT_FORMAT:
             raise ScenarioError(src, "checkpoint_format", f"the finished runs in {self.folder} were kept by an "
                                 f"older uavsim (format {show(old.get('checkpoint_format', 1))}: rows as JSON), which "
                                 f"this version (format {CHECKPOINT_FORMAT}: rows by column) cannot read; rerun "

@@ -22,6 +22,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from conftest import EXAMPLES, run_cli, run_main as cli
@@ -219,10 +220,12 @@ def tampered(interrupted, tmp_path_factory) -> dict:
 def _tamper(out: Path, tamper: str) -> Path:
     unit = out / ".partial" / "mode-0-runs-0-0.json"
     data = unit.read_bytes()
-    if tamper == "number":  # one digit of one throughput changed: still valid JSON
-        data = json.loads(data)
-        data["rows"][0][6] += 1.0
-        unit.write_text(json.dumps(data))
+    if tamper == "number":  # one throughput changed: still a valid column file (v1 is throughput, after region)
+        unit = unit.with_name("mode-0-runs-0-0.rows.npz")
+        with np.load(unit, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        arrays["v1"][0] += 1.0
+        np.savez(unit, **arrays)
     elif tamper == "truncate":
         unit.write_bytes(data[: len(data) // 2])
     elif tamper == "flip":

@@ -79,8 +79,10 @@ def value_column(values, shape) -> np.ndarray:
 
 
 def ordered(blocks: list[Block]) -> list[Piece]:
-    """The rows of one mode's blocks sorted by (run, episode, UAV); a row given twice keeps the last one."""
-    lanes = sorted((int(run), b.episode, k, j) for k, b in enumerate(blocks) for j, run in enumerate(b.runs.tolist()))
+    """The rows of one mode's blocks sorted by (run, episode, UAV); a row given twice keeps the last one
+    (a block without UAVs has no rows)."""
+    lanes = sorted((int(run), b.episode, k, j) for k, b in enumerate(blocks) if b.width
+                   for j, run in enumerate(b.runs.tolist()))
     increasing: dict[int, bool] = {}
     out = []
     for (run, episode), group in groupby(lanes, key=lambda t: t[:2]):
@@ -111,7 +113,7 @@ def _merged(run: int, episode: int, lanes) -> Piece:
 def in_order(blocks: list[Block]) -> list[Piece]:
     """The rows of blocks in the order they were added (a unit of a sweep: each row once), lane by lane."""
     return [Piece(int(run), b.episode, b.uav_ids(), b.role[j], tuple(v[j] for v in b.values))
-            for b in blocks for j, run in enumerate(b.runs.tolist())]
+            for b in blocks if b.width for j, run in enumerate(b.runs.tolist())]
 
 
 def role_text(codes: np.ndarray) -> np.ndarray:

@@ -120,7 +120,9 @@ def uavsim_write_outputs(out: Path, results: "Results", scenario: dict) -> "list
     """The run has written its own outputs into ``out`` (a :class:`pathlib.Path`): write yours.
 
     ``results`` (:class:`uavsim.io.results.Results`) holds every run's rows,
-    those of a resumed run included; ``scenario`` is the resolved scenario
+    those of a resumed run included, by column (``results.values(name)``,
+    ``results.column(name, mode)``, ``results.frame()``; ``results.rows`` builds
+    row tuples, slowly); ``scenario`` is the resolved scenario
     (a ``dict``). Write with :mod:`uavsim.io.atomic` (``atomic_write``,
     ``atomic_write_text``, ``atomic_savez``) so that an interrupted command
     never leaves half a file, and return the names of the files written

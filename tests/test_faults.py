@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import fcntl
+import hashlib
 import json
 import os
 import shutil
@@ -241,6 +242,29 @@ def test_a_tampered_unit_is_simulated_again(tampered, reference, tamper):
     assert r.returncode == 0, r.stderr
     reason = "missing" if tamper == "delete" else "checksum differs from the manifest's (the file was changed)"
     assert r.stderr == f"uavsim: warning: {unit}: {reason}; its runs are simulated again\n"
+    same_outputs(out, reference)
+
+
+@pytest.mark.parametrize("edit, says", [
+    (lambda a: a["role"].__setitem__(0, 9), "unknown role code"),
+    (lambda a: a.update(v1=a["v1"][:-1]), "a column's length does not match"),
+    (lambda a: a.update(runs=a["runs"] + 1), "its rows are not those of the runs the manifest lists"),
+])
+def test_a_unit_whose_columns_uavsim_did_not_write_is_simulated_again(interrupted, reference, tmp_path, edit, says):
+    # The manifest's checksum made to match: the columns themselves are checked.
+    out = _copy(interrupted, tmp_path)
+    unit = out / ".partial" / "mode-0-runs-0-0.rows.npz"
+    with np.load(unit, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    edit(arrays)
+    np.savez(unit, **arrays)
+    digest = hashlib.sha256(unit.read_bytes()).hexdigest()
+    _edit_manifest(out, lambda m: {**m, "finished": [{**e, "columns_sha256": digest} if e["runs"] == [0] else e
+                                                     for e in m["finished"]]})
+    r = cli("run", *SMALL, "--batch", "1", "--out", out, "--resume")
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.startswith(f"uavsim: warning: {unit}: ") and says in r.stderr
+    assert r.stderr.endswith("; its runs are simulated again\n") and r.stderr.count("\n") == 1
     same_outputs(out, reference)
 
 

@@ -229,8 +229,7 @@ class Checkpoint:
                 raise ScenarioError(src, f"finished[{k}]", reason)
             bad = self._bad_unit(entry)
             if bad:
-                print(f"uavsim: warning: {self.folder / entry['file']}: {bad}; its runs are simulated again",
-                      file=sys.stderr)
+                print(f"uavsim: warning: {bad[0]}: {bad[1]}; its runs are simulated again", file=sys.stderr)
                 continue
             self.finished.append(entry)
 
@@ -265,30 +264,32 @@ class Checkpoint:
                 return f"{key}: missing"
         return None
 
-    def _bad_unit(self, entry: dict) -> str | None:
-        """Why a unit's files do not hold what the manifest says, or None."""
-        for name, key in (("file", "sha256"), ("timeline", "timeline_sha256"), ("columns", "columns_sha256")):
+    def _bad_unit(self, entry: dict) -> tuple[Path, str] | None:
+        """Which of a unit's files does not hold what the manifest says, and why; or None."""
+        for name, key in (("file", "sha256"), ("columns", "columns_sha256"), ("timeline", "timeline_sha256")):
             if name not in entry:
                 continue
             path = self.folder / entry[name]
             if not path.is_file():
-                return "missing"
+                return path, "missing"
             if file_sha256(path) != entry.get(key):
-                return "checksum differs from the manifest's (the file was changed)"
+                return path, "checksum differs from the manifest's (the file was changed)"
+        path = self.folder / entry["file"]
         try:
-            data = json.loads(safepath.read_text(self.folder / entry["file"], "keeps finished runs"))
+            data = json.loads(safepath.read_text(path, "keeps finished runs"))
         except (OSError, ValueError, RecursionError):
-            return "not valid JSON"
+            return path, "not valid JSON"
         if not isinstance(data, dict) or not all(isinstance(data.get(k), list) for k in ("allocations", "events")):
-            return "not a unit file"
+            return path, "not a unit file"
+        path = self.folder / entry["columns"]
         try:
             with self._columns(entry) as z:
                 eb.unpack(z)
                 runs = eb.runs_of(z)
         except (OSError, ValueError, EOFError, zipfile.BadZipFile, eb.PackError) as exc:
-            return f"its rows are not a uavsim column file ({show(str(exc), 80)})"
+            return path, f"not a uavsim file of rows by column ({show(str(exc), 80)})"
         if runs != set(entry["runs"]):
-            return "its rows are not those of the runs the manifest lists"
+            return path, "its rows are not those of the runs the manifest lists"
         return None
 
     def _columns(self, entry: dict):

@@ -90,7 +90,9 @@ def ordered(blocks: list[Block]) -> list[Piece]:
         if len(group) == 1:
             k, j = group[0]
             b = blocks[k]
-            if increasing.setdefault(k, b.increasing()):
+            if k not in increasing:
+                increasing[k] = b.increasing()
+            if increasing[k]:
                 out.append(Piece(run, episode, b.uav_ids(), b.role[j], tuple(v[j] for v in b.values)))
                 continue
         out.append(_merged(run, episode, [(blocks[k], j) for k, j in group]))

@@ -33,7 +33,7 @@ import numpy as np
 from uavsim import STAY, Kernel, ScenarioError, Strategy, UntrustedFile, hookimpl, npz_headers, read_npz, show, uav_columns
 
 from .modes import MODES
-from .qlearning import epsilon_greedy, greedy_first
+from .qlearning import epsilon_greedy, greedy_first, q_tables
 
 NAME = "policy"
 #: The mode preset of a trained policy: the proposed allocation (mode 0) with the policy's moves.
@@ -138,9 +138,9 @@ def q_values(table: np.ndarray, available: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(cache=True, nogil=True)
-def greedy_next(q, available, u, epsilon, out, t, state, action, reward, next_state, mask, alive):
+def greedy_next(T, t, state, action, reward, next_state, mask, alive):
     """The fast path: nothing to learn, then the (epsilon-)greedy actions of slot ``t + 1``."""
-    return epsilon_greedy(q, available, next_state, u, t + 1, epsilon, False, out)  # ties uniform (SPEC 5)
+    return epsilon_greedy(T, next_state, t + 1)
 
 
 class Policy:
@@ -153,7 +153,14 @@ class Policy:
         if index == "uav":
             self.q[:] = tables[None, :spec.uavs]
         self.actions = np.zeros((spec.lanes, spec.uavs), dtype=np.int64)
-        self.u = None
+        self.u = np.zeros((spec.lanes, 0, spec.uavs))  # no slot drawn before the first episode
+        self.bind()
+
+    def bind(self) -> None:
+        """q-learning's kernel bundle for this policy, made again when ``u`` is replaced: ties uniform (SPEC 5),
+        nothing learnt (``alpha``, ``gamma`` unused)."""
+        self.bundle = q_tables(q=self.q, available=self.spec.available, u=self.u, epsilon=self.epsilon,
+                               tie_first=False, out=self.actions, alpha=0.0, gamma=0.0)
 
     def allocate(self, region) -> None:
         if self.index == "region":
@@ -162,15 +169,16 @@ class Policy:
 
     def begin_episode(self, episode, streams, steps) -> None:
         self.u = streams.uniform(steps, self.spec.uavs, out=self.u)
+        self.bind()
 
     def act(self, t, state, alive):
-        return epsilon_greedy(self.q, self.spec.available, state, self.u, t, self.epsilon, False, self.actions)
+        return epsilon_greedy(self.bundle, state, t)
 
     def learn(self, t, state, action, reward, next_state, mask) -> None:
         pass  # a trained policy is evaluated, not trained further
 
     def kernel(self) -> Kernel:
-        return Kernel(greedy_next, (self.q, self.spec.available, self.u, self.epsilon, self.actions))
+        return Kernel(greedy_next, (self.bundle,))
 
     def greedy(self, state):
         return greedy_first(self.q, self.spec.available, np.asarray(state, dtype=np.int64),

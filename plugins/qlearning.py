@@ -10,17 +10,62 @@ uniform per UAV per slot, so the exploration draws are the same.
 
 The per-slot work is compiled with numba (cached on disk) and declared to the
 engine through :meth:`QLearning.kernel`, so that it runs fused with the slot.
+The kernels take the agent's tables and episode constants as one bundle
+(:class:`QTables`), then only what changes from call to call.
 """
 
 from __future__ import annotations
 
 import numba
 import numpy as np
+from numba.core import types
+from numba.experimental import structref
 
 from uavsim import Kernel, Strategy, hookimpl
 from uavsim.physics.transcendental import power
 
 jit = numba.njit(cache=True, nogil=True)
+
+
+@structref.register
+class QTablesType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class QTables(structref.StructRefProxy):
+    """An agent's Q-tables, action table, episode draws and constants: the kernels' one fixed argument.
+
+    Made by :func:`q_tables` (by name); the arrays are the agent's own, changed in place. A numba
+    structref: a kernel reads its fields by name, and numba passes it from Python about as fast as
+    one array (the eight values it replaces each cost their own unboxing).
+    """
+
+
+#: The bundle's fields, in the order numba stores them: name -> what it holds.
+FIELDS = {
+    "q": "float (lanes, uavs, cells, 5): the Q-tables",
+    "available": "bool (cells, 5): which actions stay inside the region",
+    "u": "float (lanes, steps, uavs): the episode's uniforms, one per UAV per slot",
+    "epsilon": "the episode's exploration probability (float)",
+    "tie_first": "greedy ties to the first action (the authors' code) rather than uniform (bool)",
+    "out": "int64 (lanes, uavs): the actions buffer the kernels write and return",
+    "alpha": "learning rate (float)",
+    "gamma": "discount factor (float)",
+}
+structref.define_proxy(QTables, QTablesType, list(FIELDS))
+
+
+@jit
+def _new_q_tables(*fields):
+    return QTables(*fields)
+
+
+def q_tables(**fields) -> QTables:
+    """The bundle of :data:`FIELDS`, given by name (the arrays themselves, never copies)."""
+    if set(fields) != set(FIELDS):
+        raise TypeError(f"q_tables() needs exactly {', '.join(FIELDS)}; got {', '.join(fields)}")
+    return _new_q_tables(*(fields[name] for name in FIELDS))
 
 
 @jit
@@ -39,14 +84,15 @@ def pick(mask, u):
 
 
 @jit
-def epsilon_greedy(q, available, state, u, t, epsilon, tie_first, out):
-    """eq:epsgreedy for every UAV of every lane, from one uniform ``u[lane, t, uav]`` each.
+def epsilon_greedy(T, state, t):
+    """eq:epsgreedy for every UAV of every lane, from one uniform ``T.u[lane, t, uav]`` each, into ``T.out``.
 
     ``u < epsilon`` explores, and ``u / epsilon`` then picks uniformly among
     the available actions; otherwise ``(u - epsilon) / (1 - epsilon)`` picks
     uniformly among the greedy ones (``tie_first``: the first greedy one). Each is
     uniform on [0, 1) given the branch, so one draw does the work of two.
     """
+    q, available, u, epsilon, tie_first, out = T.q, T.available, T.u, T.epsilon, T.tie_first, T.out
     lanes, uavs = state.shape
     cand = np.zeros(5, dtype=np.bool_)
     for i in range(lanes):
@@ -70,8 +116,9 @@ def epsilon_greedy(q, available, state, u, t, epsilon, tie_first, out):
 
 
 @jit
-def q_update(q, available, state, action, reward, next_state, mask, alpha, gamma):
+def q_update(T, state, action, reward, next_state, mask):
     """eq:Qupdate where ``mask``: ``Q(s,a) <- (1-alpha) Q(s,a) + alpha (r + gamma max_a' Q(s',a'))``."""
+    q, available, alpha, gamma = T.q, T.available, T.alpha, T.gamma
     lanes, uavs = state.shape
     for i in range(lanes):
         for n in range(uavs):
@@ -110,8 +157,7 @@ def best_available(q, i, n, s, available):
 
 
 @jit
-def learn_then_act(q, available, alpha, gamma, u, epsilon, tie_first, out, t, state, action, reward, next_state, mask,
-                   alive):
+def learn_then_act(T, t, state, action, reward, next_state, mask, alive):
     """:func:`q_update` for slot ``t``, then :func:`epsilon_greedy` for slot ``t + 1``, in one pass.
 
     Both read the row of ``Q(s', .)``: its maximum (and how many actions reach
@@ -121,6 +167,8 @@ def learn_then_act(q, available, alpha, gamma, u, epsilon, tie_first, out, t, st
     ``tie_first`` (the first action that reaches the maximum). The results equal
     the two functions called one after the other.
     """
+    q, available, alpha, gamma, u = T.q, T.available, T.alpha, T.gamma, T.u
+    epsilon, tie_first, out = T.epsilon, T.tie_first, T.out
     lanes, uavs = state.shape
     for i in range(lanes):
         for n in range(uavs):
@@ -200,7 +248,13 @@ class QLearning:
         self.actions = np.zeros((spec.lanes, spec.uavs), dtype=np.int64)
         self.region = None
         self.saved: dict = {}  # (lane, uav, region) -> the Q-table of a region the UAV has left
-        self.u = None
+        self.u = np.zeros((spec.lanes, 0, spec.uavs))  # no slot drawn before the first episode
+        self.bind()
+
+    def bind(self) -> None:
+        """The kernels' bundle, made again whenever ``u`` or ``epsilon`` is replaced (each episode's start)."""
+        self.bundle = q_tables(q=self.q, available=self.spec.available, u=self.u, epsilon=self.epsilon,
+                               tie_first=self.first, out=self.actions, alpha=self.alpha, gamma=self.gamma)
 
     def allocate(self, region) -> None:
         """New regions: a UAV keeps one Q-table per region it has served and resumes it on return."""
@@ -217,18 +271,18 @@ class QLearning:
         self.epsilon = epsilon_schedule(self.base_epsilon, self.epsilon_decay, self.epsilon_min, episode)
         # One draw per lane per episode: a uniform for every slot and UAV (see epsilon_greedy).
         self.u = streams.uniform(steps, self.spec.uavs, out=self.u)
+        self.bind()
 
     def act(self, t, state, alive):
-        return epsilon_greedy(self.q, self.spec.available, state, self.u, t, self.epsilon, self.first, self.actions)
+        return epsilon_greedy(self.bundle, state, t)
 
     def learn(self, t, state, action, reward, next_state, mask):
-        q_update(self.q, self.spec.available, state, action, reward, next_state, mask, self.alpha, self.gamma)
+        q_update(self.bundle, state, action, reward, next_state, mask)
 
     def kernel(self) -> Kernel:
         """The fast path (uavsim.plugin.protocol.Mobility.kernel): learn from slot ``t`` and choose the actions of
-        ``t + 1`` in one compiled call, with this episode's arguments bound."""
-        return Kernel(learn_then_act, (self.q, self.spec.available, self.alpha, self.gamma, self.u, self.epsilon,
-                                       self.first, self.actions))
+        ``t + 1`` in one compiled call, with this episode's bundle bound."""
+        return Kernel(learn_then_act, (self.bundle,))
 
     def greedy(self, state):
         return greedy_first(self.q, self.spec.available, np.asarray(state, dtype=np.int64),

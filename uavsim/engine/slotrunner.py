@@ -128,7 +128,9 @@ class SlotRunner:
         last = self.checked_kernel
         if last is None or last[0] is not mobility[0] or len(last[1]) != len(mobility[1]):
             return False
-        return all(x is y if type(x) is np.ndarray else type(x) is type(y) for x, y in zip(last[1], mobility[1]))
+        # A bundle (a numba structref) is the same when numba's type of it is: the same fields of the same types.
+        return all(x is y if type(x) is np.ndarray else type(x) is type(y) and getattr(x, "_numba_type_", None) ==
+                   getattr(y, "_numba_type_", None) for x, y in zip(last[1], mobility[1]))
 
     def check_kernels(self, mobility) -> None:
         """The kernels' results, typed by numba for the engine's arrays: a wrong dtype never reaches the slots."""

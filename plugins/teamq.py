@@ -28,6 +28,8 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba.core import types
+from numba.experimental import structref
 
 from uavsim import Kernel, ScenarioError, Strategy, hookimpl, uav_columns
 
@@ -36,6 +38,43 @@ DEFAULTS = {"max_table_mb": 1024}
 ACTIONS = 5
 
 jit = numba.njit(cache=True, nogil=True)
+
+
+@structref.register
+class TeamTablesType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class TeamTables(structref.StructRefProxy):
+    """The learner's tables, episode draws and constants: the kernels' one fixed argument (a numba structref,
+    as q-learning's ``QTables``), made by :func:`team_tables` by name."""
+
+
+#: The bundle's fields, in the order numba stores them: name -> what it holds.
+FIELDS = {
+    "q": "float (lanes, joint states, joint moves): the Q-tables",
+    "available": "bool (cells, 5): which actions stay inside the region",
+    "cells": "cells per region, the base of a joint state (int)",
+    "u": "float (lanes, steps, 1): the episode's uniforms, one per lane per slot",
+    "epsilon": "exploration probability (float)",
+    "out": "int64 (lanes, uavs): the actions buffer the kernels write and return",
+    "alpha": "learning rate (float)",
+    "gamma": "discount factor (float)",
+}
+structref.define_proxy(TeamTables, TeamTablesType, list(FIELDS))
+
+
+@jit
+def _new_team_tables(*fields):
+    return TeamTables(*fields)
+
+
+def team_tables(**fields) -> TeamTables:
+    """The bundle of :data:`FIELDS`, given by name (the arrays themselves, never copies)."""
+    if set(fields) != set(FIELDS):
+        raise TypeError(f"team_tables() needs exactly {', '.join(FIELDS)}; got {', '.join(fields)}")
+    return _new_team_tables(*(fields[name] for name in FIELDS))
 
 
 def table_size(cells: int, uavs: int) -> tuple[int, int, int]:
@@ -113,8 +152,10 @@ def best_joint(q, i, s, codes, count):
 
 
 @jit
-def choose(q, available, cells, i, s, x, epsilon, out, codes):
-    """eq:epsgreedy for lane ``i`` in joint state ``s`` from one uniform ``x`` (see q-learning's epsilon_greedy)."""
+def choose(T, i, s, x, codes):
+    """eq:epsgreedy for lane ``i`` in joint state ``s`` from one uniform ``x`` (see q-learning's epsilon_greedy),
+    into ``T.out``."""
+    q, available, cells, epsilon, out = T.q, T.available, T.cells, T.epsilon, T.out
     uavs = out.shape[1]
     count = joint_moves(available, cells, s, uavs, codes)
     best, ties, first = best_joint(q, i, s, codes, count)
@@ -141,17 +182,18 @@ def choose(q, available, cells, i, s, x, epsilon, out, codes):
 
 
 @jit
-def team_act(q, available, cells, u, epsilon, out, t, state):
+def team_act(T, t, state):
     lanes, uavs = state.shape
     codes = np.empty(ACTIONS ** uavs, dtype=np.int64)
     for i in range(lanes):
-        choose(q, available, cells, i, encode(state[i], cells), u[i, t, 0], epsilon, out, codes)
-    return out
+        choose(T, i, encode(state[i], T.cells), T.u[i, t, 0], codes)
+    return T.out
 
 
 @jit
-def team_update(q, available, cells, alpha, gamma, state, action, reward, next_state, mask):
+def team_update(T, state, action, reward, next_state, mask):
     """eq:Qupdate on the joint transition of every lane where some UAV learns; reward = their sum."""
+    q, available, cells, alpha, gamma = T.q, T.available, T.cells, T.alpha, T.gamma
     lanes, uavs = state.shape
     codes = np.empty(ACTIONS ** uavs, dtype=np.int64)
     for i in range(lanes):
@@ -169,11 +211,10 @@ def team_update(q, available, cells, alpha, gamma, state, action, reward, next_s
 
 
 @jit
-def team_learn_then_act(q, available, cells, alpha, gamma, u, epsilon, out, t, state, action, reward, next_state,
-                        mask, alive):
+def team_learn_then_act(T, t, state, action, reward, next_state, mask, alive):
     """:func:`team_update` for slot ``t``, then :func:`team_act` for slot ``t + 1`` (the engine's fast path)."""
-    team_update(q, available, cells, alpha, gamma, state, action, reward, next_state, mask)
-    return team_act(q, available, cells, u, epsilon, out, t + 1, next_state)
+    team_update(T, state, action, reward, next_state, mask)
+    return team_act(T, t + 1, next_state)
 
 
 @jit
@@ -201,7 +242,18 @@ class TeamQLearning:
             raise ScenarioError("<scenario>", f"plugin.{NAME}.max_table_mb", refusal(states, actions, size, max_table_mb))
         self.q = np.zeros((spec.lanes, states, actions))
         self.actions = np.zeros((spec.lanes, spec.uavs), dtype=np.int64)
-        self.u = None
+        self.u = np.zeros((spec.lanes, 0, 1))  # no slot drawn before the first episode (binds the bundle)
+
+    @property
+    def u(self) -> np.ndarray:
+        """The episode's uniforms ``(lanes, steps, 1)``; setting them binds the kernels' bundle anew."""
+        return self._u
+
+    @u.setter
+    def u(self, u: np.ndarray) -> None:
+        self._u = u
+        self.bundle = team_tables(q=self.q, available=self.spec.available, cells=self.cells, u=u,
+                                  epsilon=self.epsilon, out=self.actions, alpha=self.alpha, gamma=self.gamma)
 
     def allocate(self, region) -> None:
         pass  # the table's states are cells inside the regions: it is kept (see the module docstring)
@@ -210,17 +262,14 @@ class TeamQLearning:
         self.u = streams.uniform(steps, 1, out=self.u)  # one uniform per lane per slot: one decision
 
     def act(self, t, state, alive):
-        return team_act(self.q, self.spec.available, self.cells, self.u, self.epsilon, self.actions, t,
-                        np.asarray(state, dtype=np.int64))
+        return team_act(self.bundle, t, np.asarray(state, dtype=np.int64))
 
     def learn(self, t, state, action, reward, next_state, mask):
-        team_update(self.q, self.spec.available, self.cells, self.alpha, self.gamma, state, action, reward,
-                    next_state, mask)
+        team_update(self.bundle, state, action, reward, next_state, mask)
 
     def kernel(self) -> Kernel:
         """The fast path (uavsim.plugin.protocol.Mobility.kernel): learn then act in one compiled call."""
-        return Kernel(team_learn_then_act, (self.q, self.spec.available, self.cells, self.alpha, self.gamma, self.u,
-                                            self.epsilon, self.actions))
+        return Kernel(team_learn_then_act, (self.bundle,))
 
     def greedy(self, state):
         state = np.asarray(state, dtype=np.int64)

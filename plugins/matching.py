@@ -31,11 +31,32 @@ tolerance decides what is tied.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
 jit = numba.njit(cache=True, nogil=True)
+
+
+class Candidates(NamedTuple):
+    """The candidate pairs, rows (UAVs) in CSR: row ``i``'s columns (regions) are ``cols[indptr[i]:indptr[i+1]]``,
+    the pairs' hops ``hop``. (A NamedTuple: the kernels take it whole, a few calls per allocation.)"""
+
+    indptr: np.ndarray
+    cols: np.ndarray
+    hop: np.ndarray
+
+
+class Buckets(NamedTuple):
+    """The regions' cells ``(k, 2)`` and their buckets: bucket ``b`` holds ``cols[ptr[b]:ptr[b+1]]`` inside the
+    bounding box ``box[b] = (x_lo, x_hi, y_lo, y_hi)``."""
+
+    cells: np.ndarray
+    ptr: np.ndarray
+    cols: np.ndarray
+    box: np.ndarray
 
 #: Candidates per UAV at first: its 32 nearest regions (fewer made the first matching so far from the optimum
 #: that its proof added hundreds of pairs per UAV; more made every auction slower).
@@ -44,8 +65,8 @@ LOWEST = -(2**62)  # below every bid value
 
 
 @jit
-def auction(indptr, cols, hop, k, price, mate, owner, eps, budget):
-    """A perfect matching of least total ``hop`` on the candidates (one must exist), in ``mate`` (row -> column)
+def auction(C, price, mate, owner, eps, budget):
+    """A perfect matching of least total ``C.hop`` on the candidates ``C`` (one must exist), in ``mate`` (row -> column)
     and ``owner`` (column -> row); returns False if it needed more than ``budget`` bids (then stop: ``price``,
     ``mate`` and ``owner`` hold a half-way state).
 
@@ -55,6 +76,8 @@ def auction(indptr, cols, hop, k, price, mate, owner, eps, budget):
     within ``eps`` of their best column; each later phase (``eps`` / 5, down to 1) starts
     with every row free.
     """
+    indptr, cols, hop = C.indptr, C.cols, C.hop
+    k = len(mate)
     scale = k + 1
     spread = 1
     for e in range(len(hop)):
@@ -115,13 +138,14 @@ def auction(indptr, cols, hop, k, price, mate, owner, eps, budget):
 
 
 @jit
-def column_potentials(indptr, cols, hop, mate, mate_hop):
+def column_potentials(C, mate, mate_hop):
     """Shortest distances ``D`` (int, ``<= 0``) from a virtual source to every column of the exchange graph.
 
     Column ``mate[r]`` -> column ``j`` costs ``hop[r, j] - hop[r, mate[r]]`` for every
     candidate ``(r, j)`` (rows in CSR: ``cols[indptr[r]:indptr[r+1]]``, hops ``hop``).
     Queue-based Bellman-Ford; it ends because ``mate`` is optimal (no negative cycle).
     """
+    indptr, cols, hop = C.indptr, C.cols, C.hop
     k = len(mate)
     owner = np.empty(k, dtype=np.int64)
     for i in range(k):
@@ -150,14 +174,15 @@ def column_potentials(indptr, cols, hop, mate, mate_hop):
 
 
 @jit
-def left_out_pairs(uav_cells, region_cells, a, d, indptr, cols, bucket_ptr, bucket_cols, box, out):
-    """Every pair outside the candidates whose reduced cost ``a_i + h_ij - d_j`` is ``<= 0``.
+def left_out_pairs(uav_cells, R, a, d, C, out):
+    """Every pair outside the candidates ``C`` whose reduced cost ``a_i + h_ij - d_j`` is ``<= 0``.
 
-    Regions come in buckets (``bucket_cols[bucket_ptr[b]:bucket_ptr[b+1]]``, bounding box
-    ``box[b] = (x_lo, x_hi, y_lo, y_hi)``): a bucket whose bound clears row ``i`` is skipped.
+    Regions come in buckets (:class:`Buckets` ``R``): a bucket whose bound clears row ``i`` is skipped.
     Writes up to ``len(out)`` pairs into ``out`` and returns how many there are (more than
     ``len(out)``: call again with room for all).
     """
+    indptr, cols = C.indptr, C.cols
+    region_cells, bucket_ptr, bucket_cols, box = R.cells, R.ptr, R.cols, R.box
     k = len(d)
     nb = len(bucket_ptr) - 1
     top = np.empty(nb, dtype=np.int64)  # max d over each bucket
@@ -296,7 +321,7 @@ def canonical_matching(uav_cells, region_cells) -> np.ndarray:
     rough = np.empty(k, dtype=np.int64)
     rough[_z_order(uav_cells)] = _z_order(region_cells)  # a perfect matching of nearby-ish pairs
     key = np.concatenate([(np.arange(k)[:, None] * k + near).ravel(), np.arange(k) * k + rough])
-    bucket_ptr, bucket_cols, box = _buckets(region_cells)
+    buckets = Buckets(region_cells, *_buckets(region_cells))
     price = np.zeros(k, dtype=np.int64)
     mate = np.full(k, -1, dtype=np.int64)
     owner = np.full(k, -1, dtype=np.int64)
@@ -307,24 +332,25 @@ def canonical_matching(uav_cells, region_cells) -> np.ndarray:
         rows, cols = key // k, key % k
         hop = _hops(uav_cells, region_cells, rows, cols)
         indptr = np.searchsorted(rows, np.arange(k + 1))
+        C = Candidates(indptr, cols, hop)
         if added < 0:
-            auction(indptr, cols, hop, k, price, mate, owner, max(1, int(hop.max()) * (k + 1) // 4), 2**62)
+            auction(C, price, mate, owner, max(1, int(hop.max()) * (k + 1) // 4), 2**62)
         else:
             # Warm: the former prices and matching. At eps = 1 at once when few pairs came in (measured at
             # 10,000 UAVs: 223 bids for 826 new pairs), else from one hop down (27,212 new pairs: 0.74 M bids
             # against 1.09 M cold; at eps = 1 at once they took 108 M).
             saved = price.copy(), mate.copy(), owner.copy()
-            if not auction(indptr, cols, hop, k, price, mate, owner, 1, 1000 + 4 * added):
+            if not auction(C, price, mate, owner, 1, 1000 + 4 * added):
                 price[:], mate[:], owner[:] = saved
-                auction(indptr, cols, hop, k, price, mate, owner, k + 1, 2**62)
+                auction(C, price, mate, owner, k + 1, 2**62)
         mate_hop = _hops(uav_cells, region_cells, np.arange(k), mate)
-        d = column_potentials(indptr, cols, hop, mate, mate_hop)
+        d = column_potentials(C, mate, mate_hop)
         a = d[mate] - mate_hop
         out = np.empty((4 * k, 2), dtype=np.int64)
-        n = left_out_pairs(uav_cells, region_cells, a, d, indptr, cols, bucket_ptr, bucket_cols, box, out)
+        n = left_out_pairs(uav_cells, buckets, a, d, C, out)
         if n > len(out):
             out = np.empty((n, 2), dtype=np.int64)
-            n = left_out_pairs(uav_cells, region_cells, a, d, indptr, cols, bucket_ptr, bucket_cols, box, out)
+            n = left_out_pairs(uav_cells, buckets, a, d, C, out)
         if n == 0:
             break
         key = np.concatenate([key, out[:n, 0] * k + out[:n, 1]])

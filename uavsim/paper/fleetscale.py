@@ -188,7 +188,8 @@ def allocation_figure(rows: list[dict], out) -> list[str]:
     y = [r["allocation_s"] for r in rows]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    return loglog(out, "allocation_scaling", k, y, "sensing UAVs k", "allocation seconds", fitted_slope(k, y),
+    return loglog(out, "allocation_scaling", k, y, xlabel="sensing UAVs k", ylabel="allocation seconds",
+                  slope=fitted_slope(k, y),
                   extra=[("s_per_episode", [r["s_per_episode"] for r in rows]),
                          ("ns_per_uav_step", [r["ns_per_uav_step"] for r in rows]),
                          ("peak_rss_mb", [r["peak_rss_mb"] for r in rows])])

@@ -31,7 +31,7 @@ def _num(v) -> str:
 __all__ = ["curves", "topology_2d", "topology_3d"]
 
 
-def loglog(out: Path, stem: str, x, y, xlabel: str, ylabel: str, slope: float, extra=()) -> list[str]:
+def loglog(out: Path, stem: str, x, y, *, xlabel: str, ylabel: str, slope: float, extra=()) -> list[str]:
     """``y`` against ``x`` on log-log axes, with the fitted power law ``y ~ x^slope`` dashed.
 
     ``extra`` holds ``(name, values)`` columns written to the CSV beside ``x`` and ``y``.

@@ -13,12 +13,20 @@ every lane at once. Two options shape what a learner gets:
   (the mask's five 0/1 entries last), for libraries that take one array
   (SuperSuit's black death, Stable-Baselines3's ``MlpPolicy``); ``"dict"``
   keeps ``{"observation", "action_mask"}`` (TorchRL, RLlib).
+
+The kernels take their arrays in bundles (numba structrefs, as
+:class:`uavsim.engine.slotkernels.SlotArrays`), each made once and changed in place:
+:class:`ObservedArrays` (a batch's arrays and an observer's buffers, made by
+:class:`Reader`), :class:`ShownArrays` (an :class:`ObservationModel`'s tables) and
+:class:`StepArrays` (the vector env's outputs of a step).
 """
 
 from __future__ import annotations
 
 import numba
 import numpy as np
+from numba.core import types
+from numba.experimental import structref
 
 from uavsim.engine import slotkernels
 from uavsim.physics.topology import STAY, action_tables, local_cells
@@ -35,16 +43,94 @@ FORMATS = ("dict", "box")
 MASK = 5
 
 
+@structref.register
+class ObservedArraysType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class ObservedArrays(structref.StructRefProxy):
+    """What :func:`observe` reads (a batch's arrays) and writes (an observer's buffers), bound once per batch."""
+
+
+@structref.register
+class ShownArraysType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class ShownArrays(structref.StructRefProxy):
+    """An :class:`ObservationModel`'s tables, as :func:`show` reads them."""
+
+
+@structref.register
+class StepArraysType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class StepArrays(structref.StructRefProxy):
+    """The vector env's outputs of a step, written by :func:`settle` (the env hands out copies), and ``ended``."""
+
+
+#: Each bundle's fields, in the order numba stores them: name -> what it holds. Arrays are ``(lanes, uavs)``
+#: unless said.
+OBSERVED = {
+    "F": "the batch's float stack (uavsim.engine.slotkernels.LAYOUT)", "B": "its bool stack", "I": "its int stack",
+    "region": "each UAV's region, -1 without one", "relay": "(lanes,) each lane's relay, -1 without one",
+    "joined": "bool: the UAV has joined", "failed": "bool: the UAV has failed for good",
+    "local": "(cells, 2) int: a cell's (x, y) inside its region", "stay_row": "the masks' row of Stay only (int)",
+    "obs": "float32 (lanes, uavs, 7): the raw fields (written)", "mask_row": "int: each UAV's row of the masks (written)",
+    "present": "bool: live agents (written)", "rewards": "float: the settled rewards (written)",
+}
+SHOWN = {
+    "masks": "int8 (cells + 1, 5): every action mask an agent can have", "stay_row": "the row of Stay only (int)",
+    "low": "float32 (7,): the raw fields' lower bounds", "span": "float32 (6,): the linear fields' spans",
+    "normalize": "map the fields into [0, 1] (bool)",
+}
+STEP = {
+    "ended": "bool: terminated this episode (in/out)", "fields": "float32 (lanes, uavs, 7): the observations",
+    "mask": "(lanes, uavs, 5): the action masks", "rewards": "float32", "terminations": "bool", "truncations": "bool",
+    "active": "bool: an agent now", "learnt": "bool: the reward is one the UAV learnt from",
+}
+structref.define_proxy(ObservedArrays, ObservedArraysType, list(OBSERVED))
+structref.define_proxy(ShownArrays, ShownArraysType, list(SHOWN))
+structref.define_proxy(StepArrays, StepArraysType, list(STEP))
+
+
+@numba.njit(cache=True)
+def _new_observed(*fields):
+    return ObservedArrays(*fields)
+
+
+@numba.njit(cache=True)
+def _new_shown(*fields):
+    return ShownArrays(*fields)
+
+
+@numba.njit(cache=True)
+def _new_step(*fields):
+    return StepArrays(*fields)
+
+
+def _bundle(new, names: dict, fields: dict):
+    """``new(*fields)`` in the order of ``names``, the fields given by name (the arrays themselves, never copies)."""
+    if set(fields) != set(names):
+        raise TypeError(f"a bundle needs exactly {', '.join(names)}; got {', '.join(fields)}")
+    return new(*(fields[name] for name in names))
+
+
 @numba.njit(cache=True, nogil=True)
-def observe(F, B, I, region, relay, joined, failed, local, first, reward, learns, stay_row, obs, mask_row, present,
-            rewards):
-    """Every lane's observations ``(lanes, uavs, 7)``, action-mask rows, live agents and settled rewards,
-    written into the buffers.
+def observe(O, first, reward):
+    """Every lane's observations ``(lanes, uavs, 7)``, action-mask rows, live agents and settled rewards
+    (of ``reward``, the slot's), written into the buffers of ``O`` (:class:`ObservedArrays`).
 
     ``rate`` is the last slot's ``r_i(t)``, or at an episode's first slot the rate at the start cell
     (``r(t-1)`` of SPEC 5). ``mask_row`` indexes the table of :class:`ObservationModel` (its last
     row: Stay only, for a UAV that flies to its region or has no task).
     """
+    F, B, I, region, relay, joined, failed, local = O.F, O.B, O.I, O.region, O.relay, O.joined, O.failed, O.local
+    stay_row, obs, mask_row, present, rewards = O.stay_row, O.obs, O.mask_row, O.present, O.rewards
     for i in range(obs.shape[0]):
         for u in range(obs.shape[1]):
             s = I[slotkernels.STATE, i, u]
@@ -60,18 +146,22 @@ def observe(F, B, I, region, relay, joined, failed, local, first, reward, learns
             mask_row[i, u] = s if alive and I[slotkernels.FLIGHT, i, u] == 0 else stay_row
             # Live: alive, or waiting: for a task (a joiner before its allocation) or to join. Not failed.
             present[i, u] = not joined[i, u] or (not failed[i, u] and (alive or r < 0))
-            rewards[i, u] = reward[i, u] if learns[i, u] else 0.0
+            rewards[i, u] = reward[i, u] if B[slotkernels.LEARNS, i, u] else 0.0
 
 
 @numba.njit(cache=True, nogil=True)
-def settle(obs, mask_row, present, reward, learns, ended, begin, end, masks, stay_row, low, span, normalize,
-           fields, mask, rewards, terminations, truncations, active, learnt):
-    """The vector env's outputs of one step (or, ``begin``, of an episode's start), in one pass over ``(lanes, uavs)``.
+def settle(O, M, X, begin, end):
+    """The vector env's outputs of one step (or, ``begin``, of an episode's start), in one pass over ``(lanes, uavs)``:
+    from what :func:`observe` wrote into ``O``, shown as model ``M`` says, into ``X`` (:class:`StepArrays`).
 
-    ``ended`` (in/out) marks the UAVs that terminated this episode (before it began: no agent). A UAV that
+    ``X.ended`` (in/out) marks the UAVs that terminated this episode (before it began: no agent). A UAV that
     was an agent before the step shows its observation; one that ended earlier shows zeros and Stay only.
-    ``fields``/``mask`` are the output views (of one box array or of a dict's two).
+    ``X.fields``/``X.mask`` are the output views (of one box array or of a dict's two).
     """
+    obs, present, reward, B = O.obs, O.present, O.rewards, O.B
+    ended, rewards, terminations, truncations, active, learnt = (X.ended, X.rewards, X.terminations, X.truncations,
+                                                                  X.active, X.learnt)
+    src, dst = (obs, O.mask_row), (X.fields, X.mask)
     for i in range(obs.shape[0]):
         for u in range(obs.shape[1]):
             was = begin or not ended[i, u]
@@ -84,20 +174,23 @@ def settle(obs, mask_row, present, reward, learns, ended, begin, end, masks, sta
             truncations[i, u] = end and now
             active[i, u] = now
             rewards[i, u] = reward[i, u] if was and not begin else 0.0
-            learnt[i, u] = was and learns[i, u] and not begin
-            show(obs, mask_row, i, u, was, masks, stay_row, low, span, normalize, fields, mask)
+            learnt[i, u] = was and B[slotkernels.LEARNS, i, u] and not begin
+            show(M, src, dst, i, u, was)
 
 
 @numba.njit(cache=True, nogil=True)
-def show(obs, mask_row, i, u, shown, masks, stay_row, low, span, normalize, fields, mask):
-    """UAV ``u`` of lane ``i``'s observation into the output views: raw or normalised, or zeros (not ``shown``)."""
-    row = mask_row[i, u] if shown else stay_row
+def show(M, src, dst, i, u, shown):
+    """UAV ``u`` of lane ``i``'s observation, from ``src = (obs, mask_row)`` into the output views
+    ``dst = (fields, mask)``: raw or normalised, or zeros (not ``shown``), as model ``M`` (:class:`ShownArrays`) says."""
+    (obs, mask_row), (fields, mask) = src, dst
+    masks, low, span = M.masks, M.low, M.span
+    row = mask_row[i, u] if shown else M.stay_row
     for k in range(mask.shape[2]):
         mask[i, u, k] = masks[row, k]
     if not shown:
         for k in range(fields.shape[2]):
             fields[i, u, k] = 0.0
-    elif normalize:
+    elif M.normalize:
         for k in range(6):
             fields[i, u, k] = (obs[i, u, k] - low[k]) / span[k]
         r = obs[i, u, 6]
@@ -108,11 +201,12 @@ def show(obs, mask_row, i, u, shown, masks, stay_row, low, span, normalize, fiel
 
 
 @numba.njit(cache=True, nogil=True)
-def show_all(obs, mask_row, masks, stay_row, low, span, normalize, fields, mask):
+def show_all(M, obs, mask_row, fields, mask):
     """Every UAV's observation into the output views (:func:`show`)."""
+    src, dst = (obs, mask_row), (fields, mask)
     for i in range(obs.shape[0]):
         for u in range(obs.shape[1]):
-            show(obs, mask_row, i, u, True, masks, stay_row, low, span, normalize, fields, mask)
+            show(M, src, dst, i, u, True)
 
 
 def largest_energy(s: dict) -> float:
@@ -150,6 +244,8 @@ class ObservationModel:
                              dtype=np.float32)
         # The linear fields' span (a region of one cell has x, y and cell always 0: divide by 1).
         self.span = np.maximum(self.high[:6] - self.low[:6], 1.0)
+        self.arrays = _bundle(_new_shown, SHOWN, dict(masks=masks, stay_row=self.stay_row, low=self.low,
+                                                      span=self.span, normalize=self.normalize))
         self._space = None
 
     @property
@@ -175,7 +271,7 @@ class ObservationModel:
         model's format: a float32 array ``(lanes, uavs, 12)`` (box) or ``{"observation": (lanes, uavs, 7),
         "action_mask": (lanes, uavs, 5)}`` (dict); new arrays."""
         out, fields, mask = self.buffers(obs.shape[:2])
-        show_all(obs, mask_row, self.masks, self.stay_row, self.low, self.span, self.normalize, fields, mask)
+        show_all(self.arrays, obs, mask_row, fields, mask)
         return out
 
     def buffers(self, lead: tuple):
@@ -188,6 +284,20 @@ class ObservationModel:
         out = np.empty(lead + (len(FIELDS) + MASK,), np.float32)
         return out, out[..., :len(FIELDS)], out[..., len(FIELDS):]
 
+    def step_arrays(self, lead: tuple, ended: np.ndarray):
+        """``(out, arrays, X)``: output buffers of leading shape ``lead`` for :func:`settle` (``out`` as
+        :meth:`buffers` gives it, ``arrays`` every field of :data:`STEP` by name) and their :class:`StepArrays`,
+        with ``ended`` the caller's own. (Python reads the arrays, not the bundle: it has no Python attributes.)"""
+        out, fields, mask = self.buffers(lead)
+        arrays = dict(ended=ended, fields=fields, mask=mask, rewards=np.empty(lead, np.float32),
+                      **{name: np.empty(lead, np.bool_) for name in ("terminations", "truncations", "active", "learnt")})
+        return out, arrays, _bundle(_new_step, STEP, arrays)
+
+    @staticmethod
+    def fresh(out):
+        """A copy of an output of :meth:`buffers` (a box array or a dict of two)."""
+        return {k: v.copy() for k, v in out.items()} if isinstance(out, dict) else out.copy()
+
     def zeros(self):
         """One agent's observation of a UAV that is gone (SuperSuit's black death: zeros, Stay only in the mask)."""
         fields = np.zeros(len(FIELDS), np.float32)
@@ -195,6 +305,36 @@ class ObservationModel:
         if self.format == "dict":
             return {"observation": fields, "action_mask": mask}
         return np.concatenate([fields, mask.astype(np.float32)])
+
+
+class Reader:
+    """An observer's buffers ``(lanes, uavs)`` and the compiled reading of a batch's arrays into them (:func:`observe`).
+
+    ``obs``, ``mask_row``, ``present`` and ``rewards`` are written in place at every :meth:`read`; the
+    bundle is made again only when the batch changes.
+    """
+
+    def __init__(self, model: ObservationModel, lanes: int, uavs: int) -> None:
+        self.local, self.stay_row = model.local, model.stay_row
+        self.obs = np.zeros((lanes, uavs, len(FIELDS)), dtype=np.float32)
+        self.mask_row = np.zeros((lanes, uavs), dtype=np.int64)
+        self.present = np.zeros((lanes, uavs), dtype=np.bool_)
+        self.rewards = np.zeros((lanes, uavs))
+        self.batch = None
+        self.arrays = None
+
+    def bind(self, batch) -> None:
+        s, c, f = batch.slots, batch.centre, batch.fleet
+        self.arrays = _bundle(_new_observed, OBSERVED, dict(
+            F=s.F, B=s.B, I=s.I, region=c.region, relay=c.relay, joined=f.joined, failed=f.failed, local=self.local,
+            stay_row=self.stay_row, obs=self.obs, mask_row=self.mask_row, present=self.present, rewards=self.rewards))
+        self.batch = batch
+
+    def read(self, batch, first: bool, reward: np.ndarray) -> None:
+        """Every UAV's observation of ``batch`` now, with ``reward`` the slot's rewards (``first``: an episode's first slot)."""
+        if batch is not self.batch:
+            self.bind(batch)
+        observe(self.arrays, first, reward)
 
 
 class BatchObserver:
@@ -208,10 +348,8 @@ class BatchObserver:
         self._b = batch
         self._models: dict = {}
         lanes, uavs = batch.lanes, batch.uavs
-        self.obs = np.zeros((lanes, uavs, len(FIELDS)), dtype=np.float32)
-        self.mask_row = np.zeros((lanes, uavs), dtype=np.int64)
-        self._present = np.zeros((lanes, uavs), dtype=np.bool_)
-        self._rewards = np.zeros((lanes, uavs))
+        self._reader = Reader(self.model(), lanes, uavs)  # local cells and Stay's row: the same in every format
+        self.obs, self.mask_row = self._reader.obs, self._reader.mask_row
         self._zero = np.zeros((lanes, uavs))
 
     def model(self, observation: str = "dict", normalize: bool = False) -> ObservationModel:
@@ -222,11 +360,8 @@ class BatchObserver:
 
     def observe(self, first: bool, observation: str = "dict", normalize: bool = False):
         """Every UAV's observation now, ``(lanes, uavs, ...)`` in the format asked (new arrays)."""
-        m, b = self.model(observation, normalize), self._b
-        s = b.slots
-        observe(s.F, s.B, s.I, b.centre.region, b.centre.relay, b.fleet.joined, b.fleet.failed, m.local, bool(first),
-                self._zero, s.learns, m.stay_row, self.obs, self.mask_row, self._present, self._rewards)
-        return m.batched(self.obs, self.mask_row)
+        self._reader.read(self._b, bool(first), self._zero)
+        return self.model(observation, normalize).batched(self.obs, self.mask_row)
 
 
 def mask_of(obs) -> np.ndarray:

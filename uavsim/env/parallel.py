@@ -48,7 +48,7 @@ from uavsim.plugin.errors import InvalidAction, UsageError, check_integer, is_in
 from uavsim.plugin.params import show
 from uavsim.scenario.schema import MAX_SEED, apply_overrides, uav_columns
 from uavsim.engine.metrics import episode_columns
-from uavsim.engine.observations import FIELDS, NO_TASK, RELAY, SENSING, ObservationModel, observe  # noqa: F401
+from uavsim.engine.observations import FIELDS, NO_TASK, RELAY, SENSING, ObservationModel, Reader, observe  # noqa: F401
 from uavsim.io.columns import COLUMNS
 from uavsim.physics.topology import STAY
 from uavsim.engine.stepping import SteppedRun
@@ -93,10 +93,8 @@ class UavEnv(ParallelEnv):
         self._observation_spaces = {a: model.space for a in self.possible_agents}
         self._action_spaces = {a: spaces.Discrete(5) for a in self.possible_agents}
         # The buffers the engine's arrays are read into, every step (one lane).
-        self.obs = np.zeros((1, self.uavs, len(FIELDS)), dtype=np.float32)
-        self.mask_index = np.zeros((1, self.uavs), dtype=np.int64)
-        self.present = np.zeros((1, self.uavs), dtype=np.bool_)
-        self.rewards = np.zeros((1, self.uavs))
+        self.reader = r = Reader(model, 1, self.uavs)
+        self.obs, self.mask_index, self.present, self.rewards = r.obs, r.mask_row, r.present, r.rewards
         self.agents: list[str] = []
         self.cols: list[int] = []  # the agents' UAV columns
         self.run = None
@@ -239,10 +237,7 @@ class UavEnv(ParallelEnv):
             run.advance()
 
     def _read(self, first: bool) -> None:
-        b, s = self.run.batch, self.run.batch.slots
-        observe(s.F, s.B, s.I, b.centre.region, b.centre.relay, b.fleet.joined, b.fleet.failed, self.local, first,
-                self.run.driver.reward, s.learns, self.stay_row, self.obs, self.mask_index, self.present,
-                self.rewards)
+        self.reader.read(self.run.batch, first, self.run.driver.reward)
 
     # -- pictures --
     def render(self):

@@ -49,7 +49,7 @@ from uavsim.env.parallel import new_results
 from uavsim.plugin.errors import InvalidAction, UsageError, check_integer
 from uavsim.scenario.options import RunOptions
 from uavsim.scenario.schema import MAX_SEED, apply_overrides, uav_columns
-from uavsim.engine.observations import FIELDS, ObservationModel, observe, settle
+from uavsim.engine.observations import ObservationModel, Reader, settle
 from uavsim.physics.topology import STAY
 from uavsim.engine.stepping import SteppedRun
 
@@ -81,11 +81,11 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, R)
         self.action_space = batch_space(self.single_action_space, R)
         self.agent_observation_space, self.agent_action_space = one, spaces.Discrete(5)
-        self.obs = np.zeros((R, N, len(FIELDS)), dtype=np.float32)
-        self.mask_index = np.zeros((R, N), dtype=np.int64)
-        self.present = np.zeros((R, N), dtype=np.bool_)
-        self.rewards = np.zeros((R, N))
+        self.reader = r = Reader(model, R, N)  # the buffers the engine's arrays are read into, every step
+        self.obs, self.mask_index, self.present, self.rewards = r.obs, r.mask_row, r.present, r.rewards
         self.ended = np.zeros((R, N), dtype=np.bool_)  # terminated during this episode
+        # settle's outputs of a step, written in place and handed out as copies
+        self._out, self._outputs, self._step = model.step_arrays((R, N), self.ended)
         self.actions = np.full((R, N), STAY, dtype=np.int64)
         self.run = None
         self.next_run = 0
@@ -149,14 +149,10 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
 
     def _settle(self, begin: bool, end: bool):
         """``(obs, rewards, terminations, truncations, active, learns)`` of the step just read (fresh arrays)."""
-        m, lead = self.model, (self.num_envs, self.uavs)
-        obs, fields, mask = m.buffers(lead)
-        rewards = np.empty(lead, np.float32)
-        terminations, truncations, active, learns = (np.empty(lead, np.bool_) for _ in range(4))
-        settle(self.obs, self.mask_index, self.present, self.rewards, self.run.batch.slots.learns, self.ended, begin,
-               end, m.masks, m.stay_row, m.low, m.span, m.normalize, fields, mask, rewards, terminations,
-               truncations, active, learns)
-        return obs, rewards, terminations, truncations, active, learns
+        settle(self.reader.arrays, self.model.arrays, self._step, begin, end)
+        x = self._outputs
+        return (self.model.fresh(self._out), x["rewards"].copy(), x["terminations"].copy(), x["truncations"].copy(),
+                x["active"].copy(), x["learnt"].copy())
 
     def step(self, actions):
         if self.run is None:
@@ -198,10 +194,7 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
             run.advance()
 
     def _read(self, first: bool) -> None:
-        b, s = self.run.batch, self.run.batch.slots
-        observe(s.F, s.B, s.I, b.centre.region, b.centre.relay, b.fleet.joined, b.fleet.failed, self.model.local,
-                first, self.run.driver.reward, s.learns, self.model.stay_row, self.obs, self.mask_index,
-                self.present, self.rewards)
+        self.reader.read(self.run.batch, first, self.run.driver.reward)
 
     # -- what else a VectorEnv offers --
     def results(self):

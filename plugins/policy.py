@@ -168,8 +168,10 @@ class Policy:
             self.q[:] = np.where((region >= 0)[..., None, None], self.tables[np.maximum(region, 0)], 0.0)
 
     def begin_episode(self, episode, streams, steps) -> None:
-        self.u = streams.uniform(steps, self.spec.uavs, out=self.u)
-        self.bind()
+        u = streams.uniform(steps, self.spec.uavs, out=self.u)
+        if u is not self.u:  # else refilled in place: the bundle holds it already
+            self.u = u
+            self.bind()
 
     def act(self, t, state, alive):
         return epsilon_greedy(self.bundle, state, t)

@@ -252,7 +252,9 @@ class QLearning:
         self.bind()
 
     def bind(self) -> None:
-        """The kernels' bundle, made again whenever ``u`` or ``epsilon`` is replaced (each episode's start)."""
+        """The kernels' bundle, made again whenever ``u`` or ``epsilon`` is replaced (at an episode's start).
+
+        (The same bundle from episode to episode lets the engine keep its own, made from it, as well.)"""
         self.bundle = q_tables(q=self.q, available=self.spec.available, u=self.u, epsilon=self.epsilon,
                                tie_first=self.first, out=self.actions, alpha=self.alpha, gamma=self.gamma)
 
@@ -268,10 +270,12 @@ class QLearning:
         self.region = region.copy()
 
     def begin_episode(self, episode, streams, steps) -> None:
-        self.epsilon = epsilon_schedule(self.base_epsilon, self.epsilon_decay, self.epsilon_min, episode)
+        epsilon = epsilon_schedule(self.base_epsilon, self.epsilon_decay, self.epsilon_min, episode)
         # One draw per lane per episode: a uniform for every slot and UAV (see epsilon_greedy).
-        self.u = streams.uniform(steps, self.spec.uavs, out=self.u)
-        self.bind()
+        u = streams.uniform(steps, self.spec.uavs, out=self.u)
+        if u is not self.u or epsilon != self.epsilon:  # else the bundle holds them already (refilled in place)
+            self.u, self.epsilon = u, epsilon
+            self.bind()
 
     def act(self, t, state, alive):
         return epsilon_greedy(self.bundle, state, t)

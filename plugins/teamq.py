@@ -251,6 +251,8 @@ class TeamQLearning:
 
     @u.setter
     def u(self, u: np.ndarray) -> None:
+        if u is getattr(self, "_u", None):
+            return  # refilled in place: the bundle holds it already
         self._u = u
         self.bundle = team_tables(q=self.q, available=self.spec.available, cells=self.cells, u=u,
                                   epsilon=self.epsilon, out=self.actions, alpha=self.alpha, gamma=self.gamma)

@@ -38,8 +38,10 @@ import types
 
 import numba
 import numpy as np
+from numba.core import types as nbtypes
 from numba.core.errors import NumbaError
 from numba.core.registry import CPUDispatcher
+from numba.experimental import structref
 
 from uavsim.engine import slotkernels
 from uavsim.plugin.protocol import Kernel
@@ -48,20 +50,50 @@ from uavsim.plugin.protocol import Kernel
 ENABLED = True
 
 
-def _slot_end(S, reward_args, mobility_args, t):
+@structref.register
+class FusedArgsType(nbtypes.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, nbtypes.unliteral(typ)) for name, typ in fields)
+
+
+class FusedArgs(structref.StructRefProxy):
+    """The fused slot end's one argument beside ``t``: the batch's :class:`uavsim.engine.slotkernels.SlotArrays`
+    ``S`` and both strategy kernels' fixed arguments, bound at an episode's start (:func:`fused_args`).
+
+    One bundle because numba types every argument of every call from Python: a tuple that holds a
+    structref (a strategy's own bundle, as q-learning's) costs about 30 us a call to type, measured,
+    and this bundle about 1 us, less than the ``SlotArrays`` and two tuples it carries.
+    """
+
+
+structref.define_proxy(FusedArgs, FusedArgsType, ["S", "reward_args", "mobility_args"])
+
+
+@numba.njit(cache=True)
+def _new_fused_args(S, reward_args, mobility_args):
+    return FusedArgs(S, reward_args, mobility_args)
+
+
+def fused_args(S, reward_args: tuple, mobility_args: tuple) -> FusedArgs:
+    """The :class:`FusedArgs` of the batch's ``S`` and the kernels' fixed arguments (the objects themselves)."""
+    return _new_fused_args(S, tuple(reward_args), tuple(mobility_args))
+
+
+def _slot_end(A, t):
     """Sensing half, reward, learn-then-act and the next slot's start for every lane (SPEC 6).
 
-    ``S`` is the batch's :class:`uavsim.engine.slotkernels.SlotArrays`, the argument of every
-    slot kernel. ``reward_kernel`` and ``mobility_kernel`` are globals of each fused copy
+    ``A`` is a :class:`FusedArgs`: ``A.S`` the batch's :class:`uavsim.engine.slotkernels.SlotArrays`, the
+    argument of every slot kernel. ``reward_kernel`` and ``mobility_kernel`` are globals of each fused copy
     of this function (see :func:`slot_end`); they are called as the plugin protocol says
     (:class:`uavsim.plugin.protocol.Kernel`). The slot's actions are read
     from, and the next slot's written to, ``I[ACTION]`` (returning an array
     would cost a Python call per slot). Returns ``(deaths, bad)``.
     """
+    S = A.S
     died = slotkernels.sensing_phase(S, t)
-    reward = reward_kernel(*(reward_args + slotkernels.reward_inputs(S)))  # noqa: F821
-    action = mobility_kernel(*(mobility_args + slotkernels.mobility_inputs(S, t, S.I[slotkernels.ACTION],  # noqa: F821
-                                                                           reward)))
+    reward = reward_kernel(*(A.reward_args + slotkernels.reward_inputs(S)))  # noqa: F821
+    action = mobility_kernel(*(A.mobility_args + slotkernels.mobility_inputs(S, t, S.I[slotkernels.ACTION],  # noqa: F821
+                                                                             reward)))
     S.I[slotkernels.ACTION] = action
     bad, died_moving = slotkernels.end_slot(S, reward, action)
     return died + died_moving, bad
@@ -186,7 +218,7 @@ def fuse(reward, mobility):
     """``(kernel, reward_args, mobility_args)`` for the slot's end, or None unless both strategies declare kernels.
 
     ``reward`` and ``mobility`` are the ``(kernel, fixed_args)`` pairs of
-    :func:`compiled`. ``kernel(S, reward_args, mobility_args, t)``, with ``S`` the batch's
+    :func:`compiled`. ``kernel(fused_args(S, reward_args, mobility_args), t)``, with ``S`` the batch's
     :class:`uavsim.engine.slotkernels.SlotArrays`, returns ``(deaths, bad)`` and leaves the next actions in ``I[ACTION]``,
     as the unfused calls would.
     """

@@ -45,6 +45,7 @@ class SlotRunner:
         self.learn_act = self._learn_then_act
         self.checked_kernel = None  # the mobility kernel and arguments checked last (begin_episode)
         self.fused = None  # the fused slot end, set at each episode's start
+        self.bound = None  # (reward_args, mobility_args, their FusedArgs) of the last fused episode
         self.sensing_phase = partial(slotkernels.sensing_phase, arrays)
         self.end_slot = partial(slotkernels.end_slot, arrays)
         self.reward_inputs = slotkernels.reward_inputs.py_func
@@ -117,7 +118,16 @@ class SlotRunner:
         fused = None if self.trace else fusion.fuse(self.reward_kernel, mobility)
         if fused is not None:
             kernel, reward_args, mobility_args = fused
-            self.fused = partial(kernel, self.arrays, reward_args, mobility_args)
+            self.fused = partial(kernel, self.bind(reward_args, mobility_args))
+
+    def bind(self, reward_args: tuple, mobility_args: tuple) -> fusion.FusedArgs:
+        """The fused slot end's bundle: the last one while the strategies bind the very same objects (typing a
+        strategy's own bundle inside a tuple costs numba tens of microseconds: once, not every episode)."""
+        last = self.bound
+        if (last is None or len(last[0]) != len(reward_args) or len(last[1]) != len(mobility_args)
+                or not all(x is y for x, y in zip(last[0] + last[1], reward_args + mobility_args))):
+            self.bound = (reward_args, mobility_args, fusion.fused_args(self.arrays, reward_args, mobility_args))
+        return self.bound[2]
 
     def same_as_checked(self, mobility) -> bool:
         """Whether the agent binds what was checked last episode: the same arrays, scalars of the same types.

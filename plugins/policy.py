@@ -140,7 +140,8 @@ def q_values(table: np.ndarray, available: np.ndarray) -> np.ndarray:
 @numba.njit(cache=True, nogil=True)
 def greedy_next(T, t, state, action, reward, next_state, mask, alive):
     """The fast path: nothing to learn, then the (epsilon-)greedy actions of slot ``t + 1``."""
-    return epsilon_greedy(T, next_state, t + 1)
+    epsilon_greedy(T, next_state, t + 1)
+    return T.out
 
 
 class Policy:
@@ -174,7 +175,8 @@ class Policy:
             self.bind()
 
     def act(self, t, state, alive):
-        return epsilon_greedy(self.bundle, state, t)
+        epsilon_greedy(self.bundle, state, t)
+        return self.actions
 
     def learn(self, t, state, action, reward, next_state, mask) -> None:
         pass  # a trained policy is evaluated, not trained further

@@ -91,6 +91,9 @@ def epsilon_greedy(T, state, t):
     the available actions; otherwise ``(u - epsilon) / (1 - epsilon)`` picks
     uniformly among the greedy ones (``tie_first``: the first greedy one). Each is
     uniform on [0, 1) given the branch, so one draw does the work of two.
+
+    Returns nothing: the caller holds ``T.out`` (an array read out of a bundle is a new Python object
+    each call, measured at about 0.4 us more than returning nothing).
     """
     q, available, u, epsilon, tie_first, out = T.q, T.available, T.u, T.epsilon, T.tie_first, T.out
     lanes, uavs = state.shape
@@ -112,7 +115,6 @@ def epsilon_greedy(T, state, t):
                     cand[a] = available[s, a] and q[i, n, s, a] == best
                 x = 0.0 if tie_first else (x - epsilon) / (1.0 - epsilon)
             out[i, n] = pick(cand, x)
-    return out
 
 
 @jit
@@ -278,7 +280,8 @@ class QLearning:
             self.bind()
 
     def act(self, t, state, alive):
-        return epsilon_greedy(self.bundle, state, t)
+        epsilon_greedy(self.bundle, state, t)
+        return self.actions
 
     def learn(self, t, state, action, reward, next_state, mask):
         q_update(self.bundle, state, action, reward, next_state, mask)

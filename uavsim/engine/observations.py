@@ -70,7 +70,8 @@ class StepArraysType(types.StructRef):
 
 
 class StepArrays(structref.StructRefProxy):
-    """The vector env's outputs of a step, written by :func:`settle` (the env hands out copies), and ``ended``."""
+    """What :func:`settle` reads and writes: the observer's and the model's bundles, ``ended`` and the vector env's
+    outputs of a step (the env hands out copies). One bundle, so that a step's call unboxes one object."""
 
 
 #: Each bundle's fields, in the order numba stores them: name -> what it holds. Arrays are ``(lanes, uavs)``
@@ -89,6 +90,7 @@ SHOWN = {
     "normalize": "map the fields into [0, 1] (bool)",
 }
 STEP = {
+    "observed": "the ObservedArrays that observe() wrote", "shown": "the model's ShownArrays",
     "ended": "bool: terminated this episode (in/out)", "fields": "float32 (lanes, uavs, 7): the observations",
     "mask": "(lanes, uavs, 5): the action masks", "rewards": "float32", "terminations": "bool", "truncations": "bool",
     "active": "bool: an agent now", "learnt": "bool: the reward is one the UAV learnt from",
@@ -150,14 +152,15 @@ def observe(O, first, reward):
 
 
 @numba.njit(cache=True, nogil=True)
-def settle(O, M, X, begin, end):
+def settle(X, begin, end):
     """The vector env's outputs of one step (or, ``begin``, of an episode's start), in one pass over ``(lanes, uavs)``:
-    from what :func:`observe` wrote into ``O``, shown as model ``M`` says, into ``X`` (:class:`StepArrays`).
+    from what :func:`observe` wrote into ``X.observed``, shown as ``X.shown`` says, into ``X`` (:class:`StepArrays`).
 
     ``X.ended`` (in/out) marks the UAVs that terminated this episode (before it began: no agent). A UAV that
     was an agent before the step shows its observation; one that ended earlier shows zeros and Stay only.
     ``X.fields``/``X.mask`` are the output views (of one box array or of a dict's two).
     """
+    O, M = X.observed, X.shown
     obs, present, reward, B = O.obs, O.present, O.rewards, O.B
     ended, rewards, terminations, truncations, active, learnt = (X.ended, X.rewards, X.terminations, X.truncations,
                                                                   X.active, X.learnt)
@@ -284,14 +287,14 @@ class ObservationModel:
         out = np.empty(lead + (len(FIELDS) + MASK,), np.float32)
         return out, out[..., :len(FIELDS)], out[..., len(FIELDS):]
 
-    def step_arrays(self, lead: tuple, ended: np.ndarray):
-        """``(out, arrays, X)``: output buffers of leading shape ``lead`` for :func:`settle` (``out`` as
-        :meth:`buffers` gives it, ``arrays`` every field of :data:`STEP` by name) and their :class:`StepArrays`,
-        with ``ended`` the caller's own. (Python reads the arrays, not the bundle: it has no Python attributes.)"""
+    def step_outputs(self, lead: tuple, ended: np.ndarray):
+        """``(out, arrays)``: output buffers of leading shape ``lead`` for :func:`settle` (``out`` as
+        :meth:`buffers` gives it, ``arrays`` the arrays of :data:`STEP` by name, with ``ended`` the caller's
+        own). Python reads these arrays, not the bundle (a structref has no Python attributes)."""
         out, fields, mask = self.buffers(lead)
         arrays = dict(ended=ended, fields=fields, mask=mask, rewards=np.empty(lead, np.float32),
                       **{name: np.empty(lead, np.bool_) for name in ("terminations", "truncations", "active", "learnt")})
-        return out, arrays, _bundle(_new_step, STEP, arrays)
+        return out, arrays
 
     @staticmethod
     def fresh(out):
@@ -305,6 +308,11 @@ class ObservationModel:
         if self.format == "dict":
             return {"observation": fields, "action_mask": mask}
         return np.concatenate([fields, mask.astype(np.float32)])
+
+
+def step_arrays(observed: ObservedArrays, shown: ShownArrays, arrays: dict) -> StepArrays:
+    """The :class:`StepArrays` of a reader's bundle, a model's and the outputs of :meth:`ObservationModel.step_outputs`."""
+    return _bundle(_new_step, STEP, dict(arrays, observed=observed, shown=shown))
 
 
 class Reader:

@@ -49,7 +49,7 @@ from uavsim.env.parallel import new_results
 from uavsim.plugin.errors import InvalidAction, UsageError, check_integer
 from uavsim.scenario.options import RunOptions
 from uavsim.scenario.schema import MAX_SEED, apply_overrides, uav_columns
-from uavsim.engine.observations import ObservationModel, Reader, settle
+from uavsim.engine.observations import ObservationModel, Reader, settle, step_arrays
 from uavsim.physics.topology import STAY
 from uavsim.engine.stepping import SteppedRun
 
@@ -85,7 +85,8 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
         self.obs, self.mask_index, self.present, self.rewards = r.obs, r.mask_row, r.present, r.rewards
         self.ended = np.zeros((R, N), dtype=np.bool_)  # terminated during this episode
         # settle's outputs of a step, written in place and handed out as copies
-        self._out, self._outputs, self._step = model.step_arrays((R, N), self.ended)
+        self._out, self._outputs = model.step_outputs((R, N), self.ended)
+        self._step = self._stepped = None  # settle's bundle, and the reader's bundle it was made with
         self.actions = np.full((R, N), STAY, dtype=np.int64)
         self.run = None
         self.next_run = 0
@@ -149,7 +150,10 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
 
     def _settle(self, begin: bool, end: bool):
         """``(obs, rewards, terminations, truncations, active, learns)`` of the step just read (fresh arrays)."""
-        settle(self.reader.arrays, self.model.arrays, self._step, begin, end)
+        if self._stepped is not self.reader.arrays:  # a new batch of runs: bundle its reading anew
+            self._stepped = self.reader.arrays
+            self._step = step_arrays(self._stepped, self.model.arrays, self._outputs)
+        settle(self._step, begin, end)
         x = self._outputs
         return (self.model.fresh(self._out), x["rewards"].copy(), x["terminations"].copy(), x["truncations"].copy(),
                 x["active"].copy(), x["learnt"].copy())

@@ -92,8 +92,8 @@ def _slot_end(A, t):
     S = A.S
     died = slotkernels.sensing_phase(S, t)
     reward = reward_kernel(*(A.reward_args + slotkernels.reward_inputs(S)))  # noqa: F821
-    action = mobility_kernel(*(A.mobility_args + slotkernels.mobility_inputs(S, t, S.I[slotkernels.ACTION],  # noqa: F821
-                                                                             reward)))
+    inputs = slotkernels.mobility_inputs(S, t, S.I[slotkernels.ACTION], reward)
+    action = mobility_kernel(*(A.mobility_args + inputs))  # noqa: F821
     S.I[slotkernels.ACTION] = action
     bad, died_moving = slotkernels.end_slot(S, reward, action)
     return died + died_moving, bad

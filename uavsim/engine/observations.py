@@ -81,7 +81,8 @@ OBSERVED = {
     "region": "each UAV's region, -1 without one", "relay": "(lanes,) each lane's relay, -1 without one",
     "joined": "bool: the UAV has joined", "failed": "bool: the UAV has failed for good",
     "local": "(cells, 2) int: a cell's (x, y) inside its region", "stay_row": "the masks' row of Stay only (int)",
-    "obs": "float32 (lanes, uavs, 7): the raw fields (written)", "mask_row": "int: each UAV's row of the masks (written)",
+    "obs": "float32 (lanes, uavs, 7): the raw fields (written)",
+    "mask_row": "int: each UAV's row of the masks (written)",
     "present": "bool: live agents (written)", "rewards": "float: the settled rewards (written)",
 }
 SHOWN = {
@@ -184,7 +185,8 @@ def settle(X, begin, end):
 @numba.njit(cache=True, nogil=True)
 def show(M, src, dst, i, u, shown):
     """UAV ``u`` of lane ``i``'s observation, from ``src = (obs, mask_row)`` into the output views
-    ``dst = (fields, mask)``: raw or normalised, or zeros (not ``shown``), as model ``M`` (:class:`ShownArrays`) says."""
+    ``dst = (fields, mask)``: raw or normalised, or zeros (not ``shown``), as model ``M``
+    (:class:`ShownArrays`) says."""
     (obs, mask_row), (fields, mask) = src, dst
     masks, low, span = M.masks, M.low, M.span
     row = mask_row[i, u] if shown else M.stay_row
@@ -293,7 +295,8 @@ class ObservationModel:
         own). Python reads these arrays, not the bundle (a structref has no Python attributes)."""
         out, fields, mask = self.buffers(lead)
         arrays = dict(ended=ended, fields=fields, mask=mask, rewards=np.empty(lead, np.float32),
-                      **{name: np.empty(lead, np.bool_) for name in ("terminations", "truncations", "active", "learnt")})
+                      **{name: np.empty(lead, np.bool_)
+                         for name in ("terminations", "truncations", "active", "learnt")})
         return out, arrays
 
     @staticmethod
@@ -311,7 +314,8 @@ class ObservationModel:
 
 
 def step_arrays(observed: ObservedArrays, shown: ShownArrays, arrays: dict) -> StepArrays:
-    """The :class:`StepArrays` of a reader's bundle, a model's and the outputs of :meth:`ObservationModel.step_outputs`."""
+    """The :class:`StepArrays` of a reader's bundle, a model's and the outputs of
+    :meth:`ObservationModel.step_outputs`."""
     return _bundle(_new_step, STEP, dict(arrays, observed=observed, shown=shown))
 
 
@@ -339,7 +343,8 @@ class Reader:
         self.batch = batch
 
     def read(self, batch, first: bool, reward: np.ndarray) -> None:
-        """Every UAV's observation of ``batch`` now, with ``reward`` the slot's rewards (``first``: an episode's first slot)."""
+        """Every UAV's observation of ``batch`` now, with ``reward`` the slot's rewards (``first``: an
+        episode's first slot)."""
         if batch is not self.batch:
             self.bind(batch)
         observe(self.arrays, first, reward)

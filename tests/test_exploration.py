@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pytest
 
@@ -30,6 +31,11 @@ def test_schedule_hand_values():
         assert all(epsilon_schedule(eps, 1.0, 0.0, e) == eps for e in range(200))
 
 
+@numba.njit
+def bound_epsilon(bundle):
+    return bundle.epsilon
+
+
 def test_the_agent_uses_the_episode_epsilon():
     from uavsim.engine.slotkernels import MobilitySpec
     from uavsim.physics.rng import LaneStreams
@@ -43,7 +49,8 @@ def test_the_agent_uses_the_episode_epsilon():
     for e, want in enumerate((0.2, 0.1, 0.05, 0.03, 0.03)):
         agent.begin_episode(e, streams, 10)
         assert agent.epsilon == want
-        assert any(isinstance(a, float) and a == want for a in agent.kernel().args)  # the fast path gets it
+        (bundle,) = agent.kernel().args  # the fast path gets it, in the kernel's one bundle (issue 21)
+        assert bound_epsilon(bundle) == want
 
 
 def test_episode_zero_unchanged_later_episodes_explore_less():

@@ -187,6 +187,45 @@ def test_vector_env_conventions():
         venv.step(np.full((4, 5), 5))
 
 
+@pytest.mark.parametrize("variant", [dict(), dict(observation="box", normalize=True), "black_death", "vector"])
+def test_a_fresh_env_pickles_and_its_copy_runs_the_same_episodes(variant):
+    """SuperSuit's concatenation and Ray copy an env by (cloud)pickling it before its first reset: the
+    compiled bundles are left out of the pickle and made again, and the copy gives the same steps."""
+    import cloudpickle
+
+    if variant == "vector":
+        env = vector_env(3, steps=20, episodes=2, observation="box", normalize=True)
+    elif variant == "black_death":
+        env = black_death(parallel_env(steps=20, observation="box", normalize=True, **DEPLETING))
+    else:
+        env = parallel_env(steps=20, episodes=2, **variant)
+    twin = cloudpickle.loads(cloudpickle.dumps(env))
+    seen = []
+    for e in (env, twin):
+        g = np.random.default_rng(4)
+        obs, _ = e.reset(seed=7)
+        trail = [obs]
+        for _ in range(25):  # past the first episode's end
+            if variant == "vector":
+                out = e.step(g.integers(0, 5, (e.num_envs, e.uavs)))
+            else:
+                out = e.step({a: int(g.integers(0, 5)) for a in e.agents}) if e.agents else None
+                if out is None:
+                    obs, _ = e.reset()
+                    out = (obs,)
+            trail.append(out[0])
+        seen.append(trail)
+    flat = [[_flat(obs) for obs in trail] for trail in seen]
+    assert len(flat[0]) == 26 and all(np.array_equal(a, b) for a, b in zip(*flat))
+
+
+def _flat(x) -> np.ndarray:
+    """Observations of any variant (arrays, dicts of agents, dicts of fields) as one float array."""
+    if isinstance(x, dict):
+        return np.concatenate([_flat(x[k]) for k in sorted(x)] or [np.zeros(0)])
+    return np.ravel(np.asarray(x, dtype=float))
+
+
 def test_black_death_ends_episodes_at_truncation_for_supersuit():
     supersuit = pytest.importorskip("supersuit", reason="SuperSuit is not installed (pip install 'uavsim[train]')")
     env = black_death(parallel_env(steps=50, observation="box", normalize=True, **DEPLETING))

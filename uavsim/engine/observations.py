@@ -249,9 +249,21 @@ class ObservationModel:
                              dtype=np.float32)
         # The linear fields' span (a region of one cell has x, y and cell always 0: divide by 1).
         self.span = np.maximum(self.high[:6] - self.low[:6], 1.0)
-        self.arrays = _bundle(_new_shown, SHOWN, dict(masks=masks, stay_row=self.stay_row, low=self.low,
-                                                      span=self.span, normalize=self.normalize))
+        self._arrays = None
         self._space = None
+
+    @property
+    def arrays(self) -> ShownArrays:
+        """This model's bundle for :func:`show` and :func:`settle` (made on first use)."""
+        if self._arrays is None:
+            self._arrays = _bundle(_new_shown, SHOWN, dict(masks=self.masks, stay_row=self.stay_row, low=self.low,
+                                                           span=self.span, normalize=self.normalize))
+        return self._arrays
+
+    def __getstate__(self) -> dict:
+        # A structref cannot be pickled, and SuperSuit and Ray copy an env by pickling it: the copy makes
+        # its bundle again on first use (the arrays it points at are pickled as arrays).
+        return {**self.__dict__, "_arrays": None}
 
     @property
     def space(self):
@@ -334,6 +346,10 @@ class Reader:
         self.rewards = np.zeros((lanes, uavs))
         self.batch = None
         self.arrays = None
+
+    def __getstate__(self) -> dict:
+        # Pickled without its bundle (see ObservationModel.__getstate__): the copy binds again at its first read.
+        return {**self.__dict__, "arrays": None, "batch": None}
 
     def bind(self, batch) -> None:
         s, c, f = batch.slots, batch.centre, batch.fleet

@@ -148,6 +148,15 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
             self._play_out()
         return obs, {"active": active}
 
+    def __getstate__(self) -> dict:
+        # Pickled without settle's bundle (a structref cannot be pickled): a copy makes it again.
+        return {**self.__dict__, "_step": None, "_stepped": None}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        # settle's outputs are views of one array, and numpy pickles a view as a copy of its own: made again.
+        self._out, self._outputs = self.model.step_outputs((self.num_envs, self.uavs), self.ended)
+
     def _settle(self, begin: bool, end: bool):
         """``(obs, rewards, terminations, truncations, active, learns)`` of the step just read (fresh arrays)."""
         if self._stepped is not self.reader.arrays:  # a new batch of runs: bundle its reading anew

@@ -7,6 +7,9 @@ import importlib
 import importlib.util
 import warnings
 
+# physics' log2 and power run numba's twin of their numpy arithmetic, the same bits (issue 21)
+from uavsim.engine import transcendental_jit  # noqa: F401
+
 
 def __getattr__(name: str):
     # `uavsim.engine` was one module until 0.2: its names now live in `uavsim.engine.batch`. Kept for one release.

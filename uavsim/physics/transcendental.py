@@ -162,6 +162,29 @@ def exp2_dd(th, tl):
     return np.ldexp(eh, k.astype(np.int64))
 
 
+#: The compiled twin, ``(log2_impl, power_impl)``, or ``None`` for the numpy code above (issue 21).
+_compiled: tuple | None = None
+
+
+def use_compiled(log2_impl=None, power_impl=None) -> tuple | None:
+    """Let :func:`log2` and :func:`power` call a compiled twin of this module's arithmetic.
+
+    ``log2_impl(x)`` takes a contiguous 1-D float64 array of positive finite
+    numbers; ``power_impl(x, y)`` two of the same length (``y`` finite). Both
+    return a new float64 array and must give the same bits as :func:`log2_dd`
+    and :func:`exp2_dd` here, which stay the reference and the fallback:
+    :mod:`uavsim.engine.transcendental_jit` registers numba's twin when the
+    engine is imported, and tests/test_transcendental_jit.py proves it equal
+    bit for bit. The inputs are checked here first, whoever computes.
+    ``use_compiled()`` goes back to numpy. Returns the pair it replaced.
+    """
+    global _compiled
+    if (log2_impl is None) != (power_impl is None):
+        raise ValueError("use_compiled needs both log2_impl and power_impl, or neither")
+    previous, _compiled = _compiled, (None if log2_impl is None else (log2_impl, power_impl))
+    return previous
+
+
 def _checked(x, what: str) -> np.ndarray:
     x = np.asarray(x, dtype=np.float64)
     if not np.all(np.isfinite(x) & (x > 0)):
@@ -172,6 +195,8 @@ def _checked(x, what: str) -> np.ndarray:
 def log2(x) -> np.ndarray:
     """``log2(x)`` for positive finite ``x`` (any shape), the same bits on every machine."""
     x = _checked(x, "log2")
+    if _compiled is not None:
+        return _compiled[0](np.ascontiguousarray(x.reshape(-1))).reshape(x.shape)
     return log2_dd(x.reshape(-1))[0].reshape(x.shape)
 
 
@@ -188,6 +213,8 @@ def power(x, y) -> np.ndarray:
         raise ValueError("power needs a finite exponent")
     shape = np.broadcast_shapes(x.shape, y.shape)
     xs, ys = np.broadcast_to(x, shape).reshape(-1), np.broadcast_to(y, shape).reshape(-1)
+    if _compiled is not None:
+        return _compiled[1](np.ascontiguousarray(xs), np.ascontiguousarray(ys)).reshape(shape)
     lh, ll = log2_dd(xs)
     th, tl = dd_mul(lh, ll, ys, 0.0)
     inside = np.abs(th) <= 1100.0

@@ -38,6 +38,7 @@ import types
 
 import numba
 import numpy as np
+from numba._dispatcher import compute_fingerprint
 from numba.core.errors import NumbaError
 from numba.core.registry import CPUDispatcher
 
@@ -65,6 +66,32 @@ def _slot_end(S, reward_args, mobility_args, t):
     S.I[slotkernels.ACTION] = action
     bad, died_moving = slotkernels.end_slot(S, reward, action)
     return died + died_moving, bad
+
+
+def bound(kernel, *args):
+    """``kernel``'s compiled entry point for these arguments' types, with them bound: call it with ``t``.
+
+    The fused slot end is called once a slot with the same arguments (the batch's ``SlotArrays``
+    and the plugins' fixed tuples) and an int ``t``: numba's dispatcher would type every argument
+    on every call (for the structref through a Python call) only to find the same overload. Here
+    it is looked up once, at the episode's start; the compiled code and its results are the same.
+    """
+    key = (kernel, *map(_fingerprint, args))
+    entry = _ENTRY_POINTS.get(key)
+    if entry is None:  # numba's typing in Python costs about 0.1 ms an argument: once per kernel and types
+        sig = tuple(kernel.typeof_pyval(a) for a in args) + (numba.typeof(0),)
+        entry = _ENTRY_POINTS[key] = kernel.compile(sig)
+    return functools.partial(entry, *args)
+
+
+#: (fused kernel, the arguments' type fingerprints) -> its compiled entry point (see :func:`bound`)
+_ENTRY_POINTS: dict = {}
+
+
+def _fingerprint(value):
+    """What fixes ``value``'s numba type: a structref's own type, else the fingerprint numba's dispatcher keys on."""
+    numba_type = getattr(value, "_numba_type_", None)
+    return numba_type if numba_type is not None else compute_fingerprint(value)
 
 
 class KernelError(ValueError):

@@ -117,7 +117,7 @@ class SlotRunner:
         fused = None if self.trace else fusion.fuse(self.reward_kernel, mobility)
         if fused is not None:
             kernel, reward_args, mobility_args = fused
-            self.fused = partial(kernel, self.arrays, reward_args, mobility_args)
+            self.fused = fusion.bound(kernel, self.arrays, reward_args, mobility_args)
 
     def same_as_checked(self, mobility) -> bool:
         """Whether the agent binds what was checked last episode: the same arrays, scalars of the same types.

@@ -110,3 +110,20 @@ def test_a_plain_python_reward_runs_unfused_with_the_same_results(monkeypatch):
     monkeypatch.setattr(fusion, "slot_end", lambda r, m: pytest.fail("a lambda reward must not be fused"))
     s["strategies"]["reward"] = "rate-difference-numpy"
     assert fused.rows == uavsim.simulate(s, plugins=["rate_difference"]).rows
+
+
+@numba.njit(cache=False)
+def _scaled_sum(a, fixed, t):
+    return a.sum() * fixed[0] + fixed[1] * t
+
+
+def test_bound_calls_the_compiled_entry_point_the_dispatcher_would_pick():
+    # fusion.bound looks the fused kernel's entry point up once an episode instead of numba typing the
+    # arguments every slot: the same overload, the same result, found again for arguments of the same types
+    a = np.arange(5.0)
+    call = fusion.bound(_scaled_sum, a, (2.0, 3))
+    assert call(7) == _scaled_sum(a, (2.0, 3), 7) == 41.0
+    assert fusion.bound(_scaled_sum, np.ones(3), (0.5, 1)).func is call.func
+    assert len(_scaled_sum.overloads) == 1
+    other = fusion.bound(_scaled_sum, np.arange(3), (2.0, 3))  # int64 array: another overload
+    assert other.func is not call.func and other(1) == 9.0 and len(_scaled_sum.overloads) == 2

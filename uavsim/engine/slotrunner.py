@@ -118,7 +118,7 @@ class SlotRunner:
         fused = None if self.trace else fusion.fuse(self.reward_kernel, mobility)
         if fused is not None:
             kernel, reward_args, mobility_args = fused
-            self.fused = partial(kernel, self.bind(reward_args, mobility_args))
+            self.fused = fusion.bound(kernel, self.bind(reward_args, mobility_args))
 
     def bind(self, reward_args: tuple, mobility_args: tuple) -> fusion.FusedArgs:
         """The fused slot end's bundle: the last one while the strategies bind the very same objects (typing a

@@ -38,7 +38,6 @@ import types
 
 import numba
 import numpy as np
-from numba._dispatcher import compute_fingerprint
 from numba.core import types as nbtypes
 from numba.core.errors import NumbaError
 from numba.core.registry import CPUDispatcher
@@ -121,9 +120,10 @@ _ENTRY_POINTS: dict = {}
 
 
 def _fingerprint(value):
-    """What fixes ``value``'s numba type: a structref's own type, else the fingerprint numba's dispatcher keys on."""
+    """``value``'s numba type: a structref's own, else ``numba.typeof`` (public; called once per episode and
+    argument, so its Python cost does not matter)."""
     numba_type = getattr(value, "_numba_type_", None)
-    return numba_type if numba_type is not None else compute_fingerprint(value)
+    return numba_type if numba_type is not None else numba.typeof(value)
 
 
 class KernelError(ValueError):

@@ -398,3 +398,140 @@ def test_animate_of_any_damaged_record_draws_or_is_refused_on_one_line(folder, d
             assert code == 0 and (out / "still.png").stat().st_size > 0, err
     finally:
         shutil.rmtree(work, ignore_errors=True)
+
+
+# ----------------------------------------------------------------------------- sweep files
+# A sweep file drawn as the scenarios above are (its base, axes and zipped axes from the same schema keys, mostly
+# valid values, sometimes hostile ones, a top-level key of the wrong type or unknown, a base scenario that is not
+# there, the TOML text cut or a byte changed) goes through ``uavsim sweep FILE --plan``: every check a sweep makes
+# before it starts a cluster (each point opened, each mode's scenario built, the units cut), and no cluster. Exit 0
+# prints the plan, one line per point of the grid; exit 2 is one line; nothing is ever written.
+
+SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
+SWEEPABLE = sorted(k for k in ALL if k not in ("mode", "name"))  # mode is refused as an axis (a case of its own)
+HOSTILE_TOP = {"modes": [5, [], [9], [0, 0], ["0"], [1.5], {"a": 1}, [True], [-1], [2**70]],
+               "runs": [0, -1, 1.5, "2", 10**30, True], "seed": [-1, 2**70, 1.5, "x"],
+               "scenario": [5, "", "missing.toml", ".", "../", "x" * 300, ["a"], "\u0000"],
+               "base": [5, [1], "x", {"stepz": 3}], "axes": [5, [1], "x", {"a": {}}, {"learning.epsilon": 0.1}],
+               "zip": [3, {"a": [1]}, [5], [{}], [[1]]], "axis": [{"learning.epsilon": [0.1]}], "mdoes": [[0]]}
+
+
+def _nested(flat: dict) -> dict:
+    """``{"a.b": 1}`` as ``{"a": {"b": 1}}`` (a plugin's keys as ``plugin.NAME.KEY`` with NAME kept whole)."""
+    out: dict = {}
+    for dotted, value in flat.items():
+        node = out
+        parts = dotted.split(".")
+        for part in parts[:-1] if not dotted.startswith("plugin.") else [parts[0], ".".join(parts[1:-1])]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = value
+    return out
+
+
+@st.composite
+def sweep_files(draw) -> tuple[dict, int, tuple]:
+    """A sweep file's table, the grid's size its axes give (the plan's point count if it is valid), its damage."""
+    rnd = draw(st.randoms(use_true_random=True))
+    hostile = lambda: rnd.random() < 1 / 12  # noqa: E731 (as for scenarios: most files are valid)
+    doc: dict = {}
+    if rnd.random() < 0.3:
+        doc["scenario"] = str(draw(st.sampled_from(["default.toml", "part1.toml", "dynamic-wildfire.toml"])))
+        doc["scenario"] = f"{SCENARIO_DIR}/{doc['scenario']}" if rnd.random() < 0.5 else doc["scenario"]
+    if rnd.random() < 0.7:
+        doc["modes"] = draw(st.lists(st.integers(0, 4), min_size=1, max_size=3, unique=True))
+    doc["runs"] = draw(SMALL_VALUES["runs"])
+    if rnd.random() < 0.3:
+        doc["seed"] = draw(SMALL_VALUES["seed"])
+    base = {k: draw(SMALL_VALUES[k]) for k in ("episodes", "steps", "world.grid", "world.regions", "uav.count")}
+    for k in draw(st.lists(st.sampled_from(SWEEPABLE), max_size=3, unique=True)):
+        base[k] = draw(value_for(k, ALL[k], hostile()))
+    keys = draw(st.lists(st.sampled_from(SWEEPABLE), min_size=1, max_size=4, unique=True))
+    def values(k: str, n: int) -> list:
+        """Up to ``n`` values, distinct as an axis must give them (a repeat is dropped), one in 30 hostile."""
+        out: list = []
+        for _ in range(n):
+            v = draw(value_for(k, ALL[k], rnd.random() < 1 / 30))
+            if repr(v) not in map(repr, out):
+                out.append(v)
+        return out
+
+    size = 1
+    axes = {}
+    for k in keys[:2]:
+        axes[k] = values(k, draw(st.integers(0 if hostile() else 1, 3)))
+        size *= len(axes[k])
+    doc["axes"] = _nested(axes) if rnd.random() < 0.3 else axes
+    if len(keys) > 2 and rnd.random() < 0.5:
+        n = draw(st.integers(1, 3))
+        group = {k: values(k, n) for k in keys[2:]}
+        if hostile():
+            group[keys[2]].append(group[keys[2]][0])  # unequal lengths
+        doc["zip"] = [group]
+        size *= min(len(v) for v in group.values())  # unequal lengths are refused
+    for k in [k for k in base if any(k == a or k.startswith(a + ".") or a.startswith(k + ".") for a in keys)]:
+        del base[k]  # a key in [base] and on an axis: the axis's value wins (not what this fuzz is after)
+    doc["base"] = _nested(base)
+    if rnd.random() < 0.12:
+        key = draw(st.sampled_from(sorted(HOSTILE_TOP)))
+        doc[key] = draw(st.sampled_from(HOSTILE_TOP[key]))
+    damage = rnd.choice(["cut", "byte"]) if rnd.random() < 0.1 else None
+    return doc, size, (damage, rnd.randrange(10**6))
+
+
+def _sweep_text(doc: dict, damage: str | None, position: int) -> bytes:
+    """The file's TOML, cut at ``position`` or with the byte there replaced (``damage``), else whole."""
+    data = toml_text(doc).encode("utf-8")
+    if damage == "cut":
+        return data[:position % (len(data) + 1)]
+    if damage == "byte":
+        i = position % max(1, len(data))
+        return data[:i] + bytes([position % 256]) + data[i + 1:]
+    return data
+
+
+SWEEP_SEEN = {"planned": 0, "refused": 0}
+
+
+@settings(max_examples=200, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(sweep_files())
+def test_every_sweep_file_is_planned_or_refused_on_one_line(drawn):
+    doc, size, damage = drawn
+    folder = Path(tempfile.mkdtemp(prefix="uavsim-fuzz-sweep-"))
+    try:
+        (folder / "sub").mkdir()
+        for name in ("default.toml", "part1.toml", "dynamic-wildfire.toml"):
+            shutil.copy(SCENARIO_DIR / name, folder / name)  # a relative `scenario = "default.toml"` finds it
+        path = folder / "sweep.toml"
+        path.write_bytes(_sweep_text(doc, *damage))
+        out = folder / "out"
+        err, stdout = io.StringIO(), io.StringIO()
+        handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+        try:
+            with contextlib.redirect_stderr(err), contextlib.redirect_stdout(stdout):
+                code = main(["sweep", str(path), "--plan", "--workers", "2", "--out", str(out)])
+        finally:
+            signal.signal(signal.SIGINT, handlers[0])
+            signal.signal(signal.SIGTERM, handlers[1])
+        err, stdout = err.getvalue(), stdout.getvalue()
+        assert not out.exists(), (code, err)
+        if code == 2:
+            assert err.count("\n") == 1 and err.startswith("uavsim: error: ") and "Traceback" not in err, err
+            named = err[len("uavsim: error: "):]
+            assert named.startswith((f"{path}: ", f"{folder}", f"{SCENARIO_DIR}", "<command line>: ")), err
+            assert stdout == "", stdout
+            SWEEP_SEEN["refused"] += 1
+            return
+        assert code == 0 and err == "", (code, err, doc)
+        lines = stdout.splitlines()
+        assert lines[0].startswith(f"ok: {path}: {size} point"), (lines[0], size)
+        assert [line.split(":")[0] for line in lines[1:]] == [f"point {i}" for i in range(size)]
+        SWEEP_SEEN["planned"] += 1
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def test_the_sweep_fuzzer_reaches_both_outcomes():
+    if SWEEP_SEEN["planned"] + SWEEP_SEEN["refused"] == 0:
+        pytest.skip("the sweep fuzz test did not run in this session")
+    assert SWEEP_SEEN["planned"] >= 30 and SWEEP_SEEN["refused"] >= 30, SWEEP_SEEN

@@ -90,6 +90,21 @@ def test_the_issue_command_writes_120_rows_with_the_swept_column(done_when):
     assert "wrote episodes.parquet (120 rows, 2 points x 2 modes)" in r.stdout and r.stderr == ""
 
 
+def test_the_plan_is_what_the_sweep_runs_and_starts_no_cluster(done_when, tmp_path):
+    """``--plan``: the units the real sweep above ran, every point's values, exit 0, and nothing written."""
+    out, _ = done_when
+    m = json.loads((out / "manifest.json").read_text())
+    r = run_main("sweep", *DONE_WHEN, "--workers", "1", "--batch", "1", "--plan", "--out", tmp_path / "plan")
+    assert (r.returncode, r.stderr) == (0, "")
+    assert r.stdout.splitlines() == [
+        f"ok: <command line>: 2 points x 2 modes (0, 4) = 8 runs, 24 episodes, in {m['units']} units of work on a "
+        "LocalCluster of 1 worker",
+        "point 0: learning.epsilon=0.05", "point 1: learning.epsilon=0.2"]
+    assert not (tmp_path / "plan").exists()
+    r = run_main("sweep", *DONE_WHEN, "--plan", "--scheduler", "tcp://127.0.0.1:1", "--out", tmp_path / "plan")
+    assert r.returncode == 0 and "in 4 units of work as cut for 1 worker" in r.stdout  # nothing connected to
+
+
 def _csv_rows(path: Path) -> list[list[str]]:
     with open(path, newline="") as f:
         return list(csv.reader(f))

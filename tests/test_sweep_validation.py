@@ -60,6 +60,8 @@ OPTIONS = [
       ",".join(str(k / 100) for k in range(1, 101))],
      f"{CL}: points: 200 x 100 = 20000 points, more than the 10000 allowed; give fewer values, or --max-points N "
      "(each point is checked before anything runs)"),
+    (["--sweep", "learning.epsilon=0.1", "--plan", "--resume"],
+     f"{CL}: --plan: shows the whole sweep; it does not combine with --resume"),
     (["--sweep", "learning.epsilon=0.1", "--max-points", "0"], f"{CL}: --max-points: must be >= 1, got 0"),
     (["--sweep", "learning.epsilon=0.1", "--tls-key", "k.pem"],
      f"{CL}: --tls-key: is for a tls:// --scheduler; the LocalCluster makes its own credentials"),
@@ -99,6 +101,10 @@ FILES = {
     ", ".join(str(k / 1000) for k in range(1, 1001)) + "]\n":
         "points: 1000 x 1000 x 1000 = 1000000000 points, more than the 10000 allowed; give fewer values, or "
         "--max-points N (each point is checked before anything runs)",
+    # Found by the sweep-file fuzz (tests/test_fuzz.py): a file without an axis named <command line>.
+    "runs = 1\n": 'axes: no axis: give [axes] "KEY" = [V1, V2, ...], a [[zip]] of keys, or --sweep KEY=V1,V2,...',
+    "[axes]\nlearning = {}\n": 'axes: no axis: give [axes] "KEY" = [V1, V2, ...], a [[zip]] of keys, or --sweep '
+                               "KEY=V1,V2,...",
     "axes = [\n": None,  # malformed TOML: the message is tomllib's, checked by its start
 }
 

@@ -38,6 +38,9 @@ def add_arguments(p, integer, size) -> None:
                    help="refuse a point estimated to need more memory (default: 75%% of the machine's RAM)")
     p.add_argument("--max-points", type=integer, default=None, metavar="N",
                    help=f"refuse a sweep of more than N points (default {MAX_POINTS:,}), counted before any is built")
+    p.add_argument("--plan", action="store_true",
+                   help="check every point and print the plan (points, modes, units, each point's values); start no "
+                        "cluster, simulate nothing, write nothing")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted sweep into the same --out without redoing finished units")
@@ -68,6 +71,8 @@ def main(args, sets: dict, modes: list[int] | None) -> int:
         value = getattr(args, name)
         if value is not None and value < 1:
             raise ScenarioError(CMDLINE, f"--{name.replace('_', '-')}", f"must be >= 1, got {value}")
+    if args.plan and args.resume:
+        raise ScenarioError(CMDLINE, "--plan", "shows the whole sweep; it does not combine with --resume")
     scheduler = scheduler_address(args.scheduler, tls_files(args))
     if scheduler and args.workers is not None:
         raise ScenarioError(CMDLINE, "--workers", "sizes the LocalCluster; with a scheduler the cluster has its own "
@@ -76,6 +81,11 @@ def main(args, sets: dict, modes: list[int] | None) -> int:
     spec = build(args.sweep_file, args.sweep, args.scenario, modes,
                  RunOptions.from_args(args, mode=None, sets=sets).overrides(), args.plugins, memory_limit=limit,
                  max_points=args.max_points if args.max_points is not None else MAX_POINTS)
+    if args.plan:
+        from uavsim.sweep.runner import plan_text
+
+        print(plan_text(spec, args.workers, args.batch, remote=scheduler is not None))
+        return 0
     bar = tqdm(total=None, unit="unit", disable=args.quiet or not sys.stderr.isatty(), leave=False)
 
     def progress(n: int, total: int) -> None:

@@ -10,10 +10,12 @@ figure per axis, and ``manifest.json``.
 from __future__ import annotations
 
 import json
+import os
 import time
 from pathlib import Path
 
 from uavsim.engine import interrupt
+from uavsim.plugin.params import show
 from uavsim.api import Unit, mode_scenarios, plan_units
 from uavsim.scenario.options import RunOptions
 from uavsim.io.checkpoint import AlreadyComplete, interrupted_manifest
@@ -61,6 +63,28 @@ def plan(per_point: list[tuple], done: dict, batch: int | None, workers: int) ->
             todo.append(((p.index, label), s, runs))
     units = plan_units(todo, batch, max(1, workers))
     return [(u.label[0], Unit(u.label[1], u.scenario, u.runs)) for u in units], labels
+
+
+def plan_text(sweep: Sweep, workers: int | None, batch: int | None, remote: bool) -> str:
+    """What ``uavsim sweep --plan`` prints: the sweep's size, its units, and every point's values.
+
+    Everything ``run_sweep`` does before it starts a cluster (every point opened
+    and checked, each mode's scenario built, the units cut), and nothing after.
+    ``remote``: a scheduler was given, whose workers are not known without
+    connecting; the units are then cut as for ``workers`` (default one).
+    """
+    per_point = modes_at(sweep)
+    n = workers or (1 if remote else os.cpu_count() or 1)
+    units, labels = plan(per_point, {}, batch, n)
+    runs = sum(s["runs"] for _, modes in per_point for _, s in modes)
+    episodes = sum(s["runs"] * s["episodes"] for _, modes in per_point for _, s in modes)
+    on = (f"as cut for {n} worker{'s' * (n != 1)}" if remote else
+          f"on a LocalCluster of {n} worker{'s' * (n != 1)}")
+    lines = [f"ok: {sweep.source}: {len(sweep.points)} point{'s' * (len(sweep.points) != 1)} x {len(labels)} "
+             f"mode{'s' * (len(labels) != 1)} ({', '.join(labels)}) = {runs} runs, {episodes} episodes, in "
+             f"{len(units)} unit{'s' * (len(units) != 1)} of work {on}"]
+    lines += [f"point {p.index}: " + ", ".join(f"{k}={show(v)}" for k, v in p.values.items()) for p in sweep.points]
+    return "\n".join(lines)
 
 
 def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, workers: int | None = None,

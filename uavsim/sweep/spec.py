@@ -279,6 +279,9 @@ def build(sweep_file: str | None = None, options: list[str] = (), scenario: str 
     if modes is None:
         modes = [fixed_sess.scenario["mode"]]
     axes = _axes(doc, source, list(options), grid)
+    if not axes and sweep_file is not None:
+        raise ScenarioError(source, "axes", 'no axis: give [axes] "KEY" = [V1, V2, ...], a [[zip]] of keys, or '
+                            "--sweep KEY=V1,V2,...")
     if not axes:
         raise ScenarioError(CMDLINE, "--sweep", "no axis: give --sweep KEY=V1,V2,... or [axes] in a sweep file")
     _check_keys(axes)

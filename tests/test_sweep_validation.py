@@ -105,6 +105,10 @@ FILES = {
     "runs = 1\n": 'axes: no axis: give [axes] "KEY" = [V1, V2, ...], a [[zip]] of keys, or --sweep KEY=V1,V2,...',
     "[axes]\nlearning = {}\n": 'axes: no axis: give [axes] "KEY" = [V1, V2, ...], a [[zip]] of keys, or --sweep '
                                "KEY=V1,V2,...",
+    # Found by the fuzz: a value of [base] refused by a check across keys was blamed on the base scenario.
+    '[base]\nworld.grid = 6\nworld.regions = 4\nuav.count = 2\nplugin.wildfire.ignitions = [[0, 6]]\n'
+    '[axes]\n"disaster.every" = [1]\n':
+        "base.plugin.wildfire.ignitions: must be a non-empty list of grid cells [[x, y], ...], got [[0, 6]]",
     "axes = [\n": None,  # malformed TOML: the message is tomllib's, checked by its start
 }
 

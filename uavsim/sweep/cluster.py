@@ -29,6 +29,14 @@ SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
 ENVIRONMENT = "<environment>"  # how messages name a value that came from an environment variable
 CONNECT_S = 5  # seconds to reach a scheduler, handshake included (and for its first worker): the error comes within 10 s
 POLL_S = 0.1  # how often the command looks for finished units and for Ctrl-C / SIGTERM
+#: Seconds any one call to the cluster may take that is not a unit's simulation: the local client's connection, the
+#: checks run on every worker (its pid, its uavsim and plugins, whose import may be slow on a loaded host), the
+#: workers' sizes, and fetching a finished unit's rows. Dask's own per-call timeouts carry it (``Client(timeout=)``,
+#: ``callback_timeout``, ``Future.result(timeout=)``); without one a worker that hangs in a check (a plugin that blocks
+#: on import there) holds the command until the scheduler drops the worker, 5 minutes later, or for ever.
+#: Dask's configuration sets it: ``uavsim.call-timeout`` (``DASK_UAVSIM__CALL_TIMEOUT=120``).
+CALL_S = 60
+CALL_KEY = "uavsim.call-timeout"
 LOOPBACK = "127.0.0.1"
 #: The LocalCluster's HTTP servers (the scheduler's and each worker's) serve nothing, and the scheduler has no
 #: dashboard: Dask's pages (/info/logs, /info/call-stacks, /eventstream, /metrics, /proxy, the Bokeh dashboard)
@@ -72,6 +80,22 @@ def as_scheduler(scheduler) -> Scheduler | None:
     if scheduler is None or isinstance(scheduler, Scheduler):
         return scheduler
     return Scheduler(str(scheduler), "<python>", "scheduler")
+
+
+def call_timeout() -> float:
+    """:data:`CALL_S`, or Dask's configuration ``uavsim.call-timeout`` (seconds, or a duration like ``"2 min"``)."""
+    import dask
+    from dask.utils import parse_timedelta
+
+    value = dask.config.get(CALL_KEY, CALL_S)
+    try:
+        seconds = parse_timedelta(value, "s")
+    except (TypeError, ValueError, KeyError):
+        seconds = None
+    if seconds is None or not 0 < seconds < 10**6:
+        raise ScenarioError(ENVIRONMENT, CALL_KEY, f"must be a duration in seconds, more than 0 (Dask's configuration "
+                            f"or DASK_UAVSIM__CALL_TIMEOUT), got {show(value)}")
+    return seconds
 
 
 def _reason(exc: BaseException) -> str:
@@ -164,7 +188,7 @@ def connect(scheduler=None, workers: int | None = None, plugins=()):
                                        host=LOOPBACK, protocol="tls://", security=local_security(),
                                        dashboard_address=f"{LOOPBACK}:0", scheduler_kwargs={"dashboard": False},
                                        silence_logs=logging.CRITICAL)
-            client = Client(cluster, set_as_default=False)
+            client = Client(cluster, set_as_default=False, timeout=call_timeout())
         try:
             _register_children(client, cluster)
             check_workers(client, where, list(plugins))
@@ -231,7 +255,19 @@ def _register_children(client, cluster) -> None:
     """A local cluster's processes end with this one, even on a forced exit (see uavsim.engine.interrupt)."""
     if cluster is None:
         return
-    interrupt.children.update(client.run(os.getpid).values())
+    interrupt.children.update(call_workers(client, "LocalCluster", "its process id", os.getpid).values())
+
+
+def call_workers(client, where: str, what: str, function, *args) -> dict:
+    """``client.run(function, *args)`` on every worker, under :func:`call_timeout`: one line if any worker is silent."""
+    limit = call_timeout()
+    try:
+        return client.run(function, *args, callback_timeout=limit)
+    except TimeoutError:
+        n = len(client.nthreads(callback_timeout=limit))
+        raise ScenarioError(where, "workers", f"a worker (of {n}) did not answer within {limit:g} s when asked for "
+                            f"{what} (a plugin that blocks on import there? a worker too loaded?); the deadline is "
+                            f"Dask's configuration {CALL_KEY}") from None
 
 
 def check_workers(client, where: str, plugins: list[str]) -> dict:
@@ -242,7 +278,7 @@ def check_workers(client, where: str, plugins: list[str]) -> dict:
         raise ScenarioError(where, "workers", f"no worker joined within {CONNECT_S} s ({_reason(exc)}); start "
                             "`dask worker ADDRESS` on the machines that should work") from None
     mine = environment(plugins)
-    everyone = sorted(client.run(environment, plugins).items())
+    everyone = sorted(call_workers(client, where, "its uavsim version and plugins", environment, plugins).items())
     for addr, theirs in everyone:
         if theirs.get("uavsim") != mine["uavsim"]:
             raise ScenarioError(where, "workers", f"worker {addr} runs uavsim {theirs.get('uavsim')}, this "
@@ -256,7 +292,7 @@ def check_workers(client, where: str, plugins: list[str]) -> dict:
             raise ScenarioError(where, "workers", f"worker {addr} has other plugins than this process "
                                 f"(differing: {', '.join(names)}): install the same plugins on every worker")
     warn_other_environments(mine, everyone)
-    return client.nthreads()
+    return client.nthreads(callback_timeout=call_timeout())
 
 
 def warn_other_environments(mine: dict, workers: list[tuple[str, dict]]) -> None:
@@ -275,7 +311,7 @@ def warn_other_environments(mine: dict, workers: list[tuple[str, dict]]) -> None
 
 def size(client) -> dict:
     """The cluster's workers and threads, for manifests."""
-    nthreads = client.nthreads()
+    nthreads = client.nthreads(callback_timeout=call_timeout())
     return {"workers": len(nthreads), "threads": sum(nthreads.values())}
 
 
@@ -300,6 +336,7 @@ def run_tasks(client, tasks: list[dict], done) -> None:
     except ImportError:  # older distributed
         from distributed.scheduler import KilledWorker
 
+    limit = call_timeout()
     token = uuid.uuid4().hex[:12]
     futures = {client.submit(run_unit, t, key=f"uavsim-unit-{token}-{i}", pure=False): i
                for i, t in enumerate(tasks)}
@@ -307,11 +344,12 @@ def run_tasks(client, tasks: list[dict], done) -> None:
     try:
         while pending:
             try:
-                with client.as_current():  # wait() asks for the current client; ours is not the default
-                    finished, pending = wait(pending, timeout=POLL_S, return_when="FIRST_COMPLETED")
-                results = [(futures[f], f.result()) for f in finished]
-            except TimeoutError:
-                finished, results = (), []
+                try:
+                    with client.as_current():  # wait() asks for the current client; ours is not the default
+                        finished, pending = wait(pending, timeout=POLL_S, return_when="FIRST_COMPLETED")
+                except TimeoutError:  # no unit finished in this poll
+                    finished = ()
+                results = [(futures[f], _result(f, limit)) for f in finished]
             except KilledWorker as exc:
                 i = futures[next(f for f in finished if f.status == "error")]
                 raise ClusterError(f"the unit of mode {tasks[i]['label']}, runs {tasks[i]['runs']} ended every "
@@ -330,6 +368,15 @@ def run_tasks(client, tasks: list[dict], done) -> None:
         if pending:
             with contextlib.suppress(Exception):
                 client.cancel(list(pending), force=True)
+
+
+def _result(future, limit: float):
+    """A finished unit's result, fetched from its worker within ``limit`` seconds."""
+    try:
+        return future.result(timeout=limit)
+    except TimeoutError:
+        raise ClusterError(f"the rows of a finished unit did not arrive from its worker within {limit:g} s (the "
+                           f"deadline is Dask's configuration {CALL_KEY})") from None
 
 
 def executor(client, sess: Session):

@@ -184,6 +184,16 @@ def count_points(axes: list[Axis], limit: int | None) -> int:
     return total
 
 
+def _holds(table: dict, dotted: str) -> bool:
+    """Whether the nested ``table`` sets ``dotted`` (``plugin.wildfire.ignitions``; a plugin's name may hold dots)."""
+    for key, value in table.items():
+        if dotted == key:
+            return True
+        if isinstance(value, dict) and dotted.startswith(key + ".") and _holds(value, dotted[len(key) + 1:]):
+            return True
+    return False
+
+
 def _value_at(s: dict, dotted: str):
     node = s
     for part in dotted.split("."):
@@ -261,7 +271,8 @@ def build(sweep_file: str | None = None, options: list[str] = (), scenario: str 
     try:
         open_session(scenario, base, plugins)
     except ScenarioError as exc:
-        if exc.source != CMDLINE:
+        # A check across keys names the scenario (its source) even when the sweep file's [base] gave the value.
+        if exc.source != CMDLINE and not _holds(doc.get("base", {}), exc.key):
             raise
         key = exc.key if exc.key in ("runs", "seed") and exc.key not in doc.get("base", {}) else f"base.{exc.key}"
         raise ScenarioError(source, key, exc.reason) from None

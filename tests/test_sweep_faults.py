@@ -106,3 +106,25 @@ def test_a_link_planted_inside_the_dataset_is_not_read(finished, tmp_path):
     one_line(r, 2, f"uavsim: error: {out / 'episodes.parquet' / first}: symlink: a symbolic link, where uavsim "
                    f"keeps a file of its own; {LINKED}")
     _untouched(victim)
+
+
+def test_a_worker_that_never_answers_its_check_is_one_line_within_the_deadline(tmp_path):
+    """A real LocalCluster worker blocks (a plugin that sleeps on import there): the check gives up after its
+    deadline (3 s here, Dask's configuration uavsim.call-timeout), exit 2, one line, nothing written."""
+    r = run_cli("sweep", "--sweep", "seed=1,2", "--runs", "1", "--episodes", "1", "--steps", "5", "--workers", "1",
+                "-p", "hangs_on_workers", "--quiet", "--out", tmp_path / "out",
+                env_extra={"DASK_UAVSIM__CALL_TIMEOUT": "3"})
+    assert (r.returncode, r.stdout) == (2, ""), r.stderr
+    assert r.stderr == ("uavsim: error: LocalCluster: workers: a worker (of 1) did not answer within 3 s when asked "
+                        "for its uavsim version and plugins (a plugin that blocks on import there? a worker too "
+                        "loaded?); the deadline is Dask's configuration uavsim.call-timeout\n")
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "'soon'", "[1]"])
+def test_a_bad_call_deadline_is_one_line(tmp_path, value):
+    r = run_cli("sweep", "--sweep", "seed=1,2", "--runs", "1", "--episodes", "1", "--steps", "5", "--workers", "1",
+                "--quiet", "--out", tmp_path / "out", env_extra={"DASK_UAVSIM__CALL_TIMEOUT": value})
+    assert r.returncode == 2 and r.stderr.startswith("uavsim: error: <environment>: uavsim.call-timeout: must be a "
+                                                     "duration in seconds, more than 0"), r.stderr
+    assert len(r.stderr.splitlines()) == 1 and not (tmp_path / "out").exists()

@@ -109,6 +109,9 @@ FILES = {
     '[base]\nworld.grid = 6\nworld.regions = 4\nuav.count = 2\nplugin.wildfire.ignitions = [[0, 6]]\n'
     '[axes]\n"disaster.every" = [1]\n':
         "base.plugin.wildfire.ignitions: must be a non-empty list of grid cells [[x, y], ...], got [[0, 6]]",
+    '[base]\nworld.grid = 6\nworld.regions = 4\nuav.count = 2\n[axes]\n"plugin.wildfire.ignitions" = [[[0, 6]]]\n':
+        "axes.plugin.wildfire.ignitions: must be a non-empty list of grid cells [[x, y], ...], got [[0, 6]] (at point 1 "
+        "of 1: plugin.wildfire.ignitions=[[0, 6]])",
     "axes = [\n": None,  # malformed TOML: the message is tomllib's, checked by its start
 }
 

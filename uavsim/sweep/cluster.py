@@ -89,7 +89,7 @@ def call_timeout() -> float:
 
     value = dask.config.get(CALL_KEY, CALL_S)
     try:
-        seconds = parse_timedelta(value, "s")
+        seconds = parse_timedelta(value, "s") if isinstance(value, (int, float, str)) and value is not True else None
     except (TypeError, ValueError, KeyError):
         seconds = None
     if seconds is None or not 0 < seconds < 10**6:
@@ -160,6 +160,7 @@ def connect(scheduler=None, workers: int | None = None, plugins=()):
     from distributed import Client, LocalCluster
 
     sched = as_scheduler(scheduler)
+    call_timeout()  # a bad deadline is refused before anything starts
     # Dask logs its own view of a lost connection with tracebacks; the command says it in one line.
     loggers = [logging.getLogger(name) for name in ("distributed", "distributed.client", "distributed.core",
                                                     "distributed.comm")]

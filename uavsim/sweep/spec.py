@@ -194,6 +194,18 @@ def _holds(table: dict, dotted: str) -> bool:
     return False
 
 
+def _blame(exc: ScenarioError, axes: list[Axis], doc: dict, source: str) -> tuple[str, str]:
+    """Where a point's value came from, for a check across keys that names the base scenario: an axis, [base], or
+    (neither) the scenario file itself."""
+    for axis in axes:
+        for k in axis.keys:
+            if exc.key == k or exc.key.startswith(k + "."):
+                return axis.source, axis.label(k)
+    if _holds(doc.get("base", {}), exc.key):
+        return source, f"base.{exc.key}"
+    return exc.source, exc.key
+
+
 def _value_at(s: dict, dotted: str):
     node = s
     for part in dotted.split("."):
@@ -316,8 +328,8 @@ def build(sweep_file: str | None = None, options: list[str] = (), scenario: str 
                 check(sess.scenario, sess.source, memory_limit, len(modes))
         except ScenarioError as exc:
             at = ", ".join(f"{k}={show(v)}" for axis, i in zip(axes, combo) for k, v in zip(axis.keys, axis.values[i]))
-            raise ScenarioError(where if exc.source == CMDLINE else exc.source, exc.key,
-                                f"{exc.reason} (at point {index + 1} of {len(combos)}: {at})") from None
+            src, key = (where, exc.key) if exc.source == CMDLINE else _blame(exc, axes, doc, source)
+            raise ScenarioError(src, key, f"{exc.reason} (at point {index + 1} of {len(combos)}: {at})") from None
         given = {}  # the swept values as the resolved scenario holds them (1 -> 1.0 for a float key)
         for axis, i, seen in zip(axes, combo, resolved):
             seen[i] = tuple(_value_at(sess.scenario, k) for k in axis.keys)

@@ -112,6 +112,9 @@ FILES = {
     '[base]\nworld.grid = 6\nworld.regions = 4\nuav.count = 2\n[axes]\n"plugin.wildfire.ignitions" = [[[0, 6]]]\n':
         "axes.plugin.wildfire.ignitions: must be a non-empty list of grid cells [[x, y], ...], got [[0, 6]] (at point 1 "
         "of 1: plugin.wildfire.ignitions=[[0, 6]])",
+    # Found by the fuzz: a missing base scenario was named, not the sweep file's key that names it.
+    'scenario = "nosuch.toml"\n[axes]\nseed = [1]\n': "scenario: '{folder}/nosuch.toml': no such file",
+    'scenario = "."\n[axes]\nseed = [1]\n': "scenario: '{folder}/.': is a directory, not a scenario file",
     "axes = [\n": None,  # malformed TOML: the message is tomllib's, checked by its start
 }
 
@@ -134,7 +137,7 @@ def test_bad_sweep_files_are_refused_in_one_line(tmp_path, text):
     if FILES[text] is None:
         assert r.stderr.startswith(f"uavsim: error: {path}: malformed TOML (")
     else:
-        assert r.stderr == f"uavsim: error: {path}: {FILES[text]}\n"
+        assert r.stderr == f"uavsim: error: {path}: {FILES[text].replace('{folder}', str(tmp_path))}\n"
     assert not out.exists()
 
 

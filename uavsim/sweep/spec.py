@@ -270,6 +270,14 @@ def build(sweep_file: str | None = None, options: list[str] = (), scenario: str 
     source = str(sweep_file) if sweep_file is not None else CMDLINE
     if scenario is None and "scenario" in doc:
         scenario = str(Path(sweep_file).parent / doc["scenario"])
+        try:
+            missing = None if Path(scenario).is_file() else "is a directory" if Path(scenario).is_dir() else \
+                "no such file" if not Path(scenario).exists() else "not a regular file"
+        except (OSError, ValueError):  # a name the system cannot look up (a NUL byte, too long)
+            missing = "not a file name"
+        if missing:
+            raise ScenarioError(source, "scenario", f"{show(scenario, 300)}: {missing}, not a scenario file"
+                                if missing != "no such file" else f"{show(scenario, 300)}: no such file")
     base: dict = {}
     for k in ("runs", "seed"):
         if k in doc:

@@ -114,7 +114,7 @@ FILES = {
         "of 1: plugin.wildfire.ignitions=[[0, 6]])",
     # Found by the fuzz: a missing base scenario was named, not the sweep file's key that names it.
     'scenario = "nosuch.toml"\n[axes]\nseed = [1]\n': "scenario: '{folder}/nosuch.toml': no such file",
-    'scenario = "."\n[axes]\nseed = [1]\n': "scenario: '{folder}/.': is a directory, not a scenario file",
+    'scenario = "."\n[axes]\nseed = [1]\n': "scenario: '{folder}': is a directory, not a scenario file",
     "axes = [\n": None,  # malformed TOML: the message is tomllib's, checked by its start
 }
 

@@ -114,6 +114,9 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
             raise UsageError(f"reset: options must be a dict or None, got {type(options).__name__}")
         run = None if not options or options.get("run") is None else check_integer("reset: options['run']",
                                                                                    options["run"], 0)
+        # Gymnasium's convention: reset(seed=S) seeds the env's np_random (which uavsim does not draw from; its
+        # streams come from the scenario seed), so that Gymnasium's reset checks apply to this env.
+        super().reset(seed=seed)
         if seed is not None or self._results is None:
             if seed is not None:
                 self.scenario = apply_overrides(self.session.scenario, {"seed": seed},

@@ -1,0 +1,151 @@
+"""The env libraries' own checkers on every env variant uavsim offers (issue 22: "gymnasium.utils.env_checker and
+PettingZoo's tests pass for every env variant, normalised observations included").
+
+The variants: ``parallel_env`` with ``observation="dict"`` or ``"box"``, raw or ``normalize=True``, alone or
+wrapped by ``black_death`` (SuperSuit's and SB3's fixed set of agents), with the render modes ``"rgb_array"`` and
+``"human"``; and ``vector_env`` (a ``gymnasium.vector.VectorEnv``) with the same four observation variants.
+
+* PettingZoo: ``parallel_api_test`` and ``parallel_seed_test`` on every parallel variant; ``render_test`` (an AEC
+  test, run on ``parallel_to_aec`` of the env) on every observation variant. Its ``"human"`` mode opens a Tk
+  window: without a display the test checks that every ``rgb_array`` frame passed and that ``human`` stops with
+  uavsim's one-line "needs a display" error.
+* Gymnasium, on the vector env: ``check_env`` takes a single-agent ``gymnasium.Env`` only (it raises
+  ``TypeError`` for anything else), and uavsim offers none (see the README's "Gymnasium's checks"). What applies to
+  a ``VectorEnv`` runs as Gymnasium ships it: the space checks (``check_observation_space``,
+  ``check_action_space``, ``check_space_limit``) on the single and the batched spaces, ``check_seed_deprecation``,
+  ``check_reset_return_info_deprecation``, ``check_reset_return_type``, ``check_reset_seed_determinism``,
+  ``check_reset_options`` and ``env_reset_passive_checker``. Three checks of ``check_env`` assume one env's step
+  (a Python ``bool`` for ``terminated``/``truncated``, a scalar reward): ``env_step_passive_checker``,
+  ``check_step_determinism`` (``trunc is False``) and ``check_returned_data_not_reused`` (``if terminated or
+  truncated``). Their substance runs here with Gymnasium's own helpers on the batched arrays: ``check_obs`` of
+  every step's observation, ``data_equivalence`` of two seeded trajectories, ``data_shares_objects`` between the
+  returns of successive calls. The vector env has no render mode (lanes are not drawn), so no render check applies.
+* The Stable-Baselines3 view (``vector_env(...).sb3()``, an SB3 ``VecEnv``) and the RLlib env need their
+  libraries and torch: they are checked by tests/test_recipes.py where those are installed.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import warnings
+
+import numpy as np
+import pytest
+from gymnasium.utils import env_checker
+from gymnasium.utils.env_checker import data_equivalence
+from gymnasium.utils.passive_env_checker import (check_action_space, check_obs, check_observation_space,
+                                                 data_shares_objects, env_reset_passive_checker)
+from gymnasium.vector.utils import batch_space
+from pettingzoo.test import parallel_api_test, parallel_seed_test, render_test
+from pettingzoo.utils.conversions import parallel_to_aec
+
+from uavsim.env import black_death, parallel_env, vector_env
+
+OBSERVATIONS = [("dict", False), ("dict", True), ("box", False), ("box", True)]
+PARALLEL = [(o, n, bd) for (o, n), bd in itertools.product(OBSERVATIONS, (False, True))]
+SHORT = dict(steps=30, episodes=2)
+
+
+def _name(o, n, bd=False) -> str:
+    return f"{o}{'-normalize' if n else ''}{'-black_death' if bd else ''}"
+
+
+def _parallel(observation, normalize, wrapped, **kw):
+    env = parallel_env(observation=observation, normalize=normalize, **SHORT, **kw)
+    return black_death(env) if wrapped else env
+
+
+@pytest.mark.parametrize("observation,normalize,wrapped", PARALLEL, ids=[_name(*v) for v in PARALLEL])
+def test_pettingzoo_api_and_seed_tests_pass_for_every_parallel_variant(observation, normalize, wrapped):
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        parallel_api_test(_parallel(observation, normalize, wrapped), num_cycles=100)
+        parallel_seed_test(lambda: _parallel(observation, normalize, wrapped))
+    assert not [str(w.message) for w in seen]
+
+
+@pytest.mark.parametrize("observation,normalize", OBSERVATIONS, ids=[_name(*v) for v in OBSERVATIONS])
+def test_pettingzoo_render_test_passes_for_every_observation_variant(observation, normalize):
+    def make(render_mode=None):
+        return parallel_to_aec(parallel_env(observation=observation, normalize=normalize, steps=10, episodes=1,
+                                            render_mode=render_mode))
+
+    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        render_test(make)
+        return
+    # rgb_array comes first in the env's render_modes and is checked whole; human needs a window.
+    assert parallel_env().metadata["render_modes"] == ["rgb_array", "human"]
+    with pytest.raises(RuntimeError, match=r"render_mode='human' needs a display \(DISPLAY is not set\)"):
+        render_test(make)
+
+
+def test_black_death_renders_the_wrapped_env():
+    env = black_death(parallel_env(steps=10, episodes=1, render_mode="rgb_array"))
+    env.reset(seed=1)
+    frame = env.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+
+
+def _vector(observation, normalize, R=3):
+    return vector_env(R, observation=observation, normalize=normalize, **SHORT)
+
+
+@pytest.mark.parametrize("observation,normalize", OBSERVATIONS, ids=[_name(*v) for v in OBSERVATIONS])
+def test_gymnasium_checks_that_apply_to_a_vector_env_pass_for_every_variant(observation, normalize):
+    venv = _vector(observation, normalize)
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        for space in (venv.single_observation_space, venv.observation_space):
+            check_observation_space(space)
+            env_checker.check_space_limit(space, "observation")
+        for space in (venv.single_action_space, venv.action_space):
+            check_action_space(space)
+            env_checker.check_space_limit(space, "action")
+        env_checker.check_seed_deprecation(venv)
+        env_checker.check_reset_return_info_deprecation(venv)
+        env_checker.check_reset_return_type(venv)
+        env_checker.check_reset_seed_determinism(venv)
+        env_checker.check_reset_options(venv)
+        obs, info = env_reset_passive_checker(venv, seed=7)
+    messages = [str(w.message) for w in seen]
+    if normalize:  # finite bounds: nothing to warn about
+        assert not messages, messages
+    else:  # the rate's bound is inf (documented); Gymnasium says so, and nothing else
+        assert messages and all("infinity" in m for m in messages), messages
+    assert venv.observation_space == batch_space(venv.single_observation_space, venv.num_envs)
+    assert venv.action_space == batch_space(venv.single_action_space, venv.num_envs)
+    with pytest.raises(TypeError, match="must inherit from the gymnasium.Env class"):
+        env_checker.check_env(venv)  # check_env is for a single-agent Env
+
+
+def _trajectory(venv, seed: int, slots: int) -> list:
+    venv.action_space.seed(seed)
+    out = [venv.reset(seed=seed)]
+    for _ in range(slots):
+        out.append(venv.step(venv.action_space.sample()))
+    return out
+
+
+@pytest.mark.parametrize("observation,normalize", OBSERVATIONS, ids=[_name(*v) for v in OBSERVATIONS])
+def test_the_vector_envs_steps_pass_gymnasiums_step_checks_on_batched_data(observation, normalize):
+    """env_step_passive_checker, check_step_determinism and check_returned_data_not_reused, on arrays."""
+    venv = _vector(observation, normalize)
+    slots = 2 * SHORT["steps"] + 3  # two episodes and an autoreset into the next runs
+    first = _trajectory(venv, 123, slots)
+    R, N = venv.num_envs, venv.uavs
+    for obs, rewards, terminations, truncations, info in first[1:]:
+        check_obs(obs, venv.observation_space, "step")
+        assert rewards.shape == (R, N) and np.issubdtype(rewards.dtype, np.floating) and np.isfinite(rewards).all()
+        for flags in (terminations, truncations):
+            assert flags.shape == (R, N) and flags.dtype == np.bool_
+        assert isinstance(info, dict)
+    check_obs(first[0][0], venv.observation_space, "reset")
+    assert any(step[3].any() for step in first[1:])  # the episodes' ends were reached
+    second = _trajectory(_vector(observation, normalize), 123, slots)
+    assert all(data_equivalence(a, b, exact=True) for a, b in zip(first, second))
+    third = _trajectory(_vector(observation, normalize), 456, 3)
+    assert not data_equivalence(first[1][0], third[1][0])  # another seed, another world
+    returned = [(step[0], step[-1]) for step in first]
+    for (obs_1, info_1), (obs_2, info_2) in itertools.combinations(returned[:6], 2):
+        assert not data_shares_objects(obs_1, obs_2) and not data_shares_objects(info_1, info_2)

@@ -40,6 +40,7 @@ from gymnasium.vector.utils import batch_space
 from pettingzoo.test import parallel_api_test, parallel_seed_test, render_test
 from pettingzoo.utils.conversions import parallel_to_aec
 
+import uavsim
 from uavsim.env import black_death, parallel_env, vector_env
 
 OBSERVATIONS = [("dict", False), ("dict", True), ("box", False), ("box", True)]
@@ -149,3 +150,76 @@ def test_the_vector_envs_steps_pass_gymnasiums_step_checks_on_batched_data(obser
     returned = [(step[0], step[-1]) for step in first]
     for (obs_1, info_1), (obs_2, info_2) in itertools.combinations(returned[:6], 2):
         assert not data_shares_objects(obs_1, obs_2) and not data_shares_objects(info_1, info_2)
+
+
+# ----------------------------------------------------------------------------- the single-agent view
+import gymnasium  # noqa: E402
+from gymnasium.utils.passive_env_checker import env_render_passive_checker  # noqa: E402
+
+from uavsim.env import single_env  # noqa: E402
+from uavsim.env.single import ENV_ID  # noqa: E402
+
+DISPLAY = bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+@pytest.mark.parametrize("observation,normalize", OBSERVATIONS, ids=[_name(*v) for v in OBSERVATIONS])
+def test_gymnasium_check_env_passes_for_every_single_agent_variant(observation, normalize):
+    """check_env whole, through gymnasium.make (so that it has a spec and tries every render mode; "human" needs
+    a display, so without one the render modes are checked below with Gymnasium's render checker)."""
+    env = gymnasium.make(ENV_ID, observation=observation, normalize=normalize, **SHORT)
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        env_checker.check_env(env.unwrapped, skip_render_check=not DISPLAY)
+    messages = [str(w.message) for w in seen]
+    if normalize:
+        assert not messages, messages
+    else:
+        assert messages and all("infinity" in m for m in messages), messages
+
+
+def test_the_single_agent_view_renders_an_rgb_frame():
+    env = single_env(render_mode="rgb_array", steps=10, episodes=1)
+    env.reset(seed=2)
+    frame = env_render_passive_checker(env)
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+
+
+def test_the_other_uavs_follow_the_modes_strategy_and_the_episode_ends_by_truncation():
+    """UAV 0 stays put (action 4) for a whole episode; the others are moved by mode 0's Q-learning."""
+    env = single_env(agent=0, steps=30, episodes=2)
+    obs, _ = env.reset(seed=5)
+    cells = [env.par.obs[0, :, 0].copy()]
+    steps, rewards = 0, []
+    while True:
+        obs, reward, terminated, truncated, info = env.step(4)
+        cells.append(env.par.obs[0, :, 0].copy())
+        rewards.append(reward)
+        steps += 1
+        if terminated or truncated:
+            break
+    cells = np.array(cells)
+    assert (steps, terminated, truncated) == (30, False, True)
+    assert (cells[1:, 0] == cells[1, 0]).all()  # after its flight to its region, UAV 0 never moves
+    assert (cells[1:, 1:] != cells[1, 1:]).any()  # the others do
+    assert all(isinstance(r, float) for r in rewards)
+    with pytest.raises(uavsim.UsageError, match="episode is over"):
+        env.step(4)
+    obs, _ = env.reset()  # the next episode of the run
+    assert obs in env.observation_space
+
+
+def test_an_agent_out_of_range_is_refused():
+    with pytest.raises(uavsim.UsageError, match="agent"):
+        single_env(agent=5)  # the default scenario has UAVs 0..4
+
+
+def test_stable_baselines3_trains_on_the_single_agent_view_without_supersuit():
+    pytest.importorskip("torch", reason="needs torch (pip install 'uavsim-spectrum[train]')")
+    sb3 = pytest.importorskip("stable_baselines3", reason="needs Stable-Baselines3 (pip install "
+                                                         "'uavsim-spectrum[train]')")
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = single_env(observation="box", normalize=True, steps=30, episodes=2)
+    sb3_check_env(env)
+    model = sb3.PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=1, seed=0)
+    model.learn(128)

@@ -45,9 +45,15 @@ class Driver:
     ``t`` is the slot whose actions the run waits for, or None when it waits at an episode's end.
     ``given`` (int64 ``(lanes, uavs)``) holds the caller's actions; ``reward`` the last slot's rewards
     as the reward strategy gave them (which UAVs learn from them is the slots' ``learns`` row).
+
+    ``follow``: ``(factory, columns)``, the scenario's mobility strategy (its factory, as the engine would
+    call it) and the UAV columns moved from outside; every other UAV follows that strategy, which sees
+    every call it sees in ``uavsim run`` (it learns from the outside moves too, as its protocol says).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, follow=None) -> None:
+        self.follow = follow
+        self.inner = None
         self.env = None
         self.go = None  # the event the run waits on
         self.waiting = False
@@ -61,19 +67,33 @@ class Driver:
         self.given = np.full((spec.lanes, spec.uavs), STAY, dtype=np.int64)
         self.actions = np.full((spec.lanes, spec.uavs), STAY, dtype=np.int64)
         self.reward = np.zeros((spec.lanes, spec.uavs))
+        if self.follow is not None:
+            factory, columns = self.follow
+            self.inner, self.columns = factory(spec), list(columns)
         return self
 
     def allocate(self, region) -> None:
-        pass  # the caller reads the regions from the batch (its BatchView), when it needs them
+        if self.inner is not None:
+            self.inner.allocate(region)
+        # (the caller reads the regions from the batch, its BatchView, when it needs them)
 
     def begin_episode(self, episode, streams, steps) -> None:
-        pass  # the caller draws whatever it needs itself
+        if self.inner is not None:
+            self.inner.begin_episode(episode, streams, steps)
+        # (the caller draws whatever it needs itself)
 
     def act(self, t, state, alive):
-        return stay_outside(self.spec.available, state, self.given, self.actions)
+        out = stay_outside(self.spec.available, state, self.given, self.actions)
+        if self.inner is None:
+            return out
+        theirs = np.array(self.inner.act(t, state, alive), dtype=np.int64)
+        theirs[:, self.columns] = out[:, self.columns]
+        return theirs
 
     def learn(self, t, state, action, reward, next_state, mask) -> None:
         self.reward = reward  # (the last slot's: there is no wait after it)
+        if self.inner is not None:
+            self.inner.learn(t, state, action, reward, next_state, mask)
 
     # -- the hand-over with the caller --
     def wait(self, t: int | None, reward=None):
@@ -106,9 +126,11 @@ class SteppedRun:
     episodes' records go to ``sink`` (a :class:`uavsim.io.results.Results`) as in ``uavsim run``.
     """
 
-    def __init__(self, s: dict, chosen, run, hook, sink, label: str = "", first_allocations=None) -> None:
+    def __init__(self, s: dict, chosen, run, hook, sink, label: str = "", first_allocations=None,
+                 outside=None) -> None:
         runs = [int(run)] if np.ndim(run) == 0 else [int(r) for r in run]
-        self.driver = Driver()
+        # ``outside``: the UAV columns moved from outside (None: all); the others follow the scenario's strategy.
+        self.driver = Driver(None if outside is None else (chosen.mobility, outside))
         self.batch = b = Batch(s, build_world(s), chosen, runs, hook, sink, label=label, driver=self.driver,
                                first_allocations={} if first_allocations is None else first_allocations)
         self.driver.env = env = b.env

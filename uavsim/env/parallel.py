@@ -78,9 +78,11 @@ class UavEnv(ParallelEnv):
 
     metadata = {"name": "uavsim_v0", "render_modes": list(RENDER_MODES), "is_parallelizable": True, "render_fps": 10}
 
-    def __init__(self, session, observation: str = "dict", normalize: bool = False, render_mode=None) -> None:
+    def __init__(self, session, observation: str = "dict", normalize: bool = False, render_mode=None,
+                 outside=None) -> None:
         check_render_mode(render_mode)
         self.session = session
+        self.outside = outside  # the UAV columns step() moves (None: all); the rest follow the mode's strategy
         s = session.scenario
         self.uavs = uav_columns(s)
         self.possible_agents = [f"uav_{u}" for u in range(self.uavs)]
@@ -170,7 +172,7 @@ class UavEnv(ParallelEnv):
         s = self.scenario
         chosen = choose(self.session.registry, s, self.session.source)
         self.run = SteppedRun(s, chosen, self.next_run, self.session.pm.hook, self._results, label=self.label,
-                              first_allocations=self.first_allocations)
+                              first_allocations=self.first_allocations, outside=self.outside)
         self.next_run += 1
 
     def _new_results(self) -> None:

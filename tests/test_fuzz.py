@@ -12,6 +12,10 @@ The files ``plot`` and ``animate`` read are fuzzed the same way (at the end of t
 any cell, a file cut anywhere, a manifest key of the wrong type, an array of ``positions.npz``
 damaged, missing or of another shape): exit 0 with finite figure tables, or exit 2 with one line and
 nothing written.
+
+Sweep files are fuzzed the same way (last): drawn from the same keys, with hostile values and damaged TOML,
+through ``uavsim sweep FILE --plan``, which makes every check of a sweep and starts no Dask cluster: exit 0 with
+the plan (one line per point of the grid), or exit 2 with one line; nothing is ever written.
 """
 
 from __future__ import annotations

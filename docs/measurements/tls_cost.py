@@ -14,7 +14,6 @@ from uavsim.scenario.options import RunOptions
 from uavsim.sweep.cluster import LOOPBACK, NO_HTTP_ROUTES, local_security
 from uavsim.sweep.runner import run_sweep
 from uavsim.sweep.spec import build
-import dask
 
 def spec():
     return build(None, ["seed=" + ",".join(str(i) for i in range(1, 121))], None, [0],

@@ -234,7 +234,10 @@ def probe(sched, security=None, deadline: float | None = None) -> None:
     args = security.get_connection_args("client") if security is not None else {}
 
     async def handshake() -> None:
-        comm = await connect(address, timeout=max(0.1, deadline - time.monotonic()), **args)
+        # Dask's connect retries a refused connection until its timeout, then raises OSError; it ends half a second
+        # before the deadline below, so that a refused port is "cannot reach" on any load, never a race with
+        # the deadline (which is for a peer that accepts and then says nothing: Dask's handshake has no timeout).
+        comm = await connect(address, timeout=max(0.1, deadline - time.monotonic() - 0.5), **args)
         await comm.close()
 
     async def bounded() -> None:

@@ -244,7 +244,12 @@ def probe(sched, security=None, deadline: float | None = None) -> None:
         await asyncio.wait_for(handshake(), max(0.1, deadline - time.monotonic()))
 
     try:
-        asyncio.run(bounded())
+        try:
+            asyncio.run(bounded())
+        except OSError as exc:  # Dask's connect gave up: every attempt timed out (a TLS handshake that never ends),
+            if isinstance(exc.__cause__, TimeoutError):  # or was refused (nobody listens)
+                raise TimeoutError from None
+            raise
     except TimeoutError:
         raise sched.error(f"{show(address)} did not answer as a Dask scheduler within {CONNECT_S} s (it accepts "
                           "connections, but says nothing)") from None

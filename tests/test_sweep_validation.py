@@ -60,6 +60,8 @@ OPTIONS = [
       ",".join(str(k / 100) for k in range(1, 101))],
      f"{CL}: points: 200 x 100 = 20000 points, more than the 10000 allowed; give fewer values, or --max-points N "
      "(each point is checked before anything runs)"),
+    (["--sweep", "learning.epsilon=0.1", "--plan", "--resume"],
+     f"{CL}: --plan: shows the whole sweep; it does not combine with --resume"),
     (["--sweep", "learning.epsilon=0.1", "--max-points", "0"], f"{CL}: --max-points: must be >= 1, got 0"),
     (["--sweep", "learning.epsilon=0.1", "--tls-key", "k.pem"],
      f"{CL}: --tls-key: is for a tls:// --scheduler; the LocalCluster makes its own credentials"),
@@ -99,6 +101,20 @@ FILES = {
     ", ".join(str(k / 1000) for k in range(1, 1001)) + "]\n":
         "points: 1000 x 1000 x 1000 = 1000000000 points, more than the 10000 allowed; give fewer values, or "
         "--max-points N (each point is checked before anything runs)",
+    # Found by the sweep-file fuzz (tests/test_fuzz.py): a file without an axis named <command line>.
+    "runs = 1\n": 'axes: no axis: give [axes] "KEY" = [V1, V2, ...], a [[zip]] of keys, or --sweep KEY=V1,V2,...',
+    "[axes]\nlearning = {}\n": 'axes: no axis: give [axes] "KEY" = [V1, V2, ...], a [[zip]] of keys, or --sweep '
+                               "KEY=V1,V2,...",
+    # Found by the fuzz: a value of [base] refused by a check across keys was blamed on the base scenario.
+    '[base]\nworld.grid = 6\nworld.regions = 4\nuav.count = 2\nplugin.wildfire.ignitions = [[0, 6]]\n'
+    '[axes]\n"disaster.every" = [1]\n':
+        "base.plugin.wildfire.ignitions: must be a non-empty list of grid cells [[x, y], ...], got [[0, 6]]",
+    '[base]\nworld.grid = 6\nworld.regions = 4\nuav.count = 2\n[axes]\n"plugin.wildfire.ignitions" = [[[0, 6]]]\n':
+        "axes.plugin.wildfire.ignitions: must be a non-empty list of grid cells [[x, y], ...], got [[0, 6]] (at point 1 "
+        "of 1: plugin.wildfire.ignitions=[[0, 6]])",
+    # Found by the fuzz: a missing base scenario was named, not the sweep file's key that names it.
+    'scenario = "nosuch.toml"\n[axes]\nseed = [1]\n': "scenario: '{folder}/nosuch.toml': no such file",
+    'scenario = "."\n[axes]\nseed = [1]\n': "scenario: '{folder}': is a directory, not a scenario file",
     "axes = [\n": None,  # malformed TOML: the message is tomllib's, checked by its start
 }
 
@@ -121,7 +137,7 @@ def test_bad_sweep_files_are_refused_in_one_line(tmp_path, text):
     if FILES[text] is None:
         assert r.stderr.startswith(f"uavsim: error: {path}: malformed TOML (")
     else:
-        assert r.stderr == f"uavsim: error: {path}: {FILES[text]}\n"
+        assert r.stderr == f"uavsim: error: {path}: {FILES[text].replace('{folder}', str(tmp_path))}\n"
     assert not out.exists()
 
 

@@ -29,6 +29,14 @@ SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
 ENVIRONMENT = "<environment>"  # how messages name a value that came from an environment variable
 CONNECT_S = 5  # seconds to reach a scheduler, handshake included (and for its first worker): the error comes within 10 s
 POLL_S = 0.1  # how often the command looks for finished units and for Ctrl-C / SIGTERM
+#: Seconds any one call to the cluster may take that is not a unit's simulation: the local client's connection, the
+#: checks run on every worker (its pid, its uavsim and plugins, whose import may be slow on a loaded host), the
+#: workers' sizes, and fetching a finished unit's rows. Dask's own per-call timeouts carry it (``Client(timeout=)``,
+#: ``callback_timeout``, ``Future.result(timeout=)``); without one a worker that hangs in a check (a plugin that blocks
+#: on import there) holds the command until the scheduler drops the worker, 5 minutes later, or for ever.
+#: Dask's configuration sets it: ``uavsim.call-timeout`` (``DASK_UAVSIM__CALL_TIMEOUT=120``).
+CALL_S = 60
+CALL_KEY = "uavsim.call-timeout"
 LOOPBACK = "127.0.0.1"
 #: The LocalCluster's HTTP servers (the scheduler's and each worker's) serve nothing, and the scheduler has no
 #: dashboard: Dask's pages (/info/logs, /info/call-stacks, /eventstream, /metrics, /proxy, the Bokeh dashboard)
@@ -72,6 +80,22 @@ def as_scheduler(scheduler) -> Scheduler | None:
     if scheduler is None or isinstance(scheduler, Scheduler):
         return scheduler
     return Scheduler(str(scheduler), "<python>", "scheduler")
+
+
+def call_timeout() -> float:
+    """:data:`CALL_S`, or Dask's configuration ``uavsim.call-timeout`` (seconds, or a duration like ``"2 min"``)."""
+    import dask
+    from dask.utils import parse_timedelta
+
+    value = dask.config.get(CALL_KEY, CALL_S)
+    try:
+        seconds = parse_timedelta(value, "s") if isinstance(value, (int, float, str)) and value is not True else None
+    except (TypeError, ValueError, KeyError):
+        seconds = None
+    if seconds is None or not 0 < seconds < 10**6:
+        raise ScenarioError(ENVIRONMENT, CALL_KEY, f"must be a duration in seconds, more than 0 (Dask's configuration "
+                            f"or DASK_UAVSIM__CALL_TIMEOUT), got {show(value)}")
+    return seconds
 
 
 def _reason(exc: BaseException) -> str:
@@ -136,6 +160,7 @@ def connect(scheduler=None, workers: int | None = None, plugins=()):
     from distributed import Client, LocalCluster
 
     sched = as_scheduler(scheduler)
+    call_timeout()  # a bad deadline is refused before anything starts
     # Dask logs its own view of a lost connection with tracebacks; the command says it in one line.
     loggers = [logging.getLogger(name) for name in ("distributed", "distributed.client", "distributed.core",
                                                     "distributed.comm")]
@@ -164,7 +189,7 @@ def connect(scheduler=None, workers: int | None = None, plugins=()):
                                        host=LOOPBACK, protocol="tls://", security=local_security(),
                                        dashboard_address=f"{LOOPBACK}:0", scheduler_kwargs={"dashboard": False},
                                        silence_logs=logging.CRITICAL)
-            client = Client(cluster, set_as_default=False)
+            client = Client(cluster, set_as_default=False, timeout=call_timeout())
         try:
             _register_children(client, cluster)
             check_workers(client, where, list(plugins))
@@ -209,14 +234,22 @@ def probe(sched, security=None, deadline: float | None = None) -> None:
     args = security.get_connection_args("client") if security is not None else {}
 
     async def handshake() -> None:
-        comm = await connect(address, timeout=max(0.1, deadline - time.monotonic()), **args)
+        # Dask's connect retries a refused connection until its timeout, then raises OSError; it ends half a second
+        # before the deadline below, so that a refused port is "cannot reach" on any load, never a race with
+        # the deadline (which is for a peer that accepts and then says nothing: Dask's handshake has no timeout).
+        comm = await connect(address, timeout=max(0.1, deadline - time.monotonic() - 0.5), **args)
         await comm.close()
 
     async def bounded() -> None:
         await asyncio.wait_for(handshake(), max(0.1, deadline - time.monotonic()))
 
     try:
-        asyncio.run(bounded())
+        try:
+            asyncio.run(bounded())
+        except OSError as exc:  # Dask's connect gave up: every attempt timed out (a TLS handshake that never ends),
+            if isinstance(exc.__cause__, TimeoutError):  # or was refused (nobody listens)
+                raise TimeoutError from None
+            raise
     except TimeoutError:
         raise sched.error(f"{show(address)} did not answer as a Dask scheduler within {CONNECT_S} s (it accepts "
                           "connections, but says nothing)") from None
@@ -231,7 +264,19 @@ def _register_children(client, cluster) -> None:
     """A local cluster's processes end with this one, even on a forced exit (see uavsim.engine.interrupt)."""
     if cluster is None:
         return
-    interrupt.children.update(client.run(os.getpid).values())
+    interrupt.children.update(call_workers(client, "LocalCluster", "its process id", os.getpid).values())
+
+
+def call_workers(client, where: str, what: str, function, *args) -> dict:
+    """``client.run(function, *args)`` on every worker, under :func:`call_timeout`: one line if any worker is silent."""
+    limit = call_timeout()
+    try:
+        return client.run(function, *args, callback_timeout=limit)
+    except TimeoutError:
+        n = len(client.nthreads(callback_timeout=limit))
+        raise ScenarioError(where, "workers", f"a worker (of {n}) did not answer within {limit:g} s when asked for "
+                            f"{what} (a plugin that blocks on import there? a worker too loaded?); the deadline is "
+                            f"Dask's configuration {CALL_KEY}") from None
 
 
 def check_workers(client, where: str, plugins: list[str]) -> dict:
@@ -242,7 +287,7 @@ def check_workers(client, where: str, plugins: list[str]) -> dict:
         raise ScenarioError(where, "workers", f"no worker joined within {CONNECT_S} s ({_reason(exc)}); start "
                             "`dask worker ADDRESS` on the machines that should work") from None
     mine = environment(plugins)
-    everyone = sorted(client.run(environment, plugins).items())
+    everyone = sorted(call_workers(client, where, "its uavsim version and plugins", environment, plugins).items())
     for addr, theirs in everyone:
         if theirs.get("uavsim") != mine["uavsim"]:
             raise ScenarioError(where, "workers", f"worker {addr} runs uavsim {theirs.get('uavsim')}, this "
@@ -256,7 +301,7 @@ def check_workers(client, where: str, plugins: list[str]) -> dict:
             raise ScenarioError(where, "workers", f"worker {addr} has other plugins than this process "
                                 f"(differing: {', '.join(names)}): install the same plugins on every worker")
     warn_other_environments(mine, everyone)
-    return client.nthreads()
+    return client.nthreads(callback_timeout=call_timeout())
 
 
 def warn_other_environments(mine: dict, workers: list[tuple[str, dict]]) -> None:
@@ -275,7 +320,7 @@ def warn_other_environments(mine: dict, workers: list[tuple[str, dict]]) -> None
 
 def size(client) -> dict:
     """The cluster's workers and threads, for manifests."""
-    nthreads = client.nthreads()
+    nthreads = client.nthreads(callback_timeout=call_timeout())
     return {"workers": len(nthreads), "threads": sum(nthreads.values())}
 
 
@@ -300,6 +345,7 @@ def run_tasks(client, tasks: list[dict], done) -> None:
     except ImportError:  # older distributed
         from distributed.scheduler import KilledWorker
 
+    limit = call_timeout()
     token = uuid.uuid4().hex[:12]
     futures = {client.submit(run_unit, t, key=f"uavsim-unit-{token}-{i}", pure=False): i
                for i, t in enumerate(tasks)}
@@ -307,11 +353,12 @@ def run_tasks(client, tasks: list[dict], done) -> None:
     try:
         while pending:
             try:
-                with client.as_current():  # wait() asks for the current client; ours is not the default
-                    finished, pending = wait(pending, timeout=POLL_S, return_when="FIRST_COMPLETED")
-                results = [(futures[f], f.result()) for f in finished]
-            except TimeoutError:
-                finished, results = (), []
+                try:
+                    with client.as_current():  # wait() asks for the current client; ours is not the default
+                        finished, pending = wait(pending, timeout=POLL_S, return_when="FIRST_COMPLETED")
+                except TimeoutError:  # no unit finished in this poll
+                    finished = ()
+                results = [(futures[f], _result(f, limit)) for f in finished]
             except KilledWorker as exc:
                 i = futures[next(f for f in finished if f.status == "error")]
                 raise ClusterError(f"the unit of mode {tasks[i]['label']}, runs {tasks[i]['runs']} ended every "
@@ -330,6 +377,15 @@ def run_tasks(client, tasks: list[dict], done) -> None:
         if pending:
             with contextlib.suppress(Exception):
                 client.cancel(list(pending), force=True)
+
+
+def _result(future, limit: float):
+    """A finished unit's result, fetched from its worker within ``limit`` seconds."""
+    try:
+        return future.result(timeout=limit)
+    except TimeoutError:
+        raise ClusterError(f"the rows of a finished unit did not arrive from its worker within {limit:g} s (the "
+                           f"deadline is Dask's configuration {CALL_KEY})") from None
 
 
 def executor(client, sess: Session):

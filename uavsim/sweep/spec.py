@@ -184,6 +184,28 @@ def count_points(axes: list[Axis], limit: int | None) -> int:
     return total
 
 
+def _holds(table: dict, dotted: str) -> bool:
+    """Whether the nested ``table`` sets ``dotted`` (``plugin.wildfire.ignitions``; a plugin's name may hold dots)."""
+    for key, value in table.items():
+        if dotted == key:
+            return True
+        if isinstance(value, dict) and dotted.startswith(key + ".") and _holds(value, dotted[len(key) + 1:]):
+            return True
+    return False
+
+
+def _blame(exc: ScenarioError, axes: list[Axis], doc: dict, source: str) -> tuple[str, str]:
+    """Where a point's value came from, for a check across keys that names the base scenario: an axis, [base], or
+    (neither) the scenario file itself."""
+    for axis in axes:
+        for k in axis.keys:
+            if exc.key == k or exc.key.startswith(k + "."):
+                return axis.source, axis.label(k)
+    if _holds(doc.get("base", {}), exc.key):
+        return source, f"base.{exc.key}"
+    return exc.source, exc.key
+
+
 def _value_at(s: dict, dotted: str):
     node = s
     for part in dotted.split("."):
@@ -248,6 +270,14 @@ def build(sweep_file: str | None = None, options: list[str] = (), scenario: str 
     source = str(sweep_file) if sweep_file is not None else CMDLINE
     if scenario is None and "scenario" in doc:
         scenario = str(Path(sweep_file).parent / doc["scenario"])
+        try:
+            missing = None if Path(scenario).is_file() else "is a directory" if Path(scenario).is_dir() else \
+                "no such file" if not Path(scenario).exists() else "not a regular file"
+        except (OSError, ValueError):  # a name the system cannot look up (a NUL byte, too long)
+            missing = "not a file name"
+        if missing:
+            raise ScenarioError(source, "scenario", f"{show(scenario, 300)}: {missing}, not a scenario file"
+                                if missing != "no such file" else f"{show(scenario, 300)}: no such file")
     base: dict = {}
     for k in ("runs", "seed"):
         if k in doc:
@@ -261,7 +291,8 @@ def build(sweep_file: str | None = None, options: list[str] = (), scenario: str 
     try:
         open_session(scenario, base, plugins)
     except ScenarioError as exc:
-        if exc.source != CMDLINE:
+        # A check across keys names the scenario (its source) even when the sweep file's [base] gave the value.
+        if exc.source != CMDLINE and not _holds(doc.get("base", {}), exc.key):
             raise
         key = exc.key if exc.key in ("runs", "seed") and exc.key not in doc.get("base", {}) else f"base.{exc.key}"
         raise ScenarioError(source, key, exc.reason) from None
@@ -279,6 +310,9 @@ def build(sweep_file: str | None = None, options: list[str] = (), scenario: str 
     if modes is None:
         modes = [fixed_sess.scenario["mode"]]
     axes = _axes(doc, source, list(options), grid)
+    if not axes and sweep_file is not None:
+        raise ScenarioError(source, "axes", 'no axis: give [axes] "KEY" = [V1, V2, ...], a [[zip]] of keys, or '
+                            "--sweep KEY=V1,V2,...")
     if not axes:
         raise ScenarioError(CMDLINE, "--sweep", "no axis: give --sweep KEY=V1,V2,... or [axes] in a sweep file")
     _check_keys(axes)
@@ -302,8 +336,8 @@ def build(sweep_file: str | None = None, options: list[str] = (), scenario: str 
                 check(sess.scenario, sess.source, memory_limit, len(modes))
         except ScenarioError as exc:
             at = ", ".join(f"{k}={show(v)}" for axis, i in zip(axes, combo) for k, v in zip(axis.keys, axis.values[i]))
-            raise ScenarioError(where if exc.source == CMDLINE else exc.source, exc.key,
-                                f"{exc.reason} (at point {index + 1} of {len(combos)}: {at})") from None
+            src, key = (where, exc.key) if exc.source == CMDLINE else _blame(exc, axes, doc, source)
+            raise ScenarioError(src, key, f"{exc.reason} (at point {index + 1} of {len(combos)}: {at})") from None
         given = {}  # the swept values as the resolved scenario holds them (1 -> 1.0 for a float key)
         for axis, i, seen in zip(axes, combo, resolved):
             seen[i] = tuple(_value_at(sess.scenario, k) for k in axis.keys)

@@ -24,7 +24,7 @@ def test_run_writes_episodes_and_manifest(tmp_path):
     assert man["seed"] == 1 and man["scenario"]["world"]["grid"] == [12, 12]
     assert man["modes"][0]["strategies"]["relay"] == {"name": "max-residual-energy",
                                                       "plugin": "uavsim_plugins.relay"}
-    assert man["uavsim_version"] and man["wall_s"] >= 0
+    assert man["uavsim_version"] and "wall_s" not in man  # the time is printed, not kept: folders stay byte-identical
     assert not list(tmp_path.glob(".*tmp"))  # no temporary files left behind
 
 

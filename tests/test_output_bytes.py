@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 
 import numpy as np
 import pytest
@@ -23,11 +22,7 @@ def test_two_compare_runs_give_byte_identical_folders_pdfs_included(tmp_path):
     names = sorted(p.name for p in a.iterdir())
     assert names == sorted(p.name for p in b.iterdir())
     assert {"sum_throughput.pdf", "network_lifetime.pdf", "energy_consumption_rate.pdf"} <= set(names)
-    for name in names:
-        if name == "manifest.json":  # its wall time is a measurement; everything else in it is the same
-            ma, mb = (json.loads((d / name).read_text()) for d in (a, b))
-            assert ma.pop("wall_s") >= 0 and mb.pop("wall_s") >= 0 and ma == mb
-            continue
+    for name in names:  # manifest.json included: it keeps no wall time
         assert (a / name).read_bytes() == (b / name).read_bytes(), name
     assert b"/CreationDate" not in (a / "sum_throughput.pdf").read_bytes()
     # plot redraws them as the same bytes, SVG included

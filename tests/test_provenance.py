@@ -61,6 +61,5 @@ def test_version_and_every_manifest_carry_it(tmp_path):
             assert run_main(command, *SMALL, "--out", out).returncode == 0
         a, b = (json.loads((out / "manifest.json").read_text()) for out in (first, second))
         assert a["provenance"] == provenance()
-        # Two runs on one machine: the same manifest but for the wall time (and the output folder's name).
-        a.pop("wall_s"), b.pop("wall_s")
+        # Two runs on one machine: the same manifest.
         assert a == b

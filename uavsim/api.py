@@ -380,7 +380,6 @@ def manifest(res: Results, complete: bool, outputs: Sequence[str], command: str)
         "modes": [{"mode": label, **({"name": res.names[label]} if res.names.get(label) else {}),
                    "strategies": res.strategies[label]} for label in res.labels],
         "plugins": sorted(name for name, _ in sess.pm.list_name_plugin()),
-        "wall_s": round(getattr(res, "wall_s", 0.0), 3),
         "outputs": list(outputs),
         "complete": complete,
     }

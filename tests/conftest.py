@@ -112,7 +112,9 @@ def quick(tmp_path_factory):
 XDIST_GROUPS = {"test_reproduce": "reproduce-quick", "test_sensitivity": "reproduce-quick",
                 "test_sweep": "sweep", "test_sweep_remote": "sweep-remote", "test_faults": "faults",
                 "test_pictures": "pictures", "test_controller": "controller", "test_energy": "energy",
-                "test_primary_region": "primary-region", "test_validation": "validation"}
+                "test_primary_region": "primary-region", "test_validation": "validation",
+                # the fuzzers' "reaches both outcomes" checks read what the fuzz tests saw in this process
+                "test_fuzz": "fuzz"}
 
 
 @pytest.hookimpl(tryfirst=True)

@@ -258,15 +258,17 @@ def test_a_worker_killed_mid_unit_is_replaced_and_the_dataset_is_unchanged(clien
 
 
 def test_sigterm_then_resume_gives_the_same_dataset(long_reference, tmp_path):
+    # hold_after: each worker holds at its fourth episode (the first of its second unit) until it is killed, so the
+    # sweep cannot finish before the signal, however fast or busy the host; the resume runs without the variable.
     args = ["sweep", "--sweep", "learning.epsilon=0.05,0.2", "--modes", "0,4", "--runs", "2", "--episodes", "3",
-            "--steps", "20000", "--batch", "1", "--workers", "2", "--quiet", "--out", str(tmp_path)]
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(EXAMPLES), os.environ.get("PYTHONPATH", "")])}
+            "--steps", "20000", "--batch", "1", "--workers", "2", "-p", "hold_after", "--quiet", "--out", str(tmp_path)]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(EXAMPLES), os.environ.get("PYTHONPATH", "")]),
+           "UAVSIM_HOLD_AFTER": "3"}
     proc = subprocess.Popen([str(Path(sys.executable).parent / "uavsim"), *args], env=env, stderr=subprocess.PIPE,
                             text=True)
     try:
         manifest = tmp_path / "manifest.json"
-        # Wait for the event (a first unit in the journal), however loaded the host; 8 units of about
-        # half a second each leave time to stop it in the middle.
+        # Wait for the event (a first unit in the journal), however loaded the host.
         deadline = time.monotonic() + 600
         while not units_recorded(tmp_path) and proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.05)

@@ -146,15 +146,18 @@ def test_workers_without_the_plugins_are_refused_before_any_work(scheduler, tmp_
 
 
 def test_a_lost_scheduler_is_one_line_and_resume_continues(tmp_path):
+    # hold_after: the worker holds at its fourth episode (the first of its second unit) until it is killed, so
+    # the sweep cannot finish before the scheduler is lost, however fast or busy the host.
     args = ["sweep", "--sweep", "learning.epsilon=0.05,0.2", "--modes", "0,4", "--runs", "2", "--episodes", "3",
-            "--steps", "20000", "--batch", "1", "-p", "energy_used", "--quiet", "--out", str(tmp_path)]
+            "--steps", "20000", "--batch", "1", "-p", "energy_used", "-p", "hold_after", "--quiet", "--out",
+            str(tmp_path)]
     env = {**os.environ, "PYTHONPATH": str(EXAMPLES)}
-    with dask_cluster(1, pythonpath=str(EXAMPLES)) as (address, procs):
+    with dask_cluster(1, pythonpath=str(EXAMPLES), worker_env={"UAVSIM_HOLD_AFTER": "3"}) as (address, procs):
         proc = subprocess.Popen([str(BIN / "uavsim"), *args, "--scheduler", address], env=env,
                                 stderr=subprocess.PIPE, text=True)
         try:
             manifest = tmp_path / "manifest.json"
-            deadline = time.monotonic() + 60
+            deadline = time.monotonic() + 600
             while time.monotonic() < deadline and proc.poll() is None:
                 if units_recorded(tmp_path):
                     break

@@ -1,0 +1,19 @@
+"""Holds its process after ``UAVSIM_HOLD_AFTER`` episodes until it is killed, for the fault tests that must
+strike while work is still under way: they wait for an event, never race the work's speed. Without the
+variable it does nothing (so a ``--resume`` with the same ``-p`` runs normally)."""
+import os
+import time
+
+import uavsim
+
+_seen = [0]
+
+
+@uavsim.hookimpl
+def uavsim_episode_end(batch, episode, record):
+    limit = os.environ.get("UAVSIM_HOLD_AFTER")
+    if limit is None:
+        return
+    _seen[0] += 1
+    while _seen[0] > int(limit):  # until the test kills this process
+        time.sleep(1)

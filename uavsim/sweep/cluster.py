@@ -206,6 +206,19 @@ def connect(scheduler=None, workers: int | None = None, plugins=()):
             lg.setLevel(level)
 
 
+def _accepts(location: str) -> bool:
+    """Whether something accepts a TCP connection at ``HOST:PORT`` now (one attempt of at most 2 s)."""
+    import socket
+
+    from distributed.comm.addressing import parse_host_port
+
+    try:
+        with socket.create_connection(parse_host_port(location), timeout=2):
+            return True
+    except OSError:
+        return False
+
+
 def probe(sched, security=None, deadline: float | None = None) -> None:
     """Refuse, within :data:`CONNECT_S` seconds in all, an address that is malformed or where no scheduler answers.
 
@@ -251,6 +264,11 @@ def probe(sched, security=None, deadline: float | None = None) -> None:
                 raise TimeoutError from None
             raise
     except TimeoutError:
+        # On a loaded host a refused port can also end in a timeout (Dask's last attempt, or the deadline itself):
+        # one plain connection tells a peer that says nothing from one where nothing listens.
+        if not _accepts(location):
+            raise sched.error(f"cannot reach the Dask scheduler {show(address)} within {CONNECT_S} s (nothing "
+                              "accepts connections there)") from None
         raise sched.error(f"{show(address)} did not answer as a Dask scheduler within {CONNECT_S} s (it accepts "
                           "connections, but says nothing)") from None
     except OSError as exc:

@@ -126,6 +126,11 @@ COMMAND_LINE = [
      "grid, or give --batch"),
     (["--max-memory", "lots"], "<command line>: argument --max-memory: expected a size such as 4G, 512M or bytes, "
      "got 'lots'"),
+    # A plugin's whole-scenario check (uavsim_configure) blames where the key it names was set.
+    (["--set", "plugin.wildfire.ignitions=[[500, 500]]"], "<command line>: plugin.wildfire.ignitions: must be a "
+     "non-empty list of grid cells [[x, y], ...], got [[500, 500]]"),
+    (["--set", "strategies.mobility=policy", "--set", "plugin.policy.path=no-such-policy.npz"],
+     "<command line>: plugin.policy.path: 'no-such-policy.npz': no such file"),
 ]
 
 # Corpus files that also go through `run` and `compare`: one per stage of the checks

@@ -78,8 +78,10 @@ def open_session(scenario=None, overrides: dict | None = None, plugins: Iterable
     for impl in pm.hook.uavsim_configure.get_hookimpls():
         try:
             impl.function(*[{"scenario": s, "source": src}[a] for a in impl.argnames])
-        except ScenarioError:
-            raise
+        except ScenarioError as exc:  # blamed on where the key it names was set: --set, else the file
+            if exc.source != src:
+                raise
+            raise ScenarioError(_origin(exc.key, overrides or {}, src), exc.key, exc.reason) from None
         except BaseException as exc:  # the plugin's own check failed: say which, where
             raise ScenarioError(src, f"plugin {impl.plugin_name}",
                                 f"uavsim_configure failed: {failure_text(exc)}") from None
@@ -94,16 +96,21 @@ def open_session(scenario=None, overrides: dict | None = None, plugins: Iterable
 CMDLINE = "<command line>"  # the source of overrides, as in :func:`uavsim.scenario.schema.apply_overrides`
 
 
+def _origin(dotted: str, overrides: dict, src: str) -> str:
+    """Where the key ``dotted`` was set: the command line if ``--set`` gave it (or a table around it), else ``src``."""
+    node = overrides
+    for part in dotted.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return src
+        node = node[part]
+    return CMDLINE
+
+
 def _check_names(registry, s: dict, src: str, overrides: dict, modes: Sequence[int] | None) -> None:
     """Refuse a mode, strategy or disaster model no plugin offers, naming where the name came from."""
 
     def origin(dotted: str) -> str:
-        node = overrides
-        for part in dotted.split("."):
-            if not isinstance(node, dict) or part not in node:
-                return src
-            node = node[part]
-        return CMDLINE
+        return _origin(dotted, overrides, src)
 
     try:
         strategy_names(registry, s, src)

@@ -169,37 +169,72 @@ def dense_canonical(w) -> np.ndarray:
     return lex_smallest_perfect_matching(reduced <= tol, mate)
 
 
+#: Regions of a UAV's preference list worked out at first, doubled at each refill. Deferred acceptance
+#: rarely goes far down a list, so the lists are built a prefix at a time (``partition``, O(k) a row)
+#: instead of sorted whole (k x k floats: 800 MB and a k^2 log k sort at 10,000 UAVs).
+PREFERENCE_CHUNK = 32
+_BLOCK_ROWS = 256  # rows of the first prefixes computed together (256 x 10,000 floats: 20 MB)
+
+
 def preference(sit, uavs, regions, weight) -> list[int]:
     """The paper's preference lists: UAV-proposing deferred acceptance (Gale-Shapley).
 
     Each UAV ranks the regions by its weight, descending (ties to the lower
     region id); a region wanted by several UAVs keeps the one with the
     higher weight, ties to the higher energy, then to the lower UAV index.
-    The result is a stable matching.
+    The result is a stable matching. Each UAV's list is built
+    :data:`PREFERENCE_CHUNK` regions (and any ties) at a time from its row of
+    ``weight``; from :class:`AllocationWeights` the rows come one block at a
+    time, so the ``k x k`` matrix is never held.
     """
     k = len(uavs)
     energy = np.asarray(sit.energy)[np.asarray(uavs)].tolist()
     ids = np.asarray(regions)
-    w = np.asarray(weight, dtype=float)
-    # Each row by weight descending, ties to the lower region id (lexsort: the last key is the primary one).
-    prefs = np.lexsort((np.broadcast_to(ids, w.shape), -w), axis=-1).tolist()
-    wl = w.tolist()
+    lazy = isinstance(weight, AllocationWeights)
+    dense = None if lazy else np.asarray(weight, dtype=float)
+    cols = np.arange(k)
 
-    def better(i, j, r):  # does region r prefer UAV i to UAV j?
-        return (wl[i][r], energy[i], -i) > (wl[j][r], energy[j], -j)
+    def rows(block):
+        return weight.pairs(block[:, None], cols[None, :]) if lazy else dense[block]
+
+    ahead: list[list] = [[] for _ in range(k)]  # per UAV, its next (region, weight), the next one last
+    below = [None] * k  # per UAV, the weight its list has reached: what is left lies strictly below it
+    taken = [0] * k
+    want = [PREFERENCE_CHUNK] * k  # the next prefix's length (a UAV that used up one goes twice as far)
+
+    def extend(i, row):
+        left = row if below[i] is None else np.where(row < below[i], row, -np.inf)
+        c = min(want[i], k - taken[i])
+        want[i] *= 2
+        floor = -np.partition(-left, c - 1)[c - 1]
+        sel = np.flatnonzero((left >= floor) & ((row < below[i]) if below[i] is not None else True))
+        if not len(sel):  # nan or -inf among what is left: the rest of the list in one sort, as a full sort has it
+            order = np.lexsort((ids, -row))[taken[i]:]
+            below[i] = -np.inf
+        else:
+            order = sel[np.lexsort((ids[sel], -row[sel]))]
+            below[i] = floor
+        ahead[i] = list(zip(order[::-1].tolist(), row[order[::-1]].tolist()))
+
+    for lo in range(0, k, _BLOCK_ROWS):
+        block = np.arange(lo, min(lo + _BLOCK_ROWS, k))
+        for i, row in zip(block.tolist(), rows(block)):
+            extend(i, row)
 
     holder = [None] * k
-    nxt = [0] * k
+    held = [0.0] * k  # weight[holder[r], r]
     free = deque(range(k))
     while free:
         i = free.popleft()
-        r = prefs[i][nxt[i]]
-        nxt[i] += 1
+        if not ahead[i]:
+            extend(i, rows(np.array([i]))[0])
+        r, wir = ahead[i].pop()
+        taken[i] += 1
         j = holder[r]
         if j is None:
-            holder[r] = i
-        elif better(i, j, r):
-            holder[r] = i
+            holder[r], held[r] = i, wir
+        elif (wir, energy[i], -i) > (held[r], energy[j], -j):  # region r prefers UAV i to UAV j
+            holder[r], held[r] = i, wir
             free.append(j)
         else:
             free.append(i)

@@ -146,3 +146,63 @@ def test_preference_equals_the_reference_on_tied_instances(case):
     uavs, regions, weight = case
     sit = SimpleNamespace(energy=weight.max(axis=1).round(-2))  # equal energies too: the second tie-break
     assert preference(sit, uavs, regions, weight) == reference_preference(sit, uavs, regions, weight)
+
+
+@st.composite
+def centre_weights(draw):
+    """The emergency centre's weights (:class:`AllocationWeights`) on a small grid, so that many regions
+    tie for a UAV, and a preference-list prefix length from 1 (a refill at every proposal) up."""
+    from uavsim import AllocationWeights
+
+    k = draw(st.integers(1, 40))
+    side = draw(st.integers(1, 8))
+    g = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    energy = g.choice([4000.0, 4500.0, 4321.123456789, 5000.0 / 3.0], k)
+    psi = draw(st.sampled_from([10.0, 1.0, 7.3, 0.0]))
+    weight = AllocationWeights(energy, g.integers(0, side, (k, 2)), g.integers(0, side, (k, 2)), psi)
+    regions = g.permutation(3 * k)[:k]
+    return regions, weight, draw(st.sampled_from([1, 2, 3, 5, 32]))
+
+
+@settings(max_examples=examples(300), deadline=None)
+@given(centre_weights())
+def test_preference_built_a_prefix_at_a_time_equals_the_full_sort(case):
+    """Preference lists built lazily (a prefix per UAV, refilled when used up; rows from the weights'
+    parts, never the k x k matrix) give the matching of the full sort, from the matrix or the parts."""
+    from types import SimpleNamespace
+
+    import uavsim_plugins.allocation as allocation
+
+    regions, weight, chunk = case
+    k = len(regions)
+    matrix = np.asarray(weight)
+    sit = SimpleNamespace(energy=weight.energy)
+    want = reference_preference(sit, np.arange(k), regions, matrix)
+    saved = allocation.PREFERENCE_CHUNK
+    try:
+        allocation.PREFERENCE_CHUNK = chunk
+        assert allocation.preference(sit, np.arange(k), regions, weight) == want
+        assert allocation.preference(sit, np.arange(k), regions, matrix) == want
+        assert weight._matrix is None  # the lazy path read rows from the parts, not the cached matrix
+    finally:
+        allocation.PREFERENCE_CHUNK = saved
+
+
+def test_preference_reads_rows_not_the_matrix_from_the_centres_weights(monkeypatch):
+    """At k = 600 the matrix is never built: ``AllocationWeights.matrix`` is not called."""
+    from types import SimpleNamespace
+
+    import uavsim_plugins.allocation as allocation
+    from uavsim import AllocationWeights
+
+    g = np.random.default_rng(7)
+    k = 600
+    weight = AllocationWeights(g.uniform(3000, 5000, k), g.integers(0, 60, (k, 2)), g.integers(0, 60, (k, 2)), 5.0)
+    sit = SimpleNamespace(energy=weight.energy)
+    want = reference_preference(sit, np.arange(k), np.arange(k), np.asarray(weight))
+
+    def refuse(self):
+        raise AssertionError("the k x k matrix was built")
+
+    monkeypatch.setattr(AllocationWeights, "matrix", refuse)
+    assert allocation.preference(sit, np.arange(k), np.arange(k), weight) == want

@@ -91,6 +91,9 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=str(HERE))
     p.add_argument("--work", default=None, help="where uavsim's runs go (default: a temporary folder)")
     p.add_argument("--reuse", action="store_true", help="use uavsim's runs already in --work")
+    p.add_argument("--complete-only", action="store_true",
+                   help="the authors' side from their complete runs only (by default a run cut short counts in the "
+                        "episodes it finished: it was stopped for time, not for its outcome)")
     a = p.parse_args(argv)
     out = Path(a.out)
     import tempfile
@@ -99,8 +102,11 @@ def main(argv=None) -> int:
     data = {}
     for grid in GRIDS:
         ours = per_episode(uavsim_side(grid, a.runs, work, a.reuse), lambda r: r["run"], lambda r: r["role"] == "relay")
-        theirs = per_episode(read(HERE / f"authors_{grid}.csv"), lambda r: (r["proc"], r["run"]),
-                             lambda r: r["relay"] == "1")
+        measured = read(HERE / f"authors_{grid}.csv")
+        if a.complete_only:
+            done = {(r["proc"], r["run"]) for r in measured if int(r["episode"]) == 39}
+            measured = [r for r in measured if (r["proc"], r["run"]) in done]
+        theirs = per_episode(measured, lambda r: (r["proc"], r["run"]), lambda r: r["relay"] == "1")
         data[grid] = {"uavsim": ours, "authors": theirs}
     rows = []
     lines = []

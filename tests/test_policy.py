@@ -142,7 +142,7 @@ def test_a_bad_policy_file_is_one_line_and_exit_2(case, tmp_path, capsys):
     write(path)
     code, err = _validate(capsys, "--mode", "5", "--set", f"plugin.policy.path={path}")
     assert code == 2
-    assert err == f"uavsim: error: <default scenario>: plugin.policy.path: {str(path)!r}: {reason}"
+    assert err == f"uavsim: error: <command line>: plugin.policy.path: {str(path)!r}: {reason}"  # --set gave the path
 
 
 @pytest.mark.slow

@@ -194,13 +194,15 @@ def _holds(table: dict, dotted: str) -> bool:
     return False
 
 
-def _blame(exc: ScenarioError, axes: list[Axis], doc: dict, source: str) -> tuple[str, str]:
-    """Where a point's value came from, for a check across keys that names the base scenario: an axis, [base], or
-    (neither) the scenario file itself."""
+def _blame(exc: ScenarioError, axes: list[Axis], doc: dict, source: str, where: str) -> tuple[str, str]:
+    """Where a point's refused value came from: the axis that holds the key named, else (a check of the
+    overrides) the sweep, else [base], else the scenario file itself."""
     for axis in axes:
         for k in axis.keys:
             if exc.key == k or exc.key.startswith(k + "."):
                 return axis.source, axis.label(k)
+    if exc.source == CMDLINE:
+        return where, exc.key
     if _holds(doc.get("base", {}), exc.key):
         return source, f"base.{exc.key}"
     return exc.source, exc.key
@@ -336,7 +338,7 @@ def build(sweep_file: str | None = None, options: list[str] = (), scenario: str 
                 check(sess.scenario, sess.source, memory_limit, len(modes))
         except ScenarioError as exc:
             at = ", ".join(f"{k}={show(v)}" for axis, i in zip(axes, combo) for k, v in zip(axis.keys, axis.values[i]))
-            src, key = (where, exc.key) if exc.source == CMDLINE else _blame(exc, axes, doc, source)
+            src, key = _blame(exc, axes, doc, source, where)
             raise ScenarioError(src, key, f"{exc.reason} (at point {index + 1} of {len(combos)}: {at})") from None
         given = {}  # the swept values as the resolved scenario holds them (1 -> 1.0 for a float key)
         for axis, i, seen in zip(axes, combo, resolved):

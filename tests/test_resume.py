@@ -1,6 +1,7 @@
 """Nothing lost: SIGTERM to a real ``uavsim`` process, then ``--resume`` to the same bytes."""
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -9,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from conftest import run_cli, run_main
+from conftest import EXAMPLES, run_cli, run_main
 from uavsim.io.provenance import provenance
 
-ARGS = ["--runs", "24", "--episodes", "20", "--steps", "600", "--grid", "27", "--batch", "1", "--quiet"]
+ARGS = ["--runs", "6", "--episodes", "3", "--steps", "600", "--grid", "27", "--batch", "1", "--quiet"]
 OUTPUTS = ("episodes.csv", "events.csv", "allocations.csv")
 
 
@@ -22,8 +23,12 @@ def test_sigterm_leaves_complete_files_and_resume_gives_the_same_bytes(tmp_path)
     r = run_cli("run", *ARGS, "--out", ref)
     assert r.returncode == 0, r.stderr
 
+    # hold_after: the command holds at the end of the third run's first episode (one run per batch, 3 episodes
+    # each) until the signal, so the test waits for its 2 finished runs and never races the work's speed.
     script = Path(sys.executable).parent / "uavsim"
-    proc = subprocess.Popen([str(script), "run", *ARGS, "--out", str(out)], stderr=subprocess.PIPE, text=True)
+    env = {**os.environ, "PYTHONPATH": str(EXAMPLES), "UAVSIM_HOLD_AFTER": "6"}
+    proc = subprocess.Popen([str(script), "run", *ARGS, "-p", "hold_after", "--out", str(out)], env=env,
+                            stderr=subprocess.PIPE, text=True)
     partial = out / ".partial"
 
     def finished_runs():
@@ -43,11 +48,11 @@ def test_sigterm_leaves_complete_files_and_resume_gives_the_same_bytes(tmp_path)
     man = json.loads((out / "manifest.json").read_text())
     assert man["complete"] is False
     finished = sorted(r for entry in man["finished"] for r in entry["runs"])
-    assert 2 <= len(finished) < 24
+    assert finished == [0, 1]
     assert not (out / "episodes.csv").exists()
     assert not [p for p in out.rglob("*") if p.name.endswith(".tmp") or ".tmp." in p.name]
 
-    r = run_cli("run", *ARGS, "--out", out, "--resume")
+    r = run_cli("run", *ARGS, "-p", "hold_after", "--out", out, "--resume")
     assert r.returncode == 0, r.stderr
     for name in OUTPUTS:
         assert (out / name).read_bytes() == (ref / name).read_bytes(), name

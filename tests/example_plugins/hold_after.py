@@ -1,10 +1,12 @@
-"""Holds its process after ``UAVSIM_HOLD_AFTER`` episodes until it is killed, for the fault tests that must
+"""Holds its process after ``UAVSIM_HOLD_AFTER`` episodes until it is killed or asked to stop (SIGINT or
+SIGTERM to a ``uavsim`` command, which then unwinds at its next safe point), for the fault tests that must
 strike while work is still under way: they wait for an event, never race the work's speed. Without the
 variable it does nothing (so a ``--resume`` with the same ``-p`` runs normally)."""
 import os
 import time
 
 import uavsim
+from uavsim.engine import interrupt
 
 _seen = [0]
 
@@ -15,5 +17,5 @@ def uavsim_episode_end(batch, episode, record):
     if limit is None:
         return
     _seen[0] += 1
-    while _seen[0] > int(limit):  # until the test kills this process
-        time.sleep(1)
+    while _seen[0] > int(limit) and not interrupt.requested():  # until the test kills or stops this process
+        time.sleep(0.01)

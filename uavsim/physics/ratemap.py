@@ -113,8 +113,9 @@ def sensing_maps(regions: Regions, region, radio: Radio, ec, shares) -> np.ndarr
     return sensing_rate(np.asarray(shares, dtype=float)[:, None], gain)
 
 
-#: Cells of the rate maps computed in one numpy pass (bounds the temporaries of huge regions).
-CHUNK_CELLS = 1 << 20
+#: Cells of the rate maps computed in one numpy pass: it bounds the pass's temporaries (a few dozen arrays of
+#: this many floats). 2^16 rather than 2^20: the 10,000-UAV command (1M cells) peaked 30 MB lower, same time.
+CHUNK_CELLS = 1 << 16
 
 
 def lane_maps(regions: Regions, radio: Radio, nodes: dict, priority, region, relay: int, fade) -> np.ndarray:

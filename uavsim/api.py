@@ -173,7 +173,8 @@ def plan_units(modes: list[tuple[str, dict, list[int]]], batch_size: int | None,
 
 def simulate_unit(sess: Session, unit: Unit, progress=None):
     """Simulate one unit into its own sink, as ``run`` does; return ``(rows, allocations, events, timeline)``
-    (the rows packed by column, :meth:`uavsim.io.results.Results.packed`)."""
+    (the rows and allocations packed by column, :meth:`uavsim.io.results.Results.packed` and
+    :meth:`~uavsim.io.results.Results.packed_allocations`)."""
     sink = Results(unit.scenario, labels=[unit.label])
     # Fresh strategy objects per unit: nothing learnt leaks between runs.
     batch = Batch(unit.scenario, build_world(unit.scenario), choose(sess.registry, unit.scenario, sess.source),
@@ -181,7 +182,7 @@ def simulate_unit(sess: Session, unit: Unit, progress=None):
                   first_allocations=sess.first_allocations)
     run_batch(batch)
     timeline = [(run, series) for (label, run), series in sink.timeline.items()]
-    out = (sink.packed(), sink._ordered(sink.allocations), sink._ordered(sink.events), timeline)
+    out = (sink.packed(), sink.packed_allocations(), sink._ordered(sink.events), timeline)
     # The batch is a reference cycle (its processes and kernels point back at it) holding the Q-tables
     # and rate maps: free it now, not at some later full collection, or every batch of a large fleet
     # stays in memory. Its objects are young (the collector was off while it ran): a cheap collection.

@@ -267,11 +267,9 @@ class Batch:
         speed = s["dynamics"]["speed"]
         self.slots.place(lane, fleet, np.ceil(a.hops / speed).astype(np.int64) if speed > 0 and not first else 0)
         c.mark_baseline(lane)
-        for u in np.flatnonzero(fleet.joined[lane]):
-            role = ("relay" if u == a.relay else "sensing" if a.region[u] >= 0
-                    else "failed" if fleet.failed[lane, u] else "idle")
-            self.sink.add_allocation(self.label, (time, self.runs[lane], int(u), role, int(a.region[u]),
-                                                  float(a.energy_after[u]), int(a.hops[u])))
+        u = np.flatnonzero(fleet.joined[lane])
+        self.sink.add_allocations(self.label, time, self.runs[lane], uav=u, is_relay=u == a.relay, region=a.region[u],
+                                  failed=fleet.failed[lane, u], energy=a.energy_after[u], hops=a.hops[u])
         return a
 
     def _first_allocation(self, sit: Situation) -> Allocation:

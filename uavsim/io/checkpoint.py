@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uavsim.io import allocation_blocks as ab
 from uavsim.io import episode_blocks as eb
 from uavsim.io import safepath
 from uavsim.io.atomic import atomic_write_json, atomic_write_text, file_mode, replacing
@@ -329,6 +330,8 @@ class Checkpoint:
         runs = sorted(int(r) for r in runs)
         stem = unit_stem(label, runs)
         entry = {"mode": label, "runs": runs, "file": stem + ".json", "columns": stem + ".rows.npz"}
+        if isinstance(allocations, dict):  # packed by column (Results.packed_allocations): rows, in the file's order
+            allocations = ab.ordered_rows([label], [(0, ab.unpack(allocations))])
         text = json.dumps({"allocations": allocations, "events": events}, default=_plain)
         atomic_write_text(self.folder / entry["file"], text)
         entry["sha256"] = hashlib.sha256(text.encode("utf-8")).hexdigest()

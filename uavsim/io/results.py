@@ -14,6 +14,7 @@ from types import MappingProxyType
 
 import numpy as np
 
+from uavsim.io import allocation_blocks as ab
 from uavsim.io import episode_blocks as eb
 from uavsim.io.atomic import atomic_write
 from uavsim.io.columns import COLUMNS, CSV_METRICS
@@ -65,11 +66,12 @@ class Results:
     columns: tuple = COLUMNS  # of episodes.csv: the core ones, then those plugins add
     strategies: dict[str, dict] = field(default_factory=dict)  # label -> point -> {name, plugin}
     names: dict[str, str] = field(default_factory=dict)  # label -> its legend name (uavsim.plugin.modenames)
-    allocations: dict[tuple, tuple] = field(default_factory=dict)  # (label index, run, seq) -> row
     events: dict[tuple, tuple] = field(default_factory=dict)  # (label index, run, seq) -> row
     timeline: dict[tuple, np.ndarray] = field(default_factory=dict)  # (label, run) -> sum throughput per slot
     # label index -> the episode rows' blocks, in the order they were added (uavsim.io.episode_blocks)
     blocks: dict[int, list] = field(default_factory=dict, repr=False, compare=False)
+    # (label index, block) of allocations.csv's rows, in the order they were added (uavsim.io.allocation_blocks)
+    allocation_blocks: list = field(default_factory=list, repr=False, compare=False)
 
     def index(self, label: str) -> int:
         """The output position of mode ``label`` (registered on first use)."""
@@ -78,11 +80,50 @@ class Results:
         return self.labels.index(label)
 
     def add_allocation(self, label: str, row: tuple) -> None:
-        """``row = (time, run, uav, role, region, energy, hops)``."""
+        """One row of ``allocations.csv``: ``row = (time, run, uav, role, region, energy, hops)`` (slow: tests)."""
+        self._add_allocation_block(label, ab.from_rows([row]))
+
+    def add_allocations(self, label: str, time, run: int, *, uav, is_relay, region, failed, energy, hops) -> None:
+        """An allocation's rows, one per UAV in ``uav`` (arrays in its order): each UAV's role by the rule of
+        :func:`role_codes`, its region, energy after the flight and hops."""
+        is_relay, region = np.asarray(is_relay, dtype=bool), np.asarray(region)
+        role = np.where(is_relay, eb.RELAY, np.where(region >= 0, eb.SENSING, np.where(failed, eb.FAILED, eb.IDLE)))
+        self._add_allocation_block(label, ab.make(time=time, run=run, uav=uav, role=role, region=region,
+                                                  energy=energy, hops=hops))
+
+    def _add_allocation_block(self, label: str, block) -> None:
         li = self.index(label)
-        _finite([row[5]], "an allocation's energy", label, f"run {row[1]}, time {row[0]}")
-        row = (_time(row[0]), *row[1:])
-        self.allocations[(li, row[1], len(self.allocations))] = (label, *row)
+        if len(block):
+            energy, run, time = block.columns[5], block.columns[1], block.columns[0]
+            bad = np.flatnonzero(~np.isfinite(energy))
+            where = f"run {int(run[bad[0]])}, time {_time(time[bad[0]])}" if len(bad) else ""
+            _finite(energy, "an allocation's energy", label, where)
+        self.allocation_blocks.append((li, block))
+
+    def allocation_rows(self) -> list[tuple]:
+        """The rows of ``allocations.csv`` in its order: ``(mode, time, run, uav, role, region, energy, hops)``."""
+        return ab.ordered_rows(self.labels, self.allocation_blocks)
+
+    def iter_allocation_rows(self):
+        """:meth:`allocation_rows` one at a time (a few thousand made at once)."""
+        for rows in ab.iter_rows(self.labels, self.allocation_blocks):
+            yield from rows
+
+    def packed_allocations(self) -> dict[str, np.ndarray]:
+        """Every allocation row as plain arrays (:func:`uavsim.io.allocation_blocks.pack`): a unit's payload,
+        whose sink holds one mode."""
+        return ab.pack(b for _, b in self.allocation_blocks)
+
+    @property
+    def allocations(self):
+        """The allocation rows as a read-only mapping ``(label index, run, seq) -> row``, built on each call
+        from the columns (slow: for tests and small runs; the writers read the columns)."""
+        out, seq = {}, 0
+        for li, block in self.allocation_blocks:
+            for row in ab.ordered_rows(self.labels, [(li, block)]) if len(block) else ():
+                out[(li, row[2], seq)] = row
+                seq += 1
+        return MappingProxyType(out)
 
     def add_event(self, label: str, row: tuple) -> None:
         """``row = (time, run, kind, details, dynamicity, reallocated)``."""
@@ -97,7 +138,11 @@ class Results:
     def write_table(self, f, name: str) -> None:
         w = Writer(f)
         w.writerow(ALLOCATION_COLUMNS if name == "allocations" else EVENT_COLUMNS)
-        w.writerows(self._ordered(self.allocations if name == "allocations" else self.events))
+        if name == "allocations":
+            for rows in ab.iter_rows(self.labels, self.allocation_blocks):
+                w.writerows(rows)
+        else:
+            w.writerows(self._ordered(self.events))
 
     def save_table(self, path, name: str) -> None:
         atomic_write(path, lambda f: self.write_table(f, name))
@@ -143,8 +188,10 @@ class Results:
         li = self.labels.index(label)
         for block in eb.unpack(packed):
             self.add_block(li, block)
-        for row in allocations:
-            self.add_allocation(label, tuple(row[1:]))
+        if isinstance(allocations, dict):  # a worker's payload: packed_allocations()
+            self._add_allocation_block(label, ab.unpack(allocations))
+        else:  # a checkpoint's rows (label first), as allocation_rows() gives them
+            self._add_allocation_block(label, ab.from_rows(tuple(row[1:]) for row in allocations))
         for row in events:
             self.add_event(label, tuple(row[1:]))
         for run, series in timeline:

@@ -228,7 +228,7 @@ def reallocation_moments(allocation_rows) -> dict[str, dict[int, set]]:
 def timeline_table(res: Results) -> list[list]:
     """Rows of ``throughput_over_time.csv``: per mode, slots averaged in windows (about 400 in all), then over
     runs with a 95% band, and how many re-allocations fall in each window."""
-    realloc = reallocation_moments(res.allocations.values())
+    realloc = reallocation_moments(res.iter_allocation_rows())
     rows = []
     for label in [lab for lab in res.labels if any(k[0] == lab for k in res.timeline)]:
         runs = sorted(r for (lab, r) in res.timeline if lab == label)
@@ -282,6 +282,6 @@ def timeline_figure(res: Results, out: Path, formats=("png",)) -> list[str]:
     rows = timeline_table(res)
     if not rows:
         return []
-    files = timeline_plot(out, rows, reallocation_moments(res.allocations.values()), res.scenario, formats,
+    files = timeline_plot(out, rows, reallocation_moments(res.iter_allocation_rows()), res.scenario, formats,
                           res.names)
     return files + [write_table(out, TIMELINE, TIMELINE_HEADER, rows)]

@@ -12,9 +12,9 @@ import contextlib
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -30,12 +30,6 @@ pytestmark = pytest.mark.slow  # `pytest -m "not slow"` leaves it out; the full 
 BIN = Path(sys.executable).parent
 DONE_WHEN = ["--sweep", "learning.epsilon=0.05,0.2", "--modes", "0,4", "--runs", "2", "--episodes", "3",
              "--steps", "60"]
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _end(procs) -> None:
@@ -55,37 +49,39 @@ def _end(procs) -> None:
 def dask_cluster(workers: int, pythonpath: str = "", worker_env: dict | None = None):
     """``dask scheduler`` and ``workers`` x ``dask worker`` on 127.0.0.1; yields (address, processes).
 
-    ``worker_env``: more environment variables of the workers."""
+    The scheduler picks its own port and says where it listens in its ``--scheduler-file`` (a port chosen
+    here could be taken before it binds); the wait is for that file or the scheduler's end, and for the
+    workers, never a race with the host's speed. ``worker_env``: more environment variables of the workers."""
     from distributed import Client
 
-    port = _free_port()
-    address = f"tcp://127.0.0.1:{port}"
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "DASK_SCHEDULER_ADDRESS")}
     if pythonpath:
         env["PYTHONPATH"] = pythonpath
     procs = []
-    try:
-        common = dict(env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
-                      cwd="/")
-        procs.append(subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                                       "--dashboard-address", ":0"], **common))
-        for k in range(workers):
-            procs.append(subprocess.Popen([str(BIN / "dask"), "worker", address, "--nthreads", "1",
-                                           "--dashboard-address", ":0", "--name", f"w{k}"],
-                                          **{**common, "env": {**env, **(worker_env or {})}}))
-        deadline = time.monotonic() + 60
-        while True:  # the scheduler takes a moment to listen
-            try:
-                with Client(address, timeout="2s", set_as_default=False) as c:
-                    c.wait_for_workers(workers, timeout=60)
-                break
-            except OSError:
-                if time.monotonic() > deadline:
-                    raise
-                time.sleep(0.2)
-        yield address, procs
-    finally:
-        _end(procs)
+    with tempfile.TemporaryDirectory() as folder:
+        where = Path(folder) / "scheduler.json"
+        try:
+            common = dict(env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+                          cwd="/")
+            procs.append(subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
+                                           "--dashboard-address", ":0", "--scheduler-file", str(where)], **common))
+            address = None
+            while address is None:
+                if procs[0].poll() is not None:
+                    raise RuntimeError(f"dask scheduler exited with {procs[0].returncode} before it listened")
+                try:
+                    address = json.loads(where.read_text())["address"]
+                except (OSError, ValueError, KeyError):  # not written yet, or half written
+                    time.sleep(0.1)
+            for k in range(workers):
+                procs.append(subprocess.Popen([str(BIN / "dask"), "worker", address, "--nthreads", "1",
+                                               "--dashboard-address", ":0", "--name", f"w{k}"],
+                                              **{**common, "env": {**env, **(worker_env or {})}}))
+            with Client(address, timeout="60s", set_as_default=False) as c:
+                c.wait_for_workers(workers, timeout=600)  # their start, however loaded the host
+            yield address, procs
+        finally:
+            _end(procs)
 
 
 @pytest.fixture(scope="module")

@@ -127,15 +127,12 @@ def test_every_listener_of_the_local_cluster_is_on_loopback_and_http_serves_noth
 
 # -- a tls:// scheduler ----------------------------------------------------------------------------------
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def tls_cluster(tmp_path_factory):
-    """``dask scheduler`` and one ``dask worker`` with TLS required both ways; yields (address, ca, cert, key)."""
+    """``dask scheduler`` and one ``dask worker`` with TLS required both ways; yields (address, ca, cert, key).
+
+    The scheduler picks its port and writes its address to its ``--scheduler-file``: the fixture waits for
+    that file (or the scheduler's end), never for a port chosen here that another process could take."""
     from distributed import Client
     from distributed.security import Security
 
@@ -147,28 +144,29 @@ def tls_cluster(tmp_path_factory):
     key.write_text(sec.tls_scheduler_key)
     os.chmod(key, 0o600)
     tls = ["--tls-ca-file", str(ca), "--tls-cert", str(cert), "--tls-key", str(key)]
-    port = _free_port()
-    address = f"tls://127.0.0.1:{port}"
+    where = d / "scheduler.json"
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "DASK_SCHEDULER_ADDRESS")}
     common = dict(env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True, cwd="/")
     procs = []
     try:
-        procs.append(subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                                       "--dashboard-address", "127.0.0.1:0", *tls], **common))
+        procs.append(subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
+                                       "--protocol", "tls", "--dashboard-address", "127.0.0.1:0",
+                                       "--scheduler-file", str(where), *tls], **common))
+        address = None
+        while address is None:
+            if procs[0].poll() is not None:
+                raise RuntimeError(f"dask scheduler exited with {procs[0].returncode} before it listened")
+            try:
+                address = json.loads(where.read_text())["address"]
+            except (OSError, ValueError, KeyError):  # not written yet, or half written
+                time.sleep(0.1)
+        assert address.startswith("tls://127.0.0.1:"), address
         procs.append(subprocess.Popen([str(BIN / "dask"), "worker", address, "--nthreads", "1", "--host", "127.0.0.1",
                                        "--dashboard-address", "127.0.0.1:0", *tls], **common))
         mine = Security(tls_ca_file=str(ca), tls_client_cert=str(cert), tls_client_key=str(key),
                         require_encryption=True)
-        deadline = time.monotonic() + 120
-        while True:  # the scheduler takes a moment to listen
-            try:
-                with Client(address, timeout="2s", security=mine, set_as_default=False) as c:
-                    c.wait_for_workers(1, timeout=120)
-                break
-            except OSError:
-                if time.monotonic() > deadline:
-                    raise
-                time.sleep(0.2)
+        with Client(address, timeout="60s", security=mine, set_as_default=False) as c:
+            c.wait_for_workers(1, timeout=600)  # its start, however loaded the host
         yield address, ca, cert, key
     finally:
         for p in procs:

@@ -578,3 +578,27 @@ def test_plot_and_animate_refuse_a_link_where_they_write(tmp_path):
     one_line(r, 2, f"uavsim: error: {folder / 'animation-run-0.gif'}: symlink: a symbolic link, where uavsim writes "
                    f"an output; {LINKED}")
     _untouched(victim)
+
+
+@pytest.mark.parametrize("edit", [
+    lambda rows: rows[0].__setitem__(4, "pilot"),  # a role uavsim has not
+    lambda rows: rows[0].__setitem__(6, "4000"),  # energy as text
+    lambda rows: rows[0].__setitem__(2, 7),  # a run of another unit
+    lambda rows: rows[0].pop(),  # 7 values
+], ids=["role", "energy-text", "run", "short"])
+def test_a_unit_whose_allocation_rows_uavsim_did_not_write_is_simulated_again(interrupted, reference, tmp_path, edit):
+    # The manifest's checksum made to match: the rows themselves are checked (they are written as columns).
+    out = _copy(interrupted, tmp_path)
+    unit = out / ".partial" / "mode-0-runs-0-0.json"
+    data = json.loads(unit.read_text())
+    assert data["allocations"], "the unit has allocation rows to edit"
+    edit(data["allocations"])
+    unit.write_text(json.dumps(data))
+    digest = hashlib.sha256(unit.read_bytes()).hexdigest()
+    _edit_manifest(out, lambda m: {**m, "finished": [{**e, "sha256": digest} if e["runs"] == [0] else e
+                                                     for e in m["finished"]]})
+    r = cli("run", *SMALL, "--batch", "1", "--out", out, "--resume")
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.startswith(f"uavsim: warning: {unit}: not a unit file (allocation row 0: "), r.stderr
+    assert r.stderr.endswith("; its runs are simulated again\n") and r.stderr.count("\n") == 1
+    same_outputs(out, reference)

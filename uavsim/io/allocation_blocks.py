@@ -14,6 +14,7 @@ import numpy as np
 
 from uavsim.io.episode_blocks import ROLES, role_text
 
+
 #: The columns of a block, after the mode (the block's owner knows it), with their types.
 FIELDS = ("time", "run", "uav", "role", "region", "energy", "hops")
 DTYPES = (np.float64, np.int64, np.int64, np.int8, np.int64, np.float64, np.int64)

@@ -30,6 +30,7 @@ import errno
 import fcntl
 import hashlib
 import json
+import math
 import os
 import shutil
 import sys
@@ -125,6 +126,22 @@ def lock_out(out: Path):
     _HELD[key] = f
     return f
 
+
+
+def _bad_allocation_row(rows: list, entry: dict) -> tuple[int, str] | None:
+    """The first allocation row of a unit file that is not ``[mode, time, run, uav, role, region, energy, hops]``
+    of this unit (its mode, one of its runs, a known role, finite numbers), with why; or None."""
+    runs = set(entry["runs"])
+    for n, row in enumerate(rows):
+        if not (isinstance(row, list) and len(row) == len(ab.FIELDS) + 1):
+            return n, f"must be a list of {len(ab.FIELDS) + 1} values"
+        mode, time, run, uav, role, region, energy, hops = row
+        whole = [v for v in (run, uav, region, hops) if not (isinstance(v, int) and not isinstance(v, bool))]
+        if mode != entry["mode"] or run not in runs or role not in ab.ROLES or whole \
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                           for v in (time, energy)):
+            return n, f"{show(row)} is not a row of mode {show(entry['mode'])}, runs {sorted(runs)}"
+    return None
 
 class AlreadyComplete(Exception):
     """``--resume`` on a folder whose command finished, with the same identity: nothing to do (exit 0)."""
@@ -282,6 +299,9 @@ class Checkpoint:
             return path, "not valid JSON"
         if not isinstance(data, dict) or not all(isinstance(data.get(k), list) for k in ("allocations", "events")):
             return path, "not a unit file"
+        bad = _bad_allocation_row(data["allocations"], entry)
+        if bad is not None:
+            return path, f"not a unit file (allocation row {bad[0]}: {bad[1]})"
         path = self.folder / entry["columns"]
         try:
             with self._columns(entry) as z:

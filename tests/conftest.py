@@ -43,6 +43,25 @@ def run_cli(*args, cwd=None, env_extra=None):
                           capture_output=True, text=True, timeout=600)
 
 
+def start_scheduler(where: Path, *args: str, **popen) -> tuple[subprocess.Popen, str]:
+    """``dask scheduler --host 127.0.0.1 --port 0 --scheduler-file WHERE ARGS``; returns the process and its address.
+
+    The scheduler picks its own port (a port chosen here could be taken before it binds) and writes where it
+    listens to ``where``: this waits for that file or the scheduler's end, never against the host's speed."""
+    import json
+    import time
+
+    proc = subprocess.Popen([str(Path(sys.executable).parent / "dask"), "scheduler", "--host", "127.0.0.1", "--port",
+                             "0", "--scheduler-file", str(where), *args], **popen)
+    while True:
+        if proc.poll() is not None:
+            raise RuntimeError(f"dask scheduler exited with {proc.returncode} before it listened")
+        try:
+            return proc, json.loads(where.read_text())["address"]
+        except (OSError, ValueError, KeyError):  # not written yet, or half written
+            time.sleep(0.1)
+
+
 def run_main(*args) -> subprocess.CompletedProcess:
     """``uavsim ARGS`` through :func:`uavsim.cli.main`, the console script's entry, in this process.
 

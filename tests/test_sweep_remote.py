@@ -21,7 +21,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from conftest import EXAMPLES, run_cli
+from conftest import EXAMPLES, run_cli, start_scheduler
 from test_sweep import units_recorded
 import uavsim
 
@@ -49,9 +49,8 @@ def _end(procs) -> None:
 def dask_cluster(workers: int, pythonpath: str = "", worker_env: dict | None = None):
     """``dask scheduler`` and ``workers`` x ``dask worker`` on 127.0.0.1; yields (address, processes).
 
-    The scheduler picks its own port and says where it listens in its ``--scheduler-file`` (a port chosen
-    here could be taken before it binds); the wait is for that file or the scheduler's end, and for the
-    workers, never a race with the host's speed. ``worker_env``: more environment variables of the workers."""
+    The scheduler says where it listens (:func:`conftest.start_scheduler`); then the wait is for the workers,
+    never a race with the host's speed. ``worker_env``: more environment variables of the workers."""
     from distributed import Client
 
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "DASK_SCHEDULER_ADDRESS")}
@@ -63,16 +62,8 @@ def dask_cluster(workers: int, pythonpath: str = "", worker_env: dict | None = N
         try:
             common = dict(env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
                           cwd="/")
-            procs.append(subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
-                                           "--dashboard-address", ":0", "--scheduler-file", str(where)], **common))
-            address = None
-            while address is None:
-                if procs[0].poll() is not None:
-                    raise RuntimeError(f"dask scheduler exited with {procs[0].returncode} before it listened")
-                try:
-                    address = json.loads(where.read_text())["address"]
-                except (OSError, ValueError, KeyError):  # not written yet, or half written
-                    time.sleep(0.1)
+            scheduler, address = start_scheduler(where, "--dashboard-address", ":0", **common)
+            procs.append(scheduler)
             for k in range(workers):
                 procs.append(subprocess.Popen([str(BIN / "dask"), "worker", address, "--nthreads", "1",
                                                "--dashboard-address", ":0", "--name", f"w{k}"],

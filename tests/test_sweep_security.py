@@ -30,7 +30,7 @@ import psutil
 import pyarrow.parquet as pq
 import pytest
 
-from conftest import run_cli
+from conftest import run_cli, start_scheduler
 from uavsim.sweep.cluster import connect
 
 BIN = Path(sys.executable).parent
@@ -131,8 +131,7 @@ def test_every_listener_of_the_local_cluster_is_on_loopback_and_http_serves_noth
 def tls_cluster(tmp_path_factory):
     """``dask scheduler`` and one ``dask worker`` with TLS required both ways; yields (address, ca, cert, key).
 
-    The scheduler picks its port and writes its address to its ``--scheduler-file``: the fixture waits for
-    that file (or the scheduler's end), never for a port chosen here that another process could take."""
+    The scheduler says where it listens (:func:`conftest.start_scheduler`), then the wait is for the worker."""
     from distributed import Client
     from distributed.security import Security
 
@@ -149,17 +148,9 @@ def tls_cluster(tmp_path_factory):
     common = dict(env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True, cwd="/")
     procs = []
     try:
-        procs.append(subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
-                                       "--protocol", "tls", "--dashboard-address", "127.0.0.1:0",
-                                       "--scheduler-file", str(where), *tls], **common))
-        address = None
-        while address is None:
-            if procs[0].poll() is not None:
-                raise RuntimeError(f"dask scheduler exited with {procs[0].returncode} before it listened")
-            try:
-                address = json.loads(where.read_text())["address"]
-            except (OSError, ValueError, KeyError):  # not written yet, or half written
-                time.sleep(0.1)
+        scheduler, address = start_scheduler(where, "--protocol", "tls", "--dashboard-address", "127.0.0.1:0", *tls,
+                                             **common)
+        procs.append(scheduler)
         assert address.startswith("tls://127.0.0.1:"), address
         procs.append(subprocess.Popen([str(BIN / "dask"), "worker", address, "--nthreads", "1", "--host", "127.0.0.1",
                                        "--dashboard-address", "127.0.0.1:0", *tls], **common))

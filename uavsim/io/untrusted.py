@@ -32,6 +32,10 @@ import numpy as np
 MAX_NPY_HEADER = 10_000
 #: Members of a .npz a reader looks at; more is no archive uavsim wrote.
 MAX_MEMBERS = 100_000
+#: How reading a zip that uavsim did not write can fail: a broken archive or deflate stream, a member cut
+#: short, a compression method zipfile does not implement (it raises ``NotImplementedError``), an
+#: encrypted member (``RuntimeError``: it needs a password).
+ZIP_FAULTS = (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, RuntimeError)
 
 _STRINGS = re.compile(rb'"(?:[^"\\]|\\.)*"')
 
@@ -154,7 +158,7 @@ def npz_headers(path: str | Path, max_bytes: int) -> dict[str, tuple[tuple, np.d
                     _declared(name, shape, dtype, info.file_size - f.tell())
                 out[name] = (shape, dtype)
             return out
-    except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, RuntimeError) as exc:
+    except ZIP_FAULTS as exc:
         raise UntrustedFile(f"not a .npz archive ({str(exc)[:100]})") from None
 
 
@@ -185,5 +189,5 @@ def read_npz(path: str | Path, names, max_bytes: int) -> dict[str, np.ndarray]:
                         raise UntrustedFile(f"array {name!r} is cut short")
                 out[name] = np.frombuffer(buf, dtype=dtype).reshape(shape, order="F" if fortran else "C")
             return out
-    except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, RuntimeError) as exc:
+    except ZIP_FAULTS as exc:
         raise UntrustedFile(f"not a .npz archive ({str(exc)[:100]})") from None

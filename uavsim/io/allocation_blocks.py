@@ -61,9 +61,10 @@ def unpack(packed: dict) -> Block:
     return make(**{f: packed[f] for f in FIELDS})
 
 
-def _time(t: float):
-    """Slot times are whole numbers: written as such."""
-    return int(t) if float(t).is_integer() else float(t)
+def slot_time(t):
+    """A slot time as it is written: whole numbers as integers (they all are; a fraction stays a float)."""
+    t = float(t)
+    return int(t) if t.is_integer() else t
 
 
 def ordered_rows(labels, owned) -> list[tuple]:
@@ -89,5 +90,5 @@ def iter_rows(labels, owned):
     for lo in range(0, len(order), ROWS_AT_A_TIME):
         at = order[lo:lo + ROWS_AT_A_TIME]
         time, run, uav, role, region, energy, hops = (c[at] for c in cols)
-        yield list(zip(names[li[at]].tolist(), map(_time, time.tolist()), run.tolist(), uav.tolist(),
+        yield list(zip(names[li[at]].tolist(), map(slot_time, time.tolist()), run.tolist(), uav.tolist(),
                        role_text(role).tolist(), region.tolist(), energy.tolist(), hops.tolist()))

@@ -51,10 +51,7 @@ def role_codes(r: EpisodeRecord) -> np.ndarray:
                                                        np.where(failed, eb.FAILED, eb.IDLE))).astype(np.int8)
 
 
-def _time(t):
-    """Slot times are whole numbers: write them as such."""
-    t = float(t)
-    return int(t) if t.is_integer() else t
+_time = ab.slot_time  # slot times are whole numbers: written as such
 
 
 @dataclass

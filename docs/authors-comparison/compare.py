@@ -5,9 +5,9 @@
 Regenerates the uavsim side (``uavsim run`` of the profile on 27x27 / 600 steps and 81x81 / 6000
 steps, 9 regions, 5 UAVs, seed 1, RUNS runs x 40 episodes) and compares it, episode by episode, with
 the authors' side: ``authors_27.csv`` and ``authors_81.csv`` beside this script, per-episode totals
-measured from their code (how: the README's "The authors' code, side by side"). Writes
+measured from their code (how: docs/guide/authors-code.md#how-the-authors-side-was-run). Writes
 ``comparison.png`` and ``comparison.csv`` (per grid, metric, source and episode: runs, mean, 95%
-half-width) and prints the summary the README quotes.
+half-width) and prints the summary docs/guide/authors-code.md quotes.
 
 Metrics per episode: moves per UAV and reward per UAV (means over the 5 UAVs), the relay's
 throughput (the same R_PU cell by cell in both: their |h|^2 = 2/d^4 reproduced by the profile's

@@ -6,7 +6,7 @@ ALLOCATION_PY (default: this tree's ``plugins/allocation.py``) lets an older cop
 sitting (``git show REV:plugins/allocation.py > old.py``); each K in a fresh process, so that the peak RSS
 is this allocation's. The UAVs sit at random cells of a (10 sqrt(k))-cell square, the regions' centres on
 a grid in it, Psi_flight 0.5 J per hop; the last number is a hash of the matching (equal across versions
-when they agree). The README's "Where the time goes" quotes it, with the host reference it prints.
+when they agree). docs/performance.md quotes it, with the host reference it prints.
 """
 import importlib.util
 import resource

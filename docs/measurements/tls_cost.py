@@ -1,6 +1,6 @@
 """Units per second of one small sweep on a real 2-worker LocalCluster: TLS with temporary credentials (as uavsim
 starts it) against plain tcp, alternated 3 times. Run it under `nice -n 10 python docs/measurements/tls_cost.py`
-and read /proc/loadavg and the host reference beside (the README's Trust model quotes it).
+and read /proc/loadavg and the host reference beside (docs/guide/scenarios.md#trust-model quotes it).
 """
 import json
 import logging

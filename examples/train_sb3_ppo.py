@@ -66,6 +66,9 @@ def main(argv=None) -> int:
     p.add_argument("--episodes", type=int, default=None, help="episodes per run compared (default: the scenario's)")
     p.add_argument("--seed", type=int, default=1)
     args = p.parse_args(argv)
+    from uavsim.env.extras import require
+
+    require("train_sb3_ppo.py", "sb3", "torch", "stable_baselines3")
     import torch
     from stable_baselines3 import PPO
 

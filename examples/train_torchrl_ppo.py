@@ -119,6 +119,9 @@ def main(argv=None) -> int:
     p.add_argument("--episodes", type=int, default=None, help="episodes per run compared (default: the scenario's)")
     p.add_argument("--seed", type=int, default=1)
     args = p.parse_args(argv)
+    from uavsim.env.extras import require
+
+    require("train_torchrl_ppo.py", "torchrl", "torch", "torchrl", "tensordict")
     import torch
 
     torch.set_num_threads(1)

@@ -129,7 +129,7 @@ def bipartite(sit, uavs, regions, weight) -> list[int]:
     """Maximum-weight perfect matching on the complete bipartite graph, the paper's simulation.
 
     It maximises the total residual energy after the flights. Ties (equal
-    totals are common: hops are integers) break by lower index (SPEC 4):
+    totals are common: hops are integers) break by lower index (docs/model.md#sensing-allocation):
     among optimal matchings the one that gives UAV ``uavs[0]`` the lowest
     region id, then ``uavs[1]``, and so on.
 

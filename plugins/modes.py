@@ -1,4 +1,4 @@
-"""The paper's modes 0-4 as presets of strategy names (SPEC 7, Part-2)."""
+"""The paper's modes 0-4 as presets of strategy names (docs/model.md#modes, Part-2)."""
 
 from uavsim import hookimpl
 

@@ -158,8 +158,8 @@ class Policy:
         self.bind()
 
     def bind(self) -> None:
-        """q-learning's kernel bundle for this policy, made again when ``u`` is replaced: ties uniform (SPEC 5),
-        nothing learnt (``alpha``, ``gamma`` unused)."""
+        """q-learning's kernel bundle for this policy, made again when ``u`` is replaced: ties uniform
+        (docs/model.md#learning), nothing learnt (``alpha``, ``gamma`` unused)."""
         self.bundle = q_tables(q=self.q, available=self.spec.available, u=self.u, epsilon=self.epsilon,
                                tie_first=False, out=self.actions, alpha=0.0, gamma=0.0)
 
@@ -202,7 +202,7 @@ def sha256(path: str) -> str:
     return h.hexdigest()
 
 
-NO_PATH = "the policy strategy needs a policy file: set plugin.policy.path (a .npz, see the README)"
+NO_PATH = "the policy strategy needs a policy file: set plugin.policy.path (a .npz, see docs/howto/train-agent.md#mode-5)"
 
 
 def make(params):

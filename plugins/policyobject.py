@@ -8,7 +8,9 @@ every UAV of every lane of the batch at once, with the observations that
 :mod:`uavsim.env` builds (``MobilitySpec.observer``: the same compiled
 reading of the engine's arrays, in the policy's ``observation`` format and
 ``normalize`` option). An action that would leave the region is taken as Stay,
-as the env takes it. The policy does not learn here. A data file can only name
+as the env takes it; anything but ``K`` integers in 0..4 (floats, the wrong
+shape, None, 99, -1), an exception or a ``sys.exit`` in ``act`` stops the
+command with one line blaming the policy (exit 1). The policy does not learn here. A data file can only name
 a registered policy: it never brings code.
 
 Mode 6 is the proposed allocation (mode 0's) with it, so that
@@ -19,12 +21,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from uavsim import STAY, ScenarioError, Strategy, hookimpl, show
+from uavsim import STAY, ScenarioError, Strategy, StrategyError, hookimpl, show
 
 from .modes import MODES
 
 NAME = "plugin-policy"
 MODE = 6
+ACTIONS = "0 UP, 1 DOWN, 2 LEFT, 3 RIGHT, 4 STAY"
 
 
 class PolicyAgent:
@@ -45,15 +48,50 @@ class PolicyAgent:
         p, spec = self.policy, self.spec
         obs = spec.observer.observe(t == 0, p.observation, p.normalize)
         flat = {k: v.reshape(self.k, -1) for k, v in obs.items()} if isinstance(obs, dict) else obs.reshape(self.k, -1)
-        chosen = np.asarray(p.act(flat))
-        if chosen.shape != (self.k,) or chosen.dtype.kind not in "iu":
-            raise ScenarioError("<policy>", f"plugin.{NAME}.name", f"policy {p.name!r} (from {p.plugin!r}) returned "
-                                f"{chosen.dtype} {chosen.shape}; expected integer actions ({self.k},) in 0..4")
+        chosen = self._checked(self._call(flat))
         chosen = chosen.reshape(self.actions.shape).astype(np.int64)
-        inside = (chosen >= 0) & (chosen <= STAY)
-        ok = inside & spec.available[state, np.where(inside, chosen, STAY)]
-        np.copyto(self.actions, np.where(ok, chosen, STAY))
+        # In Discrete(5) (checked): one that would leave the region is Stay, as the env takes it.
+        np.copyto(self.actions, np.where(spec.available[state, chosen], chosen, STAY))
         return self.actions
+
+    def _blame(self, what: str) -> StrategyError:
+        """The one line for a policy's fault: the policy and the plugin that registered it, not plugin-policy."""
+        p = self.policy
+        return StrategyError(f"policy {p.name!r} (from plugin {p.plugin!r}): {what}")
+
+    def _call(self, flat):
+        """``act(obs)``; what it raises, or a ``sys.exit`` in it, is the policy's fault (exit 1), not a bug of uavsim
+        (Ctrl-C still stops the command)."""
+        try:
+            return self.policy.act(flat)
+        except KeyboardInterrupt:
+            raise
+        except SystemExit as exc:
+            raise self._blame(f"act() called sys.exit({exc.code!r}); a policy returns actions, it never ends "
+                              "the command") from None
+        except Exception as exc:
+            text = str(exc).strip().splitlines()
+            raise self._blame(f"act() failed: {type(exc).__name__}: {text[0][:200] if text else ''}") from None
+
+    def _checked(self, got) -> np.ndarray:
+        """``got`` as ``K`` integer actions in 0..4, or the policy is blamed: nothing is rounded (floats, even 2.0,
+        and bools are refused) and nothing outside Discrete(5) is taken, as :mod:`uavsim.env` refuses them."""
+        k = self.k
+        want = f"expected an integer action for each of the {k} UAVs, shape ({k},), in 0..4 ({ACTIONS})"
+        try:
+            chosen = np.asarray(got)
+        except Exception:  # a ragged list, an object numpy cannot read
+            chosen = None
+        if chosen is None or chosen.dtype.kind not in "iu" or chosen.shape != (k,):
+            shown = "None" if got is None else f"{type(got).__name__} of {chosen.dtype} {chosen.shape}" \
+                if chosen is not None else type(got).__name__
+            raise self._blame(f"act() returned {shown}; {want}")
+        outside = (chosen < 0) | (chosen > STAY)
+        if outside.any():
+            i = int(np.argmax(outside))
+            lane, uav = divmod(i, self.spec.uavs)
+            raise self._blame(f"act() returned action {int(chosen[i])} for UAV {uav} of lane {lane}; {want}")
+        return chosen
 
     def learn(self, t, state, action, reward, next_state, mask) -> None:
         pass  # evaluated, not trained further

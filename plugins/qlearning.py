@@ -3,7 +3,7 @@
 One Q-table per UAV per lane, ``(lanes, uavs, states, 5)``, zero at the start
 of each run and kept from episode to episode. Unavailable actions (leaving the
 region) are never chosen and left out of ``max_a' Q(s', a')``. Ties between
-equal Q-values break uniformly at random (SPEC 5), or, with ``tie = "first"``,
+equal Q-values break uniformly at random (docs/model.md#learning), or, with ``tie = "first"``,
 to the first of them in the order Up, Down, Left, Right, Stay (the authors'
 code: ``np.argmax`` over the available actions). Both rules use the same one
 uniform per UAV per slot, so the exploration draws are the same.
@@ -218,12 +218,13 @@ def greedy_first(q, available, state, out):
     return out
 
 
-#: The greedy step's rules for equal Q-values: uniformly at random (SPEC 5), or the first (the authors' code).
+#: The greedy step's rules for equal Q-values: uniformly at random (docs/model.md#learning), or the first
+#: (the authors' code).
 TIES = ("uniform", "first")
 
 
 def epsilon_schedule(epsilon: float, decay: float, floor: float, episode: int) -> float:
-    """Exploration in episode ``episode`` of a run (SPEC 5): ``max(floor, epsilon * decay^episode)``.
+    """Exploration in episode ``episode`` of a run (docs/model.md#learning): ``max(floor, epsilon * decay^episode)``.
 
     With ``decay = 1`` (the default, the paper's constant epsilon) it is
     ``epsilon`` exactly, so runs without decay keep every byte. The power is
@@ -318,12 +319,13 @@ def uavsim_addparameters(parameters):
         interval=True, shared="learning")
     add("q-learning", "epsilon", "float", 0.1, "exploration probability (eq:epsgreedy)", low=0, high=1,
         interval=True, shared="learning")
-    # SPEC 5's optional schedule: epsilon_e = max(epsilon_min, epsilon * epsilon_decay^e); decay 1 = the paper.
+    # the optional schedule (docs/model.md#learning): epsilon_e = max(epsilon_min, epsilon * epsilon_decay^e);
+    # decay 1 = the paper.
     add("q-learning", "epsilon_decay", "float", 1.0, "per-episode factor of epsilon; 1 = constant (the paper)",
         low=0, high=1, low_open=True, interval=True, shared="learning")
     add("q-learning", "epsilon_min", "float", 0.0, "floor of the decaying epsilon, in [0, epsilon]", low=0, high=1,
         interval=True, shared="learning",
         relation=lambda v, table: None if v <= table["epsilon"] else f"must not exceed learning.epsilon ({table['epsilon']:g})")
-    add("q-learning", "tie", "str", "uniform", "greedy step among equal Q-values: 'uniform' (SPEC 5) or 'first' "
-        "(Up, Down, Left, Right, Stay: the authors' code)", shared="learning",
+    add("q-learning", "tie", "str", "uniform", "greedy step among equal Q-values: 'uniform' "
+        "(docs/model.md#learning) or 'first' (Up, Down, Left, Right, Stay: the authors' code)", shared="learning",
         check=lambda v: None if v in TIES else f"must be one of {', '.join(map(repr, TIES))}")

@@ -10,15 +10,19 @@ from uavsim.physics.topology import cell_points
 
 
 def nearest_receiver(sit) -> int:
-    """The region whose centre (at UAV altitude) is nearest in 3-D to PR (SPEC 4.2); ties to the lower index."""
+    """The region whose centre (at UAV altitude) is nearest in 3-D to PR; ties to the lower index.
+
+    The primary region of the authors' code (docs/model.md#primary-region).
+    """
     return int(np.argmin(distance(cell_points(sit.region_centres, sit.h_uav), sit.pr)))
 
 
 def best_throughput(sit) -> int:
-    """The region whose centre gives the highest unfaded relay rate R_PU (SPEC 4.2, eq:searchprimary).
+    """The region whose centre gives the highest unfaded relay rate R_PU (eq:searchprimary).
 
     The paper's "search algorithm which picks the best region for the primary
-    network based on the throughput metric": one rate per region, O(M).
+    network based on the throughput metric" (docs/model.md#primary-region):
+    one rate per region, O(M).
     ``np.argmax`` takes the first maximum, so ties go to the lower index.
     """
     return int(np.argmax(sit.rates.relay_rate(sit.region_centres)))
@@ -30,7 +34,10 @@ def random_primary(sit) -> int:
 
 
 def by_priority(sit, primary: int, count: int) -> list[int]:
-    """The ``count`` regions of highest priority other than ``primary`` (SPEC 4.4); ties to the lower index."""
+    """The ``count`` regions of highest priority other than ``primary``; ties to the lower index.
+
+    The sensing regions of docs/model.md#sensing-regions.
+    """
     order = np.argsort(-np.asarray(sit.priority, dtype=float), kind="stable")
     return [int(r) for r in order if r != primary][:count]
 
@@ -45,7 +52,7 @@ def random_sensing(sit, primary: int, count: int) -> list[int]:
 def uavsim_strategies():
     return [
         Strategy("primary_region", "best-throughput", lambda p: best_throughput,
-                 "region whose centre gives the highest unfaded relay rate R_PU (SPEC 4.2)"),
+                 "region whose centre gives the highest unfaded relay rate R_PU (docs/model.md#primary-region)"),
         Strategy("primary_region", "nearest-receiver", lambda p: nearest_receiver,
                  "region whose centre is nearest to the primary receiver"),
         Strategy("primary_region", "random", lambda p: random_primary, "uniformly random region"),

@@ -7,7 +7,7 @@ import numpy as np
 
 from uavsim import Kernel, Strategy, hookimpl
 
-#: Rates closer than this, relatively, count as equal (SPEC 5).
+#: Rates closer than this, relatively, count as equal (docs/model.md#reward).
 RELATIVE_TOLERANCE = 1e-12
 
 
@@ -27,7 +27,7 @@ def rate_change_kernel(beta1, beta2, beta3, tol, rate, previous, moved):
 
 
 def rate_change(beta1: float, beta2: float, beta3: float):
-    """The paper's three cases, completed (SPEC 5).
+    """The paper's three cases, completed (docs/model.md#reward).
 
     moved and ``r(t) > r(t-1)``: ``beta1``; moved otherwise (equal within
     1e-12 relative, or lower): ``beta3``; stayed: ``beta2``.

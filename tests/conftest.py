@@ -27,7 +27,7 @@ def examples(n: int) -> int:
     """Hypothesis examples for a property: ``n`` in the full suite, a tenth (at least 10) in the fast loop.
 
     Test modules are imported after ``pytest_configure``, so ``@settings(max_examples=examples(n))``
-    sees the session's choice. The full suite (the README's ``pytest``, CI) always runs all ``n``.
+    sees the session's choice. The full suite (the README's test command ``pytest``, and CI) always runs all ``n``.
     """
     return n if not FAST else max(10, n // 10)
 
@@ -139,8 +139,6 @@ XDIST_GROUPS = {"test_reproduce": "reproduce-quick", "test_sensitivity": "reprod
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        if item.path.suffix == ".ipynb":  # the tutorials (nbmake): whole notebooks, in the full suite only
-            item.add_marker(pytest.mark.slow)
         group = XDIST_GROUPS.get(item.path.stem)
         if group:
             item.add_marker(pytest.mark.xdist_group(group))

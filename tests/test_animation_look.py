@@ -1,4 +1,4 @@
-"""The wildfire animation, frame by frame (issue 22, item 6): EC and fire apart, even to colour-blind eyes; the
+"""The wildfire animation, frame by frame: EC and fire apart, even to colour-blind eyes; the
 priorities visible under the fire; flights drawn only from live UAVs; the file mode of the umask; a fire that
 lasts the whole mission of the shipped scenario."""
 

@@ -1,4 +1,4 @@
-"""The Python API is as strict as the command line (issue 23, item 5): every refusal, with its type and message.
+"""The Python API is as strict as the command line: every refusal, with its type and message.
 
 Nothing is rounded, truncated or read as something else: ``env.step`` with 2.5 is refused, not taken as 2.
 Every refusal is a :class:`uavsim.UsageError` (both a ``ValueError`` and a ``TypeError``), :class:`uavsim.InvalidAction`
@@ -12,7 +12,7 @@ import pytest
 
 import uavsim
 from uavsim import InvalidAction, ScenarioError, UsageError
-from uavsim.env import parallel_env
+from uavsim.env import parallel_env, single_env, vector_env
 
 TINY = {"runs": 1, "episodes": 1, "steps": 3}
 ACTION = "is not an integer of Discrete(5) (0 UP, 1 DOWN, 2 LEFT, 3 RIGHT, 4 STAY)"
@@ -78,6 +78,12 @@ CALLS = {
     "reset-seed-huge": (lambda e: e.reset(seed=2**64), UsageError,
                         "reset: seed must be 0..18446744073709551615, got 18446744073709551616"),
     "reset-options": (lambda e: e.reset(options=5), UsageError, "reset: options must be a dict or None, got int"),
+    "single-reset-seed-float": (lambda e: single_env(steps=5).reset(seed=1.9), UsageError,
+                                "reset: seed must be an integer, got float 1.9"),
+    "single-reset-seed-negative": (lambda e: single_env(steps=5).reset(seed=-1), UsageError,
+                                   "reset: seed must be 0..18446744073709551615, got -1"),
+    "vector-reset-seed-float": (lambda e: vector_env(num_envs=2, steps=5).reset(seed=1.9), UsageError,
+                                "reset: seed must be an integer, got float 1.9"),
     "env-sets-5": (lambda e: parallel_env(sets=5), UsageError,
                    "sets must be a dict of dotted keys to values, like {'learning.alpha': 0.2}, got int 5"),
     "env-sets-list": (lambda e: parallel_env(sets=[("steps", 3)]), UsageError,
@@ -102,7 +108,18 @@ CALLS = {
                              "modes must be a list of integer modes, got str '04'"),
     "compare-modes-floats": (lambda e: uavsim.compare(None, modes=[0, 4.5], **TINY), UsageError,
                              "modes must be a list of integer modes, got list [0, 4.5]"),
+    "compare-modes-empty": (lambda e: uavsim.compare(None, modes=[], **TINY), UsageError,
+                            "modes must name at least one mode, got []"),
+    "compare-modes-twice": (lambda e: uavsim.compare(None, modes=[0, 4, 0], **TINY), UsageError,
+                            "modes must be distinct, got mode 0 twice in [0, 4, 0]"),
 }
+
+
+def test_run_into_with_no_mode_is_refused_before_the_folder_is_made(tmp_path):
+    with pytest.raises(UsageError) as info:
+        uavsim.run_into(tmp_path / "out", None, modes=[], options=uavsim.RunOptions(**TINY))
+    assert type(info.value) is UsageError and str(info.value) == "modes must name at least one mode, got []"
+    assert not (tmp_path / "out").exists()
 
 
 @pytest.mark.parametrize("case", list(CALLS))

@@ -1,4 +1,4 @@
-"""No positional argument list of more than six items is written in two places (issue 21).
+"""No positional argument list of more than six items is written in two places.
 
 A long positional list kept in step by hand in a ``def`` and at its call sites (or at two call
 sites) drifts: one edit misses a place and the arguments shift silently. Such lists are bundles

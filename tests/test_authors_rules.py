@@ -1,4 +1,5 @@
-"""The authors' code as strategies (SPEC 10): best-so-far reward, the first-index tie rule, serial dictatorship.
+"""The authors' code as strategies (docs/model.md#authors-code): best-so-far reward, the first-index tie
+rule, serial dictatorship.
 
 Each against slots worked by hand, then whole runs through the real CLI: the rewards of a traced run
 recomputed from its own trace by a plain loop, and the fast (fused) path equal to the traced one.
@@ -205,7 +206,7 @@ def test_clamps_keeps_an_empty_uav_flying_and_reads_its_moves_by_the_energy_drop
     assert _slot(sk, F, B, I, STAY, True)[1:3] == (8.0, False)
 
 
-def test_dies_is_unchanged_spec_3():
+def test_with_dies_a_uav_that_cannot_pay_dies():
     sk, F, B, I = _one_uav(1.2)
     # 1.2 J, Up: the move is paid (0.2 left), the transmission cannot be: the relay dies, sends nothing.
     deaths, energy, moved, alive, rate = _slot(sk, F, B, I, UP, False)

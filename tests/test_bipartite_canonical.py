@@ -1,8 +1,8 @@
-"""``bipartite`` in one assignment solve gives the canonical optimum of the former k^2-solve implementation.
+"""``bipartite`` in one assignment solve gives the canonical optimum that a k^2-solve reference defines.
 
-``reference_bipartite`` is the implementation of ``plugins/allocation.py`` before issue 13, copied
-verbatim: it fixes UAV after UAV to the lowest region id that still allows the optimum, re-solving
-the assignment for every (UAV, region) it tries.
+``reference_bipartite`` is the canonical optimum computed the plain way: it fixes UAV after UAV to
+the lowest region id that still allows the optimum, re-solving the assignment for every (UAV, region)
+it tries.
 """
 
 from __future__ import annotations
@@ -106,7 +106,7 @@ def test_bipartite_at_scale_is_optimal_and_canonical():
 
 
 def reference_preference(sit, uavs, regions, weight) -> list[int]:
-    """``preference`` before issue 13 (Python sorts and a list as the queue), copied verbatim."""
+    """``preference`` the plain way (Python sorts and a list as the queue), the reference of the fast one."""
     k = len(uavs)
     energy = np.asarray(sit.energy)[np.asarray(uavs)]
     ids = np.asarray(regions)

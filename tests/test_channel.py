@@ -1,4 +1,4 @@
-"""Channel, rates, rate maps and the geometry they stand on (SPEC 1, 2).
+"""Channel, rates, rate maps and the geometry they stand on (docs/model.md#world, #channel).
 
 Every expected value below is worked out by hand in the comment next to it;
 none is recomputed with the function under test.
@@ -121,7 +121,7 @@ def test_relay_rate_realistic_geometry():
 
 def test_radio_units_from_scenario():
     r = Radio.from_scenario(load({}))
-    # 10 mW, 20 mW, 1 nW in watts; n = 2; 1 m cells; h = 10 cells (SPEC 1, 2)
+    # 10 mW, 20 mW, 1 nW in watts; n = 2; 1 m cells; h = 10 cells (docs/model.md#world, #channel)
     assert r.p_pt == pytest.approx(0.01, rel=1e-15)
     assert r.p_uav == pytest.approx(0.02, rel=1e-15)
     assert r.noise == pytest.approx(1e-9, rel=1e-15)

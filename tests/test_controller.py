@@ -1,4 +1,5 @@
-"""The emergency centre: region choice, relay choice, sensing allocation, allocate() (SPEC 4)."""
+"""The emergency centre: region choice, relay choice, sensing allocation, allocate()
+(docs/model.md#emergency-centre)."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from uavsim.engine.emergency_centre import StrategyError, allocate
 from uavsim.engine.batch import build_world, choose
 from uavsim.plugin.manager import build_registry, make_plugin_manager
 from uavsim.physics.ratemap import Radio, RateModel
-from uavsim.plugin.registry import Situation
+from uavsim.plugin.protocol import Situation
 from uavsim import load
 from uavsim.physics.topology import Regions, default_nodes, ec_priority
 from uavsim_plugins.allocation import bipartite, preference, random_assignment
@@ -188,7 +189,7 @@ def test_bipartite_is_optimal(k):
 
 
 def test_allocations_are_reproducible():
-    # SPEC 4.5: ties break deterministically, so the same input gives the same assignment
+    # ties break deterministically (docs/model.md#sensing-allocation), so the same input gives the same assignment
     g = np.random.default_rng(9)
     for trial in range(20):
         sit, uavs, regions, weight = allocation_instance(g, 5, ties=True)
@@ -209,7 +210,7 @@ import numpy as np
 from uavsim.engine.emergency_centre import allocate
 from uavsim.engine.batch import build_world, choose
 from uavsim.plugin.manager import build_registry, make_plugin_manager
-from uavsim.plugin.registry import Situation
+from uavsim.plugin.protocol import Situation
 from uavsim.physics.ratemap import RateModel
 from uavsim import load
 from uavsim_plugins.allocation import bipartite
@@ -400,7 +401,8 @@ def test_allocate_mode0_is_the_proposed_scheme(registry):
     for k in range(30):
         sit = situation(grid=(27, 27), split=(3, 3), n=5, seed=k)
         a = allocate(sit, chosen)
-        # primary: best unfaded R_PU at the centres (SPEC 4.2; test_primary_region checks it by hand):
+        # primary: best unfaded R_PU at the centres (docs/model.md#primary-region; test_primary_region
+        # checks it by hand):
         # with PT (0, 13.5, 0) and PR (20.25, 13.5, 0) it is region 1, centre (4, 13), beside PT
         assert a.primary == 1
         # relay: brute-force argmax of E - hops * Psi to (4, 13)
@@ -463,6 +465,7 @@ def test_allocate_uav_that_cannot_pay_for_the_flight(registry):
 def _fake_chosen(primary=0, relay=0, sensing=(1, 2), assign=None):
     return SimpleNamespace(
         names={p: "fake" for p in ("primary_region", "relay", "sensing_regions", "sensing_allocation")},
+        plugins={p: "fakes" for p in ("primary_region", "relay", "sensing_regions", "sensing_allocation")},
         primary_region=lambda sit: primary,
         relay=lambda sit, p: relay,
         sensing_regions=lambda sit, p, count: list(sensing),

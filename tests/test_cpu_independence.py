@@ -1,10 +1,10 @@
-"""The same bytes on every kind of x86-64 CPU, with and without AVX-512 (issue 20).
+"""The same bytes on every kind of x86-64 CPU, with and without AVX-512.
 
-The cause: numpy's float64 ``log2`` and ``power`` are CPU-dispatched. With
+numpy's float64 ``log2`` and ``power`` are CPU-dispatched. With
 AVX-512 (numpy's ``X86_V4``) they run SVML, elsewhere the C library's code;
 the two differ in the last bit for some inputs. Mode 2 of ``part1.toml`` on
-the golden schedule visits cells where they differ, and the sums in
-``episodes.csv`` came out one digit apart. uavsim now takes both from
+the golden schedule visits cells where they differ: with numpy's functions the
+sums in ``episodes.csv`` come out one digit apart. uavsim takes both from
 :mod:`uavsim.physics.transcendental` (correctly rounded, built from
 ``+ - * /`` only).
 
@@ -13,8 +13,8 @@ emulated two ways, on whatever machine runs the suite:
 
 * every numpy function that has an AVX-512 variant is made one ulp off (up or
   down by a bit of its input): the golden digests must not move; and the same
-  nudge does move them when the channel takes numpy's log2 and power again,
-  as before the fix, so the test fails if the fix is undone;
+  nudge does move them when the channel takes numpy's log2 and power instead,
+  so the test fails if the channel goes back to numpy's;
 * a subprocess with numpy's dispatch switched off (``NPY_DISABLE_CPU_FEATURES``,
   baseline code only) and numba compiling for a generic x86-64
   (``NUMBA_CPU_NAME=generic``) gives the golden digests too.
@@ -114,9 +114,9 @@ def test_golden_bytes_with_numpy_rounding_the_other_way(other_cpu, scenario, mod
     assert digests(scenario, mode) == golden(scenario, mode)
 
 
-def test_the_nudge_moves_the_bytes_of_the_channel_before_the_fix(other_cpu, monkeypatch):
-    # The channel as it was: numpy's log2 and power (nudged, like another CPU's). The bytes move, so
-    # the test above would fail if uavsim still used them.
+def test_the_nudge_moves_the_bytes_of_a_channel_on_numpys_log2_and_power(other_cpu, monkeypatch):
+    # The channel on numpy's log2 and power (nudged, like another CPU's): the bytes move, so the test
+    # above would fail if uavsim used them.
     monkeypatch.setattr(channel, "log2", lambda x: other_cpu.log2(np.asarray(x, dtype=float)))
     monkeypatch.setattr(channel, "power", lambda x, y: other_cpu.power(np.asarray(x, dtype=float), y))
     got = digests("part1.toml", 2)

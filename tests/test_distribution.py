@@ -1,7 +1,8 @@
-"""The distribution is ``uavsim-spectrum`` (issue 22, item 7): ``uavsim`` on the public index is another project.
+"""The distribution is ``uavsim-spectrum``: ``uavsim`` on the public index is another project.
 The import package, the command and the plugins' entry-point group stay ``uavsim``."""
 
 import importlib.metadata as metadata
+import re
 import tomllib
 from pathlib import Path
 
@@ -36,4 +37,7 @@ def test_the_installed_metadata_is_the_new_name_with_the_package_version():
 @pytest.mark.slow
 def test_the_command_still_answers_as_uavsim():
     r = run_cli("--version")
-    assert r.returncode == 0 and r.stdout.splitlines()[0] == f"uavsim {__version__}"  # then the provenance lines
+    # "uavsim 0.1.0", with "(git COMMIT[, with uncommitted changes])" when run from a checkout; then the provenance
+    assert r.returncode == 0
+    assert re.fullmatch(rf"uavsim {re.escape(__version__)}( \(git [0-9a-f]{{40}}(, with uncommitted changes)?\))?",
+                        r.stdout.splitlines()[0])

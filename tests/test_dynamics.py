@@ -179,3 +179,18 @@ def test_the_fleet_part_fails_and_joins_uavs_in_the_arrays_the_kernels_hold():
     c.mark_baseline(0)
     c.move_node(0, "pt", np.full(3, 9.0))
     assert c.relay_region(0) == 3 and c.fleet_changes[0] == 0 and c.baseline[0][1]["pt"].tolist() == [0, 0, 0]
+
+
+def test_a_reallocation_inside_an_episode_counts_its_flight_in_that_episodes_consumption():
+    # The relay fails at slot 75, inside episode 1 (slots 50-99): the emergency centre re-allocates at once and
+    # the UAVs fly. Episode 1 started with what episode 0 started with (nothing changed at slot 50); its
+    # consumption rate runs from there to slot 50 + floor(0.75 * 50) = 87, the flight included. Episode 2
+    # starts with what the re-allocation left.
+    s = {**BASE, "runs": 1, "dynamics": {"tau": 10.0},
+         "events": [{"kind": "uav_failure", "time": 75, "uav": "relay"}]}
+    res = uavsim.simulate(s)
+    start, e75, rate = (res.column(c)[0] for c in ("energy_start", "energy_75", "consumption_rate"))
+    np.testing.assert_array_equal(start[1], start[0])
+    np.testing.assert_allclose(rate[1], (start[1] - e75[1]) / 37)
+    live = res.column("role")[0, 2] != "failed"
+    assert (start[2][live] < start[1][live]).all()  # the flight and the slots before it were paid

@@ -1,4 +1,5 @@
-"""Energy (SPEC 3, 9) and the slot physics of :mod:`uavsim.engine.slotkernels` (SPEC 3, 6).
+"""Energy (docs/model.md#energy, #metrics) and the slot physics of :mod:`uavsim.engine.slotkernels`
+(docs/model.md#energy, #time).
 
 Expected values are worked by hand in the comments.
 """
@@ -44,9 +45,9 @@ def test_flight_and_residual_energy():
     assert residual_energy(30.0, 5, 10.0) == pytest.approx(-20.0)
 
 
-def test_energy_defaults_of_spec():
+def test_energy_defaults_of_the_model():
     e = load({})["energy"]
-    # SPEC 3: Psi_flight 10 J/hop, Psi_move 1 J, psi_tx 0.5 J
+    # docs/model.md#energy: Psi_flight 10 J/hop, Psi_move 1 J, psi_tx 0.5 J
     assert (e["flight_j"], e["move_j"], e["tx_j"]) == (10.0, 1.0, 0.5)
 
 
@@ -213,7 +214,7 @@ def test_send_relay_and_sensing(tables3):
 
 def test_no_spectrum_without_a_serving_relay():
     # the relay (UAV 1) has 0.2 J: it cannot serve, dies; the primary network grants no spectrum,
-    # so the sensing UAV sends nothing (rate 0), pays nothing and stays alive (SPEC 2)
+    # so the sensing UAV sends nothing (rate 0), pays nothing and stays alive (docs/model.md#channel)
     maps = np.array([[[1.0, 2.0], [3.0, 4.0]]])
     f = Lanes([[0, 1]], [[10.0, 0.2]], is_relay=[[False, True]])
     spectrum, deaths = f.send(maps, [1], 0.5)

@@ -10,8 +10,8 @@ from uavsim.plugin.manager import build_registry, make_plugin_manager
 from uavsim.io.results import Results
 from uavsim import load
 
-#: SPEC section 7, the modes table.
-SPEC_MODES = {
+#: The modes table (docs/model.md#modes).
+MODES_TABLE = {
     0: ("best-throughput", "priority", "max-residual-energy", "bipartite", "q-learning"),
     1: ("best-throughput", "priority", "random", "random", "q-learning"),
     2: ("random", "random", "random", "random", "q-learning"),
@@ -21,11 +21,11 @@ SPEC_MODES = {
 POINTS = ("primary_region", "sensing_regions", "relay", "sensing_allocation", "mobility")
 
 
-@pytest.mark.parametrize("mode", sorted(SPEC_MODES))
-def test_modes_choose_the_strategies_of_spec_section_7(mode, small):
+@pytest.mark.parametrize("mode", sorted(MODES_TABLE))
+def test_modes_choose_the_strategies_of_the_modes_table(mode, small):
     res = uavsim.simulate(small, mode=mode, runs=1, episodes=1, steps=5)
     chosen = res.strategies[str(mode)]
-    assert tuple(chosen[p]["name"] for p in POINTS) == SPEC_MODES[mode]
+    assert tuple(chosen[p]["name"] for p in POINTS) == MODES_TABLE[mode]
     assert all(chosen[p]["plugin"].startswith("uavsim_plugins.") for p in POINTS)
 
 
@@ -137,7 +137,7 @@ def test_learning_reduces_moves_over_episodes():
 
 
 def test_twenty_runs_together_equal_twenty_runs_one_by_one():
-    # Issue 3's batching contract, value for value: lanes never see each other.
+    # The batching contract, value for value: lanes never see each other.
     s = {"runs": 20, "episodes": 2, "steps": 25, "world": {"grid": 12, "regions": 9}}
     together = uavsim.simulate(s)
     alone = uavsim.simulate(s, batch_size=1)

@@ -1,4 +1,4 @@
-"""uavsim.env: the PettingZoo ParallelEnv on the engine's own SimPy processes (issue 11).
+"""uavsim.env: the PettingZoo ParallelEnv on the engine's own SimPy processes.
 
 * PettingZoo's own API and seed tests, on the default scenario and on the two dynamic
   scenarios with a short schedule;
@@ -243,6 +243,10 @@ def test_bench_env_reports_the_env_the_vector_env_and_supersuit():
     # The vector env at 1, 16 and 64 runs, and SuperSuit's concatenation where it is installed, per agent-step.
     assert [(row["lanes"], row["uavs"]) for row in d["vector"]] == [(1, 5), (16, 5), (64, 5)]
     assert all(row["us_per_agent_step"] > 0 for row in d["vector"])
+    # gymnasium.make_vec on the same lanes: the vector env with one sub-env per UAV, not SyncVectorEnv.
+    assert [(row["lanes"], row["uavs"], row["class"]) for row in d["make_vec"]] == \
+        [(1, 5, "AgentVectorEnv"), (16, 5, "AgentVectorEnv"), (64, 5, "AgentVectorEnv")]
+    assert all(row["us_per_agent_step"] > 0 for row in d["make_vec"])
     try:
         import supersuit  # noqa: F401
         assert d["supersuit"]["envs"] == 4 and d["supersuit"]["us_per_agent_step"] > 0
@@ -281,3 +285,74 @@ def test_what_the_steps_report_adds_up_to_the_episode_rows(seed, plan):
         assert reward[a] == res.column("reward")[0, 0, u]
         # The observation's rate is float32; the episode's throughput sums float64 rates.
         assert rate[a] == pytest.approx(res.column("throughput")[0, 0, u], rel=1e-6)
+
+
+def test_a_closed_env_refuses_reset_and_step_in_one_line():
+    """``close()`` is final for every env: ``reset`` and ``step`` raise uavsim's UsageError, not an AttributeError on
+    the freed run; a second ``close`` does nothing (Gymnasium's checker asks for that)."""
+    from uavsim import UsageError
+    from uavsim.env import black_death, single_env, vector_env
+
+    par, single, vec = parallel_env(steps=5), single_env(steps=5), vector_env(num_envs=2, steps=5)
+    dead = black_death(parallel_env(steps=5))
+    calls = [(par, lambda: par.step({a: STAY for a in par.possible_agents}), lambda: par.reset(seed=1)),
+             (single, lambda: single.step(STAY), lambda: single.reset(seed=1)),
+             (vec, lambda: vec.step(np.full((2, vec.uavs), STAY)), lambda: vec.reset(seed=1)),
+             (dead, lambda: dead.step({a: STAY for a in dead.possible_agents}), lambda: dead.reset(seed=1))]
+    for env, step, reset in calls:
+        reset()
+        step()
+        env.close()
+        env.close()
+        for call, name in ((step, "step"), (reset, "reset")):
+            with pytest.raises(UsageError) as info:
+                call()
+            assert str(info.value) == f"{name}: the env is closed; make a new one", type(env).__name__
+
+
+def test_the_vector_env_pickles_and_deep_copies_before_its_first_reset():
+    """Python's own pickle and copy.deepcopy (not only cloudpickle): the copies run the same episodes; a running
+    env is refused in one line (its SimPy processes are generators)."""
+    import copy
+    import pickle
+
+    from uavsim import UsageError
+    from uavsim.env import vector_env
+
+    env = vector_env(num_envs=2, steps=20, episodes=2, observation="box", normalize=True)
+    copies = [env, pickle.loads(pickle.dumps(env)), copy.deepcopy(env)]
+    assert copies[1].session is not env.session and copies[1].session.scenario == env.session.scenario
+    trails = []
+    for e in copies:
+        g = np.random.default_rng(5)
+        obs, _ = e.reset(seed=3)
+        trail = [obs]
+        for _ in range(25):  # past the first episode's end
+            obs, rewards, *_ = e.step(g.integers(0, 5, (2, e.uavs)))
+            trail += [obs, rewards]
+        trails.append(trail)
+    assert all(np.array_equal(a, b) for t in trails[1:] for a, b in zip(trails[0], t))
+    assert copies[1].results().rows == env.results().rows
+    for copier in (copy.deepcopy, pickle.dumps):
+        with pytest.raises(UsageError, match=r"^a vector env copies \(pickle, copy.deepcopy\) only before its first "
+                                             r"reset\(\): a running one holds SimPy processes"):
+            copier(env)
+    par = parallel_env(steps=5)
+    twin = copy.deepcopy(par)
+    assert all((twin.reset(seed=2)[0][a]["observation"] == par.reset(seed=2)[0][a]["observation"]).all()
+               for a in par.agents)
+
+
+def test_single_env_takes_a_uav_that_joins_later():
+    """Every UAV of ``possible_agents`` can be the learner, a joiner included (uav_5 joins at slot 70)."""
+    from uavsim import UsageError
+    from uavsim.env import single_env
+
+    env = single_env(RELAY_FAILURE, agent=5, steps=40, episodes=3, sets={"events": SHORT_EVENTS})
+    assert env.agent == "uav_5"
+    obs, _ = env.reset(seed=1)
+    assert env.observation_space.contains(obs)
+    assert env.step(STAY)[0] is not None
+    with pytest.raises(UsageError) as info:
+        single_env(RELAY_FAILURE, agent=6, steps=40, episodes=3, sets={"events": SHORT_EVENTS})
+    assert str(info.value) == "single_env: agent must be 0..5, got 6"

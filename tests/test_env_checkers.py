@@ -1,16 +1,16 @@
-"""The env libraries' own checkers on every env variant uavsim offers (issue 22: "gymnasium.utils.env_checker and
-PettingZoo's tests pass for every env variant, normalised observations included").
+"""The env libraries' own checkers on every env variant uavsim offers: gymnasium.utils.env_checker and
+PettingZoo's tests pass for every env variant, normalised observations included.
 
 The variants: ``parallel_env`` with ``observation="dict"`` or ``"box"``, raw or ``normalize=True``, alone or
-wrapped by ``black_death`` (SuperSuit's and SB3's fixed set of agents), with the render modes ``"rgb_array"`` and
-``"human"``; and ``vector_env`` (a ``gymnasium.vector.VectorEnv``) with the same four observation variants.
+wrapped by ``black_death`` (SuperSuit's and SB3's fixed set of agents), in every render mode it declares
+(``"rgb_array"``, and ``"human"`` where a window can open); ``single_env`` (a ``gymnasium.Env``) and ``vector_env``
+(a ``gymnasium.vector.VectorEnv``) with the same four observation variants.
 
 * PettingZoo: ``parallel_api_test`` and ``parallel_seed_test`` on every parallel variant; ``render_test`` (an AEC
-  test, run on ``parallel_to_aec`` of the env) on every observation variant. Its ``"human"`` mode opens a Tk
-  window: without a display the test checks that every ``rgb_array`` frame passed and that ``human`` stops with
-  uavsim's one-line "needs a display" error.
-* Gymnasium, on the vector env: ``check_env`` takes a single-agent ``gymnasium.Env`` only (it raises
-  ``TypeError`` for anything else), and uavsim offers none (see the README's "Gymnasium's checks"). What applies to
+  test, run on ``parallel_to_aec`` of the env) on every observation variant, whole: the env declares ``"human"``
+  (a Tk window) only where one can open, so a headless machine checks ``"rgb_array"``.
+* Gymnasium: ``check_env`` whole on ``single_env``. On the vector env ``check_env`` does not apply (it takes a
+  single-agent ``gymnasium.Env`` and raises ``TypeError`` for anything else). What applies to
   a ``VectorEnv`` runs as Gymnasium ships it: the space checks (``check_observation_space``,
   ``check_action_space``, ``check_space_limit``) on the single and the batched spaces, ``check_seed_deprecation``,
   ``check_reset_return_info_deprecation``, ``check_reset_return_type``, ``check_reset_seed_determinism``,
@@ -26,6 +26,7 @@ wrapped by ``black_death`` (SuperSuit's and SB3's fixed set of agents), with the
 
 from __future__ import annotations
 
+import importlib.util
 import itertools
 import os
 import warnings
@@ -41,7 +42,10 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test, render_test
 from pettingzoo.utils.conversions import parallel_to_aec
 
 import uavsim
-from uavsim.env import black_death, parallel_env, vector_env
+from uavsim.env import black_death, parallel_env, single_env, vector_env
+
+DISPLAY = bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) and \
+    importlib.util.find_spec("tkinter") is not None
 
 OBSERVATIONS = [("dict", False), ("dict", True), ("box", False), ("box", True)]
 PARALLEL = [(o, n, bd) for (o, n), bd in itertools.product(OBSERVATIONS, (False, True))]
@@ -68,17 +72,31 @@ def test_pettingzoo_api_and_seed_tests_pass_for_every_parallel_variant(observati
 
 @pytest.mark.parametrize("observation,normalize", OBSERVATIONS, ids=[_name(*v) for v in OBSERVATIONS])
 def test_pettingzoo_render_test_passes_for_every_observation_variant(observation, normalize):
+    """render_test tries every declared mode: "human" is declared only where a window can open."""
     def make(render_mode=None):
         return parallel_to_aec(parallel_env(observation=observation, normalize=normalize, steps=10, episodes=1,
                                             render_mode=render_mode))
 
-    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
-        render_test(make)
-        return
-    # rgb_array comes first in the env's render_modes and is checked whole; human needs a window.
-    assert parallel_env().metadata["render_modes"] == ["rgb_array", "human"]
+    render_test(make)
+    assert parallel_env().metadata["render_modes"] == (["rgb_array", "human"] if DISPLAY else ["rgb_array"])
+
+
+def test_human_is_declared_only_where_a_window_can_open(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    if os.name == "nt":
+        pytest.skip("Windows opens a Tk window without DISPLAY")
+    for make in (parallel_env, single_env):
+        assert make().metadata["render_modes"] == ["rgb_array"]
+    # Asked for anyway, "human" stops at the first frame with one line, not deep inside Tk.
+    env = parallel_env(steps=5, episodes=1, render_mode="human")
+    env.reset(seed=0)
     with pytest.raises(RuntimeError, match=r"render_mode='human' needs a display \(DISPLAY is not set\)"):
-        render_test(make)
+        env.render()
+    monkeypatch.setenv("DISPLAY", ":0")
+    tk = importlib.util.find_spec("tkinter") is not None
+    for make in (parallel_env, single_env):
+        assert make().metadata["render_modes"] == (["rgb_array", "human"] if tk else ["rgb_array"])
 
 
 def test_black_death_renders_the_wrapped_env():
@@ -88,13 +106,20 @@ def test_black_death_renders_the_wrapped_env():
     assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
 
 
-def _vector(observation, normalize, R=3):
-    return vector_env(R, observation=observation, normalize=normalize, **SHORT)
+def _vector(observation, normalize, agents=False, R=3):
+    """The vector env (sub-env: a run), or with ``agents`` its view of one sub-env per UAV of each run (what
+    ``gymnasium.make_vec`` returns)."""
+    venv = vector_env(R, observation=observation, normalize=normalize, **SHORT)
+    return venv.agents() if agents else venv
 
 
-@pytest.mark.parametrize("observation,normalize", OBSERVATIONS, ids=[_name(*v) for v in OBSERVATIONS])
-def test_gymnasium_checks_that_apply_to_a_vector_env_pass_for_every_variant(observation, normalize):
-    venv = _vector(observation, normalize)
+VECTORS = [(o, n, a) for (o, n), a in itertools.product(OBSERVATIONS, (False, True))]
+VECTOR_IDS = [_name(o, n) + ("-agents" if a else "") for o, n, a in VECTORS]
+
+
+@pytest.mark.parametrize("observation,normalize,agents", VECTORS, ids=VECTOR_IDS)
+def test_gymnasium_checks_that_apply_to_a_vector_env_pass_for_every_variant(observation, normalize, agents):
+    venv = _vector(observation, normalize, agents)
     with warnings.catch_warnings(record=True) as seen:
         warnings.simplefilter("always")
         for space in (venv.single_observation_space, venv.observation_space):
@@ -128,24 +153,24 @@ def _trajectory(venv, seed: int, slots: int) -> list:
     return out
 
 
-@pytest.mark.parametrize("observation,normalize", OBSERVATIONS, ids=[_name(*v) for v in OBSERVATIONS])
-def test_the_vector_envs_steps_pass_gymnasiums_step_checks_on_batched_data(observation, normalize):
+@pytest.mark.parametrize("observation,normalize,agents", VECTORS, ids=VECTOR_IDS)
+def test_the_vector_envs_steps_pass_gymnasiums_step_checks_on_batched_data(observation, normalize, agents):
     """env_step_passive_checker, check_step_determinism and check_returned_data_not_reused, on arrays."""
-    venv = _vector(observation, normalize)
+    venv = _vector(observation, normalize, agents)
     slots = 2 * SHORT["steps"] + 3  # two episodes and an autoreset into the next runs
     first = _trajectory(venv, 123, slots)
-    R, N = venv.num_envs, venv.uavs
+    shape = (venv.num_envs,) if agents else (venv.num_envs, venv.uavs)
     for obs, rewards, terminations, truncations, info in first[1:]:
         check_obs(obs, venv.observation_space, "step")
-        assert rewards.shape == (R, N) and np.issubdtype(rewards.dtype, np.floating) and np.isfinite(rewards).all()
+        assert rewards.shape == shape and np.issubdtype(rewards.dtype, np.floating) and np.isfinite(rewards).all()
         for flags in (terminations, truncations):
-            assert flags.shape == (R, N) and flags.dtype == np.bool_
+            assert flags.shape == shape and flags.dtype == np.bool_
         assert isinstance(info, dict)
     check_obs(first[0][0], venv.observation_space, "reset")
     assert any(step[3].any() for step in first[1:])  # the episodes' ends were reached
-    second = _trajectory(_vector(observation, normalize), 123, slots)
+    second = _trajectory(_vector(observation, normalize, agents), 123, slots)
     assert all(data_equivalence(a, b, exact=True) for a, b in zip(first, second))
-    third = _trajectory(_vector(observation, normalize), 456, 3)
+    third = _trajectory(_vector(observation, normalize, agents), 456, 3)
     assert not data_equivalence(first[1][0], third[1][0])  # another seed, another world
     returned = [(step[0], step[-1]) for step in first]
     for (obs_1, info_1), (obs_2, info_2) in itertools.combinations(returned[:6], 2):
@@ -156,25 +181,28 @@ def test_the_vector_envs_steps_pass_gymnasiums_step_checks_on_batched_data(obser
 import gymnasium  # noqa: E402
 from gymnasium.utils.passive_env_checker import env_render_passive_checker  # noqa: E402
 
-from uavsim.env import single_env  # noqa: E402
-from uavsim.env.single import ENV_ID  # noqa: E402
+from uavsim.env import ENV_ID  # noqa: E402
 
-DISPLAY = bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+NOT_REGISTERED = "Not able to test alternative render modes due to the environment not having a spec"
 
 
 @pytest.mark.parametrize("observation,normalize", OBSERVATIONS, ids=[_name(*v) for v in OBSERVATIONS])
 def test_gymnasium_check_env_passes_for_every_single_agent_variant(observation, normalize):
-    """check_env whole, through gymnasium.make (so that it has a spec and tries every render mode; "human" needs
-    a display, so without one the render modes are checked below with Gymnasium's render checker)."""
-    env = gymnasium.make(ENV_ID, observation=observation, normalize=normalize, **SHORT)
-    with warnings.catch_warnings(record=True) as seen:
-        warnings.simplefilter("always")
-        env_checker.check_env(env.unwrapped, skip_render_check=not DISPLAY)
-    messages = [str(w.message) for w in seen]
-    if normalize:
-        assert not messages, messages
-    else:
-        assert messages and all("infinity" in m for m in messages), messages
+    """check_env whole, render check included, through gymnasium.make (so that it has a spec and makes the env
+    again in every declared render mode) and on the env itself (no spec: Gymnasium says it cannot try the other
+    modes, and nothing else)."""
+    for env in (gymnasium.make(ENV_ID, observation=observation, normalize=normalize, **SHORT).unwrapped,
+                single_env(observation=observation, normalize=normalize, **SHORT)):
+        with warnings.catch_warnings(record=True) as seen:
+            warnings.simplefilter("always")
+            env_checker.check_env(env)
+        messages = [str(w.message) for w in seen if env.spec is not None or NOT_REGISTERED not in str(w.message)]
+        if normalize:
+            assert not messages, messages
+        else:
+            assert messages and all("infinity" in m for m in messages), messages
+        if env.spec is None:
+            assert any(NOT_REGISTERED in str(w.message) for w in seen)
 
 
 def test_the_single_agent_view_renders_an_rgb_frame():
@@ -214,9 +242,9 @@ def test_an_agent_out_of_range_is_refused():
 
 
 def test_stable_baselines3_trains_on_the_single_agent_view_without_supersuit():
-    pytest.importorskip("torch", reason="needs torch (pip install 'uavsim-spectrum[train]')")
+    pytest.importorskip("torch", reason="needs torch (pip install 'uavsim-spectrum[sb3]')")
     sb3 = pytest.importorskip("stable_baselines3", reason="needs Stable-Baselines3 (pip install "
-                                                         "'uavsim-spectrum[train]')")
+                                                         "'uavsim-spectrum[sb3]')")
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
     env = single_env(observation="box", normalize=True, steps=30, episodes=2)

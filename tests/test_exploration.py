@@ -1,4 +1,4 @@
-"""Exploration schedule (SPEC 5, issue 9): epsilon_e = max(epsilon_min, epsilon * epsilon_decay^e)."""
+"""Exploration schedule (docs/model.md#learning): epsilon_e = max(epsilon_min, epsilon * epsilon_decay^e)."""
 
 from __future__ import annotations
 
@@ -49,7 +49,7 @@ def test_the_agent_uses_the_episode_epsilon():
     for e, want in enumerate((0.2, 0.1, 0.05, 0.03, 0.03)):
         agent.begin_episode(e, streams, 10)
         assert agent.epsilon == want
-        (bundle,) = agent.kernel().args  # the fast path gets it, in the kernel's one bundle (issue 21)
+        (bundle,) = agent.kernel().args  # the fast path gets it, in the kernel's one bundle
         assert bound_epsilon(bundle) == want
 
 

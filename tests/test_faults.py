@@ -1,4 +1,4 @@
-"""Faults and hostile files, through the real ``uavsim`` console script (issue 14).
+"""Faults and hostile files, through the real ``uavsim`` console script.
 
 * a scenario never imports code (a marker module would leave a file);
 * output folders that cannot be one, read-only and full file systems (a small tmpfs when the test
@@ -11,6 +11,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import fcntl
 import hashlib
 import json
@@ -163,7 +165,7 @@ def test_a_read_only_file_system_is_refused_up_front(tmpfs):
     one_line(run_cli("run", *SMALL, "--out", tmpfs / "out"), 2,
              f"uavsim: error: <command line>: --out: cannot create {tmpfs / 'out'} (Read-only file system)")
     one_line(run_cli("run", *SMALL, "--out", tmpfs), 2,
-             f"uavsim: error: <command line>: --out: cannot create the lock file {tmpfs / '.uavsim.lock'} "
+             f"uavsim: error: <command line>: --out: cannot create the lock folder {tmpfs / '.uavsim.lock'} "
              "(Read-only file system)")
 
 
@@ -177,7 +179,7 @@ def test_a_folder_without_write_permission_is_refused(tmp_path):
     os.chmod(out, 0o555)
     # Root ignores permissions; without CAP_DAC_OVERRIDE it meets them as any user does.
     drop = [setpriv, "--bounding-set=-dac_override,-dac_read_search", "--inh-caps=-dac_override,-dac_read_search"]
-    for target, what in ((out, f"the lock file {out / '.uavsim.lock'}"), (out / "sub", str(out / "sub"))):
+    for target, what in ((out, f"the lock folder {out / '.uavsim.lock'}"), (out / "sub", str(out / "sub"))):
         r = subprocess.run([*drop, str(SCRIPT), "run", *SMALL, "--out", str(target)], capture_output=True, text=True,
                            env=dict(os.environ, PYTHONPATH=str(EXAMPLES)), timeout=300)
         one_line(r, 2, f"uavsim: error: <command line>: --out: cannot create {what} (Permission denied)")
@@ -344,6 +346,330 @@ def test_a_second_writer_is_refused_at_once(tmp_path):
     assert not (out / "manifest.json").exists()
 
 
+HOLDER = ("import sys\nfrom uavsim.io.checkpoint import lock_out\nlock_out(sys.argv[1])\nprint('held', flush=True)\n"
+          "sys.stdin.read()\n")
+
+
+def _user(uid: int) -> str:
+    import pwd
+
+    try:
+        return f"user {pwd.getpwuid(uid).pw_name}"
+    except KeyError:
+        return f"uid {uid}"
+
+
+def test_the_lock_is_a_0700_folder_that_names_its_holder_and_survives_rm(tmp_path):
+    """The lock is the folder OUT/.uavsim.lock (0700), its holder's pid and user in ``holder`` (0600) and in the
+    refusal; a second writer is refused while the first holds it, also after ``rm`` of the lock was tried (it
+    fails on a folder) and after ``holder`` was deleted (the name then comes from /proc/locks)."""
+    from uavsim import ScenarioError
+    from uavsim.io.checkpoint import lock_out
+
+    out = tmp_path / "out"
+    out.mkdir()
+    holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(out)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                              text=True)
+    try:
+        assert holder.stdout.readline() == "held\n"
+        lock = out / ".uavsim.lock"
+        assert os.lstat(lock).st_mode & 0o777 == 0o700 and lock.is_dir() and not lock.is_symlink()
+        assert os.lstat(lock / "holder").st_mode & 0o777 == 0o600
+        assert (lock / "holder").read_text() == f"{holder.pid} {os.geteuid()}\n"
+        assert os.listdir(lock) == ["holder"]  # no temporary file left by the rename
+        busy = (f"<command line>: --out: {out} is being written by another uavsim process (pid {holder.pid}, "
+                f"{_user(os.geteuid())}); wait for it or choose another --out")
+        for step in ("held", "rm", "holder deleted"):
+            if step == "rm":
+                r = subprocess.run(["rm", "-f", str(lock)], capture_output=True, text=True)
+                assert r.returncode == 1 and "Is a directory" in r.stderr and lock.is_dir(), r.stderr
+            if step == "holder deleted":
+                (lock / "holder").unlink()
+            with pytest.raises(ScenarioError) as info:
+                lock_out(out)
+            assert str(info.value) == busy, step
+    finally:
+        holder.communicate("")
+    assert holder.returncode == 0
+    f = lock_out(out)  # free again
+    assert (lock / "holder").read_text() == f"{os.getpid()} {os.geteuid()}\n" and f is lock_out(out)
+
+
+def test_an_older_uavsims_lock_file_is_replaced_unless_it_is_held(tmp_path):
+    """A regular file OUT/.uavsim.lock of this user (an older uavsim's lock) becomes the lock folder; while a
+    process holds its flock (an older uavsim writing) the folder is refused, naming that holder."""
+    from uavsim import ScenarioError
+    from uavsim.io.checkpoint import lock_out
+
+    held, free = tmp_path / "held", tmp_path / "free"
+    for out in (held, free):
+        out.mkdir()
+        (out / ".uavsim.lock").write_text("4242 0\n")
+    with open(held / ".uavsim.lock") as f:
+        fcntl.flock(f.fileno(), fcntl.LOCK_EX)
+        with pytest.raises(ScenarioError) as info:
+            lock_out(held)
+        assert str(info.value) == (f"<command line>: --out: {held} is being written by another uavsim process (pid "
+                                   f"4242, {_user(0)}); wait for it or choose another --out")
+        assert (held / ".uavsim.lock").read_text() == "4242 0\n"
+    lock = lock_out(free)
+    assert (free / ".uavsim.lock").is_dir() and os.lstat(free / ".uavsim.lock").st_mode & 0o777 == 0o700
+    assert (free / ".uavsim.lock" / "holder").read_text() == f"{os.getpid()} {os.geteuid()}\n"
+    assert lock.intact()
+
+
+def test_a_lock_folder_made_readable_is_made_anew(tmp_path):
+    """A lock folder whose mode lets others open it (``chmod -R a+rX OUT``) is replaced by a fresh 0700 one, so
+    that a descriptor opened while it was readable no longer reaches the lock; a holder of this user still
+    keeps a second writer out."""
+    from uavsim import ScenarioError
+    from uavsim.io.checkpoint import lock_out
+
+    out = tmp_path / "out"
+    out.mkdir()
+    lock = out / ".uavsim.lock"
+    lock.mkdir()
+    os.chmod(lock, 0o755)
+    (lock / "holder").write_text("4242 0\n")
+    before = os.lstat(lock).st_ino
+    stale = os.open(lock, os.O_RDONLY)  # opened while readable: it now names a removed folder
+    try:
+        taken = lock_out(out)
+        now = os.lstat(lock)
+        assert now.st_ino != before and now.st_mode & 0o777 == 0o700 and taken.intact()
+        assert os.fstat(stale).st_nlink == 0  # the old folder is gone, not narrowed
+    finally:
+        os.close(stale)
+    other = tmp_path / "other"
+    other.mkdir()
+    holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(other)], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline() == "held\n"
+        os.chmod(other / ".uavsim.lock", 0o755)
+        with pytest.raises(ScenarioError) as info:
+            lock_out(other)
+        assert f"being written by another uavsim process (pid {holder.pid}, " in str(info.value)
+        assert os.lstat(other / ".uavsim.lock").st_mode & 0o777 == 0o755  # the holder's folder, left as it is
+    finally:
+        holder.communicate("")
+    assert holder.returncode == 0
+
+
+def test_another_users_descriptor_of_a_lock_folder_made_readable_does_not_block(tmp_path):
+    """``nobody`` opened and flocked a lock folder while it was readable (mode 755): root's uavsim makes the
+    folder anew and takes the lock, and the message of a second writer then names root's process."""
+    if os.geteuid() != 0:
+        pytest.skip("needs root, to run part of the test as the user nobody (uid 65534)")
+    from uavsim import ScenarioError
+    from uavsim.io.checkpoint import lock_out
+
+    shared = _shared(0o755)
+    try:
+        out = shared / "out"
+        out.mkdir(mode=0o755)
+        lock = out / ".uavsim.lock"
+        lock.mkdir()
+        os.chmod(lock, 0o755)
+
+        def hold():
+            fd = os.open(lock, os.O_RDONLY | os.O_DIRECTORY)
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return "held"
+
+        with _nobody(hold) as said:
+            assert said == "returned held"
+            taken = lock_out(out)
+            assert taken.intact() and os.lstat(lock).st_mode & 0o777 == 0o700
+            assert _as_nobody(lambda: lock_out(out)) == (
+                f"ScenarioError: <command line>: --out: the lock folder {lock} belongs to user root, not to this "
+                "user; only its owner's uavsim writes into that folder (remove the folder if no one is writing)")
+        holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(out)], stdin=subprocess.PIPE,
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        out_, err = holder.communicate("")
+        assert holder.returncode == 1 and out_ == "" and (
+            f"ScenarioError: <command line>: --out: {out} is being written by another uavsim process (pid "
+            f"{os.getpid()}, user root)") in err, err
+    finally:
+        shutil.rmtree(shared)
+
+
+NOBODY = 65534
+
+
+def _as_nobody(do) -> str:
+    """``do()`` in a forked child running as uid and gid ``nobody``; what it returned, or the one line it raised."""
+    with _nobody(do) as text:
+        return text
+
+
+@contextlib.contextmanager
+def _nobody(do):
+    """``do()`` in a forked child running as uid and gid ``nobody``, which then waits until the block ends (so
+    that what it opened or locked stays so); yields what ``do()`` returned, or the one line it raised."""
+    r, w = os.pipe()
+    until_r, until_w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: only os calls, then _exit (no pytest teardown in the fork)
+        try:
+            from uavsim.io import checkpoint
+
+            checkpoint._HELD.clear()  # the parent's locks, inherited by the fork: not this user's to reuse
+            os.close(r)
+            os.close(until_w)
+            os.setgroups([])
+            os.setgid(NOBODY)
+            os.setuid(NOBODY)
+            try:
+                text = f"returned {do()}"
+            except Exception as exc:
+                text = f"{type(exc).__name__}: {exc}"
+            os.write(w, text.encode())
+            os.close(w)
+            os.read(until_r, 1)  # EOF once the parent's block ends
+        finally:
+            os._exit(0)
+    os.close(w)
+    os.close(until_r)
+    try:
+        with os.fdopen(r) as f:
+            yield f.read()
+    finally:
+        os.close(until_w)
+        os.waitpid(pid, 0)
+
+
+def _shared(mode: int) -> Path:
+    """A folder below /tmp of that mode (``nobody`` cannot reach into pytest's tmp_path, which is 0700)."""
+    import tempfile
+
+    shared = Path(tempfile.mkdtemp(prefix="uavsim-shared-"))
+    os.chmod(shared, mode)
+    return shared
+
+
+def test_another_user_can_neither_take_nor_plant_the_lock(tmp_path):
+    """In a folder every user may write (mode 777), the lock folder of root's uavsim cannot be opened by
+    ``nobody``, and a lock file or folder ``nobody`` plants there is refused, not shared."""
+    if os.geteuid() != 0:
+        pytest.skip("needs root, to run part of the test as the user nobody (uid 65534)")
+    from uavsim import ScenarioError
+    from uavsim.io.checkpoint import lock_out
+
+    shared = _shared(0o777)
+    try:
+        held, planted, planted_folder = shared / "held", shared / "planted", shared / "planted-folder"
+        for folder in (held, planted, planted_folder):
+            folder.mkdir()
+            os.chmod(folder, 0o777)
+        lock_out(held)
+        lock = held / ".uavsim.lock"
+        assert _as_nobody(lambda: os.open(lock, os.O_RDONLY)) == f"PermissionError: [Errno 13] Permission denied: " \
+                                                                  f"'{lock}'"
+        assert _as_nobody(lambda: lock_out(held)) == (
+            f"ScenarioError: <command line>: --out: the lock folder {lock} belongs to user root, not to this user; "
+            "only its owner's uavsim writes into that folder (remove the folder if no one is writing)")
+
+        def plant():
+            fd = os.open(planted / ".uavsim.lock", os.O_RDWR | os.O_CREAT, 0o666)
+            os.fchmod(fd, 0o666)
+            os.mkdir(planted_folder / ".uavsim.lock")
+            os.chmod(planted_folder / ".uavsim.lock", 0o777)
+            return "planted"
+
+        assert _as_nobody(plant) == "returned planted"
+        for folder, kind in ((planted, "file"), (planted_folder, "folder")):
+            with pytest.raises(ScenarioError) as info:
+                lock_out(folder)
+            assert str(info.value) == (f"<command line>: --out: the lock {kind} {folder / '.uavsim.lock'} belongs "
+                                       f"to {_user(NOBODY)}, not to this user; only its owner's uavsim writes into "
+                                       f"that folder (remove the {kind} if no one is writing)")
+            assert os.lstat(folder / ".uavsim.lock").st_uid == NOBODY  # refused, left as it was
+    finally:
+        shutil.rmtree(shared)
+
+
+def test_another_user_cannot_hold_or_block_the_lock_of_a_default_umask_out(interrupted, reference):
+    """OUT of mode 755 (the default umask): ``nobody`` can open and flock OUT itself, but can neither open the
+    lock folder nor flock it (an O_PATH descriptor cannot be flocked), and a ``run --resume`` meanwhile
+    finishes to the uninterrupted bytes."""
+    if os.geteuid() != 0:
+        pytest.skip("needs root, to run part of the test as the user nobody (uid 65534)")
+    shared = _shared(0o755)
+    try:
+        out = shared / "out"
+        shutil.copytree(interrupted, out)
+        os.chmod(out, 0o755)
+        lock = out / ".uavsim.lock"
+        assert os.lstat(lock).st_mode & 0o777 == 0o700
+
+        def hold_what_it_can():
+            said = []
+            fd = os.open(out, os.O_RDONLY | os.O_DIRECTORY)
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            said.append("flocked OUT")
+            try:
+                os.open(lock, os.O_RDONLY | os.O_DIRECTORY)
+            except PermissionError:
+                said.append("cannot open the lock")
+            path_only = os.open(lock, os.O_PATH)
+            try:
+                fcntl.flock(path_only, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as exc:
+                said.append(f"cannot flock it ({errno.errorcode[exc.errno]})")
+            return ", ".join(said)
+
+        with _nobody(hold_what_it_can) as said:
+            assert said == "returned flocked OUT, cannot open the lock, cannot flock it (EBADF)"
+            r = cli("run", *SMALL, "--batch", "1", "--out", out, "--resume")
+            assert r.returncode == 0, r.stderr
+        for name in OUTPUTS:
+            assert (out / name).read_bytes() == reference[name], name
+    finally:
+        shutil.rmtree(shared)
+
+
+@pytest.mark.slow
+def test_a_holder_whose_lock_was_removed_stops_at_its_next_commit(tmp_path):
+    """``rm -r OUT/.uavsim.lock`` while a command writes, and a second writer locks OUT anew: the first stops at
+    its next commit with one line and exit 1, writing nothing more (hold_after keeps it between two units until
+    the test releases it: no race with the work's speed)."""
+    from uavsim.io.checkpoint import lock_out
+
+    out, go = tmp_path / "out", tmp_path / "go"
+    env = {**os.environ, "PYTHONPATH": str(EXAMPLES), "UAVSIM_HOLD_AFTER": "2", "UAVSIM_HOLD_RELEASE": str(go)}
+    # SMALL has 2 episodes a run: the command holds at the end of run 1's first episode, run 0 committed.
+    first = subprocess.Popen([str(SCRIPT), "run", *SMALL, "--batch", "1", "--jobs", "1", "-p", "hold_after",
+                              "--out", str(out)], env=env, stderr=subprocess.PIPE, text=True)
+
+    def finished():
+        try:
+            return [e["runs"] for e in json.loads((out / "manifest.json").read_text())["finished"]]
+        except (OSError, ValueError, KeyError):
+            return []
+
+    try:
+        deadline = time.monotonic() + 600  # the event, however loaded the host
+        while time.monotonic() < deadline and finished() != [[0]] and first.poll() is None:
+            time.sleep(0.005)
+        assert first.poll() is None and finished() == [[0]], first.poll()
+        manifest = (out / "manifest.json").read_bytes()
+        partial = sorted(p.name for p in (out / ".partial").iterdir())
+        shutil.rmtree(out / ".uavsim.lock")
+        second = lock_out(out)  # the second writer gets in
+        go.touch()
+        _, err = first.communicate(timeout=300)
+    finally:
+        if first.poll() is None:
+            first.kill()
+            first.communicate()
+    assert (first.returncode, err) == (1, f"uavsim: error: {out / '.uavsim.lock'} was removed while this command "
+                                          f"wrote: another uavsim may be writing {out}\n")
+    assert (out / "manifest.json").read_bytes() == manifest
+    assert sorted(p.name for p in (out / ".partial").iterdir()) == partial and not (out / "episodes.csv").exists()
+    assert second.intact() and (out / ".uavsim.lock" / "holder").read_text() == f"{os.getpid()} {os.geteuid()}\n"
+
+
 def started(proc, out: Path) -> None:
     """Wait (at most 120 s) until ``proc`` has written its manifest into ``out``, or has ended."""
     deadline = time.time() + 120
@@ -363,7 +689,7 @@ def test_two_real_writers(tmp_path):
         assert first.poll() is None, first.communicate()[1]
         second = run_cli("run", *SMALL, "--out", out)
         one_line(second, 2, start=f"uavsim: error: <command line>: --out: {out} is being written by another uavsim "
-                                  f"process (pid {first.pid})")
+                                  f"process (pid {first.pid}, {_user(os.geteuid())})")
     finally:
         first.send_signal(signal.SIGTERM)
         _, err = first.communicate(timeout=60)
@@ -411,7 +737,7 @@ def terminated_within_two_seconds(proc, out: Path, after: float) -> str:
     """Send SIGTERM ``after`` seconds into ``proc``'s run; check it ended by the signal; its stderr.
 
     The command promises about 2 s (a safe point, else the watchdog). The test gives it a generous
-    60 s, never racing the wall clock on a loaded host (issue 20): the runs it stops would take
+    60 s, never racing the wall clock on a loaded host: the runs it stops would take
     hours, so ending at all within the limit is what the signal did.
     """
     started(proc, out)
@@ -507,6 +833,7 @@ def _untouched(victim: Path) -> None:
 
 @pytest.mark.parametrize("name, folder, what", [
     (".uavsim.lock", False, "keeps its lock"),
+    (".uavsim.lock", True, "keeps its lock"),  # a folder of this user: it would take the lock there, and write in it
     (".partial", True, "keeps finished runs"),
     ("episodes.csv", False, "writes an output"),
     ("manifest.json", False, "writes an output"),
@@ -537,6 +864,8 @@ def test_resume_never_follows_a_planted_link(interrupted, tmp_path, name, folder
             shutil.copy(p, victim / p.name)
         shutil.rmtree(out / name)
         keep = sorted(p.name for p in victim.iterdir())
+    elif (out / name).is_dir():  # the lock folder
+        shutil.rmtree(out / name)
     else:
         (out / name).unlink()
     (out / name).symlink_to(victim)

@@ -1,6 +1,7 @@
 """The fused slot end (uavsim.engine.fusion) against the unfused calls, value for value."""
 
 from functools import partial
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -35,7 +36,7 @@ def test_fused_and_unfused_slots_give_the_same_rows(mode, unfused):
 
 
 def test_fused_dynamic_run_equals_unfused(unfused):
-    s = dict(scenario="scenarios/dynamic-relay-failure.toml", runs=2, episodes=8)
+    s = dict(scenario=Path(__file__).parents[1] / "scenarios" / "dynamic-relay-failure.toml", runs=2, episodes=8)
     fused, plain = uavsim.simulate(**s), unfused(uavsim.simulate, **s)
     assert fused.rows == plain.rows
     assert fused.events == plain.events and fused.allocations == plain.allocations

@@ -1,16 +1,17 @@
-"""Golden outputs: what the primary-region search (issue 9) must leave unchanged.
+"""Golden outputs of the runs that never use ``best-throughput``: the primary-region search changes nothing else.
 
-``golden/before_issue9.json`` holds SHA-256 digests of ``episodes.csv``,
-``allocations.csv`` and ``events.csv`` computed with main at cea76e1, before
-``best-throughput`` existed. Modes 2 and 3 never ask for the primary region,
-so their bytes must be the same. Modes 0, 1 and 4 with ``nearest-receiver``
-forced must give the old rows too; only the ``mode`` column differs (the
-forced strategy is no longer the preset, so the label is ``custom``), and it
-is left out of their digests. Everything runs with the exploration decay off
-(the default), which must not change a byte either.
+``golden/without_best_throughput.json`` holds SHA-256 digests of ``episodes.csv``,
+``allocations.csv`` and ``events.csv`` computed at commit cea76e1, which has no
+``best-throughput``. Modes 2 and 3 never ask for the primary region, so their
+bytes must be the same. Modes 0, 1 and 4 with ``nearest-receiver`` forced must
+give those rows too; only the ``mode`` column differs (the forced strategy is
+not the preset, so the label is ``custom``), and it is left out of their
+digests. Everything runs with the exploration decay off (the default), which
+must not change a byte either.
 
-Regenerate (only from a checkout of the old code!) with
-``python tests/test_golden.py > tests/golden/before_issue9.json``.
+Regenerating from the current code would compare the code with itself: run
+``python tests/test_golden.py > tests/golden/without_best_throughput.json``
+only from a checkout of cea76e1.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from pathlib import Path
 
 import pytest
 
-GOLDEN = Path(__file__).parent / "golden" / "before_issue9.json"
+GOLDEN = Path(__file__).parent / "golden" / "without_best_throughput.json"
 SMALL = {"runs": 2, "episodes": 3, "steps": 150}
 MOVING = {"runs": 2, "episodes": 8, "steps": 150}  # the PR moves at slot 1050 (episode 7)
 NEAREST = {"strategies.primary_region": "nearest-receiver"}
@@ -67,7 +68,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
-def test_same_bytes_as_before_issue9(name):
+def test_runs_without_best_throughput_keep_their_bytes(name):
     expected = json.loads(GOLDEN.read_text())[name]
     assert digests(name, ROOT) == expected
 

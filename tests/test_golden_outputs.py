@@ -1,12 +1,10 @@
-"""Golden outputs of the merged engine: a refactor must not change a result.
+"""Golden outputs of whole commands: a change that is not meant to change results must not change a byte.
 
 ``tests/golden.json`` holds the SHA-256 of ``episodes.csv``, ``events.csv`` and
 ``allocations.csv`` that these commands write: a comparison of all modes, and the
-three dynamic scenarios (one through two worker processes). Issue 14's branch
-proved them equal to main before it (cea76e1); they were computed again when
-issues 9, 13, 14 and 15 were merged, because issue 9 changed the primary region
-of modes 0, 1 and 4 on purpose (``test_golden.py`` proves that everything else
-stayed as before issue 9).
+three dynamic scenarios (one through two worker processes). ``test_golden.py``
+checks that the primary-region search ``best-throughput`` changes nothing but
+the runs that use it.
 
 Regenerate only after a change that is meant to change results:
 ``python tests/test_golden_outputs.py > tests/golden.json``.

@@ -1,19 +1,16 @@
-"""Golden outputs of every shipped scenario in every mode (issue 10's refactor).
+"""Golden outputs of every shipped scenario in every mode.
 
 ``golden/scenarios.json`` holds the SHA-256 of ``episodes.csv``, ``events.csv`` and
 ``allocations.csv`` for each scenario in ``scenarios/`` and each mode 0-4, on a
 short schedule (one run, static scenarios two episodes of 20 slots, dynamic ones
-long enough that every scheduled event happens). They were computed from main at
-8049ad0, before the refactor of issue 10 moved a line; the refactor must not
-change a byte. ``authors-code.toml`` came later (issue 19): its entries were added then, the
-others left as they were.
+long enough that every scheduled event happens). A change that is not meant to
+change results must not change a byte.
 
-Issue 20 changed two entries: ``part1/mode2`` and ``table-10-grid81-regions9/mode2``
-(the same case), ``episodes.csv`` only. They had been made on a CPU with AVX-512,
-where numpy's ``log2`` and ``power`` (SVML) round some inputs the other way from
-other CPUs; the channel now uses the correctly rounded ones of
-``uavsim.physics.transcendental``, which give every other entry unchanged and
-these two as every CPU without AVX-512 had them (``tests/test_cpu_independence.py``).
+The digests are those of every x86-64 CPU: the channel takes ``log2`` and
+``power`` from ``uavsim.physics.transcendental`` (correctly rounded), not numpy's
+CPU-dispatched ones, whose AVX-512 variants (SVML) round some inputs the other
+way. ``part1/mode2`` and ``table-10-grid81-regions9/mode2`` (the same case) meet
+such inputs (``tests/test_cpu_independence.py``).
 
 Regenerate only after a change that is meant to change results:
 ``python tests/test_golden_scenarios.py > tests/golden/scenarios.json``.
@@ -63,7 +60,7 @@ def test_every_scenario_is_in_the_golden():
 
 
 @pytest.mark.parametrize("scenario", SCENARIOS)
-def test_same_bytes_as_before_the_refactor(scenario):
+def test_every_mode_of_the_scenario_gives_its_golden_bytes(scenario):
     golden = json.loads(GOLDEN.read_text())
     assert {m: digests(scenario, m) for m in MODES} == {m: golden[_name(scenario, m)] for m in MODES}
 

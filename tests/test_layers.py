@@ -7,11 +7,13 @@ them). The one exception is an import under ``if TYPE_CHECKING:`` (annotations o
 import ast
 from pathlib import Path
 
-PACKAGE = Path(__file__).resolve().parents[1] / "uavsim"
+import uavsim
+
+PACKAGE = Path(uavsim.__file__).resolve().parent  # the checkout's, or the installed wheel's (.ci/wheel-check)
 
 #: bottom to top; a module's layer is the first prefix it matches
 LAYERS = [
-    ("uavsim.version", "uavsim._moved", "uavsim.physics"),
+    ("uavsim.version", "uavsim.extras", "uavsim.physics"),
     ("uavsim.plugin",),
     ("uavsim.scenario",),
     ("uavsim.io",),

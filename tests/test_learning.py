@@ -1,4 +1,4 @@
-"""Learning at each UAV (SPEC 5): actions, Q update, reward, convergence."""
+"""Learning at each UAV (docs/model.md#learning): actions, Q update, reward, convergence."""
 
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ def spec_for(shape, lanes=1, uavs=1):
 # --------------------------------------------------------------------------- action tables
 
 def expected_tables(r1, r2):
-    """The per-cell rule of SPEC 5 by plain loops: Up y+1, Down y-1, Left x-1, Right x+1, Stay."""
+    """The per-cell rule of docs/model.md#learning by plain loops: Up y+1, Down y-1, Left x-1, Right x+1, Stay."""
     s_count = r1 * r2
     avail = np.zeros((s_count, 5), bool)
     nxt = np.zeros((s_count, 5), np.int64)
@@ -170,7 +170,7 @@ def test_pick_is_uniform_over_candidates():
 
 def test_qlearning_breaks_ties_at_random():
     # Fresh Q-tables are all 0: at the centre of a 3x3 region the greedy choice is uniform over
-    # all 5 actions (SPEC 5: not the authors' always-"Up").
+    # all 5 actions (docs/model.md#learning: not the authors' always-"Up").
     spec = spec_for((3, 3), lanes=1, uavs=2000)
     agent = QLearning(spec, 0.1, 0.3, 0.0)
     agent.begin_episode(0, LaneStreams(1, [0], MOBILITY), 1)
@@ -297,7 +297,7 @@ def test_default_reward_and_learning_parameters():
     registry = build_registry(make_plugin_manager())
     s = load({})
     chosen = choose(registry, s)
-    # SPEC 5 defaults: beta1 1, beta2 0, beta3 -1; alpha 0.1, gamma 0.3, epsilon 0.1
+    # the defaults (docs/model.md#reward, #learning): beta1 1, beta2 0, beta3 -1; alpha 0.1, gamma 0.3, epsilon 0.1
     r = chosen.reward(np.array([[2.0, 1.0, 1.0]]), np.array([[1.0, 1.0, 2.0]]), np.array([[True, True, False]]))
     np.testing.assert_array_equal(r, [[1.0, -1.0, 0.0]])
     agent = chosen.mobility(spec_for((3, 3)))
@@ -348,7 +348,7 @@ def train(seed, episodes=40, steps=200):
             before = state.copy()
             action = np.array(agent.act(t, state, alive), copy=True)
             assert available[state, action].all()
-            # the slot's physics (SPEC 3, 6), written out here: a move costs Psi_move, then each UAV
+            # the slot's physics (docs/model.md#energy, #time), written out here: a move costs Psi_move, then each UAV
             # pays psi_tx and gets the rate of its cell (the batteries never run low in this test)
             moved = action != STAY
             state = next_state[state, action]

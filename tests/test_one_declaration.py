@@ -1,4 +1,4 @@
-"""Lists that used to be kept in step by hand now come from one declaration (issue 21, item 2)."""
+"""Lists that would otherwise be kept in step by hand come from one declaration."""
 
 import argparse
 import hashlib

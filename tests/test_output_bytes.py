@@ -1,4 +1,4 @@
-"""What uavsim writes is the same bytes every time, and no CSV cell of it is a spreadsheet formula (issue 23, item 6)."""
+"""What uavsim writes is the same bytes every time, and no CSV cell of it is a spreadsheet formula."""
 
 from __future__ import annotations
 
@@ -23,6 +23,9 @@ def test_two_compare_runs_give_byte_identical_folders_pdfs_included(tmp_path):
     assert names == sorted(p.name for p in b.iterdir())
     assert {"sum_throughput.pdf", "network_lifetime.pdf", "energy_consumption_rate.pdf"} <= set(names)
     for name in names:  # manifest.json included: it keeps no wall time
+        if (a / name).is_dir():  # the lock folder, left empty: its holder file goes with the command
+            assert [] == list((a / name).iterdir()) == list((b / name).iterdir()), name
+            continue
         assert (a / name).read_bytes() == (b / name).read_bytes(), name
     assert b"/CreationDate" not in (a / "sum_throughput.pdf").read_bytes()
     # plot redraws them as the same bytes, SVG included

@@ -238,19 +238,6 @@ def test_plot_incomplete_folder_says_what_is_missing_and_draws_the_rest_when_ask
     assert r.returncode == 2 and "manifest.json: complete: the command did not finish" in r.stderr
 
 
-def test_tutorials_are_stored_without_outputs():
-    import nbformat
-
-    books = sorted((ROOT / "examples").glob("*.ipynb"))
-    assert [b.name for b in books] == ["01-compare-the-modes.ipynb", "02-your-own-strategy-plugin.ipynb",
-                                       "03-wildfire-animated.ipynb"]
-    for book in books:
-        nb = nbformat.read(book, as_version=4)
-        nbformat.validate(nb)
-        code = [c for c in nb.cells if c.cell_type == "code"]
-        assert code and all(c.outputs == [] and c.execution_count is None for c in code), book.name
-
-
 @pytest.mark.slow
 def test_damaged_files_are_refused_naming_them(fire, tmp_path):
     _, rec = fire

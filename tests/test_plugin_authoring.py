@@ -1,4 +1,4 @@
-"""Writing a plugin as a newcomer would (issue 21): a 3-line always-stay mobility run from the
+"""Writing a plugin as a newcomer would: a 3-line always-stay mobility run from the
 plugin's own folder, and an author's mistakes blamed in one line naming the plugin and the strategy."""
 
 import textwrap
@@ -131,17 +131,3 @@ def test_the_registration_check_reads_signatures_without_calling():
     assert factory_problem(bad) == "its factory(params, more) cannot be called as factory(params)"
     assert factory_problem(Strategy("relay", "e", 5, "")) == "its factory is a int, not callable as factory(params)"
 
-
-def test_old_import_paths_warn_and_still_work():
-    import importlib
-    import sys
-
-    for old, new in [("uavsim.protocol", "uavsim.plugin.protocol"), ("uavsim.io.scenario", "uavsim.scenario.schema")]:
-        sys.modules.pop(old, None)
-        with pytest.warns(DeprecationWarning, match=f"{old} moved to {new}"):
-            mod = importlib.import_module(old)
-        assert mod.__dict__.keys() >= {k for k in vars(importlib.import_module(new)) if not k.startswith("__")}
-    with pytest.warns(DeprecationWarning, match="uavsim.engine.Batch moved to uavsim.engine.batch.Batch"):
-        from uavsim.engine import Batch
-    from uavsim.engine.batch import Batch as new_batch
-    assert Batch is new_batch

@@ -1,4 +1,4 @@
-"""The mobility strategy ``policy`` (mode 5): a trained tabular policy or Q-table from a .npz file (issue 11)."""
+"""The mobility strategy ``policy`` (mode 5): a trained tabular policy or Q-table from a .npz file."""
 
 from __future__ import annotations
 
@@ -159,7 +159,7 @@ def test_compare_with_mode_5_and_no_file_is_refused_before_any_output(tmp_path):
     r = run_cli("compare", "--modes", "0,5", "--runs", "1", "--episodes", "1", "--out", tmp_path / "out", "--quiet")
     assert r.returncode == 2
     assert r.stderr == ("uavsim: error: <command line>: --modes: mode 5: plugin.policy.path: the policy strategy needs "
-                        "a policy file: set plugin.policy.path (a .npz, see the README)\n")
+                        "a policy file: set plugin.policy.path (a .npz, see docs/howto/train-agent.md#mode-5)\n")
     assert not (tmp_path / "out").exists()
 
 

@@ -1,8 +1,9 @@
-"""The emergency centre's rate model and the primary region ``best-throughput`` (SPEC 4.2, issue 9).
+"""The emergency centre's rate model and the primary region ``best-throughput``
+(docs/model.md#primary-region).
 
 The throughput the tests compare against is computed here by hand, from
-SPEC 2 and 4.2, with plain ``math``: none of the project's channel or rate
-functions is used for the expected values.
+docs/model.md#channel and #primary-region, with plain ``math``: none of the
+project's channel or rate functions is used for the expected values.
 """
 
 from __future__ import annotations
@@ -35,7 +36,8 @@ def registry(pm):
 
 
 def hand_rpu(cx, cy, h, pt, pr, p_pt_mw, p_u_mw, noise_nw, n, cell_m):
-    """SPEC 2: R_PU = 1/2 log2(1 + g1 g2 / (g1 + g2 + 1)) for a relay over cell (cx, cy) at altitude h."""
+    """R_PU = 1/2 log2(1 + g1 g2 / (g1 + g2 + 1)) for a relay over cell (cx, cy) at altitude h
+    (docs/model.md#channel)."""
     d1 = math.sqrt((cx - pt[0]) ** 2 + (cy - pt[1]) ** 2 + (h - pt[2]) ** 2) * cell_m
     d2 = math.sqrt((cx - pr[0]) ** 2 + (cy - pr[1]) ** 2 + (h - pr[2]) ** 2) * cell_m
     g1 = p_pt_mw * 1e-3 * d1 ** (-n) / (noise_nw * 1e-9)
@@ -44,7 +46,8 @@ def hand_rpu(cx, cy, h, pt, pr, p_pt_mw, p_u_mw, noise_nw, n, cell_m):
 
 
 def hand_centres(grid, split):
-    """Region m = i * My + j has its centre at (i R1 + R1 // 2, j R2 + R2 // 2) (SPEC 1)."""
+    """Region m = i * My + j has its centre at (i R1 + R1 // 2, j R2 + R2 // 2)
+    (docs/model.md#world)."""
     r1, r2 = grid[0] // split[0], grid[1] // split[1]
     return [(i * r1 + r1 // 2, j * r2 + r2 // 2) for i in range(split[0]) for j in range(split[1])]
 
@@ -90,7 +93,7 @@ def test_rate_model_vectorised_and_the_engine_maps():
 def test_situation_region_cells():
     regions = Regions((12, 8), (3, 2))
     seen = {}
-    from uavsim.plugin.registry import Situation
+    from uavsim.plugin.protocol import Situation
 
     sit = Situation(region_centres=regions.centres(), region_shape=regions.shape, priority=np.ones(6),
                     positions=np.zeros((5, 2), int), energy=np.ones(5), alive=np.ones(5, bool), pt=None, pr=None,
@@ -120,7 +123,7 @@ def _random_case(g):
 
 
 def _hand_choice(case):
-    """R_PU at every region centre, by hand (SPEC defaults for the keys ``case`` leaves out)."""
+    """R_PU at every region centre, by hand (the defaults for the keys ``case`` leaves out)."""
     w = {"h_uav": 10.0, "cell_m": 1.0, **case["world"]}
     r = {"p_pt_mw": 10.0, "p_uav_mw": 20.0, "noise_nw": 1.0, "path_loss_exponent": 2.0, **case.get("radio", {})}
     return [hand_rpu(cx, cy, w["h_uav"], w["pt"], w["pr"], r["p_pt_mw"], r["p_uav_mw"], r["noise_nw"],
@@ -227,7 +230,7 @@ def test_example_plugin_uses_the_rate_model(tmp_path):
     import rate_aware_regions as plugin
 
     g = np.random.default_rng(3)
-    from uavsim.plugin.registry import Situation
+    from uavsim.plugin.protocol import Situation
 
     regions = Regions((16, 16), (4, 4))
     radio = Radio(p_pt=10e-3, p_uav=20e-3, noise=1e-9, exponent=2.0, cell_m=1.0, h_uav=10.0)

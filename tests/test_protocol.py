@@ -1,4 +1,4 @@
-"""The plugin protocol (issue 10): the public names, a one-file strategy plugin, checks at the boundary."""
+"""The plugin protocol: the public names, a one-file strategy plugin, checks at the boundary."""
 
 import subprocess
 import sys
@@ -15,8 +15,6 @@ def test_every_protocol_name_is_exported():
     from uavsim import (DOWN, LEFT, RIGHT, STAY, UP, DisasterModel, EpisodeRecord, MobilitySpec, SlotView,  # noqa: F401
                         Strategy, hookimpl)
     assert (UP, DOWN, LEFT, RIGHT, STAY) == (0, 1, 2, 3, 4)
-    from uavsim.plugin.registry import Strategy as Old  # where it used to live
-    assert Old is Strategy
 
 
 def test_the_physics_imports_without_simpy_or_numba():

@@ -1,4 +1,4 @@
-"""Provenance (issue 20): which versions, CPU and checkout made an output, in every manifest and --version."""
+"""Provenance: which versions, CPU and checkout made an output, in every manifest and --version."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from conftest import run_main
+import uavsim
 from uavsim.io.provenance import PACKAGES, describe, differences, git_commit, provenance
 
 SMALL = ["--runs", "2", "--episodes", "2", "--steps", "20", "--grid", "12", "--quiet"]
@@ -36,6 +37,8 @@ def test_git_commit_of_a_checkout_and_none_elsewhere(tmp_path):
         head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True)
         if head.returncode == 0:
             assert git_commit(ROOT)["commit"] == head.stdout.strip()
+            if Path(uavsim.__file__).resolve().parent.parent == ROOT:  # run from this checkout (editable install)
+                assert git_commit()["commit"] == head.stdout.strip()  # found without being told where
     assert git_commit(tmp_path) is None  # not a checkout: no failure, no commit
 
 

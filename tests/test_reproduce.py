@@ -19,7 +19,7 @@ UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
 #: The paper's Table (tab:sim): "# of States" and "Q-Table Size" per column.
 PAPER_STATES = [9, 16, 81, 16, 64, 16, 64, 256, 81, 729]
 PAPER_QTABLE = [45, 80, 405, 80, 320, 80, 320, 1280, 405, 3645]
-#: What the issue asks for, by stem (the test does not trust FIGURES alone).
+#: The figures reproduce must write, by stem (the test does not trust FIGURES alone).
 EXPECTED = {
     "topology_3d", "topology_2d_before", "topology_2d_after",
     "part1_sum_throughput", "part1_reward", "part1_moves", "part1_lifetime", "part1_consumption_rate",

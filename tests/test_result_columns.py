@@ -40,7 +40,7 @@ def blocks(draw):
 
 
 def _reference(label_blocks) -> dict:
-    """The rows as the dict of tuples Results kept before issue 24: later rows replace earlier ones."""
+    """The rows as a plain dict of tuples: later rows replace earlier ones."""
     rows = {}
     for li, label, b in label_blocks:
         for j, run in enumerate(b.runs.tolist()):
@@ -144,7 +144,7 @@ def test_an_old_checkpoint_with_finished_runs_is_refused_in_one_line(tmp_path):
     assert run_main("run", *args, "--out", out).returncode == 0
     before = (out / "episodes.csv").read_bytes()
     man = json.loads((out / "manifest.json").read_text())
-    # As uavsim before issue 24 left an interrupted run: a unit's rows in JSON, no checkpoint_format.
+    # An interrupted run in checkpoint format 1: a unit's rows in JSON, no checkpoint_format field.
     man["complete"] = False
     man["finished"] = [{"mode": "0", "runs": [0], "file": "mode-0-runs-0-0.json", "sha256": "0" * 64}]
     (out / "manifest.json").write_text(json.dumps(man))

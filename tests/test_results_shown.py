@@ -1,4 +1,4 @@
-"""Results where users look (issue 22, item 6): the table ``run`` and ``compare`` print, the modes' names in
+"""Results where users look: the table ``run`` and ``compare`` print, the modes' names in
 legends, and the note on curves that coincide."""
 
 import csv
@@ -46,13 +46,39 @@ def expected_cells(episodes_csv: Path) -> dict[str, list[str]]:
     return out
 
 
-def table_rows(stdout: str) -> dict[str, list[str]]:
+def expected_shares(episodes_csv: Path, modes) -> dict[str, str]:
+    """Per mode, the column "of best cell" worked out here: the mean over runs and episodes of the sum of the
+    UAVs' throughput in episodes.csv, over the mean of T x the sum of the UAVs' best rates that
+    uavsim.paper.bestcell.BestCellObserver records at every episode's end of the whole simulation."""
+    from uavsim import compare, open_session
+    from uavsim.paper.bestcell import BestCellObserver
+
+    sess = open_session({"runs": 3, "episodes": 2, "steps": 30, "world": {"grid": 12, "regions": 9}}, modes=modes)
+    best = BestCellObserver()
+    sess.pm.register(best, name="test-best-cell")
+    compare(session=sess, modes=modes)
+    thr: dict = {}
+    with open(episodes_csv, newline="") as fh:
+        for row in csv.DictReader(fh):
+            key = (row["run"], row["episode"])
+            thr.setdefault(row["mode"], {}).setdefault(key, 0.0)
+            thr[row["mode"]][key] += float(row["throughput"])
+    return {m: f"{100 * np.mean(list(thr[m].values())) / (30 * best.array(m, 'best_rate').sum(axis=2)).mean():.1f}%"
+            for m in thr}
+
+
+def table_rows(stdout: str, bound: bool = False) -> dict[str, list[str]]:
+    """The table's rows by mode name; ``bound``: compare's, with the column of the best-cell share and its note."""
     lines = stdout.splitlines()
     start = next(i for i, line in enumerate(lines) if line.startswith("per mode: mean ± 95% CI over 3 runs"))
-    assert lines[start + 1].split() == ["mode", "sum", "throughput", "network", "lifetime", "consumption", "rate",
-                                        "(J/slot)"]
+    share = ["of", "best", "cell"] if bound else []
+    assert lines[start + 1].split() == ["mode", "sum", "throughput", *share, "network", "lifetime", "consumption",
+                                        "rate", "(J/slot)"]
     rows = {}
     for line in lines[start + 2:]:
+        if line.startswith("of best cell: "):  # the note that says what the column is
+            assert bound and line is lines[-1]
+            break
         name, *cells = [c.strip() for c in line.strip().split("   ") if c.strip()]
         rows[name] = cells
     return rows
@@ -64,11 +90,12 @@ def test_compare_ends_with_the_table_of_episodes_csv_and_names_the_modes(tmp_pat
     r = run_cli("compare", *SHORT, "--modes", "0,1,4", "--out", out)
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith("wrote episodes.csv")  # the line users and scripts read, as before
-    rows = table_rows(r.stdout)
+    rows = table_rows(r.stdout, bound=True)
     names = {"0": "0 proposed", "1": "1 random relay + allocation", "4": "4 random-walk mobility"}
     assert list(rows) == list(names.values())
+    shares = expected_shares(out / "episodes.csv", modes=[0, 1, 4])
     for mode, cells in expected_cells(out / "episodes.csv").items():
-        assert rows[names[mode]] == cells, mode
+        assert rows[names[mode]] == [cells[0], shares[mode], *cells[1:]], mode
     manifest = json.loads((out / "manifest.json").read_text())
     assert [(m["mode"], m["name"]) for m in manifest["modes"]] == [(k, v.split(" ", 1)[1]) for k, v in names.items()]
     # The figures' legends (their CSVs' series) name the strategies, and `plot` redraws the same.
@@ -124,3 +151,11 @@ def test_a_figure_says_when_two_modes_coincide(tmp_path):
     curves(tmp_path, "apart", [("0 proposed", v), ("4 random-walk mobility", v * 2)], "y", modes=True,
            formats=("svg",))
     assert "one line" not in (tmp_path / "apart.svg").read_text()
+
+
+def test_a_half_width_of_float_rounding_is_shown_as_zero_and_a_real_one_is_kept():
+    from uavsim.viz.meantable import cell
+
+    assert cell(0.6944, 1.0e-15) == cell(0.6944, 0.0) == "0.6944 ± 0"  # equal samples, rounding of their sum
+    assert cell(10185.3, 97.2) == "10,185 ± 97"
+    assert cell(1e-12, 1e-13).endswith("± 0.00000000000010")  # small numbers keep their spread

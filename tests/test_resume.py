@@ -73,7 +73,7 @@ def snapshot(folder: Path) -> dict:
 @pytest.mark.slow
 @pytest.mark.parametrize("command", ["run", "compare"])
 def test_resume_is_idempotent(tmp_path, command):
-    """A job script that retries with --resume succeeds in every case it meets (issue 20)."""
+    """A job script that retries with --resume succeeds in every case it meets."""
     ref, missing, empty = tmp_path / "ref", tmp_path / "missing", tmp_path / "empty"
     assert run_main(command, *SMALL, "--out", ref).returncode == 0
     empty.mkdir()
@@ -147,3 +147,68 @@ def test_interrupted_compare_resumes_to_the_same_outputs(tmp_path):
     assert res.csv_text() == ref.csv_text()
     assert res._ordered(res.allocations) == ref._ordered(ref.allocations)
     assert res._ordered(res.events) == ref._ordered(ref.events)
+
+
+@pytest.mark.slow
+def test_a_manifest_that_says_complete_over_an_unfinished_folder_is_refused(tmp_path):
+    """--resume takes a folder as finished only if it holds every output its manifest lists, with its SHA-256."""
+    ref = tmp_path / "ref"
+    assert run_main("run", *SMALL, "--out", ref).returncode == 0
+    final = json.loads((ref / "manifest.json").read_text())
+    assert sorted(final["sha256"]) == sorted(final["outputs"]) and "episodes.csv" in final["outputs"]
+    import hashlib
+    assert final["sha256"]["episodes.csv"] == hashlib.sha256((ref / "episodes.csv").read_bytes()).hexdigest()
+    out = tmp_path / "out"
+    r = run_cli("run", *SMALL, "--batch", "1", "-p", "stop_after", "--out", out, env_extra={"UAVSIM_STOP_AFTER": "3"})
+    assert r.returncode == 130, r.stderr
+    interrupted = json.loads((out / "manifest.json").read_text())
+    assert interrupted["complete"] is False and [e["runs"] for e in interrupted["finished"]] == [[0]]
+    src = out / "manifest.json"
+
+    def refused(manifest: dict, reason: str) -> None:
+        src.write_text(json.dumps(manifest))
+        before = snapshot(out)
+        r = run_main("run", *SMALL, "--resume", "--out", out)
+        assert (r.returncode, r.stderr) == (2, f"uavsim: error: {src}: complete: says the run finished, but "
+                                               f"{reason}; run it again without --resume\n")
+        after = snapshot(out)
+        for files in (before, after):  # the lock names its holder, this process now
+            files.pop(Path(".uavsim.lock", "holder"), None)
+        assert after == before
+
+    refused({**interrupted, "complete": True}, "its outputs are not a list of file names (got None)")
+    refused({**interrupted, "complete": True, "outputs": final["outputs"]}, "episodes.csv, which it lists, is missing")
+    # A finished folder changed since: an output edited, or deleted.
+    for name in final["outputs"]:
+        (out / name).write_bytes((ref / name).read_bytes())
+    edited = (ref / "episodes.csv").read_bytes().replace(b",relay,", b",idle,", 1)
+    (out / "episodes.csv").write_bytes(edited)
+    refused(final, "episodes.csv is not the file it finished (its SHA-256 differs from the manifest's)")
+    (out / "episodes.csv").write_bytes((ref / "episodes.csv").read_bytes())
+    (out / "allocations.csv").unlink()
+    refused(final, "allocations.csv, which it lists, is missing")
+    # Put back whole, the folder is finished again; and a fresh run rewrites a refused one.
+    (out / "allocations.csv").write_bytes((ref / "allocations.csv").read_bytes())
+    r = run_main("run", *SMALL, "--resume", "--out", out)
+    assert (r.returncode, r.stderr) == (0, "") and "nothing to resume" in r.stdout
+    (out / "allocations.csv").unlink()
+    assert run_main("run", *SMALL, "--out", out).returncode == 0
+    for name in OUTPUTS:
+        assert (out / name).read_bytes() == (ref / name).read_bytes(), name
+    # The figures (and their tables) are not checksummed: plot redraws them in place, and the folder stays finished.
+    cmp = tmp_path / "cmp"
+    assert run_main("compare", *SMALL, "--modes", "0,1", "--out", cmp).returncode == 0
+    assert sorted(json.loads((cmp / "manifest.json").read_text())["sha256"]) == sorted(OUTPUTS)
+    assert run_main("plot", cmp, "--modes", "1", "--format", "png", "--quiet").returncode == 0
+    r = run_main("compare", *SMALL, "--modes", "0,1", "--resume", "--out", cmp)
+    assert (r.returncode, r.stderr) == (0, "") and "nothing to resume" in r.stdout
+    # plot and animate do not take the forged manifest of an interrupted run either.
+    src.write_text(json.dumps({**interrupted, "complete": True}))
+    r = run_main("plot", out, "--out", tmp_path / "figures")
+    assert (r.returncode, r.stderr) == (2, f"uavsim: error: {src}: modes: must be a list of 1 to 1000 objects with a "
+                                           "mode each, got None\n")
+    src.write_text(json.dumps({**interrupted, "complete": True, "outputs": final["outputs"], "modes": final["modes"]}))
+    (out / "episodes.csv").unlink()
+    r = run_main("plot", out, "--out", tmp_path / "figures")
+    assert r.returncode == 2 and r.stderr.startswith(f"uavsim: error: {out / 'episodes.csv'}: missing: needed for ")
+    assert not (tmp_path / "figures").exists()

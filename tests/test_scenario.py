@@ -32,13 +32,13 @@ def test_table_scenarios_match_the_paper():
         assert s["steps"] == steps and s["runs"] == 20 and s["episodes"] == 40 and s["uav"]["count"] == 5
 
 
-def test_defaults_follow_the_spec():
+def test_defaults_are_those_of_the_model():
     s = load({})
     assert s["radio"] == {"p_pt_mw": 10.0, "p_uav_mw": 20.0, "noise_nw": 1.0, "path_loss_exponent": 2.0,
                           "fading": "rayleigh", "coherence_slots": 0}
-    assert s["energy"] == {"flight_j": 10.0, "move_j": 1.0, "tx_j": 0.5, "depletion": "dies"}  # SPEC 3: an empty UAV is dead
+    assert s["energy"] == {"flight_j": 10.0, "move_j": 1.0, "tx_j": 0.5, "depletion": "dies"}  # an empty UAV is dead
     assert s["learning"] == {"alpha": 0.1, "gamma": 0.3, "epsilon": 0.1, "epsilon_decay": 1.0, "epsilon_min": 0.0,
-                             "beta1": 1.0, "beta2": 0.0, "beta3": -1.0, "tie": "uniform"}  # SPEC 5: ties uniform
+                             "beta1": 1.0, "beta2": 0.0, "beta3": -1.0, "tie": "uniform"}  # ties uniform
     assert (s["uav"]["energy_min"], s["uav"]["energy_max"]) == (4000.0, 5000.0)
 
 

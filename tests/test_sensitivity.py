@@ -1,4 +1,4 @@
-"""``uavsim reproduce``'s section on the paper's open choices (issue 9): sensitivity.csv and its rules.
+"""``uavsim reproduce``'s section on the paper's open choices: sensitivity.csv and its rules.
 
 The whole command runs once per session (the ``quick`` fixture of conftest.py, shared with
 test_reproduce); the other tests run the settings on a small world.

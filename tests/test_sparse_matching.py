@@ -1,7 +1,7 @@
-"""``bipartite`` on candidate lists (issue 24) gives exactly what the dense solve gives.
+"""``bipartite`` on candidate lists gives exactly what the dense solve gives.
 
 The dense solve (``dense_canonical``: one assignment solve, a dual, the lowest-index walk on the
-tight edges) is itself checked against the former k^2-solve implementation in
+tight edges) is itself checked against a k^2-solve reference in
 tests/test_bipartite_canonical.py. Here the candidate-list solver (``SPARSE_FROM`` lowered so that
 it runs on small fleets) must give the same matching on tie-rich instances, on instances whose
 optimum needs pairs far beyond the first candidates, and the same bytes for whole dynamic runs
@@ -88,18 +88,18 @@ def test_canonical_matching_is_the_lowest_index_minimum_of_total_hops():
     assert canonical_matching([(0, 0), (4, 0)], [(4, 1), (0, 1)]).tolist() == [1, 0]
 
 
-def test_the_weights_are_the_matrix_the_emergency_centre_built_before():
+def test_the_weights_are_the_dense_matrix_of_residual_energies():
     g = np.random.default_rng(5)
     energy, cells, centres = g.uniform(0, 5000, 7), g.integers(0, 50, (7, 2)), g.integers(0, 50, (7, 2))
     w = AllocationWeights(energy, cells, centres, 7.3)
     hops = np.abs(cells[:, None, :] - centres[None, :, :]).sum(axis=2)
-    before = energy[:, None] - hops.astype(float) * 7.3
-    assert np.array_equal(np.asarray(w), before) and np.array_equal(np.array(w, dtype=float), before)
-    assert w.shape == (7, 7) and w[2, 3] == before[2, 3] and np.array_equal(w[1], before[1])
-    assert np.array_equal(w.pairs([0, 6], [3, 1]), before[[0, 6], [3, 1]])
+    dense = energy[:, None] - hops.astype(float) * 7.3
+    assert np.array_equal(np.asarray(w), dense) and np.array_equal(np.array(w, dtype=float), dense)
+    assert w.shape == (7, 7) and w[2, 3] == dense[2, 3] and np.array_equal(w[1], dense[1])
+    assert np.array_equal(w.pairs([0, 6], [3, 1]), dense[[0, 6], [3, 1]])
     mine = np.asarray(w)
     mine[0, 0] = 0.0  # a strategy owns the matrix it asked for
-    assert np.asarray(w)[0, 0] == before[0, 0]
+    assert np.asarray(w)[0, 0] == dense[0, 0]
 
 
 DYNAMIC = """

@@ -31,7 +31,7 @@ from uavsim.sweep.spec import build
 
 pytestmark = pytest.mark.slow  # `pytest -m "not slow"` leaves it out; the full suite runs it
 
-DONE_WHEN = ["--sweep", "learning.epsilon=0.05,0.2", "--modes", "0,4", "--runs", "2", "--episodes", "3",
+EPSILON_SWEEP = ["--sweep", "learning.epsilon=0.05,0.2", "--modes", "0,4", "--runs", "2", "--episodes", "3",
              "--steps", "60"]
 #: Units long enough (about half a second each) to be caught in the middle.
 LONG = dict(options=["learning.epsilon=0.05,0.2"], modes=[0, 4], overrides=RunOptions(runs=2, episodes=3, steps=20000).overrides())
@@ -63,16 +63,16 @@ def long_reference(client, tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def done_when(tmp_path_factory):
-    """The issue's command through the console script (its own LocalCluster, one worker, one run per unit)."""
-    out = tmp_path_factory.mktemp("done-when")
-    r = run_cli("sweep", *DONE_WHEN, "--workers", "1", "--batch", "1", "--out", out)
+def epsilon_sweep(tmp_path_factory):
+    """A sweep of two epsilons through the console script (its own LocalCluster, one worker, one run per unit)."""
+    out = tmp_path_factory.mktemp("epsilon-sweep")
+    r = run_cli("sweep", *EPSILON_SWEEP, "--workers", "1", "--batch", "1", "--out", out)
     assert r.returncode == 0, r.stderr
     return out, r
 
 
-def test_the_issue_command_writes_120_rows_with_the_swept_column(done_when):
-    out, r = done_when
+def test_the_epsilon_sweep_writes_120_rows_with_the_swept_column(epsilon_sweep):
+    out, r = epsilon_sweep
     t = pq.read_table(out / "episodes.parquet")
     assert t.num_rows == 2 * 2 * 2 * 3 * 5
     assert "learning.epsilon" in t.column_names and "point" in t.column_names
@@ -90,18 +90,18 @@ def test_the_issue_command_writes_120_rows_with_the_swept_column(done_when):
     assert "wrote episodes.parquet (120 rows, 2 points x 2 modes)" in r.stdout and r.stderr == ""
 
 
-def test_the_plan_is_what_the_sweep_runs_and_starts_no_cluster(done_when, tmp_path):
+def test_the_plan_is_what_the_sweep_runs_and_starts_no_cluster(epsilon_sweep, tmp_path):
     """``--plan``: the units the real sweep above ran, every point's values, exit 0, and nothing written."""
-    out, _ = done_when
+    out, _ = epsilon_sweep
     m = json.loads((out / "manifest.json").read_text())
-    r = run_main("sweep", *DONE_WHEN, "--workers", "1", "--batch", "1", "--plan", "--out", tmp_path / "plan")
+    r = run_main("sweep", *EPSILON_SWEEP, "--workers", "1", "--batch", "1", "--plan", "--out", tmp_path / "plan")
     assert (r.returncode, r.stderr) == (0, "")
     assert r.stdout.splitlines() == [
         f"ok: <command line>: 2 points x 2 modes (0, 4) = 8 runs, 24 episodes, in {m['units']} units of work on a "
         "LocalCluster of 1 worker",
         "point 0: learning.epsilon=0.05", "point 1: learning.epsilon=0.2"]
     assert not (tmp_path / "plan").exists()
-    r = run_main("sweep", *DONE_WHEN, "--plan", "--scheduler", "tcp://127.0.0.1:1", "--out", tmp_path / "plan")
+    r = run_main("sweep", *EPSILON_SWEEP, "--plan", "--scheduler", "tcp://127.0.0.1:1", "--out", tmp_path / "plan")
     assert r.returncode == 0 and "in 4 units of work as cut for 1 worker" in r.stdout  # nothing connected to
 
 
@@ -110,8 +110,8 @@ def _csv_rows(path: Path) -> list[list[str]]:
         return list(csv.reader(f))
 
 
-def test_each_point_equals_uavsim_run_of_that_point(done_when, tmp_path):
-    out, _ = done_when
+def test_each_point_equals_uavsim_run_of_that_point(epsilon_sweep, tmp_path):
+    out, _ = epsilon_sweep
     df = uavsim.load_sweep(out)
     calls = [(eps, mode) for eps in ("0.05", "0.2") for mode in (0, 4)]
     with ThreadPoolExecutor(4) as pool:
@@ -127,19 +127,19 @@ def test_each_point_equals_uavsim_run_of_that_point(done_when, tmp_path):
                 mine.itertuples(index=False)] == rows
 
 
-def test_the_dataset_does_not_depend_on_workers_or_unit_cut(done_when, client, tmp_path):
-    out, _ = done_when
-    spec = build(None, DONE_WHEN[1:2], None, [0, 4], RunOptions(runs=2, episodes=3, steps=60).overrides())
+def test_the_dataset_does_not_depend_on_workers_or_unit_cut(epsilon_sweep, client, tmp_path):
+    out, _ = epsilon_sweep
+    spec = build(None, EPSILON_SWEEP[1:2], None, [0, 4], RunOptions(runs=2, episodes=3, steps=60).overrides())
     manifest = run_sweep(spec, tmp_path, client=client)  # 2 workers, both runs of a point and mode in one unit
     assert manifest["cluster"]["workers"] == 2 and manifest["units"] == 4
     assert uavsim.load_sweep(tmp_path).equals(uavsim.load_sweep(out))
 
 
-def test_sweep_resume_is_idempotent(done_when, tmp_path):
-    """sweep --resume succeeds where a retrying job script meets it: nothing ran yet, or all of it (issue 20)."""
-    out, _ = done_when
+def test_sweep_resume_is_idempotent(epsilon_sweep, tmp_path):
+    """sweep --resume succeeds where a retrying job script meets it: nothing ran yet, or all of it."""
+    out, _ = epsilon_sweep
     fresh = tmp_path / "fresh"
-    args = ["sweep", *DONE_WHEN, "--workers", "1", "--batch", "1", "--quiet", "--resume", "--out", fresh]
+    args = ["sweep", *EPSILON_SWEEP, "--workers", "1", "--batch", "1", "--quiet", "--resume", "--out", fresh]
     r = run_cli(*args)  # no folder: it runs from the start
     assert r.returncode == 0, r.stderr
     assert uavsim.load_sweep(fresh).equals(uavsim.load_sweep(out))
@@ -161,18 +161,18 @@ def test_sweep_resume_is_idempotent(done_when, tmp_path):
     assert df.equals(uavsim.load_sweep(out))
 
 
-def test_the_python_entry_point_gives_the_same_dataset(done_when, client, tmp_path):
-    out, _ = done_when
+def test_the_python_entry_point_gives_the_same_dataset(epsilon_sweep, client, tmp_path):
+    out, _ = epsilon_sweep
     df = uavsim.run_sweep(tmp_path, {"learning.epsilon": [0.05, 0.2]}, modes=[0, 4], runs=2, episodes=3, steps=60,
                           client=client)
     assert df.equals(uavsim.load_sweep(out))
 
 
-def test_summary_holds_mean_and_ci_per_point_and_mode(done_when):
+def test_summary_holds_mean_and_ci_per_point_and_mode(epsilon_sweep):
     import numpy as np
     from scipy import stats
 
-    out, _ = done_when
+    out, _ = epsilon_sweep
     rows = list(csv.DictReader(open(out / "summary.csv", newline="")))
     assert [(r["point"], r["learning.epsilon"], r["mode"]) for r in rows] == [
         ("0", "0.05", "0"), ("0", "0.05", "4"), ("1", "0.2", "0"), ("1", "0.2", "4")]
@@ -282,7 +282,7 @@ def test_sigterm_then_resume_gives_the_same_dataset(long_reference, tmp_path):
     first, *rest = err.strip().splitlines()
     assert first == ("uavsim: interrupted; only complete files were written, and manifest.json lists the finished "
                      "runs: continue with --resume")
-    # On a loaded host the cluster's shutdown can outlast the watchdog's grace (uavsim.interrupt.GRACE_S); after
+    # On a loaded host the cluster's shutdown can outlast the watchdog's grace (uavsim.engine.interrupt.GRACE_S); after
     # its forced exit Python's multiprocessing resource tracker frees the cluster's semaphores and says so.
     assert all("resource_tracker" in line for line in rest), err
     m = json.loads(manifest.read_text())

@@ -28,7 +28,7 @@ import uavsim
 pytestmark = pytest.mark.slow  # `pytest -m "not slow"` leaves it out; the full suite runs it
 
 BIN = Path(sys.executable).parent
-DONE_WHEN = ["--sweep", "learning.epsilon=0.05,0.2", "--modes", "0,4", "--runs", "2", "--episodes", "3",
+EPSILON_SWEEP = ["--sweep", "learning.epsilon=0.05,0.2", "--modes", "0,4", "--runs", "2", "--episodes", "3",
              "--steps", "60"]
 
 
@@ -82,8 +82,8 @@ def scheduler():
 
 
 def test_a_sweep_on_a_remote_cluster_gives_the_rows_of_a_local_one(scheduler, tmp_path):
-    remote = run_cli("sweep", *DONE_WHEN, "--scheduler", scheduler, "--out", tmp_path / "remote")
-    local = run_cli("sweep", *DONE_WHEN, "--out", tmp_path / "local")
+    remote = run_cli("sweep", *EPSILON_SWEEP, "--scheduler", scheduler, "--out", tmp_path / "remote")
+    local = run_cli("sweep", *EPSILON_SWEEP, "--out", tmp_path / "local")
     assert remote.returncode == 0 and remote.stderr == "", remote.stderr
     assert local.returncode == 0, local.stderr
     a, b = uavsim.load_sweep(tmp_path / "remote"), uavsim.load_sweep(tmp_path / "local")
@@ -195,14 +195,14 @@ def test_a_worker_on_another_kind_of_cpu_gets_one_warning_line_and_the_same_rows
         pytest.skip("this CPU has no X86_V3 (AVX2) dispatch to switch off on a worker")
     with dask_cluster(1, worker_env={"NPY_DISABLE_CPU_FEATURES": "X86_V3 X86_V4 AVX512_ICL AVX512_SPR"}) \
             as (address, _):
-        r = run_cli("sweep", *DONE_WHEN, "--scheduler", address, "--quiet", "--out", tmp_path / "other")
+        r = run_cli("sweep", *EPSILON_SWEEP, "--scheduler", address, "--quiet", "--out", tmp_path / "other")
     assert r.returncode == 0, r.stderr
     lines = r.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("uavsim: warning: worker tcp://127.0.0.1:")
     assert f" differs from this process: numpy_simd.found none -> {' '.join(found)}; numpy_simd.not_found " in lines[0]
     assert lines[0].endswith(f" -> {' '.join(provenance()['numpy_simd']['not_found']) or 'none'} "
                              "(worker -> this process)")
-    here = run_cli("sweep", *DONE_WHEN, "--workers", "1", "--quiet", "--out", tmp_path / "here")
+    here = run_cli("sweep", *EPSILON_SWEEP, "--workers", "1", "--quiet", "--out", tmp_path / "here")
     assert here.returncode == 0 and here.stderr == ""
     assert uavsim.load_sweep(tmp_path / "other").equals(uavsim.load_sweep(tmp_path / "here"))
 

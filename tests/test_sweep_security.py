@@ -171,6 +171,87 @@ def tls_cluster(tmp_path_factory):
                 p.wait(timeout=10)
 
 
+def _encrypted_credentials(d: Path) -> tuple[Path, Path, Path]:
+    """A self-signed certificate, its key encrypted with a pass phrase, and both in one file."""
+    import datetime
+
+    from cryptography import x509
+    from cryptography.hazmat.primitives import hashes, serialization
+    from cryptography.hazmat.primitives.asymmetric import ec
+    from cryptography.x509.oid import NameOID
+
+    key = ec.generate_private_key(ec.SECP256R1())
+    name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "uavsim-test")])
+    now = datetime.datetime.now(datetime.timezone.utc)
+    cert = (x509.CertificateBuilder().subject_name(name).issuer_name(name).public_key(key.public_key())
+            .serial_number(1).not_valid_before(now).not_valid_after(now + datetime.timedelta(days=1))
+            .sign(key, hashes.SHA256()))
+    pem_cert = cert.public_bytes(serialization.Encoding.PEM)
+    pem_key = key.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8,
+                                serialization.BestAvailableEncryption(b"secret"))
+    paths = d / "cert.pem", d / "key.pem", d / "both.pem"
+    for path, data in zip(paths, (pem_cert, pem_key, pem_cert + pem_key)):
+        path.write_bytes(data)
+        os.chmod(path, 0o600)
+    return paths
+
+
+def _on_a_terminal(args: list[str]) -> tuple[int, str]:
+    """``uavsim ARGS`` with a pseudo-terminal as its controlling terminal, stdin, stdout and stderr (where OpenSSL
+    would ask for a pass phrase); its exit code and everything it wrote. A command still silent after 120 s, as
+    one waiting for an answer is, is killed and the test fails."""
+    import pty
+    import select
+
+    pid, fd = pty.fork()
+    if pid == 0:  # the child: exec at once
+        try:
+            os.execv(str(BIN / "uavsim"), [str(BIN / "uavsim"), *args])
+        finally:
+            os._exit(127)
+    out = b""
+    try:
+        while True:
+            ready, _, _ = select.select([fd], [], [], 120)
+            if not ready:
+                os.kill(pid, signal.SIGKILL)
+                raise AssertionError(f"the command waits on its terminal, having written {out!r}")
+            try:
+                chunk = os.read(fd, 4096)
+            except OSError:  # the child closed the terminal
+                break
+            if not chunk:
+                break
+            out += chunk
+    finally:
+        _, status = os.waitpid(pid, 0)
+        os.close(fd)
+    return os.waitstatus_to_exitcode(status), out.decode().replace("\r\n", "\n")
+
+
+@pytest.mark.slow
+def test_an_encrypted_tls_key_is_one_line_and_never_asks_for_its_pass_phrase(tmp_path):
+    """On a terminal, with closed stdin, given as --tls-key, inside --tls-cert or in Dask's configuration: exit 2 and
+    one line before any connection; OpenSSL never prompts (``Enter PEM pass phrase:``)."""
+    cert, key, both = _encrypted_credentials(tmp_path)
+    sched = ["--scheduler", "tls://127.0.0.1:9", "--tls-ca-file", str(cert)]
+    why = ("the private key is encrypted (it needs a pass phrase); uavsim never asks for one: give the key "
+           "unencrypted, readable by you alone (e.g. openssl pkey -in KEY -out PLAIN.key; chmod 600 PLAIN.key)")
+    code, text = _on_a_terminal(["sweep", *TINY, *sched, "--tls-cert", str(cert), "--tls-key", str(key), "--quiet",
+                                 "--out", str(tmp_path / "a")])
+    assert (code, text) == (2, f"uavsim: error: <command line>: --tls-key: '{key}': {why}\n")
+    code, text = _on_a_terminal(["run", *sched, "--tls-cert", str(both), "--quiet", "--out", str(tmp_path / "b")])
+    assert (code, text) == (2, f"uavsim: error: <command line>: --tls-cert: '{both}': {why}\n")
+    env = {"DASK_DISTRIBUTED__COMM__TLS__CA_FILE": str(cert), "DASK_DISTRIBUTED__COMM__TLS__CLIENT__CERT": str(cert),
+           "DASK_DISTRIBUTED__COMM__TLS__CLIENT__KEY": str(key), "DASK_SCHEDULER_ADDRESS": "tls://127.0.0.1:9"}
+    r = subprocess.run([str(BIN / "uavsim"), "sweep", *TINY, "--quiet", "--out", str(tmp_path / "c")],
+                       env={**os.environ, **env}, stdin=subprocess.DEVNULL, capture_output=True, text=True,
+                       timeout=300, start_new_session=True)  # no terminal at all, not even the developer's
+    assert (r.returncode, r.stderr) == (2, f"uavsim: error: <Dask configuration>: distributed.comm.tls.client.key: "
+                                           f"'{key}': {why}\n")
+    assert not any((tmp_path / d).exists() for d in "abc")
+
+
 @pytest.mark.slow
 def test_a_tls_scheduler_with_the_certificate_options(tls_cluster, tmp_path):
     address, ca, cert, key = tls_cluster

@@ -159,7 +159,7 @@ def test_an_unreachable_scheduler_is_one_line_and_nothing_written(tmp_path):
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
         # The command's own limit (5 s to connect) is what the message states; the test does not time it,
-        # so that it holds on a loaded host (issue 20).
+        # so that it holds on a loaded host.
         r = run_cli("sweep", "--sweep", "learning.epsilon=0.1", "--scheduler", f"tcp://127.0.0.1:{port}",
                     "--out", tmp_path / "out")
     assert r.returncode == 2 and len(r.stderr.splitlines()) == 1, r.stderr

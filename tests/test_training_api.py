@@ -1,4 +1,4 @@
-"""The training side of uavsim (issue 22): observation variants, the vector env on the lanes, SuperSuit's and
+"""The training side of uavsim: observation variants, the vector env on the lanes, SuperSuit's and
 SB3's views, render() and policy objects back in ``compare``.
 
 * every observation variant passes PettingZoo's API and seed tests and Gymnasium's space and observation
@@ -227,7 +227,7 @@ def _flat(x) -> np.ndarray:
 
 
 def test_black_death_ends_episodes_at_truncation_for_supersuit():
-    supersuit = pytest.importorskip("supersuit", reason="SuperSuit is not installed (pip install 'uavsim[train]')")
+    supersuit = pytest.importorskip("supersuit", reason="SuperSuit is not installed (pip install 'uavsim-spectrum[sb3]')")
     env = black_death(parallel_env(steps=50, observation="box", normalize=True, **DEPLETING))
     vec = supersuit.concat_vec_envs_v1(supersuit.pettingzoo_env_to_vec_env_v1(env), 2, num_cpus=0,
                                        base_class="gymnasium")
@@ -242,7 +242,7 @@ def test_black_death_ends_episodes_at_truncation_for_supersuit():
 
 
 def test_the_sb3_view_marks_dones_timeouts_and_terminal_observations():
-    pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 is not installed (pip install 'uavsim[train]')")
+    pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 is not installed (pip install 'uavsim-spectrum[sb3]')")
 
     venv = vector_env(3, steps=4, episodes=2, observation="box", normalize=True).sb3()
     assert venv.num_envs == 15 and venv.observation_space.shape == (12,)
@@ -256,8 +256,8 @@ def test_the_sb3_view_marks_dones_timeouts_and_terminal_observations():
 
 
 def test_ppo_learns_on_the_sb3_view():
-    pytest.importorskip("torch", reason="torch is not installed (pip install 'uavsim[train]')")
-    pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 is not installed (pip install 'uavsim[train]')")
+    pytest.importorskip("torch", reason="torch is not installed (pip install 'uavsim-spectrum[sb3]')")
+    pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 is not installed (pip install 'uavsim-spectrum[sb3]')")
     import torch
     from stable_baselines3 import PPO
 
@@ -357,11 +357,45 @@ def test_plugin_policy_without_a_registered_policy_is_one_line(tmp_path):
     assert r.returncode == 2 and "several policies are registered (linear, linear-box): name one" in r.stderr
 
 
+WANT = "expected an integer action for each of the 5 UAVs, shape (5,), in 0..4 (0 UP, 1 DOWN, 2 LEFT, 3 RIGHT, 4 STAY)"
+BAD_POLICIES = {
+    "floats": f"act() returned ndarray of float64 (5,); {WANT}",
+    "bools": f"act() returned ndarray of bool (5,); {WANT}",
+    "wrong-shape": f"act() returned ndarray of int64 (5, 2); {WANT}",
+    "none": f"act() returned None; {WANT}",
+    "ninety-nine": f"act() returned action 99 for UAV 0 of lane 0; {WANT}",
+    "minus-one": f"act() returned action -1 for UAV 4 of lane 0; {WANT}",
+    "raises": "act() failed: KeyError: 'weights'",
+    "exits": "act() called sys.exit(3); a policy returns actions, it never ends the command",
+}
+
+
+@pytest.mark.parametrize("name", list(BAD_POLICIES))
+def test_a_policy_object_that_misbehaves_is_blamed_in_one_line(name, tmp_path):
+    """What ``act`` returns is checked as the env checks actions (nothing rounded, nothing outside 0..4); what it
+    raises, or a sys.exit in it, stops the command: exit 1, one line naming the policy, never an internal error."""
+    from conftest import run_main
+
+    r = run_main("compare", "-p", "bad_policies", "--modes", "0,6", "--set", f"plugin.plugin-policy.name={name}",
+                 "--runs", 1, "--episodes", 1, "--steps", 5, "--quiet", "--out", tmp_path / "o")
+    assert (r.returncode, r.stderr) == (1, f"uavsim: strategy error: policy {name!r} (from plugin 'bad_policies'): "
+                                           f"{BAD_POLICIES[name]}\n")
+    assert json.loads((tmp_path / "o" / "manifest.json").read_text())["complete"] is False
+
+
+def test_a_policy_object_may_return_a_list_of_integers(tmp_path):
+    from conftest import run_main
+
+    r = run_main("compare", "-p", "bad_policies", "--modes", "0,6", "--set", "plugin.plugin-policy.name=a-list",
+                 "--runs", 1, "--episodes", 1, "--steps", 5, "--quiet", "--out", tmp_path / "ok")
+    assert (r.returncode, r.stderr) == (0, "")
+
+
 @pytest.mark.parametrize("case", ["float-actions", "bool-actions", "dict-actions", "none-actions", "float-seed",
                                   "negative-seed", "seed-list-float", "options-list", "run-negative", "run-float",
                                   "num-envs-zero", "num-envs-float", "sets-5"])
 def test_the_vector_env_refuses_what_parallel_env_refuses(case):
-    """The vector env's checks are parallel_env's (issue 23b): nothing rounded, one typed error with its argument."""
+    """The vector env's checks are parallel_env's: nothing rounded, one typed error with its argument."""
     from uavsim import InvalidAction, UsageError
 
     calls = {

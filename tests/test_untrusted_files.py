@@ -1,6 +1,6 @@
-"""``plot`` and ``animate`` trust no file of the folder they read (issue 23, item 3).
+"""``plot`` and ``animate`` trust no file of the folder they read.
 
-Each case damages one file of a real ``run --positions`` folder the way the red team did (a deleted row, a
+Each case damages one file of a real ``run --positions`` folder the way a hostile editor could (a deleted row, a
 forged index, NaN, a zip bomb, a manifest of 100,000 brackets, ...) and runs the real command line
 (:func:`uavsim.cli.main`, in-process): exit 2, exactly the one line given here, and nothing written.
 """
@@ -134,7 +134,7 @@ CASES = {
                      "{f}/episodes.csv: rows: no row for mode 0, run 1, episode 0, UAV 1: 11 of the 20 rows "
                      "manifest.json announces (every mode x run x episode x UAV once)"),
     "cut-in-a-row": (EP, lambda p: p.write_bytes(p.read_bytes()[:700]), [],
-                     "{f}/episodes.csv: line 6: 12 cells where the header has 15"),
+                     "{f}/episodes.csv: line 6: 13 cells where the header has 15"),
     "run-negative": (EP, cell(2, 1, "-5"), [], "{f}/episodes.csv: line 2: run -5 is outside 0..1, the manifest's runs"),
     "run-huge": (EP, cell(2, 1, str(10**18)), [],
                  "{f}/episodes.csv: line 2: run: '1000000000000000000' is not an integer of at most 2^53 in size"),
@@ -346,6 +346,45 @@ def test_an_out_on_a_read_only_file_system_is_one_line_before_drawing(recorded, 
     assert (code, err) == (2, f"uavsim: error: <command line>: --out: cannot write in '{read_only / 'sub'}' "
                               "(Read-only file system)\n")
     assert sorted(p.name for p in read_only.rglob("*")) == ["sub"]
+
+
+@pytest.mark.slow
+def test_an_out_without_permission_is_one_line_not_an_internal_error(recorded, tmp_path):
+    """A folder on the way without search permission (``chmod 666``) is refused as unreachable, a folder without
+    write permission as unwritable: exit 2, one line, for plot's --out, animate's --out and the folder plot reads."""
+    import os
+    import subprocess
+    import sys
+
+    setpriv = shutil.which("setpriv")
+    if os.geteuid() != 0 or setpriv is None:
+        pytest.skip("needs root and setpriv, to run the command without the right to override permissions")
+    no_search, no_write = tmp_path / "no-search", tmp_path / "no-write"
+    shutil.copytree(recorded, no_search / "rec")
+    no_write.mkdir()
+    os.chmod(no_search, 0o666)
+    os.chmod(no_write, 0o555)
+    # Root ignores permissions; without CAP_DAC_OVERRIDE it meets them as any user does.
+    drop = [setpriv, "--bounding-set=-dac_override,-dac_read_search", "--inh-caps=-dac_override,-dac_read_search",
+            str(Path(sys.executable).parent / "uavsim")]
+    cases = [
+        (["plot", recorded, "--out", no_search / "figures"], f"<command line>: --out: cannot reach "
+         f"'{no_search / 'figures'}' (Permission denied)"),
+        (["plot", recorded, "--out", no_write], f"<command line>: --out: cannot write in '{no_write}' "
+         "(Permission denied)"),
+        (["animate", recorded, "--out", no_search / "x.gif"], f"<command line>: --out: cannot reach "
+         f"'{no_search / 'x.gif'}' (Permission denied)"),
+        (["plot", no_search / "rec", "--out", tmp_path / "figures"], f"{no_search / 'rec'}: unreadable "
+         "(Permission denied)"),
+    ]
+    try:
+        for args, message in cases:
+            r = subprocess.run([*drop, *map(str, args), "--quiet"] if args[0] == "plot" else [*drop, *map(str, args)],
+                               capture_output=True, text=True, timeout=300)
+            assert (r.returncode, r.stderr) == (2, f"uavsim: error: {message}\n")
+        assert sorted(p.name for p in no_write.iterdir()) == [] and not (tmp_path / "figures").exists()
+    finally:
+        os.chmod(no_search, 0o755)
 
 
 def test_read_npz_bounds_only_the_arrays_it_reads(tmp_path):

@@ -78,7 +78,8 @@ MORE = {
     "[[events]]\nkind = 'priority'\ntime = 1\nmap = [1, 1, 1, 1, -1, 1, 1, 1, 1]\n":
         "events[0].map: needs 9 priorities >= 0 (one per region)",
     "mode = 3\n[strategies]\nmobility = 'teleport'\n":
-        "strategies.mobility: no strategy named 'teleport' (available: plugin-policy, policy, q-learning, random-walk, team-q-learning)",
+        "strategies.mobility: no strategy named 'teleport' (available: constant-down, constant-left, constant-right, "
+        "constant-stay, constant-up, hill-climb, plugin-policy, policy, q-learning, random-walk, team-q-learning)",
     "[plugin.wildfire]\nburn_steps = -1\n": "plugin.wildfire.burn_steps: must be >= 0, got -1",
     "[disaster]\nmodel = 'wildfire'\n[plugin.wildfire]\nwind = [1.0]\n": "plugin.wildfire.wind: must be a list of two numbers [x, y], got list [1.0]",
     "plugins = ['.relative']\n": "plugins[0]: '.relative' is not a module name (like 'package.module')",
@@ -230,7 +231,7 @@ def refused(r, path, needle: str) -> None:
 
 
 def test_the_corpus_is_large_and_every_file_says_what_it_expects():
-    assert len(CORPUS) >= 103  # 43 before issue 14, and at least 60 more by class
+    assert len(CORPUS) >= 103  # every class of bad input has files
     for path in CORPUS:
         assert expected(path)
     assert (INVALID / "MESSAGES.md").read_text(encoding="utf-8") == messages_table(), \

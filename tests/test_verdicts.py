@@ -91,9 +91,9 @@ def test_every_verdict_recomputed_from_the_csvs(quick):
 
 
 @pytest.mark.slow
-def test_the_issues_four_verdicts_follow_the_data(quick):
-    # Issue 19: four verdicts of the old report were kinder than the data. Under the rule each is what its
-    # CSV says, and none of them reads "partly".
+def test_four_verdicts_follow_the_data(quick):
+    # Four verdicts a lenient reading would call "partly": under the rule each is what its CSV says, and
+    # none of them reads "partly".
     out, _ = quick
     report = (out / "report.md").read_text()
     assert "**partly" not in report.split("## Scalability", 1)[0]

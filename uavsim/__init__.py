@@ -10,9 +10,8 @@ The engine's entry points (:func:`simulate`, :func:`compare`, ...) are loaded
 on first use, so that ``import uavsim.physics`` needs neither SimPy nor numba.
 """
 
-from uavsim.plugin.errors import InvalidAction, UsageError
+from uavsim.plugin.errors import InvalidAction, StrategyError, UsageError
 from uavsim.plugin.params import show  # a value for a one-line message, cut to 60 characters
-from uavsim import _moved
 from uavsim.scenario import schema as _schema
 from uavsim.scenario.options import RunOptions
 from uavsim.scenario.schema import uav_columns
@@ -21,8 +20,6 @@ from uavsim.plugin.protocol import (DOWN, EXTENSION_POINTS, LEFT, RIGHT, STAY, U
                                     EpisodeRecord, Kernel, Key, Mobility, MobilityAgent, MobilityOptions, MobilitySpec,
                                     ParameterSet, Policy, ScenarioError, Situation, SlotView, Strategy, hookimpl)
 from uavsim.version import __version__
-
-_moved.install()  # the pre-0.2 module paths keep working for one release, with a DeprecationWarning
 
 
 def load(scenario=None, registry=None) -> dict:
@@ -37,6 +34,7 @@ def load(scenario=None, registry=None) -> dict:
     return _schema.load(scenario, registry=registry)
 
 
+#: Another name for :func:`load`.
 load_scenario = load
 _API = ("compare", "manifest", "open_session", "run_into", "simulate")
 
@@ -58,7 +56,7 @@ def __getattr__(name: str):
 __all__ = [
     "DOWN", "EXTENSION_POINTS", "LEFT", "RIGHT", "STAY", "UP", "AllocationWeights", "DisasterModel", "EpisodeRecord", "InvalidAction",
     "Kernel", "Key", "Mobility", "MobilityAgent", "MobilityOptions", "MobilitySpec", "ParameterSet", "Policy", "RunOptions",
-    "ScenarioError", "Situation", "SlotView", "Strategy", "UntrustedFile", "UsageError", "compare", "hookimpl", "load",
+    "ScenarioError", "Situation", "SlotView", "Strategy", "StrategyError", "UntrustedFile", "UsageError", "compare", "hookimpl", "load",
     "load_scenario", "load_sweep", "manifest", "npz_headers", "open_session", "read_npz", "run_into", "run_sweep",
     "show", "simulate", "uav_columns", "__version__",
 ]

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
 from uavsim.engine import interrupt
+from uavsim.extras import require
 from uavsim.io.provenance import provenance
 from uavsim.version import __version__
 from uavsim.plugin.errors import UsageError, check_integer, is_integer
@@ -41,6 +42,29 @@ class Session:
     plugins: list[str] = field(default_factory=list)
     #: First allocations no strategy drew for, shared by every batch of the session (see Batch._first_allocation).
     first_allocations: dict = field(default_factory=dict)
+
+    def __reduce__(self):
+        # The plugin manager holds the plugins' modules, which pickle and copy.deepcopy refuse: a copy (of an env,
+        # say) loads the same plugins by name, keeps the resolved scenario as it is, and registers again the
+        # objects registered at run time (an observer, a renderer's recorder), which are data.
+        import types
+
+        extra = [(name, plugin) for name, plugin in self.pm.list_name_plugin()
+                 if not isinstance(plugin, types.ModuleType)]
+        return _reopen, (self.scenario, self.source, tuple(self.plugins), extra)
+
+
+def _reopen(scenario: dict, source: str, plugins: tuple, extra: list) -> Session:
+    """A pickled :class:`Session` made again (see ``Session.__reduce__``); a plugin this process cannot load is a
+    :class:`ScenarioError`, as when the session was opened."""
+    pm = make_plugin_manager(list(plugins))
+    missing = missing_plugins(pm, scenario["plugins"])
+    if missing:
+        raise ScenarioError(source, "plugins", f"not registered in this process: {', '.join(map(show, missing))}")
+    for name, plugin in extra:
+        if pm.get_plugin(name) is None:
+            pm.register(plugin, name=name)
+    return Session(scenario, source, pm, build_registry(pm), list(plugins))
 
 
 def open_session(scenario=None, overrides: dict | None = None, plugins: Iterable[str] = (),
@@ -344,10 +368,7 @@ def compare(scenario=None, *, modes: Sequence[int] = (0, 1, 2, 3, 4), runs=None,
     in every mode compared, and every label says so: ``0+mobility=patrol``.
     """
     _check_work(batch_size, jobs)
-    if isinstance(modes, (str, bytes)) or not isinstance(modes, Iterable) or \
-            not all(map(is_integer, modes := list(modes))):
-        raise UsageError(f"modes must be a list of integer modes, got {type(modes).__name__} {show(modes)}")
-    modes = [int(m) for m in modes]
+    modes = _check_modes(modes)
     options = RunOptions(runs=runs, episodes=episodes, steps=steps, grid=grid, regions=regions, uavs=uavs, seed=seed,
                          sets=sets)
     sess = session or open_session(scenario, options.overrides(), plugins)
@@ -359,6 +380,21 @@ def compare(scenario=None, *, modes: Sequence[int] = (0, 1, 2, 3, 4), runs=None,
     res.wall_s = time.perf_counter() - t0
     res.session = sess
     return res
+
+
+def _check_modes(modes) -> list[int]:
+    """``modes`` of :func:`compare` as a list of ints: at least one, each once (a comparison of none has no
+    outputs to write, and a mode twice would be two runs under one label)."""
+    if isinstance(modes, (str, bytes)) or not isinstance(modes, Iterable) or \
+            not all(map(is_integer, modes := list(modes))):
+        raise UsageError(f"modes must be a list of integer modes, got {type(modes).__name__} {show(modes)}")
+    modes = [int(m) for m in modes]
+    if not modes:
+        raise UsageError("modes must name at least one mode, got []")
+    twice = next((m for i, m in enumerate(modes) if m in modes[:i]), None)
+    if twice is not None:
+        raise UsageError(f"modes must be distinct, got mode {twice} twice in {show(modes)}")
+    return modes
 
 
 def mode_scenarios(sess: Session, modes: Sequence[int]) -> list[tuple[str, dict]]:
@@ -414,12 +450,34 @@ def check_budget(sess: Session, *, max_memory: int | None = None, modes: int = 1
                                 f"{human(free)} free in {out}")
 
 
+def dry_run(sess: Session) -> None:
+    """The session's strategies through one allocation and one slot of one run, as ``uavsim validate`` checks them.
+
+    A strategy that returns what the model cannot use (a bare int for the sensing allocation, an
+    agent without ``act``, rewards of the wrong shape) or raises stops here with its one-line
+    :class:`uavsim.StrategyError`, before any run. Nothing is written, and no observer hook is called:
+    the batch is given a hook relay without plugins, so an observer's side effects never happen.
+    """
+    import pluggy
+
+    from uavsim.plugin import hookspec
+
+    quiet = pluggy.PluginManager(hookspec.PROJECT)
+    quiet.add_hookspecs(hookspec)
+    s = {**sess.scenario, "runs": 1, "episodes": 1, "steps": 1}
+    label = offered(sess.registry, s, sess.source)[2]
+    run_batch(Batch(s, build_world(s), choose(sess.registry, s, sess.source), [0], quiet.hook,
+                    Results(s, labels=[label]), label=label))
+
+
 @dataclass(frozen=True)
 class Output:
     """Files a run folder may hold: their names, and what writes them (returning the names written)."""
 
     names: tuple
     write: Callable  # (results, out) -> list of the names written
+    #: ``uavsim plot`` redraws it in place (a figure or its table): the final manifest records no checksum of it.
+    redrawn: bool = False
 
 
 def folder_outputs(sess: Session, *, compare: bool, format: str = "csv", trace: bool = False,
@@ -457,8 +515,9 @@ def folder_outputs(sess: Session, *, compare: bool, format: str = "csv", trace: 
                 Output((positions_record.FILE,) if positions is not None else (), observed)]
     if compare:  # PNG and PDF, as reproduce writes them
         outputs.append(Output(figure_files([stem for stem, _ in COMPARE_FIGURES.values()], formats),
-                              lambda res, out: compare_figures(res, out, formats)))
-    outputs.append(Output(figure_files([TIMELINE], formats), lambda res, out: timeline_figure(res, out, formats)))
+                              lambda res, out: compare_figures(res, out, formats), redrawn=True))
+    outputs.append(Output(figure_files([TIMELINE], formats), lambda res, out: timeline_figure(res, out, formats),
+                          redrawn=True))
     return outputs
 
 
@@ -481,14 +540,17 @@ def run_into(out, scenario=None, *, modes: Sequence[int] | None = None, options:
     :class:`ScenarioError` before ``out`` is touched. ``progress(n)`` is told of ``n`` more
     episodes done (at the start, those a resumed run had finished).
     """
+    if format == "parquet":
+        require("--format parquet", ("pyarrow",))
+    is_compare = modes is not None
+    modes = _check_modes(modes) if is_compare else None
     sess = session or open_session(scenario, (options or RunOptions()).overrides(), plugins, modes=modes)
     s = sess.scenario
     out = Path(out)
     for name, value in (("batch", batch_size), ("jobs", jobs)):
         if value is not None and value < 1:
             raise ScenarioError(CMDLINE, f"--{name}", f"must be >= 1, got {value}")
-    is_compare = modes is not None
-    modes = list(modes) if is_compare else [s["mode"]]
+    modes = modes if is_compare else [s["mode"]]
     if trace and resume:
         raise ScenarioError(CMDLINE, "--trace", "cannot be resumed: run again without --resume")
     if trace and jobs != 1:
@@ -541,9 +603,11 @@ def run_into(out, scenario=None, *, modes: Sequence[int] | None = None, options:
             recorder.abort()
         raise
     interrupt.check()  # a stop asked for during the last unit: keep the finished runs, write nothing more
+    checkpoint.lock.check()  # the lock removed since the last unit: another writer may be here
     res.outputs = [name for o in outputs for name in o.write(res, out)]
     final = manifest(res, True, res.outputs, command)
     final["resumed"] = checkpoint.resumed  # resume=True that continued an interrupted run
-    checkpoint.close(final)
+    redrawn = {name for o in outputs if o.redrawn for name in o.names}
+    checkpoint.close(final, checked=[name for name in res.outputs if name not in redrawn])
     interrupt.finished()  # complete: a late signal no longer ends the process with 128 + n
     return res

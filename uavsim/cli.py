@@ -1,4 +1,4 @@
-"""The ``uavsim`` command: run, compare, plugins.
+"""The ``uavsim`` command: simulate, compare modes, sweep, check scenarios and plugins, redraw, reproduce the paper.
 
 Bad input ends with one line on stderr naming the file, key and reason, and
 exit code 2, before any simulation starts.
@@ -12,13 +12,14 @@ import sys
 from pathlib import Path
 
 from uavsim.engine import interrupt
-from uavsim.api import WorkerDied, check_budget, open_session, run_into
+from uavsim.api import WorkerDied, check_budget, dry_run, open_session, run_into
 from uavsim.engine.emergency_centre import StrategyError
+from uavsim.extras import MissingExtra, require
 from uavsim.io.atomic import OutputError
-from uavsim.io.checkpoint import AlreadyComplete
+from uavsim.io.checkpoint import AlreadyComplete, LockLost
 from uavsim.plugin.manager import PluginError, PluginFault, build_registry, make_plugin_manager
 from uavsim.io.results import ResultError
-from uavsim.plugin.registry import EXTENSION_POINTS
+from uavsim.plugin.protocol import EXTENSION_POINTS
 from uavsim.scenario.options import RunOptions
 from uavsim.scenario.schema import ScenarioError, parse_value
 
@@ -103,7 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="run one scenario and write episodes.csv and manifest.json")
     _common(run)
-    run.add_argument("--mode", type=_integer, help="strategy preset: 0..4 (SPEC 7), 5 (a trained policy), or one a plugin adds; see uavsim plugins")
+    run.add_argument("--mode", type=_integer, help="strategy preset: 0..4 (docs/model.md#modes), 5 (a trained "
+                     "policy), or one a plugin adds; see uavsim plugins")
     run.add_argument("--positions", action="store_true",
                      help="also write positions.npz: every UAV's cell and role every K slots, for `uavsim animate`")
     run.add_argument("--every", type=_integer, default=None, metavar="K",
@@ -123,7 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="with --uavs: the large fleets up to 100,000 UAVs (20,000, 50,000, 100,000 as well)")
     bch.add_argument("--out", help="with --uavs: write the log-log figures of time against fleet size here")
     bch.add_argument("--env", action="store_true",
-                     help="instead: microseconds per uavsim.env step (one slot) for 5 and 50 UAVs, and per agent-step of the vector env (1, 16, 64 runs) and of SuperSuit's concatenation")
+                     help="instead: microseconds per uavsim.env step (one slot) for 5 and 50 UAVs, and per agent-step of the vector env (1, 16, 64 runs), of gymnasium.make_vec on it and of SuperSuit's concatenation")
     bch.add_argument("--sweep", action="store_true",
                      help="instead: uavsim sweep's overhead per unit and its speed-up on 2 workers against 1")
     swp = sub.add_parser("sweep", help="many points x modes x runs on Dask distributed, into a Parquet dataset")
@@ -131,7 +133,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     sweep_arguments(swp, _integer, _size)
     plg = sub.add_parser("plugins", help="list every registered strategy and mode")
-    plg.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE")
+    plg.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE",
+                     help="import MODULE and register it as a plugin, to list it too (repeatable)")
     val = sub.add_parser("validate", help="check a scenario, its overrides and plugin names without simulating")
     val.add_argument("scenario", nargs="?", help="scenario TOML file (default: the embedded default scenario)")
     for opt in ("--runs", "--episodes", "--steps", "--grid", "--regions", "--uavs", "--seed", "--mode"):
@@ -194,8 +197,10 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     s = sess.scenario
     every = _positions_every(args)
     from uavsim.sweep.cli import tls_files
-    from uavsim.sweep.cluster import run_on, scheduler_address
+    from uavsim.sweep.cluster import dask_config_error, run_on, scheduler_address
 
+    if args.scheduler is not None:
+        require("--scheduler", ("dask", "distributed"), config_error=dask_config_error)
     scheduler = scheduler_address(args.scheduler, tls_files(args), environment=False)
     cluster = run_on(scheduler) if scheduler else None
     bar, tick = _progress(s["runs"] * s["episodes"] * len(requested or [s["mode"]]), args.quiet)
@@ -209,7 +214,15 @@ def _cmd_simulate(args, is_compare: bool) -> int:
         print(f"wrote {', '.join(res.outputs)} and manifest.json to {Path(args.out)} ({res.wall_s:.1f} s)")
         from uavsim.viz.meantable import mean_table
 
-        print(mean_table(res))
+        bound = None
+        if is_compare:  # each mode against every UAV at its best cell (uavsim.paper.bestcell), on stdout only
+            from uavsim.paper.bestcell import best_cell_bound
+
+            bound = best_cell_bound(sess, requested)
+        print(mean_table(res, bound=bound))
+        if is_compare and bound is None:
+            print("best-cell bound: not computed (the rate maps change within an episode here: events, a disaster "
+                  "model, re-allocations or fading draws shorter than an episode)")
     return 0
 
 
@@ -226,9 +239,16 @@ def _positions_every(args) -> int | None:
 
 
 def _cmd_validate(args) -> int:
-    """Everything ``run`` checks before it simulates; one ``ok:`` line on success."""
+    """Everything ``run`` checks before it simulates, then the strategies through one allocation and one
+    slot (:func:`uavsim.api.dry_run`); one ``ok:`` line on success. A strategy at fault is refused like bad
+    input: exit 2 (``run`` exits 1 when it stops on one)."""
     sess = open_session(args.scenario, RunOptions.from_args(args, sets=_sets(args.set)).overrides(), args.plugins)
     check_budget(sess, max_memory=args.max_memory)
+    try:
+        dry_run(sess)
+    except StrategyError as exc:
+        print(f"uavsim: strategy error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     s = sess.scenario
     (l1, l2), (mx, my) = s["world"]["grid"], s["world"]["regions"]
     preset = sess.registry.modes[s["mode"]]
@@ -293,6 +313,9 @@ def _cmd_bench(args) -> int:
         print(json.dumps(result, indent=2) if args.json else format_env(result))
         return 0
     if args.sweep:
+        from uavsim.sweep.cluster import dask_config_error
+
+        require("uavsim bench --sweep", config_error=dask_config_error)
         from uavsim.paper.sweepbench import format_sweep, sweep_bench
 
         result = sweep_bench(quick=args.quick, progress=None if args.json else
@@ -372,11 +395,14 @@ def main(argv=None) -> int:
     except PluginFault as exc:  # the plugin's code is wrong, not the input
         print(f"uavsim: error: {exc}", file=sys.stderr)
         return 1
-    except (ScenarioError, PluginError) as exc:
+    except (ScenarioError, PluginError, MissingExtra) as exc:
         print(f"uavsim: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except StrategyError as exc:  # a plugin misbehaved mid-run: not the user's input
         print(f"uavsim: strategy error: {exc}", file=sys.stderr)
+        return 1
+    except LockLost as exc:  # another writer may be in the folder: no advice to resume into it now
+        print(f"uavsim: error: {exc}", file=sys.stderr)
         return 1
     except (ResultError, WorkerDied) as exc:  # a fault at run time: finished runs are kept
         print(f"uavsim: error: {exc}{kept}", file=sys.stderr)

@@ -1,7 +1,8 @@
 """Holds its process after ``UAVSIM_HOLD_AFTER`` episodes until it is killed or asked to stop (SIGINT or
-SIGTERM to a ``uavsim`` command, which then unwinds at its next safe point), for the fault tests that must
-strike while work is still under way: they wait for an event, never race the work's speed. Without the
-variable it does nothing (so a ``--resume`` with the same ``-p`` runs normally)."""
+SIGTERM to a ``uavsim`` command, which then unwinds at its next safe point), or until the file
+``UAVSIM_HOLD_RELEASE`` names exists (then it carries on), for the fault tests that must strike while work is
+still under way: they wait for an event, never race the work's speed. Without the variable it does nothing
+(so a ``--resume`` with the same ``-p`` runs normally)."""
 import os
 import time
 
@@ -17,5 +18,8 @@ def uavsim_episode_end(batch, episode, record):
     if limit is None:
         return
     _seen[0] += 1
-    while _seen[0] > int(limit) and not interrupt.requested():  # until the test kills or stops this process
+    release = os.environ.get("UAVSIM_HOLD_RELEASE")
+    while _seen[0] > int(limit) and not interrupt.requested():  # until the test kills, stops or releases it
+        if release and os.path.exists(release):
+            return
         time.sleep(0.01)

@@ -1,4 +1,5 @@
-"""Two deterministic numpy policies registered as policy objects (``uavsim_policies``), for the tests of item 5.
+"""Two deterministic numpy policies registered as policy objects (``uavsim_policies``), for the tests of
+policy objects in ``compare``.
 
 ``linear``: the best action of a fixed linear score of the env's raw observation (dict format),
 masked by the action mask; ``linear-box``: the same score on the normalised box observation.

@@ -36,7 +36,8 @@ from uavsim.plugin.protocol import BatchView, MobilitySpec, SlotView, read_only
 from uavsim.engine.slotkernels import slot_arrays
 from uavsim.engine.slotrunner import SlotRunner
 from uavsim.physics.ratemap import Radio, RateModel
-from uavsim.plugin.registry import EXTENSION_POINTS, Situation, StrategyRegistry
+from uavsim.plugin.protocol import EXTENSION_POINTS, Situation
+from uavsim.plugin.registry import StrategyRegistry
 from uavsim.plugin.params import available
 from uavsim.scenario.schema import ScenarioError, parameters_for, uav_columns
 from uavsim.physics.topology import (Regions, action_tables, default_nodes, draw_fleet, ec_priority, local_cells,
@@ -56,7 +57,7 @@ class World:
 
 
 def build_world(s: dict) -> World:
-    """Draw the topology from the scenario's seed (SPEC 1, 7)."""
+    """Draw the topology from the scenario's seed (docs/model.md#world, #runs)."""
     w = s["world"]
     grid, split = tuple(w["grid"]), tuple(w["regions"])
     regions = Regions(grid, split)
@@ -85,7 +86,7 @@ class Chosen:
     reward: Callable
     label: str  # the mode number, or "custom" when [strategies] departs from the preset
     disaster: Callable | None = None  # factory of the scenario's disaster model, if any
-    policies: Any = None  # the registered uavsim.protocol.Policy objects, by name (MobilitySpec.policies)
+    policies: Any = None  # the registered uavsim.plugin.protocol.Policy objects, by name (MobilitySpec.policies)
 
 
 def strategy_names(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> tuple[dict, str]:
@@ -211,7 +212,8 @@ class Batch:
         if self.dynamic:
             self.timeline = np.zeros((s["episodes"] * s["steps"], self.lanes))  # sum throughput per slot
         spec = MobilitySpec(self.lanes, self.uavs, w.regions.shape, self.available, self.next_state,
-                            observer=BatchObserver(self), policies=MappingProxyType(self.chosen.policies or {}))
+                            observer=BatchObserver(self), policies=MappingProxyType(self.chosen.policies or {}),
+                            rates=read_only(self.channel.maps))
         self.agent = (authored(self.chosen.plugins["mobility"], f"mobility strategy {self.chosen.names['mobility']!r}",
                                "building the agent", self.chosen.mobility, spec)
                       if self.driver is None else self.driver.mobility(spec))
@@ -222,7 +224,7 @@ class Batch:
                              tx_cost=float(self.tx_cost), slots_75=int(metrics.slots_75(self.steps)),
                              clamp=s["energy"]["depletion"] == "clamps")  # the authors' code: nothing dies
         self.kernels = SlotRunner(self.slots, arrays, self.chosen.names, self.agent, self.chosen.reward,
-                                  trace=bool(self.hook.uavsim_slot_end.get_hookimpls()))
+                                  trace=bool(self.hook.uavsim_slot_end.get_hookimpls()), plugins=self.chosen.plugins)
         # The dynamic world: each lane's event stream and disaster model (uavsim.engine.events).
         self.event_streams = events.event_streams(s, self.runs) if self.dynamic else []
         self.disasters = events.disasters(s, self.chosen, w.regions, self.runs) if self.dynamic else []
@@ -243,7 +245,8 @@ class Batch:
         return self.fleet.candidates(lane, self.centre.region[lane])
 
     def allocate_lane(self, lane: int, time: float, first: bool = False) -> Allocation:
-        """The emergency centre (re-)allocates ``lane`` from its current positions and energies (SPEC 4, 8)."""
+        """The emergency centre (re-)allocates ``lane`` from its current positions and energies
+        (docs/model.md#emergency-centre, #dynamics)."""
         w, s = self.world, self.scenario
         fleet, c, nodes = self.fleet, self.centre, self.centre.nodes[lane]
         c.allocation_count[lane] += 1
@@ -300,11 +303,16 @@ class Batch:
     def allocate(self) -> list[Allocation]:
         """The emergency centre's first allocation, for every lane, at time 0."""
         out = [self.allocate_lane(lane, 0.0, first=True) for lane in range(self.lanes)]
-        self.agent.allocate(self.centre.region.copy())
+        self.tell_agent("allocate", self.centre.region.copy())
         return out
 
+    def tell_agent(self, method: str, *args) -> None:
+        """The mobility agent's ``allocate`` or ``begin_episode``: a plugin's code, blamed on it if it raises."""
+        authored(self.chosen.plugins["mobility"], f"mobility strategy {self.chosen.names['mobility']!r}",
+                 f"{method}()", getattr(self.agent, method), *args)
+
     def reset(self) -> None:
-        """Every UAV back to its post-allocation cell and energy (SPEC 7), episode sums to 0."""
+        """Every UAV back to its post-allocation cell and energy (docs/model.md#runs), episode sums to 0."""
         self.slots.reset(self.fleet)
 
 
@@ -328,12 +336,13 @@ def episode(env: simpy.Environment, b: Batch, e: int):
     b.reset()
     if b.dynamic and e > 0 and b.scenario["dynamics"]["check_every"] == 0:
         events.check_all(b, env.now)  # Algorithm 1: at the start of every episode
-    b.agent.begin_episode(e, b.mobility_streams, b.steps)
+    b.fleet.begin_episode()
+    b.tell_agent("begin_episode", e, b.mobility_streams, b.steps)
     k.begin_episode()
     b.hook.uavsim_episode_start(batch=b.view, episode=e)
     coherence = b.scenario["radio"]["coherence_slots"] or b.steps
     b.channel.redraw_fading(b.centre.relay)
-    slots.start_rates(b.channel.maps)  # r(t-1) of the first slot (SPEC 5)
+    slots.start_rates(b.channel.maps)  # r(t-1) of the first slot (docs/model.md#learning)
     if b.driver is not None:  # the first moves come from outside (uavsim.engine.stepping)
         yield b.driver.wait(0)
     action = k.first_actions()
@@ -347,7 +356,7 @@ def episode(env: simpy.Environment, b: Batch, e: int):
         if not t % poll:
             interrupt.check()
         action = yield from slot(env, b, t, action)
-    record = metrics.episode_record(b.runs, e, slots.rows, energy_start=b.fleet.start_energy, region=b.centre.region,
+    record = metrics.episode_record(b.runs, e, slots.rows, energy_start=b.fleet.episode_energy, region=b.centre.region,
                                     steps=b.steps, tx_cost=b.tx_cost, failed=b.fleet.failed)
     try:
         extra = [metrics.column_values(name, fn(record, b.view), b.lanes, b.uavs) for name, fn in b.columns.items()]
@@ -362,7 +371,7 @@ def episode(env: simpy.Environment, b: Batch, e: int):
 
 
 def slot(env: simpy.Environment, b: Batch, t: int, action):
-    """One slot of SPEC 6 for every lane at once. Returns the next actions.
+    """One slot (docs/model.md#time) for every lane at once. Returns the next actions.
 
     The UAVs have made the slot's moves, and whether each relay serves is known
     (:meth:`uavsim.engine.slotrunner.SlotRunner.start`). The arrays are updated in place

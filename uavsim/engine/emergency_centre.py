@@ -1,4 +1,4 @@
-"""The emergency centre: task and region allocation (SPEC section 4, Algorithm 1).
+"""The emergency centre: task and region allocation (docs/model.md#emergency-centre, Algorithm 1).
 
 The order is fixed by the model; every decision in it is a strategy:
 
@@ -19,14 +19,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uavsim.engine.authored import authored
 from uavsim.physics.energy import hops as manhattan
 from uavsim.physics.energy import residual_energy
-from uavsim.plugin.protocol import AllocationWeights
-from uavsim.plugin.registry import Situation
-
-
-class StrategyError(RuntimeError):
-    """A strategy returned something the model cannot use."""
+from uavsim.plugin.errors import StrategyError
+from uavsim.plugin.params import show
+from uavsim.plugin.protocol import AllocationWeights, Situation
 
 
 @dataclass(frozen=True)
@@ -47,18 +45,44 @@ class Allocation:
         return np.arange(len(self.region)) == self.relay
 
 
+def _label(chosen, point: str) -> str:
+    """``plugin 'P': POINT strategy 'NAME'``: who a message about the strategy at ``point`` blames."""
+    return f"plugin {chosen.plugins[point]!r}: {point} strategy {chosen.names[point]!r}"
+
+
+def _call(chosen, point: str, call: str, *args):
+    """The strategy at ``point`` called on ``args``; what it raises is a StrategyError naming its plugin."""
+    return authored(chosen.plugins[point], f"{point} strategy {chosen.names[point]!r}", call, getattr(chosen, point),
+                    *args)
+
+
 def _index(value, limit: int, what: str, strategy: str) -> int:
     try:
         i = int(value)
     except (TypeError, ValueError):
-        raise StrategyError(f"{strategy} returned {value!r} as {what}; expected an integer") from None
+        raise StrategyError(f"{strategy} returned {show(value)} as {what}; expected an integer") from None
     if not 0 <= i < limit or i != value:
-        raise StrategyError(f"{strategy} returned {value!r} as {what}; expected 0..{limit - 1}")
+        raise StrategyError(f"{strategy} returned {show(value)} as {what}; expected 0..{limit - 1}")
     return i
 
 
+def _indices(value, limit: int, what: str, strategy: str) -> list[int]:
+    """``value``, a sequence of indices ``0..limit-1`` (each checked as by :func:`_index`)."""
+    try:
+        items = list(value) if not isinstance(value, (str, bytes, dict)) else None
+    except TypeError:  # an int, None, a 0-d array: not a sequence
+        items = None
+    if items is None:
+        kind = type(value).__name__
+        raise StrategyError(f"{strategy} returned {show(value)} ({'an' if kind[0] in 'aeiou' else 'a'} {kind}); "
+                            f"expected a sequence of {what}")
+    return [_index(r, limit, f"one of {what}", strategy) for r in items]
+
+
 def allocate(sit: Situation, chosen) -> Allocation:
-    """Run the allocation of SPEC 4 with the strategies ``chosen`` (a :class:`uavsim.engine.batch.Chosen`).
+    """Run the allocation with the strategies ``chosen`` (a :class:`uavsim.engine.batch.Chosen`).
+
+    The steps and their order are those of docs/model.md#emergency-centre.
 
     Only the UAVs with ``sit.alive`` take part: one relays, the others sense
     (as many sensing regions as there are live UAVs besides the relay, at most
@@ -74,25 +98,29 @@ def allocate(sit: Situation, chosen) -> Allocation:
         return Allocation(primary=-1, relay=-1, region=region, cells=sit.positions.copy(),
                           hops=np.zeros(n, dtype=np.int64), energy_before=sit.energy.copy(),
                           energy_after=sit.energy.copy(), alive=np.zeros(n, dtype=bool))
-    primary = _index(chosen.primary_region(sit), m, "primary region", chosen.names["primary_region"])
-    relay = _index(chosen.relay(sit, primary), n, "relay UAV", chosen.names["relay"])
+    primary = _index(_call(chosen, "primary_region", "f(situation)", sit), m, "the primary region",
+                     _label(chosen, "primary_region"))
+    relay = _index(_call(chosen, "relay", "f(situation, primary)", sit, primary), n, "the relay UAV",
+                   _label(chosen, "relay"))
     if not sit.alive[relay]:
-        raise StrategyError(f"{chosen.names['relay']} chose UAV {relay}, which cannot serve")
+        raise StrategyError(f"{_label(chosen, 'relay')} chose UAV {relay}, which cannot serve")
 
     k = min(len(live) - 1, m - 1)  # with more UAVs than regions the surplus stays idle
-    name = chosen.names["sensing_regions"]
-    sensing = [_index(r, m, "a sensing region", name) for r in chosen.sensing_regions(sit, primary, k)]
+    name = _label(chosen, "sensing_regions")
+    sensing = _indices(_call(chosen, "sensing_regions", "f(situation, primary, count)", sit, primary, k), m,
+                       f"{k} sensing regions", name)
     if len(sensing) != k or len(set(sensing)) != k or primary in sensing:
-        raise StrategyError(f"{name} returned {sensing}; expected {k} distinct regions other than {primary}")
+        raise StrategyError(f"{name} returned {show(sensing)}; expected {k} distinct regions other than {primary}")
 
     uavs = np.array([u for u in live if u != relay], dtype=np.int64)[:k]
     regions = np.array(sensing, dtype=np.int64)
     # Built on demand: a strategy that reads np.asarray(weight) gets k x k, bipartite reads only pairs near each UAV.
     weight = AllocationWeights(sit.energy[uavs], sit.positions[uavs], sit.region_centres[regions], sit.flight_cost)
-    name = chosen.names["sensing_allocation"]
-    assigned = [_index(r, m, "a region", name) for r in chosen.sensing_allocation(sit, uavs, regions, weight)]
+    name = _label(chosen, "sensing_allocation")
+    assigned = _indices(_call(chosen, "sensing_allocation", "f(situation, uavs, regions, weight)", sit, uavs, regions,
+                              weight), m, f"regions (one for each of the {k} sensing UAVs)", name)
     if sorted(assigned) != sorted(sensing):
-        raise StrategyError(f"{name} returned {assigned}; expected a permutation of {sensing}")
+        raise StrategyError(f"{name} returned {show(assigned)}; expected a permutation of {show(sensing)}")
 
     region[relay] = primary
     region[uavs] = assigned

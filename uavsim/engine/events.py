@@ -1,4 +1,4 @@
-"""Dynamic scenarios: events, the dynamicity level and re-allocation (SPEC 8, Algorithm 1).
+"""Dynamic scenarios: events, the dynamicity level and re-allocation (docs/model.md#dynamics, Algorithm 1).
 
 A scenario is *dynamic* when it has ``[[events]]``, a ``disaster.model`` or
 ``dynamics.check_every > 0``. Then, on the batch's SimPy environment:
@@ -59,9 +59,9 @@ def dynamicity(b, lane: int) -> float:
 
 
 def reallocate(b, lane: int, time: float) -> None:
-    """Allocate ``lane`` again now; the UAVs fly to their new regions (SPEC 8)."""
+    """Allocate ``lane`` again now; the UAVs fly to their new regions (docs/model.md#dynamics)."""
     b.allocate_lane(lane, time)
-    b.agent.allocate(b.centre.region.copy())
+    b.tell_agent("allocate", b.centre.region.copy())
     b.channel.apply_fading(b.centre.relay, [lane])
     b.slots.forget_transition(lane, b.channel.maps)
     b.kernels.relay_serves()

@@ -80,7 +80,7 @@ def fused_args(S, reward_args: tuple, mobility_args: tuple) -> FusedArgs:
 
 
 def _slot_end(A, t):
-    """Sensing half, reward, learn-then-act and the next slot's start for every lane (SPEC 6).
+    """Sensing half, reward, learn-then-act and the next slot's start for every lane (docs/model.md#time).
 
     ``A`` is a :class:`FusedArgs`: ``A.S`` the batch's :class:`uavsim.engine.slotkernels.SlotArrays`, the
     argument of every slot kernel. ``reward_kernel`` and ``mobility_kernel`` are globals of each fused copy

@@ -1,4 +1,5 @@
-"""The live state of a batch's lanes, in three parts with one concern each (SPEC 3, 4, 6, 8, 10).
+"""The live state of a batch's lanes, in three parts with one concern each
+(docs/model.md#energy, #emergency-centre, #time, #dynamics, #authors-code).
 
 :class:`SlotState` is the per-UAV arrays the slot kernels change (energies, rates, cells,
 liveness, the episode's sums), packed as :data:`uavsim.engine.slotkernels.LAYOUT` declares them;
@@ -37,7 +38,7 @@ class SlotState:
         self.spectrum = np.zeros(lanes, dtype=bool)
 
     def reset(self, fleet: "Fleet") -> None:
-        """Every UAV back to its post-allocation cell and energy (SPEC 7), episode sums to 0.
+        """Every UAV back to its post-allocation cell and energy (docs/model.md#runs), episode sums to 0.
 
         A UAV that failed stays failed.
         """
@@ -54,7 +55,7 @@ class SlotState:
         self.flight[lane] = flight
 
     def start_rates(self, maps: np.ndarray) -> None:
-        """``r(t-1)`` of an episode's first slot: the rate at each UAV's start cell (SPEC 5)."""
+        """``r(t-1)`` of an episode's first slot: the rate at each UAV's start cell (docs/model.md#learning)."""
         self.prev_rate[:] = slotkernels.start_rates(maps, self.state)
 
     def forget_transition(self, lane: int, maps: np.ndarray) -> None:
@@ -81,6 +82,10 @@ class Fleet:
         self.home[:, :count] = cells
         self.start_state = np.zeros((lanes, uavs), dtype=np.int64)
         self.start_energy = np.zeros((lanes, uavs))
+        # energy_start of the episode's record: start_energy as the episode's first slot found it. A
+        # re-allocation during the episode moves start_energy (where the next episodes start) but not this,
+        # so the flight it costs counts in this episode's consumption (docs/model.md#metrics).
+        self.episode_energy = np.zeros((lanes, uavs))
         self.start_alive = np.zeros((lanes, uavs), dtype=bool)
         self.energy, self.alive = energy, alive
 
@@ -108,6 +113,10 @@ class Fleet:
         self.start_energy[lane] = energy
         self.start_alive[lane] = alive & ~self.failed[lane]  # a failed UAV stays dead
 
+    def begin_episode(self) -> None:
+        """The energies the episode starts with, once the allocation at its start (if any) is made."""
+        self.episode_energy[:] = self.start_energy
+
     def next_waiting(self, lane: int) -> int:
         """The first UAV column of ``lane`` that has not joined yet."""
         return int(np.flatnonzero(~self.joined[lane])[0])
@@ -118,6 +127,7 @@ class Fleet:
         self.home[lane, u] = cell
         self.energy[lane, u] = energy
         self.start_energy[lane, u] = energy
+        self.episode_energy[lane, u] = energy  # a joiner's episode starts when it joins
 
 
 class AllocationState:
@@ -156,7 +166,8 @@ class AllocationState:
         self.fleet_changes[lane] += 1
 
     def dynamicity(self, lane: int, weights: dict, grid) -> float:
-        """The dynamicity level of ``lane`` since its last allocation (:mod:`uavsim.engine.events`, SPEC 8).
+        """The dynamicity level of ``lane`` since its last allocation (docs/model.md#dynamics,
+        :mod:`uavsim.engine.events`).
 
         ``weights``: the scenario's ``[dynamics]`` table (``w_priority``, ``w_displacement``, ``w_fleet``).
         """

@@ -1,4 +1,4 @@
-"""Per-episode metrics (SPEC section 9): the record of an episode from the batch's stacks.
+"""Per-episode metrics (docs/model.md#metrics): the record of an episode from the batch's stacks.
 
 The engine hands each record to its results sink, then to the observers
 (``uavsim_episode_end``), which see it but cannot change what is written.

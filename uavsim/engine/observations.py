@@ -33,8 +33,10 @@ from uavsim.physics.topology import STAY, action_tables, local_cells
 
 #: The entries of an agent's ``observation`` vector, in order.
 FIELDS = ("cell", "x", "y", "role", "region", "energy", "rate")
-#: ``role``'s values.
-SENSING, RELAY, NO_TASK = 0, 1, 2
+# ``role``'s values, one assignment each so that each carries its own doc comment.
+SENSING = 0  #: ``role`` of a sensing UAV.
+RELAY = 1  #: ``role`` of the relay UAV.
+NO_TASK = 2  #: ``role`` of a UAV without a task (waiting to join, or for a task).
 #: The rate, bit/s/Hz, that a normalised observation shows as 0.5 (``r / (r + RATE_SCALE)``): about a
 #: sensing UAV's rate on the default scenario (10,000 bit/s/Hz per 600-slot episode over 4 UAVs).
 RATE_SCALE = 4.0
@@ -129,7 +131,7 @@ def observe(O, first, reward):
     (of ``reward``, the slot's), written into the buffers of ``O`` (:class:`ObservedArrays`).
 
     ``rate`` is the last slot's ``r_i(t)``, or at an episode's first slot the rate at the start cell
-    (``r(t-1)`` of SPEC 5). ``mask_row`` indexes the table of :class:`ObservationModel` (its last
+    (``r(t-1)`` of docs/model.md#learning). ``mask_row`` indexes the table of :class:`ObservationModel` (its last
     row: Stay only, for a UAV that flies to its region or has no task).
     """
     F, B, I, region, relay, joined, failed, local = O.F, O.B, O.I, O.region, O.relay, O.joined, O.failed, O.local

@@ -1,4 +1,4 @@
-"""The UAVs of a batch of lanes, and what happens to them in one slot (SPEC 3, 6).
+"""The UAVs of a batch of lanes, and what happens to them in one slot (docs/model.md#energy, #time).
 
 Every array is ``(lanes, uavs)``. The functions here are the physics of a slot
 on those arrays, compiled with numba (cached on disk) because they run once
@@ -22,7 +22,7 @@ jit = numba.njit(cache=True, nogil=True)
 # The batch's per-UAV arrays, declared once. They are packed into three stacks,
 # always in the order floats F, bools B, ints I, one row per array ``(lanes, uavs)``;
 # the kernels take them inside one :class:`SlotArrays` with the batch's tables and costs.
-# What each row is at an episode's start (SPEC 7): "start" the post-allocation
+# What each row is at an episode's start (docs/model.md#runs): "start" the post-allocation
 # value (cell, energy, liveness), "zero" an episode sum or flag cleared, "slot"
 # set by the slot kernels before it is read.
 LAYOUT = {
@@ -76,7 +76,7 @@ FIELDS = {
     "next_state": "(cells, 5) int: the cell each action leads to",
     "move_cost": "Psi_move, J (float)",
     "tx_cost": "psi_tx, J (float)",
-    "slots_75": "the slot after which the energy is kept, SPEC 9 (int)",
+    "slots_75": "the slot after which the energy is kept, docs/model.md#metrics (int)",
     "clamp": "energy.depletion = \"clamps\" (the authors' code): nothing dies of an empty battery (bool)",
 }
 structref.define_proxy(SlotArrays, SlotArraysType, list(FIELDS))
@@ -114,7 +114,7 @@ def clear_episode(packed: dict) -> None:
 def move(S, action):
     """Apply the RL actions in place: the moves a slot starts with.
 
-    A move costs ``Psi_move``; a UAV that cannot pay dies where it is (SPEC 3).
+    A move costs ``Psi_move``; a UAV that cannot pay dies where it is (docs/model.md#energy).
     With ``S.clamp`` (``energy.depletion = "clamps"``, the authors' code) nothing
     dies: the move is made and paid, the energy may go below 0.
     Records the states and liveness before the move. Returns ``(bad, deaths)``:
@@ -158,7 +158,7 @@ def relay_phase(S):
     """First half-slot: does each lane's relay serve PT -> PR (alive and able to pay ``psi_tx``)?
 
     Without a serving relay (none, dead, or still flying to its region) the
-    primary network grants no spectrum (SPEC 2). Known once the slot's moves
+    primary network grants no spectrum (docs/model.md#channel). Known once the slot's moves
     are made, so it is decided with them. With ``S.clamp`` energy never stops the relay.
     """
     F, B, I, relay, spectrum, tx_cost, clamp = S.F, S.B, S.I, S.relay, S.spectrum, S.tx_cost, S.clamp
@@ -173,11 +173,11 @@ def sensing_phase(S, t):
 
     The relay sent if it served; a sensing UAV sends when its lane has spectrum
     and it can pay ``psi_tx``. A UAV that had to send but could not pay dies
-    (SPEC 3). A UAV flying to a new region neither sends nor learns; its
+    (docs/model.md#energy). A UAV flying to a new region neither sends nor learns; its
     flight is one slot shorter afterwards. A UAV learns from the slot if it
     was alive before and after it.
     Adds the slot to the episode's throughput and transmissions, and keeps the
-    energy after slot ``floor(0.75 T)`` (SPEC 9). Returns the number of deaths.
+    energy after slot ``floor(0.75 T)`` (docs/model.md#metrics). Returns the number of deaths.
 
     With ``S.clamp`` (the authors' code) a UAV always sends: a transmission
     takes ``psi_tx`` from a positive energy and leaves a non-positive one at
@@ -242,7 +242,7 @@ def start_slot(S, action):
 
 @jit
 def end_slot(S, reward, action):
-    """The slot's end (SPEC 6): settle the rewards (:func:`add_reward`), then start the next slot."""
+    """The slot's end (docs/model.md#time): settle the rewards (:func:`add_reward`), then start the next slot."""
     add_reward(S, reward)
     return start_slot(S, action)
 

@@ -1,4 +1,5 @@
-"""The slot kernels bound to a batch's arrays, and the boundary the strategies' outputs cross (SPEC 6).
+"""The slot kernels bound to a batch's arrays, and the boundary the strategies' outputs cross
+(docs/model.md#time).
 
 One concern of the engine's batch (:mod:`uavsim.engine.batch`): the SimPy ``slot``
 process says *when* each phase happens; a :class:`SlotRunner` says *how*, with
@@ -20,6 +21,7 @@ from functools import partial
 import numpy as np
 
 from uavsim.engine import fusion, slotkernels
+from uavsim.engine.authored import PASS
 from uavsim.engine.emergency_centre import StrategyError
 from uavsim.engine.lanestate import SlotState
 from uavsim.plugin.protocol import MOBILITY_METHODS, Kernel
@@ -30,10 +32,11 @@ class SlotRunner:
     """A batch's slot phases: the kernels with their fixed arguments, and the strategies' checked outputs."""
 
     def __init__(self, slots: SlotState, arrays: slotkernels.SlotArrays, names: dict, agent, reward,
-                 trace: bool) -> None:
+                 trace: bool, plugins: dict | None = None) -> None:
         self.slots = slots  # the rows by name
         self.arrays = arrays  # the same arrays, with the tables and costs: every kernel's first argument
         self.names = names  # the strategy in force at every extension point, for the messages
+        self.plugins = plugins or {}  # the plugin offering each, for the messages
         self.agent, self.trace = agent, trace
         self.shape = slots.state.shape
         self.check_agent()
@@ -67,7 +70,13 @@ class SlotRunner:
 
     # -- the strategies' boundary -------------------------------------------
     def error(self, point: str, what: str) -> StrategyError:
-        return StrategyError(f"{point} strategy {self.names[point]!r}: {what}")
+        plugin = f"plugin {self.plugins[point]!r}: " if point in self.plugins else ""
+        return StrategyError(f"{plugin}{point} strategy {self.names[point]!r}: {what}")
+
+    def failed(self, point: str, call: str, exc: Exception) -> StrategyError:
+        """What the strategy's ``call`` raised, on one line naming it (never an "internal error")."""
+        text = str(exc).strip().splitlines()
+        return self.error(point, f"{call} failed: {type(exc).__name__}: {text[0][:200] if text else ''}")
 
     def check_agent(self) -> None:
         """Refuse a mobility agent without the methods of :class:`uavsim.plugin.protocol.Mobility`."""
@@ -162,7 +171,13 @@ class SlotRunner:
         """The agent's actions for an episode's first slot, checked (and kept in the ``action`` row, which
         the fused slot end reads and then keeps up to date)."""
         s = self.slots
-        action = self.checked("mobility", "act()", self.agent.act(0, s.state, s.alive), np.int64)
+        try:
+            action = self.agent.act(0, s.state, s.alive)
+        except PASS:
+            raise
+        except Exception as exc:
+            raise self.failed("mobility", "act()", exc) from None
+        action = self.checked("mobility", "act()", action, np.int64)
         s.action[:] = action
         return action
 
@@ -174,12 +189,23 @@ class SlotRunner:
 
     def rewards(self) -> np.ndarray:
         """The reward strategy's rewards for the slot just sent, checked."""
-        return self.checked("reward", "the reward", self.reward(*self.reward_inputs(self.slots)), np.float64)
+        try:  # (a try costs nothing until something is raised)
+            reward = self.reward(*self.reward_inputs(self.slots))
+        except PASS:
+            raise
+        except Exception as exc:
+            raise self.failed("reward", "the reward", exc) from None
+        return self.checked("reward", "the reward", reward, np.float64)
 
     def next_actions(self, t: int, action: np.ndarray, reward: np.ndarray) -> np.ndarray:
         """The agent learns from slot ``t`` and chooses the next slot's actions, checked."""
-        return self.checked("mobility", "act()", self.learn_act(*self.mobility_inputs(self.slots, t, action, reward)),
-                            np.int64)
+        try:
+            action = self.learn_act(*self.mobility_inputs(self.slots, t, action, reward))
+        except PASS:
+            raise
+        except Exception as exc:
+            raise self.failed("mobility", "learn() then act()", exc) from None
+        return self.checked("mobility", "act()", action, np.int64)
 
     def settle(self, reward: np.ndarray) -> None:
         """Rewards of UAVs that did not learn to 0, the episode's sums, ``r(t-1) <- r(t)``."""
@@ -201,7 +227,12 @@ class SlotRunner:
         """The episode's last slot: settle the rewards, the agent learns, no next move."""
         if not self.trace:
             self.settle(reward)
-        self.agent.learn(*self.mobility_inputs(self.slots, t, action, reward)[:-1])  # learn(): all but alive
+        try:
+            self.agent.learn(*self.mobility_inputs(self.slots, t, action, reward)[:-1])  # learn(): all but alive
+        except PASS:
+            raise
+        except Exception as exc:
+            raise self.failed("mobility", "learn()", exc) from None
 
     def fused_end(self, t: int) -> int:
         """Sensing, rewards, learning and the next moves in one compiled call. Returns the deaths."""

@@ -1,4 +1,4 @@
-"""The compiled twin of :mod:`uavsim.physics.transcendental` (issue 21): the same bits, faster.
+"""The compiled twin of :mod:`uavsim.physics.transcendental`: the same bits, faster.
 
 The physics module evaluates ``log2`` and ``power`` in double-double
 arithmetic with one numpy ufunc per ``+ - * /``: exact, but about 150 small

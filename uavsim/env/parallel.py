@@ -26,7 +26,10 @@ strategy's (eq:reward), 0 in a slot the UAV does not learn from (flying, or
 dead before or after it), as summed in ``episodes.csv``. An agent terminates
 when its battery is depleted or it fails; every live agent is truncated after
 the episode's ``steps`` slots. ``render_mode="rgb_array"`` or ``"human"`` draws
-the run as ``uavsim animate`` does (:mod:`uavsim.viz.render`).
+the run as ``uavsim animate`` does (:mod:`uavsim.viz.render`); ``metadata["render_modes"]``
+lists ``"human"`` only where a window can open (:func:`render_modes`).
+
+As a PettingZoo environment module: :mod:`uavsim.env.uavsim_parallel_v0` (``parallel_env()``, ``env()``).
 """
 
 from __future__ import annotations
@@ -53,8 +56,19 @@ from uavsim.io.columns import COLUMNS
 from uavsim.physics.topology import STAY
 from uavsim.engine.stepping import SteppedRun
 
-#: The render modes of the env and the vector env.
+#: The render modes the env can draw in: ``"human"`` needs a window (:func:`render_modes` says where it can open).
 RENDER_MODES = ("rgb_array", "human")
+
+
+def render_modes() -> list[str]:
+    """The render modes that work in this process, as the envs' ``metadata["render_modes"]`` declares them:
+    ``"rgb_array"`` always, ``"human"`` only where a Tk window can open (a display, and tkinter installed), so that
+    Gymnasium's and PettingZoo's checkers, which try every declared mode, pass on a headless machine too."""
+    import importlib.util
+    import os
+
+    display = os.name == "nt" or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    return list(RENDER_MODES) if display and importlib.util.find_spec("tkinter") is not None else ["rgb_array"]
 
 
 def new_results(sess, s: dict, plugin: str):
@@ -68,6 +82,21 @@ def new_results(sess, s: dict, plugin: str):
     return label, res
 
 
+def check_open(env, call: str) -> None:
+    """:class:`UsageError` for ``reset`` or ``step`` on an env that was closed."""
+    if getattr(env, "closed", False):
+        raise UsageError(f"{call}: the env is closed; make a new one")
+
+
+def refuse_running_copy(env, what: str) -> None:
+    """:class:`UsageError` for ``pickle`` or ``copy.deepcopy`` of an env that has been reset: its SimPy processes are
+    generators, which Python cannot copy. A fresh env (before its first ``reset``) copies, and its copy runs the
+    same episodes."""
+    if env.run is not None:
+        raise UsageError(f"a {what} copies (pickle, copy.deepcopy) only before its first reset(): a running one "
+                         "holds SimPy processes, which are generators; copy it first, or make another")
+
+
 def check_render_mode(render_mode) -> None:
     if render_mode is not None and render_mode not in RENDER_MODES:
         raise UsageError(f"render_mode must be None or one of {', '.join(RENDER_MODES)}, got {render_mode!r}")
@@ -76,11 +105,13 @@ def check_render_mode(render_mode) -> None:
 class UavEnv(ParallelEnv):
     """The env (see the module doc); build it with :func:`parallel_env`."""
 
-    metadata = {"name": "uavsim_v0", "render_modes": list(RENDER_MODES), "is_parallelizable": True, "render_fps": 10}
+    metadata = {"name": "uavsim_parallel_v0", "render_modes": render_modes(), "is_parallelizable": True,
+                "render_fps": 10}
 
     def __init__(self, session, observation: str = "dict", normalize: bool = False, render_mode=None,
                  outside=None) -> None:
         check_render_mode(render_mode)
+        self.metadata = {**UavEnv.metadata, "render_modes": render_modes()}  # as of now (a display may come later)
         self.session = session
         self.outside = outside  # the UAV columns step() moves (None: all); the rest follow the mode's strategy
         s = session.scenario
@@ -106,10 +137,15 @@ class UavEnv(ParallelEnv):
         self.first_allocations: dict = {}
         self.render_mode = render_mode
         self.renderer = None
+        self.closed = False  # close() is final: reset() and step() refuse afterwards
         if render_mode is not None:  # its record must see every run from the start
             from uavsim.viz.render import Renderer
 
             self.renderer = Renderer(session, render_mode)
+
+    def __getstate__(self) -> dict:
+        refuse_running_copy(self, "parallel env")
+        return self.__dict__
 
     # -- spaces (one object per agent, the same at every call) --
     def observation_space(self, agent):
@@ -126,6 +162,7 @@ class UavEnv(ParallelEnv):
         as ``uavsim run --seed``), at run 0, with no results yet. ``options={"run": k}`` starts
         run ``k`` of the scenario (afresh when given with a seed), as lane ``k`` of :func:`uavsim.env.vector_env`.
         """
+        check_open(self, "reset")
         if seed is not None:
             seed = check_integer("reset: seed", seed, 0, MAX_SEED)
         if options is not None and not isinstance(options, Mapping):
@@ -199,6 +236,7 @@ class UavEnv(ParallelEnv):
         return chosen
 
     def step(self, actions):
+        check_open(self, "step")
         agents = self.agents
         if not agents:
             raise UsageError("step: no live agent: the episode is over, call reset()")
@@ -267,10 +305,14 @@ class UavEnv(ParallelEnv):
         return self.run.batch.view
 
     def close(self) -> None:
+        """Free the run and the renderer; the env is done: ``reset`` and ``step`` raise :class:`uavsim.UsageError`
+        afterwards (a second ``close`` does nothing)."""
         if self.renderer is not None:
             self.renderer.close()
             self.renderer = None
         self.run = None
+        self.agents, self.cols = [], []
+        self.closed = True
 
 
 def parallel_env(scenario=None, mode=0, *, runs=None, episodes=None, steps=None, grid=None, regions=None, uavs=None,

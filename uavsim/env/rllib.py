@@ -15,7 +15,7 @@ from __future__ import annotations
 try:
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 except ImportError as exc:
-    raise ImportError(f"uavsim.rllib needs RLlib: pip install 'uavsim[train]' ({exc})") from None
+    raise ImportError(f"uavsim.env.rllib needs RLlib: pip install 'uavsim-spectrum[rllib]' ({exc})") from None
 
 from uavsim.env.parallel import parallel_env
 

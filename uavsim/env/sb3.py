@@ -22,7 +22,7 @@ import numpy as np
 try:
     from stable_baselines3.common.vec_env import VecEnv
 except ImportError as exc:
-    raise ImportError(f"uavsim.sb3 needs Stable-Baselines3: pip install 'uavsim[train]' ({exc})") from None
+    raise ImportError(f"uavsim.env.sb3 needs Stable-Baselines3: pip install 'uavsim-spectrum[sb3]' ({exc})") from None
 
 
 class SharedPolicyVecEnv(VecEnv):

@@ -13,7 +13,8 @@ moves too, as it would from its own). Observation and action spaces are that UAV
 over. After a termination the next ``reset()`` lets the other UAVs play the episode out, then starts the next
 episode (and after the last episode of a run, the next run), as ``parallel_env`` does. Gymnasium's
 ``check_env`` passes on it (tests/test_env_checkers.py), and Stable-Baselines3 takes it as it is
-(``PPO("MlpPolicy", single_env(observation="box", normalize=True))``), with no SuperSuit.
+(``PPO("MlpPolicy", single_env(observation="box", normalize=True))``), with no SuperSuit. Gymnasium's
+registry has it as ``uavsim/SingleUav-v0`` (:mod:`uavsim.env.registration`).
 """
 
 from __future__ import annotations
@@ -21,21 +22,22 @@ from __future__ import annotations
 import gymnasium
 
 from uavsim.api import open_session
-from uavsim.env.parallel import RENDER_MODES, UavEnv, check_render_mode
+from uavsim.env.parallel import UavEnv, check_open, check_render_mode, render_modes
 from uavsim.plugin.errors import UsageError, check_integer
 from uavsim.scenario.options import RunOptions
-from uavsim.scenario.schema import uav_columns
+from uavsim.scenario.schema import MAX_SEED, uav_columns
 
 
 class SingleUavEnv(gymnasium.Env):
     """See the module doc; build it with :func:`single_env`."""
 
-    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}
+    metadata = {"render_modes": render_modes(), "render_fps": 10}
 
     def __init__(self, session, agent: int = 0, observation: str = "dict", normalize: bool = False,
                  render_mode=None) -> None:
-        count = session.scenario["uav"]["count"]
-        agent = check_integer("single_env: agent", agent, 0, count - 1)
+        self.metadata = {**SingleUavEnv.metadata, "render_modes": render_modes()}
+        # Any of possible_agents: a UAV that joins later (a uav_join event) learns from its first episode in the air.
+        agent = check_integer("single_env: agent", agent, 0, uav_columns(session.scenario) - 1)
         self.par = UavEnv(session, observation, normalize, render_mode, outside=[agent])
         self.agent = self.par.possible_agents[agent]
         self.observation_space = self.par.observation_space(self.agent)
@@ -44,6 +46,9 @@ class SingleUavEnv(gymnasium.Env):
         self.uavs = uav_columns(session.scenario)
 
     def reset(self, *, seed=None, options=None):
+        check_open(self.par, "reset")
+        if seed is not None:  # refused as parallel_env refuses it (UsageError), before Gymnasium's own check
+            seed = check_integer("reset: seed", seed, 0, MAX_SEED)
         super().reset(seed=seed)  # Gymnasium's np_random (uavsim's streams come from the scenario seed)
         par = self.par
         run = par.run
@@ -59,6 +64,7 @@ class SingleUavEnv(gymnasium.Env):
                          "cannot reach its region)")
 
     def step(self, action):
+        check_open(self.par, "step")
         if self.agent not in self.par.agents:
             raise UsageError(f"step: {self.agent}'s episode is over, call reset()")
         obs, rewards, terminations, truncations, infos = self.par.step({self.agent: action})
@@ -88,9 +94,3 @@ def single_env(scenario=None, mode=0, agent: int = 0, *, runs=None, episodes=Non
                          mode=mode, sets=sets)
     return SingleUavEnv(open_session(scenario, options.overrides(), plugins), agent, observation, normalize,
                         render_mode)
-
-
-#: ``gymnasium.make("uavsim/SingleUav-v0", agent=0, mode=0, steps=50, ...)``: the arguments of :func:`single_env`.
-ENV_ID = "uavsim/SingleUav-v0"
-if ENV_ID not in gymnasium.registry:
-    gymnasium.register(ENV_ID, entry_point="uavsim.env.single:single_env")

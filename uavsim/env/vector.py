@@ -41,11 +41,11 @@ try:
     from gymnasium import spaces
     from gymnasium.vector.utils import batch_space
 except ImportError as exc:  # the optional extra is missing: say which
-    raise ImportError(f"uavsim.vector needs Gymnasium: pip install 'uavsim[rl]' ({exc})") from None
+    raise ImportError(f"uavsim.env.vector needs Gymnasium: pip install 'uavsim-spectrum[rl]' ({exc})") from None
 
 from uavsim.api import open_session
 from uavsim.engine.batch import choose
-from uavsim.env.parallel import new_results
+from uavsim.env.parallel import check_open, new_results, refuse_running_copy
 from uavsim.plugin.errors import InvalidAction, UsageError, check_integer
 from uavsim.scenario.options import RunOptions
 from uavsim.scenario.schema import MAX_SEED, apply_overrides, uav_columns
@@ -101,8 +101,10 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
 
         ``options={"run": k}``: lanes are runs ``k .. k+R-1``. ``seed`` may be an int, or a list of R
         equal ints (the lanes share one topology: one scenario seed); each an integer in 0..2^64-1, else
-        :class:`uavsim.UsageError` (as for options that are not a dict, or an ``options["run"]`` below 0).
+        :class:`uavsim.UsageError` (as for options that are not a dict, or an ``options["run"]`` below 0, or
+        after ``close()``).
         """
+        check_open(self, "reset")
         if isinstance(seed, (list, tuple, np.ndarray)):
             seeds = {check_integer("reset: seed", x, 0, MAX_SEED) for x in seed if x is not None}
             if len(seeds) > 1:
@@ -152,6 +154,7 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
         return obs, {"active": active}
 
     def __getstate__(self) -> dict:
+        refuse_running_copy(self, "vector env")
         # Pickled without settle's bundle (a structref cannot be pickled): a copy makes it again.
         return {**self.__dict__, "_step": None, "_stepped": None}
 
@@ -171,6 +174,7 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
                 x["active"].copy(), x["learnt"].copy())
 
     def step(self, actions):
+        check_open(self, "step")
         if self.run is None:
             raise UsageError("step: step() before reset()")
         if actions is None or isinstance(actions, Mapping):
@@ -223,6 +227,13 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
     def view(self):
         """The read-only :class:`uavsim.plugin.protocol.BatchView` of the current batch of runs."""
         return self.run.batch.view
+
+    def agents(self):
+        """This vector env as a Gymnasium ``VectorEnv`` of ``R * N`` single agents, one per UAV of each run
+        (:class:`uavsim.env.agentvector.AgentVectorEnv`: what ``gymnasium.make_vec("uavsim/SingleUav-v0")`` returns)."""
+        from uavsim.env.agentvector import AgentVectorEnv
+
+        return AgentVectorEnv(self)
 
     def sb3(self):
         """This vector env as a Stable-Baselines3 ``VecEnv`` of ``R * N`` single agents sharing one policy

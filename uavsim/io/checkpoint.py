@@ -17,15 +17,23 @@ Checkpoints cannot lie: the manifest records each unit file's SHA-256, and
 ``finished`` entries naming a known mode, distinct runs in range, and exactly
 the file name uavsim gives that unit, so nothing outside ``DIR/.partial/``
 is ever read). A unit whose checksum or content does not match is dropped
-with a one-line warning and its runs are simulated again.
+with a one-line warning and its runs are simulated again. The final manifest
+records each output's SHA-256 too: ``--resume`` takes a folder as finished only
+if it still holds them (:func:`unfinished` says what that does and does not
+protect).
 
 One writer per folder: :func:`lock_out` takes an exclusive ``fcntl.flock`` on
-``DIR/.uavsim.lock`` for the life of the process; a second process gets a
-one-line error at once.
+the folder ``DIR/.uavsim.lock`` (0700: no other user can open it, so none can
+hold or block the lock) for the life of the process; a second process gets a
+one-line error at once, naming the holder. ``rm`` cannot remove the lock
+folder; if ``rm -r`` does, the holder stops at its next commit (exit 1)
+rather than write beside another writer.
 """
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import errno
 import fcntl
 import hashlib
@@ -33,6 +41,7 @@ import json
 import math
 import os
 import shutil
+import stat
 import sys
 import zipfile
 from pathlib import Path
@@ -42,14 +51,14 @@ import numpy as np
 from uavsim.io import allocation_blocks as ab
 from uavsim.io import episode_blocks as eb
 from uavsim.io import safepath
-from uavsim.io.atomic import atomic_write_json, atomic_write_text, file_mode, replacing
+from uavsim.io.atomic import atomic_write_json, atomic_write_text, replacing
 from uavsim.plugin.params import ScenarioError, show
 from uavsim.io.provenance import differences, provenance
 
 CMDLINE = "<command line>"
 LOCK = ".uavsim.lock"
 #: How the finished units are kept, recorded in the manifest while a command works. 2: a unit's episode
-#: rows by column in ``.rows.npz`` (:func:`uavsim.io.episode_blocks.pack`); 1 (before issue 24, no
+#: rows by column in ``.rows.npz`` (:func:`uavsim.io.episode_blocks.pack`); 1 (older versions, no
 #: field): as JSON lists, which this version does not read.
 CHECKPOINT_FORMAT = 2
 
@@ -92,40 +101,326 @@ def prepare_out(out: Path, outputs=()) -> None:
             raise ScenarioError(CMDLINE, "--out", f"{out / name} is a folder, where uavsim writes a file")
 
 
-_HELD: dict[str, object] = {}  # lock files this process holds, by real path: taking one again is a no-op
+#: The name of the holder's ``"PID UID"`` inside the lock folder, for a second writer's message.
+HOLDER = "holder"
+#: How often :func:`lock_out` starts again when the lock folder is removed or replaced while it takes it.
+_ATTEMPTS = 8
 
 
-def lock_out(out: Path):
-    """Take the exclusive lock of ``out`` for this process (released when it ends); return the open file."""
-    path = Path(out) / LOCK
-    key = os.path.realpath(path)
-    if key in _HELD:
-        return _HELD[key]
+class LockLost(RuntimeError):
+    """The lock folder of ``out`` no longer is the one this process locked (``rm -r``, a rename): another uavsim
+    may be writing there, so this command stops (exit 1) and writes nothing more."""
+
+    def __init__(self, out: Path, path: Path) -> None:
+        super().__init__(f"{path} was removed while this command wrote: another uavsim may be writing {out}")
+
+
+class OutLock:
+    """The lock of one output folder, held by this process until it ends (:func:`lock_out`)."""
+
+    def __init__(self, out: Path, path: Path, fd: int) -> None:
+        self.out, self.path, self.fd = out, path, fd
+
+    def fileno(self) -> int:
+        return self.fd
+
+    def intact(self) -> bool:
+        """Whether ``OUT/.uavsim.lock`` still names the folder this process locked."""
+        return _same(self.fd, self.path)
+
+    def check(self) -> None:
+        """Raise :class:`LockLost` unless the lock is :meth:`intact`: called before every commit (a finished unit,
+        the outputs, the final manifest), so a writer whose lock was removed stops at its next one."""
+        if not self.intact():
+            raise LockLost(self.out, self.path)
+
+    def write_holder(self) -> None:
+        """Put ``"PID UID"`` into ``holder`` (0600), renamed into place: a reader sees the old text or the new."""
+        tmp = f"{HOLDER}.{os.getpid()}.tmp"
+        try:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp, dir_fd=self.fd)  # left by a crashed process that had this pid
+            h = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC, 0o600, dir_fd=self.fd)
+            try:
+                os.fchmod(h, 0o600)
+                os.write(h, f"{os.getpid()} {os.geteuid()}\n".encode("ascii"))
+            finally:
+                os.close(h)
+            os.replace(tmp, HOLDER, src_dir_fd=self.fd, dst_dir_fd=self.fd)
+        except OSError:
+            pass  # the lock is what counts; the pid is only for the message
+
+    def clear_holder(self) -> None:
+        with contextlib.suppress(OSError):
+            os.unlink(HOLDER, dir_fd=self.fd)
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError):
+            os.close(self.fd)
+
+
+#: The locks this process holds, by the lock folder's real path. Taking one again returns it while
+#: ``OUT/.uavsim.lock`` still names what was locked (a lock folder removed since is locked afresh).
+_HELD: dict[str, OutLock] = {}
+
+
+@atexit.register
+def _release_held() -> None:
+    """Close the held locks as the interpreter ends (the kernel would release them; this says so to Python)."""
+    for lock in _HELD.values():
+        lock.close()
+    _HELD.clear()
+
+
+def _same(fd: int, path) -> bool:
+    """Whether ``path`` (not followed, if a link) still names the file or folder open as ``fd``."""
     try:
-        fd = safepath.open_fd(path, os.O_RDWR | os.O_CREAT, "keeps its lock", file_mode())
-    except OSError as exc:
-        raise ScenarioError(CMDLINE, "--out", f"cannot create the lock file {path} ({exc.strerror})") from None
-    f = os.fdopen(fd, "r+")
+        a, b = os.fstat(fd), os.stat(path, follow_symlinks=False)
+    except OSError:
+        return False
+    return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
+
+
+def _user(uid: int) -> str:
+    import pwd
+
     try:
-        fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        return f"user {pwd.getpwuid(uid).pw_name}"
+    except (KeyError, OverflowError):
+        return f"uid {uid}"
+
+
+def _holder(text: str) -> str:
+    """``(pid N, user U)`` from what a holder wrote (``"PID UID"``; a bare pid, as older lock files hold, too)."""
+    parts = text.split()
+    if not 1 <= len(parts) <= 2 or not all(p.isdigit() and len(p) <= 10 for p in parts):
+        return ""
+    return f" (pid {parts[0]}" + (f", {_user(int(parts[1]))}" if len(parts) == 2 else "") + ")"
+
+
+def _flock_holder(fd: int) -> tuple[int, int | None] | None:
+    """The pid and effective uid of the process holding the ``flock`` on what is open as ``fd``, read from
+    Linux's ``/proc/locks``; None where that is not known (another system, a pid of another namespace)."""
+    st = os.fstat(fd)
+    want = f"{os.major(st.st_dev):02x}:{os.minor(st.st_dev):02x}:{st.st_ino}"
+    try:
+        with open("/proc/locks", encoding="ascii", errors="replace") as f:
+            for line in f:
+                fields = line.split()
+                if "->" not in fields and len(fields) >= 6 and fields[1] == "FLOCK" and fields[5] == want \
+                        and fields[4].isdigit() and int(fields[4]) > 0:
+                    return int(fields[4]), _euid(int(fields[4]))
+    except OSError:
+        pass
+    return None
+
+
+def _euid(pid: int) -> int | None:
+    """A process's effective uid, from ``/proc/PID/status`` (its folder's owner is root for a process that
+    made itself non-dumpable)."""
+    try:
+        with open(f"/proc/{pid}/status", encoding="ascii", errors="replace") as f:
+            for line in f:
+                if line.startswith("Uid:") and len(line.split()) >= 3 and line.split()[2].isdigit():
+                    return int(line.split()[2])
+    except OSError:
+        pass
+    return None
+
+
+def _named(fd: int) -> str:
+    """Who holds the lock folder open as ``fd``: its ``holder`` file, else ``/proc/locks`` (the file deleted)."""
+    text = ""
+    try:
+        h = os.open(HOLDER, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC, dir_fd=fd)
+    except OSError:
+        pass
+    else:
+        try:
+            text = os.read(h, 64).decode("ascii", errors="replace")
+        except OSError:
+            pass
+        finally:
+            os.close(h)
+    if _holder(text):
+        return _holder(text)
+    who = _flock_holder(fd)
+    if who is None:
+        return ""
+    return f" (pid {who[0]}" + (f", {_user(who[1])})" if who[1] is not None else ")")
+
+
+def _busy(out, holder: str) -> ScenarioError:
+    return ScenarioError(CMDLINE, "--out", f"{out} is being written by another uavsim process{holder}; wait for it "
+                         "or choose another --out")
+
+
+def _taken(fd: int) -> bool:
+    """``flock`` without waiting: True if taken, False if another open file holds it."""
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError as exc:
         if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
             raise
-        holder = f.read().strip()[:20]
-        f.close()
-        raise ScenarioError(CMDLINE, "--out", f"{out} is being written by another uavsim process"
-                            f"{f' (pid {holder})' if holder.isdigit() else ''}; wait for it or choose "
-                            "another --out") from None
-    try:
-        f.seek(0)
-        f.truncate()
-        f.write(str(os.getpid()))
-        f.flush()
-    except OSError:
-        pass  # the lock is what counts; the pid is only for the message
-    _HELD[key] = f
-    return f
+        return False
+    return True
 
+
+def lock_out(out: Path) -> OutLock:
+    """Take the exclusive lock of ``out`` for this process (released when it ends) and return it.
+
+    The lock is the folder ``OUT/.uavsim.lock``, made 0700 and opened without following a link: an
+    exclusive ``flock`` on it, taken without waiting, so a second writer is refused at once with one line
+    naming the holder (its pid and user, from ``OUT/.uavsim.lock/holder``, or from Linux's ``/proc/locks``
+    if that file was deleted).
+
+    Protected, and why:
+
+    * No other user can hold or block it: ``flock`` needs an open descriptor, and no other user can open a
+      0700 folder they do not own (an ``O_PATH`` descriptor, which needs no permission, cannot be flocked).
+      ``OUT`` itself is not locked: anyone who can read ``OUT`` could lock it and keep uavsim out.
+    * Removing the lock does not let a second writer in unnoticed: ``rm OUT/.uavsim.lock`` fails on a
+      folder, and deleting ``holder`` only loses the name from the file. After ``rm -r`` (or a rename) a
+      second writer could lock a new folder, so the holder checks before every commit (each finished unit,
+      the outputs, the final manifest; :meth:`OutLock.check`) that ``OUT/.uavsim.lock`` is still the folder
+      it locked, and otherwise stops with one line and exit 1, writing nothing more.
+    * Nothing is followed or shared: a link at ``OUT/.uavsim.lock`` is refused, and so is a lock folder or
+      file of another owner (planted in a shared folder). A lock file of an older uavsim, owned by this
+      user, is replaced by the folder once no process holds it. A lock folder whose mode was widened (say
+      ``chmod -R a+rX OUT``) is made anew: another user may have opened it while it was readable, and a
+      descriptor outlives any ``chmod``.
+
+    Not protected: root (it opens any folder, and is trusted); between two commits both writers may write (a unit's
+    files, a trace), the first stopping at its next commit; a user allowed to write ``OUT`` itself (mode
+    777 without the sticky bit) can rename the lock folder away, which stops the holder at its next commit,
+    as such a user can delete its outputs too.
+    """
+    out = Path(out)
+    path = out / LOCK
+    key = os.path.join(os.path.realpath(out), LOCK)
+    held = _HELD.pop(key, None)
+    if held is not None:
+        if held.intact():
+            _HELD[key] = held
+            held.write_holder()
+            return held
+        held.close()  # removed since: this command locks the folder there now
+    for _ in range(_ATTEMPTS):
+        fd = _open_lock(out, path)
+        if fd is None:
+            continue
+        try:
+            mode = stat.S_IMODE(os.fstat(fd).st_mode)
+            wide = mode & 0o077  # others could open it until now, and a descriptor outlives any chmod
+            if not _taken(fd) and not (wide and _foreign(fd)):
+                raise _busy(out, _named(fd))
+            if not _same(fd, path):  # removed or replaced before the flock: lock what is there now
+                os.close(fd)
+                continue
+            if wide:  # made anew, so that no descriptor opened while it was readable locks it
+                _retire(fd, path)
+                os.close(fd)
+                continue
+            if mode != 0o700:  # narrowed by hand: no one else could open it, so 0700 again is enough
+                os.fchmod(fd, 0o700)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.close(fd)
+            raise
+        lock = OutLock(out, path, fd)
+        lock.write_holder()
+        _HELD[key] = lock
+        return lock
+    raise ScenarioError(str(path), "", "was removed or replaced each time uavsim took it; is another program "
+                        "cleaning the folder?")
+
+
+def _open_lock(out: Path, path: Path) -> int | None:
+    """The lock folder, made if missing, open; None if it changed meanwhile (the caller tries again)."""
+    try:
+        os.mkdir(path, 0o700)  # never follows a link; the umask can only narrow 0700
+    except FileExistsError:
+        pass
+    except OSError as exc:
+        raise ScenarioError(CMDLINE, "--out", f"cannot create the lock folder {path} ({exc.strerror})") from None
+    try:
+        fd = safepath.open_fd(path, os.O_RDONLY | os.O_DIRECTORY, "keeps its lock")
+    except FileNotFoundError:
+        return None
+    except NotADirectoryError:
+        _replace_file(out, path)
+        return None
+    except OSError as exc:
+        owner = _owner(path)
+        if isinstance(exc, PermissionError) and owner is not None and owner != os.geteuid():
+            raise _not_ours(path, owner, "folder") from None
+        raise ScenarioError(CMDLINE, "--out", f"cannot open the lock folder {path} ({exc.strerror})") from None
+    uid = os.fstat(fd).st_uid
+    if uid != os.geteuid():
+        os.close(fd)
+        raise _not_ours(path, uid, "folder")
+    return fd
+
+
+def _replace_file(out: Path, path: Path) -> None:
+    """A file where the lock folder goes: an older uavsim's lock file of this user is removed once no process
+    holds it; anything else is refused."""
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return
+    if not stat.S_ISREG(st.st_mode):
+        raise ScenarioError(str(path), "", "not a folder, where uavsim keeps its lock: remove it")
+    if st.st_uid != os.geteuid():
+        raise _not_ours(path, st.st_uid, "file")
+    try:
+        fd = safepath.open_fd(path, os.O_RDONLY | os.O_NONBLOCK, "keeps its lock")
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        raise ScenarioError(CMDLINE, "--out", f"cannot open the lock file {path} ({exc.strerror})") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or st.st_uid != os.geteuid():  # replaced since the lstat
+            return
+        if not _taken(fd):  # an older uavsim is writing
+            raise _busy(out, _holder(os.read(fd, 64).decode("ascii", errors="replace")))
+        if _same(fd, path):
+            os.unlink(path)
+    except OSError as exc:
+        raise ScenarioError(CMDLINE, "--out", f"cannot replace the lock file {path} ({exc.strerror})") from None
+    finally:
+        os.close(fd)
+
+
+def _foreign(fd: int) -> bool:
+    """Whether the ``flock`` on what is open as ``fd`` is held by a process of another user (known on Linux)."""
+    who = _flock_holder(fd)
+    return who is not None and who[1] is not None and who[1] != os.geteuid()
+
+
+def _retire(fd: int, path: Path) -> None:
+    """Remove the lock folder open as ``fd``: its files, then itself (refused with one line if it cannot)."""
+    try:
+        for name in os.listdir(fd):
+            os.unlink(name, dir_fd=fd)
+        os.rmdir(path)  # never follows a link, and removes only an empty folder
+    except OSError as exc:
+        mode = stat.S_IMODE(os.fstat(fd).st_mode)
+        raise ScenarioError(str(path), "", f"others could open this lock folder (mode {mode:o}) and uavsim cannot "
+                            f"make it anew ({exc.strerror}): remove it") from None
+
+
+def _owner(path) -> int | None:
+    try:
+        return os.lstat(path).st_uid
+    except OSError:
+        return None
+
+
+def _not_ours(path, uid: int, kind: str) -> ScenarioError:
+    return ScenarioError(CMDLINE, "--out", f"the lock {kind} {path} belongs to {_user(uid)}, not to this user; only "
+                         f"its owner's uavsim writes into that folder (remove the {kind} if no one is writing)")
 
 
 def _bad_allocation_row(rows: list, entry: dict) -> tuple[int, str] | None:
@@ -151,13 +446,71 @@ class AlreadyComplete(Exception):
                          "nothing rewritten")
 
 
+def output_checksums(out: Path, names) -> dict[str, str]:
+    """The SHA-256 of each of the files ``names`` in ``out``, for the final manifest (:func:`unfinished`); a
+    folder among them (the sweep's dataset) has none: its units carry their own."""
+    return {name: file_sha256(Path(out) / name) for name in names if safepath.is_file(Path(out) / name)}
+
+
+def unfinished(out: Path, manifest: dict, units: str | None = None) -> str | None:
+    """Why ``out`` does not hold what its manifest, which says ``"complete": true``, lists; None if it does.
+
+    Checked: ``outputs`` is a list of names; each is a regular file in ``out`` (not a link) or a folder;
+    each file the manifest's ``sha256`` lists has that SHA-256 (``run`` and ``compare`` list their data
+    files, not the figures and figure tables ``uavsim plot`` redraws in place; a sweep lists every file
+    but its dataset); with ``units`` (the sweep's dataset folder),
+    ``finished`` is a list and each unit file it names is in that folder with its SHA-256. So a folder whose
+    command never finished (an interrupted manifest edited to say ``complete``: it lists no outputs, or
+    outputs not written), or whose outputs were deleted, cut or changed since, is not taken as complete by
+    ``--resume``.
+
+    Not protected: the checksums are in the manifest itself, with no secret, so whoever rewrites an output
+    and its checksum together is not noticed here (``plot`` and ``load_sweep`` check every row they read
+    instead); a manifest with no ``sha256`` (written before they were recorded) is checked only for the
+    presence of its outputs. The hash reads every output once, the sweep's whole dataset included.
+    """
+    def said(name: str) -> str:  # a name from the file, on one line
+        return name if name.isprintable() and len(name) <= 200 else show(name)
+
+    out = Path(out)
+    outputs = manifest.get("outputs")
+    if not isinstance(outputs, list) or not all(isinstance(n, str) and n and "/" not in n and n not in (".", "..")
+                                                for n in outputs):
+        return f"its outputs are not a list of file names (got {show(outputs)})"
+    sums = manifest.get("sha256", {})
+    if not isinstance(sums, dict):
+        return f"its sha256 is not an object of file names to checksums (got {show(sums)})"
+    for name in outputs:
+        path = out / name
+        if safepath.is_link(path) or not (safepath.is_file(path) or path.is_dir()):
+            return f"{said(name)}, which it lists, is missing"
+        if name in sums and (not safepath.is_file(path) or file_sha256(path) != sums[name]):
+            return f"{said(name)} is not the file it finished (its SHA-256 differs from the manifest's)"
+    if units is not None:
+        finished = manifest.get("finished")
+        if not isinstance(finished, list) or not all(isinstance(e, dict) and isinstance(e.get("file"), str)
+                                                     for e in finished):
+            return f"its finished units are not a list of unit entries (got {show(finished)})"
+        for e in finished:
+            path = out / units / e["file"]
+            if "/" in e["file"] or not safepath.is_file(path):
+                return f"{units}/{said(e['file'])}, a unit it lists, is missing"
+            if file_sha256(path) != e.get("sha256"):
+                return (f"{units}/{said(e['file'])} is not the unit it finished (its SHA-256 differs from the "
+                        "manifest's)")
+    return None
+
+
 def interrupted_manifest(out: Path, identity: dict, noun: str = "run",
-                         same: str = "scenario, options and modes", warn: bool = True) -> dict | None:
+                         same: str = "scenario, options and modes", warn: bool = True,
+                         units: str | None = None) -> dict | None:
     """The manifest of an interrupted command in ``out``, checked for ``--resume`` against ``identity``.
 
     ``--resume`` is idempotent: None when there is no manifest (nothing ran, or it stopped before it
     wrote one: the command starts from the beginning), and :class:`AlreadyComplete` when the command
-    finished with this identity. Another identity is refused. ``warn``: one warning line when the
+    finished with this identity and the folder still holds what it wrote (:func:`unfinished`; ``units``
+    is passed on to it). A manifest that says complete over a folder that is not is refused, as is
+    another identity. ``warn``: one warning line when the
     interrupted command ran with other versions or on another CPU (:mod:`uavsim.io.provenance`).
     """
     path = Path(out) / "manifest.json"
@@ -181,6 +534,10 @@ def interrupted_manifest(out: Path, identity: dict, noun: str = "run",
             what = "finished" if old["complete"] else "interrupted"
             raise ScenarioError(src, key, f"differs from the {what} {noun}'s; resume with the same {same}")
     if old["complete"]:
+        reason = unfinished(Path(out), old, units)
+        if reason:
+            raise ScenarioError(src, "complete", f"says the {noun} finished, but {reason}; run it again without "
+                                "--resume")
         raise AlreadyComplete(Path(out), noun)
     changed = differences(old.get("provenance"), provenance()) if warn else []
     if changed:
@@ -214,7 +571,11 @@ class Checkpoint:
         self.resumed = False  # True once an interrupted command's manifest is continued
         self.lock = claim_out(self.out, self.folder, outputs, "keeps finished runs")
         if resume:
-            self._resume()
+            try:
+                self._resume()
+            except BaseException:  # refused, or complete already: the folder is left as it was
+                release_pid(self.lock)
+                raise
         else:
             safepath.remove_folder(self.folder, "keeps finished runs")  # a fresh start: an older attempt is dropped
         try:
@@ -346,6 +707,7 @@ class Checkpoint:
     # -- saving ---------------------------------------------------------------
     def save(self, label: str, runs, payload) -> None:
         """Keep a finished unit, then record it (with its checksums) in the manifest."""
+        self.lock.check()  # a lock removed since the last commit: nothing more is written
         rows, allocations, events, timeline = payload
         runs = sorted(int(r) for r in runs)
         stem = unit_stem(label, runs)
@@ -367,15 +729,18 @@ class Checkpoint:
         self.write_manifest(False)
 
     def write_manifest(self, complete: bool, extra: dict | None = None) -> None:
+        self.lock.check()
         body = {**self.manifest, **(extra or {}), "identity": self.identity, "complete": complete}
         if not complete:
             body["checkpoint_format"] = CHECKPOINT_FORMAT
             body["finished"] = self.finished
         atomic_write_json(self.out / "manifest.json", body)
 
-    def close(self, manifest: dict) -> None:
-        """Everything is written: the final manifest, and no partial files."""
-        self.write_manifest(True, manifest)
+    def close(self, manifest: dict, checked=None) -> None:
+        """Everything is written: the final manifest, with the SHA-256 of the outputs ``checked`` (default: all;
+        see :func:`unfinished`), and no partial files."""
+        names = manifest.get("outputs", []) if checked is None else checked
+        self.write_manifest(True, {**manifest, "sha256": output_checksums(self.out, names)})
         if safepath.is_link(self.folder):  # planted during the command: the link goes, never what it points to
             os.unlink(self.folder)
         else:
@@ -398,14 +763,11 @@ class _Loaded:
 
 
 def release_pid(lock) -> None:
-    """Empty the lock file of a finished command (the lock itself is held until the process ends): its pid
-    served only the message of a second writer, and a finished folder is the same bytes whoever wrote it."""
-    try:
-        lock.seek(0)
-        lock.truncate()
-        lock.flush()
-    except (OSError, ValueError, AttributeError):
-        pass
+    """Remove the holder's name from the lock of a finished command (the lock itself is held until the process
+    ends): it served only the message of a second writer, and a finished folder is the same bytes whoever
+    wrote it."""
+    if isinstance(lock, OutLock):
+        lock.clear_holder()
 
 
 def unit_stem(label: str, runs) -> str:

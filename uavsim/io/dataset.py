@@ -13,15 +13,18 @@ dataset never holds a unit twice.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import re
 import sys
 from pathlib import Path
 
+from uavsim.extras import require
 from uavsim.io import safepath
 from uavsim.io.atomic import OutputError, atomic_write_json, atomic_write_text, replacing, signals_held
-from uavsim.io.checkpoint import LOCK, claim_out, file_sha256, interrupted_manifest
+from uavsim.io.checkpoint import (LOCK, claim_out, file_sha256, interrupted_manifest, output_checksums,
+                                    release_pid)
 from uavsim.plugin.params import ScenarioError, show
 from uavsim.io.columns import CSV_METRICS
 
@@ -102,7 +105,11 @@ class SweepStore:
         self.lock = claim_out(self.out, self.folder, outputs, "writes the dataset")
         self.journal = self.out / JOURNAL
         if resume:
-            self._resume()
+            try:
+                self._resume()
+            except BaseException:  # refused, or complete already: the folder is left as it was
+                release_pid(self.lock)
+                raise
         else:  # a fresh sweep: nothing of an older one may mix into the dataset
             safepath.remove_folder(self.folder, "writes the dataset")
         safepath.make_folder(self.folder, "writes the dataset")
@@ -112,7 +119,7 @@ class SweepStore:
 
     def _resume(self) -> None:
         src = str(self.out / "manifest.json")
-        old = interrupted_manifest(self.out, self.identity, "sweep", SAME)
+        old = interrupted_manifest(self.out, self.identity, "sweep", SAME, units=DATASET)
         if old is None:  # nothing to resume: a fresh sweep
             safepath.remove_folder(self.folder, "writes the dataset")
             return
@@ -183,6 +190,7 @@ class SweepStore:
 
     def save(self, point: int, label: str, runs, tbl) -> None:
         """Write a finished unit's file, then record it in the manifest."""
+        self.lock.check()  # a lock removed since the last commit: nothing more is written
         runs = sorted(int(r) for r in runs)
         name = unit_file(point, label, runs)
         write_parquet(self.folder / name, tbl)
@@ -200,8 +208,11 @@ class SweepStore:
 
     def write_manifest(self, complete: bool, extra: dict | None = None) -> None:
         """While the sweep works the finished units are in the journal; the final manifest lists them."""
+        self.lock.check()
         body = {**self.manifest, **(extra or {}), "identity": self.identity, "complete": complete,
                 "finished": self.finished if complete else JOURNAL}
+        if complete:  # what --resume checks before it takes the folder as finished (checkpoint.unfinished)
+            body["sha256"] = output_checksums(self.out, body.get("outputs", []))
         atomic_write_json(self.out / "manifest.json", body)
         if complete:
             self.journal.unlink(missing_ok=True)
@@ -211,7 +222,8 @@ def read_units(out, finished, source: str):
     """The dataset as one table: the units ``finished`` lists, each read without following a link.
 
     Only the files uavsim names for those units are read (a file planted in
-    the folder is not), so the table is what the sweep wrote.
+    the folder is not), each checked against the SHA-256 its entry records, so the table is what the sweep
+    wrote.
     """
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -220,16 +232,23 @@ def read_units(out, finished, source: str):
     safepath.no_link(folder, "writes the dataset")
     if not isinstance(finished, list) or not finished:
         raise ScenarioError(source, "finished", f"must list the finished units, got {show(finished)}")
-    names = []
+    names = {}
     for k, e in enumerate(finished):
         try:
-            names.append(unit_file(int(e["point"]), str(e["mode"]), [int(r) for r in e["runs"]]))
-        except (TypeError, KeyError, ValueError):
+            names[unit_file(int(e["point"]), str(e["mode"]), [int(r) for r in e["runs"]])] = e.get("sha256")
+        except (TypeError, KeyError, ValueError, AttributeError):
             raise ScenarioError(source, f"finished[{k}]", f"not a unit entry, got {show(e)}") from None
     tables = []
     for name in sorted(names):  # the order pyarrow reads the folder in (by file name), whatever order units finished
         try:
-            tables.append(pq.read_table(pa.BufferReader(safepath.read_bytes(folder / name, "writes the dataset"))))
+            data = safepath.read_bytes(folder / name, "writes the dataset")
+        except OSError as exc:
+            raise ScenarioError(str(folder / name), "", f"unreadable unit file ({show(str(exc), 120)})") from None
+        if names[name] is not None and hashlib.sha256(data).hexdigest() != names[name]:
+            raise ScenarioError(str(folder / name), "sha256", "differs from the manifest's: not the unit file the "
+                                "sweep wrote")
+        try:
+            tables.append(pq.read_table(pa.BufferReader(data)))
         except (OSError, pa.ArrowException) as exc:
             raise ScenarioError(str(folder / name), "", f"unreadable unit file ({show(str(exc), 120)})") from None
     return pa.concat_tables(tables, promote_options="default")
@@ -237,6 +256,7 @@ def read_units(out, finished, source: str):
 
 def load_sweep(out):
     """The dataset of a finished sweep in ``out`` as a pandas DataFrame, sorted by point, mode, run, episode, UAV."""
+    require("uavsim.load_sweep", ("pyarrow", "pandas"))
     import pyarrow.parquet as pq
 
     out = Path(out)

@@ -10,6 +10,7 @@ checked as ``run`` checks a scenario. Every refusal is a
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from uavsim.io.untrusted import UntrustedFile, read_json
@@ -85,9 +86,13 @@ def read_manifest(folder) -> dict:
     """The manifest of a finished ``run`` or ``compare`` in ``folder``, every key plot and animate use checked."""
     folder = Path(folder)
     path = folder / "manifest.json"
-    if not folder.is_dir():
-        raise ScenarioError(str(folder), "", "not a folder")
-    if not path.is_file():
+    try:
+        if not folder.is_dir():
+            raise ScenarioError(str(folder), "", "not a folder")
+        found = path.is_file()
+    except OSError as exc:  # a folder on the way without search permission: not "missing"
+        raise ScenarioError(str(folder), "", f"unreadable ({exc.strerror or exc})") from None
+    if not found:
         raise ScenarioError(str(folder), "manifest.json", "missing: not an output folder of `uavsim run` or `compare`")
     try:
         manifest = read_json(path, MAX_MANIFEST_BYTES, MAX_MANIFEST_DEPTH)
@@ -138,13 +143,28 @@ def _probe(folder: Path) -> None:
                             f"({exc.strerror or exc})") from None
 
 
+def _kind(path: Path) -> str | None:
+    """``"folder"``, ``"file"`` (anything else) or None (nothing there) at ``path``; a path that cannot even be
+    looked at (a folder on the way without search permission, ``chmod 666``) is refused with the system's reason,
+    not taken as absent."""
+    import errno
+    import stat
+
+    try:
+        return "folder" if stat.S_ISDIR(os.stat(path).st_mode) else "file"
+    except OSError as exc:
+        if exc.errno in (errno.ENOENT, errno.ENOTDIR):
+            return None
+        raise ScenarioError(CMDLINE, "--out", f"cannot reach {show(str(path), 200)} ({exc.strerror or exc})") from None
+
+
 def check_out_folder(target: Path) -> None:
     """``--out`` of ``plot``: a folder (made later, once everything is read) where files can be written."""
     target = Path(target)
-    if target.exists() and not target.is_dir():
+    if _kind(target) == "file":
         raise ScenarioError(CMDLINE, "--out", f"{show(str(target), 200)} exists and is not a folder")
-    probe = next((p for p in [target, *target.parents] if p.exists()), Path("."))
-    if not probe.is_dir():
+    probe = next((p for p in [target, *target.parents] if _kind(p) is not None), Path("."))
+    if _kind(probe) != "folder":
         raise ScenarioError(CMDLINE, "--out", f"{show(str(probe), 200)} is not a folder")
     _probe(probe)
 
@@ -152,9 +172,9 @@ def check_out_folder(target: Path) -> None:
 def check_out_file(path: Path) -> None:
     """``--out`` of ``animate``: a file that can be written (it is replaced whole, atomically)."""
     path = Path(path)
-    if path.is_dir():
+    if _kind(path) == "folder":
         raise ScenarioError(CMDLINE, "--out", f"{show(str(path), 200)} is a folder; give a file name")
-    if not path.parent.is_dir():
+    if _kind(path.parent) != "folder":
         raise ScenarioError(CMDLINE, "--out", f"no folder {show(str(path.parent), 200)}")
     _probe(path.parent)
 

@@ -55,7 +55,7 @@ def numpy_simd() -> dict:
 
 def git_commit(where: Path | None = None) -> dict | None:
     """``{"commit", "dirty"}`` of the checkout uavsim runs from, or None (an installed copy, or no git)."""
-    here = Path(where or Path(__file__).resolve().parent.parent)
+    here = Path(where or Path(__file__).resolve().parents[2])  # uavsim/io/provenance.py -> the checkout
     if not (here / ".git").exists():
         return None
     try:

@@ -243,7 +243,10 @@ class Results:
 
     def to_pandas(self):
         """The rows of ``episodes.csv`` as a pandas DataFrame: the same columns, order and values."""
+        from uavsim.extras import require
         from uavsim.io.dataset import table
+
+        require("Results.to_pandas()", ("pyarrow", "pandas"))
 
         return table(self.columns, self.frame()).to_pandas()
 

@@ -14,7 +14,7 @@ import time
 
 from uavsim.api import simulate
 
-#: The paper's Table (SPEC 7): grid side, regions, steps, the paper's seconds per episode.
+#: The paper's Table (docs/model.md#runs): grid side, regions, steps, the paper's seconds per episode.
 TABLE = [
     (9, 9, 75, 0.16955), (16, 16, 125, 0.27642), (27, 9, 600, 1.30856), (32, 64, 125, 0.25871),
     (32, 16, 500, 1.08395), (64, 256, 125, 0.25251), (64, 64, 500, 1.09411), (64, 16, 2000, 4.28103),
@@ -231,6 +231,36 @@ def vector_step_cost(lanes: int, slots: int = 10_000, steps: int = 500) -> dict:
             "us_per_step": best * 1e6, "slots": slots}
 
 
+def make_vec_step_cost(lanes: int, slots: int = 10_000, steps: int = 500) -> dict:
+    """The same for ``gymnasium.make_vec("uavsim/SingleUav-v0", num_envs=lanes * 5)``: the vector env's lanes with
+    one sub-env per UAV of each run (:class:`uavsim.env.agentvector.AgentVectorEnv`), timed in blocks that
+    alternate with blocks of the vector env stepped directly (same lanes, same actions), so that the ratio of
+    the two best blocks compares them under the same load."""
+    import gymnasium
+    import numpy as np
+
+    from uavsim.env import ENV_ID, vector_env
+
+    direct = vector_env(lanes, None, 0, steps=steps, episodes=10**6, observation="box", normalize=True)
+    K = lanes * direct.uavs
+    envs = gymnasium.make_vec(ENV_ID, num_envs=K, steps=steps, episodes=10**6, observation="box", normalize=True)
+    plan = np.random.default_rng(0).integers(0, 5, size=(steps, K))
+    grid = plan.reshape(steps, lanes, direct.uavs)
+    envs.reset(seed=0)
+    direct.reset(seed=0)
+    best = {"make_vec": float("inf"), "vector": float("inf")}
+    for block in range(4):  # the first block warms up
+        for name, env, actions in (("make_vec", envs, plan), ("vector", direct, grid)):
+            t0 = time.perf_counter()
+            for t in range(slots):
+                env.step(actions[t % steps])
+            if block:
+                best[name] = min(best[name], (time.perf_counter() - t0) / slots)
+    return {"lanes": lanes, "uavs": direct.uavs, "us_per_agent_step": best["make_vec"] * 1e6 / K,
+            "us_per_step": best["make_vec"] * 1e6, "vector_us_per_agent_step": best["vector"] * 1e6 / K,
+            "ratio": best["make_vec"] / best["vector"], "slots": slots, "class": type(envs).__name__}
+
+
 def supersuit_step_cost(envs: int = SUPERSUIT_ENVS, slots: int = 10_000, steps: int = 500) -> dict | None:
     """The same for SuperSuit's concatenation of ``envs`` single envs (``black_death``, box, normalised), in
     one process; None without SuperSuit."""
@@ -260,15 +290,18 @@ def supersuit_step_cost(envs: int = SUPERSUIT_ENVS, slots: int = 10_000, steps: 
 
 
 def env_bench(fleets=tuple(ENV_FLEETS), quick: bool = False) -> dict:
-    """The single env (5 and 50 UAVs), the vector env at :data:`VECTOR_LANES` and SuperSuit, in one sitting."""
+    """The single env (5 and 50 UAVs), the vector env at :data:`VECTOR_LANES` and SuperSuit, timed back to
+    back between two host references."""
     reference = host_reference()
     rows = [env_step_cost(n, slots=2_000 if quick else 20_000) for n in fleets]
     for r in rows:
         r["us_per_agent_step"] = r["us_per_step"] / r["uavs"]
     slots = 1_000 if quick else 10_000
     vector = [vector_step_cost(r, slots=slots) for r in VECTOR_LANES]
+    make_vec = [make_vec_step_cost(r, slots=slots) for r in VECTOR_LANES]
     concat = supersuit_step_cost(slots=slots)
-    return {"env": rows, "vector": vector, "supersuit": concat, "host_reference_s": (reference + host_reference()) / 2}
+    return {"env": rows, "vector": vector, "make_vec": make_vec, "supersuit": concat,
+            "host_reference_s": (reference + host_reference()) / 2}
 
 
 def format_env(result: dict) -> str:
@@ -278,12 +311,16 @@ def format_env(result: dict) -> str:
     for r in result.get("vector", []):
         lines.append(f"uavsim.vector: {r['lanes']:>3} runs x {r['uavs']} UAVs: {r['us_per_agent_step']:.2f} us per "
                      f"agent-step ({r['us_per_step']:.1f} us per step; box, normalised; best of 3 x {r['slots']} slots)")
+    for r in result.get("make_vec", []):
+        lines.append(f"gymnasium.make_vec: {r['lanes']:>3} runs x {r['uavs']} UAVs = {r['lanes'] * r['uavs']} sub-envs "
+                     f"({r['class']}): {r['us_per_agent_step']:.2f} us per agent-step, {r['ratio']:.2f}x the vector "
+                     f"env's {r['vector_us_per_agent_step']:.2f} in alternating blocks")
     s = result.get("supersuit")
     if s is not None:
         lines.append(f"SuperSuit {s['supersuit']}: concat_vec_envs_v1 of {s['envs']} envs x {s['uavs']} UAVs: "
                      f"{s['us_per_agent_step']:.2f} us per agent-step ({s['us_per_step']:.1f} us per step)")
     elif "supersuit" in result:
-        lines.append("SuperSuit: not installed (pip install 'uavsim[train]'): not timed")
+        lines.append("SuperSuit: not installed (pip install 'uavsim-spectrum[sb3]'): not timed")
     lines.append(f"host reference: {result['host_reference_s']:.3f} s for a pure-Python loop of 1M additions "
                  "(before and after; the host's speed varies)")
     return "\n".join(lines)

@@ -93,3 +93,65 @@ class BestCellObserver:
         for k in keys:
             out[runs.index(k[1]), eps.index(k[2])] = self.data[k][name]
         return out
+
+
+# -- the best-cell bound: every UAV at its region's best cell from slot 0 ------------------------------------------
+
+class BoundObserver:
+    """An observer plugin: per (mode, run, episode), ``steps`` times the sum over the UAVs of their best rates,
+    ``T * sum_i max_s map_i(s)``, from the rate maps in force at the episode's end."""
+
+    def __init__(self, steps: int) -> None:
+        self.steps = steps
+        self.data: dict[tuple[str, int, int], float] = {}
+
+    @hookimpl
+    def uavsim_episode_end(self, batch, episode, record):
+        best = batch.maps.max(axis=2).sum(axis=1) if batch.maps.shape[2] else np.zeros(batch.lanes)
+        for lane, run in enumerate(batch.runs):
+            self.data[(batch.label, int(run), int(episode))] = self.steps * float(best[lane])
+
+    def array(self, label: str) -> np.ndarray:
+        """``(runs, episodes)`` of mode ``label``'s bounds."""
+        keys = sorted(k for k in self.data if k[0] == label)
+        runs, eps = sorted({k[1] for k in keys}), sorted({k[2] for k in keys})
+        out = np.empty((len(runs), len(eps)))
+        for k in keys:
+            out[runs.index(k[1]), eps.index(k[2])] = self.data[k]
+        return out
+
+
+def maps_hold_through_episodes(s: dict) -> bool:
+    """Whether every rate map stays as it is through an episode: no events, disaster or re-allocation (a static
+    scenario), and one fading draw per episode (``radio.coherence_slots`` 0 or at least ``steps``)."""
+    from uavsim.engine.events import is_dynamic
+
+    k = s["radio"]["coherence_slots"]
+    return not is_dynamic(s) and (k == 0 or k >= s["steps"])
+
+
+def best_cell_bound(sess, modes) -> dict[str, np.ndarray] | None:
+    """Per mode label, ``(runs, episodes)`` of the sum throughput the mode's allocation would give with every UAV
+    at its region's best cell from slot 0 and nothing lost (no flight, no exploration, no energy running out):
+    ``T * sum_i max_s map_i(s)``, as :class:`BestCellObserver` bounds each UAV. None where the maps change within
+    an episode (:func:`maps_hold_through_episodes`): there the bound would need every slot's maps.
+
+    In a static scenario the allocation is made once per run, before any move, and the fading draws come from
+    their own stream, one per episode: the maps do not depend on the moves, and the run is simulated again for
+    them with one slot per episode (the modes' allocations and draws are the same; only ``T`` is the scenario's).
+    """
+    from uavsim.api import Session, compare
+    from uavsim.plugin.manager import build_registry, make_plugin_manager
+    from uavsim.scenario.schema import apply_overrides
+
+    s = sess.scenario
+    if not maps_hold_through_episodes(s):
+        return None
+    pm = make_plugin_manager(sess.plugins)  # its own plugins: the compare's manifest names only its own
+    registry = build_registry(pm)
+    shadow = Session(apply_overrides(s, {"steps": 1}, registry=registry), sess.source, pm, registry,
+                     list(sess.plugins))
+    bound = BoundObserver(s["steps"])
+    pm.register(bound, name="uavsim.bestcell.bound")
+    res = compare(session=shadow, modes=modes)
+    return {label: bound.array(label) for label in res.labels}

@@ -62,7 +62,7 @@ def setting_text(rep, modes: str, short: bool = False) -> str:
     if short:
         return (head + "; the other parameters as stated at the top of the section. Line: mean over the "
                 f"{s['runs']} runs; band: Student-t 95% confidence interval of that mean.")
-    return (head + "; SPEC.md defaults "
+    return (head + "; the defaults of docs/model.md "
             f"(Ψ_move = {s['energy']['move_j']:g} J, ψ_tx = {s['energy']['tx_j']:g} J, "
             f"α = {s['learning']['alpha']:g}, γ = {s['learning']['gamma']:g}, ε = {s['learning']['epsilon']:g}, "
             f"β = {s['learning']['beta1']:g}, {s['learning']['beta2']:g}, {s['learning']['beta3']:g}, "

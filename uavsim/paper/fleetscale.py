@@ -7,7 +7,7 @@ process alone) honest: nothing from a larger size stays allocated.
 
 Three costs are reported apart:
 
-- ``allocation_s``: one lane's allocation by the emergency centre (SPEC 4,
+- ``allocation_s``: one lane's allocation by the emergency centre (docs/model.md#emergency-centre,
   ``bipartite`` for ``N - 1`` UAVs), timed on its own;
 - ``s_per_episode``: the whole simulation (every lane's allocation, every
   slot, the results) over ``runs x episodes``;

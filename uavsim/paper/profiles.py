@@ -1,9 +1,10 @@
 """The three rule sets ``uavsim reproduce`` judges the paper's claims under.
 
-* ``paper text``: SPEC.md's defaults (the paper's text, completed);
+* ``paper text``: the defaults of docs/model.md (the paper's text, completed);
 * ``text + ε decay``: the same with ε decaying 0.9 per episode to 0.01 (the paper states a constant ε);
 * ``authors' code``: the rules of the authors' published code where they differ from the text and can
-  change the curves (SPEC 10; ``scenarios/authors-code.toml`` is the same profile as a scenario file).
+  change the curves (docs/model.md#authors-code; ``scenarios/authors-code.toml`` is the same profile as a
+  scenario file).
 
 Each is a set of dotted scenario keys for every mode, plus the strategies each mode takes instead of
 its preset (``per_mode``): the authors' code searches the primary region nearest PR and assigns the
@@ -44,7 +45,7 @@ AUTHORS_PER_MODE = {"0": {**NEAREST, **GREEDY}, "1": dict(NEAREST), "2": {}, "3"
                     "4": {**NEAREST, **GREEDY}}
 
 PROFILES = (
-    Profile(TEXT, {}, effect="SPEC.md's defaults: the paper's text."),
+    Profile(TEXT, {}, effect="the defaults of docs/model.md: the paper's text."),
     Profile(DECAY, {"learning.epsilon_decay": 0.9, "learning.epsilon_min": 0.01},
             effect="the paper's text with ε = max(0.01, 0.1 · 0.9^e) in episode e."),
     Profile(AUTHORS, AUTHORS_SETS, AUTHORS_PER_MODE,

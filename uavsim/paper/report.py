@@ -57,7 +57,7 @@ def table_section(rep) -> tuple[str, dict]:
               "agrees" if equal else "disagrees"),
         Claim("Simulation parameters and required times for the simulation with 2 UAVs and 6 actions. (caption)",
               "the Q-table sizes are states × 5, i.e. 5 actions, and the text runs 5 UAVs; we run 5 UAVs with 5 "
-              "actions (SPEC 5, 7)", "the caption contradicts the paper's own Table and text"),
+              "actions (docs/model.md#learning, #runs)", "the caption contradicts the paper's own Table and text"),
         Claim("Timing values are calculated using a system with AMD RYZEN 9 3900X CPU @ 3.8GHz … Measured timing "
               "values are dedicated to each episode and then summed up over all episodes and finally over all "
               "iterations.",
@@ -89,8 +89,8 @@ def topology_section(rep) -> str:
     pt = lambda p: "(" + ", ".join(f"{v:g}" for v in p) + ")"  # noqa: E731
     sens = [u for u in range(len(t["region"])) if u != t["relay"]]
     setting = (f"{reg.grid[0]}×{reg.grid[1]} grid, {reg.count} regions of {reg.shape[0]}×{reg.shape[1]} cells, "
-               f"5 UAVs, seed {s['seed']}, SPEC.md defaults: the paper's topology figure (64×64, 16 regions), "
-               "not the Part-1 world. Cells and altitudes in cell units (1 cell = "
+               f"5 UAVs, seed {s['seed']}, the defaults of docs/model.md: the paper's topology figure "
+               "(64×64, 16 regions), not the Part-1 world. Cells and altitudes in cell units (1 cell = "
                f"{s['world']['cell_m']:g} m); UAVs at altitude {t['h_uav']:g}. The allocation is mode 0's "
                "(run 0; mode 0's strategies draw nothing at random, so every run has it).")
     init = "; ".join(f"UAV {u} at {pt(c)} with {e:.0f} J" for u, (c, e) in enumerate(zip(t["cells"], t["energy"])))
@@ -101,8 +101,8 @@ def topology_section(rep) -> str:
         "First, a pair of ground-based transmitter-receiver as the primary users and an aerial-based emergency "
         "center (e.g. an HAP) are located in random locations.",
         f"PT {pt(n['pt'])}, PR {pt(n['pr'])}, EC {pt(n['ec'])}: the fixed positions of the authors' code "
-        "(SPEC 1); `world.nodes = \"random\"` draws them from the seed instead",
-        "differs by design (SPEC 1)")
+        "(docs/model.md#world); `world.nodes = \"random\"` draws them from the seed instead",
+        "differs by design (docs/model.md#world)")
     c3d = [nodes_claim,
            Claim("Figure (a) shows the 3 dimensional topology for all UAVs with a random initialization",
                  init, "agrees"),
@@ -129,7 +129,7 @@ def provenance_section() -> str:
     return "\n".join(["## Provenance", "", "This report was made by " + lines[0] + ", on", "",
                       *(f"- {line}" for line in lines[1:]), "",
                       "Every simulated number above (not the wall times) is the same on any x86-64 CPU with these "
-                      "versions (see the README's *The same bytes on every machine*).", ""])
+                      "versions (see docs/guide/reproducibility.md#the-same-bytes-on-every-machine).", ""])
 
 
 def write_report(rep, out) -> dict:

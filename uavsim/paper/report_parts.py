@@ -142,7 +142,7 @@ def part1_section(rep) -> tuple[str, dict]:
     ]
     keyed(claims, 'part1_lifetime_rises', 'part1_relay_longest_life')
     out.append(figure_section(rep, "part1_lifetime", setting + " Lifetime = transmissions + ⌊energy left / ψ_tx⌋ "
-                       "(SPEC 9).", claims, "fig:lifetime"))
+                       "(docs/model.md#metrics).", claims, "fig:lifetime"))
 
     cons = col["consumption_rate"].mean(axis=(0, 1))
     cons_rank = int((cons < cons[relay]).sum()) + 1
@@ -160,7 +160,8 @@ def part1_section(rep) -> tuple[str, dict]:
     ]
     keyed(claims, 'part1_relay_least_consumption')
     out.append(figure_section(rep, "part1_consumption_rate", setting + " Consumption rate = (energy at the start − "
-                       "energy after slot ⌊0.75 T⌋) / ⌊0.75 T⌋ (SPEC 9).", claims, "fig:consumptionrate"))
+                       "energy after slot ⌊0.75 T⌋) / ⌊0.75 T⌋ (docs/model.md#metrics).", claims,
+                       "fig:consumptionrate"))
     return "\n".join(out), summary
 
 
@@ -176,13 +177,14 @@ def part2_section(rep) -> tuple[str, dict]:
     E = s["episodes"]
     w = min(10, E)
     labels = list(res.labels)
-    setting = setting_text(rep, "modes 0–4 (SPEC 7), the same topology and seed", short=True)
+    setting = setting_text(rep, "modes 0–4 (docs/model.md#modes), the same topology and seed", short=True)
     data = {m: {k: per_episode(res, m, k) for k in ("throughput", "lifetime", "consumption_rate")} for m in labels}
     tail = {m: float(data[m]["throughput"][:, -w:].mean()) for m in labels}
     run_tail = lambda m, k: data[m][k][:, -w:].mean(axis=1)  # noqa: E731
     run_all = lambda m, k: data[m][k].mean(axis=1)  # noqa: E731
     everything = {k: {m: float(data[m][k].mean()) for m in labels} for k in ("lifetime", "consumption_rate")}
-    out = ["## Part-2", "", f"This run: {setting_text(rep, 'modes 0–4 (SPEC 7), the same topology and seed')} "
+    out = ["## Part-2", "",
+           f"This run: {setting_text(rep, 'modes 0–4 (docs/model.md#modes), the same topology and seed')} "
            "Modes 1 and 2 draw their random choices per run, so their runs differ in allocation too.", ""]
 
     thr = tail
@@ -245,7 +247,7 @@ def part2_section(rep) -> tuple[str, dict]:
     ]
     keyed(claims, 'part2_mode0_longest_life', 'part2_modes03_live_longer', 'part2_regions_affect_life')
     out.append(figure_section(rep, "part2_network_lifetime", setting + " Network lifetime = the relay's lifetime "
-                       "(SPEC 9).", claims, "fig:Mode_lifetime"))
+                       "(docs/model.md#metrics).", claims, "fig:Mode_lifetime"))
 
     cv = everything["consumption_rate"]
     ours = ranking(cv, reverse=False)

@@ -1,6 +1,6 @@
 """``uavsim reproduce``: the paper's Table, Part-1, Part-2 and topology figures, and a report.
 
-Everything runs with SPEC.md defaults (seed 1). ``--scale paper`` is the
+Everything runs with the defaults of docs/model.md (seed 1). ``--scale paper`` is the
 paper's schedule (20 runs x 40 episodes x 6000 steps, the Table at 20 x 40);
 ``--scale quick`` keeps the paper's grid, episodes and steps with fewer runs,
 and times the Table at 2 runs x 4 episodes per column. Every figure is written
@@ -141,11 +141,12 @@ def write_figures(rep: Reproduction, out: Path) -> list[str]:
 
 # ----------------------------------------------------------------------------- the whole thing
 
-def run_reproduce(scale: str | Scale, out, progress=None) -> dict:
+def run_reproduce(scale: str | Scale, out, progress=None, lock=None) -> dict:
     """Run everything at ``scale`` (``"paper"`` or ``"quick"``), write figures and ``out/report.md``.
 
     ``progress(message)`` is told when each stage starts and ends. Returns the
-    summary also written to ``out/summary.json``.
+    summary also written to ``out/summary.json``. ``lock``: the lock of ``out``
+    (:func:`uavsim.io.checkpoint.lock_out`), checked before the first file is written.
     """
 
     sc = SCALES[scale] if isinstance(scale, str) else scale
@@ -168,6 +169,8 @@ def run_reproduce(scale: str | Scale, out, progress=None) -> dict:
 
     rep = Reproduction(sc, scenario, res, best, table=table, topology=topo, stages=stages, sensitivity=sens,
                       scalability=scalability.run(sc.name, stage), judged=report_profiles.judge_all(sens))
+    if lock is not None:
+        lock.check()  # the lock removed during the computation: another writer may be here
     with stage("figures"):
         files = write_figures(rep, out) + report_profiles.write_figures(rep, out)
     res.save_csv(out / "episodes.csv")
@@ -200,8 +203,8 @@ def main(args) -> int:
     from uavsim.io.checkpoint import lock_out, prepare_out
 
     prepare_out(Path(args.out), ["report.md", "summary.json", "episodes.csv"])  # before the first minute of work
-    lock_out(Path(args.out))
-    summary = run_reproduce(args.scale, args.out, say)
+    lock = lock_out(Path(args.out))
+    summary = run_reproduce(args.scale, args.out, say, lock)
     if not quiet:
         print(f"wrote report.md and {len(summary['files']) - 1} other files to {args.out} "
               f"({summary['wall_s']:.1f} s, scale {summary['scale']})")

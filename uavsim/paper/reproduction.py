@@ -24,7 +24,7 @@ SCALES = {
     "paper": Scale("paper", 20, 40, 6000, False),
     "quick": Scale("quick", 5, 40, 6000, True),
 }
-#: The paper's Part-1/Part-2 setting (SPEC 7) and its topology figure's setting (64x64, 16 regions).
+#: The paper's Part-1/Part-2 setting (docs/model.md#runs) and its topology figure's setting (64x64, 16 regions).
 PART1_WORLD = {"grid": 81, "regions": 9}
 TOPOLOGY_WORLD = {"grid": 64, "regions": 16}
 MODES = ("0", "1", "2", "3", "4")

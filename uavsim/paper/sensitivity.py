@@ -1,12 +1,12 @@
-"""What the paper's open choices do to its claims: a section of ``uavsim reproduce`` (issue 9).
+"""What the paper's open choices do to its claims: a section of ``uavsim reproduce``.
 
 The paper leaves some choices open: how the primary region is searched,
 whether exploration decays, the reward values ("arbitrary based on the
 experiment"), the energy of a move (10 J in the text, 1 J in the authors'
-code) and the channel (fading or not). SPEC.md fixes each of them. This
+code) and the channel (fading or not). docs/model.md#decisions fixes each of them. This
 module runs the Part-1/Part-2 setting again with the alternatives, one at a
 time, and evaluates every paper statement that the report's verdicts mark as
-disagreeing or partly agreeing under the SPEC defaults, with the same rule as
+disagreeing or partly agreeing under the model's defaults, with the same rule as
 the report (:mod:`uavsim.paper.report_parts`). It writes ``sensitivity.csv``
 (``claim,setting,value,holds``) and the report's section.
 
@@ -34,7 +34,7 @@ MODES = ("0", "1", "2", "3", "4")
 
 @dataclass(frozen=True)
 class Setting:
-    """One alternative to the SPEC defaults: the overrides, and the modes they change."""
+    """One alternative to the model's defaults (docs/model.md): the overrides, and the modes they change."""
 
     name: str  # sensitivity.csv "setting"
     value: str  # sensitivity.csv "value"
@@ -45,7 +45,7 @@ class Setting:
 
 
 SETTINGS = (
-    Setting("defaults", "SPEC", {}, (), "SPEC.md as it stands."),
+    Setting("defaults", "docs/model.md", {}, (), "the defaults of docs/model.md as they stand."),
     Setting("primary_region", "nearest-receiver", {"strategies.primary_region": "nearest-receiver"}, ("0", "1", "4"),
             "modes 0, 1 and 4 take the region nearest PR (the authors' code) instead of the best R_PU; modes 2 "
             "and 3 draw their regions at random and keep their runs."),
@@ -262,15 +262,16 @@ class Sensitivity:
 
     def section(self) -> str:
         """The report's section (markdown)."""
-        heads = [f"{s.name} = {s.value}" if i else "SPEC defaults" for i, s in enumerate(self.settings)]
+        heads = [f"{s.name} = {s.value}" if i else "model defaults" for i, s in enumerate(self.settings)]
         lines = ["## What the paper's open choices do to its claims", "",
                  "Every statement below is one the verdicts above do not mark as agreeing under the "
-                 "SPEC defaults (plus the Part-2 ranking of modes 0 and 1, which the primary-region search "
-                 "decides). Each column runs the Part-1/Part-2 setting again with one choice changed, "
+                 "defaults of docs/model.md (plus the Part-2 ranking of modes 0 and 1, which the primary-region "
+                 "search decides). Each column runs the Part-1/Part-2 setting again with one choice changed, "
                  f"{self.runs} runs each, seed 1; a cell says whether the statement holds under the report's own "
                  "single rule (✓ agrees, ≈ within noise, ✗ disagrees; see the section on the three profiles) and the "
                  "deciding test's mean with its Student-t 95% half-width "
-                 "over the runs. The defaults stay as SPEC.md says: the table informs, it tunes nothing. All "
+                 "over the runs. The defaults stay as docs/model.md gives them: the table informs, it tunes "
+                 "nothing. All "
                  "cells: [sensitivity.csv](sensitivity.csv) (`claim,setting,value,holds,verdict`); every test's "
                  "per-run values: [sensitivity_verdicts.csv](sensitivity_verdicts.csv).", "",
                  "The settings:", ""]
@@ -290,7 +291,7 @@ class Sensitivity:
 
 
 def run_sensitivity(base: dict, default_results, default_best) -> Sensitivity:
-    """Evaluate every claim under the SPEC defaults (``default_results``, modes 0-4, with its greedy check) and
+    """Evaluate every claim under the model's defaults (``default_results``, modes 0-4, with its greedy check) and
     run the other settings for those that do not hold there (and ``part2_modes01_top``).
 
     ``base`` is the Part-1/Part-2 scenario as given to :func:`uavsim.open_session`.

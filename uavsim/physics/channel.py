@@ -1,4 +1,4 @@
-"""Channel and rates: pure functions on numpy arrays (SPEC section 2).
+"""Channel and rates: pure functions on numpy arrays (docs/model.md#channel).
 
 Distances are in cell units and scaled by ``cell_m`` to metres; powers in
 watts; rates in bit/s/Hz. Every function broadcasts over leading axes, so the
@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 # log2 and power from here, not numpy's: numpy's are CPU-dispatched (AVX-512 or not) and differ in
-# the last bit between machines; these give the same bits everywhere (issue 20).
+# the last bit between machines; these give the same bits everywhere.
 from uavsim.physics.transcendental import log2, power
 
 
@@ -21,7 +21,7 @@ def distance(a, b) -> np.ndarray:
 
 
 def path_gain(d, cell_m: float = 1.0, exponent: float = 2.0) -> np.ndarray:
-    """Line-of-sight power gain ``|h|^2 = (d * cell_m)^(-n)`` (SPEC 2; the paper's "loss factor -2").
+    """Line-of-sight power gain ``|h|^2 = (d * cell_m)^(-n)`` (docs/model.md#channel; the paper's "loss factor -2").
 
     ``d`` must be positive: a UAV exactly above a ground node at altitude 0 is
     a configuration error, caught when the scenario is loaded.
@@ -74,5 +74,5 @@ def sensing_rate(share, snr_ec) -> np.ndarray:
 
 
 def sum_throughput(rates, axis=-1) -> np.ndarray:
-    """Network sum throughput of a slot, ``sum_i r_i(t)`` (SPEC 9)."""
+    """Network sum throughput of a slot, ``sum_i r_i(t)`` (docs/model.md#metrics)."""
     return np.sum(rates, axis=axis)

@@ -1,4 +1,4 @@
-"""Energy: flight, moves and transmissions (SPEC section 3)."""
+"""Energy: flight, moves and transmissions (docs/model.md#energy)."""
 
 from __future__ import annotations
 
@@ -21,14 +21,14 @@ def residual_energy(energy, n_hops, flight_cost: float) -> np.ndarray:
 
 
 def consumption_rate(energy_start, energy_75, slots_75: int) -> np.ndarray:
-    """Energy consumption rate in J per slot over the first ``floor(0.75 T)`` slots (SPEC 9)."""
+    """Energy consumption rate in J per slot over the first ``floor(0.75 T)`` slots (docs/model.md#metrics)."""
     if slots_75 <= 0:
         return np.zeros_like(np.asarray(energy_start, dtype=float))
     return (np.asarray(energy_start, dtype=float) - np.asarray(energy_75, dtype=float)) / slots_75
 
 
 def lifetime(transmissions, energy_end, tx_cost: float) -> np.ndarray:
-    """Successful transmissions had the UAV kept hovering and sending until empty (SPEC 9).
+    """Successful transmissions had the UAV kept hovering and sending until empty (docs/model.md#metrics).
 
     ``transmissions + floor(energy_end / psi_tx)``.
     """

@@ -37,7 +37,7 @@ class Radio:
 
 
 def _snr_at(radio: Radio, power: float, points, node) -> np.ndarray:
-    """SNR ``P |h|^2 / sigma^2`` of the link between 3-D ``points`` and ``node`` (SPEC 2)."""
+    """SNR ``P |h|^2 / sigma^2`` of the link between 3-D ``points`` and ``node`` (docs/model.md#channel)."""
     return snr(power, path_gain(distance(points, node), radio.cell_m, radio.exponent), radio.noise)
 
 
@@ -59,7 +59,7 @@ class RateModel:
     ``cells`` is any integer array ``(..., 2)`` of grid cells; the UAV hovers
     over them at ``radio.h_uav``, and every method returns one value per cell,
     shape ``(...)``. The channel is the unfaded one: the centre plans without
-    knowing the fading draws (SPEC 4.2). The nodes are those at the moment of
+    knowing the fading draws (docs/model.md#primary-region). The nodes are those at the moment of
     the allocation, so a re-allocation after PT or PR moved sees them moved.
     """
 
@@ -90,7 +90,7 @@ def relay_snrs(regions: Regions, region: int, radio: Radio, pt, pr) -> tuple[np.
 def relay_map(regions: Regions, region: int, radio: Radio, pt, pr, fade=(1.0, 1.0)) -> np.ndarray:
     """R_PU (eq:R_PU) at every cell of ``region``, ``(R1*R2,)``.
 
-    ``fade`` multiplies ``|h|^2`` of PT -> relay and relay -> PR (slow Rayleigh fading, SPEC 2).
+    ``fade`` multiplies ``|h|^2`` of PT -> relay and relay -> PR (slow Rayleigh fading, docs/model.md#channel).
     """
     g1, g2 = relay_snrs(regions, region, radio, pt, pr)
     return relay_rate(fade[0] * g1, fade[1] * g2)

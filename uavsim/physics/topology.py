@@ -1,4 +1,4 @@
-"""The world: grid, regions, fixed nodes and the UAVs' initial draw (SPEC section 1).
+"""The world: grid, regions, fixed nodes and the UAVs' initial draw (docs/model.md#world).
 
 Cells are ``(x, y)`` with ``0 <= x < L1``, ``0 <= y < L2``. Regions are the
 ``Mx x My`` equal rectangles of ``R1 x R2`` cells, numbered ``m = i * My + j``
@@ -15,9 +15,9 @@ import numpy as np
 
 from uavsim.physics.channel import distance
 
-#: Actions of SPEC 5: Up (y+1), Down (y-1), Left (x-1), Right (x+1), Stay.
+#: The actions (docs/model.md#learning): Up (y+1), Down (y-1), Left (x-1), Right (x+1), Stay.
 ACTIONS = ("up", "down", "left", "right", "stay")
-STAY = 4
+STAY = 4  #: The action Stay: the UAV keeps its cell.
 _STEP = np.array([[0, 1], [0, -1], [-1, 0], [1, 0], [0, 0]])
 
 
@@ -82,7 +82,7 @@ def action_tables(shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
 
     ``available[s, a]`` is false where action ``a`` would leave the region;
     such actions are never chosen and are left out of ``max_a' Q(s', a')``
-    (SPEC 5). ``next_state[s, a]`` is ``s`` itself for unavailable actions.
+    (docs/model.md#learning). ``next_state[s, a]`` is ``s`` itself for unavailable actions.
     """
     r1, r2 = shape
     loc = local_cells(shape)
@@ -99,7 +99,7 @@ def cell_points(cells, h_uav: float) -> np.ndarray:
 
 
 def default_nodes(grid: tuple[int, int], h_uav: float) -> dict[str, np.ndarray]:
-    """PT, PR and EC where the authors' code puts them (SPEC 1)."""
+    """PT, PR and EC where the authors' code puts them (docs/model.md#world)."""
     l1, l2 = grid
     return {
         "pt": np.array([0.0, l2 / 2, 0.0]),
@@ -127,5 +127,6 @@ def draw_fleet(grid, count: int, energy_range, rng: np.random.Generator):
 
 
 def ec_priority(regions: Regions, ec, h_uav: float) -> np.ndarray:
-    """Default priority: closeness of each region's centre to the EC, ``p = 1 / distance`` (SPEC 4.1)."""
+    """Default priority: closeness of each region's centre to the EC, ``p = 1 / distance``
+    (docs/model.md#priority)."""
     return 1.0 / distance(cell_points(regions.centres(), h_uav), ec)

@@ -1,9 +1,9 @@
-"""``log2`` and ``power`` with the same bits on every machine (issue 20).
+"""``log2`` and ``power`` with the same bits on every machine.
 
 numpy's float64 ``log2`` and ``power`` are CPU-dispatched: on a CPU with
 AVX-512 (numpy's ``X86_V4``) they run Intel's SVML, elsewhere the C library's
-code, and the two differ in the last bit for some inputs. The rate maps, and
-the throughput sums in ``episodes.csv``, therefore depended on the CPU
+code, and the two differ in the last bit for some inputs. With them the rate maps, and
+the throughput sums in ``episodes.csv``, would depend on the CPU
 (``numpy.lib.introspect.opt_func_info(func_name="log2")`` lists the targets).
 
 Here both are evaluated in double-double arithmetic (about 104 bits), built
@@ -162,7 +162,7 @@ def exp2_dd(th, tl):
     return np.ldexp(eh, k.astype(np.int64))
 
 
-#: The compiled twin, ``(log2_impl, power_impl)``, or ``None`` for the numpy code above (issue 21).
+#: The compiled twin, ``(log2_impl, power_impl)``, or ``None`` for the numpy code above.
 _compiled: tuple | None = None
 
 

@@ -9,6 +9,9 @@ and its message says which argument and why, on one line.
 that are not a dict, an unknown agent, an action that is not an integer of
 ``Discrete(5)``. Nothing is ever rounded or truncated: 2.5 is refused, not
 taken as 2.
+:class:`StrategyError` is a plugin's strategy at fault while the engine runs it
+(a bare int where regions are expected, an agent without ``act``): the author's
+mistake, not the caller's.
 """
 
 from __future__ import annotations
@@ -22,6 +25,11 @@ class UsageError(ValueError, TypeError):
 
 class InvalidAction(UsageError):
     """Actions ``UavEnv.step`` cannot take: not a dict, an unknown agent, or not an integer 0..4."""
+
+
+class StrategyError(RuntimeError):
+    """A plugin's strategy returned what the model cannot use, or raised: one line naming the plugin,
+    the extension point and the strategy (``plugin 'NAME': POINT strategy 'S': REASON``)."""
 
 
 def is_integer(value) -> bool:

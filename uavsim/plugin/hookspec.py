@@ -54,7 +54,7 @@ def uavsim_strategies() -> "list[Strategy]":
 
 @hookspec
 def uavsim_policies() -> "list[Policy]":
-    """Return a list of :class:`uavsim.protocol.Policy` objects this plugin registers.
+    """Return a list of :class:`uavsim.plugin.protocol.Policy` objects this plugin registers.
 
     The mobility strategy ``plugin-policy`` (mode 6: the proposed allocation with it) calls the one
     named by ``plugin.plugin-policy.name`` on the observations of :mod:`uavsim.env`, batched over lanes.
@@ -174,5 +174,5 @@ def uavsim_uav_depleted(batch: "BatchView", time: float, lanes: np.ndarray, uavs
 @hookspec
 def uavsim_episode_end(batch: "BatchView", episode: int, record: "EpisodeRecord") -> None:
     """An episode has ended. ``record`` is a :class:`uavsim.plugin.protocol.EpisodeRecord`
-    with the per-UAV aggregates of SPEC section 9, arrays of shape ``(lanes, uavs)``.
+    with the per-UAV aggregates of docs/model.md#metrics, arrays of shape ``(lanes, uavs)``.
     """

@@ -10,11 +10,18 @@ environment and from ``-p`` on the command line. A scenario's ``plugins`` key
 only names modules that must already be registered (see
 :func:`missing_plugins`). Every failure of a plugin (import, registration, a
 registration hook) is a :class:`PluginError` naming where the plugin came from.
+
+pluggy only calls what ``@hookimpl`` marks, and only checks a marked function
+against the hooks when asked: after every plugin is registered, a marked
+function that is no hook of uavsim is refused (``check_pending``, with the
+nearest hook's name), and a ``uavsim_*`` function left unmarked is named in a
+warning, since pluggy would silently never call it.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import functools
 import importlib
 import importlib.metadata
@@ -27,7 +34,8 @@ import pluggy
 
 from uavsim.plugin import hookspec
 from uavsim.plugin.params import ScenarioError
-from uavsim.plugin.registry import DisasterModel, Policy, Strategy, StrategyRegistry
+from uavsim.plugin.protocol import EXTENSION_POINTS, DisasterModel, Policy, Strategy
+from uavsim.plugin.registry import StrategyRegistry
 
 CMDLINE = "<command line>"
 ENTRY_POINTS = "<entry point>"
@@ -95,15 +103,95 @@ def make_plugin_manager(extra: Iterable[str] = (), entry_points: bool = True) ->
             _register(pm, plugin, ep.name, origin)
     for name in extra:
         load_module_plugin(pm, name)
+    check_hooks(pm)
     return pm
 
 
 def _register(pm: pluggy.PluginManager, plugin, name: str, origin: tuple[str, str]) -> None:
     try:
         pm.register(plugin, name=name)
-    except Exception as exc:  # pluggy refuses a malformed hook implementation
+    except pluggy.PluginValidationError as exc:  # pluggy's reasons span lines: all of them, on one
+        reason = "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+        raise PluginError(*origin, f"cannot be registered: PluginValidationError: {reason}") from None
+    except Exception as exc:
         raise PluginError(*origin, f"cannot be registered: {failure_text(exc)}") from None
     pm.origins[name] = origin
+    for function in unmarked_hooks(pm, plugin):
+        _warn_unmarked(pm, origin, function)
+
+
+def hook_names(pm: pluggy.PluginManager) -> list[str]:
+    """The hooks of uavsim (those with a specification), sorted."""
+    return sorted(n for n, caller in vars(pm.hook).items() if not n.startswith("_") and caller.has_spec())
+
+
+def nearest_hook(pm: pluggy.PluginManager, name: str, listing: bool = True) -> str:
+    """`` (did you mean 'uavsim_X'?)`` for the hook closest to ``name``, else (``listing``) uavsim's hooks."""
+    prefix = f"{hookspec.PROJECT}_"
+    known = hook_names(pm)
+    # Compared without the prefix every name shares, which would make any two names look alike.
+    close = difflib.get_close_matches(name.removeprefix(prefix), [k.removeprefix(prefix) for k in known], 1, 0.6)
+    if close:
+        return f" (did you mean {prefix + close[0]!r}?)"
+    point = difflib.get_close_matches(name.removeprefix(prefix), list(EXTENSION_POINTS), 1, 0.6)
+    if point:
+        return (f" (there is no hook per extension point: uavsim_strategies returns the {point[0]} strategies, "
+                f"Strategy({point[0]!r}, name, factory, description))")
+    return f" (uavsim's hooks: {', '.join(known)})" if listing else ""
+
+
+def check_hooks(pm: pluggy.PluginManager) -> None:
+    """pluggy's ``check_pending``: a ``@hookimpl`` function that is no hook of uavsim, refused in one line
+    naming its plugin, the function and the nearest hook (pluggy's own message names neither clearly)."""
+    try:
+        pm.check_pending()
+    except pluggy.PluginValidationError as exc:
+        name = pm.get_name(exc.plugin) or repr(exc.plugin)
+        origin = pm.origins.get(name, (ENTRY_POINTS, name))
+        unknown = sorted(hook for hook, caller in vars(pm.hook).items()
+                         if not hook.startswith("_") and not caller.has_spec()
+                         and any(i.plugin is exc.plugin and not i.optionalhook for i in caller.get_hookimpls()))
+        if not unknown:  # pluggy found something else: its own words, on one line
+            reason = "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+            raise PluginError(*origin, f"cannot be registered: PluginValidationError: {reason}") from None
+        raise PluginError(*origin, f"{unknown[0]} is marked @hookimpl but is no hook of uavsim"
+                                   f"{nearest_hook(pm, unknown[0])}") from None
+
+
+def unmarked_hooks(pm: pluggy.PluginManager, plugin) -> list[str]:
+    """The plugin's functions named ``uavsim_*`` without ``@hookimpl``: pluggy never calls them.
+
+    Of a module, only the functions it defines (not those it imports)."""
+    prefix = f"{hookspec.PROJECT}_"
+    module = inspect.ismodule(plugin)
+    out = []
+    for attr in sorted(vars(plugin) if module else dir(plugin)):
+        if not attr.startswith(prefix):
+            continue
+        value = inspect.getattr_static(plugin, attr, None) if not module else vars(plugin)[attr]
+        if not inspect.isroutine(value) and not isinstance(value, (staticmethod, classmethod)):
+            continue
+        if module and getattr(value, "__module__", None) != plugin.__name__:
+            continue
+        if pm.parse_hookimpl_opts(plugin, attr) is None:
+            out.append(attr)
+    return out
+
+
+_WARNED: set = set()  # (plugin, function) warned about in this process: a sweep opens many sessions
+
+
+def _warn_unmarked(pm: pluggy.PluginManager, origin: tuple[str, str], function: str) -> None:
+    if (origin, function) in _WARNED:
+        return
+    _WARNED.add((origin, function))
+    if function in hook_names(pm):
+        why = "mark it @uavsim.hookimpl for uavsim to call it"
+    else:
+        why = (f"it is no hook of uavsim either{nearest_hook(pm, function, listing=False)}; if it is a helper, "
+               "rename it without the uavsim_ prefix")
+    print(f"uavsim: warning: {origin[0]}: {origin[1]}: {function} is not marked @hookimpl, so it is never called: "
+          f"{why}", file=sys.stderr)
 
 
 @functools.lru_cache(maxsize=1)

@@ -1,6 +1,6 @@
 """A mode's name in legends and tables, derived from the strategies it declares.
 
-The name says how the mode differs from the proposed one (mode 0, SPEC 7): the
+The name says how the mode differs from the proposed one (mode 0, docs/model.md#modes): the
 strategies that differ, grouped by strategy name, in the order of the extension
 points, the groups joined by "; " (no comma: the name is a cell of the figures'
 CSVs). Modes 0-4 of ``uavsim_plugins.modes`` come out as "proposed", "random

@@ -7,7 +7,7 @@ the same way, as :class:`Key` objects; a plugin does it in its
 same messages.
 
 Every number has a range in which the model's arithmetic stays exact and
-finite (see the README's "Bounds"): :func:`Key.problem` refuses what lies
+finite (docs/guide/scenarios.md#bounds): :func:`Key.problem` refuses what lies
 outside, names the violated side, and refuses subnormal floats.
 """
 
@@ -118,7 +118,7 @@ class Key:
     max_items: int | None = None  # longest list (strings: longest text)
 
     def range_text(self) -> str:
-        """The range as the README and ``uavsim plugins`` show it."""
+        """The range as the docs and ``uavsim plugins`` show it."""
         if self.low is None and self.high is None:
             return ""
         lo = "(" if self.low_open else "["

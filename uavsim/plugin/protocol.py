@@ -60,10 +60,15 @@ PROJECT = "uavsim"
 #: Marks a plugin's hook implementations (the hooks are in :mod:`uavsim.plugin.hookspec`).
 hookimpl = pluggy.HookimplMarker(PROJECT)
 
-#: The actions of a mobility agent (SPEC 5): indices into ``MobilitySpec.available``'s columns.
-UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
+# The actions of a mobility agent (docs/model.md#learning): indices into ``MobilitySpec.available``'s columns.
+# One assignment each, so that each carries its own doc comment.
+UP = 0  #: The action Up: to y + 1 (a column of ``MobilitySpec.available``).
+DOWN = 1  #: The action Down: to y - 1.
+LEFT = 2  #: The action Left: to x - 1.
+RIGHT = 3  #: The action Right: to x + 1.
 assert ACTIONS.index("stay") == STAY and ACTIONS[:4] == ("up", "down", "left", "right")
 
+#: Every extension point a strategy can serve: name -> what the strategy decides.
 EXTENSION_POINTS: dict[str, str] = {
     "primary_region": "region served by the relay UAV",
     "sensing_regions": "regions served by the sensing UAVs",
@@ -213,6 +218,11 @@ class MobilitySpec:
     ``observer.observe(first, observation="dict", normalize=False)`` gives every UAV of every lane
     what :mod:`uavsim.env` observes now (``first``: at an episode's first slot), batched ``(lanes, uavs, ...)``;
     ``policies`` the :class:`Policy` objects the loaded plugins registered, by name.
+
+    ``rates`` is the rate map the slots read each UAV's rate from (``r_i(t) = rates[lane, i, state]`` in a
+    slot it sends; eq:R_PU, eq:R_SE), float ``(lanes, uavs, S)``: a read-only view that stays live (new
+    maps after every allocation, the relay's after every fading draw), for strategies that know the
+    channel, such as a greedy climb (a learning agent sees only its rewards). None outside a batch.
     """
 
     lanes: int
@@ -222,6 +232,7 @@ class MobilitySpec:
     next_state: np.ndarray  # int64 (S, 5): the state each action reaches
     observer: Any = None  # uavsim.engine.observations.BatchObserver of the batch (None outside a batch)
     policies: Any = field(default_factory=lambda: MappingProxyType({}))  # name -> Policy
+    rates: Any = None  # float (lanes, uavs, S), read-only and live: every UAV's rate at every cell of its region
 
 
 @dataclass(frozen=True)
@@ -316,7 +327,7 @@ class MobilityAgent:
     ``self.spec`` is the :class:`MobilitySpec`, ``self.params`` the strategy's parameters (its
     ``[plugin.NAME]`` table with the declared defaults), ``self.region`` the regions of the last
     allocation, int ``(lanes, uavs)`` (-1: none). Without :meth:`kernel` the agent runs on the
-    plain numpy path (see "Staying fast" in the README for the compiled one).
+    plain numpy path (docs/howto/strategy-plugin.md#the-fast-path-declared-and-checked has the compiled one).
     """
 
     def __init__(self, spec: MobilitySpec, params: dict | None = None) -> None:
@@ -357,8 +368,9 @@ class _AgentFactory:
         return lambda spec: self.cls(spec, params)
 
 
-#: Methods every mobility agent must have, and those it may have.
+#: Methods every mobility agent must have.
 MOBILITY_METHODS = ("allocate", "begin_episode", "act", "learn")
+#: Methods a mobility agent may have.
 MOBILITY_OPTIONAL = ("kernel", "greedy")
 
 
@@ -542,7 +554,7 @@ class Metric(NamedTuple):
     doc: str
 
 
-#: The per-UAV episode metrics (SPEC 9), declared once: :class:`EpisodeRecord`'s fields,
+#: The per-UAV episode metrics (docs/model.md#metrics), declared once: :class:`EpisodeRecord`'s fields,
 #: the ``episodes.csv`` columns after ``mode, run, episode, uav, role`` and how
 #: :func:`uavsim.engine.metrics.episode_record` fills them all come from this table. A metric the
 #: slot kernels sum in a LAYOUT row is one entry here with ``row`` set.
@@ -560,7 +572,7 @@ EPISODE_METRICS = (
     Metric("lifetime", "int", None, True, "transmissions + floor(energy_end / psi_tx)"),
 )
 
-#: Aggregates of one episode (SPEC 9): ``runs`` (int (lanes,): run index of each lane),
+#: Aggregates of one episode (docs/model.md#metrics): ``runs`` (int (lanes,): run index of each lane),
 #: ``episode``, one array ``(lanes, uavs)`` per entry of :data:`EPISODE_METRICS`, and
 #: ``failed`` (bool: UAVs failed for good in dynamic scenarios, or None).
 EpisodeRecord = make_dataclass(
@@ -570,7 +582,7 @@ EpisodeRecord = make_dataclass(
     frozen=True,
 )
 EpisodeRecord.__module__ = __name__  # make_dataclass would name its caller's caller (Python 3.11): pickles need this
-EpisodeRecord.__doc__ = "Aggregates of one episode (SPEC 9), arrays ``(lanes, uavs)``: " + "; ".join(
+EpisodeRecord.__doc__ = "Aggregates of one episode (docs/model.md#metrics), arrays ``(lanes, uavs)``: " + "; ".join(
     f"{m.name} ({m.kind}): {m.doc}" for m in EPISODE_METRICS) + "; failed (bool or None): UAVs failed for good."
 
 

@@ -1,14 +1,13 @@
 """The registry of the strategies, modes and disaster models offered by the registered plugins.
 
 The types a plugin hands in (:class:`Strategy`, :class:`DisasterModel`) and
-what the extension points expect are in :mod:`uavsim.plugin.protocol`; they are
-importable from here too, where they used to live.
+what the extension points expect are in :mod:`uavsim.plugin.protocol`.
 """
 
 from __future__ import annotations
 
 from uavsim.plugin.params import ParameterSet, available
-from uavsim.plugin.protocol import EXTENSION_POINTS, DisasterModel, Mobility, Policy, Situation, Strategy  # noqa: F401
+from uavsim.plugin.protocol import EXTENSION_POINTS, DisasterModel, Policy, Strategy
 
 class StrategyRegistry:
     """All strategies and mode presets offered by the registered plugins."""

@@ -19,10 +19,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from uavsim.plugin.params import Key, ParameterSet, ScenarioError, coerce, number_text, show
-from uavsim.plugin.registry import EXTENSION_POINTS
+from uavsim.plugin.protocol import EXTENSION_POINTS
 
 
-#: Bounds in which the model's arithmetic is exact and finite (README "Bounds" derives them).
+#: Bounds in which the model's arithmetic is exact and finite (docs/guide/scenarios.md#bounds derives them).
 MAX_SIDE = 100_000  # grid side, cells: coordinates and hop counts stay small integers
 MAX_UAVS = 100_000
 MAX_RUNS = 10**6
@@ -61,8 +61,8 @@ SCHEMA: dict[str, Any] = {
     "name": Key("str", "default", "label written to the manifest and the figures' titles", max_items=MAX_NAME),
     "seed": _bounded("int", 1, "the scenario's single seed (topology and every run's streams)", low=0,
                      high=MAX_SEED),
-    "mode": _bounded("int", 0, "preset of strategies (SPEC 7); keys under [strategies] override it", low=0,
-                     high=MAX_MODE),
+    "mode": _bounded("int", 0, "preset of strategies (docs/model.md#modes); keys under [strategies] override it",
+                     low=0, high=MAX_MODE),
     "runs": _bounded("int", 5, "independent runs (the paper's iterations)", low=0, low_open=True, high=MAX_RUNS),
     "episodes": _bounded("int", 40, "episodes per run", low=0, low_open=True, high=MAX_EPISODES),
     "steps": _bounded("int", 600, "slots per episode", "slots", low=0, low_open=True, high=MAX_STEPS),
@@ -106,9 +106,9 @@ SCHEMA: dict[str, Any] = {
                            high=MAX_COST),
         "tx_j": _bounded("float", 0.5, "psi_tx, energy per transmission (one per slot)", "J/slot", low=MIN_TX,
                          high=MAX_COST),
-        "depletion": Key("str", "dies", "an empty battery: 'dies' (SPEC 3) or 'clamps' (the authors' code: the UAV "
-                         "keeps flying and sending at 0 J, and a move counts as one only if the slot took more "
-                         "than Psi_move)", check=_one_of("dies", "clamps")),
+        "depletion": Key("str", "dies", "an empty battery: 'dies' (docs/model.md#energy) or 'clamps' (the "
+                         "authors' code: the UAV keeps flying and sending at 0 J, and a move counts as one only if "
+                         "the slot took more than Psi_move)", check=_one_of("dies", "clamps")),
     },
     "priority": {
         "map": _bounded("floats", None, "priority of each region (M values >= 0); default 1/distance to the EC",

@@ -62,6 +62,11 @@ def tls_files(args) -> tuple:
 def main(args, sets: dict, modes: list[int] | None) -> int:
     from tqdm import tqdm
 
+    from uavsim.extras import require
+    from uavsim.sweep.cluster import dask_config_error
+
+    require("uavsim sweep", config_error=dask_config_error)
+
     from uavsim.scenario.budget import default_limit
     from uavsim.sweep.cluster import scheduler_address
     from uavsim.sweep.runner import run_sweep

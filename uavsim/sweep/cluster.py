@@ -37,6 +37,7 @@ POLL_S = 0.1  # how often the command looks for finished units and for Ctrl-C / 
 #: Dask's configuration sets it: ``uavsim.call-timeout`` (``DASK_UAVSIM__CALL_TIMEOUT=120``).
 CALL_S = 60
 CALL_KEY = "uavsim.call-timeout"
+DEADLINE = f"the deadline is Dask's configuration {CALL_KEY}"  # the end of every message of a missed deadline
 LOOPBACK = "127.0.0.1"
 #: The LocalCluster's HTTP servers (the scheduler's and each worker's) serve nothing, and the scheduler has no
 #: dashboard: Dask's pages (/info/logs, /info/call-stacks, /eventstream, /metrics, /proxy, the Bokeh dashboard)
@@ -82,20 +83,73 @@ def as_scheduler(scheduler) -> Scheduler | None:
     return Scheduler(str(scheduler), "<python>", "scheduler")
 
 
-def call_timeout() -> float:
-    """:data:`CALL_S`, or Dask's configuration ``uavsim.call-timeout`` (seconds, or a duration like ``"2 min"``)."""
-    import dask
+#: Units of a duration Dask's own parser (``dask.utils.parse_timedelta``) does not know, as it names them: the
+#: docs write ``"2 min"``, Dask's YAML files ``"2 minutes"`` or ``"2m"``; all three are taken.
+_UNIT_ALIASES = {"min": "minutes", "mins": "minutes", "sec": "seconds", "secs": "seconds", "hr": "hours",
+                 "hrs": "hours"}
+
+
+def parse_duration(value) -> float | None:
+    """Seconds of a duration as Dask's configuration gives it, or None when it is none: a number of seconds, a
+    ``datetime.timedelta``, or a string Dask's ``parse_timedelta`` reads (``"90"``, ``"90s"``, ``"1.5 h"``,
+    ``"500ms"``, ``"2 minutes"``, ``"2m"``), and also ``"2 min"``, ``"30 sec"``, ``"1 hr"``."""
+    import datetime
+    import re
+
     from dask.utils import parse_timedelta
 
-    value = dask.config.get(CALL_KEY, CALL_S)
+    if isinstance(value, bool) or not isinstance(value, (int, float, str, datetime.timedelta)):
+        return None
+    if isinstance(value, str):
+        m = re.fullmatch(r"\s*([0-9.eE+-]+)\s*([A-Za-z]+)\s*", value)
+        if m and m.group(2).lower() in _UNIT_ALIASES:
+            value = f"{m.group(1)} {_UNIT_ALIASES[m.group(2).lower()]}"
     try:
-        seconds = parse_timedelta(value, "s") if isinstance(value, (int, float, str)) and value is not True else None
-    except (TypeError, ValueError, KeyError):
-        seconds = None
+        seconds = parse_timedelta(value, "s")
+    except (TypeError, ValueError, KeyError, IndexError, OverflowError):  # IndexError: an empty string
+        return None
+    return float(seconds) if isinstance(seconds, (int, float)) else None
+
+
+def call_timeout() -> float:
+    """:data:`CALL_S`, or Dask's configuration ``uavsim.call-timeout`` (see :func:`parse_duration`)."""
+    dask = import_dask()
+    value = dask.config.get(CALL_KEY, CALL_S)
+    seconds = parse_duration(value)
     if seconds is None or not 0 < seconds < 10**6:
-        raise ScenarioError(ENVIRONMENT, CALL_KEY, f"must be a duration in seconds, more than 0 (Dask's configuration "
-                            f"or DASK_UAVSIM__CALL_TIMEOUT), got {show(value)}")
+        raise ScenarioError(ENVIRONMENT, CALL_KEY, f"must be a duration in seconds, more than 0 and less than "
+                            f"1,000,000 (a number, or with a unit: 90s, 2 min, 1.5 h), in Dask's configuration or "
+                            f"DASK_UAVSIM__CALL_TIMEOUT; got {show(value)}")
     return seconds
+
+
+def import_dask():
+    """``import dask``, which reads Dask's YAML configuration (``~/.config/dask``, ``DASK_CONFIG``): a file that is
+    not YAML is one line naming it (:func:`dask_config_error`), not Dask's traceback."""
+    try:
+        import dask
+    except ValueError as exc:
+        bad = dask_config_error(exc)
+        if bad is None:
+            raise
+        raise bad from None
+    return dask
+
+
+def dask_config_error(exc: ValueError) -> ScenarioError | None:
+    """The one line for Dask's refusal of a configuration file on import (``FILE: not a valid Dask configuration
+    file (YAML): line L, column C: what``), or None for any other error."""
+    import re
+
+    m = re.match(r"A dask config file at '(.*)' is malformed", str(exc))
+    if m is None:
+        return None
+    cause = exc.__cause__ or exc.__context__
+    mark = getattr(cause, "problem_mark", None)
+    where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+    lines = str(cause).strip().splitlines() if cause is not None else []
+    what = getattr(cause, "problem", None) or (lines[0] if lines else "malformed")
+    return ScenarioError(m.group(1), "", f"not a valid Dask configuration file (YAML): {where}{what}")
 
 
 def _reason(exc: BaseException) -> str:
@@ -139,11 +193,40 @@ def scheduler_security(sched: Scheduler):
         raise sched.error(f"{show(sched.address)} needs TLS credentials: give --tls-ca-file and --tls-cert (and "
                           "--tls-key unless the certificate holds it), or set Dask's distributed.comm.tls.ca-file, "
                           "distributed.comm.tls.client.cert and distributed.comm.tls.client.key")
+    _no_pass_phrase(sec.tls_client_cert, sec.tls_client_key, given)
     try:
         sec.get_connection_args("client")
     except (OSError, ValueError) as exc:  # ssl.SSLError is an OSError: a file that holds no certificate or key
         raise sched.error(f"cannot use the TLS credentials for {show(sched.address)} ({_reason(exc)})") from None
     return sec
+
+
+class _PassPhrase(Exception):
+    """OpenSSL asked for the pass phrase of an encrypted key."""
+
+
+def _no_pass_phrase(cert: str, key: str | None, given: dict) -> None:
+    """Refuse an encrypted private key before Dask loads it: without a password OpenSSL would ask for its pass
+    phrase on the terminal (``Enter PEM pass phrase:``) and wait there, in a command that may run unattended.
+
+    The key is loaded here with a password callback that raises instead, so OpenSSL never prompts; any other
+    fault of the files is left to Dask's own loading, which says what it is."""
+    import ssl
+
+    def ask():
+        raise _PassPhrase
+
+    try:
+        ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT).load_cert_chain(cert, key, password=ask)
+    except _PassPhrase:
+        path = key or cert
+        source, opt = (CMDLINE, "--tls-key" if key else "--tls-cert") if path in given.values() else \
+            ("<Dask configuration>", f"distributed.comm.tls.client.{'key' if key else 'cert'}")
+        raise ScenarioError(source, opt, f"{show(path, 300)}: the private key is encrypted (it needs a pass phrase); "
+                            "uavsim never asks for one: give the key unencrypted, readable by you alone (e.g. "
+                            "openssl pkey -in KEY -out PLAIN.key; chmod 600 PLAIN.key)") from None
+    except (OSError, ValueError):
+        pass
 
 
 @contextlib.contextmanager
@@ -156,11 +239,11 @@ def connect(scheduler=None, workers: int | None = None, plugins=()):
     of its own (:func:`local_security`), every listener on the loopback
     interface, HTTP servers that serve nothing.
     """
-    import dask
+    dask = import_dask()
     from distributed import Client, LocalCluster
 
     sched = as_scheduler(scheduler)
-    call_timeout()  # a bad deadline is refused before anything starts
+    limit = call_timeout()  # a bad deadline is refused before anything starts
     # Dask logs its own view of a lost connection with tracebacks; the command says it in one line.
     loggers = [logging.getLogger(name) for name in ("distributed", "distributed.client", "distributed.core",
                                                     "distributed.comm")]
@@ -189,7 +272,13 @@ def connect(scheduler=None, workers: int | None = None, plugins=()):
                                        host=LOOPBACK, protocol="tls://", security=local_security(),
                                        dashboard_address=f"{LOOPBACK}:0", scheduler_kwargs={"dashboard": False},
                                        silence_logs=logging.CRITICAL)
-            client = Client(cluster, set_as_default=False, timeout=call_timeout())
+            try:
+                client = Client(cluster, set_as_default=False, timeout=limit)
+            except (OSError, TimeoutError) as exc:  # the deadline is shorter than this host needs to connect
+                with contextlib.suppress(Exception):
+                    cluster.close(timeout=5)
+                raise ScenarioError(where, "workers", f"this process could not connect to its LocalCluster within "
+                                    f"{limit:g} s ({_reason(exc)}); {DEADLINE}") from None
         try:
             _register_children(client, cluster)
             check_workers(client, where, list(plugins))
@@ -291,10 +380,23 @@ def call_workers(client, where: str, what: str, function, *args) -> dict:
     try:
         return client.run(function, *args, callback_timeout=limit)
     except TimeoutError:
-        n = len(client.nthreads(callback_timeout=limit))
-        raise ScenarioError(where, "workers", f"a worker (of {n}) did not answer within {limit:g} s when asked for "
-                            f"{what} (a plugin that blocks on import there? a worker too loaded?); the deadline is "
-                            f"Dask's configuration {CALL_KEY}") from None
+        try:
+            of = f" (of {len(client.nthreads(callback_timeout=limit))})"
+        except (TimeoutError, OSError):  # the scheduler too is slower than the deadline
+            of = ""
+        raise ScenarioError(where, "workers", f"a worker{of} did not answer within {limit:g} s when asked for "
+                            f"{what} (a plugin that blocks on import there? a worker too loaded?); {DEADLINE}") \
+            from None
+
+
+def nthreads(client, where: str = "the cluster") -> dict:
+    """The workers' thread counts, asked of the scheduler within :func:`call_timeout`."""
+    limit = call_timeout()
+    try:
+        return client.nthreads(callback_timeout=limit)
+    except (TimeoutError, OSError) as exc:
+        raise ScenarioError(where, "workers", f"the scheduler did not say its workers' sizes within {limit:g} s "
+                            f"({_reason(exc)}); {DEADLINE}") from None
 
 
 def check_workers(client, where: str, plugins: list[str]) -> dict:
@@ -319,13 +421,13 @@ def check_workers(client, where: str, plugins: list[str]) -> dict:
             raise ScenarioError(where, "workers", f"worker {addr} has other plugins than this process "
                                 f"(differing: {', '.join(names)}): install the same plugins on every worker")
     warn_other_environments(mine, everyone)
-    return client.nthreads(callback_timeout=call_timeout())
+    return nthreads(client, where)
 
 
 def warn_other_environments(mine: dict, workers: list[tuple[str, dict]]) -> None:
     """One warning line if some workers run other dependency versions, or on other CPUs, than this process.
 
-    Not refused: the results are the same for the same versions on any x86-64 CPU (see the README), but a
+    Not refused: the results are the same for the same versions on any x86-64 CPU (docs/guide/reproducibility.md), but a
     different numpy or numba is worth knowing about."""
     other = [(addr, differences(theirs.get("provenance"), mine["provenance"])) for addr, theirs in workers]
     other = [(addr, d) for addr, d in other if d]
@@ -338,8 +440,8 @@ def warn_other_environments(mine: dict, workers: list[tuple[str, dict]]) -> None
 
 def size(client) -> dict:
     """The cluster's workers and threads, for manifests."""
-    nthreads = client.nthreads(callback_timeout=call_timeout())
-    return {"workers": len(nthreads), "threads": sum(nthreads.values())}
+    threads = nthreads(client)
+    return {"workers": len(threads), "threads": sum(threads.values())}
 
 
 def task(sess: Session, unit, rows_only: bool = False) -> dict:

@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 from uavsim.engine import interrupt
+from uavsim.extras import require
 from uavsim.plugin.params import show
 from uavsim.api import Unit, mode_scenarios, plan_units
 from uavsim.scenario.options import RunOptions
@@ -25,6 +26,7 @@ from uavsim.io.columns import COLUMNS
 from uavsim.io.provenance import provenance
 from uavsim.io.results import unit_frame
 from uavsim.sweep import cluster as dask_cluster
+from uavsim.sweep.cluster import dask_config_error
 from uavsim.sweep.spec import MAX_POINTS, Sweep, build
 from uavsim.sweep.summary import axis_figures, figure_stem, per_run, write_summary
 from uavsim.version import __version__
@@ -110,7 +112,7 @@ def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, w
     scheduler = dask_cluster.as_scheduler(scheduler)
     refuse_links(out, stems)  # what the store refuses too, but before a cluster is started for nothing
     if resume:  # refused, or complete already (exit 0, nothing rewritten), before a cluster starts
-        interrupted_manifest(out, json.loads(json.dumps(sweep.identity())), "sweep", SAME, warn=False)
+        interrupted_manifest(out, json.loads(json.dumps(sweep.identity())), "sweep", SAME, warn=False, units=DATASET)
     with (_given(client) if client is not None else
           dask_cluster.connect(scheduler, workers, sweep.plugins)) as c:
         # Only now, with a cluster to run on: a refused scheduler leaves no output folder behind.
@@ -139,6 +141,7 @@ def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, w
                                    for index, unit in units], done)
         units_wall = time.perf_counter() - t_units
     interrupt.check()  # a stop during the last unit: the dataset is complete, but nothing more is written
+    store.lock.check()  # the lock removed since the last unit: another writer may be here
     runs = per_run(read_units(out, store.finished, str(out / "manifest.json")).to_pandas())
     outputs = [DATASET, write_summary(out, runs, sweep.points, sweep.keys, labels)]
     outputs += axis_figures(out, runs, sweep.points, sweep.axes, labels)
@@ -175,6 +178,7 @@ def sweep(out, axes: dict | None = None, *, sweep_file=None, scenario=None, mode
     finished sweep of the same points is returned as it is.
     ``max_points``: as ``--max-points`` (default :data:`uavsim.sweep.spec.MAX_POINTS`).
     """
+    require("uavsim.run_sweep", config_error=dask_config_error)
     spec = build(sweep_file, (), scenario, list(modes) if modes is not None else None,
                  RunOptions(runs=runs, episodes=episodes, steps=steps, seed=seed, sets=sets).overrides(),
                  list(plugins), grid=axes, max_points=MAX_POINTS if max_points is None else max_points)

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uavsim.extras import require
 from uavsim.viz import style
 from uavsim.viz.figures import (COMPARE_FIGURES, TIMELINE, TIMELINE_HEADER, compare_figures, reallocation_moments,
                       timeline_plot, write_table)
@@ -124,6 +125,7 @@ def episode_file(folder: Path) -> str:
 
 def _parquet_rows(path: Path, rows: int):
     """The core columns of ``episodes.parquet`` as rows of Python values; its size read from its footer first."""
+    require(f"uavsim plot of {path.name}", ("pyarrow",))
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -264,7 +266,7 @@ def load_results(folder: Path, manifest: dict) -> Results:
 
 
 def timeline_windows(s: dict) -> tuple[int, int]:
-    """``(width, count)`` of the windows of ``throughput_over_time.csv`` (as :func:`uavsim.figures.timeline_table`)."""
+    """``(width, count)`` of the windows of ``throughput_over_time.csv`` (as :func:`uavsim.viz.figures.timeline_table`)."""
     total = s["episodes"] * s["steps"]
     width = max(1, total // 400)
     return width, total // width
@@ -373,7 +375,11 @@ def plot(folder, formats: str | None = "png,pdf", modes: str | None = None, metr
     # Everything is read and checked before the first file is written.
     res = load_results(folder, manifest) if any(m in COMPARE_FIGURES for m in chosen) else None
     timeline = load_timeline(folder, manifest) if "timeline" in chosen else None
-    target.mkdir(parents=True, exist_ok=True)
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # checked above; what changed since is said as the check says it
+        raise ScenarioError(CMDLINE, "--out", f"cannot create {show(str(target), 200)} ({exc.strerror or exc})") \
+            from None
     written = []
     if res is not None:
         written += compare_figures(res, target, fmts, metrics=chosen, labels=labels)

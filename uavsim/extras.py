@@ -1,0 +1,48 @@
+"""The optional dependencies: what each extra of the distribution installs, and the one line that names it.
+
+The core (``uavsim run``, ``compare``, ``validate``, ``plot`` of CSV folders, ``animate``, ``reproduce``,
+the envs' own code) imports none of them. ``uavsim sweep``, ``--scheduler``, ``--format parquet``,
+:func:`uavsim.load_sweep`, :func:`uavsim.run_sweep` and :meth:`uavsim.io.results.Results.to_pandas`
+need the ``sweep`` extra: Dask distributed runs the units (with cryptography for the local cluster's
+TLS credentials), pyarrow writes and reads Parquet, pandas is what a loaded dataset is.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+DISTRIBUTION = "uavsim-spectrum"
+
+#: The import names each extra installs, in the order the message lists them.
+EXTRAS = {"sweep": ("dask", "distributed", "pyarrow", "pandas", "cryptography")}
+
+
+class MissingExtra(ImportError):
+    """A feature needs optional dependencies that are not installed; the message says which extra installs them.
+
+    The command line prints it as one ``uavsim: error:`` line and exits 2.
+    """
+
+
+def require(feature: str, modules: tuple[str, ...] | None = None, extra: str = "sweep", config_error=None) -> None:
+    """Raise :class:`MissingExtra` naming ``feature`` unless every module of ``modules`` (default: all of
+    ``extra``'s) imports. The modules are imported: the feature is about to use them.
+
+    ``config_error(exc)``, if given, is the one-line error for a ``ValueError`` a module raised as it was
+    imported (dask reads its YAML configuration then: :func:`uavsim.sweep.cluster.dask_config_error`), or
+    None to let ``exc`` through.
+    """
+    missing = []
+    for name in modules or EXTRAS[extra]:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            missing.append(name)
+        except ValueError as exc:
+            bad = config_error(exc) if config_error is not None else None
+            if bad is None:
+                raise
+            raise bad from None
+    if missing:
+        raise MissingExtra(f"{feature} needs the optional dependencies of the {extra} extra ({', '.join(missing)} "
+                           f"not installed): pip install \"{DISTRIBUTION}[{extra}]\"")

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import importlib
 
-from uavsim.version import DISTRIBUTION
+DISTRIBUTION = "uavsim-spectrum"
 
 #: The import names each extra installs, in the order the message lists them.
 EXTRAS = {"sweep": ("dask", "distributed", "pyarrow", "pandas", "cryptography")}
@@ -24,10 +24,16 @@ class MissingExtra(ImportError):
     """
 
 
-def missing_modules(modules, config_error=None) -> list[str]:
-    """Import each of ``modules`` and return the names that are not installed (see :func:`require`)."""
+def require(feature: str, modules: tuple[str, ...] | None = None, extra: str = "sweep", config_error=None) -> None:
+    """Raise :class:`MissingExtra` naming ``feature`` unless every module of ``modules`` (default: all of
+    ``extra``'s) imports. The modules are imported: the feature is about to use them.
+
+    ``config_error(exc)``, if given, is the one-line error for a ``ValueError`` a module raised as it was
+    imported (dask reads its YAML configuration then: :func:`uavsim.sweep.cluster.dask_config_error`), or
+    None to let ``exc`` through.
+    """
     missing = []
-    for name in modules:
+    for name in modules or EXTRAS[extra]:
         try:
             importlib.import_module(name)
         except ImportError:
@@ -37,18 +43,6 @@ def missing_modules(modules, config_error=None) -> list[str]:
             if bad is None:
                 raise
             raise bad from None
-    return missing
-
-
-def require(feature: str, modules: tuple[str, ...] | None = None, extra: str = "sweep", config_error=None) -> None:
-    """Raise :class:`MissingExtra` naming ``feature`` unless every module of ``modules`` (default: all of
-    ``extra``'s) imports. The modules are imported: the feature is about to use them.
-
-    ``config_error(exc)``, if given, is the one-line error for a ``ValueError`` a module raised as it was
-    imported (dask reads its YAML configuration then: :func:`uavsim.sweep.cluster.dask_config_error`), or
-    None to let ``exc`` through.
-    """
-    missing = missing_modules(modules or EXTRAS[extra], config_error)
     if missing:
         raise MissingExtra(f"{feature} needs the optional dependencies of the {extra} extra ({', '.join(missing)} "
                            f"not installed): pip install \"{DISTRIBUTION}[{extra}]\"")

@@ -21,7 +21,7 @@ from functools import partial
 import numpy as np
 
 from uavsim.engine import fusion, slotkernels
-from uavsim.engine.authored import authored
+from uavsim.engine.authored import PASS
 from uavsim.engine.emergency_centre import StrategyError
 from uavsim.engine.lanestate import SlotState
 from uavsim.plugin.protocol import MOBILITY_METHODS, Kernel
@@ -32,11 +32,11 @@ class SlotRunner:
     """A batch's slot phases: the kernels with their fixed arguments, and the strategies' checked outputs."""
 
     def __init__(self, slots: SlotState, arrays: slotkernels.SlotArrays, names: dict, agent, reward,
-                 trace: bool, plugins: dict) -> None:
+                 trace: bool, plugins: dict | None = None) -> None:
         self.slots = slots  # the rows by name
         self.arrays = arrays  # the same arrays, with the tables and costs: every kernel's first argument
         self.names = names  # the strategy in force at every extension point, for the messages
-        self.plugins = plugins  # the plugin offering each, for the messages
+        self.plugins = plugins or {}  # the plugin offering each, for the messages
         self.agent, self.trace = agent, trace
         self.shape = slots.state.shape
         self.check_agent()
@@ -70,12 +70,13 @@ class SlotRunner:
 
     # -- the strategies' boundary -------------------------------------------
     def error(self, point: str, what: str) -> StrategyError:
-        return StrategyError(f"plugin {self.plugins[point]!r}: {point} strategy {self.names[point]!r}: {what}")
+        plugin = f"plugin {self.plugins[point]!r}: " if point in self.plugins else ""
+        return StrategyError(f"{plugin}{point} strategy {self.names[point]!r}: {what}")
 
-    def call(self, point: str, call: str, fn, *args):
-        """``fn(*args)``, the strategy at ``point``'s code: what it raises is one line naming it (a try costs
-        nothing until something is raised)."""
-        return authored(self.plugins[point], f"{point} strategy {self.names[point]!r}", call, fn, *args)
+    def failed(self, point: str, call: str, exc: Exception) -> StrategyError:
+        """What the strategy's ``call`` raised, on one line naming it (never an "internal error")."""
+        text = str(exc).strip().splitlines()
+        return self.error(point, f"{call} failed: {type(exc).__name__}: {text[0][:200] if text else ''}")
 
     def check_agent(self) -> None:
         """Refuse a mobility agent without the methods of :class:`uavsim.plugin.protocol.Mobility`."""
@@ -170,8 +171,13 @@ class SlotRunner:
         """The agent's actions for an episode's first slot, checked (and kept in the ``action`` row, which
         the fused slot end reads and then keeps up to date)."""
         s = self.slots
-        action = self.checked("mobility", "act()", self.call("mobility", "act()", self.agent.act, 0, s.state, s.alive),
-                              np.int64)
+        try:
+            action = self.agent.act(0, s.state, s.alive)
+        except PASS:
+            raise
+        except Exception as exc:
+            raise self.failed("mobility", "act()", exc) from None
+        action = self.checked("mobility", "act()", action, np.int64)
         s.action[:] = action
         return action
 
@@ -183,13 +189,22 @@ class SlotRunner:
 
     def rewards(self) -> np.ndarray:
         """The reward strategy's rewards for the slot just sent, checked."""
-        reward = self.call("reward", "the reward", self.reward, *self.reward_inputs(self.slots))
+        try:  # (a try costs nothing until something is raised)
+            reward = self.reward(*self.reward_inputs(self.slots))
+        except PASS:
+            raise
+        except Exception as exc:
+            raise self.failed("reward", "the reward", exc) from None
         return self.checked("reward", "the reward", reward, np.float64)
 
     def next_actions(self, t: int, action: np.ndarray, reward: np.ndarray) -> np.ndarray:
         """The agent learns from slot ``t`` and chooses the next slot's actions, checked."""
-        action = self.call("mobility", "learn() then act()", self.learn_act,
-                           *self.mobility_inputs(self.slots, t, action, reward))
+        try:
+            action = self.learn_act(*self.mobility_inputs(self.slots, t, action, reward))
+        except PASS:
+            raise
+        except Exception as exc:
+            raise self.failed("mobility", "learn() then act()", exc) from None
         return self.checked("mobility", "act()", action, np.int64)
 
     def settle(self, reward: np.ndarray) -> None:
@@ -212,8 +227,12 @@ class SlotRunner:
         """The episode's last slot: settle the rewards, the agent learns, no next move."""
         if not self.trace:
             self.settle(reward)
-        self.call("mobility", "learn()", self.agent.learn,
-                  *self.mobility_inputs(self.slots, t, action, reward)[:-1])  # learn(): all but alive
+        try:
+            self.agent.learn(*self.mobility_inputs(self.slots, t, action, reward)[:-1])  # learn(): all but alive
+        except PASS:
+            raise
+        except Exception as exc:
+            raise self.failed("mobility", "learn()", exc) from None
 
     def fused_end(self, t: int) -> int:
         """Sensing, rewards, learning and the next moves in one compiled call. Returns the deaths."""

@@ -6,9 +6,9 @@
 
 from __future__ import annotations
 
+import importlib
 import sys
 
-from uavsim.extras import missing_modules
 from uavsim.version import DISTRIBUTION
 
 
@@ -19,7 +19,12 @@ def install_hint(extra: str) -> str:
 def require(program: str, extra: str, *modules: str) -> None:
     """Import ``modules``; if one is missing, print ``PROGRAM: error: needs M (not installed): pip install ...``
     naming the extra that installs it, and exit with status 2 (what a recipe calls before it trains)."""
-    missing = missing_modules(modules)
+    missing = []
+    for name in modules:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            missing.append(name)
     if missing:
         print(f"{program}: error: needs {', '.join(missing)} (not installed): {install_hint(extra)}", file=sys.stderr)
         raise SystemExit(2)

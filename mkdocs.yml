@@ -30,7 +30,7 @@ extra_javascript:
 plugins:
   - search
   - mkdocs-jupyter:
-      # The tutorials are stored with their outputs (tests/test_tutorials.py checks them against a fresh
+      # The tutorials are stored with their outputs (tests/docs/test_tutorials.py checks them against a fresh
       # run): executing them here would take longer than the whole build may.
       execute: false
       include: ["*.ipynb"]

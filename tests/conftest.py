@@ -11,6 +11,11 @@ import pytest
 HERE = Path(__file__).parent
 EXAMPLES = HERE / "example_plugins"
 sys.path.insert(0, str(EXAMPLES))
+# The tests sit in folders named for the package or suite they test (tests/engine, tests/golden, ...). A few
+# share helpers across folders by module name (``from test_faults import one_line``); with every folder on
+# sys.path from the start, such an import does not depend on the order in which pytest collects the folders.
+SUITES = sorted(d for d in HERE.iterdir() if d.is_dir() and any(d.glob("test_*.py")))
+sys.path[1:1] = [str(d) for d in SUITES]
 
 SMALL = {"runs": 2, "episodes": 3, "steps": 40, "world": {"grid": 12, "regions": 9}}
 

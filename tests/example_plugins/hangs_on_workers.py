@@ -2,7 +2,7 @@
 
 The sweep asks every worker for its uavsim and plugins (importing this module there) before any work: that call
 must give up within its deadline (``uavsim.call-timeout``) with one line, not wait for ever
-(tests/test_sweep_faults.py). It registers nothing.
+(tests/sweep/test_sweep_faults.py). It registers nothing.
 """
 
 import time

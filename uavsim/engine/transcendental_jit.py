@@ -15,7 +15,7 @@ Why the bits are the same:
 - No ``fastmath``: without it numba's LLVM IR carries no ``contract``,
   ``reassoc`` or ``fast`` flags, so LLVM may neither fuse ``a * b + c`` into one
   FMA nor reorder a sum, and every operation is one IEEE-754 rounding, as in numpy.
-  tests/test_transcendental_jit.py checks the IR and the machine code for that.
+  tests/engine/test_transcendental_jit.py checks the IR and the machine code for that.
 - The tests compare the twin with the numpy reference on hundreds of thousands
   of inputs and with MPFR.
 

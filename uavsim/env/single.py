@@ -12,7 +12,7 @@ moves too, as it would from its own). Observation and action spaces are that UAV
 ``terminated``: the UAV's battery is depleted or it failed; ``truncated``: the episode's ``steps`` slots are
 over. After a termination the next ``reset()`` lets the other UAVs play the episode out, then starts the next
 episode (and after the last episode of a run, the next run), as ``parallel_env`` does. Gymnasium's
-``check_env`` passes on it (tests/test_env_checkers.py), and Stable-Baselines3 takes it as it is
+``check_env`` passes on it (tests/env/test_env_checkers.py), and Stable-Baselines3 takes it as it is
 (``PPO("MlpPolicy", single_env(observation="box", normalize=True))``), with no SuperSuit. Gymnasium's
 registry has it as ``uavsim/SingleUav-v0`` (:mod:`uavsim.env.registration`).
 """

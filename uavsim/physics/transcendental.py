@@ -174,7 +174,7 @@ def use_compiled(log2_impl=None, power_impl=None) -> tuple | None:
     return a new float64 array and must give the same bits as :func:`log2_dd`
     and :func:`exp2_dd` here, which stay the reference and the fallback:
     :mod:`uavsim.engine.transcendental_jit` registers numba's twin when the
-    engine is imported, and tests/test_transcendental_jit.py proves it equal
+    engine is imported, and tests/engine/test_transcendental_jit.py proves it equal
     bit for bit. The inputs are checked here first, whoever computes.
     ``use_compiled()`` goes back to numpy. Returns the pair it replaced.
     """

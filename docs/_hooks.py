@@ -3,7 +3,9 @@
 At every build, :func:`on_files` adds the reference pages made from the code itself: the scenario keys
 (from the schema and the plugins' declarations, :mod:`uavsim.scenario.reference`), the command line
 (from the argument parser) and the three API pages (one mkdocstrings entry per name of the modules'
-``__all__``). None of them is a file in ``docs/``: what the code accepts is what the site says.
+``__all__``). None of them is a file in ``docs/``: what the code accepts is what the site says. The table of
+the extension points (from their declaration, ``uavsim.plugin.protocol.POINTS``) is on the Plugin API page,
+and :func:`on_page_markdown` puts it where a page holds :data:`POINTS_MARKER`.
 
 :class:`SphinxRoles` is a griffe extension for what the docstrings write as reStructuredText and Markdown
 would show as it is: a Sphinx role (``:func:`simulate```) becomes a code span linked to the object's
@@ -110,6 +112,7 @@ def api_pages(package: griffe.Module | None = None) -> dict[str, str]:
             lines.append(f"::: {module}\n    options:\n      members: false\n      show_root_heading: false\n"
                          f"      show_root_toc_entry: false\n")
         if page == "reference/plugin-api.md":
+            lines += ["## Extension points", "", points_markdown(), ""]
             lines += ["## Hooks", "", "::: uavsim.plugin.hookspec\n    options:\n      heading: "
                       "\"uavsim.plugin.hookspec\"\n      heading_level: 3\n      show_root_toc_entry: false\n"]
         entries = []
@@ -141,6 +144,29 @@ def api_pages(package: griffe.Module | None = None) -> dict[str, str]:
         pages[page] = "\n".join(lines).rstrip("\n") + "\n"
     # The Python API page is written last, yet it leads the navigation; its table links forward.
     return {page: pages[page] for page in ("reference/api.md", "reference/plugin-api.md", "reference/envs.md")}
+
+
+# --------------------------------------------------------------------------------------------------
+# The extension points
+# --------------------------------------------------------------------------------------------------
+
+#: Where a page wants the table of the extension points (replaced at build time by :func:`on_page_markdown`).
+POINTS_MARKER = "<!-- uavsim: extension points -->"
+
+
+def points_markdown(points=None) -> str:
+    """The table of the extension points of a declaration (default: ``uavsim.plugin.protocol.POINTS``): what a
+    strategy decides, what its factory returns (linked to the protocol it follows), when the engine calls it."""
+    from uavsim.plugin.protocol import POINTS
+
+    points = POINTS if points is None else points
+    rows = ["| point | a strategy decides | `factory(params)` returns | called |", "|---|---|---|---|"]
+    for name, p in points.items():
+        protocol = f"{p.protocol.__module__}.{p.protocol.__qualname__}"
+        returns = f"`{p.call}` ([`{p.protocol.__name__}`][{protocol}]){p.otherwise}"
+        rows.append("| " + " | ".join(c.replace("|", "\\|") for c in (f"`{name}`", p.decides, returns, p.called))
+                    + " |")
+    return "\n".join(rows)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -298,6 +324,11 @@ def generated_pages() -> dict[str, str]:
 
     return {"reference/scenario-keys.md": link_model(scenario_keys_markdown(default_registry())),
             "reference/cli.md": cli_markdown(build_parser()), **api_pages()}
+
+
+def on_page_markdown(markdown, page, config, files):
+    """A page's :data:`POINTS_MARKER` becomes the table of the extension points (a page never copies it)."""
+    return markdown.replace(POINTS_MARKER, points_markdown()) if POINTS_MARKER in markdown else markdown
 
 
 def on_files(files, config):

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from uavsim import Policy, hookimpl
+from uavsim.env.extras import install_hint
 
 HERE = Path(__file__).resolve().parent
 MODEL = "UAVSIM_RLLIB_MODEL"
@@ -29,8 +30,11 @@ MODEL = "UAVSIM_RLLIB_MODEL"
 @hookimpl
 def uavsim_policies():
     """The trained module as a policy object: the most likely action on the normalised box observations."""
-    import torch
-    from ray.rllib.core.rl_module.rl_module import RLModule
+    try:
+        import torch
+        from ray.rllib.core.rl_module.rl_module import RLModule
+    except ImportError as exc:  # `uavsim compare -p train_rllib_ppo` without the library: the line names the extra
+        raise ImportError(f"needs {exc.name} (not installed): {install_hint('rllib')}") from None
 
     torch.set_num_threads(1)
     module = RLModule.from_checkpoint(os.path.abspath(os.environ.get(MODEL, "trained-rllib/module")))
@@ -45,19 +49,19 @@ def uavsim_policies():
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--scenario", default=None, help="scenario TOML (default: the default scenario)")
-    p.add_argument("--out", default="trained-rllib", help="folder for the module and the comparison")
-    p.add_argument("--iterations", type=int, default=10, help="PPO iterations (default 10)")
-    p.add_argument("--batch", type=int, default=12_000, help="agent-steps per iteration (default 12,000)")
-    p.add_argument("--steps", type=int, default=None, help="slots per episode (default: the scenario's)")
-    p.add_argument("--runs", type=int, default=None, help="runs compared (default: the scenario's)")
-    p.add_argument("--episodes", type=int, default=None, help="episodes per run compared (default: the scenario's)")
-    p.add_argument("--seed", type=int, default=1)
+    sys.path.insert(0, str(HERE))
+    from train_your_own_agent import Parser, check_scenario, common_arguments, count, make_folder
+
+    p = Parser(description=__doc__.splitlines()[0])
+    common_arguments(p, "trained-rllib")
+    p.add_argument("--iterations", type=count(1, 10**6), default=10, help="PPO iterations (default 10)")
+    p.add_argument("--batch", type=count(4), default=12_000,
+                   help="agent-steps per iteration (default 12,000; at least 4, the minibatches)")
     args = p.parse_args(argv)
     from uavsim.env.extras import require
 
     require("train_rllib_ppo.py", "rllib", "torch", "ray.rllib")
+    check_scenario(p, args)
     import ray
     import torch
     from ray.rllib.algorithms.ppo import PPOConfig
@@ -66,8 +70,7 @@ def main(argv=None) -> int:
     from uavsim.env.rllib import rllib_env
 
     torch.set_num_threads(1)
-    out = Path(args.out).resolve()
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_folder(p, args.out.resolve())
     ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
     register_env("uavsim", lambda config: rllib_env(**config))
     config = (PPOConfig()
@@ -91,7 +94,6 @@ def main(argv=None) -> int:
     ray.shutdown()
     print(f"trained {steps:,} agent-steps in {seconds:.0f} s ({steps / seconds:,.0f} agent-steps/s); module saved "
           f"to {out / 'module'}")
-    sys.path.insert(0, str(HERE))
     from train_sb3_ppo import compare
 
     means = compare(out / "compare", out / "module", args, plugin="train_rllib_ppo", variable=MODEL)

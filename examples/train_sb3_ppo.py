@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from uavsim import Policy, hookimpl
+from uavsim.env.extras import install_hint
 
 HERE = Path(__file__).resolve().parent
 MODEL = "UAVSIM_SB3_MODEL"  # where the compare's plugin finds the model
@@ -30,8 +31,11 @@ MODEL = "UAVSIM_SB3_MODEL"  # where the compare's plugin finds the model
 @hookimpl
 def uavsim_policies():
     """The trained model as a policy object: greedy actions on the normalised box observations."""
-    import torch
-    from stable_baselines3 import PPO
+    try:
+        import torch
+        from stable_baselines3 import PPO
+    except ImportError as exc:  # `uavsim compare -p train_sb3_ppo` without the library: the line names the extra
+        raise ImportError(f"needs {exc.name} (not installed): {install_hint('sb3')}") from None
 
     torch.set_num_threads(1)
     model = PPO.load(os.environ.get(MODEL, "trained-ppo/ppo.zip"), device="cpu")
@@ -43,7 +47,7 @@ def compare(out: Path, model: Path, args, plugin: str = "train_sb3_ppo", variabl
     """``uavsim compare -p PLUGIN --modes 0,4,6`` into ``out`` (the plugin finds ``model`` in the environment
     variable ``variable``); each mode's mean sum throughput per episode."""
     sys.path.insert(0, str(HERE))
-    from train_your_own_agent import mean_throughput
+    from train_your_own_agent import mean_throughput, run_compare
 
     cmd = [sys.executable, "-m", "uavsim", "compare", *([args.scenario] if args.scenario else []), "-p", plugin,
            "--modes", "0,4,6", "--seed", str(args.seed), "--out", str(out), "--quiet"]
@@ -51,33 +55,35 @@ def compare(out: Path, model: Path, args, plugin: str = "train_sb3_ppo", variabl
         if getattr(args, option) is not None:
             cmd += [f"--{option}", str(getattr(args, option))]
     env = {**os.environ, variable: str(model), "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])}
-    subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL)
+    run_compare(cmd, env=env, stdout=subprocess.DEVNULL)
     return mean_throughput(out / "episodes.csv")
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--scenario", default=None, help="scenario TOML (default: the default scenario)")
-    p.add_argument("--out", default="trained-ppo", help="folder for ppo.zip and the comparison (default: trained-ppo)")
-    p.add_argument("--timesteps", type=int, default=300_000, help="agent-steps to train for (default 300,000)")
-    p.add_argument("--lanes", type=int, default=16, help="runs stepped together (default 16)")
-    p.add_argument("--steps", type=int, default=None, help="slots per episode (default: the scenario's)")
-    p.add_argument("--runs", type=int, default=None, help="runs compared (default: the scenario's)")
-    p.add_argument("--episodes", type=int, default=None, help="episodes per run compared (default: the scenario's)")
-    p.add_argument("--seed", type=int, default=1)
+    sys.path.insert(0, str(HERE))
+    from train_your_own_agent import Parser, check_scenario, common_arguments, count, make_folder
+
+    p = Parser(description=__doc__.splitlines()[0])
+    common_arguments(p, "trained-ppo")
+    p.add_argument("--timesteps", type=count(), default=300_000, help="agent-steps to train for (default 300,000)")
+    p.add_argument("--lanes", type=count(1, 4096), default=16, help="runs stepped together (default 16, at most 4,096)")
     args = p.parse_args(argv)
     from uavsim.env.extras import require
 
     require("train_sb3_ppo.py", "sb3", "torch", "stable_baselines3")
+    check_scenario(p, args)
     import torch
     from stable_baselines3 import PPO
 
+    from uavsim import ScenarioError, UsageError
     from uavsim.env import vector_env
 
     torch.set_num_threads(1)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    venv = vector_env(args.lanes, args.scenario, observation="box", normalize=True, steps=args.steps).sb3()
+    try:
+        venv = vector_env(args.lanes, args.scenario, observation="box", normalize=True, steps=args.steps).sb3()
+    except (ScenarioError, UsageError) as exc:
+        p.error(str(exc))
+    out = make_folder(p, args.out)
     n_steps = 128
     model = PPO("MlpPolicy", venv, seed=args.seed, n_steps=n_steps, batch_size=n_steps * venv.num_envs // 4, n_epochs=4,
                 learning_rate=3e-4,

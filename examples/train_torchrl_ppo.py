@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from uavsim import Policy, hookimpl
+from uavsim.env.extras import install_hint
 
 HERE = Path(__file__).resolve().parent
 MODEL = "UAVSIM_TORCHRL_MODEL"
@@ -38,7 +39,11 @@ def actor_net(n_agents: int):
 @hookimpl
 def uavsim_policies():
     """The trained actor as a policy object: the most likely allowed action on the normalised observations."""
-    import torch
+    try:
+        import torch
+        import torchrl  # noqa: F401  (actor_net's)
+    except ImportError as exc:  # `uavsim compare -p train_torchrl_ppo` without the library: the line names the extra
+        raise ImportError(f"needs {exc.name} (not installed): {install_hint('torchrl')}") from None
 
     torch.set_num_threads(1)
     net = actor_net(1)  # shared parameters: one agent's net serves every UAV
@@ -109,28 +114,28 @@ def train(args, out: Path) -> tuple[int, float]:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--scenario", default=None, help="scenario TOML (default: the default scenario)")
-    p.add_argument("--out", default="trained-torchrl", help="folder for actor.pt and the comparison")
-    p.add_argument("--frames", type=int, default=24_000, help="env steps to train for (default 24,000)")
-    p.add_argument("--batch", type=int, default=2_400, help="env steps per PPO update (default 2,400)")
-    p.add_argument("--steps", type=int, default=None, help="slots per episode (default: the scenario's)")
-    p.add_argument("--runs", type=int, default=None, help="runs compared (default: the scenario's)")
-    p.add_argument("--episodes", type=int, default=None, help="episodes per run compared (default: the scenario's)")
-    p.add_argument("--seed", type=int, default=1)
+    sys.path.insert(0, str(HERE))
+    from train_your_own_agent import Parser, check_scenario, common_arguments, count, make_folder
+
+    p = Parser(description=__doc__.splitlines()[0])
+    common_arguments(p, "trained-torchrl")
+    p.add_argument("--frames", type=count(), default=24_000, help="env steps to train for (default 24,000)")
+    p.add_argument("--batch", type=count(4), default=2_400,
+                   help="env steps per PPO update (default 2,400; at least 4, the minibatches, and at most --frames)")
     args = p.parse_args(argv)
+    if args.batch > args.frames:
+        p.error(f"argument --batch: {args.batch:,} env steps per update is more than the --frames {args.frames:,}")
     from uavsim.env.extras import require
 
     require("train_torchrl_ppo.py", "torchrl", "torch", "torchrl", "tensordict")
+    check_scenario(p, args)
     import torch
 
     torch.set_num_threads(1)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_folder(p, args.out)
     agent_steps, seconds = train(args, out)
     print(f"trained {agent_steps:,} agent-steps in {seconds:.0f} s ({agent_steps / seconds:,.0f} agent-steps/s); "
           f"actor saved to {out / 'actor.pt'}")
-    sys.path.insert(0, str(HERE))
     from train_sb3_ppo import compare
 
     means = compare(out / "compare", out / "actor.pt", args, plugin="train_torchrl_ppo", variable=MODEL)

@@ -36,6 +36,25 @@ def rate_change(beta1: float, beta2: float, beta3: float):
     return Kernel(rate_change_kernel, (float(beta1), float(beta2), float(beta3), RELATIVE_TOLERANCE))
 
 
+@numba.njit(cache=True, nogil=True)
+def throughput_kernel(move_cost, rate, previous, moved):
+    out = np.empty(rate.shape)
+    lanes, uavs = rate.shape
+    for i in range(lanes):
+        for n in range(uavs):
+            out[i, n] = rate[i, n] - move_cost if moved[i, n] else rate[i, n]
+    return out
+
+
+def throughput(move_cost: float):
+    """The score as the reward (docs/model.md#reward): ``r(t)``, less ``move_cost`` in a slot the UAV moved.
+
+    Summed over an episode it is the UAV's ``throughput`` (docs/model.md#metrics) less ``move_cost`` times
+    its ``moves``: with ``move_cost = 0`` the return a learner maximises is the score ``compare`` prints.
+    """
+    return Kernel(throughput_kernel, (float(move_cost),))
+
+
 #: Rewards stay small enough that a run's sum, and Q-values up to beta / (1 - gamma), are finite and exact.
 MAX_REWARD = 1e6
 
@@ -102,6 +121,9 @@ def uavsim_addparameters(parameters):
                                ("beta3", -1.0, "reward: moved and the rate did not rise (eq:reward)")):
         parameters.add("rate-change", name, "float", default, doc, low=-MAX_REWARD, high=MAX_REWARD, interval=True,
                        shared="learning")
+    parameters.add("throughput", "move_cost", "float", 0.0,
+                   "reward: subtracted from r(t) in a slot the UAV moved (in bit/s/Hz; 0: the reward is the rate)",
+                   low=0.0, high=MAX_REWARD, interval=True)
     for name, default, doc in BEST_SO_FAR_CASES:
         parameters.add("best-so-far", name, "float", default, "reward: " + doc, low=-MAX_REWARD, high=MAX_REWARD,
                        interval=True)
@@ -113,4 +135,6 @@ def uavsim_strategies():
                      "beta1 for a move that raised the rate, beta3 for other moves, beta2 for staying"),
             Strategy("reward", "best-so-far", lambda p: BestSoFar(p[name] for name, _, _ in BEST_SO_FAR_CASES),
                      "the authors' code: r(t) against the best rate so far in the episode and whether the UAV "
-                     "moved (10, 2, 4, -0.2, -0.5)")]
+                     "moved (10, 2, 4, -0.2, -0.5)"),
+            Strategy("reward", "throughput", lambda p: throughput(p["move_cost"]),
+                     "the rate r(t), less move_cost for a move: an episode's return is its throughput score")]

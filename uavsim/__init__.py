@@ -10,15 +10,15 @@ The engine's entry points (:func:`simulate`, :func:`compare`, ...) are loaded
 on first use, so that ``import uavsim.physics`` needs neither SimPy nor numba.
 """
 
-from uavsim.plugin.errors import InvalidAction, StrategyError, UsageError
-from uavsim.plugin.params import show  # a value for a one-line message, cut to 60 characters
+from uavsim.plugin.errors import InvalidAction, ScenarioError, StrategyError, UsageError
+from uavsim.plugin.errors import show  # a value for a one-line message, cut to 60 characters
 from uavsim.scenario import schema as _schema
 from uavsim.scenario.options import RunOptions
 from uavsim.scenario.schema import uav_columns
 from uavsim.io.untrusted import UntrustedFile, npz_headers, read_npz  # .npz files read with every size checked
 from uavsim.plugin.protocol import (DOWN, EXTENSION_POINTS, LEFT, RIGHT, STAY, UP, AllocationWeights, DisasterModel,
                                     EpisodeRecord, Kernel, Key, Mobility, MobilityAgent, MobilityOptions, MobilitySpec,
-                                    ParameterSet, Policy, ScenarioError, Situation, SlotView, Strategy, hookimpl)
+                                    ParameterSet, Policy, Situation, SlotView, Strategy, hookimpl)
 from uavsim.version import __version__
 
 

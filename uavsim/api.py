@@ -9,7 +9,9 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import gc
+import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,15 +21,16 @@ from uavsim.engine import interrupt
 from uavsim.extras import require
 from uavsim.io.provenance import provenance
 from uavsim.version import __version__
-from uavsim.plugin.errors import UsageError, check_integer, is_integer
-from uavsim.engine.batch import LANE_UAVS, Batch, build_world, choose, offered, run_batch, strategy_names
-from uavsim.plugin.params import available, show
+from uavsim.plugin.errors import UsageError, check_integer, is_integer, show
+from uavsim.engine.batch import LANE_UAVS, Batch, build_world, run_batch
+from uavsim.plugin.registry import Chosen, Offer, choose, offered, preset
 from uavsim.plugin.manager import failure_text, build_registry, make_plugin_manager, missing_plugins
 from uavsim.io.results import Results
 from uavsim.engine.metrics import episode_columns
 from uavsim.io.columns import COLUMNS
 from uavsim.scenario.options import RunOptions
-from uavsim.scenario.schema import ScenarioError, apply_overrides, is_module_name, load, uav_columns
+from uavsim.plugin.errors import ScenarioError
+from uavsim.scenario.schema import apply_overrides, is_module_name, load, uav_columns
 from uavsim.plugin.modenames import mode_name
 
 
@@ -42,6 +45,35 @@ class Session:
     plugins: list[str] = field(default_factory=list)
     #: First allocations no strategy drew for, shared by every batch of the session (see Batch._first_allocation).
     first_allocations: dict = field(default_factory=dict)
+    #: The strategies of each scenario the session ran or checked, looked up and built once:
+    #: ``{selection key: [Offer, Chosen or None]}``, the most recent last (see :meth:`offer`, :meth:`strategies`).
+    resolved: dict = field(default_factory=dict, repr=False)
+
+    #: How many scenarios' strategies a session keeps (a sweep's worker session sees one per point).
+    KEPT = 16
+
+    def _entry(self, s: dict, offer: Offer | None = None) -> list:
+        key = selection(s)
+        entry = self.resolved.pop(key, None)
+        if entry is None:
+            entry = [offer if offer is not None else offered(self.registry, s, self.source), None]
+            while len(self.resolved) >= self.KEPT:
+                self.resolved.pop(next(iter(self.resolved)))
+        self.resolved[key] = entry  # the most recent last
+        return entry
+
+    def offer(self, s: dict) -> Offer:
+        """The strategy names, plugins and mode label of scenario ``s`` (the session's, or one of its modes),
+        looked up once (:func:`uavsim.plugin.registry.offered`); nothing is built."""
+        return self._entry(s)[0]
+
+    def strategies(self, s: dict) -> Chosen:
+        """The strategies of scenario ``s``, each factory called once for all the batches of that scenario
+        (:func:`uavsim.plugin.registry.choose`); every batch builds its own agents from them."""
+        entry = self._entry(s)
+        if entry[1] is None:
+            entry[1] = choose(self.registry, s, self.source, offer=entry[0])
+        return entry[1]
 
     def __reduce__(self):
         # The plugin manager holds the plugins' modules, which pickle and copy.deepcopy refuse: a copy (of an env,
@@ -52,6 +84,13 @@ class Session:
         extra = [(name, plugin) for name, plugin in self.pm.list_name_plugin()
                  if not isinstance(plugin, types.ModuleType)]
         return _reopen, (self.scenario, self.source, tuple(self.plugins), extra)
+
+
+def selection(s: dict) -> str:
+    """What fixes a scenario's strategies, as a key: its mode, ``[strategies]``, disaster model, and the tables
+    the factories receive (``[learning]``, ``[plugin]``)."""
+    return json.dumps([s["mode"], s["strategies"], s["mode_strategies"].get(str(s["mode"])), s["disaster"]["model"],
+                       s["learning"], s["plugin"]], sort_keys=True, default=repr)
 
 
 def _reopen(scenario: dict, source: str, plugins: tuple, extra: list) -> Session:
@@ -67,9 +106,10 @@ def _reopen(scenario: dict, source: str, plugins: tuple, extra: list) -> Session
     return Session(scenario, source, pm, build_registry(pm), list(plugins))
 
 
-def open_session(scenario=None, overrides: dict | None = None, plugins: Iterable[str] = (),
+def open_session(scenario=None, overrides: dict | RunOptions | None = None, plugins: Iterable[str] = (),
                  source: str | None = None, modes: Sequence[int] | None = None) -> Session:
-    """Load the plugins, then the scenario, apply overrides and let the plugins check the scenario.
+    """Load the plugins, then the scenario, apply overrides (a nested dict, or :class:`RunOptions`) and let the
+    plugins check the scenario.
 
     Code comes only from the entry points and ``plugins`` (``-p``): the
     scenario's own ``plugins`` key names modules that must already be
@@ -77,8 +117,11 @@ def open_session(scenario=None, overrides: dict | None = None, plugins: Iterable
     Every name the scenario uses (its mode, ``strategies.<point>``,
     ``disaster.model``) and every mode in ``modes`` (those a comparison will
     run) must be offered by a loaded plugin: a :class:`ScenarioError` is raised
-    here, before anything is simulated.
+    here, before anything is simulated. Each name is looked up once, and each
+    mode's strategies in ``modes`` are built once, for all of its runs.
     """
+    if isinstance(overrides, RunOptions):
+        overrides = overrides.overrides()
     if isinstance(plugins, (str, bytes)) or not isinstance(plugins, Iterable):
         raise UsageError(f"plugins must be a list of module names, got {type(plugins).__name__} {show(plugins)}")
     plugins = list(plugins)
@@ -98,7 +141,8 @@ def open_session(scenario=None, overrides: dict | None = None, plugins: Iterable
         raise ScenarioError(origin, "plugins", f"not registered: {', '.join(map(show, missing))}; a scenario never "
                             "imports code: pass " + " ".join(f"-p {m}" for m in missing)
                             + " (or install it through the 'uavsim' entry-point group)")
-    _check_names(registry, s, src, overrides or {}, modes)
+    offer = _check_names(registry, s, src, overrides or {}, modes)
+    key = selection(s)
     for impl in pm.hook.uavsim_configure.get_hookimpls():
         try:
             impl.function(*[{"scenario": s, "source": src}[a] for a in impl.argnames])
@@ -109,12 +153,15 @@ def open_session(scenario=None, overrides: dict | None = None, plugins: Iterable
         except BaseException as exc:  # the plugin's own check failed: say which, where
             raise ScenarioError(src, f"plugin {impl.plugin_name}",
                                 f"uavsim_configure failed: {failure_text(exc)}") from None
+    sess = Session(s, src, pm, registry, list(dict.fromkeys([*s["plugins"], *plugins])))
+    if selection(s) == key:  # (a uavsim_configure hook may have changed the scenario it checked)
+        sess._entry(s, offer)
     for m in modes or ():  # each compared mode's strategies built now: a factory's refusal comes before any output
         try:
-            choose(registry, {**s, "mode": m}, src)
+            sess.strategies({**s, "mode": m})
         except ScenarioError as exc:
             raise ScenarioError(CMDLINE, "--modes", f"mode {m}: {exc.key}: {exc.reason}") from None
-    return Session(s, src, pm, registry, list(dict.fromkeys([*s["plugins"], *plugins])))
+    return sess
 
 
 CMDLINE = "<command line>"  # the source of overrides, as in :func:`uavsim.scenario.schema.apply_overrides`
@@ -130,35 +177,25 @@ def _origin(dotted: str, overrides: dict, src: str) -> str:
     return CMDLINE
 
 
-def _check_names(registry, s: dict, src: str, overrides: dict, modes: Sequence[int] | None) -> None:
-    """Refuse a mode, strategy or disaster model no plugin offers, naming where the name came from."""
-
-    def origin(dotted: str) -> str:
-        return _origin(dotted, overrides, src)
-
+def _check_names(registry, s: dict, src: str, overrides: dict, modes: Sequence[int] | None) -> Offer:
+    """Refuse a mode, strategy or disaster model no plugin offers, naming where the name came from; return the
+    scenario's :class:`uavsim.plugin.registry.Offer`."""
     try:
-        strategy_names(registry, s, src)
+        offer = offered(registry, s, src)
     except ScenarioError as exc:
-        raise ScenarioError(origin(exc.key), exc.key, exc.reason) from None
-    model = s["disaster"]["model"]
-    if model is not None and model not in registry.disasters:
-        raise ScenarioError(origin("disaster.model"), "disaster.model",
-                            f"no disaster model named {model!r} {available(sorted(registry.disasters))}")
-    if modes is None:
-        return
+        raise ScenarioError(_origin(exc.key, overrides, src), exc.key, exc.reason) from None
     seen = set()
-    for m in modes:
+    for m in modes or ():
         if isinstance(m, bool) or not isinstance(m, int):
             raise ScenarioError(CMDLINE, "--modes", f"expected integer modes, got {m!r}")
         if m in seen:
             raise ScenarioError(CMDLINE, "--modes", f"mode {m} is requested twice")
         seen.add(m)
-        if m not in registry.modes:
-            raise ScenarioError(CMDLINE, "--modes", f"mode {m} is not defined by any plugin {available(sorted(registry.modes))}")
-        try:
-            strategy_names(registry, {**s, "mode": m, "strategies": {p: None for p in s["strategies"]}}, CMDLINE)
+        try:  # the preset alone: a strategy the scenario names was checked above
+            preset(registry, m, CMDLINE)
         except ScenarioError as exc:
             raise ScenarioError(CMDLINE, "--modes", exc.reason) from None
+    return offer
 
 
 @dataclass(frozen=True)
@@ -171,7 +208,7 @@ class Unit:
 
 
 def _register_mode(sess: Session, s: dict, results: Results, label: str | None = None) -> str:
-    names, plugins, mode_label = offered(sess.registry, s, sess.source)  # nothing built: the units build their own
+    names, plugins, mode_label = sess.offer(s)
     label = label or mode_label
     if label in results.labels:
         raise ValueError(f"mode {label} requested twice")
@@ -200,9 +237,10 @@ def simulate_unit(sess: Session, unit: Unit, progress=None):
     (the rows and allocations packed by column, :meth:`uavsim.io.results.Results.packed` and
     :meth:`~uavsim.io.results.Results.packed_allocations`)."""
     sink = Results(unit.scenario, labels=[unit.label])
-    # Fresh strategy objects per unit: nothing learnt leaks between runs.
-    batch = Batch(unit.scenario, build_world(unit.scenario), choose(sess.registry, unit.scenario, sess.source),
-                  list(unit.runs), sess.pm.hook, sink, progress=_progress_or_nothing(progress), label=unit.label,
+    # The mode's strategies, built once; each batch builds its own agents from them: nothing learnt leaks
+    # between units.
+    batch = Batch(unit.scenario, build_world(unit.scenario), sess.strategies(unit.scenario), list(unit.runs),
+                  sess.pm.hook, sink, progress=_progress_or_nothing(progress), label=unit.label,
                   first_allocations=sess.first_allocations)
     run_batch(batch)
     timeline = [(run, series) for (label, run), series in sink.timeline.items()]
@@ -236,9 +274,12 @@ def _work(unit: Unit):
 
 def _execute(sess: Session, modes: list[tuple[str, dict]], results: Results, progress, batch_size, jobs,
              checkpoint=None, only_runs=None, executor=None) -> None:
-    done = checkpoint.done_runs() if checkpoint is not None else {}
     if checkpoint is not None:
-        checkpoint.load_into(results)
+        checkpoint.load_into(results)  # first: a unit it cannot use leaves done_runs and is simulated again
+    done = checkpoint.done_runs() if checkpoint is not None else {}
+    resumed = sum(len(runs) for runs in done.values()) * modes[0][1]["episodes"] if modes else 0
+    if resumed:
+        progress(resumed)  # the episodes a resumed command had finished
     wanted = set(range(max(s["runs"] for _, s in modes))) if only_runs is None else set(only_runs)
     todo = [(label, s, [r for r in range(s["runs"]) if r in wanted and r not in done.get(label, set())])
             for label, s in modes]
@@ -257,6 +298,8 @@ def _execute(sess: Session, modes: list[tuple[str, dict]], results: Results, pro
             finish(unit, simulate_unit(sess, unit, progress))
             interrupt.check()
         return
+    for _, s in modes:  # built here, before the fork: the workers inherit them
+        sess.strategies(s)
     _pool(sess, units, min(jobs, len(units)), progress, finish)
 
 
@@ -329,12 +372,14 @@ def _check_work(batch_size, jobs) -> None:
 
 
 def simulate(scenario=None, *, mode=None, runs=None, episodes=None, steps=None, grid=None, regions=None,
-             uavs=None, seed=None, sets: dict | None = None, plugins: Sequence[str] = (),
-             progress: Callable[[int], None] | None = None, batch_size: int | None = None,
+             uavs=None, seed=None, sets: dict | None = None, options: RunOptions | None = None,
+             plugins: Sequence[str] = (), progress: Callable[[int], None] | None = None, batch_size: int | None = None,
              jobs: int = 1, session: Session | None = None, checkpoint=None, only_runs=None,
              executor=None) -> Results:
     """Simulate one scenario with one strategy set; ``scenario`` is a TOML path, a dict or ``None``.
 
+    The run options (``mode`` ... ``sets``) are given as keywords or, all at once, as ``options``
+    (a :class:`RunOptions`), not both.
     ``batch_size`` is the most runs that share one SimPy loop (default: all),
     ``jobs`` how many processes share the runs. Neither changes the results.
     With ``jobs > 1`` observer hooks run in the worker processes.
@@ -343,40 +388,59 @@ def simulate(scenario=None, *, mode=None, runs=None, episodes=None, steps=None, 
     (``finish(unit, payload)`` for each; see :func:`uavsim.sweep.cluster.executor`).
     """
     _check_work(batch_size, jobs)
-    options = RunOptions(runs=runs, episodes=episodes, steps=steps, grid=grid, regions=regions, uavs=uavs, seed=seed,
-                         mode=mode, sets=sets)
-    sess = session or open_session(scenario, options.overrides(), plugins)
-    t0 = time.perf_counter()
-    res = Results(sess.scenario, columns=COLUMNS + tuple(episode_columns(sess.pm.hook)))
-    label = _register_mode(sess, sess.scenario, res)
-    _execute(sess, [(label, sess.scenario)], res, _progress_or_nothing(progress), batch_size=batch_size, jobs=jobs,
-             checkpoint=checkpoint, only_runs=only_runs, executor=executor)
-    res.wall_s = time.perf_counter() - t0
-    res.session = sess
-    return res
+    sess = session or open_session(scenario, _options(options, locals()), plugins)
+    return _run(sess, planned(sess, None), progress, batch_size=batch_size, jobs=jobs, checkpoint=checkpoint,
+                only_runs=only_runs, executor=executor)
 
 
 def compare(scenario=None, *, modes: Sequence[int] = (0, 1, 2, 3, 4), runs=None, episodes=None, steps=None,
             grid=None, regions=None, uavs=None, seed=None, sets: dict | None = None,
-            plugins: Sequence[str] = (), progress: Callable[[int], None] | None = None,
-            batch_size: int | None = None, jobs: int = 1, session: Session | None = None,
-            checkpoint=None, executor=None) -> Results:
+            options: RunOptions | None = None, plugins: Sequence[str] = (),
+            progress: Callable[[int], None] | None = None, batch_size: int | None = None, jobs: int = 1,
+            session: Session | None = None, checkpoint=None, executor=None) -> Results:
     """Simulate several modes on the same topology and seed; one :class:`Results` for all.
 
     Each mode replaces the scenario's ``mode``. A strategy the scenario names
     (``[strategies]``, ``--set strategies.X=...``) replaces that point's strategy
     in every mode compared, and every label says so: ``0+mobility=patrol``.
+    The run options (``runs`` ... ``sets``) are keywords or ``options``, as for :func:`simulate`.
     """
     _check_work(batch_size, jobs)
     modes = _check_modes(modes)
-    options = RunOptions(runs=runs, episodes=episodes, steps=steps, grid=grid, regions=regions, uavs=uavs, seed=seed,
-                         sets=sets)
-    sess = session or open_session(scenario, options.overrides(), plugins)
+    sess = session or open_session(scenario, _options(options, locals()), plugins)
+    return _run(sess, planned(sess, modes), progress, batch_size=batch_size, jobs=jobs, checkpoint=checkpoint,
+                executor=executor)
+
+
+def _options(options: RunOptions | None, given: dict) -> RunOptions:
+    """The run options of :func:`simulate` or :func:`compare`: ``options``, or those of its keywords (``given``,
+    the function's ``locals()``) that are fields of :class:`RunOptions`, each spelled once, in RunOptions."""
+    spelled = RunOptions.of(given)
+    if options is None:
+        return spelled
+    if not isinstance(options, RunOptions):
+        raise UsageError(f"options must be a uavsim.RunOptions, got {type(options).__name__} {show(options)}")
+    twice = [f.name for f in dataclasses.fields(RunOptions) if getattr(spelled, f.name) is not None]
+    if twice:
+        raise UsageError(f"the run options are given twice: as options and as keywords ({', '.join(twice)})")
+    return options
+
+
+def planned(sess: Session, modes: Sequence[int] | None) -> list[tuple[str, dict]]:
+    """What ``run`` (``modes`` None: the session's scenario) or ``compare`` simulates: ``(label, scenario)`` of
+    each mode (:func:`mode_scenarios`)."""
+    if modes is None:
+        return [(sess.offer(sess.scenario).label, sess.scenario)]
+    return mode_scenarios(sess, modes)
+
+
+def _run(sess: Session, modes: list[tuple[str, dict]], progress, **work) -> Results:
+    """Simulate every ``(label, scenario)`` of ``modes`` into one :class:`Results` (``work``: how, as
+    :func:`_execute` takes it)."""
     t0 = time.perf_counter()
     res = Results(sess.scenario, columns=COLUMNS + tuple(episode_columns(sess.pm.hook)))
-    planned = [(_register_mode(sess, s, res, label), s) for label, s in mode_scenarios(sess, modes)]
-    _execute(sess, planned, res, _progress_or_nothing(progress), batch_size=batch_size, jobs=jobs,
-             checkpoint=checkpoint, executor=executor)
+    todo = [(_register_mode(sess, s, res, label), s) for label, s in modes]
+    _execute(sess, todo, res, _progress_or_nothing(progress), **work)
     res.wall_s = time.perf_counter() - t0
     res.session = sess
     return res
@@ -401,13 +465,16 @@ def mode_scenarios(sess: Session, modes: Sequence[int]) -> list[tuple[str, dict]
     """Each mode's label and scenario, as ``compare`` runs them: the session's scenario with that mode.
 
     A strategy the scenario names (``[strategies]``) replaces that point's
-    strategy in every mode, and the label says so: ``0+mobility=patrol``.
+    strategy in every mode, one in ``[mode_strategies.N]`` in mode N only, and
+    the label says so: ``0+mobility=patrol``.
     """
-    forced = "".join(f"+{p}={n}" for p, n in sess.scenario["strategies"].items() if n is not None)
     out = []
     for m in modes:
         s = apply_overrides(sess.scenario, {"mode": int(m)}, registry=sess.registry)
-        out.append((f"{int(m)}{forced}" if forced else strategy_names(sess.registry, s, sess.source)[1], s))
+        given = {**{p: n for p, n in s["strategies"].items() if n is not None},
+                 **s["mode_strategies"].get(str(int(m)), {})}
+        label = str(int(m)) + "".join(f"+{p}={n}" for p, n in given.items()) if given else sess.offer(s).label
+        out.append((label, s))
     return out
 
 
@@ -430,7 +497,7 @@ def manifest(res: Results, complete: bool, outputs: Sequence[str], command: str)
 
 
 def check_budget(sess: Session, *, max_memory: int | None = None, modes: int = 1, jobs: int = 1,
-                 batch_size: int | None = None, trace: bool = False, out=None) -> None:
+                 batch_size: int | None = None, trace: bool = False, out=None, positions: int | None = None) -> None:
     """Refuse, before anything runs, what would need more memory than ``max_memory`` (default: 75% of
     the machine's RAM) or, with ``out``, more disk than that folder has."""
     import shutil
@@ -438,7 +505,8 @@ def check_budget(sess: Session, *, max_memory: int | None = None, modes: int = 1
     from uavsim.scenario.budget import check, default_limit, human
 
     limit = max_memory if max_memory is not None else default_limit()
-    est = check(sess.scenario, sess.source, limit, modes=modes, jobs=jobs, batch=batch_size, trace=trace)
+    est = check(sess.scenario, sess.source, limit, modes=modes, jobs=jobs, batch=batch_size, trace=trace,
+                positions=positions)
     if out is None:
         return
     out = Path(out)
@@ -458,16 +526,32 @@ def dry_run(sess: Session) -> None:
     :class:`uavsim.StrategyError`, before any run. Nothing is written, and no observer hook is called:
     the batch is given a hook relay without plugins, so an observer's side effects never happen.
     """
+    s = {**sess.scenario, "runs": 1, "episodes": 1, "steps": 1}
+    label = sess.offer(s).label
+    run_batch(Batch(s, build_world(s), sess.strategies(s), [0], _quiet_hook(), Results(s, labels=[label]),
+                    label=label))
+
+
+def _quiet_hook():
+    """A hook relay with uavsim's hooks and no plugin: a batch built with it calls no observer."""
     import pluggy
 
     from uavsim.plugin import hookspec
 
     quiet = pluggy.PluginManager(hookspec.PROJECT)
     quiet.add_hookspecs(hookspec)
-    s = {**sess.scenario, "runs": 1, "episodes": 1, "steps": 1}
-    label = offered(sess.registry, s, sess.source)[2]
-    run_batch(Batch(s, build_world(s), choose(sess.registry, s, sess.source), [0], quiet.hook,
-                    Results(s, labels=[label]), label=label))
+    return quiet.hook
+
+
+def build_check(sess: Session, scenarios: Sequence[tuple[str, dict]]) -> None:
+    """Each ``(label, scenario)``'s batch built for one run and dropped, nothing simulated and no observer called:
+    what a strategy refuses while its agents are built (the ``plugin-policy`` strategy without the policy
+    object it needs, or with several and no name) is refused before any output exists."""
+    hook = _quiet_hook()
+    for label, s in scenarios:
+        one = {**s, "runs": 1}
+        Batch(one, build_world(one), sess.strategies(s), [0], hook, Results(one, labels=[label]), label=label)
+    gc.collect(1)  # the batches are reference cycles (see simulate_unit)
 
 
 @dataclass(frozen=True)
@@ -544,12 +628,14 @@ def run_into(out, scenario=None, *, modes: Sequence[int] | None = None, options:
         require("--format parquet", ("pyarrow",))
     is_compare = modes is not None
     modes = _check_modes(modes) if is_compare else None
-    sess = session or open_session(scenario, (options or RunOptions()).overrides(), plugins, modes=modes)
+    sess = session or open_session(scenario, _options(options, {}), plugins, modes=modes)
     s = sess.scenario
     out = Path(out)
     for name, value in (("batch", batch_size), ("jobs", jobs)):
         if value is not None and value < 1:
             raise ScenarioError(CMDLINE, f"--{name}", f"must be >= 1, got {value}")
+    _check_work(batch_size, jobs)
+    scenarios = planned(sess, modes)
     modes = modes if is_compare else [s["mode"]]
     if trace and resume:
         raise ScenarioError(CMDLINE, "--trace", "cannot be resumed: run again without --resume")
@@ -559,7 +645,8 @@ def run_into(out, scenario=None, *, modes: Sequence[int] | None = None, options:
         raise ScenarioError(CMDLINE, "--trace" if trace else "--positions",
                             "is recorded by this process's plugins: not with --scheduler")
     check_budget(sess, max_memory=max_memory, modes=len(modes), jobs=jobs, batch_size=batch_size, trace=trace,
-                 out=out)
+                 out=out, positions=positions)
+    build_check(sess, scenarios)
     if cluster is not None:  # a scheduler out of reach, or workers unlike this process: refused before ``out`` is made
         with cluster(sess):
             pass
@@ -573,7 +660,8 @@ def run_into(out, scenario=None, *, modes: Sequence[int] | None = None, options:
     checkpoint = Checkpoint(out, identity, {"uavsim_version": __version__, "provenance": provenance(),
                                             "command": command, "source": sess.source, "seed": s["seed"],
                                             "scenario": s},
-                            resume=resume, outputs=[name for o in outputs for name in o.names])
+                            resume=resume, outputs=[name for o in outputs for name in o.names],
+                            labels=[label for label, _ in scenarios])
     recorder = None
     if trace:
         from uavsim.record.trace import FILE, PLUGIN, SlotTrace
@@ -585,19 +673,14 @@ def run_into(out, scenario=None, *, modes: Sequence[int] | None = None, options:
 
         sess.pm.register(PositionRecord(out, positions), name="uavsim.record.positions")
     progress = _progress_or_nothing(progress)
-    progress(sum(len(r) for r in checkpoint.done_runs().values()) * s["episodes"])
     try:
         with contextlib.ExitStack() as stack:
             executor = None
             if cluster is not None:  # the units on a Dask cluster's workers, cut for all of them
                 workers, executor = stack.enter_context(cluster(sess))
                 jobs = max(jobs, workers)
-            if is_compare:
-                res = compare(session=sess, modes=modes, progress=progress, batch_size=batch_size, jobs=jobs,
-                              checkpoint=checkpoint, executor=executor)
-            else:
-                res = simulate(session=sess, progress=progress, batch_size=batch_size, jobs=jobs,
-                               checkpoint=checkpoint, executor=executor)
+            res = _run(sess, scenarios, progress, batch_size=batch_size, jobs=jobs, checkpoint=checkpoint,
+                       executor=executor)
     except BaseException:
         if recorder is not None:
             recorder.abort()

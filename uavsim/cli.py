@@ -13,15 +13,15 @@ from pathlib import Path
 
 from uavsim.engine import interrupt
 from uavsim.api import WorkerDied, check_budget, dry_run, open_session, run_into
-from uavsim.engine.emergency_centre import StrategyError
 from uavsim.extras import MissingExtra, require
 from uavsim.io.atomic import OutputError
 from uavsim.io.checkpoint import AlreadyComplete, LockLost
-from uavsim.plugin.manager import PluginError, PluginFault, build_registry, make_plugin_manager
+from uavsim.plugin.errors import PluginError, PluginFault, ScenarioError, StrategyError
+from uavsim.plugin.manager import build_registry, make_plugin_manager
 from uavsim.io.results import ResultError
 from uavsim.plugin.protocol import EXTENSION_POINTS
 from uavsim.scenario.options import RunOptions
-from uavsim.scenario.schema import ScenarioError, parse_value
+from uavsim.scenario.schema import parse_value
 
 EXIT_USAGE = 2
 #: The commands that keep finished work and continue it with ``--resume``.
@@ -118,16 +118,18 @@ def build_parser() -> argparse.ArgumentParser:
     bch.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     bch.add_argument("--no-scaling", action="store_true", help="skip the 10x steps/runs/UAVs scaling check")
     bch.add_argument("--jobs", type=_integer, default=1, help="share the work among J processes (default 1: all in one)")
-    bch.add_argument("--uavs", action="store_true",
-                     help="instead: cost against fleet size (5 to 1,000 UAVs, 320x320 grid, 1,024 regions; then "
-                          "1,000 to 10,000 UAVs with one 10x10-cell region each)")
+    # --uavs, --env and --sweep each time something else instead of the Table: one at a time.
+    what = bch.add_mutually_exclusive_group()
+    what.add_argument("--uavs", action="store_true",
+                      help="instead: cost against fleet size (5 to 1,000 UAVs, 320x320 grid, 1,024 regions; then "
+                           "1,000 to 10,000 UAVs with one 10x10-cell region each)")
     bch.add_argument("--full", action="store_true",
                      help="with --uavs: the large fleets up to 100,000 UAVs (20,000, 50,000, 100,000 as well)")
     bch.add_argument("--out", help="with --uavs: write the log-log figures of time against fleet size here")
-    bch.add_argument("--env", action="store_true",
-                     help="instead: microseconds per uavsim.env step (one slot) for 5 and 50 UAVs, and per agent-step of the vector env (1, 16, 64 runs), of gymnasium.make_vec on it and of SuperSuit's concatenation")
-    bch.add_argument("--sweep", action="store_true",
-                     help="instead: uavsim sweep's overhead per unit and its speed-up on 2 workers against 1")
+    what.add_argument("--env", action="store_true",
+                      help="instead: microseconds per uavsim.env step (one slot) for 5 and 50 UAVs, and per agent-step of the vector env (1, 16, 64 runs), of gymnasium.make_vec on it and of SuperSuit's concatenation")
+    what.add_argument("--sweep", action="store_true",
+                      help="instead: uavsim sweep's overhead per unit and its speed-up on 2 workers against 1")
     swp = sub.add_parser("sweep", help="many points x modes x runs on Dask distributed, into a Parquet dataset")
     from uavsim.sweep.cli import add_arguments as sweep_arguments
 
@@ -135,6 +137,10 @@ def build_parser() -> argparse.ArgumentParser:
     plg = sub.add_parser("plugins", help="list every registered strategy and mode")
     plg.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE",
                      help="import MODULE and register it as a plugin, to list it too (repeatable)")
+    sch = sub.add_parser("schema", help="write the scenario file's JSON Schema, for editors (taplo, VS Code)")
+    sch.add_argument("--out", default=None, metavar="FILE", help="write it to FILE (default: standard output)")
+    sch.add_argument("-p", dest="plugins", action="append", default=[], metavar="MODULE",
+                     help="import MODULE and register it as a plugin, to include its parameters (repeatable)")
     val = sub.add_parser("validate", help="check a scenario, its overrides and plugin names without simulating")
     val.add_argument("scenario", nargs="?", help="scenario TOML file (default: the embedded default scenario)")
     for opt in ("--runs", "--episodes", "--steps", "--grid", "--regions", "--uavs", "--seed", "--mode"):
@@ -192,8 +198,8 @@ def _cmd_simulate(args, is_compare: bool) -> int:
     """``uavsim run`` and ``uavsim compare``: :func:`uavsim.api.run_into` with the command line's options."""
     sets = _sets(args.set)
     requested = _modes(args.modes) if is_compare else None
-    sess = open_session(args.scenario, RunOptions.from_args(args, mode=None if is_compare else args.mode,
-                                                            sets=sets).overrides(), args.plugins, modes=requested)
+    sess = open_session(args.scenario, RunOptions.from_args(args, mode=None if is_compare else args.mode, sets=sets),
+                        args.plugins, modes=requested)
     s = sess.scenario
     every = _positions_every(args)
     from uavsim.sweep.cli import tls_files
@@ -242,7 +248,7 @@ def _cmd_validate(args) -> int:
     """Everything ``run`` checks before it simulates, then the strategies through one allocation and one
     slot (:func:`uavsim.api.dry_run`); one ``ok:`` line on success. A strategy at fault is refused like bad
     input: exit 2 (``run`` exits 1 when it stops on one)."""
-    sess = open_session(args.scenario, RunOptions.from_args(args, sets=_sets(args.set)).overrides(), args.plugins)
+    sess = open_session(args.scenario, RunOptions.from_args(args, sets=_sets(args.set)), args.plugins)
     check_budget(sess, max_memory=args.max_memory)
     try:
         dry_run(sess)
@@ -258,6 +264,21 @@ def _cmd_validate(args) -> int:
     print(f"ok: {sess.source} (mode {s['mode']}{' with custom strategies' if custom else ''}: "
           f"{s['uav']['count']} UAVs, {l1}x{l2} grid, {mx * my} regions, "
           f"{s['episodes']} episodes x {s['steps']} steps, {s['runs']} runs{extra})")
+    return 0
+
+
+def _cmd_schema(args) -> int:
+    """The JSON Schema of a scenario file (:mod:`uavsim.scenario.json_schema`), with the plugins' declarations."""
+    import json
+
+    from uavsim.io.atomic import atomic_write_text
+    from uavsim.scenario.json_schema import scenario_json_schema
+
+    text = json.dumps(scenario_json_schema(build_registry(make_plugin_manager(args.plugins))), indent=2) + "\n"
+    if args.out is None:
+        sys.stdout.write(text)
+    else:
+        atomic_write_text(args.out, text)
     return 0
 
 
@@ -368,6 +389,8 @@ def main(argv=None) -> int:
     try:
         if args.command == "plugins":
             return _cmd_plugins(args)
+        if args.command == "schema":
+            return _cmd_schema(args)
         if args.command == "bench":
             return _cmd_bench(args)
         if args.command == "validate":

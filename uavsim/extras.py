@@ -11,6 +11,9 @@ from __future__ import annotations
 
 import importlib
 
+#: The name to ``pip install`` and to ask ``importlib.metadata`` about (``uavsim`` on the public index is an
+#: unrelated project). Defined here, not in :mod:`uavsim.version`: a worker's refusal of another release reads
+#: that module's ``__version__`` alone, and this module must import whatever that other release's holds.
 DISTRIBUTION = "uavsim-spectrum"
 
 #: The import names each extra installs, in the order the message lists them.
@@ -24,16 +27,11 @@ class MissingExtra(ImportError):
     """
 
 
-def require(feature: str, modules: tuple[str, ...] | None = None, extra: str = "sweep", config_error=None) -> None:
-    """Raise :class:`MissingExtra` naming ``feature`` unless every module of ``modules`` (default: all of
-    ``extra``'s) imports. The modules are imported: the feature is about to use them.
-
-    ``config_error(exc)``, if given, is the one-line error for a ``ValueError`` a module raised as it was
-    imported (dask reads its YAML configuration then: :func:`uavsim.sweep.cluster.dask_config_error`), or
-    None to let ``exc`` through.
-    """
+def missing_modules(modules, config_error=None) -> list[str]:
+    """Import each of ``modules``; the names that are not installed, in order (see :func:`require` for
+    ``config_error``)."""
     missing = []
-    for name in modules or EXTRAS[extra]:
+    for name in modules:
         try:
             importlib.import_module(name)
         except ImportError:
@@ -43,6 +41,18 @@ def require(feature: str, modules: tuple[str, ...] | None = None, extra: str = "
             if bad is None:
                 raise
             raise bad from None
+    return missing
+
+
+def require(feature: str, modules: tuple[str, ...] | None = None, extra: str = "sweep", config_error=None) -> None:
+    """Raise :class:`MissingExtra` naming ``feature`` unless every module of ``modules`` (default: all of
+    ``extra``'s) imports. The modules are imported: the feature is about to use them.
+
+    ``config_error(exc)``, if given, is the one-line error for a ``ValueError`` a module raised as it was
+    imported (dask reads its YAML configuration then: :func:`uavsim.sweep.cluster.dask_config_error`), or
+    None to let ``exc`` through.
+    """
+    missing = missing_modules(modules or EXTRAS[extra], config_error)
     if missing:
         raise MissingExtra(f"{feature} needs the optional dependencies of the {extra} extra ({', '.join(missing)} "
                            f"not installed): pip install \"{DISTRIBUTION}[{extra}]\"")

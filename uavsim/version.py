@@ -5,7 +5,7 @@
 the plugins' entry-point group are ``uavsim``.
 """
 
+from uavsim.extras import DISTRIBUTION  # noqa: F401 (the name to pip install, defined in uavsim.extras)
+
 #: The version of uavsim (the distribution ``uavsim-spectrum``).
 __version__ = "0.1.0"
-#: The name to ``pip install`` and to ask ``importlib.metadata`` about.
-DISTRIBUTION = "uavsim-spectrum"

@@ -11,8 +11,9 @@ half-width) and prints the summary docs/guide/authors-code.md quotes.
 
 Metrics per episode: moves per UAV and reward per UAV (means over the 5 UAVs), the relay's
 throughput (the same R_PU cell by cell in both: their |h|^2 = 2/d^4 reproduced by the profile's
-radio), and the network's sum throughput relative to the run's first episode (their sensing rate is
-another formula, so only its shape compares).
+radio), the network's sum throughput over the 5 UAVs (the sensing UAVs' rates are their two-hop link
+cell by cell too, ``radio.sensing_link = "two-hop"``, so the level compares), and that sum relative
+to the run's first episode (its shape).
 """
 
 from __future__ import annotations
@@ -29,9 +30,9 @@ from scipy import stats
 HERE = Path(__file__).resolve().parent
 PROFILE = HERE.parent.parent / "scenarios" / "authors-code.toml"
 GRIDS = {27: 600, 81: 6000}
-METRICS = ("moves", "reward", "relay_throughput", "sum_throughput_rel")
+METRICS = ("moves", "reward", "relay_throughput", "sum_throughput", "sum_throughput_rel")
 LABELS = {"moves": "moves per UAV", "reward": "reward per UAV", "relay_throughput": "relay throughput",
-          "sum_throughput_rel": "sum throughput / episode 1"}
+          "sum_throughput": "sum throughput", "sum_throughput_rel": "sum throughput / episode 1"}
 
 
 def per_episode(rows: list[dict], key, relay_key, episodes: int = 40) -> dict:
@@ -54,9 +55,8 @@ def per_episode(rows: list[dict], key, relay_key, episodes: int = 40) -> dict:
         out["moves"][i, e] = np.mean(a["moves"])
         out["reward"][i, e] = np.mean(a["reward"])
         out["relay_throughput"][i, e] = a["relay"]
-        out["sum_throughput_rel"][i, e] = a["thr"]
-    first = out["sum_throughput_rel"][:, :1].copy()
-    out["sum_throughput_rel"] = out["sum_throughput_rel"] / first
+        out["sum_throughput"][i, e] = a["thr"]
+    out["sum_throughput_rel"] = out["sum_throughput"] / out["sum_throughput"][:, :1]
     return out
 
 
@@ -157,7 +157,7 @@ def draw(data: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(len(GRIDS), len(METRICS), figsize=(13, 5.6), constrained_layout=True)
+    fig, axes = plt.subplots(len(GRIDS), len(METRICS), figsize=(16, 5.6), constrained_layout=True)
     colours = {"uavsim": "#1f77b4", "authors": "#d62728"}
     names = {"uavsim": "uavsim, scenarios/authors-code.toml", "authors": "the authors' code (measured)"}
     for row, (grid, sides) in enumerate(data.items()):

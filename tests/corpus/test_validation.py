@@ -28,6 +28,10 @@ from pathlib import Path
 
 import pytest
 
+if __name__ == "__main__":  # run as a script to regenerate its file: find tests/conftest.py as pytest does
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import conftest
 from conftest import run_cli, run_main
 from uavsim import ScenarioError, open_session
@@ -122,9 +126,9 @@ COMMAND_LINE = [
     (["--set", "world.pt=[nan, 1, 0]"], "<command line>: world.pt: must be finite, got nan"),
     (["--set", "dynamics.speed=5e-324"],
      "<command line>: dynamics.speed: must not be subnormal (0 < |x| < 2.2e-308), got 5e-324"),
-    (["--max-memory", "1k"], f"{SCENARIOS / 'default.toml'}: memory: needs about 823.8 KiB (largest: result rows "
-     "(modes x runs x episodes x UAVs) 585.9 KiB), more than --max-memory 1.0 KiB; lower runs, steps, uav.count or the "
-     "grid, or give --batch"),
+    (["--max-memory", "1k"], f"{SCENARIOS / 'default.toml'}: memory: needs about 312.7 MiB (largest: rate-map pass "
+     "(states) 11.9 MiB; the process itself 300.0 MiB), more than --max-memory 1.0 KiB; uavsim itself takes about "
+     "300.0 MiB: give --max-memory 312.7 MiB or more"),
     (["--max-memory", "lots"], "<command line>: argument --max-memory: expected a size such as 4G, 512M or bytes, "
      "got 'lots'"),
     # A plugin's whole-scenario check (uavsim_configure) blames where the key it names was set.

@@ -12,7 +12,8 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 
 from uavsim.engine.emergency_centre import StrategyError, allocate
-from uavsim.engine.batch import build_world, choose
+from uavsim.engine.batch import build_world
+from uavsim.plugin.registry import choose
 from uavsim.plugin.manager import build_registry, make_plugin_manager
 from uavsim.physics.ratemap import Radio, RateModel
 from uavsim.plugin.protocol import Situation
@@ -208,7 +209,8 @@ _HASH_SEED_SCRIPT = r"""
 import json
 import numpy as np
 from uavsim.engine.emergency_centre import allocate
-from uavsim.engine.batch import build_world, choose
+from uavsim.engine.batch import build_world
+from uavsim.plugin.registry import choose
 from uavsim.plugin.manager import build_registry, make_plugin_manager
 from uavsim.plugin.protocol import Situation
 from uavsim.physics.ratemap import RateModel

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 import uavsim
-from uavsim.engine.batch import Batch, battery, build_world, choose, episode
+from uavsim.engine.batch import Batch, battery, build_world, episode
+from uavsim.plugin.registry import choose
 from uavsim.engine.slotkernels import start_rates
 from uavsim.plugin.manager import build_registry, make_plugin_manager
 from uavsim.io.results import Results

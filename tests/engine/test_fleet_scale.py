@@ -7,7 +7,8 @@ import pytest
 
 import uavsim
 from uavsim.api import plan_units
-from uavsim.engine.batch import LANE_UAVS, Batch, build_world, choose
+from uavsim.engine.batch import LANE_UAVS, Batch, build_world
+from uavsim.plugin.registry import choose
 from uavsim.io.results import Results
 
 pytestmark = pytest.mark.slow  # `pytest -m "not slow"` leaves it out; the full suite runs it

@@ -54,7 +54,8 @@ def test_dynamicity_level_hand_worked():
 def test_the_batch_holds_parts_not_their_arrays():
     # Each array lives in one part; the batch does not re-export them under its own names.
     import uavsim
-    from uavsim.engine.batch import Batch, build_world, choose
+    from uavsim.engine.batch import Batch, build_world
+    from uavsim.plugin.registry import choose
     from uavsim.io.results import Results
     sess = uavsim.open_session({"runs": 2, "episodes": 1, "steps": 3})
     s = sess.scenario

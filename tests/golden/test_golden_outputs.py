@@ -17,6 +17,10 @@ import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+if __name__ == "__main__":  # run as a script to regenerate its file: find tests/conftest.py as pytest does
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from conftest import run_cli
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"

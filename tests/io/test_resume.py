@@ -129,7 +129,8 @@ def test_interrupted_compare_resumes_to_the_same_outputs(tmp_path):
     ref = uavsim.compare(s, modes=(0, 2, 4))
     sess = uavsim.open_session(s)
     ident = {"command": "compare", "modes": [0, 2, 4], "scenario": sess.scenario}
-    ck = Checkpoint(tmp_path, ident, {"scenario": sess.scenario}, resume=False)
+    labels = [label for label, _ in uavsim.api.planned(sess, [0, 2, 4])]
+    ck = Checkpoint(tmp_path, ident, {"scenario": sess.scenario}, resume=False, labels=labels)
     seen = []
 
     def stop_after_two_units(n):
@@ -142,7 +143,7 @@ def test_interrupted_compare_resumes_to_the_same_outputs(tmp_path):
     man = json.loads((tmp_path / "manifest.json").read_text())
     assert man["complete"] is False and [e["runs"] for e in man["finished"]] == [[0], [1]]
 
-    again = Checkpoint(tmp_path, ident, {"scenario": sess.scenario}, resume=True)
+    again = Checkpoint(tmp_path, ident, {"scenario": sess.scenario}, resume=True, labels=labels)
     res = uavsim.compare(session=uavsim.open_session(s), modes=(0, 2, 4), batch_size=1, checkpoint=again)
     assert res.csv_text() == ref.csv_text()
     assert res._ordered(res.allocations) == ref._ordered(ref.allocations)

@@ -14,6 +14,7 @@ import pytest
 import uavsim
 from uavsim.paper.bestcell import BestCellObserver
 from uavsim.paper.sensitivity import CLAIMS, MODES, SETTINGS, Outcome, run_sensitivity, run_setting
+from uavsim.paper.verdicts import HOLDS, OUTCOMES
 
 pytestmark = pytest.mark.slow  # `pytest -m "not slow"` leaves it out; the full suite runs it
 
@@ -41,8 +42,8 @@ def test_csv_columns_claims_settings_and_the_link(quick):
     assert rows[0] == ["claim", "setting", "value", "holds", "verdict"]
     body = rows[1:]
     assert {r[3] for r in body} <= {"true", "false"}
-    assert {r[4] for r in body} <= {"agrees", "within noise", "disagrees"}
-    assert all((r[3] == "true") == (r[4] == "agrees") for r in body)
+    assert {r[4] for r in body} <= set(OUTCOMES)
+    assert all((r[3] == "true") == (r[4] in HOLDS) for r in body)
     claims = {r[0] for r in body}
     settings = {(r[1], r[2]) for r in body}
     assert len(claims) >= 5 and len(settings) >= 5  # the defaults and at least 4 alternatives
@@ -68,7 +69,7 @@ def test_the_claims_are_those_the_report_marks_as_not_agreeing(quick):
             assert len(mine) == 1 and mine[0].key in holds, quote
         for c in mine:  # ... and the table's rule gives the report's verdict under the defaults
             if c.key in holds:
-                assert holds[c.key] == verdict.startswith("agrees"), (c.key, verdict)
+                assert holds[c.key] == verdict.startswith(HOLDS), (c.key, verdict)
     assert all(k in by_key for k in holds)
 
 

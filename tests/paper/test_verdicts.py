@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from uavsim.paper.verdicts import AGREES, DISAGREES, NOISE, combine, rule
+from uavsim.paper.claims import CLAIM
+from uavsim.paper.verdicts import AGREES, DISAGREES, DRAWN, EQUIVALENT, NOISE, OUTCOMES, UNTESTABLE, combine, rule
 
 
 def test_the_rule_by_hand():
@@ -26,7 +27,10 @@ def test_the_rule_by_hand():
     assert rule([1.0, 1.1, 0.9], "trend", +1)[0] == AGREES
     assert rule([1.0, 1.1, 0.9], "order", -1)[0] == DISAGREES
     assert rule([-1.0, -1.1, -0.9], "order", -1)[0] == AGREES
-    assert rule([1.0, 1.1, 0.9], "null")[0] == DISAGREES and rule([1.0, 2.0, 3.0], "null")[0] == AGREES
+    # no effect, by TOST against a margin: [0.75, 1.25] lies wholly above 0.5; [1, 2, 3] has a 90% half-width of
+    # t(0.95, 2) = 2.920 / sqrt(3) = 1.686: [0.31, 3.69] lies inside ±10
+    assert rule([1.0, 1.1, 0.9], "null", margin=0.5)[0] == DISAGREES
+    assert rule([1.0, 2.0, 3.0], "null", margin=10.0)[0] == EQUIVALENT
     # levels: around 2000 (1500..2500), less than 500
     assert rule([2000.0, 2100.0, 1900.0], "level", low=1500, high=2500)[0] == AGREES
     assert rule([800.0, 820.0, 780.0], "level", low=1500, high=2500)[0] == DISAGREES
@@ -37,19 +41,28 @@ def test_the_rule_by_hand():
     assert combine([NOISE, DISAGREES, AGREES]) == DISAGREES
 
 
-def recompute(values, kind, direction, low, high):
-    """The report's rule, written again from its text: Student-t 95% interval of the mean over runs."""
+def recompute(values, kind, direction, low, high, margin=None):
+    """The report's rule, written again from its text: Student-t 95% interval of the mean over runs (TOST at 90%
+    for no effect). A set of outcomes where the CSV cannot tell them apart (equal sides: constant or not)."""
     x = np.asarray(values, dtype=float)
     m = x.mean()
-    h = stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)) if len(x) > 1 else 0.0
+    sem = x.std(ddof=1) / math.sqrt(len(x)) if len(x) > 1 else 0.0
+    h = stats.t.ppf(0.975, len(x) - 1) * sem if len(x) > 1 else 0.0
     lo, hi = m - h, m + h
+    if kind in ("trend", "order") and not x.any():
+        return {"untestable"}
     if kind == "level":
-        return "agrees" if low <= lo and hi <= high else "disagrees" if hi < low or lo > high else "within noise"
+        return {"agrees" if low <= lo and hi <= high else "disagrees" if hi < low or lo > high else "within noise"}
     if kind == "null":
-        return "agrees" if lo <= 0 <= hi else "disagrees"
+        if margin == 0:
+            return {"untestable"}
+        h90 = stats.t.ppf(0.95, len(x) - 1) * sem if len(x) > 1 else 0.0
+        if -margin < m - h90 and m + h90 < margin:
+            return {"equivalent", "untestable"} if not x.any() else {"equivalent"}
+        return {"disagrees" if lo > margin or hi < -margin else "within noise"}
     if (lo > 0 and direction > 0) or (hi < 0 and direction < 0):
-        return "agrees"
-    return "disagrees" if lo > 0 or hi < 0 else "within noise"
+        return {"agrees"}
+    return {"disagrees" if lo > 0 or hi < 0 else "within noise"}
 
 
 @pytest.mark.slow
@@ -62,19 +75,26 @@ def test_every_verdict_recomputed_from_the_csvs(quick):
     claim_verdict: dict = {}
     for path in files:
         for r in csv.DictReader(path.open()):
+            claim_verdict[(path.name, r["claim"], r["profile"])] = r["claim_verdict"]
+            if not r["test"]:  # a claim no run can test: one row with its reason
+                assert r["claim_verdict"] == UNTESTABLE and CLAIM[r["claim"]].untestable and r["reason"], r
+                continue
             key = (path.name, r["claim"], r["profile"], r["test"])
             tests[key].append(float(r["value"]))
-            meta[key] = (r["kind"], int(r["direction"]), float(r["low"]), float(r["high"]), r["test_verdict"])
-            claim_verdict[(path.name, r["claim"], r["profile"])] = r["claim_verdict"]
+            meta[key] = (r["kind"], int(r["direction"]), float(r["low"]), float(r["high"]),
+                         float(r["margin"]) if r["margin"] else None, r["test_verdict"], r["reason"])
     by_claim: dict = defaultdict(list)
     for key, values in tests.items():
-        kind, direction, low, high, written = meta[key]
-        mine = recompute(values, kind, direction, low, high)
-        assert mine == written, key
-        by_claim[key[:3]].append(mine)
+        kind, direction, low, high, margin, written, reason = meta[key]
+        assert written in recompute(values, kind, direction, low, high, margin), key
+        assert (written == UNTESTABLE) <= bool(reason), key  # an untestable test says why
+        by_claim[key[:3]].append(written)
     for key, verdicts in by_claim.items():
-        want = "agrees" if all(v == "agrees" for v in verdicts) else (
-            "disagrees" if "disagrees" in verdicts else "within noise")
+        if CLAIM[key[1]].drawn:
+            assert claim_verdict[key] == DRAWN, key
+            continue
+        want = next((v for v in ("disagrees", "within noise", "untestable") if v in verdicts), None) or (
+            "equivalent" if all(v == "equivalent" for v in verdicts) else "agrees")
         assert claim_verdict[key] == want, key
     # Three profiles for every claim beside the figures, and the report says what the CSVs say.
     profiles = {p for (f, _, p) in claim_verdict if f != "sensitivity_verdicts.csv"}
@@ -104,7 +124,7 @@ def test_four_verdicts_follow_the_data(quick):
         rows = [r for r in csv.DictReader((out / f).open()) if r["claim"] == claim and r["profile"] == "paper text"]
         assert rows, claim
         verdict = rows[0]["claim_verdict"]
-        assert verdict in ("agrees", "within noise", "disagrees")
+        assert verdict in OUTCOMES and verdict != DRAWN
         if verdict != "agrees":
             # an ordering that is not significant in the paper's direction is never called agreeing
             assert any(r["test_verdict"] != "agrees" for r in rows)

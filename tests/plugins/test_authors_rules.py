@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from uavsim.cli import main
+from uavsim.paper.profiles import AUTHORS_PER_MODE
 from uavsim.physics.rng import MOBILITY, LaneStreams
 from uavsim.physics.topology import STAY, action_tables
 from uavsim.plugin.protocol import Kernel, MobilitySpec
@@ -153,8 +154,12 @@ def test_first_tie_in_a_run_every_fresh_uav_goes_up_first(tmp_path):
 def test_the_profile_file_validates_and_names_the_authors_rules(capsys):
     assert main(["validate", str(AUTHORS)]) == 0
     s = tomllib.loads(AUTHORS.read_text())
-    assert s["strategies"] == {"primary_region": "nearest-receiver", "sensing_allocation": "serial-dictatorship",
-                               "reward": "best-so-far"}
+    assert s["strategies"] == {"reward": "best-so-far"}
+    # Each mode's choices, as in the reproduce profile (uavsim/paper/profiles.py); mode 2 keeps its preset.
+    assert {m: {f"strategies.{k}": v for k, v in table.items()} for m, table in s["mode_strategies"].items()} == {
+        m: keys for m, keys in AUTHORS_PER_MODE.items() if keys}
+    assert s["mode_strategies"]["0"] == {"primary_region": "nearest-receiver",
+                                         "sensing_allocation": "serial-dictatorship"}
     assert s["learning"]["tie"] == "first" and s["radio"]["fading"] == "none"
 
 

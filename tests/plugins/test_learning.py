@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import examples
-from uavsim.engine.batch import choose
+from uavsim.plugin.registry import choose
 from uavsim.engine.slotkernels import MobilitySpec
 from uavsim.plugin.manager import build_registry, make_plugin_manager
 from uavsim.physics.ratemap import Radio, lane_maps

@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
-from uavsim.engine.batch import Batch, build_world, choose
+from uavsim.engine.batch import Batch, build_world
+from uavsim.plugin.registry import choose
 from uavsim.plugin.manager import build_registry, make_plugin_manager
 from uavsim.physics.ratemap import Radio, RateModel, relay_map, sensing_map
 from uavsim.io.results import Results

@@ -27,19 +27,18 @@ import simpy
 
 from uavsim.engine import events, interrupt, metrics
 from uavsim.physics import rng as streams
+from uavsim.engine.batchview import LiveBatchView
 from uavsim.engine.channelmaps import ChannelMaps
 from uavsim.engine.lanestate import AllocationState, Fleet, SlotState
 from uavsim.engine.observations import BatchObserver
-from uavsim.engine.authored import authored
 from uavsim.engine.emergency_centre import Allocation, StrategyError, allocate
-from uavsim.plugin.protocol import BatchView, MobilitySpec, SlotView, read_only
 from uavsim.engine.slotkernels import slot_arrays
 from uavsim.engine.slotrunner import SlotRunner
 from uavsim.physics.ratemap import Radio, RateModel
-from uavsim.plugin.protocol import EXTENSION_POINTS, Situation
-from uavsim.plugin.registry import StrategyRegistry
-from uavsim.plugin.params import available
-from uavsim.scenario.schema import ScenarioError, parameters_for, uav_columns
+from uavsim.plugin.errors import authored
+from uavsim.plugin.protocol import MobilitySpec, Situation, SlotView, read_only
+from uavsim.plugin.registry import Chosen
+from uavsim.scenario.schema import uav_columns
 from uavsim.physics.topology import (Regions, action_tables, default_nodes, draw_fleet, ec_priority, local_cells,
                        random_nodes, state_of)
 
@@ -70,95 +69,6 @@ def build_world(s: dict) -> World:
     pmap = s["priority"]["map"]
     priority = np.array(pmap, dtype=float) if pmap is not None else ec_priority(regions, nodes["ec"], w["h_uav"])
     return World(regions, nodes, cells, energy, priority, Radio.from_scenario(s))
-
-
-@dataclass(frozen=True)
-class Chosen:
-    """The strategies in force: what each extension point calls, and who offered it."""
-
-    names: dict[str, str]
-    plugins: dict[str, str]
-    primary_region: Callable
-    sensing_regions: Callable
-    relay: Callable
-    sensing_allocation: Callable
-    mobility: Callable
-    reward: Callable
-    label: str  # the mode number, or "custom" when [strategies] departs from the preset
-    disaster: Callable | None = None  # factory of the scenario's disaster model, if any
-    policies: Any = None  # the registered uavsim.plugin.protocol.Policy objects, by name (MobilitySpec.policies)
-
-
-def strategy_names(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> tuple[dict, str]:
-    """The strategy name for every extension point, and the mode label."""
-    mode = s["mode"]
-    if mode not in registry.modes:
-        raise ScenarioError(source, "mode", f"mode {mode} is not defined by any plugin {available(sorted(registry.modes))}")
-    preset = registry.modes[mode]
-    for point in EXTENSION_POINTS:
-        if preset[point] not in registry.names(point):
-            # A plugin's mode may name a strategy that no loaded plugin offers.
-            raise ScenarioError(source, "mode", f"mode {mode} (from plugin {registry.mode_plugin[mode]!r}) names "
-                                f"{point} strategy {preset[point]!r}, which no loaded plugin offers "
-                                + available(registry.names(point)))
-    names = dict(preset)
-    for point, name in s["strategies"].items():
-        if name is None:
-            continue
-        if name not in registry.names(point):
-            raise ScenarioError(source, f"strategies.{point}",
-                                f"no strategy named {name!r} {available(registry.names(point))}")
-        names[point] = name
-    return names, (str(mode) if names == preset else "custom")
-
-
-#: What each extension point's factory must return (for the one-line message when it does not).
-FACTORY_RETURNS = {
-    "primary_region": "it must return f(situation) -> region",
-    "sensing_regions": "it must return f(situation, primary, count) -> regions",
-    "relay": "it must return f(situation, primary) -> UAV",
-    "sensing_allocation": "it must return f(situation, uavs, regions, weight) -> regions",
-    "mobility": "it must return f(spec) -> agent (an agent class itself, e.g. `lambda params: MyAgent`, or "
-                "MyAgent.strategy(name) for a uavsim.MobilityAgent)",
-    "reward": "it must return f(rate, previous_rate, moved) -> rewards, or a uavsim.Kernel, or an object with "
-              "begin_episode(lanes, uavs) returning one of these",
-}
-
-
-def offered(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> tuple[dict, dict, str]:
-    """``(names, plugins, label)`` of the strategies the scenario asks for, without building any: the
-    strategy at every extension point (and the disaster model), the plugin offering it, the mode label."""
-    names, label = strategy_names(registry, s, source)
-    plugins = {point: registry.get(point, names[point]).plugin for point in EXTENSION_POINTS}
-    model = s["disaster"]["model"]
-    if model is not None:
-        try:
-            found = registry.disaster(model)
-        except KeyError as exc:
-            raise ScenarioError(source, "disaster.model", str(exc).strip("'\"")) from None
-        names["disaster"], plugins["disaster"] = model, found.plugin
-    return names, plugins, label
-
-
-def choose(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> Chosen:
-    """Instantiate the strategies the scenario asks for (each factory called once)."""
-    names, plugins, label = offered(registry, s, source)
-    impl = {}
-    for point in EXTENSION_POINTS:
-        strat = registry.get(point, names[point])
-        # Declared defaults, then (mobility, reward) the [learning] table, then [plugin.NAME].
-        params = parameters_for(registry, names[point], s, learning=point in ("mobility", "reward"))
-        impl[point] = authored(strat.plugin, f"{point} strategy {names[point]!r}", "factory(params)", strat.factory,
-                               params)
-        # A reward with memory through an episode is an object with begin_episode (uavsim.plugin.protocol).
-        stateful = point == "reward" and callable(getattr(impl[point], "begin_episode", None))
-        if not callable(impl[point]) and not stateful:
-            raise StrategyError(f"plugin {strat.plugin!r}: {point} strategy {names[point]!r}: factory(params) returned "
-                                f"a {type(impl[point]).__name__}, which is not callable; "
-                                + FACTORY_RETURNS[point])
-    if "disaster" in names:
-        impl["disaster"] = registry.disaster(names["disaster"]).factory
-    return Chosen(names=names, plugins=plugins, label=label, policies=dict(registry.policies), **impl)
 
 
 #: The most UAVs (lanes x UAVs) one batch holds by default. A slot makes several passes over the
@@ -228,7 +138,7 @@ class Batch:
         # The dynamic world: each lane's event stream and disaster model (uavsim.engine.events).
         self.event_streams = events.event_streams(s, self.runs) if self.dynamic else []
         self.disasters = events.disasters(s, self.chosen, w.regions, self.runs) if self.dynamic else []
-        self.view = BatchView(self)  # what the hooks see of the batch: read-only
+        self.view = LiveBatchView(self)  # what the hooks see of the batch (uavsim.plugin.protocol.BatchView)
         self.columns = metrics.episode_columns(self.hook)  # episodes.csv columns added by plugins
         self.depleted = self.env.event()
         self.half_slot = partial(self.env.timeout, 0.5)
@@ -357,7 +267,8 @@ def episode(env: simpy.Environment, b: Batch, e: int):
             interrupt.check()
         action = yield from slot(env, b, t, action)
     record = metrics.episode_record(b.runs, e, slots.rows, energy_start=b.fleet.episode_energy, region=b.centre.region,
-                                    steps=b.steps, tx_cost=b.tx_cost, failed=b.fleet.failed)
+                                    steps=b.steps, tx_cost=b.tx_cost, failed=b.fleet.failed,
+                                    rules=b.scenario["metrics"])
     try:
         extra = [metrics.column_values(name, fn(record, b.view), b.lanes, b.uavs) for name, fn in b.columns.items()]
     except ValueError as exc:

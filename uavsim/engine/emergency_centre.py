@@ -19,11 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uavsim.engine.authored import authored
+from uavsim.plugin.errors import authored
 from uavsim.physics.energy import hops as manhattan
 from uavsim.physics.energy import residual_energy
-from uavsim.plugin.errors import StrategyError
-from uavsim.plugin.params import show
+from uavsim.plugin.errors import StrategyError, show
 from uavsim.plugin.protocol import AllocationWeights, Situation
 
 
@@ -80,7 +79,7 @@ def _indices(value, limit: int, what: str, strategy: str) -> list[int]:
 
 
 def allocate(sit: Situation, chosen) -> Allocation:
-    """Run the allocation with the strategies ``chosen`` (a :class:`uavsim.engine.batch.Chosen`).
+    """Run the allocation with the strategies ``chosen`` (a :class:`uavsim.plugin.registry.Chosen`).
 
     The steps and their order are those of docs/model.md#emergency-centre.
 

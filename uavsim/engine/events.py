@@ -34,7 +34,7 @@ from functools import partial
 import numpy as np
 import simpy
 
-from uavsim.engine.authored import authored
+from uavsim.plugin.errors import authored
 from uavsim.physics import rng as streams
 from uavsim.scenario.schema import EVENT_KINDS
 

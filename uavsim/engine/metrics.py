@@ -38,17 +38,30 @@ def slots_75(steps: int) -> int:
     return int(np.floor(0.75 * steps))
 
 
+#: The scenario's ``[metrics]`` rules when none are given: the model's (docs/model.md#metrics).
+DEFAULT_RULES = {"consumption": "per-slot", "lifetime": "transmissions"}
+
+
 def episode_record(runs, episode: int, rows: dict, energy_start, region, steps: int, tx_cost: float,
-                   failed=None) -> EpisodeRecord:
+                   failed=None, rules: dict | None = None) -> EpisodeRecord:
     """The record of an episode from the batch's per-UAV rows (``SlotState.rows``, by LAYOUT name), copied.
 
-    Metrics with a LAYOUT row are copied from it; the derived ones are computed here."""
+    Metrics with a LAYOUT row are copied from it; the derived ones are computed here, the lifetime and
+    the consumption rate by the scenario's ``[metrics]`` ``rules`` (docs/model.md#metrics)."""
+    rules = {**DEFAULT_RULES, **(rules or {})}
     k = slots_75(steps)
     values = {m.name: rows[m.row].copy() for m in EPISODE_METRICS if m.row is not None}
     values["region"] = region.copy()
     values["energy_start"] = energy_start.copy()
     values["energy_75"] = rows["energy_75"].copy() if k > 0 else energy_start.copy()
-    values["consumption_rate"] = en.consumption_rate(energy_start, values["energy_75"], k)
-    values["lifetime"] = en.lifetime(values["transmissions"], values["energy_end"], tx_cost)
+    if rules["lifetime"] == "energy-minimum":  # the authors' sensorsimulation.py, lines 359-363
+        values["lifetime"] = en.lifetime_energy_minimum(rows["min_slot"], rows["energy_min"], tx_cost)
+    else:
+        values["lifetime"] = en.lifetime(values["transmissions"], values["energy_end"], tx_cost)
+    if rules["consumption"] == "per-lifetime":  # the paper's text; the authors' sensorsimulation.py, 610-612, 648-662
+        values["consumption_rate"] = en.consumption_rate_per_lifetime(energy_start, values["energy_75"],
+                                                                     values["lifetime"])
+    else:
+        values["consumption_rate"] = en.consumption_rate(energy_start, values["energy_75"], k)
     return EpisodeRecord(runs=np.asarray(runs), episode=episode, failed=None if failed is None else failed.copy(),
                          **values)

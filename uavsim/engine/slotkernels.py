@@ -27,12 +27,13 @@ jit = numba.njit(cache=True, nogil=True)
 # set by the slot kernels before it is read.
 LAYOUT = {
     "F": (("energy", "start"), ("rate", "slot"), ("prev_rate", "slot"), ("throughput", "zero"), ("reward", "zero"),
-          ("energy_75", "zero")),
+          ("energy_75", "zero"), ("energy_min", "slot")),
     "B": (("alive", "start"), ("was_alive", "slot"), ("moved", "slot"), ("died", "zero"), ("sent", "slot"),
           ("learns", "slot"), ("is_relay", "slot")),
     # action: the actions the slot starts with; flight: slots left flying to a new region.
+    # min_slot: the episode's first slot after which the energy was lowest (energy_min), docs/model.md#metrics.
     "I": (("state", "start"), ("before", "slot"), ("action", "slot"), ("moves", "zero"), ("transmissions", "zero"),
-          ("flight", "zero")),
+          ("flight", "zero"), ("min_slot", "slot")),
 }
 DTYPES = {"F": np.float64, "B": np.bool_, "I": np.int64}
 ROW = {name: k for rows in LAYOUT.values() for k, (name, _) in enumerate(rows)}
@@ -40,9 +41,9 @@ ROW = {name: k for rows in LAYOUT.values() for k, (name, _) in enumerate(rows)}
 ZEROED = {stack: [k for k, (_, start) in enumerate(rows) if start == "zero"] for stack, rows in LAYOUT.items()}
 ZEROED = {s: slice(k[0], k[-1] + 1) if k == list(range(k[0], k[-1] + 1)) else k for s, k in ZEROED.items() if k}
 # Module-level integers: numba freezes them into the kernels as constants.
-ENERGY, RATE, PREV_RATE, THROUGHPUT, REWARD, ENERGY_75 = (ROW[n] for n, _ in LAYOUT["F"])
+ENERGY, RATE, PREV_RATE, THROUGHPUT, REWARD, ENERGY_75, ENERGY_MIN = (ROW[n] for n, _ in LAYOUT["F"])
 ALIVE, WAS_ALIVE, MOVED, DIED, SENT, LEARNS, IS_RELAY = (ROW[n] for n, _ in LAYOUT["B"])
-STATE, BEFORE, ACTION, MOVES, TRANSMISSIONS, FLIGHT = (ROW[n] for n, _ in LAYOUT["I"])
+STATE, BEFORE, ACTION, MOVES, TRANSMISSIONS, FLIGHT, MIN_SLOT = (ROW[n] for n, _ in LAYOUT["I"])
 
 
 @structref.register
@@ -176,8 +177,9 @@ def sensing_phase(S, t):
     (docs/model.md#energy). A UAV flying to a new region neither sends nor learns; its
     flight is one slot shorter afterwards. A UAV learns from the slot if it
     was alive before and after it.
-    Adds the slot to the episode's throughput and transmissions, and keeps the
-    energy after slot ``floor(0.75 T)`` (docs/model.md#metrics). Returns the number of deaths.
+    Adds the slot to the episode's throughput and transmissions, keeps the
+    energy after slot ``floor(0.75 T)``, and the lowest energy after a slot with the first
+    slot it was reached in (docs/model.md#metrics). Returns the number of deaths.
 
     With ``S.clamp`` (the authors' code) a UAV always sends: a transmission
     takes ``psi_tx`` from a positive energy and leaves a non-positive one at
@@ -216,6 +218,9 @@ def sensing_phase(S, t):
                 I[FLIGHT, i, u] -= 1
             if t + 1 == slots_75:
                 F[ENERGY_75, i, u] = F[ENERGY, i, u]
+            if t == 0 or F[ENERGY, i, u] < F[ENERGY_MIN, i, u]:
+                F[ENERGY_MIN, i, u] = F[ENERGY, i, u]
+                I[MIN_SLOT, i, u] = t
     return deaths
 
 

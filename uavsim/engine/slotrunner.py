@@ -21,9 +21,9 @@ from functools import partial
 import numpy as np
 
 from uavsim.engine import fusion, slotkernels
-from uavsim.engine.authored import PASS
 from uavsim.engine.emergency_centre import StrategyError
 from uavsim.engine.lanestate import SlotState
+from uavsim.plugin.errors import PASS, failed
 from uavsim.plugin.protocol import MOBILITY_METHODS, Kernel
 from uavsim.physics.topology import STAY
 
@@ -73,10 +73,15 @@ class SlotRunner:
         plugin = f"plugin {self.plugins[point]!r}: " if point in self.plugins else ""
         return StrategyError(f"{plugin}{point} strategy {self.names[point]!r}: {what}")
 
-    def failed(self, point: str, call: str, exc: Exception) -> StrategyError:
-        """What the strategy's ``call`` raised, on one line naming it (never an "internal error")."""
-        text = str(exc).strip().splitlines()
-        return self.error(point, f"{call} failed: {type(exc).__name__}: {text[0][:200] if text else ''}")
+    def call(self, point: str, call: str, fn, *args):
+        """``fn(*args)``, code of the strategy at ``point``: what it raises is one line naming the strategy (and its
+        plugin), never an "internal error". (A try costs nothing until something is raised.)"""
+        try:
+            return fn(*args)
+        except PASS:
+            raise
+        except Exception as exc:
+            raise self.error(point, failed(call, exc)) from None
 
     def check_agent(self) -> None:
         """Refuse a mobility agent without the methods of :class:`uavsim.plugin.protocol.Mobility`."""
@@ -171,13 +176,8 @@ class SlotRunner:
         """The agent's actions for an episode's first slot, checked (and kept in the ``action`` row, which
         the fused slot end reads and then keeps up to date)."""
         s = self.slots
-        try:
-            action = self.agent.act(0, s.state, s.alive)
-        except PASS:
-            raise
-        except Exception as exc:
-            raise self.failed("mobility", "act()", exc) from None
-        action = self.checked("mobility", "act()", action, np.int64)
+        action = self.checked("mobility", "act()", self.call("mobility", "act()", self.agent.act, 0, s.state, s.alive),
+                              np.int64)
         s.action[:] = action
         return action
 
@@ -189,22 +189,13 @@ class SlotRunner:
 
     def rewards(self) -> np.ndarray:
         """The reward strategy's rewards for the slot just sent, checked."""
-        try:  # (a try costs nothing until something is raised)
-            reward = self.reward(*self.reward_inputs(self.slots))
-        except PASS:
-            raise
-        except Exception as exc:
-            raise self.failed("reward", "the reward", exc) from None
+        reward = self.call("reward", "the reward", self.reward, *self.reward_inputs(self.slots))
         return self.checked("reward", "the reward", reward, np.float64)
 
     def next_actions(self, t: int, action: np.ndarray, reward: np.ndarray) -> np.ndarray:
         """The agent learns from slot ``t`` and chooses the next slot's actions, checked."""
-        try:
-            action = self.learn_act(*self.mobility_inputs(self.slots, t, action, reward))
-        except PASS:
-            raise
-        except Exception as exc:
-            raise self.failed("mobility", "learn() then act()", exc) from None
+        action = self.call("mobility", "learn() then act()", self.learn_act,
+                           *self.mobility_inputs(self.slots, t, action, reward))
         return self.checked("mobility", "act()", action, np.int64)
 
     def settle(self, reward: np.ndarray) -> None:
@@ -227,12 +218,8 @@ class SlotRunner:
         """The episode's last slot: settle the rewards, the agent learns, no next move."""
         if not self.trace:
             self.settle(reward)
-        try:
-            self.agent.learn(*self.mobility_inputs(self.slots, t, action, reward)[:-1])  # learn(): all but alive
-        except PASS:
-            raise
-        except Exception as exc:
-            raise self.failed("mobility", "learn()", exc) from None
+        self.call("mobility", "learn()", self.agent.learn,
+                  *self.mobility_inputs(self.slots, t, action, reward)[:-1])  # learn(): all but alive
 
     def fused_end(self, t: int) -> int:
         """Sensing, rewards, learning and the next moves in one compiled call. Returns the deaths."""

@@ -6,10 +6,9 @@
 
 from __future__ import annotations
 
-import importlib
 import sys
 
-from uavsim.version import DISTRIBUTION
+from uavsim.extras import DISTRIBUTION, missing_modules
 
 
 def install_hint(extra: str) -> str:
@@ -19,12 +18,7 @@ def install_hint(extra: str) -> str:
 def require(program: str, extra: str, *modules: str) -> None:
     """Import ``modules``; if one is missing, print ``PROGRAM: error: needs M (not installed): pip install ...``
     naming the extra that installs it, and exit with status 2 (what a recipe calls before it trains)."""
-    missing = []
-    for name in modules:
-        try:
-            importlib.import_module(name)
-        except ImportError:
-            missing.append(name)
+    missing = missing_modules(modules)
     if missing:
         print(f"{program}: error: needs {', '.join(missing)} (not installed): {install_hint(extra)}", file=sys.stderr)
         raise SystemExit(2)

@@ -45,10 +45,9 @@ from collections.abc import Mapping
 
 from uavsim.api import open_session
 from uavsim.scenario.options import RunOptions
-from uavsim.engine.batch import choose, offered
+from uavsim.plugin.registry import choose, offered
 from uavsim.io.results import Results
-from uavsim.plugin.errors import InvalidAction, UsageError, check_integer, is_integer
-from uavsim.plugin.params import show
+from uavsim.plugin.errors import InvalidAction, UsageError, check_integer, is_integer, show
 from uavsim.scenario.schema import MAX_SEED, apply_overrides, uav_columns
 from uavsim.engine.metrics import episode_columns
 from uavsim.engine.observations import FIELDS, NO_TASK, RELAY, SENSING, ObservationModel, Reader, observe  # noqa: F401
@@ -115,6 +114,10 @@ class UavEnv(ParallelEnv):
         self.session = session
         self.outside = outside  # the UAV columns step() moves (None: all); the rest follow the mode's strategy
         s = session.scenario
+        if render_mode is not None:  # refused before the observation model, which grows with the grid too
+            from uavsim.scenario.budget import check_render
+
+            check_render(s, session.source)
         self.uavs = uav_columns(s)
         self.possible_agents = [f"uav_{u}" for u in range(self.uavs)]
         self._known = frozenset(self.possible_agents)
@@ -333,9 +336,7 @@ def parallel_env(scenario=None, mode=0, *, runs=None, episodes=None, steps=None,
     in 0..2^64-1, options that are not a dict, or an ``options["run"]`` that is not an integer >= 0.
     """
     check_render_mode(render_mode)
-    options = RunOptions(runs=runs, episodes=episodes, steps=steps, grid=grid, regions=regions, uavs=uavs, seed=seed,
-                         mode=mode, sets=sets)
-    sess = open_session(scenario, options.overrides(), plugins)
+    sess = open_session(scenario, RunOptions.of(locals()).overrides(), plugins)
     return UavEnv(sess, observation, normalize, render_mode)
 
 

@@ -67,9 +67,8 @@ def make_vector(num_envs: int = 1, scenario=None, mode=0, *, agent=None, render_
         if steps is None:
             steps = max_episode_steps
     observation, normalize = kwargs.pop("observation", "dict"), kwargs.pop("normalize", False)
-    options = RunOptions(steps=steps, mode=mode, **{k: kwargs.pop(k) for k in
-                                                     ("episodes", "grid", "regions", "uavs", "seed", "sets")
-                                                     if k in kwargs})
+    options = RunOptions.of({**{k: kwargs.pop(k) for k in ("episodes", "grid", "regions", "uavs", "seed", "sets")
+                                if k in kwargs}, "steps": steps, "mode": mode})
     plugins = kwargs.pop("plugins", ())
     if kwargs:
         raise UsageError(f"make_vec: unknown argument {sorted(kwargs)[0]!r} (those of uavsim.env.vector_env)")

@@ -90,7 +90,5 @@ def single_env(scenario=None, mode=0, agent: int = 0, *, runs=None, episodes=Non
                normalize: bool = False, render_mode=None) -> SingleUavEnv:
     """UAV ``agent`` of ``scenario`` in ``mode`` as a ``gymnasium.Env`` (arguments as :func:`uavsim.env.parallel_env`)."""
     check_render_mode(render_mode)
-    options = RunOptions(runs=runs, episodes=episodes, steps=steps, grid=grid, regions=regions, uavs=uavs, seed=seed,
-                         mode=mode, sets=sets)
-    return SingleUavEnv(open_session(scenario, options.overrides(), plugins), agent, observation, normalize,
-                        render_mode)
+    return SingleUavEnv(open_session(scenario, RunOptions.of(locals()).overrides(), plugins), agent, observation,
+                        normalize, render_mode)

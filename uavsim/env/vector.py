@@ -44,7 +44,7 @@ except ImportError as exc:  # the optional extra is missing: say which
     raise ImportError(f"uavsim.env.vector needs Gymnasium: pip install 'uavsim-spectrum[rl]' ({exc})") from None
 
 from uavsim.api import open_session
-from uavsim.engine.batch import choose
+from uavsim.plugin.registry import choose
 from uavsim.env.parallel import check_open, new_results, refuse_running_copy
 from uavsim.plugin.errors import InvalidAction, UsageError, check_integer
 from uavsim.scenario.options import RunOptions
@@ -66,6 +66,9 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
 
     def __init__(self, session, num_envs: int, observation: str = "dict", normalize: bool = False) -> None:
         R = check_integer("vector_env: num_envs", num_envs, 1)
+        from uavsim.scenario.budget import check_vector
+
+        check_vector(session.scenario, session.source, R)  # R lanes of one batch: refused before any is allocated
         self.session = session
         self.scenario = s = session.scenario
         self.num_envs = R
@@ -252,7 +255,5 @@ def vector_env(num_envs: int = 16, scenario=None, mode=0, *, episodes=None, step
     """``num_envs`` runs of ``scenario`` in ``mode`` as one :class:`VectorUavEnv` (overrides as :func:`uavsim.env.parallel_env`,
     checked the same way; ``step`` raises :class:`uavsim.InvalidAction` for actions that are not an integer array of
     shape ``(num_envs, uavs)`` in 0..4)."""
-    options = RunOptions(episodes=episodes, steps=steps, grid=grid, regions=regions, uavs=uavs, seed=seed, mode=mode,
-                         sets=sets)
-    sess = open_session(scenario, options.overrides(), plugins)
+    sess = open_session(scenario, RunOptions.of(locals()).overrides(), plugins)
     return VectorUavEnv(sess, num_envs, observation, normalize)

@@ -3,7 +3,7 @@
 While ``uavsim run`` or ``compare`` works, ``DIR/manifest.json`` says
 ``"complete": false`` and lists the finished runs of every mode; each finished
 unit (a group of runs simulated together) is kept in ``DIR/.partial/``: its episode rows by column in
-``.rows.npz`` (plain arrays, read back with ``allow_pickle=False``), its allocations and events as
+``.rows.npz`` (plain arrays, never unpickled), its allocations and events as
 JSON, its throughput timeline in ``.npz``. An
 interrupted command (Ctrl-C, SIGTERM, a crash) therefore leaves complete files
 only. ``--resume`` checks that the scenario is the one that was interrupted,
@@ -12,15 +12,18 @@ the runs computed with it, the outputs are byte for byte those of an
 uninterrupted command. When everything is written, ``.partial/`` is removed
 and the manifest says ``"complete": true``.
 
-Checkpoints cannot lie: the manifest records each unit file's SHA-256, and
-``--resume`` validates the manifest's content (a JSON object from uavsim,
-``finished`` entries naming a known mode, distinct runs in range, and exactly
-the file name uavsim gives that unit, so nothing outside ``DIR/.partial/``
-is ever read). A unit whose checksum or content does not match is dropped
-with a one-line warning and its runs are simulated again. The final manifest
-records each output's SHA-256 too: ``--resume`` takes a folder as finished only
-if it still holds them (:func:`unfinished` says what that does and does not
-protect).
+Nothing in ``DIR`` is taken as uavsim wrote it. The manifest is read only up to twice what the command
+writes (and nested at most :data:`MANIFEST_DEPTH` deep); its ``finished`` entries must name a mode label
+that names no path, distinct runs in range, and exactly the file names uavsim gives that unit, so nothing
+outside ``DIR/.partial/`` is ever read. A unit's files are read only when each is at most twice the most
+uavsim writes for that unit (:class:`UnitSpec`, from the scenario: the unit's runs, the episodes, slots
+and UAVs; a ``.npz`` by its zip directory and ``.npy`` headers, before anything is inflated), matches the
+SHA-256 the manifest records, and holds, field by field, what uavsim writes for the scenario (every check
+is in :class:`UnitSpec`). A unit that fails is dropped with a one-line warning and its runs are simulated
+again. The checksums carry no secret: a file rewritten together with its checksum passes them, and is
+caught only if a field is out of what uavsim writes; a plausible value (a throughput doubled) is not.
+The final manifest records each output's SHA-256 too: ``--resume`` takes a folder as finished only if it
+still holds them (:func:`unfinished` says what that does and does not protect).
 
 One writer per folder: :func:`lock_out` takes an exclusive ``fcntl.flock`` on
 the folder ``DIR/.uavsim.lock`` (0700: no other user can open it, so none can
@@ -43,7 +46,6 @@ import os
 import shutil
 import stat
 import sys
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -52,8 +54,12 @@ from uavsim.io import allocation_blocks as ab
 from uavsim.io import episode_blocks as eb
 from uavsim.io import safepath
 from uavsim.io.atomic import atomic_write_json, atomic_write_text, replacing
-from uavsim.plugin.params import ScenarioError, show
+from uavsim.io.columns import CSV_METRICS
+from uavsim.io.outfolder import MAX_MANIFEST_BYTES
+from uavsim.io.untrusted import UntrustedFile, human, npz_headers, parse_json, read_bytes, read_npz
+from uavsim.plugin.errors import ScenarioError, one_line, show
 from uavsim.io.provenance import differences, provenance
+from uavsim.scenario.schema import EVENT_KINDS, uav_columns
 
 CMDLINE = "<command line>"
 LOCK = ".uavsim.lock"
@@ -423,20 +429,323 @@ def _not_ours(path, uid: int, kind: str) -> ScenarioError:
                          f"its owner's uavsim writes into that folder (remove the {kind} if no one is writing)")
 
 
-def _bad_allocation_row(rows: list, entry: dict) -> tuple[int, str] | None:
-    """The first allocation row of a unit file that is not ``[mode, time, run, uav, role, region, energy, hops]``
-    of this unit (its mode, one of its runs, a known role, finite numbers), with why; or None."""
-    runs = set(entry["runs"])
-    for n, row in enumerate(rows):
+# -- what uavsim writes for a unit: its files' sizes at most, and every check of their fields ----------------
+
+#: How deep a unit's JSON nests: ``{"allocations": [[...], ...], "events": [[...], ...]}``, never deeper.
+UNIT_DEPTH = 3
+#: How deep a manifest nests: the scenario's own limit (16) and a few levels around it.
+MANIFEST_DEPTH = 32
+#: The most characters of a number in a unit's JSON: ``repr`` of a double (``-1.2345678901234567e-300``) or an int64.
+_NUMBER = 24
+#: The longest ``details`` of an event the engine logs ("uav 12 at (3, 4) with 4512.5 J", "PT to (1, 2, 0)").
+DETAILS_MAX = 120
+#: What one array of ``numpy.savez`` costs besides its data: its ``.npy`` header (128 bytes) and its zip entries
+#: with their zip64 fields (about 200 bytes), rounded up.
+_NPZ_MEMBER = 512
+#: The events the engine logs besides the scenario's own kinds (:data:`uavsim.scenario.schema.EVENT_KINDS`).
+ENGINE_EVENTS = ("check", "relay_replaced", "depletion")
+#: The arrays of a unit's ``.rows.npz`` before its columns (:func:`uavsim.io.episode_blocks.pack`), with their dtypes.
+_INDEX_DTYPES = {"episode": np.int64, "lanes": np.int64, "width": np.int64, "dense": np.bool_, "runs": np.int64,
+                 "uavs": np.int64, "role": np.int8}
+#: The dtypes a column added by a plugin is kept in (:func:`uavsim.io.episode_blocks.value_column`).
+_PLUGIN_DTYPES = (np.dtype(np.int64), np.dtype(np.uint64), np.dtype(np.float64))
+
+
+class Unfit(Exception):
+    """A unit file that is not what uavsim writes for the unit the manifest lists: ``path`` and why (one line)."""
+
+    def __init__(self, path: Path, reason: str) -> None:
+        super().__init__(f"{path}: {reason}")
+        self.path, self.reason = path, reason
+
+
+def _whole(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _dynamic(s: dict) -> bool:
+    """Whether the engine runs ``s`` as a dynamic scenario (the rule of :func:`uavsim.engine.events.is_dynamic`):
+    only then are there re-allocations, events besides depletions, and a throughput timeline."""
+    return bool(s["events"]) or s["disaster"]["model"] is not None or s["dynamics"]["check_every"] > 0
+
+
+class UnitSpec:
+    """What uavsim writes for a unit (some runs of one mode) of the scenario ``s``: the most bytes of each of its
+    files, and the check of every field of them. All the checks of a unit's content are here.
+
+    Per run, the engine writes (docs/model.md#dynamics): one allocation at time 0 of the initial fleet; in a
+    dynamic scenario, one more at most per dynamicity check and per relay replaced; a depletion event per UAV
+    and episode at most (a battery is full again at the next episode); in a dynamic scenario also one event
+    per check, per scheduled event (a ``rate`` event at most once a slot) and per relay replaced.
+    """
+
+    def __init__(self, s: dict) -> None:
+        self.episodes, self.steps = s["episodes"], s["steps"]
+        self.end = self.episodes * self.steps  # slots of the schedule (docs/model.md#runs)
+        self.count, self.columns = s["uav"]["count"], uav_columns(s)
+        (mx, my), (l1, l2) = s["world"]["regions"], s["world"]["grid"]
+        self.regions = mx * my
+        self.max_hops = (l1 - 1) + (l2 - 1)  # a flight's Manhattan distance, cell to cell inside the grid
+        # No UAV ever holds more than its draw allowed or a joiner brought: energy is only spent.
+        self.max_energy = max([s["uav"]["energy_max"]] + [float(ev["energy"]) for ev in s["events"]
+                                                         if ev["kind"] == "uav_join" and "energy" in ev])
+        self.dynamic = _dynamic(s)
+        self.kinds = (*ENGINE_EVENTS, *EVENT_KINDS) if self.dynamic else ("depletion",)
+        deaths = self.columns * self.episodes
+        if self.dynamic:
+            every = s["dynamics"]["check_every"]
+            checks = self.end // every + 1 if every else self.episodes
+            happen = sum(1 if "time" in ev else self.end for ev in s["events"])
+            failures = sum(1 if "time" in ev else self.end for ev in s["events"] if ev["kind"] == "uav_failure")
+            replaced = deaths + failures
+            self.allocations_per_run = 1 + checks + replaced
+            self.events_per_run = deaths + checks + happen + replaced
+        else:
+            self.allocations_per_run, self.events_per_run = 1, deaths
+
+    # -- sizes: twice the most uavsim writes ----------------------------------
+    def json_bytes(self, label: str, runs) -> int:
+        """Twice the most bytes of a unit's JSON (its allocation and event rows) for mode ``label``'s ``runs``."""
+        name = len(json.dumps(label))
+        allocation = 2 + name + 6 * _NUMBER + len('"sensing"') + 7 * 2 + 2  # a row, its separators, the ", " after
+        kind = 2 + max(len(k) for k in (*ENGINE_EVENTS, *EVENT_KINDS))
+        event = 2 + name + 3 * _NUMBER + kind + 2 + 2 * DETAILS_MAX + len("false") + 6 * 2 + 2
+        n = len(runs)
+        most = 64 + n * (self.allocations_per_run * self.columns * allocation + self.events_per_run * event)
+        return 2 * most
+
+    def rows_shapes(self, runs, values: int) -> dict[str, tuple]:
+        """The shape of every array of a unit's ``.rows.npz`` (``values`` columns after ``role``): one block per
+        episode, each with every run of the unit as a lane and every UAV column."""
+        n, e = len(runs), self.episodes
+        rows = e * n * self.columns
+        return {"episode": (e,), "lanes": (e,), "width": (e,), "dense": (e,), "runs": (e * n,), "uavs": (0,),
+                "role": (rows,), **{f"v{c}": (rows,) for c in range(values)}}
+
+    def rows_bytes(self, runs, values: int) -> int:
+        """Twice the most bytes of a unit's ``.rows.npz``, on disk and inflated alike (``numpy.savez`` stores)."""
+        shapes = self.rows_shapes(runs, values)
+        data = sum(math.prod(shape) * (1 if name in ("dense", "role") else 8) for name, shape in shapes.items())
+        return 2 * (data + _NPZ_MEMBER * (len(shapes) + 1))
+
+    def timeline_bytes(self, runs) -> int:
+        """Twice the most bytes of a unit's timeline ``.npz``: one float64 per slot and run."""
+        return 2 * (len(runs) * (self.end * 8 + _NPZ_MEMBER) + _NPZ_MEMBER)
+
+    # -- the unit's JSON ------------------------------------------------------
+    def unit_json(self, data, label: str, runs) -> str | None:
+        """Why ``data`` (a unit's JSON) is not what uavsim writes for mode ``label``'s ``runs``, or None."""
+        if not isinstance(data, dict) or sorted(data) != ["allocations", "events"] \
+                or not all(isinstance(data[k], list) for k in data):
+            return "not a unit file (an object of two lists, allocations and events)"
+        bad = self.allocations(data["allocations"], label, runs)
+        if bad is not None:
+            return f"not a unit file ({bad})"
+        bad = self.events(data["events"], label, runs)
+        return None if bad is None else f"not a unit file ({bad})"
+
+    def allocations(self, rows: list, label: str, runs) -> str | None:
+        """Why allocation rows are not those uavsim writes for mode ``label``'s ``runs``, or None.
+
+        Each row is ``[mode, time, run, uav, role, region, energy, hops]`` with every field in range; the rows
+        come by run, then time (as ``allocations.csv``); an allocation lists the initial fleet 0 .. N-1, then the
+        UAVs that joined, each once, with one relay at most; every run starts with its allocation at time 0 (in
+        a static scenario, its only one)."""
+        for n, row in enumerate(rows):
+            bad = self._allocation_row(row, label, runs)
+            if bad is not None:
+                return f"allocation row {n}: {bad}"
+        made = {run: 0 for run in runs}
+        last = None
+        i = 0
+        while i < len(rows):  # one allocation at a time: it starts at UAV 0, the rows of one run and time
+            _, time, run, uav = rows[i][:4]
+            if last is not None and (run, time) < last:
+                return f"allocation row {i}: run {run}, time {show(time)} comes after run {last[0]}, time " \
+                       f"{show(last[1])} (uavsim writes the rows by run, then time)"
+            if uav != 0:
+                return f"allocation row {i}: UAV {uav} starts an allocation (each lists UAV 0 first)"
+            if not made[run] and time != 0:
+                return f"allocation row {i}: run {run} starts at time {show(time)}, not with its allocation at 0"
+            j = i + 1
+            while j < len(rows) and rows[j][2] == run and rows[j][1] == time and rows[j][3] != 0:
+                j += 1
+            uavs = [r[3] for r in rows[i:j]]
+            if uavs[:self.count] != list(range(self.count)) or any(b <= a for a, b in zip(uavs, uavs[1:])):
+                return f"allocation rows {i} .. {j - 1}: UAVs {show(uavs)}, where an allocation lists UAVs 0 .. " \
+                       f"{self.count - 1} and then those that joined, each once"
+            if sum(r[4] == "relay" for r in rows[i:j]) > 1:
+                return f"allocation rows {i} .. {j - 1}: two relays in one allocation"
+            made[run] += 1
+            if made[run] > self.allocations_per_run:
+                return f"allocation row {i}: run {run} has more than the {self.allocations_per_run} allocations " \
+                       "uavsim makes at most in this scenario"
+            last, i = (run, time), j
+        for run in runs:
+            if not made[run]:
+                return f"allocations: run {run} has none (uavsim writes the first allocation of every run, at time 0)"
+        return None
+
+    def _allocation_row(self, row, label: str, runs) -> str | None:
         if not (isinstance(row, list) and len(row) == len(ab.FIELDS) + 1):
-            return n, f"must be a list of {len(ab.FIELDS) + 1} values"
+            return f"must be a list of {len(ab.FIELDS) + 1} values"
         mode, time, run, uav, role, region, energy, hops = row
-        whole = [v for v in (run, uav, region, hops) if not (isinstance(v, int) and not isinstance(v, bool))]
-        if mode != entry["mode"] or run not in runs or role not in ab.ROLES or whole \
-                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-                           for v in (time, energy)):
-            return n, f"{show(row)} is not a row of mode {show(entry['mode'])}, runs {sorted(runs)}"
-    return None
+        if mode != label:
+            return f"mode {show(mode)} in a unit of mode {show(label)}"
+        if not _number(time) or not 0 <= time <= self.end:
+            return f"time {show(time)} is outside the schedule (0 .. {self.end} = episodes x steps)"
+        if not self.dynamic and time != 0:
+            return f"time {show(time)}: a static scenario is allocated once, at time 0"
+        if not _whole(run) or run not in runs:
+            return f"{show(row)} is not a row of mode {show(label)}, runs {sorted(runs)} (run {show(run)})"
+        if not _whole(uav) or not 0 <= uav < self.columns:
+            return f"UAV {show(uav)} is not one of the scenario's UAVs 0 .. {self.columns - 1}"
+        if role not in ab.ROLES:
+            return f"{show(row)} is not a row of mode {show(label)}, runs {sorted(runs)} (role {show(role)})"
+        if not _whole(region) or not -1 <= region < self.regions:
+            return f"region {show(region)} is outside -1 .. {self.regions - 1}"
+        if role != "relay" and (role == "sensing") != (region >= 0):
+            return f"role {role} with region {region} (a UAV senses exactly when it has a region)"
+        if not _number(energy):
+            return f"{show(row)} is not a row of mode {show(label)}, runs {sorted(runs)} (energy {show(energy)})"
+        if energy > self.max_energy:
+            return f"energy {show(energy)} J is more than a UAV of this scenario holds ({self.max_energy:g} J)"
+        if not _whole(hops) or not 0 <= hops <= self.max_hops:
+            return f"hops {show(hops)} is outside 0 .. {self.max_hops} (a flight inside the grid)"
+        return None
+
+    def events(self, rows: list, label: str, runs) -> str | None:
+        """Why event rows are not those uavsim writes for mode ``label``'s ``runs``, or None: each is ``[mode, time,
+        run, kind, details, dynamicity, reallocated]`` with every field in range, by run, then time."""
+        last = None
+        counts = {run: 0 for run in runs}
+        for n, row in enumerate(rows):
+            bad = self._event_row(row, label, runs)
+            if bad is not None:
+                return f"event row {n}: {bad}"
+            if last is not None and (row[2], row[1]) < last:
+                return f"event row {n}: comes after run {last[0]}, time {last[1]} (uavsim writes the rows by run, " \
+                       "then time)"
+            last = (row[2], row[1])
+            counts[row[2]] += 1
+            if counts[row[2]] > self.events_per_run:
+                return f"event row {n}: run {row[2]} has more than the {self.events_per_run} events uavsim logs at most"
+        return None
+
+    def _event_row(self, row, label: str, runs) -> str | None:
+        if not (isinstance(row, list) and len(row) == 7):
+            return "must be a list of 7 values"
+        mode, time, run, kind, details, level, again = row
+        if mode != label:
+            return f"mode {show(mode)} in a unit of mode {show(label)}"
+        if not _number(time) or not 0 <= time <= self.end:
+            return f"time {show(time)} is outside the schedule (0 .. {self.end} = episodes x steps)"
+        if not _whole(run) or run not in runs:
+            return f"run {show(run)} is not one of the unit's runs {sorted(runs)}"
+        if kind not in self.kinds:
+            return f"kind {show(kind)} is not an event uavsim logs in this scenario ({', '.join(self.kinds)})"
+        if not (isinstance(details, str) and len(details) <= DETAILS_MAX and details.isascii()
+                and details.isprintable()):
+            return f"details {show(details)} are not a line uavsim writes"
+        if kind == "depletion":
+            if level != "" or again is not False:
+                return f"a depletion with dynamicity {show(level)} and reallocated {show(again)} (uavsim logs " \
+                       "\"\" and false)"
+        elif not (_number(level) and level >= 0 and isinstance(again, bool)):
+            return f"dynamicity {show(level)} and reallocated {show(again)}: not a level >= 0 and true or false"
+        return None
+
+    # -- the rows by column ---------------------------------------------------
+    def rows_headers(self, headers: dict, runs, values: int) -> str | None:
+        """Why the arrays of a ``.rows.npz`` (``{name: (shape, dtype)}``, read from its headers before any data)
+        are not those uavsim writes for ``runs`` with ``values`` columns after ``role``, or None."""
+        shapes = self.rows_shapes(runs, values)
+        missing = [k for k in shapes if k not in headers]
+        if missing:
+            return f"no {missing[0]!r} array" + (" (a column is missing)" if missing[0].startswith("v") else "")
+        extra = sorted(k for k in headers if k not in shapes)
+        if extra:
+            return f"unexpected arrays {', '.join(extra[:5])} ({values} columns after role, v0 .. v{values - 1})"
+        for name, shape in shapes.items():
+            got, dtype = headers[name]
+            if tuple(got) != shape:
+                what = "a column's length does not match the blocks' shapes" if name.startswith("v") else \
+                    "the arrays' lengths do not match the blocks' shapes"
+                return f"{what} ({name!r} has shape {show(tuple(got))}, where uavsim writes {shape} for " \
+                       f"{len(runs)} runs x {self.episodes} episodes x {self.columns} UAVs)"
+            if dtype not in self._dtypes(name):
+                return f"{name!r} is {dtype}, where uavsim writes {' or '.join(map(str, self._dtypes(name)))}"
+        return None
+
+    def _dtypes(self, name: str) -> tuple:
+        if name in _INDEX_DTYPES:
+            return (np.dtype(_INDEX_DTYPES[name]),)
+        c = int(name[1:])
+        if c < len(CSV_METRICS):
+            return (np.dtype(np.float64 if CSV_METRICS[c].kind == "float" else np.int64),)
+        return _PLUGIN_DTYPES
+
+    def rows_values(self, a: dict, runs) -> str | None:
+        """Why the arrays of a ``.rows.npz`` (shapes and dtypes checked) do not hold the rows uavsim writes for
+        ``runs``: every episode once, each with every run of the unit and every UAV; roles, regions, moves,
+        transmissions and throughput in range; every float finite. None if they do."""
+        n = len(runs)
+        if sorted(a["episode"].tolist()) != list(range(self.episodes)):
+            return f"'episode' holds {show(a['episode'].tolist())}, where uavsim writes each of 0 .. " \
+                   f"{self.episodes - 1} once"
+        if (a["lanes"] != n).any() or (a["width"] != self.columns).any() or not a["dense"].all():
+            return f"a block is not {n} runs x {self.columns} UAVs (uavsim writes every UAV of every run of the unit)"
+        if (np.sort(a["runs"].reshape(self.episodes, n), axis=1) != np.array(sorted(runs))).any():
+            return "its rows are not those of the runs the manifest lists"
+        role = a["role"]
+        if role.size and not (0 <= role.min() and role.max() < len(eb.ROLES)):
+            return "'role' holds an unknown role code"
+        col = {m.name: a[f"v{c}"] for c, m in enumerate(CSV_METRICS)}
+        region = col["region"]
+        if region.size and not (-1 <= region.min() and region.max() < self.regions):
+            return f"'region' holds {int(region.min() if region.min() < -1 else region.max())}, outside -1 .. " \
+                   f"{self.regions - 1}"
+        if ((role != eb.RELAY) & ((role == eb.SENSING) != (region >= 0))).any():
+            return "a role does not go with its region (a UAV senses exactly when it has a region)"
+        for name in ("moves", "transmissions"):
+            v = col[name]
+            if v.size and not (0 <= v.min() and v.max() <= self.steps):
+                return f"{name!r} holds {int(v.min() if v.min() < 0 else v.max())}, outside 0 .. {self.steps} (steps)"
+        for name, v in a.items():
+            if v.dtype == np.float64 and not np.isfinite(v).all():
+                return f"{name!r} holds a non-finite number"
+        if (col["throughput"] < 0).any():
+            return "'throughput' holds a negative number"
+        for name in ("energy_start", "energy_75", "energy_end"):
+            if (col[name] > self.max_energy).any():
+                return f"{name!r} holds {float(col[name].max()):g} J, more than a UAV of this scenario holds " \
+                       f"({self.max_energy:g} J)"
+        return None
+
+    # -- the timeline ---------------------------------------------------------
+    def timeline_headers(self, headers: dict, runs) -> str | None:
+        """Why the arrays of a timeline ``.npz`` are not ``r<run>`` for each run of the unit, one float64 per slot."""
+        want = {f"r{run}" for run in runs}
+        if set(headers) != want:
+            return f"arrays {', '.join(sorted(headers)[:5]) or 'none'}, where uavsim writes " \
+                   f"{', '.join(sorted(want)[:5])} (one r<run> per run of the unit)"
+        for name, (shape, dtype) in headers.items():
+            if tuple(shape) != (self.end,) or dtype != np.float64:
+                return f"{name!r} is {dtype} of shape {show(tuple(shape))}, where uavsim writes float64 of shape " \
+                       f"({self.end},) (episodes x steps)"
+        return None
+
+    @staticmethod
+    def timeline_values(a: dict) -> str | None:
+        for name, v in a.items():
+            if not (np.isfinite(v).all() and (v >= 0).all()):
+                return f"{name!r} holds a negative or non-finite throughput"
+        return None
+
 
 class AlreadyComplete(Exception):
     """``--resume`` on a folder whose command finished, with the same identity: nothing to do (exit 0)."""
@@ -503,7 +812,7 @@ def unfinished(out: Path, manifest: dict, units: str | None = None) -> str | Non
 
 def interrupted_manifest(out: Path, identity: dict, noun: str = "run",
                          same: str = "scenario, options and modes", warn: bool = True,
-                         units: str | None = None) -> dict | None:
+                         units: str | None = None, max_bytes: int = MAX_MANIFEST_BYTES) -> dict | None:
     """The manifest of an interrupted command in ``out``, checked for ``--resume`` against ``identity``.
 
     ``--resume`` is idempotent: None when there is no manifest (nothing ran, or it stopped before it
@@ -512,6 +821,8 @@ def interrupted_manifest(out: Path, identity: dict, noun: str = "run",
     is passed on to it). A manifest that says complete over a folder that is not is refused, as is
     another identity. ``warn``: one warning line when the
     interrupted command ran with other versions or on another CPU (:mod:`uavsim.io.provenance`).
+    The manifest is read only when it has at most ``max_bytes`` (default: the largest manifest ``plot`` reads)
+    and nests at most :data:`MANIFEST_DEPTH` deep, both checked before it is parsed.
     """
     path = Path(out) / "manifest.json"
     src = str(path)
@@ -519,8 +830,9 @@ def interrupted_manifest(out: Path, identity: dict, noun: str = "run",
     if not path.exists():
         return None
     try:
-        old = json.loads(safepath.read_text(path, "keeps its manifest"))
-    except (OSError, ValueError, RecursionError) as exc:
+        with safepath.open_file(path, "rb", "keeps its manifest") as f:
+            old = parse_json(read_bytes(f, max_bytes), MANIFEST_DEPTH)
+    except (OSError, UntrustedFile) as exc:
         raise ScenarioError(src, "", f"unreadable manifest ({show(str(exc), 120)})") from None
     if not isinstance(old, dict):
         raise ScenarioError(src, "", f"not a uavsim manifest (a JSON object), got {type(old).__name__}")
@@ -562,12 +874,17 @@ def claim_out(out: Path, folder: Path, outputs, holds: str):
 class Checkpoint:
     """The finished units of one output folder."""
 
-    def __init__(self, out: Path, identity: dict, manifest: dict, resume: bool, outputs=()) -> None:
+    def __init__(self, out: Path, identity: dict, manifest: dict, resume: bool, outputs=(), *,
+                 labels: list[str]) -> None:
         self.out = Path(out)
+        # The labels of the modes the command runs, as its units are named (uavsim.api.planned): a unit of any
+        # other label is not this command's.
+        self.labels = list(labels)
         self.folder = self.out / ".partial"
         self.identity = json.loads(json.dumps(identity))  # as it will read back from JSON
         self.manifest = manifest
         self.finished: list[dict] = []
+        self._done: dict[str, set[int]] = {}  # runs finished, by label (done_runs)
         self.resumed = False  # True once an interrupted command's manifest is continued
         self.lock = claim_out(self.out, self.folder, outputs, "keeps finished runs")
         if resume:
@@ -587,7 +904,8 @@ class Checkpoint:
     # -- resuming -------------------------------------------------------------
     def _resume(self) -> None:
         src = str(self.out / "manifest.json")
-        old = interrupted_manifest(self.out, self.identity, str(self.identity.get("command", "run")))
+        old = interrupted_manifest(self.out, self.identity, str(self.identity.get("command", "run")),
+                                   max_bytes=self._manifest_bytes())
         if old is None:  # nothing to resume: a fresh start
             safepath.remove_folder(self.folder, "keeps finished runs")
             return
@@ -606,19 +924,22 @@ class Checkpoint:
             reason = self._bad_entry(entry, seen)
             if reason:
                 raise ScenarioError(src, f"finished[{k}]", reason)
-            bad = self._bad_unit(entry)
-            if bad:
-                print(f"uavsim: warning: {bad[0]}: {bad[1]}; its runs are simulated again", file=sys.stderr)
-                continue
+            for name in ("file", "columns", "timeline"):
+                if name in entry:  # a planted link is refused now, before anything is rewritten
+                    safepath.no_link(self.folder / entry[name], "keeps a file of its own")
             self.finished.append(entry)
+            self._done.setdefault(entry["mode"], set()).update(entry["runs"])
 
     def _bad_entry(self, entry, seen: dict) -> str | None:
-        """Why a ``finished`` entry of the manifest cannot be one uavsim wrote, or None."""
+        """Why a ``finished`` entry of the manifest cannot be one uavsim wrote, or None (the unit's files are
+        checked when they are read, :meth:`load_into`)."""
         if not isinstance(entry, dict):
             return f"must be an object, got {show(entry)}"
-        labels = [str(m) for m in self.identity.get("modes", [])]
         mode, runs = entry.get("mode"), entry.get("runs")
-        if not isinstance(mode, str) or (labels and mode not in labels and mode != "custom"):
+        # A label names the unit's files: one that could name a path elsewhere is never one uavsim wrote. A plain
+        # label of another command is the unit's own fault (load_into drops it with a warning).
+        if not isinstance(mode, str) or not mode or len(mode) > 200 or not mode.isprintable() \
+                or "/" in mode or "\\" in mode:
             return f"mode: not a mode of this command, got {show(mode)}"
         total = self.identity["scenario"]["runs"]
         if (not isinstance(runs, list) or not runs or not all(isinstance(r, int) and not isinstance(r, bool)
@@ -641,68 +962,145 @@ class Checkpoint:
         for key in ("sha256", "columns_sha256"):
             if key not in entry:
                 return f"{key}: missing"
+        if "timeline" in entry and "timeline_sha256" not in entry:
+            return "timeline_sha256: missing"
         return None
 
-    def _bad_unit(self, entry: dict) -> tuple[Path, str] | None:
-        """Which of a unit's files does not hold what the manifest says, and why; or None."""
-        for name, key in (("file", "sha256"), ("columns", "columns_sha256"), ("timeline", "timeline_sha256")):
-            if name not in entry:
+    def _manifest_bytes(self) -> int:
+        """The most bytes of this folder's manifest that ``--resume`` reads: twice what this command writes with
+        every run finished in a unit of its own, and 256 KiB for what another machine's provenance, the
+        plugin list and the outputs of a finished command may add."""
+        scenario = self.identity["scenario"]
+        labels = self.labels or ["custom"]
+        body = {**self.manifest, "identity": self.identity, "complete": False,
+                "checkpoint_format": CHECKPOINT_FORMAT, "finished": []}
+        empty = len(json.dumps({"finished": []}, indent=2))
+        entry = max(len(json.dumps({"finished": [{
+            "mode": label, "runs": [scenario["runs"] - 1], "file": "", "columns": "", "timeline": "",
+            "sha256": "0" * 64, "columns_sha256": "0" * 64, "timeline_sha256": "0" * 64}]}, indent=2)) - empty
+            + 3 * len(unit_stem(label, [scenario["runs"] - 1]) + ".rows.npz") for label in labels)
+        modes = 4096 * len(labels)  # the finished manifest's "modes": a name and the strategies of every point
+        return 2 * (len(json.dumps(body, indent=2)) + len(labels) * scenario["runs"] * entry + modes) + (256 << 10)
+
+    def done_runs(self) -> dict[str, set[int]]:
+        """Runs already finished, by mode label: the checkpoint's own map, kept up to date. :meth:`load_into`
+        takes out of it the runs of a unit it cannot use, so that a caller who read it before loading
+        simulates those runs again too."""
+        return self._done
+
+    def load_into(self, results) -> None:
+        """Put the finished units' rows into ``results``, each unit read once and checked whole first
+        (:meth:`_read_unit`). A unit that is not what uavsim writes for it is dropped with one warning line
+        naming its file and what is wrong; its runs leave :meth:`done_runs` and are simulated again."""
+        spec = UnitSpec(self.identity["scenario"])
+        dropped = False
+        for entry in list(self.finished):
+            try:
+                packed, allocations, events, timeline = self._read_unit(entry, spec, results)
+            except Unfit as bad:
+                print(one_line(f"uavsim: warning: {bad.path}: {bad.reason}; its runs are simulated again"),
+                      file=sys.stderr)
+                self.finished.remove(entry)
+                self._done.get(entry["mode"], set()).difference_update(entry["runs"])
+                dropped = True
                 continue
-            path = self.folder / entry[name]
-            if not path.is_file():
-                return path, "missing"
-            if file_sha256(path) != entry.get(key):
-                return path, "checksum differs from the manifest's (the file was changed)"
-        path = self.folder / entry["file"]
-        try:
-            data = json.loads(safepath.read_text(path, "keeps finished runs"))
-        except (OSError, ValueError, RecursionError):
-            return path, "not valid JSON"
-        if not isinstance(data, dict) or not all(isinstance(data.get(k), list) for k in ("allocations", "events")):
-            return path, "not a unit file"
-        bad = _bad_allocation_row(data["allocations"], entry)
-        if bad is not None:
-            return path, f"not a unit file (allocation row {bad[0]}: {bad[1]})"
-        path = self.folder / entry["columns"]
-        try:
-            with self._columns(entry) as z:
-                eb.unpack(z)
-                runs = eb.runs_of(z)
-        except (OSError, ValueError, EOFError, zipfile.BadZipFile, eb.PackError) as exc:
-            return path, f"not a uavsim file of rows by column ({show(str(exc), 80)})"
-        if runs != set(entry["runs"]):
-            return path, "its rows are not those of the runs the manifest lists"
-        return None
+            results.add_unit(entry["mode"], packed, [tuple(r) for r in allocations], [tuple(r) for r in events],
+                             timeline)
+        if dropped:  # the manifest no longer lists them: interrupted again, they are not read again
+            self.write_manifest(False)
 
-    def _columns(self, entry: dict):
-        """The unit's packed rows (a plain ``.npz``: never a pickle), open; close it after use."""
-        f = safepath.open_file(self.folder / entry["columns"], "rb", "keeps finished runs")
+    def _read_unit(self, entry: dict, spec: UnitSpec, results):
+        """A unit's ``(packed rows, allocation rows, event rows, timeline)``, every read bounded by twice what
+        uavsim writes for it (:class:`UnitSpec`), every file matching its checksum, every field checked
+        against the scenario; else :class:`Unfit`."""
+        label, runs = entry["mode"], entry["runs"]
+        unit = self.folder / entry["file"]
+        if label not in self.labels or label not in results.labels:
+            raise Unfit(unit, f"mode {show(label)} is not a mode of this command ({', '.join(results.labels)})")
+        if spec.dynamic != ("timeline" in entry):
+            raise Unfit(unit, "no throughput timeline, which every unit of a dynamic scenario has" if spec.dynamic
+                        else "a throughput timeline, which no unit of a static scenario has")
+        values = len(results.columns) - 5
+        caps = {"file": spec.json_bytes(label, runs), "columns": spec.rows_bytes(runs, values),
+                "timeline": spec.timeline_bytes(runs)}
+        files = {}
         try:
-            return _Loaded(f, np.load(f, allow_pickle=False))
+            for name, key in (("file", "sha256"), ("columns", "columns_sha256"), ("timeline", "timeline_sha256")):
+                if name in entry:
+                    files[name] = self._open_unit_file(entry[name], entry[key], caps[name])
+            return self._unit_content(entry, spec, values, files, caps)
+        finally:
+            for f in files.values():
+                f.close()
+
+    def _open_unit_file(self, name: str, sha256: str, cap: int):
+        """A unit file, open at its start once it is known to be a regular file of at most ``cap`` bytes whose
+        SHA-256 is ``sha256``; else :class:`Unfit`. A link is refused (exit 2), never followed."""
+        path = self.folder / name
+        if not safepath.is_file(path):
+            safepath.no_link(path, "keeps a file of its own")
+            raise Unfit(path, "missing")
+        try:
+            f = safepath.open_file(path, "rb", "keeps a file of its own")
+        except OSError as exc:
+            raise Unfit(path, f"unreadable ({exc.strerror or exc})") from None
+        try:
+            size = os.fstat(f.fileno()).st_size
+            if size > cap:  # refused unread
+                raise Unfit(path, f"{human(size)}: larger than uavsim writes for this unit (it reads at most "
+                            f"{human(cap)}, twice the most it writes)")
+            h, left = hashlib.sha256(), size
+            while left > 0 and (block := f.read(min(1 << 20, left))):
+                h.update(block)
+                left -= len(block)
+            if h.hexdigest() != sha256 or f.read(1):
+                raise Unfit(path, "checksum differs from the manifest's (the file was changed)")
+            f.seek(0)
+            return f
         except BaseException:
             f.close()
             raise
 
-    def done_runs(self) -> dict[str, set[int]]:
-        """Runs already finished, by mode label."""
-        out: dict[str, set[int]] = {}
-        for entry in self.finished:
-            out.setdefault(entry["mode"], set()).update(entry["runs"])
-        return out
-
-    def load_into(self, results) -> None:
-        """Put the finished units' rows into ``results``."""
-        for entry in self.finished:
-            data = json.loads(safepath.read_text(self.folder / entry["file"], "keeps finished runs"))
-            timeline = []
-            if entry.get("timeline"):
-                with safepath.open_file(self.folder / entry["timeline"], "rb", "keeps finished runs") as f, \
-                        np.load(f, allow_pickle=False) as z:
-                    timeline = [(int(k[1:]), z[k]) for k in sorted(z.files, key=lambda k: int(k[1:]))]
-            with self._columns(entry) as z:
-                packed = {k: z[k] for k in z.files}
-            results.add_unit(entry["mode"], packed, [tuple(r) for r in data["allocations"]],
-                             [tuple(r) for r in data["events"]], timeline)
+    def _unit_content(self, entry: dict, spec: UnitSpec, values: int, files: dict, caps: dict):
+        label, runs = entry["mode"], entry["runs"]
+        path = self.folder / entry["file"]
+        try:
+            data = parse_json(read_bytes(files["file"], caps["file"]), UNIT_DEPTH)
+        except (OSError, UntrustedFile) as exc:
+            raise Unfit(path, f"not valid JSON ({_cut(exc)})") from None
+        bad = spec.unit_json(data, label, runs)
+        if bad is not None:
+            raise Unfit(path, bad)
+        path = self.folder / entry["columns"]
+        try:
+            f = files["columns"]
+            bad = spec.rows_headers(npz_headers(f, caps["columns"]), runs, values)
+            if bad is None:
+                f.seek(0)
+                packed = read_npz(f, spec.rows_shapes(runs, values), caps["columns"])
+                bad = spec.rows_values(packed, runs)
+            if bad is None:
+                eb.unpack(packed)  # what add_unit does with them: cannot fail now, checked here all the same
+        except (OSError, UntrustedFile, eb.PackError) as exc:
+            bad = _cut(exc)
+        if bad is not None:
+            raise Unfit(path, f"not a uavsim file of rows by column ({bad})")
+        timeline = []
+        if "timeline" in entry:
+            path = self.folder / entry["timeline"]
+            try:
+                f = files["timeline"]
+                bad = spec.timeline_headers(npz_headers(f, caps["timeline"]), runs)
+                if bad is None:
+                    f.seek(0)
+                    arrays = read_npz(f, [f"r{run}" for run in runs], caps["timeline"])
+                    bad = spec.timeline_values(arrays)
+            except (OSError, UntrustedFile) as exc:
+                bad = _cut(exc)
+            if bad is not None:
+                raise Unfit(path, f"not a uavsim throughput timeline ({bad})")
+            timeline = [(run, arrays[f"r{run}"]) for run in runs]
+        return packed, data["allocations"], data["events"], timeline
 
     # -- saving ---------------------------------------------------------------
     def save(self, label: str, runs, payload) -> None:
@@ -726,6 +1124,7 @@ class Checkpoint:
                 np.savez(tmp, **{f"r{run}": series for run, series in timeline})
                 entry["timeline_sha256"] = file_sha256(tmp)
         self.finished.append(entry)
+        self._done.setdefault(label, set()).update(runs)
         self.write_manifest(False)
 
     def write_manifest(self, complete: bool, extra: dict | None = None) -> None:
@@ -748,20 +1147,6 @@ class Checkpoint:
         release_pid(self.lock)
 
 
-class _Loaded:
-    """An open ``.npz`` and the file under it, closed together."""
-
-    def __init__(self, f, z) -> None:
-        self.f, self.z = f, z
-
-    def __enter__(self):
-        return self.z
-
-    def __exit__(self, *exc) -> None:
-        self.z.close()
-        self.f.close()
-
-
 def release_pid(lock) -> None:
     """Remove the holder's name from the lock of a finished command (the lock itself is held until the process
     ends): it served only the message of a second writer, and a finished folder is the same bytes whoever
@@ -773,3 +1158,9 @@ def release_pid(lock) -> None:
 def unit_stem(label: str, runs) -> str:
     """The file name (without suffix) of a unit: derived from its mode and runs, never taken from a file."""
     return f"mode-{label}-runs-{min(runs)}-{max(runs)}"
+
+
+def _cut(exc, limit: int = 200) -> str:
+    """An exception's message for a one-line warning: at most ``limit`` characters."""
+    text = " ".join(str(exc).split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."

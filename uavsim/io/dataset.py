@@ -25,7 +25,7 @@ from uavsim.io import safepath
 from uavsim.io.atomic import OutputError, atomic_write_json, atomic_write_text, replacing, signals_held
 from uavsim.io.checkpoint import (LOCK, claim_out, file_sha256, interrupted_manifest, output_checksums,
                                     release_pid)
-from uavsim.plugin.params import ScenarioError, show
+from uavsim.plugin.errors import ScenarioError, show
 from uavsim.io.columns import CSV_METRICS
 
 DATASET = "episodes.parquet"

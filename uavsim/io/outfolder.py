@@ -14,7 +14,7 @@ import os
 from pathlib import Path
 
 from uavsim.io.untrusted import UntrustedFile, read_json
-from uavsim.plugin.params import ScenarioError, show
+from uavsim.plugin.errors import ScenarioError, show
 from uavsim.scenario.schema import MAX_EVENTS, MAX_MODE, SCHEMA
 
 CMDLINE = "<command line>"

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from uavsim.io.outfolder import CMDLINE
-from uavsim.plugin.params import ScenarioError, show
+from uavsim.plugin.errors import ScenarioError, show
 from uavsim.scenario.schema import MAX_COORD, uav_columns
 from uavsim.io.untrusted import UntrustedFile, npz_headers, parse_json, read_npz
 

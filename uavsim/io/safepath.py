@@ -27,7 +27,7 @@ import os
 import shutil
 from pathlib import Path
 
-from uavsim.plugin.params import ScenarioError
+from uavsim.plugin.errors import ScenarioError
 
 KEY = "symlink"
 

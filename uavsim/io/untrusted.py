@@ -4,9 +4,9 @@ An output folder or a policy file may have been edited, cut short or forged.
 These readers never let such a file decide how much memory is used or how
 deep the parser recurses:
 
-- :func:`read_json` refuses a file larger than its limit before reading it,
-  and a text nested deeper than its limit before ``json.loads`` sees it (so no
-  ``RecursionError``);
+- :func:`read_json` refuses a file larger than its limit before reading it
+  (:func:`read_bytes`), and a text nested deeper than its limit before
+  ``json.loads`` sees it (so no ``RecursionError``);
 - :func:`npz_headers` reads the sizes of a ``.npz`` archive's members from the
   zip's central directory (``ZipInfo.file_size``) and each member's ``.npy``
   header (shape and dtype), without inflating any data; :func:`read_npz` then
@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import zipfile
 import zlib
@@ -61,18 +62,27 @@ def json_depth(data: bytes) -> int:
     return int(np.cumsum(step).max(initial=0))
 
 
-def read_json(path: str | Path, max_bytes: int, max_depth: int):
-    """The JSON value of the file ``path``, refused unread when larger than ``max_bytes``, and refused unparsed
-    when nested deeper than ``max_depth``. Raises :class:`UntrustedFile` (and ``OSError`` when unreadable)."""
-    path = Path(path)
-    size = path.stat().st_size
+def read_bytes(source, max_bytes: int) -> bytes:
+    """The bytes of ``source`` (a path, or a binary file open at its start), refused unread when larger than
+    ``max_bytes`` (its size is taken from ``stat`` first; a file that grows while being read is refused too).
+    Raises :class:`UntrustedFile` (and ``OSError`` when unreadable)."""
+    if isinstance(source, (str, Path)):
+        with open(source, "rb") as f:
+            return read_bytes(f, max_bytes)
+    size = os.fstat(source.fileno()).st_size
     if size > max_bytes:
         raise UntrustedFile(f"{human(size)}, more than the {human(max_bytes)} such a file can have")
-    with open(path, "rb") as f:
-        data = f.read(max_bytes + 1)
+    data = source.read(max_bytes + 1)
     if len(data) > max_bytes:  # it grew while being read
         raise UntrustedFile(f"more than the {human(max_bytes)} such a file can have")
-    return parse_json(data, max_depth)
+    return data
+
+
+def read_json(path, max_bytes: int, max_depth: int):
+    """The JSON value of the file ``path`` (or a binary file open at its start), refused unread when larger than
+    ``max_bytes``, and refused unparsed when nested deeper than ``max_depth``. Raises :class:`UntrustedFile` (and
+    ``OSError`` when unreadable)."""
+    return parse_json(read_bytes(path, max_bytes), max_depth)
 
 
 def parse_json(data: bytes, max_depth: int):
@@ -110,15 +120,17 @@ def _header(f, name: str) -> tuple[tuple, np.dtype, bool]:
         else:
             raise ValueError(f"unknown .npy version {version}")
     except (ValueError, EOFError, SyntaxError, TypeError) as exc:
-        raise UntrustedFile(f"array {name!r}: not a .npy array ({str(exc).splitlines()[0][:100]})") from None
+        first = (str(exc).splitlines() or [type(exc).__name__])[0]
+        raise UntrustedFile(f"array {name!r}: not a .npy array ({first[:100]})") from None
     if dtype.hasobject:
         raise UntrustedFile(f"array {name!r} holds Python objects, which are never read (no pickles)")
     return shape, dtype, fortran
 
 
-def _open_zip(path: Path) -> zipfile.ZipFile:
+def _open_zip(source) -> zipfile.ZipFile:
+    """The zip at ``source``: a path, or a binary file (left open: its owner closes it)."""
     try:
-        return zipfile.ZipFile(path)
+        return zipfile.ZipFile(Path(source) if isinstance(source, str) else source)
     except (zipfile.BadZipFile, EOFError, ValueError) as exc:
         raise UntrustedFile(f"not a .npz archive ({str(exc)[:100]})") from None
 
@@ -145,12 +157,12 @@ def _infos(zf: zipfile.ZipFile, max_bytes: int, wanted=None) -> dict[str, zipfil
     return out
 
 
-def npz_headers(path: str | Path, max_bytes: int) -> dict[str, tuple[tuple, np.dtype]]:
-    """``{array: (shape, dtype)}`` of every member of the ``.npz`` at ``path``, read from the zip's directory and
-    the members' ``.npy`` headers only; refused when the arrays together would hold more than ``max_bytes``, or
-    when a header declares other than what its member holds."""
+def npz_headers(path, max_bytes: int) -> dict[str, tuple[tuple, np.dtype]]:
+    """``{array: (shape, dtype)}`` of every member of the ``.npz`` at ``path`` (or in a binary file), read from the
+    zip's directory and the members' ``.npy`` headers only; refused when the arrays together would hold more than
+    ``max_bytes``, or when a header declares other than what its member holds."""
     try:
-        with _open_zip(Path(path)) as zf:
+        with _open_zip(path) as zf:
             out = {}
             for name, info in _infos(zf, max_bytes).items():
                 with zf.open(info) as f:
@@ -158,8 +170,10 @@ def npz_headers(path: str | Path, max_bytes: int) -> dict[str, tuple[tuple, np.d
                     _declared(name, shape, dtype, info.file_size - f.tell())
                 out[name] = (shape, dtype)
             return out
-    except ZIP_FAULTS as exc:
-        raise UntrustedFile(f"not a .npz archive ({str(exc)[:100]})") from None
+    except UntrustedFile:
+        raise
+    except (*ZIP_FAULTS, ValueError) as exc:  # ValueError: zipfile seeking to an offset a forged directory gives
+        raise UntrustedFile(f"not a .npz archive ({str(exc)[:100] or type(exc).__name__})") from None
 
 
 def _declared(name: str, shape: tuple, dtype: np.dtype, holds: int) -> int:
@@ -171,12 +185,12 @@ def _declared(name: str, shape: tuple, dtype: np.dtype, holds: int) -> int:
     return declared
 
 
-def read_npz(path: str | Path, names, max_bytes: int) -> dict[str, np.ndarray]:
-    """The arrays ``names`` of the ``.npz`` at ``path`` (those it has), each read into a buffer of the size its
-    header declares, after every check of :func:`npz_headers`."""
+def read_npz(path, names, max_bytes: int) -> dict[str, np.ndarray]:
+    """The arrays ``names`` of the ``.npz`` at ``path`` or in a binary file (those it has), each read into a buffer
+    of the size its header declares, after every check of :func:`npz_headers`."""
     wanted = set(names)
     try:
-        with _open_zip(Path(path)) as zf:
+        with _open_zip(path) as zf:
             out = {}
             for name, info in _infos(zf, max_bytes, wanted).items():
                 if name not in wanted:
@@ -189,5 +203,7 @@ def read_npz(path: str | Path, names, max_bytes: int) -> dict[str, np.ndarray]:
                         raise UntrustedFile(f"array {name!r} is cut short")
                 out[name] = np.frombuffer(buf, dtype=dtype).reshape(shape, order="F" if fortran else "C")
             return out
-    except ZIP_FAULTS as exc:
-        raise UntrustedFile(f"not a .npz archive ({str(exc)[:100]})") from None
+    except UntrustedFile:
+        raise
+    except (*ZIP_FAULTS, ValueError) as exc:  # ValueError: zipfile seeking to an offset a forged directory gives
+        raise UntrustedFile(f"not a .npz archive ({str(exc)[:100] or type(exc).__name__})") from None

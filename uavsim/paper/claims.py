@@ -1,5 +1,20 @@
-"""The building blocks of ``report.md``: a statement of the paper beside what the run shows,
-a figure with its setting, and the setting of a section."""
+"""The claims table of the paper's Simulation section, and the building blocks of ``report.md``: a
+statement of the paper beside what the run shows, a figure with its setting, and the setting of a section.
+
+:data:`PAPER_CLAIMS` holds every claim the Simulation section (and one sentence of its Conclusion) makes
+about its results: its key, where the paper says it, the start of its quote, the figure whose
+``STEM_verdicts.csv`` holds its tests, one line of why it comes out as it does, and
+
+* ``margin``: for a claim that something has *no effect*, the equivalence margin as a share of the
+  reference side's mean (:mod:`uavsim.paper.verdicts` judges it by TOST);
+* ``drawn``: for a claim whose number the authors' plotting script made, the figure stem of that
+  transform in :data:`uavsim.paper.asdrawn.TRANSFORMS` (judged on the raw data for what it can say);
+* ``untestable``: for a claim no run of modes 0-4 can test, the reason.
+
+The parameters the section states (powers, Ψ, ψ, σ², α, γ, ε, batteries) are the defaults of
+docs/model.md, not claims; the Table's and the topology figure's statements are compared in their own
+sections of the report.
+"""
 
 from __future__ import annotations
 
@@ -11,6 +26,107 @@ from uavsim.physics.topology import Regions
 
 
 PAPER_MODE_ORDER_CONSUMPTION = ("0", "3", "1", "2", "4")  # least to most energy consumption rate (Part-2)
+
+
+@dataclass(frozen=True)
+class PaperClaim:
+    key: str
+    ref: str  # the paper's figure label (or section) the claim is about
+    quote: str  # the start of the quote as report.md gives it
+    figure: str  # the figure stem whose STEM_verdicts.csv holds its tests
+    why: str  # one line: what in the model decides it
+    margin: float | None = None  # "no effect": equivalence margin, share of the reference side's mean
+    drawn: str | None = None  # the number is the authors' plotting script's: stem in asdrawn.TRANSFORMS
+    untestable: str = ""  # no run of modes 0-4 can test it: why
+
+
+PAPER_CLAIMS = (
+    PaperClaim("part1_throughput_rises", "fig:sumutility", "the UAVs start learning the optimal locations",
+               "part1_sum_throughput",
+               "every episode starts from the region centres and the UAVs find their best cells within the first "
+               "one, so later episodes can gain only what exploration (ε) stops costing."),
+    PaperClaim("part1_normalised_rate", "fig:sumutility", "Since the values of throughput depend also on the location",
+               "part1_sum_throughput",
+               "the authors' figure min–max normalises each UAV's throughput, which spans 0 to 1 whatever the curve "
+               "does; the raw curves can say only whether each UAV's throughput rises at all, and whether after "
+               "episode 1.", drawn="part1_sum_throughput"),
+    PaperClaim("part1_reward_rises", "fig:reward", "the agents start the learning and the exploring", "part1_reward",
+               "a settled UAV's reward per episode is β2 per stay plus β1 or β3 per exploring move, so it changes "
+               "over the episodes only if ε or β2 do."),
+    PaperClaim("part1_reward_alike", "fig:reward", "there is no correlation between the UAVs", "part1_reward",
+               "each UAV's reward follows the rate field of its own region: where neighbouring cells have equal "
+               "rates every move between them earns β3, elsewhere it does not."),
+    PaperClaim("part1_fewer_moves", "fig:movement", "the expectation is to have less mobility", "part1_moves",
+               "with a constant ε a UAV takes a random action in about ε·T slots of every episode whatever it has "
+               "learnt, so only a decaying ε lets the moves fall."),
+    PaperClaim("part1_moves_2000_500", "fig:movement", "At the early episodes, most UAVs took around 2000",
+               "part1_moves",
+               "the authors' script draws UAV i's moves as offset_i + span_i · normalize(moves_i), so every falling "
+               "curve reads about 2,250 → 100; the raw counts can say only whether they fall, and when.",
+               drawn="part1_moves"),
+    PaperClaim("part1_lifetime_rises", "fig:lifetime", "at the early episodes, because of more movements",
+               "part1_lifetime",
+               "lifetime = transmissions + ⌊energy left / ψ_tx⌋ rises only if a UAV spends less on moves in later "
+               "episodes, which needs fewer moves or costlier ones to save."),
+    PaperClaim("part1_relay_longest_life", "fig:lifetime", "Based on the emergency center search algorithm, UAV[4]",
+               "part1_lifetime",
+               "every UAV pays the same ψ_tx per slot, so the relay lives longest only if it starts with the most "
+               "energy after its flight and moves no more than the others."),
+    PaperClaim("part1_relay_least_consumption", "fig:consumptionrate", "Based on the figure, UAV[4] has the least",
+               "part1_consumption_rate",
+               "every UAV pays the same ψ_tx per slot, so consumption rates differ only by Ψ_move times the moves "
+               "per slot: the relay consumes least only if it moves least."),
+    PaperClaim("part1_converging_time", "tab:sim", "Using the emergency center to allocate the task among the UAVs",
+               "part1_sum_throughput",
+               "in every mode the emergency centre gives each UAV its own region; the Scalability section compares "
+               "independent learners with one centralised learner instead.",
+               untestable="no mode runs without the emergency centre's allocation (modes 0-4 all give each UAV "
+                          "one region), so no run has a converging time without it to compare with"),
+    PaperClaim("part2_modes01_top", "fig:Modes_throughput", "In cases 0 and 1, the optimal summation throughput",
+               "part2_sum_throughput",
+               "the authors' figure divides modes 2 and 3 by 67 and 70, so their lines lie below modes 0 and 1 "
+               "whatever was measured; the raw sums say whether the primary region puts 0 and 1 on top.",
+               drawn="part2_sum_throughput"),
+    PaperClaim("part2_mode1_as_mode0", "fig:Modes_throughput", "However, the UAVs are chosen randomly in case 1",
+               "part2_sum_throughput",
+               "an episode of 6000 slots costs 3000 J of transmissions plus Ψ_move per move, so a random relay left "
+               "with less than that after its flight dies before the episode ends, and the sensing UAVs lose the "
+               "spectrum with it.", margin=0.01),
+    PaperClaim("part2_modes23_lower", "fig:Modes_throughput", "On the other hand, in cases 2 and 3",
+               "part2_sum_throughput",
+               "the authors' figure divides modes 2 and 3 by 67 and 70; the raw sums depend on where the random "
+               "draw puts the relay relative to PT and PR.", drawn="part2_sum_throughput"),
+    PaperClaim("part2_mode4_worst", "fig:Modes_throughput", "Obviously, case 4 with all random actions",
+               "part2_sum_throughput",
+               "a random walk never rests at the best cell and pays Ψ_move on four of five slots (dividing modes 2 "
+               "and 3 only lowers them, so the raw test is the claim)."),
+    PaperClaim("part2_mode0_longest_life", "fig:Mode_lifetime", "Case 0, the proposed method, has the longest",
+               "part2_network_lifetime",
+               "network lifetime is the relay's; the max-residual-energy relay of modes 0 and 3 starts with the "
+               "most energy, and which of the two lives longer depends on the flight to the region."),
+    PaperClaim("part2_modes03_live_longer", "fig:Mode_lifetime", "cases 0 and 3 where the emergency center",
+               "part2_network_lifetime",
+               "modes 0 and 3 pick the relay with the most energy after the flight; the others pick it at random."),
+    PaperClaim("part2_regions_affect_life", "fig:Mode_lifetime", "Moreover, choosing the regions also affects",
+               "part2_network_lifetime",
+               "the primary region sets the relay's flight, and thereby its energy at the start of every episode."),
+    PaperClaim("part2_decisions_lifetime", "fig:Mode_lifetime", "It shows that the emergency center's decisions",
+               "part2_network_lifetime",
+               "the centre's choices set the relay's energy after its flight (lifetime) and which regions are "
+               "sensed (throughput); a relay that dies early costs both."),
+    PaperClaim("part2_consumption_order", "fig:Modes_energyconsump", "the proposed method (case 0) has the least",
+               "part2_consumption_rate",
+               "ψ_tx is the same in every mode, so the modes differ only through moves and deaths; the random walk "
+               "(mode 4) moves most."),
+    PaperClaim("beyond_greedy_at_best_cell", "Conclusion", "The simulation results show that after a certain",
+               "beyond_best_cell_share",
+               "a greedy walk that meets two cells of equal best Q-value can cycle between them instead of "
+               "resting, which exploration, fading and the betas all influence."),
+    PaperClaim("beyond_gap_shrinks", "fig:sumutility", "they converge faster to the best or optimal location",
+               "beyond_best_cell_gap",
+               "the gap is mostly the slots lost to exploration, the same ε·T in every episode unless ε decays."),
+)
+CLAIM = {c.key: c for c in PAPER_CLAIMS}
 
 
 @dataclass
@@ -49,6 +165,10 @@ def figure_section(rep, stem: str, setting: str, claims: list[Claim], ref: str) 
     parts = [f"### {title}", "", f"![{title}]({stem}.png)", "", f"*Setting:* {setting} Files: {files}", ""]
     if claims:
         parts += [claims_table(claims, ref), ""]
+    from uavsim.paper.asdrawn import TRANSFORMS, section_text
+
+    if stem in TRANSFORMS:  # the same data through the authors' plotting script, beside the raw figure
+        parts += [section_text(stem), ""]
     return "\n".join(parts)
 
 

@@ -67,7 +67,8 @@ def time_allocation(s: dict) -> float:
     """Seconds for the first allocation of one lane, as the engine makes it."""
     from uavsim.api import open_session
     from uavsim.engine.emergency_centre import allocate
-    from uavsim.engine.batch import build_world, choose
+    from uavsim.engine.batch import build_world
+    from uavsim.plugin.registry import choose
     from uavsim.physics.ratemap import RateModel
     from uavsim.plugin.protocol import Situation
 

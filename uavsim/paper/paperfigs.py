@@ -28,7 +28,7 @@ def _num(v) -> str:
     return repr(float(v))
 
 
-__all__ = ["curves", "topology_2d", "topology_3d"]
+__all__ = ["curves", "raw_and_drawn", "topology_2d", "topology_3d"]
 
 
 def loglog(out: Path, stem: str, x, y, *, xlabel: str, ylabel: str, slope: float, extra=()) -> list[str]:
@@ -48,6 +48,47 @@ def loglog(out: Path, stem: str, x, y, *, xlabel: str, ylabel: str, slope: float
         rows = [[_num(a), _num(b), *(_num(v[k]) for _, v in extra)] for k, (a, b) in enumerate(zip(x, y))]
         return _save(fig, out, stem, rows, [xlabel.replace(" ", "_"), ylabel.replace(" ", "_"),
                                             *(name for name, _ in extra)])
+
+
+def raw_and_drawn(out: Path, stem: str, raw: list, drawn: list, title: str, *, ylabel: str = "",
+                  modes: bool = False) -> list[str]:
+    """Two panels side by side: uavsim's curves (mean over runs, 95% band) and the same means as drawn.
+
+    ``raw`` holds ``(label, (runs, episodes))``, ``drawn`` ``(label, (episodes,))`` in the same order: the
+    authors' plotting transform of the raw means (:mod:`uavsim.paper.asdrawn`), titled ``title``. A drawn
+    curve the transform leaves undefined (NaN: a flat curve min–max normalised) is left out of the right
+    panel, as the script would draw it, and written empty in the CSV.
+    """
+    from uavsim.viz.figures import mean_band
+
+    pyplot = style.plt()
+    with pyplot.rc_context(style.rc()):
+        fig, (left, right) = pyplot.subplots(1, 2, figsize=(2 * SIZE[0], SIZE[1] + 0.45))
+        try:
+            rows = []
+            for (label, values), (_, curve) in zip(raw, drawn):
+                mean, half = mean_band(values)
+                x = np.arange(1, len(mean) + 1)
+                look = {"color": style.mode_colour(label), "linestyle": style.mode_dash(label)} if modes else {}
+                line, = left.plot(x, mean, label=label, **look)
+                left.fill_between(x, mean - half, mean + half, color=line.get_color(), alpha=0.2, linewidth=0)
+                curve = np.asarray(curve, dtype=float)
+                if np.isfinite(curve).all():
+                    right.plot(x, curve, color=line.get_color(), linestyle=line.get_linestyle(), label=label)
+                rows += [[label, e + 1, _num(mean[e]), _num(half[e]),
+                          _num(curve[e]) if np.isfinite(curve[e]) else ""] for e in range(len(mean))]
+            for ax, t in ((left, f"uavsim: mean of {raw[0][1].shape[0]} runs, 95% CI band"), (right, title)):
+                ax.set_xlabel("episode")
+                ax.set_xlim(1, max(2, len(x)))
+                ax.grid(True, alpha=0.3)
+                ax.set_title(style.drawn_text(t, 70), fontsize=6.5)
+            left.set_ylabel(ylabel)
+            left.legend(loc="upper center", bbox_to_anchor=(1.1, -0.16), ncol=5, frameon=False, handlelength=1.4,
+                        columnspacing=0.8, handletextpad=0.4)
+            files = style.save(fig, out, stem, ("png", "pdf"))
+        finally:
+            pyplot.close(fig)
+    return files + [write_table(out, stem, ["series", "episode", "raw_mean", "raw_ci95_half", "as_drawn"], rows)]
 
 
 # ----------------------------------------------------------------------------- topology

@@ -26,7 +26,8 @@ class Profile:
     effect: str = ""
 
 
-#: The authors' code, for every mode (scenarios/authors-code.toml holds these with mode 0's strategies).
+#: The authors' code, for every mode (scenarios/authors-code.toml holds these, and each mode's own choices of
+#: AUTHORS_PER_MODE as [mode_strategies.N] tables; docs/model.md#authors-code).
 AUTHORS_SETS = {
     "strategies.reward": "best-so-far",
     "learning.tie": "first",
@@ -36,6 +37,11 @@ AUTHORS_SETS = {
     "radio.p_pt_mw": 20.0,
     "radio.p_uav_mw": 40.0,
     "radio.noise_nw": 1e6,
+    "radio.sensing_link": "two-hop",
+    "radio.p_source_mw": 40.0,
+    "radio.p_uav_ec_mw": 20.0,
+    "metrics.lifetime": "energy-minimum",
+    "metrics.consumption": "per-lifetime",
 }
 NEAREST = {"strategies.primary_region": "nearest-receiver"}
 GREEDY = {"strategies.sensing_allocation": "serial-dictatorship"}

@@ -16,6 +16,7 @@ from uavsim.io.provenance import describe
 # the report); report_parts imports them from here.
 from uavsim.paper.stats import ci, change, direction, f, pm, window  # noqa: F401
 from uavsim.paper.claims import PAPER_MODE_ORDER_CONSUMPTION, Claim, claims_table, figure_section, order, ranking, setting_text  # noqa: F401
+from uavsim.paper.profiles import TEXT
 from uavsim.paper.report_parts import beyond_section, part1_section, part2_section
 from uavsim.paper.scalability import section as scalability_section
 
@@ -76,6 +77,14 @@ def table_section(rep) -> tuple[str, dict]:
               "the steps, the UAVs and the region size, not the grid" + caveat,
               "agrees (within 25%)" if close(r99) else "disagrees (more than 25% apart)"),
     ]
+    conv = Claim("Using the emergency center to allocate the task among the UAVs reduces the converging time "
+                 "significantly.", "every mode (0–4) gives each UAV one region from the emergency centre, so no run "
+                 "converges without it; the Scalability section compares independent learners with one "
+                 "centralised learner instead", "untestable")
+    judged = (getattr(rep, "judged", None) or {}).get(("part1_converging_time", TEXT))
+    if judged is not None:
+        conv.verdict = f"{judged.verdict}: {judged.reason}"
+    claims.append(conv)
     lines += ["", claims_table(claims, "Table and its paragraph"), ""]
     summary = {"table": [{k: r[k] for k in ("column", "grid", "regions", "steps", "states", "paper_states",
                                              "q_table", "paper_q_table", "s_per_episode", "paper_s_per_episode")}

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from uavsim.viz.figures import per_episode
+from uavsim.paper import asdrawn
 from uavsim.paper.stats import paired as _paired
 from uavsim.paper.claims import PAPER_MODE_ORDER_CONSUMPTION, Claim, figure_section, order, ranking, setting_text
 from uavsim.paper.reproduction import normalised_sum_throughput, relay_of
@@ -55,8 +56,10 @@ def part1_section(rep) -> tuple[str, dict]:
               "we normalise the episode's sum throughput by its best-cell bound T · Σ_i max_s r_i(s) (every UAV "
               "at the best cell of its region for all T slots; the relay's map with the episode's fading). "
               f"Hovering at the start cells (the region centres) would give {f(100 * at_start, 3)}% of it, at the "
-              f"worst cells {f(100 * at_worst, 3)}%. The paper does not say what it normalises by",
-              "not comparable (normalisation unstated)"),
+              f"worst cells {f(100 * at_worst, 3)}%. The paper does not say what it normalises by; the authors' "
+              "plotting script min–max normalises each UAV's curve over the episodes (sensorsimulation.py:431–439, "
+              "see the as-drawn panel below)",
+              "drawn by the authors' plotting script"),
         Claim("the UAVs start learning the optimal locations for transmission as the steps proceed. At the final "
               "episodes, there are more experienced state-action values in the Q-table for each UAV, as a "
               "result, they converge faster to the best or optimal location for maximizing the individual "
@@ -68,7 +71,7 @@ def part1_section(rep) -> tuple[str, dict]:
               "agrees" if c["up"] else "disagrees: no significant rise over the episodes" if not c["down"]
               else "disagrees: it falls"),
     ]
-    keyed(claims, None, None, 'part1_throughput_rises')
+    keyed(claims, None, 'part1_normalised_rate', 'part1_throughput_rises')
     out.append(figure_section(rep, "part1_sum_throughput", setting, claims, "fig:sumutility"))
 
     ch = {m: [change(col[m][:, :, u]) for u in range(uavs)] for m in col}
@@ -107,6 +110,10 @@ def part1_section(rep) -> tuple[str, dict]:
     most = lambda n: n > uavs / 2  # noqa: E731
     eps = s["learning"]["epsilon"]
     summary["part1_moves"] = {"first": [c["first"] for c in ch["moves"]], "last": [c["last"] for c in ch["moves"]]}
+    drawn_moves = asdrawn.moves_rescaled(col["moves"].mean(axis=0)) if uavs == 5 else None
+    as_drawn = ("" if drawn_moves is None else "; through the authors' plotting script (sensorsimulation.py:454–462) "
+                "the same means are drawn as " + "; ".join(
+                    f"UAV {u} {f(drawn_moves[0, u], 4)} → {f(drawn_moves[-k:, u].mean(), 4)}" for u in range(uavs)))
     claims = [
         Claim("the expectation is to have less mobility at the final episodes.",
               f"significantly fewer moves in the last {k} episodes than in the first {k} for {fewer}/{uavs} UAVs",
@@ -116,7 +123,7 @@ def part1_section(rep) -> tuple[str, dict]:
               f"moves per episode, episodes 1–{k} → last {k}: {per('moves')}; {early}/{uavs} UAVs within "
               f"2000 ± 25% early, {late}/{uavs} below 500 late. With a constant ε = {eps:g} a UAV takes a random "
               f"action in about {f(eps * s['steps'], 3)} of the {s['steps']} slots of every episode whatever it "
-              "has learnt, so its move count cannot fall towards 0",
+              "has learnt, so its move count cannot fall towards 0" + as_drawn,
               "agrees" if most(early) and most(late) else
               "disagrees: " + ", ".join(x for x, ok in (("not around 2000 early", most(early)),
                                                          ("not below 500 late", most(late))) if not ok)),
@@ -211,7 +218,10 @@ def part2_section(rep) -> tuple[str, dict]:
               "randomly still the emergency center allocated the UAVs wisely based on the bipartite graph "
               "matching.",
               "below both modes 0 and 1: " + ", ".join(
-                  f"mode {m} {'yes' if thr[m] < min(thr['0'], thr['1']) else 'no'}" for m in ("2", "3")),
+                  f"mode {m} {'yes' if thr[m] < min(thr['0'], thr['1']) else 'no'}" for m in ("2", "3"))
+              + "; as the authors' plotting script draws them (÷ 67 and ÷ 70, sensorsimulation.py:628, 630): "
+              + ", ".join(f"mode {m} {f(thr[m] / asdrawn.THROUGHPUT_DIVISOR[m] / 1e3, 4)}" for m in ("2", "3"))
+              + " (10³)",
               "agrees" if low23 else "disagrees" if all(thr[m] >= min(thr["0"], thr["1"]) for m in ("2", "3"))
               else "partly"),
         Claim("Obviously, case 4 with all random actions has the worst performance.",
@@ -245,7 +255,14 @@ def part2_section(rep) -> tuple[str, dict]:
               f"({f(100 * d21 / lv['1'], 2)}%)",
               "agrees (a significant effect)" if sig30 or sig21 else "disagrees: no significant effect"),
     ]
-    keyed(claims, 'part2_mode0_longest_life', 'part2_modes03_live_longer', 'part2_regions_affect_life')
+    claims.append(Claim(
+        "It shows that the emergency center's decisions have crucial results on the lifetime rather than the "
+        "throughput.",
+        "per run, mode 0 against each of modes 1–3 (the centre's choices replaced by random ones): the change of "
+        "network lifetime (all episodes) and of sum throughput (last 10 episodes), each as a share of mode 0's",
+        "not judged"))
+    keyed(claims, 'part2_mode0_longest_life', 'part2_modes03_live_longer', 'part2_regions_affect_life',
+          'part2_decisions_lifetime')
     out.append(figure_section(rep, "part2_network_lifetime", setting + " Network lifetime = the relay's lifetime "
                        "(docs/model.md#metrics).", claims, "fig:Mode_lifetime"))
 

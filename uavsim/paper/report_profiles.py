@@ -4,7 +4,7 @@ with the single statistical rule of :mod:`uavsim.paper.verdicts`, and its figure
 from __future__ import annotations
 
 from uavsim.paper import verdicts
-from uavsim.paper.claims import figure_section
+from uavsim.paper.claims import CLAIM, figure_section
 from uavsim.paper.profiles import PROFILES
 from uavsim.paper.reproduction import FIGURES
 
@@ -15,18 +15,25 @@ PROFILE_FIGURES = {
     "part1_profiles_moves": ("moves", "moves per UAV and episode (mean over UAVs)", 1.0),
     "part1_profiles_lifetime": ("lifetime", "lifetime per UAV (10³, mean over UAVs)", 1e-3),
 }
-RULE = ("**The rule** (every verdict of this report on an ordering, a trend or a stated number): each claim is "
-        "one or more tests, each a sample of one value per run — a trend is the last 3 minus the first 3 episodes "
-        "of a run, an ordering the difference of two modes (or UAVs) in the same run, paired by run. A test "
-        "*agrees* when the Student-t 95% interval of its mean over the runs lies on the paper's side of 0, "
-        "*disagrees* when it lies on the other side, and is *within noise* otherwise; a claim that something has "
-        "no effect agrees when the interval contains 0 and disagrees when it does not; a stated number (“around "
-        "2000”: within ±25%; “less than 500”) agrees when the interval lies inside the paper's range, disagrees "
-        "when it lies wholly outside, and is within noise otherwise. A claim agrees when all its tests agree, "
-        "disagrees when any disagrees, and is within noise otherwise; the Part-1 trends of reward, moves and "
-        "lifetime test every UAV, as their figures draw one curve per UAV. Every test's per-run values are in the CSV "
-        "beside its figure (`STEM_verdicts.csv`: `claim, figure, profile, test, kind, direction, low, high, run, "
-        "value, mean, half, test_verdict, claim_verdict`), so each verdict can be recomputed from it.")
+RULE = ("**The rule** (every verdict of this report on an ordering, a trend or a stated number; six outcomes): "
+        "each claim is one or more tests, each a sample of one value per run — a trend is the learning after "
+        "episode 1 (the last 3 minus episodes 2–4 of a run, reported with the step from episode 1 and the slope "
+        "after it, so a one-episode transient is not read as learning), an ordering the difference of two modes "
+        "(or UAVs) in the same run, paired by run. A test is *untestable*, with its reason, when both sides have "
+        "zero variance and the same value (a saturated metric) or, for a trend or an ordering, are equal in every "
+        "run; otherwise it *agrees* when the Student-t 95% interval of its mean over the runs lies on the paper's "
+        "side of 0, *disagrees* when it lies on the other side, and is *within noise* otherwise. A claim that "
+        "something has no effect is judged by TOST against the margin the claims table declares for it (e.g. 1% of "
+        "mode 0's mean): *equivalent* when the 90% interval lies inside ±margin, *disagrees* when the 95% interval "
+        "lies wholly outside it, within noise otherwise. A stated number (“= 100%”) agrees when the interval lies "
+        "inside the paper's range, disagrees when it lies wholly outside, and is within noise otherwise. A claim "
+        "disagrees when any test disagrees, is within noise when any other is, untestable when any other is, and "
+        "agrees otherwise. A claim whose number the authors' plotting script made (their `sensorsimulation.py`: "
+        "the moves' rescaling, the division of modes 2 and 3) is *drawn by the authors' plotting script*, with the "
+        "transform named, and its tests are what the raw data can say: does the curve move at all, and after "
+        "episode 1. Every test's per-run values are in the CSV beside its figure (`STEM_verdicts.csv`: `claim, "
+        "figure, profile, test, kind, direction, low, high, run, value, mean, half, test_verdict, claim_verdict, "
+        "margin, episode1, slope, reason`), so each verdict can be recomputed from it.")
 
 
 def curve(o, what: str):
@@ -60,14 +67,18 @@ def section(rep) -> str:
     for stem in PROFILE_FIGURES:
         lines.append(figure_section(rep, stem, setting, [], "Part-1"))
     heads = [p.name for p in PROFILES]
-    lines += ["| claim | figure | " + " | ".join(heads) + " | reproduced by |", "|---|---|" + "---|" * (len(heads) + 1)]
+    lines += ["| claim | figure | " + " | ".join(heads) + " | reproduced by | why |",
+              "|---|---|" + "---|" * (len(heads) + 2)]
     for key in verdicts.KEYS:
         cells = [judged[(key, h)] for h in heads]
-        by = [h for h, j in zip(heads, cells) if j.verdict == verdicts.AGREES]
+        by = [h for h, j in zip(heads, cells) if j.verdict in verdicts.HOLDS]
         stem = verdicts.FIGURE[key]
+        c = CLAIM[key]
+        margin = f" Margin: ±{100 * c.margin:g}% of mode 0's mean." if c.margin else ""
+        why = f"{c.ref}, “{c.quote} …”: {c.why}{margin}"
         lines.append(f"| `{key}` | [{stem}]({stem}_verdicts.csv) | "
                      + " | ".join(f"**{j.verdict}** ({j.short()})" for j in cells)
-                     + f" | {', '.join(by) if by else 'none of the three'} |")
+                     + f" | {', '.join(by) if by else 'none of the three'} | {why} |")
     lines.append("")
     return "\n".join(lines)
 

@@ -24,7 +24,8 @@ from uavsim.version import __version__
 from uavsim.api import compare, open_session
 from uavsim.paper.bench import UAVS, compile_kernels, run_table
 from uavsim.paper.bestcell import BestCellObserver
-from uavsim.engine.batch import Batch, build_world, choose
+from uavsim.engine.batch import Batch, build_world
+from uavsim.plugin.registry import choose
 from uavsim.viz.figures import per_episode
 from uavsim.io.atomic import atomic_write_json
 from uavsim.io.results import Results
@@ -165,7 +166,7 @@ def run_reproduce(scale: str | Scale, out, progress=None, lock=None) -> dict:
         topo = allocation(TOPOLOGY_WORLD)
     from uavsim.paper import scalability
 
-    from uavsim.paper import report_profiles
+    from uavsim.paper import asdrawn, report_profiles
 
     rep = Reproduction(sc, scenario, res, best, table=table, topology=topo, stages=stages, sensitivity=sens,
                       scalability=scalability.run(sc.name, stage), judged=report_profiles.judge_all(sens))
@@ -173,6 +174,8 @@ def run_reproduce(scale: str | Scale, out, progress=None, lock=None) -> dict:
         lock.check()  # the lock removed during the computation: another writer may be here
     with stage("figures"):
         files = write_figures(rep, out) + report_profiles.write_figures(rep, out)
+    with stage("the figures as the authors' plotting script draws them"):
+        files += asdrawn.write_figures(rep, out)
     res.save_csv(out / "episodes.csv")
     sens.write_csv(out / "sensitivity.csv")
     files += report_profiles.write_csvs(rep, out) + scalability.write_csvs(rep.scalability, out)

@@ -189,7 +189,8 @@ def derived(raw: list[dict], sc: Schedule) -> dict:
 
 def sensing_uav(shape, uavs: int) -> int:
     """The highest-numbered UAV that senses (not the relay) under the first allocation."""
-    from uavsim.engine.batch import Batch, build_world, choose
+    from uavsim.engine.batch import Batch, build_world
+    from uavsim.plugin.registry import choose
     from uavsim.io.results import Results
 
     sess = open_session(base_scenario(shape, uavs, "q-learning", Schedule(1, 1, 1)))

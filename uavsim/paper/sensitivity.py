@@ -27,6 +27,7 @@ from uavsim.io.atomic import atomic_write
 from uavsim.io.csvcells import Writer
 from uavsim.scenario.schema import deep_update, nest
 from uavsim.paper import profiles, verdicts
+from uavsim.paper.claims import PAPER_CLAIMS
 
 PAPER_CONSUMPTION_ORDER = ("0", "3", "1", "2", "4")  # least to most (Part-2)
 MODES = ("0", "1", "2", "3", "4")
@@ -65,7 +66,8 @@ SETTINGS = (
             per_mode=profiles.AUTHORS_PER_MODE),
 )
 #: The setting that is each profile of :mod:`uavsim.paper.profiles` (index into SETTINGS).
-SYMBOL = {verdicts.AGREES: "✓", verdicts.NOISE: "≈", verdicts.DISAGREES: "✗"}
+SYMBOL = {verdicts.AGREES: "✓", verdicts.EQUIVALENT: "✓", verdicts.NOISE: "≈", verdicts.DISAGREES: "✗",
+          verdicts.UNTESTABLE: "∅", verdicts.DRAWN: "✎"}
 PROFILE_SETTING = {profiles.TEXT: 0, profiles.DECAY: 2, profiles.AUTHORS: len(SETTINGS) - 1}
 
 
@@ -107,84 +109,14 @@ def _judged(key: str):
     """The claim's rule: the single statistical rule of :mod:`uavsim.paper.verdicts` on its tests."""
     def rule(o: Outcome) -> tuple[bool, str]:
         j = verdicts.judge(key, o, o.setting.value)
-        return j.verdict == verdicts.AGREES, f"{j.verdict}: {j.short()}"
+        return j.verdict in verdicts.HOLDS, f"{j.verdict}: {j.short()}"
 
     rule.key = key
     return rule
 
 
-CLAIMS = (
-    Claim("part1_throughput_rises", "fig:sumutility", "the UAVs start learning the optimal locations",
-          _judged("part1_throughput_rises"),
-          "every episode starts from the region centres and the UAVs find their best cells within the first "
-          "one, so later episodes can gain only what exploration (ε) stops costing."),
-    Claim("part1_reward_rises", "fig:reward", "the agents start the learning and the exploring",
-          _judged("part1_reward_rises"),
-          "a settled UAV's reward per episode is β2 per stay plus β1 or β3 per exploring move, so it changes "
-          "over the episodes only if ε or β2 do."),
-    Claim("part1_reward_alike", "fig:reward", "there is no correlation between the UAVs",
-          _judged("part1_reward_alike"),
-          "each UAV's reward follows the rate field of its own region: where neighbouring cells have equal rates "
-          "every move between them earns β3, elsewhere it does not."),
-    Claim("part1_fewer_moves", "fig:movement", "the expectation is to have less mobility",
-          _judged("part1_fewer_moves"),
-          "with a constant ε a UAV takes a random action in about ε·T slots of every episode whatever it has "
-          "learnt, so only a decaying ε lets the moves fall."),
-    Claim("part1_moves_2000_500", "fig:movement", "At the early episodes, most UAVs took around 2000",
-          _judged("part1_moves_2000_500"),
-          "exploration makes about 0.8·ε·T random moves per episode (four of the five actions move; 480 at "
-          "ε = 0.1 and T = 6000) and a settled UAV about as many moves back, about 1000 in all."),
-    Claim("part1_lifetime_rises", "fig:lifetime", "at the early episodes, because of more movements",
-          _judged("part1_lifetime_rises"),
-          "lifetime = transmissions + ⌊energy left / ψ_tx⌋ rises only if a UAV spends less on moves in later "
-          "episodes, which needs fewer moves or costlier ones to save."),
-    Claim("part1_relay_longest_life", "fig:lifetime", "Based on the emergency center search algorithm, UAV[4]",
-          _judged("part1_relay_longest_life"),
-          "every UAV pays the same ψ_tx per slot, so the relay lives longest only if it starts with the most "
-          "energy after its flight and moves no more than the others."),
-    Claim("part1_relay_least_consumption", "fig:consumptionrate", "Based on the figure, UAV[4] has the least",
-          _judged("part1_relay_least_consumption"),
-          "every UAV pays the same ψ_tx per slot, so consumption rates differ only by Ψ_move times the moves per "
-          "slot: the relay consumes least only if it moves least."),
-    Claim("part2_modes01_top", "fig:Modes_throughput", "In cases 0 and 1, the optimal summation throughput",
-          _judged("part2_modes01_top"),
-          "the primary region decides the relay's rate, the largest single rate, and which region the sensing "
-          "UAVs lose; mode 1 has the best region but a random relay, which can run dry (next line), while mode "
-          "3's random regions keep the relay with the most energy."),
-    Claim("part2_mode1_as_mode0", "fig:Modes_throughput", "However, the UAVs are chosen randomly in case 1",
-          _judged("part2_mode1_as_mode0"),
-          "an episode of 6000 slots costs 3000 J of transmissions plus Ψ_move per move, so a random relay left "
-          "with less than that after its flight dies before the episode ends, and the sensing UAVs lose the "
-          "spectrum with it."),
-    Claim("part2_modes23_lower", "fig:Modes_throughput", "On the other hand, in cases 2 and 3",
-          _judged("part2_modes23_lower"),
-          "random regions lose against a good fixed choice on average, but how much depends on where the random "
-          "draw puts the relay relative to PT and PR."),
-    Claim("part2_mode4_worst", "fig:Modes_throughput", "Obviously, case 4 with all random actions",
-          _judged("part2_mode4_worst"),
-          "a random walk never rests at the best cell and pays Ψ_move on four of five slots."),
-    Claim("part2_mode0_longest_life", "fig:Mode_lifetime", "Case 0, the proposed method, has the longest",
-          _judged("part2_mode0_longest_life"),
-          "network lifetime is the relay's; the max-residual-energy relay of modes 0 and 3 starts with the most "
-          "energy, and which of the two lives longer depends on the flight to the region."),
-    Claim("part2_modes03_live_longer", "fig:Mode_lifetime", "cases 0 and 3 where the emergency center",
-          _judged("part2_modes03_live_longer"),
-          "modes 0 and 3 pick the relay with the most energy after the flight; the others pick it at random."),
-    Claim("part2_regions_affect_life", "fig:Mode_lifetime", "Moreover, choosing the regions also affects",
-          _judged("part2_regions_affect_life"),
-          "the primary region sets the relay's flight, and thereby its energy at the start of every episode."),
-    Claim("part2_consumption_order", "fig:Modes_energyconsump", "the proposed method (case 0) has the least",
-          _judged("part2_consumption_order"),
-          "ψ_tx is the same in every mode, so the modes differ only through moves and deaths; the random walk "
-          "(mode 4) moves most."),
-    Claim("beyond_greedy_at_best_cell", "Conclusion", "The simulation results show that after a certain",
-          _judged("beyond_greedy_at_best_cell"),
-          "a greedy walk that meets two cells of equal best Q-value can cycle between them instead of resting, "
-          "which exploration, fading and the betas all influence."),
-    Claim("beyond_gap_shrinks", "fig:sumutility", "they converge faster to the best or optimal location",
-          _judged("beyond_gap_shrinks"),
-          "the gap is mostly the slots lost to exploration, the same ε·T in every episode unless ε decays."),
-)
+#: Every claim of the claims table (uavsim.paper.claims) that a run can test, with the report's rule.
+CLAIMS = tuple(Claim(c.key, c.ref, c.quote, _judged(c.key), c.why) for c in PAPER_CLAIMS if not c.untestable)
 
 
 # ----------------------------------------------------------------------------- running the settings
@@ -264,14 +196,14 @@ class Sensitivity:
         """The report's section (markdown)."""
         heads = [f"{s.name} = {s.value}" if i else "model defaults" for i, s in enumerate(self.settings)]
         lines = ["## What the paper's open choices do to its claims", "",
-                 "Every statement below is one the verdicts above do not mark as agreeing under the "
-                 "defaults of docs/model.md (plus the Part-2 ranking of modes 0 and 1, which the primary-region "
-                 "search decides). Each column runs the Part-1/Part-2 setting again with one choice changed, "
-                 f"{self.runs} runs each, seed 1; a cell says whether the statement holds under the report's own "
-                 "single rule (✓ agrees, ≈ within noise, ✗ disagrees; see the section on the three profiles) and the "
-                 "deciding test's mean with its Student-t 95% half-width "
-                 "over the runs. The defaults stay as docs/model.md gives them: the table informs, it tunes "
-                 "nothing. All "
+                 "Every statement below is one the verdicts above do not mark as holding (agrees, or "
+                 "equivalent) under the defaults of docs/model.md (plus the Part-2 ranking of modes 0 and 1, "
+                 "which the primary-region search decides). Each column runs the Part-1/Part-2 setting again with "
+                 f"one choice changed, {self.runs} runs each, seed 1; a cell says whether the statement holds under "
+                 "the report's own single rule (✓ agrees or equivalent, ≈ within noise, ✗ disagrees, ∅ untestable, "
+                 "✎ drawn by the authors' plotting script; see the section on the three profiles) and the deciding "
+                 "test's mean with its Student-t 95% half-width over the runs. The defaults stay as docs/model.md "
+                 "gives them: the table informs, it tunes nothing. All "
                  "cells: [sensitivity.csv](sensitivity.csv) (`claim,setting,value,holds,verdict`); every test's "
                  "per-run values: [sensitivity_verdicts.csv](sensitivity_verdicts.csv).", "",
                  "The settings:", ""]

@@ -12,9 +12,9 @@ from uavsim.viz.figures import mean_band
 from uavsim.viz.numbers import f  # noqa: F401  (the number format of the paper's report, shared with viz)
 
 
-def ci(v) -> tuple[float, float]:
-    """Mean of per-run values and the half-width of its Student-t 95% interval (0 with one run)."""
-    m, h = mean_band(np.asarray(v, dtype=float).reshape(-1, 1))
+def ci(v, level: float = 0.95) -> tuple[float, float]:
+    """Mean of per-run values and the half-width of its Student-t interval at ``level`` (0 with one run)."""
+    m, h = mean_band(np.asarray(v, dtype=float).reshape(-1, 1), level)
     return float(m[0]), float(h[0])
 
 

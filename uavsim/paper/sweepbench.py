@@ -30,7 +30,7 @@ SPEEDUP_UNITS = 40
 def _sweep(units: int, runs: int, episodes: int, steps: int):
     """``units`` points of one mode (a grid of seeds: every unit simulates something different)."""
     return build(None, [f"seed={','.join(str(s) for s in range(1, units + 1))}"], None, [0],
-                 RunOptions(runs=runs, episodes=episodes, steps=steps).overrides())
+                 RunOptions.of(locals()).overrides())
 
 
 def _timed(specs: list, workers: int) -> list[dict]:

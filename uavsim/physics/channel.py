@@ -73,6 +73,16 @@ def sensing_rate(share, snr_ec) -> np.ndarray:
     return 0.5 * np.asarray(share, dtype=float) * log2(1.0 + np.asarray(snr_ec, dtype=float))
 
 
+def two_hop_sensing_rate(snr_source, snr_ec) -> np.ndarray:
+    """Rate of a sensing UAV that amplifies and forwards a source node's signal to the EC (the authors' code).
+
+    ``1/2 log2(1 + g_S g_E / (g_S + g_E + 1))`` with ``g_S`` the SNR of source -> UAV and ``g_E`` of
+    UAV -> EC: the AF rate of eq:R_PU on the sensing link, and no time share, as the authors'
+    ``utility_general.singleutil`` computes it for every UAV but the relay (docs/model.md#channel).
+    """
+    return relay_rate(snr_source, snr_ec)
+
+
 def sum_throughput(rates, axis=-1) -> np.ndarray:
     """Network sum throughput of a slot, ``sum_i r_i(t)`` (docs/model.md#metrics)."""
     return np.sum(rates, axis=axis)

@@ -33,3 +33,21 @@ def lifetime(transmissions, energy_end, tx_cost: float) -> np.ndarray:
     ``transmissions + floor(energy_end / psi_tx)``.
     """
     return np.asarray(transmissions) + np.floor(np.asarray(energy_end, dtype=float) / tx_cost).astype(np.int64)
+
+
+def consumption_rate_per_lifetime(energy_start, energy_75, lifetime) -> np.ndarray:
+    """Energy consumption rate as the paper's text and the authors' code define it: the drop to slot
+    ``floor(0.75 T)`` over the lifetime (docs/model.md#metrics); 0 where the lifetime is not positive."""
+    life = np.asarray(lifetime, dtype=float)
+    drop = np.asarray(energy_start, dtype=float) - np.asarray(energy_75, dtype=float)
+    return np.where(life > 0, drop / np.where(life > 0, life, 1.0), 0.0)
+
+
+def lifetime_energy_minimum(min_slot, energy_min, tx_cost: float) -> np.ndarray:
+    """The authors' lifetime (docs/model.md#metrics): ``t_min + int(E_min / psi_tx) - 1``, at least 0.
+
+    ``t_min`` is the first slot (from 0) after which the energy is lowest, ``E_min`` that energy;
+    ``int`` truncates towards 0, as their ``astype(int)``.
+    """
+    steps = np.trunc(np.asarray(energy_min, dtype=float) / tx_cost).astype(np.int64)
+    return np.maximum(np.asarray(min_slot, dtype=np.int64) + steps - 1, 0)

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uavsim.physics.channel import distance, path_gain, relay_rate, sensing_rate, snr, time_shares
+from uavsim.physics.channel import (distance, path_gain, relay_rate, sensing_rate, snr, time_shares,
+                                    two_hop_sensing_rate)
 from uavsim.physics.topology import Regions, cell_points, local_cells
 
 MW, NW = 1e-3, 1e-9
@@ -28,12 +29,27 @@ class Radio:
     exponent: float
     cell_m: float
     h_uav: float
+    # The sensing link (docs/model.md#channel): "direct" (eq:R_SE) or "two-hop" (the authors' code).
+    sensing_link: str = "direct"
+    p_uav_ec: float | None = None  # W, a sensing UAV's power towards the EC; None: p_uav
+    p_source: float = 20.0 * MW  # W, the source node's ("two-hop")
+    source: tuple[float, float, float] | None = None  # cell units, the source node ("two-hop")
 
     @classmethod
     def from_scenario(cls, s: dict) -> "Radio":
         r, w = s["radio"], s["world"]
+        l2 = w["grid"][1]
+        # The authors' location_gen.py: X_S = -5, Y_S = L/2, Z_S = 10 (their UAVs' height).
+        source = r["source"] if r["source"] is not None else (-5.0, l2 / 2, w["h_uav"])
+        p_ec = r["p_uav_ec_mw"] if r["p_uav_ec_mw"] is not None else r["p_uav_mw"]
         return cls(r["p_pt_mw"] * MW, r["p_uav_mw"] * MW, r["noise_nw"] * NW,
-                   r["path_loss_exponent"], w["cell_m"], w["h_uav"])
+                   r["path_loss_exponent"], w["cell_m"], w["h_uav"], r["sensing_link"], p_ec * MW,
+                   r["p_source_mw"] * MW, tuple(float(x) for x in source))
+
+    @property
+    def ec_power(self) -> float:
+        """A sensing UAV's transmit power towards the EC, W."""
+        return self.p_uav if self.p_uav_ec is None else self.p_uav_ec
 
 
 def _snr_at(radio: Radio, power: float, points, node) -> np.ndarray:
@@ -47,9 +63,22 @@ def relay_snrs_at(radio: Radio, cells, pt, pr) -> tuple[np.ndarray, np.ndarray]:
     return _snr_at(radio, radio.p_pt, pts, pt), _snr_at(radio, radio.p_uav, pts, pr)
 
 
+def sensing_rate_points(radio: Radio, points, ec, share=1.0) -> np.ndarray:
+    """A sensing UAV's rate at 3-D ``points`` ``(..., 3)`` under ``radio.sensing_link`` (docs/model.md#channel).
+
+    ``"direct"``: R_SE (eq:R_SE), one hop to the EC with time share ``share``. ``"two-hop"``: the
+    authors' amplify-and-forward link from the source node through the UAV to the EC, which has no
+    time share, so ``share`` is not applied.
+    """
+    g_ec = _snr_at(radio, radio.ec_power, points, ec)
+    if radio.sensing_link == "two-hop":
+        return two_hop_sensing_rate(_snr_at(radio, radio.p_source, points, np.asarray(radio.source)), g_ec)
+    return sensing_rate(share, g_ec)
+
+
 def sensing_rate_at(radio: Radio, cells, ec, share=1.0) -> np.ndarray:
-    """R_SE (eq:R_SE) of a sensing UAV over ``cells`` ``(..., 2)`` with time share ``share``."""
-    return sensing_rate(share, _snr_at(radio, radio.p_uav, cell_points(cells, radio.h_uav), ec))
+    """A sensing UAV's rate (eq:R_SE, or the two-hop link) over ``cells`` ``(..., 2)`` with time share ``share``."""
+    return sensing_rate_points(radio, cell_points(cells, radio.h_uav), ec, share)
 
 
 @dataclass(frozen=True)
@@ -78,7 +107,9 @@ class RateModel:
         return relay_rate(fade[0] * g1, fade[1] * g2)
 
     def sensing_rate(self, cells, share=1.0) -> np.ndarray:
-        """R_SE (eq:R_SE) of a sensing UAV over ``cells`` with time share ``share`` (1: the whole second half)."""
+        """R_SE (eq:R_SE) of a sensing UAV over ``cells`` with time share ``share`` (1: the whole second half).
+
+        Under ``radio.sensing_link = "two-hop"`` the authors' two-hop rate, which takes no share."""
         return sensing_rate_at(self.radio, cells, self.ec, share)
 
 
@@ -108,9 +139,7 @@ def sensing_maps(regions: Regions, region, radio: Radio, ec, shares) -> np.ndarr
     :func:`sensing_map` bit for bit, without a Python call per UAV (1,000 UAVs).
     """
     cells = regions.origins()[np.asarray(region)][:, None, :] + local_cells(regions.shape)[None, :, :]
-    pts = cell_points(cells, radio.h_uav)
-    gain = snr(radio.p_uav, path_gain(distance(pts, ec), radio.cell_m, radio.exponent), radio.noise)
-    return sensing_rate(np.asarray(shares, dtype=float)[:, None], gain)
+    return sensing_rate_points(radio, cell_points(cells, radio.h_uav), ec, np.asarray(shares, dtype=float)[:, None])
 
 
 #: Cells of the rate maps computed in one numpy pass: it bounds the pass's temporaries (a few dozen arrays of

@@ -136,7 +136,7 @@ def uavsim_configure(scenario: dict, source: str) -> None:
     """Called once with the fully resolved scenario (a ``dict``) before any run.
 
     ``source`` names where the scenario came from (a file name, ``<dict>``).
-    Raise :class:`uavsim.scenario.schema.ScenarioError` (``source``, key, reason) to
+    Raise :class:`uavsim.ScenarioError` (``source``, key, reason) to
     refuse a scenario whose plugin-specific settings (``plugin.<name>``) are
     invalid.
     """

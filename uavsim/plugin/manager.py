@@ -33,21 +33,12 @@ from typing import Iterable
 import pluggy
 
 from uavsim.plugin import hookspec
-from uavsim.plugin.params import ScenarioError
+from uavsim.plugin.errors import PluginError, PluginFault
 from uavsim.plugin.protocol import EXTENSION_POINTS, DisasterModel, Policy, Strategy
 from uavsim.plugin.registry import StrategyRegistry
 
 CMDLINE = "<command line>"
 ENTRY_POINTS = "<entry point>"
-
-
-class PluginError(ScenarioError):
-    """A plugin could not be loaded or offers something inconsistent (``source: key: reason``)."""
-
-
-class PluginFault(PluginError):
-    """A plugin's own code is wrong (a factory that cannot be called as the protocol says): the
-    author's mistake, not the user's input, so the command exits 1, not 2."""
 
 
 #: How each kind of factory is called (the protocol's contract), for the check at registration.

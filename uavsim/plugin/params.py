@@ -19,6 +19,8 @@ import sys
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
+from uavsim.plugin.errors import show
+
 #: The smallest normal double: a float of smaller non-zero magnitude loses precision (subnormal).
 SMALLEST_NORMAL = sys.float_info.min
 
@@ -26,15 +28,6 @@ SMALLEST_NORMAL = sys.float_info.min
 def available(names) -> str:
     """``(available: a, b)``: the end of every "no such name" message; ``none`` when nothing is there."""
     return f"(available: {', '.join(map(str, names)) or 'none'})"
-
-
-def show(value, limit: int = 60) -> str:
-    """``repr(value)``, cut to ``limit`` characters: a 5,000-digit number must not flood a message."""
-    try:
-        text = repr(value)
-    except ValueError:  # an int beyond Python's digit limit for str()
-        return f"an integer of more than {sys.get_int_max_str_digits()} digits"
-    return text if len(text) <= limit else f"{text[:limit - 20]}...({len(text)} characters)"
 
 
 def number_text(x) -> str:
@@ -50,24 +43,6 @@ def number_text(x) -> str:
     if isinstance(x, float) and abs(x) >= 1e6 and abs(x) == 10 ** round(math.log10(abs(x))):
         return f"{'-' if x < 0 else ''}1e{round(math.log10(abs(x)))}"
     return text
-
-
-def _one_line(text: str) -> str:
-    """``text`` with every non-printable character escaped, so that a message stays on one line."""
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
-
-
-class ScenarioError(ValueError):
-    """An invalid scenario: ``source: key: reason``, always on one line."""
-
-    def __init__(self, source: str, key: str, reason: str) -> None:
-        self.source, self.key, self.reason = source, key, reason
-        where = f"{_one_line(source)}: {_one_line(key)}" if key else _one_line(source)
-        super().__init__(f"{where}: {_one_line(reason)}")
-
-    def __reduce__(self):
-        # Raised in a worker process, it must come back whole (not as "a worker process died").
-        return type(self), (self.source, self.key, self.reason)
 
 
 KINDS = {

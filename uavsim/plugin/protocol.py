@@ -3,32 +3,13 @@
 A plugin is a module with :data:`hookimpl`-marked functions (the hooks are
 in :mod:`uavsim.plugin.hookspec`). A strategy plugin's ``uavsim_strategies`` returns
 :class:`Strategy` objects; ``Strategy.factory(params)`` returns what its
-extension point expects (:data:`EXTENSION_POINTS`):
-
-``primary_region``
-    ``f(situation: Situation) -> int``: the region whose centre the relay
-    serves (eq:searchprimary's region).
-``sensing_regions``
-    ``f(situation, primary, count) -> sequence of int``: the ``count``
-    regions the sensing UAVs will serve (distinct, not ``primary``).
-``relay``
-    ``f(situation, primary) -> int``: the UAV that relays for the primary
-    network (eq:searchprimary).
-``sensing_allocation``
-    ``f(situation, uavs, regions, weight) -> sequence of int``: a region (an
-    element of ``regions``) for each UAV of ``uavs``, all distinct;
-    ``weight[i, j] = E_i - hops_i(regions[j]) * Psi_flight`` (eq:searchsecondary).
-``mobility``
-    ``f(spec: MobilitySpec) -> agent``: an object with the methods of
-    :class:`Mobility`, one learning agent per UAV per lane.
-``reward``
-    ``f(rate, previous_rate, moved) -> float64 (lanes, uavs)``: the per-slot
-    reward (eq:reward); ``rate``/``previous_rate`` float64 and ``moved`` bool,
-    all ``(lanes, uavs)``. A reward with memory through an episode (e.g. the
-    best rate so far) is instead an object with a method
-    ``begin_episode(lanes, uavs)``, called at every episode's start, that
-    returns the episode's reward (a function as above, or a :class:`Kernel`
-    binding the arrays it keeps, fresh).
+extension point expects. The extension points are declared once, in
+:data:`POINTS`: each with the protocol its callable follows
+(:class:`PrimaryRegion`, :class:`SensingRegions`, :class:`Relay`,
+:class:`SensingAllocation`, :class:`MobilityFactory`, :class:`Reward`), what it
+decides and when the engine calls it. :data:`EXTENSION_POINTS`, the message for
+a factory that returns something else and the table of the documentation all
+derive from that declaration.
 
 Allocation strategies see one lane (one run) at a time and run once per
 (re-)allocation. ``mobility`` and ``reward`` see whole batches every slot.
@@ -46,6 +27,8 @@ actions in ``0..4``); a wrong one stops the run with one line naming it.
 
 from __future__ import annotations
 
+import inspect
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, make_dataclass
 from types import MappingProxyType
 from typing import Any, Callable, NamedTuple, Protocol, runtime_checkable
@@ -53,8 +36,9 @@ from typing import Any, Callable, NamedTuple, Protocol, runtime_checkable
 import numpy as np
 import pluggy
 
-from uavsim.plugin.params import Key, ParameterSet, ScenarioError
-from uavsim.physics.topology import ACTIONS, STAY, local_cells
+from uavsim.physics.topology import ACTIONS, STAY, Regions, local_cells
+from uavsim.plugin.errors import ScenarioError
+from uavsim.plugin.params import Key, ParameterSet
 
 PROJECT = "uavsim"
 #: Marks a plugin's hook implementations (the hooks are in :mod:`uavsim.plugin.hookspec`).
@@ -67,17 +51,6 @@ DOWN = 1  #: The action Down: to y - 1.
 LEFT = 2  #: The action Left: to x - 1.
 RIGHT = 3  #: The action Right: to x + 1.
 assert ACTIONS.index("stay") == STAY and ACTIONS[:4] == ("up", "down", "left", "right")
-
-#: Every extension point a strategy can serve: name -> what the strategy decides.
-EXTENSION_POINTS: dict[str, str] = {
-    "primary_region": "region served by the relay UAV",
-    "sensing_regions": "regions served by the sensing UAVs",
-    "relay": "UAV that relays for the primary network",
-    "sensing_allocation": "assignment of sensing UAVs to sensing regions",
-    "mobility": "movement of each UAV inside its region (one agent per UAV)",
-    "reward": "per-slot reward from rates and moves",
-}
-
 
 @dataclass(frozen=True)
 class Strategy:
@@ -374,6 +347,104 @@ MOBILITY_METHODS = ("allocate", "begin_episode", "act", "learn")
 MOBILITY_OPTIONAL = ("kernel", "greedy")
 
 
+# -- the extension points ---------------------------------------------------------------------------
+# What ``Strategy.factory(params)`` returns at each point is a callable following one of these protocols
+# (their parameter names are the ones the messages and the documentation show).
+
+
+class PrimaryRegion(Protocol):
+    """The region whose centre the relay serves (eq:searchprimary's region), seen by one lane at a time."""
+
+    def __call__(self, situation: Situation) -> int: ...
+
+
+class SensingRegions(Protocol):
+    """The ``count`` regions the sensing UAVs will serve: distinct, and not ``primary``."""
+
+    def __call__(self, situation: Situation, primary: int, count: int) -> Sequence[int]: ...
+
+
+class Relay(Protocol):
+    """The UAV that relays for the primary network (eq:searchprimary)."""
+
+    def __call__(self, situation: Situation, primary: int) -> int: ...
+
+
+class SensingAllocation(Protocol):
+    """A region (an element of ``regions``) for each UAV of ``uavs``, all distinct; ``weight[i, j] =
+    E_i - hops_i(regions[j]) * Psi_flight`` (eq:searchsecondary, an :class:`AllocationWeights`)."""
+
+    def __call__(self, situation: Situation, uavs: np.ndarray, regions: np.ndarray,
+                 weight: AllocationWeights) -> Sequence[int]: ...
+
+
+class MobilityFactory(Protocol):
+    """The batch's learning agents, one per UAV per lane: an object with the methods of :class:`Mobility`
+    (and may be of :class:`MobilityOptions`), built for every batch."""
+
+    def __call__(self, spec: MobilitySpec) -> Mobility: ...
+
+
+class Reward(Protocol):
+    """The per-slot reward (eq:reward), float64 ``(lanes, uavs)``, from ``rate``/``previous_rate`` float64 and
+    ``moved`` bool, all ``(lanes, uavs)``. A :class:`Kernel` is its compiled form. A reward with memory through
+    an episode (the best rate so far) is instead an object whose ``begin_episode(lanes, uavs)``, called at every
+    episode's start, returns the episode's reward (a function or a :class:`Kernel` binding fresh arrays)."""
+
+    def __call__(self, rate: np.ndarray, previous_rate: np.ndarray, moved: np.ndarray) -> np.ndarray: ...
+
+
+class ExtensionPoint(NamedTuple):
+    """One extension point of :data:`POINTS`."""
+
+    protocol: type  # what factory(params) returns follows it (its __call__'s parameters are the names shown)
+    result: str  # the callable's result, in words
+    decides: str  # what a strategy for the point decides
+    called: str  # when the engine calls the callable
+    otherwise: str = ""  # what else factory(params) may return, said after the callable
+
+    @property
+    def call(self) -> str:
+        """The callable as the messages and the documentation write it: ``f(situation, primary) -> UAV``."""
+        names = [n for n in inspect.signature(self.protocol.__call__).parameters if n != "self"]
+        return f"f({', '.join(names)}) -> {self.result}"
+
+    @property
+    def returns(self) -> str:
+        """What ``factory(params)`` must return, the end of the message when it returns something else."""
+        return f"it must return {self.call}{self.otherwise}"
+
+
+#: The extension points, declared once: name -> :class:`ExtensionPoint`. :data:`EXTENSION_POINTS`, the
+#: registry's check of what a factory returns (:data:`uavsim.plugin.registry.FACTORY_RETURNS`) and the
+#: table of the documentation derive from it; a new point is one entry here.
+POINTS: dict[str, ExtensionPoint] = {
+    "primary_region": ExtensionPoint(PrimaryRegion, "region", "region served by the relay UAV",
+                                     "once per allocation, per run"),
+    "sensing_regions": ExtensionPoint(SensingRegions, "regions", "regions served by the sensing UAVs",
+                                      "once per allocation, per run"),
+    "relay": ExtensionPoint(Relay, "UAV", "UAV that relays for the primary network", "once per allocation, per run"),
+    "sensing_allocation": ExtensionPoint(SensingAllocation, "regions", "assignment of sensing UAVs to sensing regions",
+                                         "once per allocation, per run"),
+    "mobility": ExtensionPoint(MobilityFactory, "agent", "movement of each UAV inside its region (one agent per UAV)",
+                               "once per batch; the agent's methods every slot, whole batch",
+                               " (an agent class itself, e.g. `lambda params: MyAgent`, or MyAgent.strategy(name) "
+                               "for a uavsim.MobilityAgent)"),
+    "reward": ExtensionPoint(Reward, "rewards", "per-slot reward from rates and moves", "every slot, whole batch",
+                             ", or a uavsim.Kernel, or an object with begin_episode(lanes, uavs) returning one of "
+                             "these"),
+}
+
+
+def decided(points: Mapping[str, ExtensionPoint]) -> dict[str, str]:
+    """``{point: what its strategy decides}`` of a declaration such as :data:`POINTS`."""
+    return {name: p.decides for name, p in points.items()}
+
+
+#: Every extension point a strategy can serve: name -> what the strategy decides (from :data:`POINTS`).
+EXTENSION_POINTS: dict[str, str] = decided(POINTS)
+
+
 def read_only(a: np.ndarray) -> np.ndarray:
     """A view of ``a`` that cannot be written through."""
     v = a.view()
@@ -381,147 +452,127 @@ def read_only(a: np.ndarray) -> np.ndarray:
     return v
 
 
-class BatchView:
+@runtime_checkable
+class BatchView(Protocol):
     """What an observer hook may read of the batch being simulated (``batch`` in the hooks).
 
     Arrays are read-only views of the live buffers, ``(lanes, uavs)`` unless
     stated, valid during the call: copy what you keep. The same view object is
     passed for the whole life of a batch, so ``batch is previous`` tells a new
-    batch from the last one.
+    batch from the last one. The engine implements this protocol
+    (:class:`uavsim.engine.batchview.LiveBatchView`); a plugin relies only on what it declares.
     """
-
-    def __init__(self, b) -> None:
-        self._b = b
 
     # -- fixed for the batch --
     @property
     def label(self) -> str:
         """The mode label of the rows (``"0"`` .. or ``"custom"``)."""
-        return self._b.label
 
     @property
     def runs(self) -> tuple[int, ...]:
         """The run index of every lane."""
-        return tuple(self._b.runs)
 
     @property
     def lanes(self) -> int:
-        return self._b.lanes
+        """Lanes (runs) simulated together in this batch."""
 
     @property
     def uavs(self) -> int:
         """UAV columns, joiners included (inactive until they join)."""
-        return self._b.uavs
 
     @property
     def steps(self) -> int:
-        return self._b.steps
+        """Slots per episode."""
 
     @property
-    def scenario(self):
+    def scenario(self) -> Mapping:
         """The resolved scenario (a read-only mapping at the top level; do not change what it holds)."""
-        return MappingProxyType(self._b.scenario)
 
     @property
-    def regions(self):
+    def regions(self) -> Regions:
         """The region geometry (:class:`uavsim.physics.topology.Regions`)."""
-        return self._b.world.regions
 
     @property
     def start_cells(self) -> np.ndarray:
         """int ``(N0, 2)``: where the initial UAVs stood before the first allocation."""
-        return read_only(self._b.world.cells)
 
     @property
     def available(self) -> np.ndarray:
         """bool ``(S, 5)``: the actions that stay inside a region."""
-        return read_only(self._b.available)
 
     @property
     def next_state(self) -> np.ndarray:
         """int64 ``(S, 5)``: the state each action reaches."""
-        return read_only(self._b.next_state)
 
     @property
-    def greedy(self):
+    def greedy(self) -> Callable[[np.ndarray], np.ndarray] | None:
         """The mobility agent's ``greedy(state)``, or None if it has none."""
-        return getattr(self._b.agent, "greedy", None)
 
     @property
     def hazards(self) -> list:
         """Every lane's disaster ``hazard()`` function, where the disaster model offers one."""
-        return [m.hazard for m in self._b.disasters if hasattr(m, "hazard")]
 
     # -- the emergency centre's state --
     @property
     def allocations(self) -> tuple:
         """The current :class:`uavsim.engine.emergency_centre.Allocation` of every lane."""
-        return tuple(self._b.centre.allocations)
 
     @property
     def region(self) -> np.ndarray:
         """int: the region each UAV serves (-1: none)."""
-        return read_only(self._b.centre.region)
 
     @property
     def relay(self) -> np.ndarray:
         """int ``(lanes,)``: the relay UAV of every lane (-1: none)."""
-        return read_only(self._b.centre.relay)
 
     @property
     def is_relay(self) -> np.ndarray:
-        return read_only(self._b.slots.is_relay)
+        """bool: whether the UAV relays."""
 
     @property
     def home(self) -> np.ndarray:
         """int ``(lanes, uavs, 2)``: the cell of a UAV without a region (and the allocation's target cells)."""
-        return read_only(self._b.fleet.home)
 
     @property
     def joined(self) -> np.ndarray:
-        return read_only(self._b.fleet.joined)
+        """bool: whether the UAV has joined the fleet (a dynamic scenario's ``uav_join`` adds UAVs later)."""
 
     @property
     def failed(self) -> np.ndarray:
-        return read_only(self._b.fleet.failed)
+        """bool: whether the UAV failed for good (a ``uav_failure`` event)."""
 
     @property
     def priority(self) -> np.ndarray:
         """float ``(lanes, M)``: every region's priority."""
-        return read_only(self._b.centre.priority)
 
     @property
     def nodes(self) -> list:
         """Every lane's ``{"pt", "pr", "ec"}`` positions, float ``(3,)`` each (copies)."""
-        return [{k: v.copy() for k, v in n.items()} for n in self._b.centre.nodes]
 
     @property
     def maps(self) -> np.ndarray:
         """float ``(lanes, uavs, S)``: every UAV's rate at every cell of its region (eq:R_PU, eq:R_SE)."""
-        return read_only(self._b.channel.maps)
 
     @property
     def start_state(self) -> np.ndarray:
         """int64: each UAV's state at an episode's start."""
-        return read_only(self._b.fleet.start_state)
 
     # -- live, slot by slot --
     @property
     def state(self) -> np.ndarray:
-        return read_only(self._b.slots.state)
+        """int64: each UAV's cell state in its region."""
 
     @property
     def energy(self) -> np.ndarray:
-        return read_only(self._b.slots.energy)
+        """float64: each UAV's energy, J."""
 
     @property
     def alive(self) -> np.ndarray:
-        return read_only(self._b.slots.alive)
+        """bool: whether the UAV takes part in the slot (it has a task and energy, and has not failed)."""
 
     @property
     def flight(self) -> np.ndarray:
         """int64: slots each UAV still flies to a new region (0: arrived)."""
-        return read_only(self._b.slots.flight)
 
 
 @dataclass(frozen=True)
@@ -568,8 +619,11 @@ EPISODE_METRICS = (
     Metric("energy_start", "float", None, True, "J, post-allocation energy"),
     Metric("energy_75", "float", None, True, "J, after slot floor(0.75 T)"),
     Metric("energy_end", "float", "energy", True, "J"),
-    Metric("consumption_rate", "float", None, True, "J per slot over the first floor(0.75 T) slots"),
-    Metric("lifetime", "int", None, True, "transmissions + floor(energy_end / psi_tx)"),
+    Metric("consumption_rate", "float", None, True, "(energy_start - energy_75) over floor(0.75 T) slots "
+           "(metrics.consumption = 'per-slot', the default) or over the lifetime ('per-lifetime')"),
+    Metric("lifetime", "int", None, True, "transmissions + floor(energy_end / psi_tx) (metrics.lifetime = "
+           "'transmissions', the default), or the first slot of the episode's lowest energy + trunc(that energy / "
+           "psi_tx) - 1, at least 0 ('energy-minimum'); docs/model.md#metrics"),
 )
 
 #: Aggregates of one episode (docs/model.md#metrics): ``runs`` (int (lanes,): run index of each lane),
@@ -587,7 +641,8 @@ EpisodeRecord.__doc__ = "Aggregates of one episode (docs/model.md#metrics), arra
 
 
 __all__ = [
-    "BatchView", "DOWN", "EXTENSION_POINTS", "LEFT", "MOBILITY_METHODS", "MOBILITY_OPTIONAL", "RIGHT", "STAY", "UP",
+    "BatchView", "DOWN", "EXTENSION_POINTS", "ExtensionPoint", "MobilityFactory", "POINTS", "PrimaryRegion", "Relay",
+    "Reward", "SensingAllocation", "SensingRegions", "LEFT", "MOBILITY_METHODS", "MOBILITY_OPTIONAL", "RIGHT", "STAY", "UP",
     "DisasterModel", "EPISODE_METRICS", "EpisodeRecord", "Metric", "Kernel", "Key", "Mobility", "MobilityOptions", "MobilitySpec", "ParameterSet", "ScenarioError",
     "Policy", "Situation", "SlotView", "Strategy", "hookimpl",
 ]

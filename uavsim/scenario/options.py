@@ -11,8 +11,7 @@ import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from uavsim.plugin.errors import UsageError
-from uavsim.plugin.params import show
+from uavsim.plugin.errors import UsageError, show
 from uavsim.scenario.schema import deep_update, nest
 
 #: The scenario key each option sets (``sets`` holds any dotted keys besides).
@@ -33,6 +32,12 @@ class RunOptions:
     seed: int | None = None
     mode: int | None = None
     sets: dict | None = None
+
+    @classmethod
+    def of(cls, given: Mapping) -> "RunOptions":
+        """The options among ``given`` (a function's ``locals()`` or keyword arguments): every entry named like a
+        field and not None, so that a function offering the options as keywords spells them once, here."""
+        return cls(**{f.name: given[f.name] for f in dataclasses.fields(cls) if given.get(f.name) is not None})
 
     @classmethod
     def from_args(cls, args, **given) -> "RunOptions":

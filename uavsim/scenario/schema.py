@@ -18,7 +18,8 @@ from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Any
 
-from uavsim.plugin.params import Key, ParameterSet, ScenarioError, coerce, number_text, show
+from uavsim.plugin.params import Key, ParameterSet, available, coerce, number_text
+from uavsim.plugin.errors import ScenarioError, show
 from uavsim.plugin.protocol import EXTENSION_POINTS
 
 
@@ -54,6 +55,7 @@ def _one_of(*options):
     def check(v):
         return None if v in options else f"must be one of {', '.join(map(repr, options))}"
 
+    check.options = options  # the names, for the JSON Schema (uavsim.scenario.json_schema)
     return check
 
 
@@ -98,6 +100,16 @@ SCHEMA: dict[str, Any] = {
                       check=_one_of("rayleigh", "none")),
         "coherence_slots": _bounded("int", 0, "slots a fading draw lasts; 0 = one episode", "slots", low=0,
                                     high=MAX_MISSION),
+        "sensing_link": Key("str", "direct", "a sensing UAV's rate (docs/model.md#channel): 'direct' (one hop to the "
+                            "EC, the time share lambda_i of the second half-slot, eq:R_SE) or 'two-hop' (the authors' "
+                            "code: amplify-and-forward from radio.source through the UAV to the EC, no time shares)",
+                            check=_one_of("direct", "two-hop")),
+        "source": _bounded("point", None, "the sensed source node of 'two-hop' [x, y, z]; default (-5, L2/2, h_uav), "
+                           "where the authors' code puts it", "cells", low=-MAX_COORD, high=MAX_COORD, interval=True),
+        "p_source_mw": _bounded("float", 20.0, "the source node's power P_S on source -> UAV ('two-hop')", "mW",
+                                low=0, high=MAX_POWER),
+        "p_uav_ec_mw": _bounded("float", None, "a sensing UAV's power on its link to the EC; default P_U "
+                                "(radio.p_uav_mw)", "mW", low=0, high=MAX_POWER),
     },
     "energy": {
         "flight_j": _bounded("float", 10.0, "Psi_flight, energy per hop of a flight between regions", "J/hop", low=0,
@@ -109,6 +121,15 @@ SCHEMA: dict[str, Any] = {
         "depletion": Key("str", "dies", "an empty battery: 'dies' (docs/model.md#energy) or 'clamps' (the "
                          "authors' code: the UAV keeps flying and sending at 0 J, and a move counts as one only if "
                          "the slot took more than Psi_move)", check=_one_of("dies", "clamps")),
+    },
+    "metrics": {
+        "consumption": Key("str", "per-slot", "the consumption rate (docs/model.md#metrics): 'per-slot' (the drop to "
+                           "slot floor(0.75 T) over floor(0.75 T)) or 'per-lifetime' (the same drop over the lifetime, "
+                           "the paper's text and the authors' code)", check=_one_of("per-slot", "per-lifetime")),
+        "lifetime": Key("str", "transmissions", "the lifetime (docs/model.md#metrics): 'transmissions' (made plus "
+                        "those the energy left would pay for) or 'energy-minimum' (the authors' code: the slot at "
+                        "which the energy bottoms out, plus floor(E_min / psi_tx), minus 1)",
+                        check=_one_of("transmissions", "energy-minimum")),
     },
     "priority": {
         "map": _bounded("floats", None, "priority of each region (M values >= 0); default 1/distance to the EC",
@@ -137,6 +158,9 @@ SCHEMA: dict[str, Any] = {
     },
     "events": Key("events", [], "scheduled or random events, one [[events]] table each", max_items=MAX_EVENTS),
     "strategies": {point: Key("str", None, f"strategy for {doc}") for point, doc in EXTENSION_POINTS.items()},
+    # Checked by check_mode_strategies: keys are mode numbers, each a table like [strategies].
+    "mode_strategies": Key("table", {}, "strategies of one mode only, one [mode_strategies.N] table per mode N, "
+                           "keyed like [strategies]: in mode N they replace the preset's and [strategies]' choice"),
     "plugin": Key("table", {}, "parameters of strategies and disaster models, one [plugin.NAME] table each "
                   "(declared by their plugins)"),
 }
@@ -262,23 +286,6 @@ def check_parameters(s: dict, source: str, registry) -> None:
                 raise ScenarioError(source, where, f"{reason}, got {show(effective[k])}")
 
 
-def parameters_for(registry, name: str, s: dict, learning: bool) -> dict:
-    """What the factory of strategy ``name`` receives: its declared defaults, then (for the learning
-    strategies) the whole ``[learning]`` table, then its own ``[plugin.NAME]`` table.
-
-    A key the strategy declares for itself alone (not ``shared="learning"``) keeps its own default:
-    ``learning.epsilon`` (Q-learning's exploration) is not the ``policy`` strategy's ``epsilon``."""
-    keys = registry.parameters.owners.get(name, {})
-    params = {k: copy.deepcopy(spec.default) for k, spec in keys.items()}
-    if learning:
-        params.update({k: v for k, v in s["learning"].items() if k not in keys or keys[k].shared == "learning"})
-    else:
-        params.update({k: s["learning"][k] for k, spec in keys.items() if spec.shared == "learning"
-                       and k in s["learning"]})
-    params.update(s["plugin"].get(name, {}))
-    return params
-
-
 def _all_leaves(registry) -> list[str]:
     return _leaf_keys(SCHEMA) + [f"learning.{k}" for k in registry.parameters.shared("learning")]
 
@@ -313,6 +320,9 @@ def _check_whole(s: dict, source: str) -> None:
         reason = _at_uav_cell(w[node], (l1, l2), h)
         if reason:
             raise ScenarioError(source, f"world.{node}", reason)
+    reason = _at_uav_cell(s["radio"]["source"], (l1, l2), h)
+    if reason:
+        raise ScenarioError(source, "radio.source", reason)
     if h == 0 and w["nodes"] == "default" and any(w[n] is None for n in ("pt", "pr")):
         # The authors' PT (0, L2/2, 0) and PR (3 L1/4, L2/2, 0) are ground nodes among the UAV cells
         # (on a cell when L2 is even): at altitude 0 a UAV would sit on, or next to, them.
@@ -472,7 +482,32 @@ def resolve(given: dict | None = None, source: str = "<dict>", base: dict | None
     check_parameters(s, source, registry)
     _check_whole(s, source)
     check_events(s, source)
+    check_mode_strategies(s, source, registry)
     return s
+
+
+def check_mode_strategies(s: dict, source: str, registry) -> None:
+    """``[mode_strategies.N]``: N a mode some plugin registers, each key an extension point, each value a
+    strategy offered for that point (the names are checked as ``[strategies]``' are)."""
+    for mode, table in s["mode_strategies"].items():
+        where = f"mode_strategies.{show(mode, 40) if not isinstance(mode, str) else mode}"
+        if not (isinstance(mode, str) and mode.isascii() and mode.isdecimal() and str(int(mode)) == mode):
+            raise ScenarioError(source, where, "must be named by a mode number (for example [mode_strategies.1])")
+        if int(mode) not in registry.modes:
+            raise ScenarioError(source, where, f"mode {mode} is not defined by any plugin "
+                                f"{available(sorted(registry.modes))}")
+        if not isinstance(table, dict):
+            raise ScenarioError(source, where, f"must be a table, got {type(table).__name__} {show(table)}")
+        for point, name in table.items():
+            if point not in EXTENSION_POINTS:
+                raise ScenarioError(source, f"{where}.{point}",
+                                    f"unknown key{_unknown_key_hint(point, EXTENSION_POINTS, where + '.')}")
+            if not isinstance(name, str):
+                raise ScenarioError(source, f"{where}.{point}",
+                                    f"must be a string, got {type(name).__name__} {show(name)}")
+            if name not in registry.names(point):
+                raise ScenarioError(source, f"{where}.{point}",
+                                    f"no strategy named {name!r} {available(registry.names(point))}")
 
 
 def _depth(value, level: int = 0) -> int:

@@ -6,7 +6,7 @@ import sys
 
 from uavsim.api import CMDLINE
 from uavsim.scenario.options import RunOptions
-from uavsim.plugin.params import ScenarioError
+from uavsim.plugin.errors import ScenarioError
 from uavsim.sweep.spec import MAX_POINTS
 
 
@@ -59,6 +59,38 @@ def tls_files(args) -> tuple:
     return args.tls_ca_file, args.tls_cert, args.tls_key
 
 
+def _plan_signals() -> None:
+    """``--plan`` starts and writes nothing: stopped (Ctrl-C, SIGTERM), it says so, not "continue with --resume"."""
+    import signal
+
+    from uavsim.engine import interrupt
+
+    pending = interrupt.exit_code() - 128 if interrupt.requested() else None
+    interrupt.install(resumable=False)
+    if pending is not None:  # a stop that came before this point is noted again, under the plan's message
+        signal.raise_signal(pending)
+
+
+def _print_plan(text: str) -> int:
+    """Write the plan to stdout; a full disk or another write error is one line and exit 1 (a closed pipe, as
+    ``| head`` closes it, is the command line's: exit 0)."""
+    import os
+
+    try:
+        sys.stdout.write(text + "\n")
+        sys.stdout.flush()
+    except BrokenPipeError:
+        raise
+    except OSError as exc:
+        try:  # what stays in stdout's buffer must not fail again as the interpreter exits
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError, AttributeError):
+            pass
+        print(f"uavsim: error: <stdout>: cannot write the plan ({exc.strerror or exc})", file=sys.stderr)
+        return 1
+    return 0
+
+
 def main(args, sets: dict, modes: list[int] | None) -> int:
     from tqdm import tqdm
 
@@ -78,6 +110,8 @@ def main(args, sets: dict, modes: list[int] | None) -> int:
             raise ScenarioError(CMDLINE, f"--{name.replace('_', '-')}", f"must be >= 1, got {value}")
     if args.plan and args.resume:
         raise ScenarioError(CMDLINE, "--plan", "shows the whole sweep; it does not combine with --resume")
+    if args.plan:
+        _plan_signals()
     scheduler = scheduler_address(args.scheduler, tls_files(args))
     if scheduler and args.workers is not None:
         raise ScenarioError(CMDLINE, "--workers", "sizes the LocalCluster; with a scheduler the cluster has its own "
@@ -87,10 +121,10 @@ def main(args, sets: dict, modes: list[int] | None) -> int:
                  RunOptions.from_args(args, mode=None, sets=sets).overrides(), args.plugins, memory_limit=limit,
                  max_points=args.max_points if args.max_points is not None else MAX_POINTS)
     if args.plan:
-        from uavsim.sweep.runner import plan_text
+        from uavsim.sweep.runner import check_out, output_names, plan_text
 
-        print(plan_text(spec, args.workers, args.batch, remote=scheduler is not None))
-        return 0
+        check_out(args.out, output_names(spec))  # what the sweep would refuse of --out, read and not created
+        return _print_plan(plan_text(spec, args.workers, args.batch, remote=scheduler is not None))
     bar = tqdm(total=None, unit="unit", disable=args.quiet or not sys.stderr.isatty(), leave=False)
 
     def progress(n: int, total: int) -> None:

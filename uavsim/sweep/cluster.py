@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 from uavsim.engine import interrupt
 from uavsim.api import CMDLINE, Session, WorkerDied
-from uavsim.plugin.params import ScenarioError, show
+from uavsim.plugin.errors import ScenarioError, show
 from uavsim.io.provenance import differences
 from uavsim.sweep.work import environment, run_unit
 

@@ -16,8 +16,8 @@ from pathlib import Path
 
 from uavsim.engine import interrupt
 from uavsim.extras import require
-from uavsim.plugin.params import show
-from uavsim.api import Unit, mode_scenarios, plan_units
+from uavsim.plugin.errors import ScenarioError, show
+from uavsim.api import CMDLINE, Unit, mode_scenarios, plan_units
 from uavsim.scenario.options import RunOptions
 from uavsim.io.checkpoint import AlreadyComplete, interrupted_manifest
 from uavsim.io.dataset import DATASET, SAME, SweepStore, load_sweep, read_units, refuse_links, table
@@ -90,6 +90,33 @@ def plan_text(sweep: Sweep, workers: int | None, batch: int | None, remote: bool
     return "\n".join(lines)
 
 
+def output_names(sweep: Sweep) -> list[str]:
+    """The files a sweep writes into its folder besides the dataset and ``manifest.json``."""
+    return ["summary.csv", *(f"{figure_stem(a.keys)}.{ext}" for a in sweep.axes for ext in ("png", "pdf", "csv"))]
+
+
+def check_out(out, stems) -> None:
+    """What the sweep's output folder would be refused for, checked without creating or changing anything: a
+    planted link, a file where the folder (or one above it) must be, a folder where a file goes, a file where
+    the dataset goes. Run before a cluster starts, and by ``--plan``."""
+    out = Path(out)
+    refuse_links(out, stems)
+    for parent in [out, *out.parents]:
+        if parent.exists() and not parent.is_dir():
+            where = "is a file" if parent == out else f"lies below {parent}, which is a file"
+            raise ScenarioError(CMDLINE, "--out", f"{out} {where}, not a folder")
+        if parent.exists():
+            if not os.access(parent, os.W_OK | os.X_OK):
+                raise ScenarioError(CMDLINE, "--out", f"cannot create {out} (Permission denied)" if parent != out
+                                    else f"cannot write into {out} (Permission denied)")
+            break
+    for name in [*stems, "manifest.json"]:
+        if (out / name).is_dir():
+            raise ScenarioError(CMDLINE, "--out", f"{out / name} is a folder, where uavsim writes a file")
+    if (out / DATASET).exists() and not (out / DATASET).is_dir():
+        raise ScenarioError(CMDLINE, "--out", f"{out / DATASET} is a file, where uavsim writes the dataset; remove it")
+
+
 def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, workers: int | None = None,
               batch: int | None = None, resume: bool = False, progress=None) -> dict:
     """Run ``sweep`` into ``out``; return the final manifest.
@@ -104,13 +131,13 @@ def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, w
     first = sweep.points[0].session
     columns = COLUMNS + tuple(episode_columns(first.pm.hook))
     base = {"uavsim_version": __version__, "provenance": provenance(), "command": "sweep", "sweep": describe(sweep)}
-    stems = ["summary.csv", *(f"{figure_stem(a.keys)}.{ext}" for a in sweep.axes for ext in ("png", "pdf", "csv"))]
+    stems = output_names(sweep)
     by_index = {p.index: p for p in sweep.points}
     compute = [0.0]
     per_point = modes_at(sweep)
     expected = {(p.index, label): s["runs"] for p, modes in per_point for label, s in modes}
     scheduler = dask_cluster.as_scheduler(scheduler)
-    refuse_links(out, stems)  # what the store refuses too, but before a cluster is started for nothing
+    check_out(out, stems)  # what the store refuses too, but before a cluster is started for nothing
     if resume:  # refused, or complete already (exit 0, nothing rewritten), before a cluster starts
         interrupted_manifest(out, json.loads(json.dumps(sweep.identity())), "sweep", SAME, warn=False, units=DATASET)
     with (_given(client) if client is not None else
@@ -180,7 +207,7 @@ def sweep(out, axes: dict | None = None, *, sweep_file=None, scenario=None, mode
     """
     require("uavsim.run_sweep", config_error=dask_config_error)
     spec = build(sweep_file, (), scenario, list(modes) if modes is not None else None,
-                 RunOptions(runs=runs, episodes=episodes, steps=steps, seed=seed, sets=sets).overrides(),
+                 RunOptions.of(locals()).overrides(),
                  list(plugins), grid=axes, max_points=MAX_POINTS if max_points is None else max_points)
     try:
         run_sweep(spec, out, client=client, scheduler=scheduler, workers=workers, batch=batch, resume=resume)

@@ -28,8 +28,9 @@ import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from uavsim.api import CMDLINE, Session, open_session
-from uavsim.plugin.params import ScenarioError, show
+from uavsim.api import CMDLINE, Session, build_check, mode_scenarios, open_session
+from uavsim.engine import interrupt
+from uavsim.plugin.errors import ScenarioError, show
 from uavsim.scenario.schema import apply_overrides, deep_update, nest, parse_value, read_toml
 
 #: The keys of a sweep file.
@@ -311,6 +312,9 @@ def build(sweep_file: str | None = None, options: list[str] = (), scenario: str 
         fixed_sess = open_session(scenario, fixed, plugins, modes=modes)
     if modes is None:
         modes = [fixed_sess.scenario["mode"]]
+    # What one point costs this process while the sweep runs (its session and its modes' scenarios), measured on
+    # the fixed scenario: the grid's points are counted against it before any is built.
+    per_point = point_bytes(scenario, fixed, plugins, modes)
     axes = _axes(doc, source, list(options), grid)
     if not axes and sweep_file is not None:
         raise ScenarioError(source, "axes", 'no axis: give [axes] "KEY" = [V1, V2, ...], a [[zip]] of keys, or '
@@ -318,28 +322,39 @@ def build(sweep_file: str | None = None, options: list[str] = (), scenario: str 
     if not axes:
         raise ScenarioError(CMDLINE, "--sweep", "no axis: give --sweep KEY=V1,V2,... or [axes] in a sweep file")
     _check_keys(axes)
-    count_points(axes, max_points)
+    total = count_points(axes, max_points)
+    from uavsim.scenario.budget import check, default_limit
+
+    limit = memory_limit if memory_limit is not None else default_limit()
+    check_point_list(axes, total, per_point, limit)
     for axis in axes:
         _check_values(axis, fixed_sess)
     resolved: list[dict[int, tuple]] = [{} for _ in axes]
     sweep = Sweep(source, scenario, list(modes), list(plugins), axes, overrides=fixed)
     where = next((a.source for a in axes if a.source != CMDLINE), CMDLINE)
-    combos = list(itertools.product(*(range(len(a.values)) for a in axes)))
-    for index, combo in enumerate(combos):
+    modes_at = (source, "modes") if file_modes is not None and modes == file_modes else (CMDLINE, "--modes")
+    for index, combo in enumerate(itertools.product(*(range(len(a.values)) for a in axes))):
+        interrupt.check()  # a stop while thousands of points are checked is taken at once, not after the last
         point: dict = {}
         for axis, i in zip(axes, combo):
             for key, raw in zip(axis.keys, axis.values[i]):
                 deep_update(point, nest(key, raw))
         try:
             sess = open_session(scenario, deep_update(_copy(fixed), point), plugins, modes=modes)
-            if memory_limit is not None:
-                from uavsim.scenario.budget import check
-
-                check(sess.scenario, sess.source, memory_limit, len(modes))
+            check(sess.scenario, sess.source, limit, len(modes))
+            build_agents(sess, modes)
         except ScenarioError as exc:
             at = ", ".join(f"{k}={show(v)}" for axis, i in zip(axes, combo) for k, v in zip(axis.keys, axis.values[i]))
             src, key = _blame(exc, axes, doc, source, where)
-            raise ScenarioError(src, key, f"{exc.reason} (at point {index + 1} of {len(combos)}: {at})") from None
+            reason = exc.reason
+            if src == UNNAMED and not _holds(overrides or {}, exc.key):
+                # A strategy refused what no input of the sweep names (mode 6 with no policy registered): its modes.
+                src, key = modes_at
+                reason = f"mode {exc.mode}: {exc.key}: {exc.refused.reason}" if isinstance(exc, ModeRefused) \
+                    else f"{exc.key}: {reason}"
+            elif src == UNNAMED:
+                src = CMDLINE
+            raise ScenarioError(src, key, f"{reason} (at point {index + 1} of {total}: {at})") from None
         given = {}  # the swept values as the resolved scenario holds them (1 -> 1.0 for a float key)
         for axis, i, seen in zip(axes, combo, resolved):
             seen[i] = tuple(_value_at(sess.scenario, k) for k in axis.keys)
@@ -348,6 +363,83 @@ def build(sweep_file: str | None = None, options: list[str] = (), scenario: str 
     for axis, seen in zip(axes, resolved):
         _check_distinct(axis, seen)
     return sweep
+
+
+def point_bytes(scenario, fixed: dict, plugins, modes) -> int:
+    """Bytes this process holds for one point of the sweep: its session (plugin manager, registry, resolved
+    scenario, each mode's strategies) and its modes' scenarios, measured on one opened on the fixed overrides
+    and checked as every point is."""
+    import gc
+    import tracemalloc
+
+    def one_point():
+        sess = open_session(scenario, _copy(fixed), plugins, modes=modes)
+        try:
+            build_agents(sess, modes)
+        except ScenarioError:
+            pass  # refused here, it may not be at the points (an axis names the policy): each point says
+        return sess, mode_scenarios(sess, modes)
+
+    one_point()  # first, what one process does once (imports, compiled kernels), not counted for every point
+    started = not tracemalloc.is_tracing()
+    if started:
+        tracemalloc.start()
+    try:
+        gc.collect()
+        before = tracemalloc.get_traced_memory()[0]
+        held = one_point()
+        gc.collect()
+        size = tracemalloc.get_traced_memory()[0] - before
+    finally:
+        if started:
+            tracemalloc.stop()
+    del held
+    return max(size, 1)
+
+
+def check_point_list(axes: list[Axis], total: int, per_point: int, limit: int) -> None:
+    """Refuse a grid whose points would not fit in ``limit`` bytes (``--max-memory``), before one is built."""
+    from uavsim.scenario.budget import human
+
+    need = total * per_point
+    if need > limit:
+        sizes = " x ".join(str(len(a.values)) for a in axes)
+        raise ScenarioError(next((a.source for a in axes if a.source != CMDLINE), CMDLINE), "points",
+                            f"{sizes} = {total} points need about {human(need)} of memory in this process "
+                            f"({human(per_point)} each, held while the sweep runs), more than --max-memory "
+                            f"{human(limit)}; give fewer values")
+
+
+#: The source a strategy's factory names in its refusals: it does not know which file the scenario came from.
+UNNAMED = "<scenario>"
+
+
+def build_agents(sess: Session, modes) -> None:
+    """Each mode's batch built for one run, as a unit of the sweep builds it, with no slot simulated
+    (:func:`uavsim.api.build_check`): what a strategy refuses only once it sees the batch (mode 6 with no
+    registered policy, or a policy name that is not registered) is refused here, before a cluster or an
+    output folder exists."""
+    pairs = mode_scenarios(sess, modes)
+    try:
+        build_check(sess, pairs)
+    except ScenarioError:
+        for mode, pair in zip(modes, pairs):  # which mode: each again alone
+            try:
+                build_check(sess, [pair])
+            except ScenarioError as exc:
+                raise ModeRefused(mode, exc) from None
+        raise
+
+
+class ModeRefused(ScenarioError):
+    """A mode's strategy refused the scenario as its batch was built (``mode``: which mode)."""
+
+    def __init__(self, mode: int, exc: ScenarioError) -> None:
+        super().__init__(exc.source, exc.key, f"mode {mode}: {exc.reason}")
+        self.mode, self.refused = mode, exc
+
+    def __reduce__(self):
+        return type(self), (self.mode, self.refused)
 
 
 def _copy(d: dict) -> dict:

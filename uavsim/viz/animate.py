@@ -34,7 +34,7 @@ from uavsim.io import safepath
 from uavsim.io.outfolder import CMDLINE, check_out_file, episode_range, read_manifest
 from uavsim.io.atomic import OutputError, file_mode, replacing
 from uavsim.io.positions_file import ROLES, Record
-from uavsim.plugin.params import ScenarioError
+from uavsim.plugin.errors import ScenarioError
 
 SIZE, DPI, FPS = (5.6, 4.4), 100, 10  # 560 x 440 pixels: even sides, as H.264 wants
 #: The most frames one animation draws unless --max-frames says otherwise (about 2 minutes of drawing here).
@@ -55,7 +55,21 @@ def add_arguments(p) -> None:
     p.add_argument("--fps", type=int, default=FPS, help=f"frames per second (default {FPS})")
     p.add_argument("--max-frames", type=int, default=MAX_FRAMES, metavar="N",
                    help=f"refuse to draw more than N frames (default {MAX_FRAMES}; memory stays flat whatever N)")
+    p.add_argument("--max-memory", type=_size, default=None, metavar="SIZE",
+                   help="refuse, before drawing, an animation estimated to need more memory (4G, 512M or bytes; "
+                   "default: 75%% of the machine's RAM)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _size(text: str) -> int:
+    import argparse
+
+    from uavsim.scenario.budget import parse_size
+
+    try:
+        return parse_size(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a size such as 4G, 512M or bytes, got {text!r}") from None
 
 
 def canvas_image(fig):
@@ -327,10 +341,12 @@ class Scene:
 
 
 def animate(folder, run: int = 0, episodes: str | None = None, every: int = 1, out=None, fps: int = FPS,
-            progress: bool = False, max_frames: int = MAX_FRAMES) -> Path:
+            progress: bool = False, max_frames: int = MAX_FRAMES, max_memory: int | None = None) -> Path:
     """Write the animation of ``run`` of ``folder``; return its path.
 
     At most ``max_frames`` frames are drawn (:data:`MAX_FRAMES` by default): more is refused before drawing.
+    The run's record and the figure are estimated first (:func:`uavsim.scenario.budget.check_animate`): more
+    than ``max_memory`` bytes (default: 75% of the RAM) is refused before the record is read.
     """
     from tqdm import tqdm
 
@@ -343,6 +359,11 @@ def animate(folder, run: int = 0, episodes: str | None = None, every: int = 1, o
         raise ScenarioError(CMDLINE, "--fps", f"must be <= 1000, got {fps}")
     path = Path(out) if out is not None else folder / f"animation-run-{run}.gif"
     check_out(path)
+    from uavsim.scenario.budget import check_animate
+
+    every_slots = manifest.get("identity", {}).get("positions", 1)  # as run --positions recorded it
+    check_animate(manifest["scenario"], str(folder / "positions.npz"), every_slots if isinstance(every_slots, int)
+                  and every_slots >= 1 else 1, max_memory)
     rec = Record(folder, run, manifest)
     lo, hi = episode_range(episodes, rec.meta["episodes"])
     steps = rec.meta["steps"]
@@ -390,7 +411,8 @@ def animate(folder, run: int = 0, episodes: str | None = None, every: int = 1, o
 
 def main(args) -> int:
     path = animate(args.folder, args.run, args.episodes, args.every, args.out, args.fps,
-                   progress=not args.quiet and sys.stderr.isatty(), max_frames=args.max_frames)
+                   progress=not args.quiet and sys.stderr.isatty(), max_frames=args.max_frames,
+                   max_memory=getattr(args, "max_memory", None))
     if not args.quiet:
         print(f"wrote {path}")
     return 0

@@ -25,14 +25,18 @@ from uavsim.io.csvcells import text_of
 from uavsim.io.outfolder import CMDLINE, check_out_folder, mode_labels, read_manifest
 from uavsim.io.episode_blocks import ROLES, Block
 from uavsim.io.results import ALLOCATION_COLUMNS, Results
-from uavsim.plugin.params import available as choices, show
-from uavsim.plugin.params import ScenarioError
-from uavsim.scenario.budget import default_limit, human
+from uavsim.plugin.params import available as choices
+from uavsim.plugin.errors import ScenarioError, show
+from uavsim.scenario.budget import PLOT_ROWS, check_plot_rows, default_limit, human
 from uavsim.scenario.schema import uav_columns
 
 METRICS = (*COMPARE_FIGURES, "timeline")
 _INTS = {"run", "episode", "uav", *(m.name for m in CSV_METRICS if m.kind == "int")}
-_FLOAT = re.compile(r"^(?:np\.float64\()?([^()]*)\)?$")  # early versions wrote numpy's repr
+# Numbers as uavsim writes them (ASCII digits: repr of a float, str of an int). Python's float() and int()
+# also take "1_000", surrounding spaces and other scripts' digits ("٣"): no uavsim CSV holds those.
+_FLOAT = re.compile(r"^(?:np\.float64\()?([+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|[+-]?(?:inf|nan))\)?$",
+                    re.ASCII)  # early versions wrote numpy's repr, np.float64(...)
+_INT = re.compile(r"^-?[0-9]+$", re.ASCII)
 
 
 def add_arguments(p) -> None:
@@ -41,6 +45,9 @@ def add_arguments(p) -> None:
     p.add_argument("--modes", help="comma-separated modes to draw (default: all in the folder)")
     p.add_argument("--metrics", help=f"comma-separated figures to draw: {', '.join(METRICS)} (default: all)")
     p.add_argument("--out", metavar="DIR", help="where the figures go (default: OUT itself)")
+    p.add_argument("--max-rows", type=int, default=PLOT_ROWS, metavar="N",
+                   help=f"refuse to read more than N rows of episodes.csv (default {PLOT_ROWS}: about 45 s of "
+                   "reading and checking)")
     p.add_argument("--quiet", action="store_true", help="no summary line")
 
 
@@ -102,14 +109,17 @@ def _csv_rows(path: Path, header: tuple, rows: int, extra_columns: bool = False)
 def _float(text: str) -> float:
     if len(text) > 40:
         raise ValueError(text)
-    x = float(_FLOAT.match(text).group(1))
+    number = _FLOAT.fullmatch(text)
+    if number is None:
+        raise ValueError(text)
+    x = float(number.group(1))
     if not abs(x) <= MAX_VALUE:  # NaN, infinity or absurdly large
         raise ValueError(text)
     return x
 
 
 def _int(text: str) -> int:
-    if len(text) > 20:
+    if len(text) > 20 or not _INT.fullmatch(text):
         raise ValueError(text)
     x = int(text)
     if abs(x) >= 2**53:
@@ -209,17 +219,19 @@ def _memory_check(path: Path, rows: int) -> None:
 ROW_MEMORY = 600
 
 
-def load_results(folder: Path, manifest: dict) -> Results:
+def load_results(folder: Path, manifest: dict, max_rows: int = PLOT_ROWS) -> Results:
     """The rows of ``episodes.csv`` (or ``episodes.parquet``) as the :class:`Results` the command had.
 
     Every mode x run x episode x UAV of the manifest must have exactly one row; every number must be finite
-    (and at most :data:`MAX_VALUE` in size), every index in range.
+    (and at most :data:`MAX_VALUE` in size), every index in range. More than ``max_rows`` rows are refused
+    before the first is read (:func:`uavsim.scenario.budget.check_plot_rows`).
     """
     name = episode_file(folder)
     path = folder / name
     labels = mode_labels(manifest)
     shape = expected_rows(manifest)
     total = len(labels) * shape[0] * shape[1] * shape[2]
+    check_plot_rows(str(path), total, max_rows, timeline=f"{TIMELINE}.csv" in manifest["outputs"])
     _memory_check(path, total)
     if name.endswith(".parquet"):
         rows, parse = _parquet_rows(path, total), _parquet_values
@@ -351,9 +363,13 @@ def needs(metric: str, folder: Path) -> list[str]:
 
 
 def plot(folder, formats: str | None = "png,pdf", modes: str | None = None, metrics: str | None = None,
-         out=None) -> list[str]:
-    """Redraw the figures of ``folder`` (into ``out``, default the folder); return the files written."""
+         out=None, max_rows: int = PLOT_ROWS) -> list[str]:
+    """Redraw the figures of ``folder`` (into ``out``, default the folder); return the files written.
+
+    ``episodes.csv`` of more than ``max_rows`` rows is refused before it is read."""
     folder = Path(folder)
+    if max_rows < 1:
+        raise ScenarioError(CMDLINE, "--max-rows", f"must be >= 1, got {max_rows}")
     manifest = read_manifest(folder)
     fmts = _choice(formats, "--format", list(style.FORMATS), "formats")
     labels = _choice(modes, "--modes", mode_labels(manifest), "modes")
@@ -373,7 +389,7 @@ def plot(folder, formats: str | None = "png,pdf", modes: str | None = None, metr
     target = Path(out) if out is not None else folder
     check_out_folder(target)
     # Everything is read and checked before the first file is written.
-    res = load_results(folder, manifest) if any(m in COMPARE_FIGURES for m in chosen) else None
+    res = load_results(folder, manifest, max_rows) if any(m in COMPARE_FIGURES for m in chosen) else None
     timeline = load_timeline(folder, manifest) if "timeline" in chosen else None
     try:
         target.mkdir(parents=True, exist_ok=True)
@@ -392,7 +408,7 @@ def plot(folder, formats: str | None = "png,pdf", modes: str | None = None, metr
 
 
 def main(args) -> int:
-    files = plot(args.folder, args.format, args.modes, args.metrics, args.out)
+    files = plot(args.folder, args.format, args.modes, args.metrics, args.out, getattr(args, "max_rows", PLOT_ROWS))
     if not args.quiet:
         print(f"wrote {', '.join(files)} to {args.out or args.folder}")
     return 0

@@ -83,6 +83,10 @@ class Renderer:
     """Frames of the env's current run (see the module doc)."""
 
     def __init__(self, session, mode: str) -> None:
+        from uavsim.scenario.budget import check_render
+
+        # The record of a frame every slot and the figure: refused (ScenarioError) before any is allocated.
+        check_render(session.scenario, session.source)
         self.session, self.mode = session, mode
         self.live = LiveRecord()
         session.pm.register(self.live, name=f"uavsim.render-{id(self)}")

@@ -57,5 +57,6 @@ PROFILES = (
     Profile(AUTHORS, AUTHORS_SETS, AUTHORS_PER_MODE,
             effect="the authors' code: best-so-far reward (10, 2, 4, −0.2, −0.5), first-index ties, primary region "
                    "nearest PR, greedy sensing allocation, an empty battery that stops nothing (and a move at 0 J "
-                   "that counts as a stay), no fading, |h|² ∝ d⁻⁴ with their powers."),
+                   "that counts as a stay), no fading, |h|² ∝ d⁻⁴ with their powers, their two-hop sensing link, "
+                   "their lifetime (from the slot of the lowest energy) and consumption rate (per lifetime)."),
 )

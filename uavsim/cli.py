@@ -11,6 +11,11 @@ import os
 import sys
 from pathlib import Path
 
+# numba highlights its error messages with colorama where colorama is installed: building one (numba does at
+# import of some of its modules) registers colorama's exit handler, which writes an ANSI reset to a terminal
+# after the command's last line. Numba reads this when it is first imported, below.
+os.environ.setdefault("NUMBA_DISABLE_ERROR_MESSAGE_HIGHLIGHTING", "1")
+
 from uavsim.engine import interrupt
 from uavsim.api import WorkerDied, check_budget, dry_run, open_session, run_into
 from uavsim.extras import MissingExtra, require

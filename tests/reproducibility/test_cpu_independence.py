@@ -143,7 +143,7 @@ print(json.dumps({{"numpy": {{k: v[next(iter(v))]["current"] for k, v in info.it
 def test_golden_bytes_with_cpu_dispatch_off_and_generic_numba(tmp_path):
     env = dict(os.environ, NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V4 AVX512_ICL AVX512_SPR", NUMBA_CPU_NAME="generic",
                NUMBA_CACHE_DIR=str(tmp_path / "numba"))
-    code = EMULATE.format(tests=str(Path(__file__).parent), cases=CASES)
+    code = EMULATE.format(tests=str(Path(__file__).resolve().parents[1] / "golden"), cases=CASES)
     proc = subprocess.run([sys.executable, "-c", code], env=env, cwd=ROOT, capture_output=True, text=True,
                           timeout=1800)
     assert proc.returncode == 0, proc.stderr

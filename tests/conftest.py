@@ -123,9 +123,10 @@ def small():
 
 @pytest.fixture(scope="session")
 def quick(tmp_path_factory):
-    """One real ``uavsim reproduce --scale quick`` for the whole session (test_reproduce, test_sensitivity)."""
+    """One real ``uavsim reproduce --scale quick --topologies 3`` for the whole session (test_reproduce,
+    test_sensitivity)."""
     out = tmp_path_factory.mktemp("reproduce")
-    r = run_cli("reproduce", "--scale", "quick", "--out", out)
+    r = run_cli("reproduce", "--scale", "quick", "--topologies", "3", "--out", out)
     assert r.returncode == 0, r.stderr
     return out, r
 

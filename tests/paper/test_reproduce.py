@@ -148,3 +148,20 @@ def test_observer_on_single_cell_regions_every_uav_is_at_its_best_cell():
     np.testing.assert_allclose(best.array("0", "gap"), 0.0, atol=1e-12)
     bound = 20 * best.array("0", "best_rate")
     np.testing.assert_allclose(res.column("throughput"), bound, rtol=1e-12)
+
+
+def test_the_report_judges_every_claim_within_one_topology_and_across_three(quick):
+    out, _ = quick
+    text = (out / "report.md").read_text()
+    assert "## Within one topology and across topologies" in text
+    section = text.split("## Within one topology and across topologies", 1)[1].split("\n## ", 1)[0]
+    from uavsim.paper.claims import PAPER_CLAIMS
+
+    assert section.count("\n| `") == len(PAPER_CLAIMS)
+    with open(out / "topologies_verdicts.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert {r["profile"] for r in rows} == {"within one topology", "across 3 topologies"}
+    # across the topologies every test has one value per seed
+    across = [r for r in rows if r["profile"] == "across 3 topologies" and r["run"] != ""]
+    assert {r["run"] for r in across} <= {"0", "1", "2"} and across
+

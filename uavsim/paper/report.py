@@ -171,6 +171,7 @@ def write_report(rep, out) -> dict:
 
     prof = [report_profiles.section(rep)] if rep.judged else []
     text = "\n".join(head + [table, topology_section(rep), p1, p2, bey] + prof + [scal]
-                     + ([rep.sensitivity.section()] if rep.sensitivity is not None else []) + [provenance_section()])
+                     + ([rep.sensitivity.section()] if rep.sensitivity is not None else [])
+                     + ([rep.topologies.section()] if rep.topologies is not None else []) + [provenance_section()])
     atomic_write_text(out / "report.md", text.rstrip() + "\n")
     return {**s_table, **s1, **s2, **s3, **s4, **(report_profiles.summary(rep) if rep.judged else {})}

@@ -142,12 +142,14 @@ def write_figures(rep: Reproduction, out: Path) -> list[str]:
 
 # ----------------------------------------------------------------------------- the whole thing
 
-def run_reproduce(scale: str | Scale, out, progress=None, lock=None) -> dict:
+def run_reproduce(scale: str | Scale, out, progress=None, lock=None, topologies: int = 0) -> dict:
     """Run everything at ``scale`` (``"paper"`` or ``"quick"``), write figures and ``out/report.md``.
 
     ``progress(message)`` is told when each stage starts and ends. Returns the
     summary also written to ``out/summary.json``. ``lock``: the lock of ``out``
     (:func:`uavsim.io.checkpoint.lock_out`), checked before the first file is written.
+    ``topologies`` K >= 2 also judges every claim across K topologies, one run each
+    (:mod:`uavsim.paper.topologies`); 0 leaves that out.
     """
 
     sc = SCALES[scale] if isinstance(scale, str) else scale
@@ -164,12 +166,20 @@ def run_reproduce(scale: str | Scale, out, progress=None, lock=None) -> dict:
         table = table_rows(run_table(quick=sc.table_quick))
     with stage("topology and allocation (64x64, 16 regions)"):
         topo = allocation(TOPOLOGY_WORLD)
+    across = None
+    if topologies:
+        from uavsim.paper import profiles, topologies as topo_mod
+
+        with stage(f"every claim across {topologies} topologies, one run each"):
+            pooled = topo_mod.run(part1_scenario(sc), topologies)
+            across = topo_mod.judge(sens.profile(profiles.TEXT), pooled, sc.runs)
     from uavsim.paper import scalability
 
     from uavsim.paper import asdrawn, report_profiles
 
     rep = Reproduction(sc, scenario, res, best, table=table, topology=topo, stages=stages, sensitivity=sens,
-                      scalability=scalability.run(sc.name, stage), judged=report_profiles.judge_all(sens))
+                      scalability=scalability.run(sc.name, stage), judged=report_profiles.judge_all(sens),
+                      topologies=across)
     if lock is not None:
         lock.check()  # the lock removed during the computation: another writer may be here
     with stage("figures"):
@@ -179,6 +189,9 @@ def run_reproduce(scale: str | Scale, out, progress=None, lock=None) -> dict:
     res.save_csv(out / "episodes.csv")
     sens.write_csv(out / "sensitivity.csv")
     files += report_profiles.write_csvs(rep, out) + scalability.write_csvs(rep.scalability, out)
+    if across is not None:
+        across.write_csv(out / "topologies_verdicts.csv")
+        files.append("topologies_verdicts.csv")
     rep.files = files + ["episodes.csv", "sensitivity.csv"]
     rep.wall_s = time.perf_counter() - t0
     summary = write_report(rep, out)
@@ -191,10 +204,21 @@ def run_reproduce(scale: str | Scale, out, progress=None, lock=None) -> dict:
     return summary
 
 
+def _topologies(text: str) -> int:
+    """``--topologies K``: an integer from 2 to 1000 (each is one more run of modes 0-4)."""
+    k = int(text) if text.isascii() and text.isdecimal() else None
+    if k is None or not 2 <= k <= 1000:
+        raise argparse.ArgumentTypeError(f"expected an integer from 2 to 1000, got {text!r}")
+    return k
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scale", choices=sorted(SCALES), default="quick",
                    help="quick (default): the paper's setting with 5 runs, the Table at 2 x 4 runs x episodes; "
                         "paper: 20 runs, the Table at 20 x 40")
+    p.add_argument("--topologies", type=_topologies, default=0, metavar="K",
+                   help="also judge every claim across K topologies (seeds 1..K, one run each), beside the "
+                        "intervals within one topology (K >= 2; default: not)")
     p.add_argument("--out", default="reproduce", help="output folder (default: ./reproduce)")
     p.add_argument("--quiet", action="store_true", help="no progress messages")
 
@@ -207,7 +231,7 @@ def main(args) -> int:
 
     prepare_out(Path(args.out), ["report.md", "summary.json", "episodes.csv"])  # before the first minute of work
     lock = lock_out(Path(args.out))
-    summary = run_reproduce(args.scale, args.out, say, lock)
+    summary = run_reproduce(args.scale, args.out, say, lock, topologies=getattr(args, "topologies", 0))
     if not quiet:
         print(f"wrote report.md and {len(summary['files']) - 1} other files to {args.out} "
               f"({summary['wall_s']:.1f} s, scale {summary['scale']})")

@@ -72,6 +72,7 @@ class Reproduction:
     sensitivity: object = None  # uavsim.paper.sensitivity.Sensitivity: the paper's open choices
     scalability: dict = field(default_factory=dict)  # uavsim.paper.scalability.run
     judged: dict = field(default_factory=dict)  # (claim key, profile) -> uavsim.paper.verdicts.Judgement
+    topologies: object = None  # uavsim.paper.topologies.Across: within one topology and across K (--topologies)
 
 
 def relay_of(res: Results, label: str = "0") -> np.ndarray:

@@ -97,17 +97,26 @@ def test_every_verdict_recomputed_from_the_csvs(quick):
             "equivalent" if all(v == "equivalent" for v in verdicts) else "agrees")
         assert claim_verdict[key] == want, key
     # Three profiles for every claim beside the figures, and the report says what the CSVs say.
-    profiles = {p for (f, _, p) in claim_verdict if f != "sensitivity_verdicts.csv"}
+    OWN = ("sensitivity_verdicts.csv", "topologies_verdicts.csv")  # sections with columns of their own
+    profiles = {p for (f, _, p) in claim_verdict if f not in OWN}
     assert profiles == {"paper text", "text + ε decay", "authors' code"}
     report = (out / "report.md").read_text()
     table = report.split("## Which rules reproduce which claim", 1)[1].split("\n## ", 1)[0]
     for (f, claim, profile), v in claim_verdict.items():
-        if f == "sensitivity_verdicts.csv":
+        if f in OWN:
             continue
         row = next(line for line in table.splitlines() if line.startswith(f"| `{claim}` |"))
         cells = row.split(" | ")[2:5]
         col = ["paper text", "text + ε decay", "authors' code"].index(profile)
         assert cells[col].startswith(f"**{v}**"), (claim, profile, cells[col])
+    # The section across topologies says what its CSV says.
+    section = report.split("## Within one topology and across topologies", 1)[1].split("\n## ", 1)[0]
+    for (f, claim, profile), v in claim_verdict.items():
+        if f != "topologies_verdicts.csv":
+            continue
+        row = next(line for line in section.splitlines() if line.startswith(f"| `{claim}` |"))
+        cell = row.split(" | ")[1 if profile == "within one topology" else 2]
+        assert cell.split(" ", 1)[1].startswith(v), (claim, profile, cell)
 
 
 @pytest.mark.slow

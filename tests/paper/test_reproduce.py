@@ -155,9 +155,9 @@ def test_the_report_judges_every_claim_within_one_topology_and_across_three(quic
     text = (out / "report.md").read_text()
     assert "## Within one topology and across topologies" in text
     section = text.split("## Within one topology and across topologies", 1)[1].split("\n## ", 1)[0]
-    from uavsim.paper.claims import PAPER_CLAIMS
+    from uavsim.paper.claims import MODE_CLAIMS
 
-    assert section.count("\n| `") == len(PAPER_CLAIMS)
+    assert section.count("\n| `") == len(MODE_CLAIMS)  # the timings and fleet changes have no topology
     with open(out / "topologies_verdicts.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert {r["profile"] for r in rows} == {"within one topology", "across 3 topologies"}
@@ -165,3 +165,24 @@ def test_the_report_judges_every_claim_within_one_topology_and_across_three(quic
     across = [r for r in rows if r["profile"] == "across 3 topologies" and r["run"] != ""]
     assert {r["run"] for r in across} <= {"0", "1", "2"} and across
 
+
+
+def test_the_timing_and_independence_claims_are_judged_under_each_profile(quick):
+    out, _ = quick
+    from uavsim.paper.pace import REPETITIONS, FLEET
+    from uavsim.paper.profiles import PROFILES
+
+    with open(out / "table_timing_verdicts.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    for key in ("part1_processing_pace", "part1_same_time_4x4"):
+        for p in PROFILES:
+            mine = [r for r in rows if r["claim"] == key and r["profile"] == p.name]
+            assert len(mine) == REPETITIONS["quick"], (key, p.name)  # one value per repetition
+            assert len({r["claim_verdict"] for r in mine}) == 1
+    with open(out / "scalability_verdicts.csv", newline="") as fh:
+        fleet = [r for r in csv.DictReader(fh) if r["claim"] == "part1_agents_independent"]
+    assert len(fleet) == len(PROFILES) * 2 * FLEET["quick"][0]  # failure and join, one value per run
+    assert {r["kind"] for r in fleet} == {"null"} and {r["margin"] for r in fleet} == {"0.005"}
+    table = (out / "report.md").read_text().split("## Which rules reproduce which claim", 1)[1]
+    for key in ("part1_processing_pace", "part1_same_time_4x4", "part1_agents_independent"):
+        assert f"| `{key}` |" in table

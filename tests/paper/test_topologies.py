@@ -7,7 +7,7 @@ import uavsim
 from conftest import run_cli
 from uavsim.paper import topologies, verdicts
 from uavsim.paper.bestcell import BestCellObserver
-from uavsim.paper.claims import PAPER_CLAIMS
+from uavsim.paper.claims import MODE_CLAIMS
 from uavsim.paper.sensitivity import MODES, SETTINGS, Outcome
 
 SMALL = {"runs": 2, "episodes": 4, "steps": 60, "world": {"grid": 12, "regions": 9}, "uav": {"count": 5}}
@@ -60,7 +60,7 @@ def test_a_claim_across_topologies_is_the_rule_on_one_value_per_seed(pooled):
 @pytest.mark.slow  # the pool runs modes 0-4 three times
 def test_every_claim_is_judged_both_ways_and_the_section_shows_both(pooled):
     across = topologies.judge(_within(SMALL), pooled, SMALL["runs"])
-    keys = [c.key for c in PAPER_CLAIMS]
+    keys = [c.key for c in MODE_CLAIMS]
     assert list(across.within) == keys and list(across.across) == keys
     assert all(j.verdict in verdicts.OUTCOMES for j in across.judgements())
     text = across.section()

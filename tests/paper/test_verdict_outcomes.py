@@ -125,6 +125,23 @@ def fake_outcome(runs=4, episodes=6, uavs=5, seed=3):
                                  best_array=lambda name: best[name], steps=100)
 
 
+def fake_pace(reps=5, runs=4, seed=4):
+    """Timings and fleet changes of one rule set (uavsim.paper.pace.Pace) by hand: the team's time grows by
+    e^0.45 from 2 to 4 UAVs and the independent learners' by e^0.02; the two 4x4 columns take the same time
+    within 1%; a failure leaves the others exactly as they were, a join shifts them by 2 points."""
+    from uavsim.paper.pace import Pace
+
+    rng = np.random.default_rng(seed)
+    t64 = rng.normal(0.2, 0.002, reps)
+    base = rng.uniform(0.9, 1.0, runs)
+    fleet = [{"event": "uav_failure", "after": base.copy(), "baseline_after": base},
+             {"event": "uav_join", "after": base - 0.02 + rng.normal(0, 1e-4, runs), "baseline_after": base}]
+    return Pace("hand", growth={"q-learning": rng.normal(0.02, 0.01, reps),
+                                "team-q-learning": rng.normal(0.45, 0.01, reps)},
+                seconds={"32/64": t64 * (1 + rng.normal(0, 0.005, reps)), "64/256": t64},
+                ratio_4x4=1 + rng.normal(0, 0.005, reps), fleet=fleet)
+
+
 def test_every_claim_has_a_figure_and_no_effect_claims_a_margin():
     keys = [c.key for c in PAPER_CLAIMS]
     assert len(keys) == len(set(keys)) == len(verdicts.KEYS)
@@ -133,15 +150,15 @@ def test_every_claim_has_a_figure_and_no_effect_claims_a_margin():
     for c in PAPER_CLAIMS:
         assert c.why and c.quote and c.figure
         assert c.drawn is None or c.drawn in asdrawn.TRANSFORMS
-    o = fake_outcome()
+    o, pace = fake_outcome(), fake_pace()
     for c in PAPER_CLAIMS:
-        kinds = {t.kind for t in verdicts.tests_for(c.key, o)}
+        kinds = {t.kind for t in verdicts.tests_for(c.key, o, pace)}
         assert ("null" in kinds) == (c.margin is not None), c.key
 
 
 def test_judge_gives_the_six_outcomes_on_a_hand_made_outcome():
     o = fake_outcome()
-    j = {k: judge(k, o, "hand") for k in verdicts.KEYS}
+    j = {k: judge(k, o, "hand", fake_pace()) for k in verdicts.KEYS}
     # moves drop by 1000 in episode 1 and not after: drawn; the raw data falls at all, not after episode 1
     moves = j["part1_moves_2000_500"]
     assert moves.verdict == DRAWN and "sensorsimulation.py:454-462" in moves.reason
@@ -158,10 +175,26 @@ def test_judge_gives_the_six_outcomes_on_a_hand_made_outcome():
     # equivalent; mode 4 is the lowest by 10 per mode: agrees
     assert j["part2_mode4_worst"].verdict == AGREES
     assert j["part2_mode1_as_mode0"].verdict in (NOISE, DISAGREES)
+    # the timings: the team's time grows faster (agrees), the 4x4 columns are equivalent within 10%; a failure
+    # that changes nothing is equivalent, a join that moves the others by 2 points is beyond the 0.5-point margin
+    assert j["part1_processing_pace"].verdict == AGREES
+    assert j["part1_same_time_4x4"].verdict == EQUIVALENT
+    fleet = {t.name.split(":")[0]: v for t, v, _, _ in j["part1_agents_independent"].tests}
+    assert fleet == {"uav_failure": EQUIVALENT, "uav_join": DISAGREES}
+    assert j["part1_agents_independent"].verdict == DISAGREES
     rows = verdicts.rows(j.values())
     assert all(len(r) == len(verdicts.COLUMNS) for r in rows)
     assert any(r[0] == "part1_converging_time" and r[-1] for r in rows)  # its row says why
     assert {r[13] for r in rows} <= set(verdicts.OUTCOMES)
+
+
+def test_a_claim_measured_on_timings_needs_them():
+    with pytest.raises(ValueError, match="pass pace="):
+        verdicts.tests_for("part1_same_time_4x4", fake_outcome())
+    # the 4x4 columns 30% apart: beyond the margin
+    slow = fake_pace()
+    slow.ratio_4x4 = slow.ratio_4x4 + 0.3
+    assert judge("part1_same_time_4x4", fake_outcome(), "hand", slow).verdict == DISAGREES
 
 
 # ----------------------------------------------------------------------------- the authors' plotting transforms

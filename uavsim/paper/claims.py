@@ -9,7 +9,10 @@ about its results: its key, where the paper says it, the start of its quote, the
   reference side's mean (:mod:`uavsim.paper.verdicts` judges it by TOST);
 * ``drawn``: for a claim whose number the authors' plotting script made, the figure stem of that
   transform in :data:`uavsim.paper.asdrawn.TRANSFORMS` (judged on the raw data for what it can say);
-* ``untestable``: for a claim no run of modes 0-4 can test, the reason.
+* ``untestable``: for a claim no run of modes 0-4 can test, the reason;
+* ``on``: what its tests are measured on: ``"modes"``, the runs of modes 0-4 of the Part-1/Part-2 world
+  (:mod:`uavsim.paper.verdicts`), or ``"pace"``, the timings and fleet changes :mod:`uavsim.paper.pace`
+  measures under each rule set.
 
 The parameters the section states (powers, Ψ, ψ, σ², α, γ, ε, batteries) are the defaults of
 docs/model.md, not claims; the Table's and the topology figure's statements are compared in their own
@@ -23,6 +26,7 @@ from dataclasses import dataclass
 from uavsim.paper.profiles import TEXT
 from uavsim.paper.reproduction import FIGURES
 from uavsim.physics.topology import Regions
+from uavsim.paper.scalability import NEGLIGIBLE
 
 
 PAPER_MODE_ORDER_CONSUMPTION = ("0", "3", "1", "2", "4")  # least to most energy consumption rate (Part-2)
@@ -38,6 +42,8 @@ class PaperClaim:
     margin: float | None = None  # "no effect": equivalence margin, share of the reference side's mean
     drawn: str | None = None  # the number is the authors' plotting script's: stem in asdrawn.TRANSFORMS
     untestable: str = ""  # no run of modes 0-4 can test it: why
+    on: str = "modes"  # "modes": the runs of modes 0-4; "pace": uavsim.paper.pace's measurements
+    margin_of: str = "mode 0's mean"  # what the margin is a share of (a "no effect" claim)
 
 
 PAPER_CLAIMS = (
@@ -76,6 +82,22 @@ PAPER_CLAIMS = (
                "part1_consumption_rate",
                "every UAV pays the same ψ_tx per slot, so consumption rates differ only by Ψ_move times the moves "
                "per slot: the relay consumes least only if it moves least."),
+    PaperClaim("part1_processing_pace", "tab:sim", "Unlike the exponential behavior in [shamsoshoara2019solution], "
+               "the processing time in this work is not increasing at the same pace", "table_timing",
+               "an independent learner's slot costs the same whatever the fleet, while one centralised table of "
+               "S^N × 5^N is searched by every step: its time grows with N, from 2 to 4 UAVs here.", on="pace"),
+    PaperClaim("part1_same_time_4x4", "tab:sim", "the region size of 4 × 4 in both grid sizes of 32 × 32 and 64 × 64 "
+               "has the same total simulation time", "table_timing",
+               "with 5 UAVs in regions of 4×4 cells each slot does the same work; the larger grid costs only its "
+               "larger rate maps and the centre's choice among 256 regions instead of 64, once per run (the paper's "
+               "two times differ by 2.5%).",
+               margin=0.10, on="pace", margin_of="the 64×64 column's wall time"),
+    PaperClaim("part1_agents_independent", "tab:sim", "the behavior of one agent does not affect the other ones",
+               "scalability",
+               "a sensing UAV's rate depends on its own cell and time share only; a failure or a join changes the "
+               "shares and, through the centre's re-allocation at the next episode start, may move a UAV to "
+               "another region, which it then learns again.", margin=NEGLIGIBLE, on="pace",
+               margin_of="the other UAVs' best-cell bound"),
     PaperClaim("part1_converging_time", "tab:sim", "Using the emergency center to allocate the task among the UAVs",
                "part1_sum_throughput",
                "in every mode the emergency centre gives each UAV its own region; the Scalability section compares "
@@ -127,6 +149,8 @@ PAPER_CLAIMS = (
                "the gap is mostly the slots lost to exploration, the same ε·T in every episode unless ε decays."),
 )
 CLAIM = {c.key: c for c in PAPER_CLAIMS}
+#: The claims judged on the runs of modes 0-4 (the sensitivity settings and the topologies judge these).
+MODE_CLAIMS = tuple(c for c in PAPER_CLAIMS if c.on == "modes")
 
 
 @dataclass

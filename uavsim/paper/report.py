@@ -69,7 +69,9 @@ def table_section(rep) -> tuple[str, dict]:
               "faster on every column" if min(sp) > 1 else "slower on some column"),
         Claim("the region size of 4 × 4 in both grid sizes of 32 × 32 and 64 × 64 has the same total simulation "
               "time to fill up the Q-table",
-              f"s/episode 32×32/64 regions ÷ 64×64/256 regions = {r44:.2f} (paper {p44:.2f})" + caveat,
+              f"s/episode 32×32/64 regions ÷ 64×64/256 regions = {r44:.2f} (paper {p44:.2f})" + caveat
+              + "; timed in repeated alternating pairs and judged by the report's rule under each rule set: "
+                "`part1_same_time_4x4`",
               "agrees (within 25%)" if close(r44) else "disagrees (more than 25% apart)"),
         Claim("increasing the whole grid size does not necessarily increase the processing time since the "
               "processing time depends on the number of regions and the regions size",

@@ -74,7 +74,7 @@ def section(rep) -> str:
         by = [h for h, j in zip(heads, cells) if j.verdict in verdicts.HOLDS]
         stem = verdicts.FIGURE[key]
         c = CLAIM[key]
-        margin = f" Margin: ±{100 * c.margin:g}% of mode 0's mean." if c.margin else ""
+        margin = f" Margin: ±{100 * c.margin:g}% of {c.margin_of}." if c.margin else ""
         why = f"{c.ref}, “{c.quote} …”: {c.why}{margin}"
         lines.append(f"| `{key}` | [{stem}]({stem}_verdicts.csv) | "
                      + " | ".join(f"**{j.verdict}** ({j.short()})" for j in cells)
@@ -98,8 +98,10 @@ def write_csvs(rep, out) -> list[str]:
     return files + ["sensitivity_verdicts.csv"]
 
 
-def judge_all(sens) -> dict:
-    return {(k, p.name): verdicts.judge(k, sens.profile(p.name), p.name) for p in PROFILES for k in verdicts.KEYS}
+def judge_all(sens, paces: dict) -> dict:
+    """Every claim under every profile; ``paces``: profile name -> :class:`uavsim.paper.pace.Pace`."""
+    return {(k, p.name): verdicts.judge(k, sens.profile(p.name), p.name, paces[p.name])
+            for p in PROFILES for k in verdicts.KEYS}
 
 
 assert all(stem in FIGURES for stem in PROFILE_FIGURES)

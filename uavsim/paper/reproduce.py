@@ -173,12 +173,11 @@ def run_reproduce(scale: str | Scale, out, progress=None, lock=None, topologies:
         with stage(f"every claim across {topologies} topologies, one run each"):
             pooled = topo_mod.run(part1_scenario(sc), topologies)
             across = topo_mod.judge(sens.profile(profiles.TEXT), pooled, sc.runs)
-    from uavsim.paper import scalability
+    from uavsim.paper import asdrawn, pace, report_profiles, scalability
 
-    from uavsim.paper import asdrawn, report_profiles
-
+    paces = pace.run(sc.name, stage)
     rep = Reproduction(sc, scenario, res, best, table=table, topology=topo, stages=stages, sensitivity=sens,
-                      scalability=scalability.run(sc.name, stage), judged=report_profiles.judge_all(sens),
+                      scalability=scalability.run(sc.name, stage), judged=report_profiles.judge_all(sens, paces),
                       topologies=across)
     if lock is not None:
         lock.check()  # the lock removed during the computation: another writer may be here

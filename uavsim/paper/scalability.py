@@ -22,6 +22,7 @@ it or not.
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass
 
@@ -30,6 +31,7 @@ import numpy as np
 from uavsim.api import open_session, simulate
 from uavsim.plugin.hookspec import hookimpl
 from uavsim.physics.topology import STAY
+from uavsim.scenario.schema import deep_update
 
 LEARNERS = ("q-learning", "team-q-learning")
 #: Region shape -> the world that has it (9 regions: room for 5 UAVs and a join).
@@ -187,24 +189,29 @@ def derived(raw: list[dict], sc: Schedule) -> dict:
             "reached_by_end": sum(reached[(r, sc.episodes - 1)] for r in range(sc.runs))}
 
 
-def sensing_uav(shape, uavs: int) -> int:
-    """The highest-numbered UAV that senses (not the relay) under the first allocation."""
+def sensing_uav(shape, uavs: int, sets: dict | None = None) -> int:
+    """The highest-numbered UAV that senses (not the relay) under the first allocation (``sets`` as
+    :func:`fleet_change_rows`)."""
     from uavsim.engine.batch import Batch, build_world
     from uavsim.plugin.registry import choose
     from uavsim.io.results import Results
 
-    sess = open_session(base_scenario(shape, uavs, "q-learning", Schedule(1, 1, 1)))
+    sess = open_session(deep_update(base_scenario(shape, uavs, "q-learning", Schedule(1, 1, 1)),
+                                    copy.deepcopy(sets or {})))
     s = sess.scenario
     b = Batch(s, build_world(s), choose(sess.registry, s), [0], sess.pm.hook, Results(s, labels=["0"]))
     a = b.allocate()[0]
     return max(u for u in range(uavs) if u != a.relay)
 
 
-def fleet_change_rows(sc: Schedule, shape=(3, 3), uavs: int = 3) -> list[dict]:
-    """A sensing UAV fails, or a UAV joins, at the start of the middle episode; both learners."""
+def fleet_change_rows(sc: Schedule, shape=(3, 3), uavs: int = 3, sets: dict | None = None) -> list[dict]:
+    """A sensing UAV fails, or a UAV joins, at the start of the middle episode; both learners.
+
+    ``sets``: nested scenario keys over the section's own (a rule set of :mod:`uavsim.paper.profiles`).
+    """
     mid = sc.episodes // 2
     at, never = mid * sc.steps, sc.episodes * sc.steps - 1  # the baseline's event: the mission's last slot
-    fails = sensing_uav(shape, uavs)
+    fails = sensing_uav(shape, uavs, sets)
     l1 = WORLDS[shape]["grid"]
     events = {
         "uav_failure": lambda t: [{"kind": "uav_failure", "time": t, "uav": fails}],
@@ -217,6 +224,8 @@ def fleet_change_rows(sc: Schedule, shape=(3, 3), uavs: int = 3) -> list[dict]:
             runs = {}
             for label, t in (("event", at), ("baseline", never)):
                 s = {**base_scenario(shape, uavs, learner, sc), "events": make(t)}
+                if sets:
+                    s = deep_update(copy.deepcopy(s), copy.deepcopy(sets))
                 runs[label], _ = observed(s)
             raw = [{"event": kind, "learner": learner, "scenario": label, "run": r, "episode": e,
                     "share_others": float(runs[label].share[(r, e)][others].mean())}

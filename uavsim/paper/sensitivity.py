@@ -27,7 +27,7 @@ from uavsim.io.atomic import atomic_write
 from uavsim.io.csvcells import Writer
 from uavsim.scenario.schema import deep_update, nest
 from uavsim.paper import profiles, verdicts
-from uavsim.paper.claims import PAPER_CLAIMS
+from uavsim.paper.claims import MODE_CLAIMS
 
 PAPER_CONSUMPTION_ORDER = ("0", "3", "1", "2", "4")  # least to most (Part-2)
 MODES = ("0", "1", "2", "3", "4")
@@ -116,7 +116,7 @@ def _judged(key: str):
 
 
 #: Every claim of the claims table (uavsim.paper.claims) that a run can test, with the report's rule.
-CLAIMS = tuple(Claim(c.key, c.ref, c.quote, _judged(c.key), c.why) for c in PAPER_CLAIMS if not c.untestable)
+CLAIMS = tuple(Claim(c.key, c.ref, c.quote, _judged(c.key), c.why) for c in MODE_CLAIMS if not c.untestable)
 
 
 # ----------------------------------------------------------------------------- running the settings

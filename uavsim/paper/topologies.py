@@ -18,7 +18,7 @@ from uavsim.api import compare
 from uavsim.io.atomic import atomic_write
 from uavsim.io.csvcells import Writer
 from uavsim.paper import verdicts
-from uavsim.paper.claims import PAPER_CLAIMS
+from uavsim.paper.claims import MODE_CLAIMS
 from uavsim.paper.reproduction import MODES
 from uavsim.paper.sensitivity import SETTINGS, SYMBOL, Outcome, _observed
 
@@ -98,8 +98,9 @@ class Across:
 
 
 def judge(default: Outcome, pooled: Pooled, runs: int) -> Across:
-    """Every claim of the claims table on the report's runs (``default``) and on ``pooled``."""
-    keys = [c.key for c in PAPER_CLAIMS]
+    """Every claim of the claims table judged on the runs of modes 0-4, on the report's runs (``default``) and
+    on ``pooled``."""
+    keys = [c.key for c in MODE_CLAIMS]  # the timings and fleet changes have no topology of their own
     return Across({k: verdicts.judge(k, default, "within one topology") for k in keys},
                   {k: verdicts.judge(k, pooled, f"across {len(pooled.seeds)} topologies") for k in keys},
                   runs, len(pooled.seeds))

@@ -232,8 +232,34 @@ def norm_throughput(o) -> np.ndarray:
     return thr / (o.steps * o.best_array("best_rate").sum(axis=2))
 
 
-def tests_for(key: str, o) -> list[Test]:
-    """The tests of claim ``key`` on outcome ``o`` (modes 0-4 of one profile or setting)."""
+def pace_tests(key: str, pace) -> list[Test]:
+    """The tests of a claim measured on a :class:`uavsim.paper.pace.Pace` (one rule set's timings and fleet
+    changes)."""
+    from uavsim.paper.pace import COLUMNS_4X4, PACE_FLEETS
+
+    c = CLAIM[key]
+    if key == "part1_processing_pace":
+        return [order_test(f"ln growth of the wall time from {PACE_FLEETS[0]} to {PACE_FLEETS[1]} UAVs: "
+                           "team-q-learning − q-learning", pace.growth["team-q-learning"], pace.growth["q-learning"])]
+    if key == "part1_same_time_4x4":
+        (g1, m1, _), (g2, m2, _) = COLUMNS_4X4
+        return [Test(f"wall time {g1}×{g1} with {m1} regions ÷ {g2}×{g2} with {m2} regions − 1 (margin "
+                     f"±{100 * c.margin:g}%)", "null", pace.ratio_4x4 - 1.0, margin=c.margin,
+                     a=pace.seconds[f"{g2}/{m2}"], b=pace.seconds[f"{g1}/{m1}"])]
+    if key == "part1_agents_independent":
+        return [Test(f"{r['event']}: the other UAVs' share of their best-cell bound after it − without it (margin "
+                     f"±{100 * c.margin:g} points)", "null", r["after"] - r["baseline_after"], margin=c.margin,
+                     a=r["baseline_after"], b=r["after"]) for r in pace.fleet]
+    raise KeyError(key)
+
+
+def tests_for(key: str, o, pace=None) -> list[Test]:
+    """The tests of claim ``key`` on outcome ``o`` (modes 0-4 of one profile or setting), or, for a claim
+    measured on timings and fleet changes (``on="pace"``), on ``pace`` (:class:`uavsim.paper.pace.Pace`)."""
+    if CLAIM[key].on == "pace":
+        if pace is None:
+            raise ValueError(f"claim {key} is judged on uavsim.paper.pace's measurements: pass pace=")
+        return pace_tests(key, pace)
     if key == "part1_throughput_rises":
         return [trend_test("normalised sum throughput", norm_throughput(o), +1)]
     if key == "part1_normalised_rate":
@@ -337,11 +363,12 @@ def _half(m: float, h: float) -> str:
     return "0" if h <= 1e-9 * max(abs(m), 1e-300) else f(h, 2)
 
 
-def judge(key: str, o, profile: str) -> Judgement:
+def judge(key: str, o, profile: str, pace=None) -> Judgement:
+    """Claim ``key`` on outcome ``o`` (and ``pace``, for a claim measured there) under ``profile``."""
     c = CLAIM[key]
     if c.untestable:
         return Judgement(key, profile, (), UNTESTABLE, reason=c.untestable)
-    tests = tuple((t, *t.verdict()) for t in tests_for(key, o))
+    tests = tuple((t, *t.verdict()) for t in tests_for(key, o, pace))
     raw = combine(v for _, v, _, _ in tests)
     if c.drawn:
         from uavsim.paper.asdrawn import TRANSFORMS

@@ -20,6 +20,12 @@ DISTRIBUTION = "uavsim-spectrum"
 EXTRAS = {"sweep": ("dask", "distributed", "pyarrow", "pandas", "cryptography")}
 
 
+def install_hint(extra: str) -> str:
+    """The command that installs ``extra``, quoted for every shell (double quotes: POSIX shells, cmd and
+    PowerShell alike keep the brackets)."""
+    return f'pip install "{DISTRIBUTION}[{extra}]"'
+
+
 class MissingExtra(ImportError):
     """A feature needs optional dependencies that are not installed; the message says which extra installs them.
 
@@ -55,4 +61,4 @@ def require(feature: str, modules: tuple[str, ...] | None = None, extra: str = "
     missing = missing_modules(modules or EXTRAS[extra], config_error)
     if missing:
         raise MissingExtra(f"{feature} needs the optional dependencies of the {extra} extra ({', '.join(missing)} "
-                           f"not installed): pip install \"{DISTRIBUTION}[{extra}]\"")
+                           f"not installed): {install_hint(extra)}")

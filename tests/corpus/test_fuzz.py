@@ -20,13 +20,10 @@ the plan (one line per point of the grid), or exit 2 with one line; nothing is e
 
 from __future__ import annotations
 
-import contextlib
 import csv
-import io
 import json
 import math
 import shutil
-import signal
 import tempfile
 from pathlib import Path
 
@@ -34,7 +31,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from uavsim.cli import main
+from conftest import run_main
 from uavsim.plugin.manager import default_registry
 from uavsim.scenario.schema import SCHEMA
 
@@ -159,15 +156,8 @@ def toml_text(s: dict) -> str:
 
 
 def _run(path: Path, out: Path) -> tuple[int, str]:
-    err = io.StringIO()
-    handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
-    try:
-        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-            code = main(["run", str(path), "--quiet", "--out", str(out)])
-    finally:
-        signal.signal(signal.SIGINT, handlers[0])
-        signal.signal(signal.SIGTERM, handlers[1])
-    return code, err.getvalue()
+    r = run_main("run", path, "--quiet", "--out", out)
+    return r.returncode, r.stderr
 
 
 SEEN = {"ran": 0, "refused": 0}
@@ -231,15 +221,8 @@ MANIFEST_KEYS = ["modes", "outputs", "complete", "command", "scenario", "scenari
 
 
 def _cli(*args) -> tuple[int, str]:
-    err = io.StringIO()
-    handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
-    try:
-        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-            code = main([str(a) for a in args])
-    finally:
-        signal.signal(signal.SIGINT, handlers[0])
-        signal.signal(signal.SIGTERM, handlers[1])
-    return code, err.getvalue()
+    r = run_main(*args)
+    return r.returncode, r.stderr
 
 
 @pytest.fixture(scope="module")
@@ -509,15 +492,8 @@ def test_every_sweep_file_is_planned_or_refused_on_one_line(drawn):
         path = folder / "sweep.toml"
         path.write_bytes(_sweep_text(doc, *damage))
         out = folder / "out"
-        err, stdout = io.StringIO(), io.StringIO()
-        handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
-        try:
-            with contextlib.redirect_stderr(err), contextlib.redirect_stdout(stdout):
-                code = main(["sweep", str(path), "--plan", "--workers", "2", "--out", str(out)])
-        finally:
-            signal.signal(signal.SIGINT, handlers[0])
-            signal.signal(signal.SIGTERM, handlers[1])
-        err, stdout = err.getvalue(), stdout.getvalue()
+        r = run_main("sweep", path, "--plan", "--workers", "2", "--out", out)
+        code, err, stdout = r.returncode, r.stderr, r.stdout
         assert not out.exists(), (code, err)
         if code == 2:
             assert err.count("\n") == 1 and err.startswith("uavsim: error: ") and "Traceback" not in err, err

@@ -242,9 +242,9 @@ def test_an_agent_out_of_range_is_refused():
 
 
 def test_stable_baselines3_trains_on_the_single_agent_view_without_supersuit():
-    pytest.importorskip("torch", reason="needs torch (pip install 'uavsim-spectrum[sb3]')")
+    pytest.importorskip("torch", reason="needs torch (pip install \"uavsim-spectrum[sb3]\")")
     sb3 = pytest.importorskip("stable_baselines3", reason="needs Stable-Baselines3 (pip install "
-                                                         "'uavsim-spectrum[sb3]')")
+                                                         '"uavsim-spectrum[sb3]")')
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
     env = single_env(observation="box", normalize=True, steps=30, episodes=2)

@@ -227,7 +227,7 @@ def _flat(x) -> np.ndarray:
 
 
 def test_black_death_ends_episodes_at_truncation_for_supersuit():
-    supersuit = pytest.importorskip("supersuit", reason="SuperSuit is not installed (pip install 'uavsim-spectrum[sb3]')")
+    supersuit = pytest.importorskip("supersuit", reason="SuperSuit is not installed (pip install \"uavsim-spectrum[sb3]\")")
     env = black_death(parallel_env(steps=50, observation="box", normalize=True, **DEPLETING))
     vec = supersuit.concat_vec_envs_v1(supersuit.pettingzoo_env_to_vec_env_v1(env), 2, num_cpus=0,
                                        base_class="gymnasium")
@@ -242,7 +242,7 @@ def test_black_death_ends_episodes_at_truncation_for_supersuit():
 
 
 def test_the_sb3_view_marks_dones_timeouts_and_terminal_observations():
-    pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 is not installed (pip install 'uavsim-spectrum[sb3]')")
+    pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 is not installed (pip install \"uavsim-spectrum[sb3]\")")
 
     venv = vector_env(3, steps=4, episodes=2, observation="box", normalize=True).sb3()
     assert venv.num_envs == 15 and venv.observation_space.shape == (12,)
@@ -256,8 +256,8 @@ def test_the_sb3_view_marks_dones_timeouts_and_terminal_observations():
 
 
 def test_ppo_learns_on_the_sb3_view():
-    pytest.importorskip("torch", reason="torch is not installed (pip install 'uavsim-spectrum[sb3]')")
-    pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 is not installed (pip install 'uavsim-spectrum[sb3]')")
+    pytest.importorskip("torch", reason="torch is not installed (pip install \"uavsim-spectrum[sb3]\")")
+    pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 is not installed (pip install \"uavsim-spectrum[sb3]\")")
     import torch
     from stable_baselines3 import PPO
 

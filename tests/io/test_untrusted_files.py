@@ -7,19 +7,16 @@ forged index, NaN, a zip bomb, a manifest of 100,000 brackets, ...) and runs the
 
 from __future__ import annotations
 
-import contextlib
 import io
 import json
 import shutil
-import signal
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import run_cli
-from uavsim.cli import main
+from conftest import run_cli, run_main
 
 ROOT = Path(__file__).resolve().parents[2]
 FIRE = [str(ROOT / "scenarios" / "dynamic-wildfire.toml"), "--runs", "2", "--episodes", "2", "--steps", "40",
@@ -37,15 +34,8 @@ def recorded(tmp_path_factory):
 
 
 def cli(*args) -> tuple[int, str]:
-    err = io.StringIO()
-    handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
-    try:
-        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-            code = main([str(a) for a in args])
-    finally:
-        signal.signal(signal.SIGINT, handlers[0])
-        signal.signal(signal.SIGTERM, handlers[1])
-    return code, err.getvalue()
+    r = run_main(*args)
+    return r.returncode, r.stderr
 
 
 def listing(folder: Path) -> dict:

@@ -111,7 +111,7 @@ def test_the_recipes_plugin_without_its_library_names_the_extra(tmp_path, name):
                 env_extra={"PYTHONPATH": str(EXAMPLES)})
     assert (r.returncode, r.stderr) == (2, f"uavsim: error: <command line>: -p {name.removesuffix('.py')}: "
                                            f"uavsim_policies failed: ImportError: needs {module} (not installed): "
-                                           f"pip install 'uavsim-spectrum[{extra}]'\n")
+                                           f"pip install \"uavsim-spectrum[{extra}]\"\n")
     assert not (tmp_path / "out").exists()
 
 
@@ -124,7 +124,7 @@ def test_the_recipe_without_its_library_names_the_extra_after_checking_its_argum
     assert r.returncode == 2 and r.stdout == "", r.stderr
     line, = r.stderr.splitlines()
     assert line.startswith(f"{name}: error: needs {module}") and \
-        line.endswith(f"(not installed): pip install 'uavsim-spectrum[{extra}]'"), line
+        line.endswith(f"(not installed): pip install \"uavsim-spectrum[{extra}]\""), line
     assert not list(tmp_path.iterdir())
 
 

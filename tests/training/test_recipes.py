@@ -1,7 +1,7 @@
 """The training recipes of examples/ run as written, at a small scale, on their real libraries.
 
 Each needs torch and its library, installed by the extra of the recipe's name (``pip install
-'uavsim-spectrum[sb3]'``, ``[torchrl]``, ``[rllib]``; ``[train]`` for all three); a test skips, saying which is
+"uavsim-spectrum[sb3]"``, ``[torchrl]``, ``[rllib]``; ``[train]`` for all three); a test skips, saying which is
 missing, where they are not installed. Slow: each trains briefly, saves the policy and runs ``uavsim compare
 --modes 0,4,6`` with the example as the policy's plugin. Without its library a recipe stops at once with one
 line naming that extra.
@@ -32,7 +32,7 @@ def test_the_recipe_trains_saves_and_compares(recipe, tmp_path):
     script, needs, options, saved = RECIPES[recipe]
     missing = [m for m in needs if importlib.util.find_spec(m) is None]
     if missing:
-        pytest.skip(f"{', '.join(missing)} not installed (pip install 'uavsim-spectrum[{recipe}]')")
+        pytest.skip(f"{', '.join(missing)} not installed (pip install \"uavsim-spectrum[{recipe}]\")")
     r = subprocess.run([sys.executable, str(EXAMPLES / script), "--out", str(tmp_path), *options, *SMALL],
                        capture_output=True, text=True, timeout=900, cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
@@ -57,5 +57,5 @@ def test_without_its_library_a_recipe_names_the_extra_that_installs_it(recipe, t
     assert r.returncode == 2, r.stderr[-2000:]
     line, = r.stderr.splitlines()
     assert line.startswith(f"{script}: error: needs ") and hide in line, line
-    assert line.endswith(f"(not installed): pip install 'uavsim-spectrum[{recipe}]'"), line
+    assert line.endswith(f"(not installed): pip install \"uavsim-spectrum[{recipe}]\""), line
     assert not list(tmp_path.iterdir())  # nothing trained, nothing written

@@ -1,6 +1,6 @@
 """The optional extras that install the training libraries, and the one-line refusal when one is missing.
 
-``pip install 'uavsim-spectrum[sb3]'`` (Stable-Baselines3, SuperSuit), ``[torchrl]`` (TorchRL, TensorDict),
+``pip install "uavsim-spectrum[sb3]"`` (Stable-Baselines3, SuperSuit), ``[torchrl]`` (TorchRL, TensorDict),
 ``[rllib]`` (RLlib, torch), each with ``[rl]`` (PettingZoo, Gymnasium); ``[train]`` is the three.
 """
 
@@ -8,11 +8,9 @@ from __future__ import annotations
 
 import sys
 
-from uavsim.extras import DISTRIBUTION, missing_modules
+from uavsim.extras import install_hint, missing_modules
 
-
-def install_hint(extra: str) -> str:
-    return f"pip install '{DISTRIBUTION}[{extra}]'"
+__all__ = ["install_hint", "require"]
 
 
 def require(program: str, extra: str, *modules: str) -> None:

@@ -35,11 +35,14 @@ As a PettingZoo environment module: :mod:`uavsim.env.uavsim_parallel_v0` (``para
 from __future__ import annotations
 
 import numpy as np
+
+from uavsim.extras import install_hint
+
 try:
     from gymnasium import spaces
     from pettingzoo import ParallelEnv
 except ImportError as exc:  # the optional extra is missing: say which
-    raise ImportError(f"uavsim.env needs PettingZoo and Gymnasium: pip install 'uavsim-spectrum[rl]' ({exc})") from None
+    raise ImportError(f"uavsim.env needs PettingZoo and Gymnasium: {install_hint('rl')} ({exc})") from None
 
 from collections.abc import Mapping
 

@@ -12,10 +12,12 @@ and the env has no live agent. Here the episode is over when every agent of the 
 
 from __future__ import annotations
 
+from uavsim.extras import install_hint
+
 try:
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 except ImportError as exc:
-    raise ImportError(f"uavsim.env.rllib needs RLlib: pip install 'uavsim-spectrum[rllib]' ({exc})") from None
+    raise ImportError(f"uavsim.env.rllib needs RLlib: {install_hint('rllib')} ({exc})") from None
 
 from uavsim.env.parallel import parallel_env
 

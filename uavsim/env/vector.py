@@ -36,12 +36,14 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from uavsim.extras import install_hint
+
 try:
     import gymnasium
     from gymnasium import spaces
     from gymnasium.vector.utils import batch_space
 except ImportError as exc:  # the optional extra is missing: say which
-    raise ImportError(f"uavsim.env.vector needs Gymnasium: pip install 'uavsim-spectrum[rl]' ({exc})") from None
+    raise ImportError(f"uavsim.env.vector needs Gymnasium: {install_hint('rl')} ({exc})") from None
 
 from uavsim.api import open_session
 from uavsim.plugin.registry import choose

@@ -85,26 +85,35 @@ def file_sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def prepare_out(out: Path, outputs=()) -> None:
-    """Refuse an output folder that cannot be one, before anything runs: exit 2 with the reason.
-
-    ``outputs`` are file names the command will write: none may be a folder.
-    """
+def check_out(out: Path, outputs=()) -> None:
+    """What an output folder would be refused for, checked without creating or changing anything: a file where
+    the folder (or one above it) must be, a folder that cannot be created or written into, a link or a folder
+    where one of ``outputs`` (file names the command writes) goes. Exit 2 with the reason (``ScenarioError``)."""
     out = Path(out)
     for parent in [out, *out.parents]:
         if parent.exists() and not parent.is_dir():
             where = "is a file" if parent == out else f"lies below {parent}, which is a file"
             raise ScenarioError(CMDLINE, "--out", f"{out} {where}, not a folder")
         if parent.exists():
+            if not os.access(parent, os.W_OK | os.X_OK):
+                raise ScenarioError(CMDLINE, "--out", f"cannot create {out} (Permission denied)" if parent != out
+                                    else f"cannot write into {out} (Permission denied)")
             break
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ScenarioError(CMDLINE, "--out", f"cannot create {out} ({exc.strerror})") from None
     for name in outputs:
         safepath.no_link(out / name, "writes an output")
         if (out / name).is_dir():
             raise ScenarioError(CMDLINE, "--out", f"{out / name} is a folder, where uavsim writes a file")
+
+
+def prepare_out(out: Path, outputs=()) -> None:
+    """:func:`check_out`, then create the folder: exit 2 with the reason if it cannot be one, before anything
+    runs."""
+    out = Path(out)
+    check_out(out, outputs)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ScenarioError(CMDLINE, "--out", f"cannot create {out} ({exc.strerror})") from None
 
 
 #: The name of the holder's ``"PID UID"`` inside the lock folder, for a second writer's message.

@@ -320,7 +320,9 @@ def format_env(result: dict) -> str:
         lines.append(f"SuperSuit {s['supersuit']}: concat_vec_envs_v1 of {s['envs']} envs x {s['uavs']} UAVs: "
                      f"{s['us_per_agent_step']:.2f} us per agent-step ({s['us_per_step']:.1f} us per step)")
     elif "supersuit" in result:
-        lines.append("SuperSuit: not installed (pip install 'uavsim-spectrum[sb3]'): not timed")
+        from uavsim.extras import install_hint
+
+        lines.append(f"SuperSuit: not installed ({install_hint('sb3')}): not timed")
     lines.append(f"host reference: {result['host_reference_s']:.3f} s for a pure-Python loop of 1M additions "
                  "(before and after; the host's speed varies)")
     return "\n".join(lines)

@@ -19,6 +19,7 @@ from uavsim.extras import require
 from uavsim.plugin.errors import ScenarioError, show
 from uavsim.api import CMDLINE, Unit, mode_scenarios, plan_units
 from uavsim.scenario.options import RunOptions
+from uavsim.io import checkpoint
 from uavsim.io.checkpoint import AlreadyComplete, interrupted_manifest
 from uavsim.io.dataset import DATASET, SAME, SweepStore, load_sweep, read_units, refuse_links, table
 from uavsim.engine.metrics import episode_columns
@@ -96,23 +97,12 @@ def output_names(sweep: Sweep) -> list[str]:
 
 
 def check_out(out, stems) -> None:
-    """What the sweep's output folder would be refused for, checked without creating or changing anything: a
-    planted link, a file where the folder (or one above it) must be, a folder where a file goes, a file where
-    the dataset goes. Run before a cluster starts, and by ``--plan``."""
+    """What the sweep's output folder would be refused for, checked without creating or changing anything
+    (:func:`uavsim.io.checkpoint.check_out`, and the sweep's own names: a planted link, a file where the dataset
+    goes). Run before a cluster starts, and by ``--plan``."""
     out = Path(out)
     refuse_links(out, stems)
-    for parent in [out, *out.parents]:
-        if parent.exists() and not parent.is_dir():
-            where = "is a file" if parent == out else f"lies below {parent}, which is a file"
-            raise ScenarioError(CMDLINE, "--out", f"{out} {where}, not a folder")
-        if parent.exists():
-            if not os.access(parent, os.W_OK | os.X_OK):
-                raise ScenarioError(CMDLINE, "--out", f"cannot create {out} (Permission denied)" if parent != out
-                                    else f"cannot write into {out} (Permission denied)")
-            break
-    for name in [*stems, "manifest.json"]:
-        if (out / name).is_dir():
-            raise ScenarioError(CMDLINE, "--out", f"{out / name} is a folder, where uavsim writes a file")
+    checkpoint.check_out(out, [*stems, "manifest.json"])
     if (out / DATASET).exists() and not (out / DATASET).is_dir():
         raise ScenarioError(CMDLINE, "--out", f"{out / DATASET} is a file, where uavsim writes the dataset; remove it")
 

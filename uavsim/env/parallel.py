@@ -48,7 +48,7 @@ from collections.abc import Mapping
 
 from uavsim.api import open_session
 from uavsim.scenario.options import RunOptions
-from uavsim.plugin.registry import choose, offered
+from uavsim.plugin.registry import offered
 from uavsim.io.results import Results
 from uavsim.plugin.errors import InvalidAction, UsageError, check_integer, is_integer, show
 from uavsim.scenario.schema import MAX_SEED, apply_overrides, uav_columns
@@ -117,10 +117,13 @@ class UavEnv(ParallelEnv):
         self.session = session
         self.outside = outside  # the UAV columns step() moves (None: all); the rest follow the mode's strategy
         s = session.scenario
-        if render_mode is not None:  # refused before the observation model, which grows with the grid too
-            from uavsim.scenario.budget import check_render
+        self.renderer = None
+        if render_mode is not None:
+            # Its record must see every run from the start; it checks the render budget, before the observation
+            # model, which grows with the grid too.
+            from uavsim.viz.render import Renderer
 
-            check_render(s, session.source)
+            self.renderer = Renderer(session, render_mode)
         self.uavs = uav_columns(s)
         self.possible_agents = [f"uav_{u}" for u in range(self.uavs)]
         self._known = frozenset(self.possible_agents)
@@ -142,12 +145,7 @@ class UavEnv(ParallelEnv):
         self._results = None
         self.first_allocations: dict = {}
         self.render_mode = render_mode
-        self.renderer = None
         self.closed = False  # close() is final: reset() and step() refuse afterwards
-        if render_mode is not None:  # its record must see every run from the start
-            from uavsim.viz.render import Renderer
-
-            self.renderer = Renderer(session, render_mode)
 
     def __getstate__(self) -> dict:
         refuse_running_copy(self, "parallel env")
@@ -211,7 +209,7 @@ class UavEnv(ParallelEnv):
 
     def _start_run(self) -> None:
         s = self.scenario
-        chosen = choose(self.session.registry, s, self.session.source)
+        chosen = self.session.strategies(s)  # the factories ran once; each run builds its own agents
         self.run = SteppedRun(s, chosen, self.next_run, self.session.pm.hook, self._results, label=self.label,
                               first_allocations=self.first_allocations, outside=self.outside)
         self.next_run += 1

@@ -46,7 +46,6 @@ except ImportError as exc:  # the optional extra is missing: say which
     raise ImportError(f"uavsim.env.vector needs Gymnasium: {install_hint('rl')} ({exc})") from None
 
 from uavsim.api import open_session
-from uavsim.plugin.registry import choose
 from uavsim.env.parallel import check_open, new_results, refuse_running_copy
 from uavsim.plugin.errors import InvalidAction, UsageError, check_integer
 from uavsim.scenario.options import RunOptions
@@ -144,7 +143,7 @@ class VectorUavEnv(gymnasium.vector.VectorEnv):
         if r is not None and r.t is None and not r.finished:
             r.advance()
         if r is None or r.finished or r.t != 0:
-            chosen = choose(self.session.registry, self.scenario, self.session.source)
+            chosen = self.session.strategies(self.scenario)  # the factories ran once; each batch builds its agents
             runs = list(range(self.next_run, self.next_run + self.num_envs))
             self.run = SteppedRun(self.scenario, chosen, runs, self.session.pm.hook, self._results, label=self.label,
                                   first_allocations=self.first_allocations)

@@ -9,6 +9,7 @@ exclude_docs: |
   /_hooks.py
   /tutorials/out/
   /tutorials/my_strategies.py
+  /benchmark/*.md
 theme:
   name: material
   features:
@@ -24,6 +25,9 @@ markdown_extensions:
       generic: true
   - pymdownx.superfences
   - pymdownx.highlight
+  # --8<-- includes the tables uavsim benchmark writes (docs/guide/benchmark.md)
+  - pymdownx.snippets:
+      check_paths: true
 extra_javascript:
   - javascripts/mathjax.js
   - https://unpkg.com/mathjax@3/es5/tex-mml-chtml.js
@@ -86,6 +90,7 @@ nav:
       - Architecture: guide/architecture.md
       - Training environments: guide/envs.md
       - Scale: guide/scale.md
+      - Benchmark: guide/benchmark.md
   - Tutorials:
       - Compare the modes: tutorials/01-compare-the-modes.ipynb
       - Your own strategy plugin: tutorials/02-your-own-strategy-plugin.ipynb

@@ -1,13 +1,17 @@
-"""Train PPO (Stable-Baselines3) on uavsim's vector env, one policy shared by every UAV, then compare it with the paper's modes.
+"""Train PPO (Stable-Baselines3) on uavsim's vector env, watched, one policy for every UAV; compare it with the paper's modes.
 
     python examples/train_sb3_ppo.py --out trained-ppo
 
-1. ``vector_env(16, observation="box", normalize=True).sb3()``: 16 runs stepped together on the engine's
-   lanes, each UAV of each run one index of a Stable-Baselines3 ``VecEnv`` (``uavsim.env.sb3``): truncation at
-   the episode's end bootstraps, a terminated UAV stops, ``PPO(..., seed=S)`` seeds the scenario.
-2. ``PPO("MlpPolicy", ...)`` learns for ``--timesteps`` agent-steps (one thread), saved as ``OUT/ppo.zip``.
-3. ``uavsim compare -p train_sb3_ppo --modes 0,4,6``: this file is also the plugin that registers the model
-   as a policy object (``uavsim_policies`` below, a few lines); mode 6 is the proposed allocation with it.
+1. ``uavsim.env.training.train_ppo``: 16 runs stepped together on the engine's lanes, each UAV of each run one
+   index of a Stable-Baselines3 ``VecEnv`` (``uavsim.env.sb3``), trained on the reward ``throughput`` (its episode
+   sum is the score). A line per iteration; every ``--eval-every`` agent-steps the policy is evaluated in mode 6
+   on the held-out scenario seeds ``--eval-seeds`` (the score ``uavsim compare`` prints) and saved. It writes
+   ``OUT/tensorboard/`` (``tensorboard --logdir OUT/tensorboard``), ``OUT/learning_curve.csv``,
+   ``OUT/learning_curve.png``, ``OUT/checkpoints/``, ``OUT/best.zip`` (the best evaluated policy) and
+   ``OUT/ppo.zip`` (the last).
+2. ``uavsim compare -p train_sb3_ppo --modes 0,4,6 --seed S`` on the first held-out seed, with ``OUT/best.zip``:
+   this file is also the plugin that registers the model as a policy object (``uavsim_policies`` below);
+   mode 6 is the proposed allocation with it.
 """
 
 from __future__ import annotations
@@ -16,41 +20,42 @@ import argparse
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
-import numpy as np
-
-from uavsim import Policy, hookimpl
+from uavsim import hookimpl
 from uavsim.env.extras import install_hint
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from train_your_own_agent import Parser, check_scenario, common_arguments, count  # noqa: E402
+
 MODEL = "UAVSIM_SB3_MODEL"  # where the compare's plugin finds the model
 
 
 @hookimpl
 def uavsim_policies():
-    """The trained model as a policy object: greedy actions on the normalised box observations."""
+    """The trained model as a policy object ``ppo``: greedy actions on the features of the raw box observations."""
     try:
         import torch
         from stable_baselines3 import PPO
     except ImportError as exc:  # `uavsim compare -p train_sb3_ppo` without the library: the line names the extra
         raise ImportError(f"needs {exc.name} (not installed): {install_hint('sb3')}") from None
 
+    from uavsim.env.training import policy_of
+
     torch.set_num_threads(1)
-    model = PPO.load(os.environ.get(MODEL, "trained-ppo/ppo.zip"), device="cpu")
-    return [Policy("ppo", lambda obs: model.predict(obs, deterministic=True)[0].astype(np.int64),
-                   observation="box", normalize=True, description="PPO trained by examples/train_sb3_ppo.py")]
+    model = PPO.load(os.environ.get(MODEL, "trained-ppo/best.zip"), device="cpu")
+    return [policy_of(model, "PPO trained by examples/train_sb3_ppo.py")]
 
 
-def compare(out: Path, model: Path, args, plugin: str = "train_sb3_ppo", variable: str = MODEL) -> dict[str, float]:
-    """``uavsim compare -p PLUGIN --modes 0,4,6`` into ``out`` (the plugin finds ``model`` in the environment
-    variable ``variable``); each mode's mean sum throughput per episode."""
-    sys.path.insert(0, str(HERE))
+def compare(out: Path, model: Path, args, plugin: str = "train_sb3_ppo", variable: str = MODEL,
+            seed: int | None = None) -> dict[str, float]:
+    """``uavsim compare -p PLUGIN --modes 0,4,6 --seed SEED`` (default ``args.seed``) into ``out`` (the plugin finds
+    ``model`` in the environment variable ``variable``); each mode's mean sum throughput per episode."""
     from train_your_own_agent import mean_throughput, run_compare
 
     cmd = [sys.executable, "-m", "uavsim", "compare", *([args.scenario] if args.scenario else []), "-p", plugin,
-           "--modes", "0,4,6", "--seed", str(args.seed), "--out", str(out), "--quiet"]
+           "--modes", "0,4,6", "--seed", str(args.seed if seed is None else seed), "--out", str(out), "--quiet"]
     for option in ("steps", "runs", "episodes"):
         if getattr(args, option) is not None:
             cmd += [f"--{option}", str(getattr(args, option))]
@@ -59,45 +64,54 @@ def compare(out: Path, model: Path, args, plugin: str = "train_sb3_ppo", variabl
     return mean_throughput(out / "episodes.csv")
 
 
-def main(argv=None) -> int:
-    sys.path.insert(0, str(HERE))
-    from train_your_own_agent import Parser, check_scenario, common_arguments, count, make_folder
+def seed_list(text: str) -> list[int]:
+    """``--eval-seeds``: comma-separated scenario seeds, each 0 .. 2^64-1, no repeats."""
+    parse = count(0, 2**64 - 1)
+    seeds = [parse(x) for x in text.split(",")]
+    if len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"repeated seeds in {text!r}")
+    return seeds
 
+
+def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
     common_arguments(p, "trained-ppo")
     p.add_argument("--timesteps", type=count(), default=300_000, help="agent-steps to train for (default 300,000)")
     p.add_argument("--lanes", type=count(1, 4096), default=16, help="runs stepped together (default 16, at most 4,096)")
+    p.add_argument("--eval-seeds", type=seed_list, default=None,
+                   help="held-out scenario seeds the policy is evaluated on, comma-separated (default: SEED+1000,"
+                        "SEED+1001)")
+    p.add_argument("--eval-every", type=count(), default=100_000,
+                   help="agent-steps between evaluations (default 100,000)")
+    p.add_argument("--reward", default="throughput",
+                   help="the reward strategy trained on (default throughput: the score; see uavsim plugins)")
     args = p.parse_args(argv)
+    seeds = args.eval_seeds or [(args.seed + 1000 + k) % 2**64 for k in range(2)]
+    if args.seed in seeds:
+        p.error(f"argument --eval-seeds: {args.seed} is the training --seed: evaluation seeds must be held out")
     from uavsim.env.extras import require
 
     require("train_sb3_ppo.py", "sb3", "torch", "stable_baselines3")
     check_scenario(p, args)
-    import torch
-    from stable_baselines3 import PPO
-
     from uavsim import ScenarioError, UsageError
-    from uavsim.env import vector_env
+    from uavsim.env.training import train_ppo
 
-    torch.set_num_threads(1)
+    out = args.out  # made by train_ppo once every argument and the scenario have been checked
     try:
-        venv = vector_env(args.lanes, args.scenario, observation="box", normalize=True, steps=args.steps).sb3()
+        result = train_ppo(args.scenario, seed=args.seed, timesteps=args.timesteps, out=out, eval_seeds=seeds,
+                           eval_every=args.eval_every, reward=args.reward, lanes=args.lanes, steps=args.steps,
+                           eval_runs=args.runs, eval_episodes=args.episodes)
     except (ScenarioError, UsageError) as exc:
         p.error(str(exc))
-    out = make_folder(p, args.out)
-    n_steps = 128
-    model = PPO("MlpPolicy", venv, seed=args.seed, n_steps=n_steps, batch_size=n_steps * venv.num_envs // 4, n_epochs=4,
-                learning_rate=3e-4,
-                gamma=0.95, ent_coef=0.01, device="cpu")
-    start = time.perf_counter()
-    model.learn(total_timesteps=args.timesteps)
-    seconds = time.perf_counter() - start
-    model.save(out / "ppo.zip")
-    print(f"trained {model.num_timesteps:,} agent-steps in {seconds:.0f} s ({model.num_timesteps / seconds:,.0f} "
-          f"agent-steps/s); model saved to {out / 'ppo.zip'}")
-    means = compare(out / "compare", out / "ppo.zip", args)
+    print(f"trained {result.agent_steps:,} agent-steps in {result.seconds:.0f} s ({result.train_rate:,.0f} "
+          f"agent-steps/s, evaluations aside); best held-out score {result.best_score:,.1f} at "
+          f"{result.best_agent_steps:,} agent-steps, saved to {result.best_model}")
+    print(f"learning curve: {result.csv} and {result.png}; tensorboard --logdir {result.tensorboard}")
+    means = compare(out / "compare", result.best_model, args, seed=seeds[0])
     names = {"0": "proposed + Q-learning", "4": "proposed + random walk", "6": "proposed + the PPO policy"}
     for mode in ("0", "4", "6"):
-        print(f"mode {mode} ({names[mode]}): mean sum throughput per episode {means[mode]:.1f} bit/s/Hz")
+        print(f"mode {mode} ({names[mode]}): mean sum throughput per episode {means[mode]:.1f} bit/s/Hz "
+              f"(held-out seed {seeds[0]})")
     return 0
 
 

@@ -165,6 +165,11 @@ def build_parser() -> argparse.ArgumentParser:
     from uavsim.paper.reproduce import add_arguments as reproduce_arguments
 
     reproduce_arguments(rep)
+    bmk = sub.add_parser("benchmark", help="learners x tasks with headroom, scored on held-out seeds against the "
+                         "best-cell oracle: table.csv, table.md, benchmark.png")
+    from uavsim.benchmark.cli import add_arguments as benchmark_arguments
+
+    benchmark_arguments(bmk, _integer)
     return parser
 
 
@@ -416,6 +421,10 @@ def main(argv=None) -> int:
             from uavsim.paper.reproduce import main as reproduce_main
 
             return reproduce_main(args)
+        if args.command == "benchmark":
+            from uavsim.benchmark.cli import main as benchmark_main
+
+            return benchmark_main(args)
         return _cmd_simulate(args, args.command == "compare")
     except AlreadyComplete as exc:  # --resume of a finished command: success, as make would say
         print(exc)

@@ -225,11 +225,16 @@ def test_the_best_cell_bound_is_the_whole_simulations_bound_and_no_mode_beats_it
 @pytest.mark.parametrize("scenario,sets", [(None, {"radio": {"coherence_slots": 10}}),
                                            (SCENARIOS / "dynamic-wildfire.toml", {}),
                                            (SCENARIOS / "dynamic-relay-failure.toml", {})])
-def test_no_bound_where_the_maps_change_within_an_episode(scenario, sets):
-    """Fading draws shorter than an episode, a disaster model, events: the maps move within an episode."""
-    sess = uavsim.open_session(scenario, sets)
+def test_a_bound_slot_by_slot_where_the_maps_change_within_an_episode(scenario, sets):
+    """Fading draws shorter than an episode, a disaster model, events: the maps move within an episode, and the
+    bound sums every slot's (tests/paper/test_bestcell_dynamic.py checks it by hand); no episode beats it."""
+    sess = uavsim.open_session(scenario, {**sets, "runs": 2}, modes=[0])
     assert not maps_hold_through_episodes(sess.scenario)
-    assert best_cell_bound(sess, [0]) is None
+    bound = best_cell_bound(sess, [0])
+    res = uavsim.compare(session=sess, modes=[0])
+    (label,) = res.labels
+    assert bound[label].shape == (2, sess.scenario["episodes"])
+    assert (per_episode(res, label, "throughput") <= bound[label] * (1 + 1e-12)).all()
 
 
 def test_one_fading_draw_per_episode_or_longer_keeps_the_bound():

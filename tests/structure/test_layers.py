@@ -23,7 +23,7 @@ LAYERS = [
     ("uavsim.api",),
     ("uavsim.env",),
     ("uavsim.sweep",),
-    ("uavsim.paper",),
+    ("uavsim.paper", "uavsim.benchmark"),
     ("uavsim.cli", "uavsim.__main__", "uavsim"),
 ]
 

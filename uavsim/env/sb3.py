@@ -13,6 +13,9 @@ no agent yet) is a one-step episode at every step: zero observation, reward 0,
 done; so nothing after its end is learnt as if it followed from its actions.
 ``seed(S)`` (what ``PPO(..., seed=S)`` calls) is the scenario seed of the next
 reset: the indices are runs of one topology.
+
+:class:`FeatureVecEnv` wraps such a ``VecEnv`` for :func:`uavsim.env.training.train_ppo`: the observations
+through a feature function, the rewards with an optional potential-based shaping.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 try:
-    from stable_baselines3.common.vec_env import VecEnv
+    from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 except ImportError as exc:
     raise ImportError(f"uavsim.env.sb3 needs Stable-Baselines3: pip install 'uavsim-spectrum[sb3]' ({exc})") from None
 
@@ -94,3 +97,45 @@ class SharedPolicyVecEnv(VecEnv):
         if indices is None:
             return range(self.num_envs)
         return [indices] if isinstance(indices, int) else list(indices)
+
+
+class FeatureVecEnv(VecEnvWrapper):
+    """``venv`` with every observation (``terminal_observation`` included) passed through ``features``, a function
+    of ``(K, ...)`` rows to ``(K, D)`` rows in ``space`` (what :func:`uavsim.env.training.train_ppo` trains on).
+
+    With ``shaping = k > 0`` the reward gains ``k (gamma * phi(s') - phi(s))``, potential-based shaping (which
+    keeps the optimal policies) with ``phi`` the last rate the observation shows (``potential(obs)``): a move
+    that raised the rate is paid at once instead of only through the slots after it. ``phi`` is 0 after a
+    termination; after a truncation it is the last observation's (the episode goes on beyond the time limit).
+    """
+
+    def __init__(self, venv: VecEnv, features, space, potential=None, shaping: float = 0.0,
+                 gamma: float = 0.99) -> None:
+        super().__init__(venv, observation_space=space)
+        self.features = features
+        self.potential, self.shaping, self.gamma = potential, float(shaping), float(gamma)
+        self.rewards = np.zeros(venv.num_envs)  #: the last step's rewards, as the env gave them (unshaped)
+        self.phi = np.zeros(venv.num_envs)
+
+    def reset(self):
+        obs = self.venv.reset()
+        if self.shaping:
+            self.phi = self.potential(obs)
+        return self.features(obs)
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self.rewards = rewards
+        if self.shaping:
+            after = self.potential(obs)
+            nxt = after.copy()
+            for k in np.flatnonzero(dones).tolist():
+                info = infos[k]
+                nxt[k] = (self.potential(info["terminal_observation"][None])[0]
+                          if info.get("TimeLimit.truncated") else 0.0)
+            rewards = rewards + self.shaping * (self.gamma * nxt - self.phi)
+            self.phi = after
+        for info in infos:
+            if "terminal_observation" in info:
+                info["terminal_observation"] = self.features(info["terminal_observation"][None])[0]
+        return self.features(obs), rewards, dones, infos

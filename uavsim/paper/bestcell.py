@@ -10,6 +10,11 @@ relay, with this episode's fading draw). It also records the throughput gap
 
 the share of the best-cell bound a UAV missed in the episode (by moving,
 exploring, starting away from the best cell or dying).
+
+:func:`best_cell_bound` is the bound ``compare`` prints beside each mode: every UAV with a task at its region's
+best cell in every slot. Where the rate maps hold through an episode it is ``T * sum_i max_s map_i(s)``; where they
+change within one (events, a disaster model, re-allocations, fading draws shorter than an episode) it is the sum over
+the slots of that slot's maps, ``sum_t sum_i max_s map_i(t, s)`` (:class:`SlotBoundObserver`).
 """
 
 from __future__ import annotations
@@ -130,28 +135,71 @@ def maps_hold_through_episodes(s: dict) -> bool:
     return not is_dynamic(s) and (k == 0 or k >= s["steps"])
 
 
-def best_cell_bound(sess, modes) -> dict[str, np.ndarray] | None:
-    """Per mode label, ``(runs, episodes)`` of the sum throughput the mode's allocation would give with every UAV
-    at its region's best cell from slot 0 and nothing lost (no flight, no exploration, no energy running out):
-    ``T * sum_i max_s map_i(s)``, as :class:`BestCellObserver` bounds each UAV. None where the maps change within
-    an episode (:func:`maps_hold_through_episodes`): there the bound would need every slot's maps.
+class SlotBoundObserver:
+    """An observer plugin: per (mode, run, episode), ``sum_t sum_i max_s map_i(t, s)`` over the UAVs ``i`` with a
+    task in slot ``t`` (a region, joined and not failed), from the maps each slot read its rates from.
 
-    In a static scenario the allocation is made once per run, before any move, and the fading draws come from
-    their own stream, one per episode: the maps do not depend on the moves, and the run is simulated again for
-    them with one slot per episode (the modes' allocations and draws are the same; only ``T`` is the scenario's).
+    The maps are read at every slot's end (``uavsim_slot_end``), where they are those the slot's rates came from:
+    events, fading draws and re-allocations of a slot happen before its sensing half (docs/model.md#dynamics).
+    A UAV counts whether or not it could send (flying to a new region, out of energy, no serving relay): the sum
+    is the throughput of every UAV standing at its best cell of the moment with nothing lost, so no mobility
+    reaches more on the same allocations.
+    """
+
+    def __init__(self) -> None:
+        self.data: dict[tuple[str, int, int], float] = {}
+        self.running: dict[int, np.ndarray] = {}  # id(batch view) -> the episode's sum so far, (lanes,)
+
+    @hookimpl
+    def uavsim_episode_start(self, batch, episode):
+        self.running[id(batch)] = np.zeros(batch.lanes)
+
+    @hookimpl
+    def uavsim_slot_end(self, batch, slot):
+        maps = batch.maps
+        if not maps.shape[2]:
+            return
+        tasked = (batch.region >= 0) & batch.joined & ~batch.failed
+        self.running[id(batch)] += np.where(tasked, maps.max(axis=2), 0.0).sum(axis=1)
+
+    @hookimpl
+    def uavsim_episode_end(self, batch, episode, record):
+        total = self.running.pop(id(batch))
+        for lane, run in enumerate(batch.runs):
+            self.data[(batch.label, int(run), int(episode))] = float(total[lane])
+
+    array = BoundObserver.array
+
+
+def best_cell_bound(sess, modes) -> dict[str, np.ndarray]:
+    """Per mode label, ``(runs, episodes)`` of the sum throughput the mode's allocations would give with every UAV
+    at its region's best cell in every slot and nothing lost (no flight, no exploration, no energy running out).
+
+    Where the maps hold through an episode (:func:`maps_hold_through_episodes`) it is ``T * sum_i max_s map_i(s)``,
+    as :class:`BestCellObserver` bounds each UAV. There the allocation is made once per run, before any move, and
+    the fading draws come from their own stream, one per episode: the maps do not depend on the moves, and the run
+    is simulated again for them with one slot per episode (the modes' allocations and draws are the same; only
+    ``T`` is the scenario's).
+
+    Elsewhere the runs are simulated again in full and every slot's maps summed (:class:`SlotBoundObserver`):
+    ``sum_t sum_i max_s map_i(t, s)``. It bounds the mode's own runs; where the emergency centre re-allocates
+    from the UAVs' positions mid-episode (a ``check_every`` of slots, a lost relay) another mobility may be
+    given other allocations, and so another bound.
     """
     from uavsim.api import Session, compare
     from uavsim.plugin.manager import build_registry, make_plugin_manager
     from uavsim.scenario.schema import apply_overrides
 
     s = sess.scenario
-    if not maps_hold_through_episodes(s):
-        return None
     pm = make_plugin_manager(sess.plugins)  # its own plugins: the compare's manifest names only its own
     registry = build_registry(pm)
-    shadow = Session(apply_overrides(s, {"steps": 1}, registry=registry), sess.source, pm, registry,
-                     list(sess.plugins))
-    bound = BoundObserver(s["steps"])
+    if maps_hold_through_episodes(s):
+        shadow = Session(apply_overrides(s, {"steps": 1}, registry=registry), sess.source, pm, registry,
+                         list(sess.plugins))
+        bound = BoundObserver(s["steps"])
+    else:
+        shadow = Session(s, sess.source, pm, registry, list(sess.plugins))
+        bound = SlotBoundObserver()
     pm.register(bound, name="uavsim.bestcell.bound")
     res = compare(session=shadow, modes=modes)
     return {label: bound.array(label) for label in res.labels}

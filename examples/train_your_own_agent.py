@@ -200,8 +200,8 @@ def main(argv=None) -> int:
     except (ScenarioError, UsageError) as exc:
         p.error(str(exc))
     out = make_folder(p, args.out)
-    learning = env.scenario["learning"]
-    q = train(env, args.train_episodes, learning["alpha"], learning["gamma"], learning["epsilon"], args.seed)
+    learning = env.scenario.learning
+    q = train(env, args.train_episodes, learning.alpha, learning.gamma, learning.epsilon, args.seed)
     policy = out / "policy.npz"
     np.savez(policy, index=np.array("region"), q=q)
     print(f"trained {args.train_episodes} episodes; policy saved to {policy}")

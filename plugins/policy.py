@@ -50,7 +50,7 @@ class PolicyFileError(ValueError):
 
 
 def region_shape(s: dict) -> tuple[int, int]:
-    (l1, l2), (mx, my) = s["world"]["grid"], s["world"]["regions"]
+    (l1, l2), (mx, my) = s.world.grid, s.world.regions
     return l1 // mx, l2 // my
 
 
@@ -228,17 +228,17 @@ def make(params):
 
 
 def uses_policy(s: dict) -> bool:
-    return s["strategies"]["mobility"] == NAME or (s["mode"] == MODE and s["strategies"]["mobility"] is None)
+    return s.strategies.mobility == NAME or (s.mode == MODE and s.strategies.mobility is None)
 
 
 @hookimpl
 def uavsim_configure(scenario, source):
-    path = scenario["plugin"].get(NAME, {}).get("path", "")
+    path = scenario.plugin.table(NAME).path
     if not path:
         if uses_policy(scenario):
             raise ScenarioError(source, "plugin.policy.path", NO_PATH)
         return
-    m = scenario["world"]["regions"]
+    m = scenario.world.regions
     try:
         read(path, region_shape(scenario), m[0] * m[1], uav_columns(scenario))
         CHECKED[path] = (sha256(path), source)

@@ -284,7 +284,7 @@ def refusal(states: int, actions: int, size: int, cap) -> str:
 
 
 def region_cells(scenario: dict) -> int:
-    grid, split = scenario["world"]["grid"], scenario["world"]["regions"]
+    grid, split = scenario.world.grid, scenario.world.regions
     (l1, l2) = (grid, grid) if isinstance(grid, int) else grid
     if isinstance(split, int):
         side = int(round(split ** 0.5))
@@ -295,8 +295,8 @@ def region_cells(scenario: dict) -> int:
 @hookimpl
 def uavsim_configure(scenario, source):
     # The key itself is declared below (type and range checked by validate); the cap needs the whole scenario.
-    cap = scenario["plugin"].get(NAME, {}).get("max_table_mb", DEFAULTS["max_table_mb"])
-    if scenario["strategies"].get("mobility") == NAME:
+    cap = scenario.plugin.table(NAME).max_table_mb
+    if scenario.strategies.mobility == NAME:
         states, actions, size = table_size(region_cells(scenario), uav_columns(scenario))
         if size > cap * 2**20:
             raise ScenarioError(source, f"plugin.{NAME}.max_table_mb", refusal(states, actions, size, cap))

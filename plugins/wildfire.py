@@ -95,14 +95,14 @@ class Wildfire:
         return self.priority()
 
 
-def check(params: dict, grid, source: str) -> None:
+def check(params, grid, source: str) -> None:
     """Ignitions must lie on the grid (types and ranges are checked from the declarations)."""
-    ign = params.get("ignitions")
+    ign = params.ignitions
     if ign is not None:
         ok = ign and all(0 <= c[0] < grid[0] and 0 <= c[1] < grid[1] for c in ign)
         if not ok:
             raise ScenarioError(source, "plugin.wildfire.ignitions",
-                                f"must be a non-empty list of grid cells [[x, y], ...], got {show(ign)}")
+                                f"must be a non-empty list of grid cells [[x, y], ...], got {show([list(c) for c in ign])}")
 
 
 @hookimpl
@@ -118,5 +118,5 @@ def uavsim_disaster_models():
 
 @hookimpl
 def uavsim_configure(scenario, source):
-    if scenario["disaster"]["model"] == "wildfire" or "wildfire" in scenario["plugin"]:
-        check(scenario["plugin"].get("wildfire", {}), scenario["world"]["grid"], source)
+    if scenario.disaster.model == "wildfire" or "wildfire" in scenario.plugin:
+        check(scenario.plugin.wildfire, scenario.world.grid, source)

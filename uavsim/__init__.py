@@ -22,8 +22,9 @@ from uavsim.plugin.protocol import (DOWN, EXTENSION_POINTS, LEFT, RIGHT, STAY, U
 from uavsim.version import __version__
 
 
-def load(scenario=None, registry=None) -> dict:
-    """Load and check a scenario: a TOML path, a dict, or ``None`` (the default scenario).
+def load(scenario=None, registry=None) -> "_schema.Scenario":
+    """Load and check a scenario: a TOML path, a dict, or ``None`` (the default scenario). The resolved scenario
+    is a frozen object read by attribute (``s.world.grid``); ``s.to_dict()`` is the plain dict.
 
     ``registry`` holds the plugins' parameter declarations; ``None`` discovers the installed
     plugins (entry-point group ``uavsim``) once and uses theirs.

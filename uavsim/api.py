@@ -89,15 +89,16 @@ class Session:
 def selection(s: dict) -> str:
     """What fixes a scenario's strategies, as a key: its mode, ``[strategies]``, disaster model, and the tables
     the factories receive (``[learning]``, ``[plugin]``)."""
-    return json.dumps([s["mode"], s["strategies"], s["mode_strategies"].get(str(s["mode"])), s["disaster"]["model"],
-                       s["learning"], s["plugin"]], sort_keys=True, default=repr)
+    mine = s.mode_strategies.of(s.mode)
+    return json.dumps([s.mode, s.strategies.to_dict(), mine.to_dict() if mine is not None else None, s.disaster.model,
+                       s.learning.to_dict(), s.plugin.to_dict()], sort_keys=True, default=repr)
 
 
 def _reopen(scenario: dict, source: str, plugins: tuple, extra: list) -> Session:
     """A pickled :class:`Session` made again (see ``Session.__reduce__``); a plugin this process cannot load is a
     :class:`ScenarioError`, as when the session was opened."""
     pm = make_plugin_manager(list(plugins))
-    missing = missing_plugins(pm, scenario["plugins"])
+    missing = missing_plugins(pm, scenario.plugins)
     if missing:
         raise ScenarioError(source, "plugins", f"not registered in this process: {', '.join(map(show, missing))}")
     for name, plugin in extra:
@@ -135,7 +136,7 @@ def open_session(scenario=None, overrides: dict | RunOptions | None = None, plug
                      else "<default scenario>" if scenario is None else "<dict>")
     if overrides:
         s = apply_overrides(s, overrides, registry=registry)
-    missing = missing_plugins(pm, s["plugins"])
+    missing = missing_plugins(pm, s.plugins)
     if missing:
         origin = CMDLINE if "plugins" in (overrides or {}) else src
         raise ScenarioError(origin, "plugins", f"not registered: {', '.join(map(show, missing))}; a scenario never "
@@ -153,12 +154,12 @@ def open_session(scenario=None, overrides: dict | RunOptions | None = None, plug
         except BaseException as exc:  # the plugin's own check failed: say which, where
             raise ScenarioError(src, f"plugin {impl.plugin_name}",
                                 f"uavsim_configure failed: {failure_text(exc)}") from None
-    sess = Session(s, src, pm, registry, list(dict.fromkeys([*s["plugins"], *plugins])))
+    sess = Session(s, src, pm, registry, list(dict.fromkeys([*s.plugins, *plugins])))
     if selection(s) == key:  # (a uavsim_configure hook may have changed the scenario it checked)
         sess._entry(s, offer)
     for m in modes or ():  # each compared mode's strategies built now: a factory's refusal comes before any output
         try:
-            sess.strategies({**s, "mode": m})
+            sess.strategies(s.replace(mode=m))
         except ScenarioError as exc:
             raise ScenarioError(CMDLINE, "--modes", f"mode {m}: {exc.key}: {exc.reason}") from None
     return sess
@@ -277,11 +278,11 @@ def _execute(sess: Session, modes: list[tuple[str, dict]], results: Results, pro
     if checkpoint is not None:
         checkpoint.load_into(results)  # first: a unit it cannot use leaves done_runs and is simulated again
     done = checkpoint.done_runs() if checkpoint is not None else {}
-    resumed = sum(len(runs) for runs in done.values()) * modes[0][1]["episodes"] if modes else 0
+    resumed = sum(len(runs) for runs in done.values()) * modes[0][1].episodes if modes else 0
     if resumed:
         progress(resumed)  # the episodes a resumed command had finished
-    wanted = set(range(max(s["runs"] for _, s in modes))) if only_runs is None else set(only_runs)
-    todo = [(label, s, [r for r in range(s["runs"]) if r in wanted and r not in done.get(label, set())])
+    wanted = set(range(max(s.runs for _, s in modes))) if only_runs is None else set(only_runs)
+    todo = [(label, s, [r for r in range(s.runs) if r in wanted and r not in done.get(label, set())])
             for label, s in modes]
     units = plan_units(todo, batch_size, jobs)
 
@@ -471,8 +472,9 @@ def mode_scenarios(sess: Session, modes: Sequence[int]) -> list[tuple[str, dict]
     out = []
     for m in modes:
         s = apply_overrides(sess.scenario, {"mode": int(m)}, registry=sess.registry)
-        given = {**{p: n for p, n in s["strategies"].items() if n is not None},
-                 **s["mode_strategies"].get(str(int(m)), {})}
+        mine = s.mode_strategies.of(int(m))
+        given = {**{p: n for p, n in s.strategies.items() if n is not None},
+                 **dict(mine.items() if mine is not None else ())}
         label = str(int(m)) + "".join(f"+{p}={n}" for p, n in given.items()) if given else sess.offer(s).label
         out.append((label, s))
     return out
@@ -486,8 +488,8 @@ def manifest(res: Results, complete: bool, outputs: Sequence[str], command: str)
         "provenance": provenance(),
         "command": command,
         "source": sess.source,
-        "seed": res.scenario["seed"],
-        "scenario": res.scenario,
+        "seed": res.scenario.seed,
+        "scenario": res.scenario.to_dict(),
         "modes": [{"mode": label, **({"name": res.names[label]} if res.names.get(label) else {}),
                    "strategies": res.strategies[label]} for label in res.labels],
         "plugins": sorted(name for name, _ in sess.pm.list_name_plugin()),
@@ -526,7 +528,7 @@ def dry_run(sess: Session) -> None:
     :class:`uavsim.StrategyError`, before any run. Nothing is written, and no observer hook is called:
     the batch is given a hook relay without plugins, so an observer's side effects never happen.
     """
-    s = {**sess.scenario, "runs": 1, "episodes": 1, "steps": 1}
+    s = sess.scenario.replace(runs=1, episodes=1, steps=1)
     label = sess.offer(s).label
     run_batch(Batch(s, build_world(s), sess.strategies(s), [0], _quiet_hook(), Results(s, labels=[label]),
                     label=label))
@@ -549,7 +551,7 @@ def build_check(sess: Session, scenarios: Sequence[tuple[str, dict]]) -> None:
     object it needs, or with several and no name) is refused before any output exists."""
     hook = _quiet_hook()
     for label, s in scenarios:
-        one = {**s, "runs": 1}
+        one = s.replace(runs=1)
         Batch(one, build_world(one), sess.strategies(s), [0], hook, Results(one, labels=[label]), label=label)
     gc.collect(1)  # the batches are reference cycles (see simulate_unit)
 
@@ -636,7 +638,7 @@ def run_into(out, scenario=None, *, modes: Sequence[int] | None = None, options:
             raise ScenarioError(CMDLINE, f"--{name}", f"must be >= 1, got {value}")
     _check_work(batch_size, jobs)
     scenarios = planned(sess, modes)
-    modes = modes if is_compare else [s["mode"]]
+    modes = modes if is_compare else [s.mode]
     if trace and resume:
         raise ScenarioError(CMDLINE, "--trace", "cannot be resumed: run again without --resume")
     if trace and jobs != 1:
@@ -653,13 +655,13 @@ def run_into(out, scenario=None, *, modes: Sequence[int] | None = None, options:
     command = "compare" if is_compare else "run"
     from uavsim.io.checkpoint import Checkpoint
 
-    identity = {"command": command, "modes": modes, "scenario": s}
+    identity = {"command": command, "modes": modes, "scenario": s.to_dict()}
     if positions is not None:
         identity["positions"] = positions  # only then: without positions the manifest is as before
     outputs = folder_outputs(sess, compare=is_compare, format=format, trace=trace, positions=positions)
     checkpoint = Checkpoint(out, identity, {"uavsim_version": __version__, "provenance": provenance(),
-                                            "command": command, "source": sess.source, "seed": s["seed"],
-                                            "scenario": s},
+                                            "command": command, "source": sess.source, "seed": s.seed,
+                                            "scenario": s.to_dict()},
                             resume=resume, outputs=[name for o in outputs for name in o.names],
                             labels=[label for label, _ in scenarios])
     recorder = None

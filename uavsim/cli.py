@@ -214,7 +214,7 @@ def _cmd_simulate(args, is_compare: bool) -> int:
         require("--scheduler", ("dask", "distributed"), config_error=dask_config_error)
     scheduler = scheduler_address(args.scheduler, tls_files(args), environment=False)
     cluster = run_on(scheduler) if scheduler else None
-    bar, tick = _progress(s["runs"] * s["episodes"] * len(requested or [s["mode"]]), args.quiet)
+    bar, tick = _progress(s.runs * s.episodes * len(requested or [s.mode]), args.quiet)
     try:
         res = run_into(args.out, session=sess, modes=requested, batch_size=args.batch, jobs=args.jobs,
                        resume=args.resume, trace=args.trace, positions=every, format=args.format,
@@ -261,14 +261,14 @@ def _cmd_validate(args) -> int:
         print(f"uavsim: strategy error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     s = sess.scenario
-    (l1, l2), (mx, my) = s["world"]["grid"], s["world"]["regions"]
-    preset = sess.registry.modes[s["mode"]]
-    custom = any(name not in (None, preset[p]) for p, name in s["strategies"].items())
-    extra = (f", {len(s['events'])} event{'s' * (len(s['events']) != 1)}" if s["events"] else "") + \
-        (f", disaster {s['disaster']['model']}" if s["disaster"]["model"] else "")
-    print(f"ok: {sess.source} (mode {s['mode']}{' with custom strategies' if custom else ''}: "
-          f"{s['uav']['count']} UAVs, {l1}x{l2} grid, {mx * my} regions, "
-          f"{s['episodes']} episodes x {s['steps']} steps, {s['runs']} runs{extra})")
+    (l1, l2), (mx, my) = s.world.grid, s.world.regions
+    preset = sess.registry.modes[s.mode]
+    custom = any(name not in (None, preset[p]) for p, name in s.strategies.items())
+    extra = (f", {len(s.events)} event{'s' * (len(s.events) != 1)}" if s.events else "") + \
+        (f", disaster {s.disaster.model}" if s.disaster.model else "")
+    print(f"ok: {sess.source} (mode {s.mode}{' with custom strategies' if custom else ''}: "
+          f"{s.uav.count} UAVs, {l1}x{l2} grid, {mx * my} regions, "
+          f"{s.episodes} episodes x {s.steps} steps, {s.runs} runs{extra})")
     return 0
 
 

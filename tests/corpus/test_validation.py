@@ -322,7 +322,7 @@ def test_open_session_checks_every_name_before_simulating():
     assert "mode 9 is not defined by any plugin (available: 0, 1, 2, 3, 4, 5, 6)" in str(e.value)
     with pytest.raises(ScenarioError, match="requested twice"):
         open_session(None, modes=[0, 0])
-    assert open_session(None, modes=[0, 1, 2, 3, 4]).scenario["mode"] == 0
+    assert open_session(None, modes=[0, 1, 2, 3, 4]).scenario.mode == 0
     # A name is blamed on where it came from: the scenario, or the overrides.
     with pytest.raises(ScenarioError) as e:
         open_session({"strategies": {"relay": "strongest"}}, {"strategies": {"mobility": "random-walk"}})

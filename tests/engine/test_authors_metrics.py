@@ -127,7 +127,7 @@ def test_compare_of_the_profile_file_runs_each_mode_as_the_reproduce_profile_def
     from uavsim.plugin.registry import strategy_names
 
     sess = open_session(str(ROOT / "scenarios" / "authors-code.toml"))
-    ran = {s["mode"]: strategy_names(sess.registry, s)[0] for _, s in mode_scenarios(sess, range(5))}
+    ran = {s.mode: strategy_names(sess.registry, s)[0] for _, s in mode_scenarios(sess, range(5))}
     for m in range(5):
         nested: dict = {"mode": m}
         for dotted, value in {**AUTHORS_SETS, **AUTHORS_PER_MODE[str(m)]}.items():

@@ -442,7 +442,7 @@ def test_allocate_world_from_scenario(registry):
     sit = Situation(region_centres=world.regions.centres(), region_shape=world.regions.shape,
                     priority=world.priority, positions=world.cells, energy=world.energy,
                     alive=np.ones(5, bool), pt=world.nodes["pt"], pr=world.nodes["pr"], ec=world.nodes["ec"],
-                    h_uav=world.radio.h_uav, flight_cost=s["energy"]["flight_j"], rng=np.random.default_rng(0),
+                    h_uav=world.radio.h_uav, flight_cost=s.energy.flight_j, rng=np.random.default_rng(0),
                     rates=RateModel(world.radio, world.nodes["pt"], world.nodes["pr"], world.nodes["ec"]))
     a = allocate(sit, choose(registry, s))
     _check_allocation(sit, a, 5)

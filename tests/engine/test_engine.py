@@ -86,7 +86,7 @@ def test_relay_death_zeroes_the_sensing_rates(small):
     def mission(env, b):
         b.allocate()
         b.fleet.start_energy[0, b.centre.relay[0]] = 5.0  # 10 transmissions at most
-        for e in range(s["episodes"]):
+        for e in range(s.episodes):
             yield env.process(episode(env, b, e))
 
     b.env.process(battery(b.env, b))

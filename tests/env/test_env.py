@@ -77,22 +77,22 @@ def drive_with_q_learning(env) -> None:
     (re-)allocation, the states before and after each slot, the rewards and which UAVs learn (``infos``).
     """
     s = env.scenario
-    names, learning = env.possible_agents, s["learning"]
-    for run in range(s["runs"]):
-        streams = rng.LaneStreams(s["seed"], [run], rng.MOBILITY)
+    names, learning = env.possible_agents, s.learning
+    for run in range(s.runs):
+        streams = rng.LaneStreams(s.seed, [run], rng.MOBILITY)
         agent = None
-        for e in range(s["episodes"]):
+        for e in range(s.episodes):
             env.reset()
             v = env.view
             if agent is None:
                 spec = MobilitySpec(1, len(names), v.regions.shape, v.available.copy(), v.next_state.copy())
-                agent = QLearning(spec, learning["alpha"], learning["gamma"], learning["epsilon"],
-                                  learning["epsilon_decay"], learning["epsilon_min"])
+                agent = QLearning(spec, learning.alpha, learning.gamma, learning.epsilon,
+                                  learning.epsilon_decay, learning.epsilon_min)
             agent.allocate(v.region.copy())
-            agent.begin_episode(e, streams, s["steps"])
+            agent.begin_episode(e, streams, s.steps)
             state = v.state.copy()
             actions = agent.act(0, state, v.alive).copy()
-            for t in range(s["steps"]):
+            for t in range(s.steps):
                 # Every UAV column gets its action: the engine ignores those of UAVs that are not alive.
                 _, rewards, _, _, infos = env.step(dict(zip(names, actions[0].tolist())))
                 reward = np.array([[rewards.get(a, 0.0) for a in names]])
@@ -102,7 +102,7 @@ def drive_with_q_learning(env) -> None:
                 # (and nobody learns from that slot: learns is false).
                 agent.allocate(env.view.region.copy())
                 agent.learn(t, state, actions, reward, after, learns)
-                if t + 1 < s["steps"]:
+                if t + 1 < s.steps:
                     actions = agent.act(t + 1, after, env.view.alive).copy()
                 state = after
 

@@ -48,7 +48,7 @@ print(env.spec.max_episode_steps, type(envs).__name__, isinstance(envs, gym.vect
                                           ({"scenario": str(SCENARIOS / "dynamic-wildfire.toml")}, None)])
 def test_the_made_envs_spec_has_the_scenarios_episode_length(kwargs, steps):
     env = gymnasium.make(ENV_ID, **kwargs)
-    expected = env.unwrapped.par.scenario["steps"]
+    expected = env.unwrapped.par.scenario.steps
     assert steps is None or expected == steps
     assert env.spec.max_episode_steps == expected
     assert gymnasium.spec(ENV_ID).max_episode_steps is None  # no one number fits every scenario
@@ -136,7 +136,7 @@ def test_make_vec_refuses_what_it_cannot_give():
         gymnasium.make_vec(ENV_ID, num_envs=5, render_mode="rgb_array")
     with pytest.raises(uavsim.UsageError, match="max_episode_steps=30, but the episodes have 20 steps"):
         gymnasium.make_vec(ENV_ID, num_envs=5, steps=20, max_episode_steps=30)
-    assert gymnasium.make_vec(ENV_ID, num_envs=5, max_episode_steps=30).venv.scenario["steps"] == 30
+    assert gymnasium.make_vec(ENV_ID, num_envs=5, max_episode_steps=30).venv.scenario.steps == 30
     with pytest.raises(uavsim.UsageError, match="unknown argument 'runs'"):
         gymnasium.make_vec(ENV_ID, num_envs=5, runs=3)
     with pytest.raises(uavsim.InvalidAction, match=r"shape \(num_envs,\) = \(5,\)"):

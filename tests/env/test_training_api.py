@@ -310,8 +310,8 @@ def test_render_modes_are_checked():
 def drive_with_policy(env, act, observation, normalize):
     """Every run and episode of ``env`` with the policy ``act`` on the env's own observations."""
     s = env.scenario
-    for run in range(s["runs"]):
-        for e in range(s["episodes"]):
+    for run in range(s.runs):
+        for e in range(s.episodes):
             obs, _ = env.reset()
             while env.agents:
                 agents = env.agents

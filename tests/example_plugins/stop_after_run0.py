@@ -5,5 +5,5 @@ import uavsim
 
 @uavsim.hookimpl
 def uavsim_episode_end(batch, episode, record):
-    if 1 in batch.runs and episode == batch.scenario["episodes"] - 1:
+    if 1 in batch.runs and episode == batch.scenario.episodes - 1:
         raise KeyboardInterrupt

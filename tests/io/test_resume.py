@@ -128,9 +128,9 @@ def test_interrupted_compare_resumes_to_the_same_outputs(tmp_path):
     s = {"runs": 3, "episodes": 3, "steps": 30, "world": {"grid": 12, "regions": 9}}
     ref = uavsim.compare(s, modes=(0, 2, 4))
     sess = uavsim.open_session(s)
-    ident = {"command": "compare", "modes": [0, 2, 4], "scenario": sess.scenario}
+    ident = {"command": "compare", "modes": [0, 2, 4], "scenario": sess.scenario.to_dict()}
     labels = [label for label, _ in uavsim.api.planned(sess, [0, 2, 4])]
-    ck = Checkpoint(tmp_path, ident, {"scenario": sess.scenario}, resume=False, labels=labels)
+    ck = Checkpoint(tmp_path, ident, {"scenario": sess.scenario.to_dict()}, resume=False, labels=labels)
     seen = []
 
     def stop_after_two_units(n):
@@ -143,7 +143,7 @@ def test_interrupted_compare_resumes_to_the_same_outputs(tmp_path):
     man = json.loads((tmp_path / "manifest.json").read_text())
     assert man["complete"] is False and [e["runs"] for e in man["finished"]] == [[0], [1]]
 
-    again = Checkpoint(tmp_path, ident, {"scenario": sess.scenario}, resume=True, labels=labels)
+    again = Checkpoint(tmp_path, ident, {"scenario": sess.scenario.to_dict()}, resume=True, labels=labels)
     res = uavsim.compare(session=uavsim.open_session(s), modes=(0, 2, 4), batch_size=1, checkpoint=again)
     assert res.csv_text() == ref.csv_text()
     assert res._ordered(res.allocations) == ref._ordered(ref.allocations)

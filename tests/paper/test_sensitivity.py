@@ -100,7 +100,7 @@ def test_nearest_receiver_changes_modes_0_1_4_only_and_matches_a_direct_run():
         direct = uavsim.simulate(base, mode=int(m), sets={"strategies.primary_region": "nearest-receiver"})
         assert r.csv_text() == direct.csv_text()
     decay = run_setting(next(s for s in SETTINGS if s.name == "learning.epsilon_decay"), base, default)
-    assert all(decay.runs[m][0].scenario["learning"]["epsilon_decay"] == 0.9 for m in MODES)
+    assert all(decay.runs[m][0].scenario.learning.epsilon_decay == 0.9 for m in MODES)
 
 
 @pytest.mark.parametrize("claim", CLAIMS, ids=lambda c: c.key)

@@ -20,7 +20,8 @@ from uavsim.cli import main
 from uavsim.physics.channel import two_hop_sensing_rate
 from uavsim.physics.ratemap import Radio, RateModel, lane_maps
 from uavsim.physics.topology import Regions, default_nodes
-from uavsim.scenario.schema import defaults, deep_update
+from uavsim import load
+from uavsim.scenario.schema import deep_update
 
 TWO_HOP = ["--set", "radio.sensing_link=two-hop", "--set", "radio.p_source_mw=40", "--set", "radio.p_uav_ec_mw=20"]
 AUTHORS_RADIO = {"radio": {"fading": "none", "path_loss_exponent": 4.0, "p_pt_mw": 20.0, "p_uav_mw": 40.0,
@@ -37,7 +38,7 @@ def their_rate(x, y, size):
 
 
 def scenario(grid=27, **extra):
-    return deep_update(deep_update(defaults(), {"world": {"grid": [grid, grid]}, **AUTHORS_RADIO}), extra)
+    return load(deep_update({"world": {"grid": [grid, grid]}, **AUTHORS_RADIO}, extra))
 
 
 def test_their_rate_at_one_cell_worked_by_hand():
@@ -74,9 +75,9 @@ def test_the_rate_maps_carry_it_and_take_no_time_share():
 
 
 def test_direct_is_the_model_and_p_uav_ec_defaults_to_p_uav():
-    s = deep_update(defaults(), {"world": {"grid": [27, 27]}})
+    s = load({"world": {"grid": [27, 27]}})
     radio, regions, nodes = Radio.from_scenario(s), Regions((27, 27), (3, 3)), default_nodes((27, 27), 10.0)
-    same = Radio.from_scenario(deep_update(s, {"radio": {"p_uav_ec_mw": s["radio"]["p_uav_mw"]}}))
+    same = Radio.from_scenario(load({"world": {"grid": [27, 27]}, "radio": {"p_uav_ec_mw": s.radio.p_uav_mw}}))
     region = np.array([4, 8, 2, 5, 7])
     maps = lane_maps(regions, radio, nodes, np.ones(9), region, 0, (1.0, 1.0))
     np.testing.assert_array_equal(maps, lane_maps(regions, same, nodes, np.ones(9), region, 0, (1.0, 1.0)))

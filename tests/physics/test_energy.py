@@ -46,9 +46,9 @@ def test_flight_and_residual_energy():
 
 
 def test_energy_defaults_of_the_model():
-    e = load({})["energy"]
+    e = load({}).energy
     # docs/model.md#energy: Psi_flight 10 J/hop, Psi_move 1 J, psi_tx 0.5 J
-    assert (e["flight_j"], e["move_j"], e["tx_j"]) == (10.0, 1.0, 0.5)
+    assert (e.flight_j, e.move_j, e.tx_j) == (10.0, 1.0, 0.5)
 
 
 # --------------------------------------------------------------------------- metrics

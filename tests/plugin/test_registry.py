@@ -42,7 +42,7 @@ def lookups(monkeypatch):
     real = registry_module.strategy_names
 
     def counted(registry, s, source="<scenario>"):
-        modes.append(s["mode"])
+        modes.append(s.mode)
         return real(registry, s, source)
 
     monkeypatch.setattr(registry_module, "strategy_names", counted)
@@ -85,7 +85,7 @@ def test_sharing_the_built_strategies_leaves_the_rows_as_they_were():
 def test_a_session_keeps_a_bounded_number_of_resolved_scenarios():
     sess = uavsim.open_session(None, {"runs": 1})
     for k in range(sess.KEPT + 5):
-        sess.offer({**sess.scenario, "learning": {**sess.scenario["learning"], "alpha": 0.01 * (k + 1)}})
+        sess.offer(sess.scenario.replace(learning=sess.scenario.learning.replace(alpha=0.01 * (k + 1))))
     assert len(sess.resolved) == sess.KEPT
 
 
@@ -158,8 +158,8 @@ def test_the_engines_view_implements_every_member_of_the_protocol_and_reads_the_
     assert (view.lanes, view.uavs, view.steps, view.runs, view.label) == (2, 5, 3, (0, 1), "0")
     b.slots.energy[1, 2] = 123.0  # live: the view sees the batch's arrays, not copies
     assert view.energy[1, 2] == 123.0 and not view.energy.flags.writeable
-    with pytest.raises(TypeError):
-        view.scenario["runs"] = 5
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        view.scenario.runs = 5
 
 
 def test_a_view_missing_a_member_is_not_a_batch_view():

@@ -339,7 +339,7 @@ def train(seed, episodes=40, steps=200):
     agent.allocate(region[None].copy())
     streams = LaneStreams(seed, [0], MOBILITY)
     start = np.full((1, n), int(state_of(np.array([2, 2]), shape)))  # centre of a 5x5 region: state 12
-    move_cost, tx_cost = s["energy"]["move_j"], s["energy"]["tx_j"]
+    move_cost, tx_cost = s.energy.move_j, s.energy.tx_j
     for e in range(episodes):
         state, energy, alive = start.copy(), np.full((1, n), 4500.0), np.ones((1, n), bool)
         agent.begin_episode(e, streams, steps)

@@ -19,6 +19,7 @@ import pytest
 from conftest import run_main
 from uavsim import ScenarioError, open_session
 from uavsim.scenario import budget
+from uavsim.scenario.schema import recorded as recorded_scenario
 
 
 def scenario(tmp_path, text: str, name: str = "s.toml"):
@@ -142,7 +143,7 @@ def recorded(tmp_path_factory):
 
 def test_animate_refused_just_above_its_estimate_and_drawn_at_it(recorded, tmp_path):
     manifest = json.loads((recorded / "manifest.json").read_text())
-    need = budget.check_animate(manifest["scenario"], "", 5, limit=1 << 60)["memory"]
+    need = budget.check_animate(recorded_scenario(manifest["scenario"]), "", 5, limit=1 << 60)["memory"]
     still = tmp_path / "last.png"
     r = run_main("animate", recorded, "--out", still, "--max-memory", need - 1)
     refused(r, recorded / "positions.npz", part="the figure (grid cells)")

@@ -347,7 +347,7 @@ def test_a_sweep_file_with_zipped_axes_and_a_base(client, tmp_path):
         (0.05, 5, [3, 3], 0.1), (0.05, 5, [3, 3], 0.3), (0.05, 10, [4, 4], 0.1)]
     assert len(spec.points) == 8 and spec.modes == [0, 4]
     s = spec.points[2].session.scenario
-    assert (s["runs"], s["episodes"], s["steps"], s["seed"], s["world"]["grid"]) == (1, 1, 30, 7, [36, 36])
+    assert (s.runs, s.episodes, s.steps, s.seed, s.world.grid) == (1, 1, 30, 7, (36, 36))
     manifest = run_sweep(spec, tmp_path / "out", client=client)
     assert manifest["sweep"]["axes"][1] == {"keys": ["uav.count", "world.regions"], "from": str(path),
                                             "values": [[5, [3, 3]], [10, [4, 4]]]}

@@ -57,17 +57,17 @@ class World:
 
 def build_world(s: dict) -> World:
     """Draw the topology from the scenario's seed (docs/model.md#world, #runs)."""
-    w = s["world"]
-    grid, split = tuple(w["grid"]), tuple(w["regions"])
+    w = s.world
+    grid, split = tuple(w.grid), tuple(w.regions)
     regions = Regions(grid, split)
-    g = streams.topology_stream(s["seed"])
-    nodes = random_nodes(grid, w["h_uav"], g) if w["nodes"] == "random" else default_nodes(grid, w["h_uav"])
-    for name in ("pt", "pr", "ec"):
-        if w[name] is not None:
-            nodes[name] = np.array(w[name], dtype=float)
-    cells, energy = draw_fleet(grid, s["uav"]["count"], (s["uav"]["energy_min"], s["uav"]["energy_max"]), g)
-    pmap = s["priority"]["map"]
-    priority = np.array(pmap, dtype=float) if pmap is not None else ec_priority(regions, nodes["ec"], w["h_uav"])
+    g = streams.topology_stream(s.seed)
+    nodes = random_nodes(grid, w.h_uav, g) if w.nodes == "random" else default_nodes(grid, w.h_uav)
+    for name, at in (("pt", w.pt), ("pr", w.pr), ("ec", w.ec)):
+        if at is not None:
+            nodes[name] = np.array(at, dtype=float)
+    cells, energy = draw_fleet(grid, s.uav.count, (s.uav.energy_min, s.uav.energy_max), g)
+    pmap = s.priority.map
+    priority = np.array(pmap, dtype=float) if pmap is not None else ec_priority(regions, nodes["ec"], w.h_uav)
     return World(regions, nodes, cells, energy, priority, Radio.from_scenario(s))
 
 
@@ -108,31 +108,31 @@ class Batch:
         s, w = self.scenario, self.world
         self.label = self.label or self.chosen.label
         self.lanes, self.uavs = len(self.runs), uav_columns(s)
-        self.steps = s["steps"]
+        self.steps = s.steps
         self.available, self.next_state = action_tables(w.regions.shape)
-        self.mobility_streams = streams.LaneStreams(s["seed"], self.runs, streams.MOBILITY)
-        self.allocation_streams = [streams.run_stream(s["seed"], r, streams.ALLOCATION) for r in self.runs]
+        self.mobility_streams = streams.LaneStreams(s.seed, self.runs, streams.MOBILITY)
+        self.allocation_streams = [streams.run_stream(s.seed, r, streams.ALLOCATION) for r in self.runs]
         self.slots = SlotState(self.lanes, self.uavs)
-        self.fleet = Fleet(self.lanes, self.uavs, s["uav"]["count"], w.cells, w.energy, energy=self.slots.energy,
+        self.fleet = Fleet(self.lanes, self.uavs, s.uav.count, w.cells, w.energy, energy=self.slots.energy,
                            alive=self.slots.alive)
         self.centre = AllocationState(self.lanes, self.uavs, w.nodes, w.priority)
         self.channel = ChannelMaps(w, s, self.runs, self.uavs)  # rate maps, relay SNRs, fading
         self.local = local_cells(w.regions.shape)
         self.dynamic = events.is_dynamic(s)
         if self.dynamic:
-            self.timeline = np.zeros((s["episodes"] * s["steps"], self.lanes))  # sum throughput per slot
+            self.timeline = np.zeros((s.episodes * s.steps, self.lanes))  # sum throughput per slot
         spec = MobilitySpec(self.lanes, self.uavs, w.regions.shape, self.available, self.next_state,
                             observer=BatchObserver(self), policies=MappingProxyType(self.chosen.policies or {}),
                             rates=read_only(self.channel.maps))
         self.agent = (authored(self.chosen.plugins["mobility"], f"mobility strategy {self.chosen.names['mobility']!r}",
                                "building the agent", self.chosen.mobility, spec)
                       if self.driver is None else self.driver.mobility(spec))
-        self.tx_cost = s["energy"]["tx_j"]
+        self.tx_cost = s.energy.tx_j
         arrays = slot_arrays(F=self.slots.F, B=self.slots.B, I=self.slots.I, spectrum=self.slots.spectrum,
                              maps=self.channel.maps, relay=self.centre.relay, available=self.available,
-                             next_state=self.next_state, move_cost=float(s["energy"]["move_j"]),
+                             next_state=self.next_state, move_cost=float(s.energy.move_j),
                              tx_cost=float(self.tx_cost), slots_75=int(metrics.slots_75(self.steps)),
-                             clamp=s["energy"]["depletion"] == "clamps")  # the authors' code: nothing dies
+                             clamp=s.energy.depletion == "clamps")  # the authors' code: nothing dies
         self.kernels = SlotRunner(self.slots, arrays, self.chosen.names, self.agent, self.chosen.reward,
                                   trace=bool(self.hook.uavsim_slot_end.get_hookimpls()), plugins=self.chosen.plugins)
         # The dynamic world: each lane's event stream and disaster model (uavsim.engine.events).
@@ -166,7 +166,7 @@ class Batch:
             energy=fleet.initial_energy.copy() if first else fleet.energy[lane].copy(),
             alive=fleet.joined[lane].copy() if first else self.candidates(lane),
             pt=nodes["pt"], pr=nodes["pr"], ec=nodes["ec"], h_uav=w.radio.h_uav,
-            flight_cost=s["energy"]["flight_j"], rng=self.allocation_streams[lane],
+            flight_cost=s.energy.flight_j, rng=self.allocation_streams[lane],
             current_region=None if first else c.region[lane].copy(),
             rates=RateModel(w.radio, *(nodes[k].copy() for k in ("pt", "pr", "ec"))),
         )
@@ -177,7 +177,7 @@ class Batch:
         local = np.where(a.alive[:, None], a.cells - w.regions.origins()[np.maximum(a.region, 0)], centre)
         fleet.place(lane, a.cells, state_of(local, w.regions.shape), a.energy_after, a.alive)
         self.channel.allocate(lane, a, nodes, c.priority[lane])
-        speed = s["dynamics"]["speed"]
+        speed = s.dynamics.speed
         self.slots.place(lane, fleet, np.ceil(a.hops / speed).astype(np.int64) if speed > 0 and not first else 0)
         c.mark_baseline(lane)
         u = np.flatnonzero(fleet.joined[lane])
@@ -233,7 +233,7 @@ def mission(env: simpy.Environment, b: Batch):
     b.hook.uavsim_allocation(batch=b.view, time=env.now, allocations=b.allocate())
     if b.dynamic:
         events.start(env, b)
-    for e in range(b.scenario["episodes"]):
+    for e in range(b.scenario.episodes):
         yield env.process(episode(env, b, e))
     if b.dynamic:
         for lane, run in enumerate(b.runs):
@@ -244,13 +244,13 @@ def episode(env: simpy.Environment, b: Batch, e: int):
     """One episode: reset, the first moves, ``steps`` slots, then the episode's record."""
     k, slots = b.kernels, b.slots
     b.reset()
-    if b.dynamic and e > 0 and b.scenario["dynamics"]["check_every"] == 0:
+    if b.dynamic and e > 0 and b.scenario.dynamics.check_every == 0:
         events.check_all(b, env.now)  # Algorithm 1: at the start of every episode
     b.fleet.begin_episode()
     b.tell_agent("begin_episode", e, b.mobility_streams, b.steps)
     k.begin_episode()
     b.hook.uavsim_episode_start(batch=b.view, episode=e)
-    coherence = b.scenario["radio"]["coherence_slots"] or b.steps
+    coherence = b.scenario.radio.coherence_slots or b.steps
     b.channel.redraw_fading(b.centre.relay)
     slots.start_rates(b.channel.maps)  # r(t-1) of the first slot (docs/model.md#learning)
     if b.driver is not None:  # the first moves come from outside (uavsim.engine.stepping)
@@ -268,7 +268,7 @@ def episode(env: simpy.Environment, b: Batch, e: int):
         action = yield from slot(env, b, t, action)
     record = metrics.episode_record(b.runs, e, slots.rows, energy_start=b.fleet.episode_energy, region=b.centre.region,
                                     steps=b.steps, tx_cost=b.tx_cost, failed=b.fleet.failed,
-                                    rules=b.scenario["metrics"])
+                                    rules=b.scenario.metrics.to_dict())
     try:
         extra = [metrics.column_values(name, fn(record, b.view), b.lanes, b.uavs) for name, fn in b.columns.items()]
     except ValueError as exc:

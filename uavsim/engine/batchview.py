@@ -7,7 +7,6 @@ and hands every array out read-only.
 
 from __future__ import annotations
 
-from types import MappingProxyType
 
 import numpy as np
 
@@ -43,7 +42,7 @@ class LiveBatchView:
 
     @property
     def scenario(self):
-        return MappingProxyType(self._b.scenario)
+        return self._b.scenario  # frozen: a plugin reads it (``view.scenario.world.grid``), never changes it
 
     @property
     def regions(self):

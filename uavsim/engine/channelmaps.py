@@ -22,8 +22,8 @@ class ChannelMaps:
     def __init__(self, world, scenario: dict, runs, uavs: int) -> None:
         lanes, states = len(runs), world.regions.states
         self.world = world
-        self.faded = scenario["radio"]["fading"] != "none"
-        self.fading = streams.LaneStreams(scenario["seed"], runs, streams.FADING)
+        self.faded = scenario.radio.fading != "none"
+        self.fading = streams.LaneStreams(scenario.seed, runs, streams.FADING)
         self.maps = np.zeros((lanes, uavs, states))
         self.relay_snr = np.zeros((2, lanes, states))  # unfaded SNRs PT -> relay, relay -> PR
         self.fade = np.ones((lanes, 2))

@@ -45,7 +45,7 @@ INSTANT = 2.0 ** -20
 
 
 def is_dynamic(s: dict) -> bool:
-    return bool(s["events"]) or s["disaster"]["model"] is not None or s["dynamics"]["check_every"] > 0
+    return bool(s.events) or s.disaster.model is not None or s.dynamics.check_every > 0
 
 
 def late(env: simpy.Environment, at: float) -> simpy.Event:
@@ -55,7 +55,7 @@ def late(env: simpy.Environment, at: float) -> simpy.Event:
 
 def dynamicity(b, lane: int) -> float:
     """The dynamicity level of ``lane`` since its last allocation (see the module docstring)."""
-    return b.centre.dynamicity(lane, b.scenario["dynamics"], b.world.regions.grid)
+    return b.centre.dynamicity(lane, b.scenario.dynamics, b.world.regions.grid)
 
 
 def reallocate(b, lane: int, time: float) -> None:
@@ -71,7 +71,7 @@ def reallocate(b, lane: int, time: float) -> None:
 def check(b, lane: int, time: float, kind: str = "check", details: str = "") -> bool:
     """Log the level of ``lane``; re-allocate if it exceeds ``tau`` (Algorithm 1). Returns whether it did."""
     level = dynamicity(b, lane)
-    again = bool(level > b.scenario["dynamics"]["tau"])
+    again = bool(level > b.scenario.dynamics.tau)
     if again:
         reallocate(b, lane, time)
     b.sink.add_event(b.label, (time, b.runs[lane], kind, details, level, again))
@@ -97,18 +97,18 @@ def replace_relays(b, time: float, lanes) -> None:
 
 def event_times(s: dict, runs) -> list[list[tuple[int, int, dict]]]:
     """For every lane, its events as ``(slot, order, event)``: fixed times, and rate events drawn up front."""
-    end = s["episodes"] * s["steps"]
+    end = s.episodes * s.steps
     out = []
     for run in runs:
-        g = streams.run_stream(s["seed"], run, streams.EVENT_TIMES)
+        g = streams.run_stream(s.seed, run, streams.EVENT_TIMES)
         mine = []
-        for k, ev in enumerate(s["events"]):
+        for k, ev in enumerate(s.events):
             if "time" in ev:
-                mine.append((int(ev["time"]), k, ev))
-            elif ev["rate"] > 0:
+                mine.append((int(ev.time), k, ev))
+            elif ev.rate > 0:
                 t = -1
                 while True:  # a Bernoulli process: geometric gaps
-                    t += int(g.geometric(ev["rate"]))
+                    t += int(g.geometric(ev.rate))
                     if t >= end:
                         break
                     mine.append((t, k, ev))
@@ -129,22 +129,22 @@ def scheduled_events(env: simpy.Environment, b, per_lane) -> simpy.events.Proces
 
 def _move_node(b, lane: int, g, ev: dict):
     """``move_pt`` / ``move_pr``: the node moves to ``to``, or to a random ground point."""
-    node = ev["kind"][-2:]
+    node = ev.kind[-2:]
     l1, l2 = b.world.regions.grid
-    to = np.array(ev["to"], dtype=float) if "to" in ev else np.array([g.uniform(0, l1), g.uniform(0, l2), 0.0])
+    to = np.array(ev.to, dtype=float) if "to" in ev else np.array([g.uniform(0, l1), g.uniform(0, l2), 0.0])
     b.centre.move_node(lane, node, to)
     b.channel.refresh_relay(lane, b.centre.relay, b.centre.relay_region(lane), b.centre.nodes[lane])
     return f"{node.upper()} to ({to[0]:g}, {to[1]:g}, {to[2]:g})", False
 
 
 def _priority(b, lane: int, g, ev: dict):
-    b.centre.set_priority(lane, np.array(ev["map"], dtype=float))
+    b.centre.set_priority(lane, np.array(ev.map, dtype=float))
     return "priority map set", False
 
 
 def _uav_failure(b, lane: int, g, ev: dict):
     """A UAV fails for good (or none does, when there is none to fail)."""
-    who = ev.get("uav", "random")
+    who = ev.uav if ev.uav is not None else "random"
     live = b.fleet.live(lane)
     if who == "relay":
         u = int(b.centre.relay[lane])
@@ -164,9 +164,9 @@ def _uav_failure(b, lane: int, g, ev: dict):
 def _uav_join(b, lane: int, g, ev: dict):
     u = b.fleet.next_waiting(lane)
     l1, l2 = b.world.regions.grid
-    cell = ev.get("cell") or [int(g.integers(l1)), int(g.integers(l2))]
-    lo, hi = b.scenario["uav"]["energy_min"], b.scenario["uav"]["energy_max"]
-    energy = float(ev["energy"]) if "energy" in ev else float(g.uniform(lo, hi))
+    cell = ev.cell or [int(g.integers(l1)), int(g.integers(l2))]
+    lo, hi = b.scenario.uav.energy_min, b.scenario.uav.energy_max
+    energy = float(ev.energy) if "energy" in ev else float(g.uniform(lo, hi))
     b.fleet.join(lane, u, cell, energy)
     b.centre.fleet_changed(lane)
     return f"uav {u} at ({cell[0]}, {cell[1]}) with {energy:g} J", False
@@ -182,7 +182,7 @@ if set(HANDLERS) != set(EVENT_KINDS):  # a kind declared without a handler (or o
 
 def apply_event(b, lane: int, time: float, ev: dict) -> None:
     """Change the world of ``lane`` as ``ev`` says, and log it."""
-    kind = ev["kind"]
+    kind = ev.kind
     details, relay_lost = HANDLERS[kind](b, lane, b.event_streams[lane], ev)
     # Events change the world; the emergency centre reacts at its next check, or at once to a lost relay.
     b.sink.add_event(b.label, (time, b.runs[lane], kind, details, dynamicity(b, lane), False))
@@ -213,17 +213,17 @@ def monitor(env: simpy.Environment, b, every: int) -> simpy.events.ProcessGenera
 
 def event_streams(s: dict, runs) -> list:
     """Each lane's stream of event draws (random UAVs, cells, energies)."""
-    return [streams.run_stream(s["seed"], r, streams.EVENTS) for r in runs]
+    return [streams.run_stream(s.seed, r, streams.EVENTS) for r in runs]
 
 
 def disasters(s: dict, chosen, regions, runs) -> list:
     """Each lane's disaster model (none without ``disaster.model``), each drawing from its run's own stream."""
-    if s["disaster"]["model"] is None:
+    if s.disaster.model is None:
         return []
-    params = s["plugin"].get(s["disaster"]["model"], {})
-    from_plugin = partial(authored, chosen.plugins["disaster"], f"disaster model {s['disaster']['model']!r}",
+    params = s.plugin.table(s.disaster.model).to_dict()  # the keys given, as the factory always received them
+    from_plugin = partial(authored, chosen.plugins["disaster"], f"disaster model {s.disaster.model!r}",
                           "factory(params, regions, rng)", chosen.disaster)
-    return [from_plugin(params, regions, streams.run_stream(s["seed"], r, streams.DISASTER)) for r in runs]
+    return [from_plugin(params, regions, streams.run_stream(s.seed, r, streams.DISASTER)) for r in runs]
 
 
 def depleted(b, time: float, lanes, uavs) -> None:
@@ -236,10 +236,10 @@ def depleted(b, time: float, lanes, uavs) -> None:
 def start(env: simpy.Environment, b) -> None:
     """Start the dynamic processes of a batch (after its first allocation)."""
     s = b.scenario
-    if s["events"]:
+    if s.events:
         # Drawn from a stream of their own, so random events never shift the other draws.
         env.process(scheduled_events(env, b, event_times(s, b.runs)))
-    if s["disaster"]["model"] is not None:
-        env.process(disaster(env, b, s["disaster"]["every"]))
-    if s["dynamics"]["check_every"] > 0:
-        env.process(monitor(env, b, s["dynamics"]["check_every"]))
+    if s.disaster.model is not None:
+        env.process(disaster(env, b, s.disaster.every))
+    if s.dynamics.check_every > 0:
+        env.process(monitor(env, b, s.dynamics.check_every))

@@ -174,9 +174,9 @@ class AllocationState:
         then_priority, then_nodes = self.baseline[lane]
         moved = sum(float(distance(self.nodes[lane][k], then_nodes[k])) for k in ("pt", "pr"))
         allocated = max(1, int((self.allocations[lane].region >= 0).sum()))
-        return float(weights["w_priority"] * total_variation(self.priority[lane], then_priority)
-                     + weights["w_displacement"] * moved / float(np.hypot(*grid))
-                     + weights["w_fleet"] * int(self.fleet_changes[lane]) / allocated)
+        return float(weights.w_priority * total_variation(self.priority[lane], then_priority)
+                     + weights.w_displacement * moved / float(np.hypot(*grid))
+                     + weights.w_fleet * int(self.fleet_changes[lane]) / allocated)
 
     def mark_baseline(self, lane: int) -> None:
         """What the dynamicity level is measured against: the world at this allocation."""

@@ -218,8 +218,8 @@ def show_all(M, obs, mask_row, fields, mask):
 
 def largest_energy(s: dict) -> float:
     """The most energy a UAV of scenario ``s`` can hold, J: the initial draw's top or a joiner's."""
-    return float(max([s["uav"]["energy_max"]] + [float(ev["energy"]) for ev in s["events"]
-                                                 if ev["kind"] == "uav_join" and "energy" in ev]))
+    return float(max([s.uav.energy_max] + [float(ev.energy) for ev in s.events
+                                                 if ev.kind == "uav_join" and "energy" in ev]))
 
 
 class ObservationModel:
@@ -234,7 +234,7 @@ class ObservationModel:
         if observation not in FORMATS:
             raise ValueError(f"observation must be one of {', '.join(FORMATS)}, got {observation!r}")
         self.format, self.normalize = observation, bool(normalize)
-        (l1, l2), (mx, my) = s["world"]["grid"], s["world"]["regions"]
+        (l1, l2), (mx, my) = s.world.grid, s.world.regions
         self.shape = shape = (l1 // mx, l2 // my)
         available, _ = action_tables(shape)
         self.states = states = shape[0] * shape[1]

@@ -65,7 +65,7 @@ class AgentVectorEnv(VectorEnv):
         """As :meth:`uavsim.env.vector.VectorUavEnv.reset` (one scenario seed for every sub-env)."""
         obs, info = self.venv.reset(seed=seed, options=options)
         if seed is not None:  # Gymnasium's np_random, as the vector env seeds its own (uavsim draws nothing from it)
-            super().reset(seed=int(self.venv.scenario["seed"]))
+            super().reset(seed=int(self.venv.scenario.seed))
         return self._flat(obs), self._info(info)
 
     def step(self, actions):

@@ -38,7 +38,7 @@ def make_single(**kwargs):
     from uavsim.env.single import single_env
 
     env = single_env(**kwargs)
-    return TimeLimit(env, max_episode_steps=env.par.scenario["steps"])
+    return TimeLimit(env, max_episode_steps=env.par.scenario.steps)
 
 
 def make_vector(num_envs: int = 1, scenario=None, mode=0, *, agent=None, render_mode=None, max_episode_steps=None,
@@ -74,8 +74,8 @@ def make_vector(num_envs: int = 1, scenario=None, mode=0, *, agent=None, render_
         raise UsageError(f"make_vec: unknown argument {sorted(kwargs)[0]!r} (those of uavsim.env.vector_env)")
     sess = open_session(scenario, options.overrides(), plugins)
     s = sess.scenario
-    if max_episode_steps is not None and max_episode_steps != s["steps"]:
-        raise UsageError(f"make_vec: max_episode_steps={max_episode_steps}, but the episodes have {s['steps']} "
+    if max_episode_steps is not None and max_episode_steps != s.steps:
+        raise UsageError(f"make_vec: max_episode_steps={max_episode_steps}, but the episodes have {s.steps} "
                          "steps, which end every lane's episode together: give steps=")
     n = uav_columns(s)
     if num_envs % n:

@@ -55,7 +55,7 @@ class SingleUavEnv(gymnasium.Env):
         if seed is None and not options and run is not None and run.t not in (None, 0):
             par._play_out()  # the agent ended before the episode: the others play it out
         obs, infos = par.reset(seed=seed, options=options)
-        for _ in range(par.scenario["episodes"] * par.scenario["runs"] + 1):
+        for _ in range(par.scenario.episodes * par.scenario.runs + 1):
             if self.agent in obs:
                 return _own(obs[self.agent]), infos[self.agent]
             par._play_out()  # not live at this episode's start (not joined yet, failed, or no energy to fly)

@@ -59,7 +59,7 @@ from uavsim.io.outfolder import MAX_MANIFEST_BYTES
 from uavsim.io.untrusted import UntrustedFile, human, npz_headers, parse_json, read_bytes, read_npz
 from uavsim.plugin.errors import ScenarioError, one_line, show
 from uavsim.io.provenance import differences, provenance
-from uavsim.scenario.schema import EVENT_KINDS, uav_columns
+from uavsim.scenario.schema import EVENT_KINDS, recorded, uav_columns
 
 CMDLINE = "<command line>"
 LOCK = ".uavsim.lock"
@@ -479,7 +479,7 @@ def _number(v) -> bool:
 def _dynamic(s: dict) -> bool:
     """Whether the engine runs ``s`` as a dynamic scenario (the rule of :func:`uavsim.engine.events.is_dynamic`):
     only then are there re-allocations, events besides depletions, and a throughput timeline."""
-    return bool(s["events"]) or s["disaster"]["model"] is not None or s["dynamics"]["check_every"] > 0
+    return bool(s.events) or s.disaster.model is not None or s.dynamics.check_every > 0
 
 
 class UnitSpec:
@@ -493,23 +493,23 @@ class UnitSpec:
     """
 
     def __init__(self, s: dict) -> None:
-        self.episodes, self.steps = s["episodes"], s["steps"]
+        self.episodes, self.steps = s.episodes, s.steps
         self.end = self.episodes * self.steps  # slots of the schedule (docs/model.md#runs)
-        self.count, self.columns = s["uav"]["count"], uav_columns(s)
-        (mx, my), (l1, l2) = s["world"]["regions"], s["world"]["grid"]
+        self.count, self.columns = s.uav.count, uav_columns(s)
+        (mx, my), (l1, l2) = s.world.regions, s.world.grid
         self.regions = mx * my
         self.max_hops = (l1 - 1) + (l2 - 1)  # a flight's Manhattan distance, cell to cell inside the grid
         # No UAV ever holds more than its draw allowed or a joiner brought: energy is only spent.
-        self.max_energy = max([s["uav"]["energy_max"]] + [float(ev["energy"]) for ev in s["events"]
-                                                         if ev["kind"] == "uav_join" and "energy" in ev])
+        self.max_energy = max([s.uav.energy_max] + [float(ev.energy) for ev in s.events
+                                                         if ev.kind == "uav_join" and "energy" in ev])
         self.dynamic = _dynamic(s)
         self.kinds = (*ENGINE_EVENTS, *EVENT_KINDS) if self.dynamic else ("depletion",)
         deaths = self.columns * self.episodes
         if self.dynamic:
-            every = s["dynamics"]["check_every"]
+            every = s.dynamics.check_every
             checks = self.end // every + 1 if every else self.episodes
-            happen = sum(1 if "time" in ev else self.end for ev in s["events"])
-            failures = sum(1 if "time" in ev else self.end for ev in s["events"] if ev["kind"] == "uav_failure")
+            happen = sum(1 if "time" in ev else self.end for ev in s.events)
+            failures = sum(1 if "time" in ev else self.end for ev in s.events if ev.kind == "uav_failure")
             replaced = deaths + failures
             self.allocations_per_run = 1 + checks + replaced
             self.events_per_run = deaths + checks + happen + replaced
@@ -950,7 +950,8 @@ class Checkpoint:
         if not isinstance(mode, str) or not mode or len(mode) > 200 or not mode.isprintable() \
                 or "/" in mode or "\\" in mode:
             return f"mode: not a mode of this command, got {show(mode)}"
-        total = self.identity["scenario"]["runs"]
+        as_json = self.identity["scenario"]  # the scenario as the manifest holds it (a plain dict)
+        total = as_json["runs"]
         if (not isinstance(runs, list) or not runs or not all(isinstance(r, int) and not isinstance(r, bool)
                                                              and 0 <= r < total for r in runs)
                 or runs != sorted(set(runs))):
@@ -979,17 +980,17 @@ class Checkpoint:
         """The most bytes of this folder's manifest that ``--resume`` reads: twice what this command writes with
         every run finished in a unit of its own, and 256 KiB for what another machine's provenance, the
         plugin list and the outputs of a finished command may add."""
-        scenario = self.identity["scenario"]
+        scenario = recorded(self.identity["scenario"])
         labels = self.labels or ["custom"]
         body = {**self.manifest, "identity": self.identity, "complete": False,
                 "checkpoint_format": CHECKPOINT_FORMAT, "finished": []}
         empty = len(json.dumps({"finished": []}, indent=2))
         entry = max(len(json.dumps({"finished": [{
-            "mode": label, "runs": [scenario["runs"] - 1], "file": "", "columns": "", "timeline": "",
+            "mode": label, "runs": [scenario.runs - 1], "file": "", "columns": "", "timeline": "",
             "sha256": "0" * 64, "columns_sha256": "0" * 64, "timeline_sha256": "0" * 64}]}, indent=2)) - empty
-            + 3 * len(unit_stem(label, [scenario["runs"] - 1]) + ".rows.npz") for label in labels)
+            + 3 * len(unit_stem(label, [scenario.runs - 1]) + ".rows.npz") for label in labels)
         modes = 4096 * len(labels)  # the finished manifest's "modes": a name and the strategies of every point
-        return 2 * (len(json.dumps(body, indent=2)) + len(labels) * scenario["runs"] * entry + modes) + (256 << 10)
+        return 2 * (len(json.dumps(body, indent=2)) + len(labels) * scenario.runs * entry + modes) + (256 << 10)
 
     def done_runs(self) -> dict[str, set[int]]:
         """Runs already finished, by mode label: the checkpoint's own map, kept up to date. :meth:`load_into`
@@ -1001,7 +1002,7 @@ class Checkpoint:
         """Put the finished units' rows into ``results``, each unit read once and checked whole first
         (:meth:`_read_unit`). A unit that is not what uavsim writes for it is dropped with one warning line
         naming its file and what is wrong; its runs leave :meth:`done_runs` and are simulated again."""
-        spec = UnitSpec(self.identity["scenario"])
+        spec = UnitSpec(recorded(self.identity["scenario"]))
         dropped = False
         for entry in list(self.finished):
             try:

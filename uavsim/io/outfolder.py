@@ -15,7 +15,7 @@ from pathlib import Path
 
 from uavsim.io.untrusted import UntrustedFile, read_json
 from uavsim.plugin.errors import ScenarioError, show
-from uavsim.scenario.schema import MAX_EVENTS, MAX_MODE, SCHEMA
+from uavsim.scenario.schema import MAX_EVENTS, MAX_MODE, SCHEMA, recorded
 
 CMDLINE = "<command line>"
 #: The largest manifest read: it holds the resolved scenario (itself at most 1 MiB of TOML, with maps).
@@ -48,12 +48,14 @@ def _is_int(v) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
 
 
-def _check_scenario(path: str, s: dict) -> None:
+def _check_scenario(path: str, raw: dict) -> None:
+    """The keys plot and animate read, in the manifest's scenario as JSON holds it (before it becomes a typed
+    scenario: :func:`uavsim.scenario.schema.recorded`)."""
     kinds = {"name": str, "seed": int, "runs": int, "episodes": int, "steps": int, "uav.count": int}
     for dotted in _SCENARIO_KEYS:
         key = f"scenario.{dotted}"
         try:
-            value = _get(s, dotted)
+            value = _get(raw, dotted)
         except KeyError:
             raise ScenarioError(path, key, "missing") from None
         if dotted in ("world.grid", "world.regions"):
@@ -69,13 +71,13 @@ def _check_scenario(path: str, s: dict) -> None:
             reason = f"must be >= 1, got {show(value)}"
         if reason:
             raise ScenarioError(path, key, reason)
-    (l1, l2), (mx, my) = s["world"]["grid"], s["world"]["regions"]
+    (l1, l2), (mx, my) = raw["world"]["grid"], raw["world"]["regions"]
     if l1 % mx or l2 % my:
         raise ScenarioError(path, "scenario.world.regions", f"a {l1}x{l2} grid cannot be cut into {mx}x{my} "
                             "equal regions")
-    if s["episodes"] * s["steps"] > 2**40:
+    if raw["episodes"] * raw["steps"] > 2**40:
         raise ScenarioError(path, "scenario.steps", "episodes x steps exceeds 2^40 slots")
-    events = s.get("events", [])
+    events = raw.get("events", [])
     if not isinstance(events, list) or len(events) > MAX_EVENTS or \
             not all(isinstance(ev, dict) and isinstance(ev.get("kind"), str) for ev in events):
         raise ScenarioError(path, "scenario.events", f"must be a list of at most {MAX_EVENTS} event tables, each "
@@ -123,6 +125,10 @@ def read_manifest(folder) -> dict:
     if not isinstance(outputs, list) or len(outputs) > 10_000 or not all(isinstance(o, str) for o in outputs):
         raise ScenarioError(where, "outputs", f"must be a list of file names, got {show(outputs)}")
     _check_scenario(where, manifest["scenario"])
+    try:
+        manifest["scenario"] = recorded(manifest["scenario"])
+    except ValueError as exc:  # a [plugin.NAME] or key that cannot be an attribute
+        raise ScenarioError(where, "scenario", str(exc)) from None
     return manifest
 
 

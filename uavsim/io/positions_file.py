@@ -50,16 +50,16 @@ class Record:
             raise ScenarioError(str(folder), FILE, "missing: make it with `uavsim run ... --positions`")
         self.path = where = str(path)
         s = manifest["scenario"]
-        mission = s["episodes"] * s["steps"]
+        mission = s.episodes * s.steps
         uavs = uav_columns(s)
-        grid, regions = tuple(s["world"]["grid"]), tuple(s["world"]["regions"])
+        grid, regions = tuple(s.world.grid), tuple(s.world.regions)
         # At most one flight per UAV per slot (and the first allocation), per run.
         # Per frame: time 4, cells 4 per UAV, role, alive 1 each, flight 2, priority 4 per region, nodes 36,
         # sum_rate 8, hazard 1 per cell.
         run_bytes = mission * (48 + 8 * uavs + 4 * regions[0] * regions[1] + grid[0] * grid[1]) \
             + (mission + 1) * uavs * 8 * len(FLIGHT_COLUMNS) + 10 * HEADER_BYTES
         try:
-            headers = npz_headers(path, s["runs"] * run_bytes + MAX_META_BYTES + HEADER_BYTES)
+            headers = npz_headers(path, s.runs * run_bytes + MAX_META_BYTES + HEADER_BYTES)
             if "meta" not in headers:
                 raise ScenarioError(where, "meta", "missing: not a positions record of `uavsim run --positions`")
             shape, dtype = headers["meta"]
@@ -91,7 +91,7 @@ class Record:
                                     f"{'integers' if kinds == 'iu' else 'floats' if kinds == 'f' else 'booleans'}")
             mine[name] = key
         try:
-            arrays = read_npz(path, mine, s["runs"] * run_bytes + MAX_META_BYTES + HEADER_BYTES)
+            arrays = read_npz(path, mine, s.runs * run_bytes + MAX_META_BYTES + HEADER_BYTES)
         except UntrustedFile as exc:
             raise ScenarioError(where, "", f"unreadable positions record ({exc})") from None
         self.run = run
@@ -105,8 +105,8 @@ class Record:
         s = manifest["scenario"]
         if not isinstance(meta, dict):
             raise ScenarioError(where, "meta", f"must be a JSON object, got {type(meta).__name__}")
-        expect = {"runs": list(range(s["runs"])), "grid": list(s["world"]["grid"]),
-                  "regions": list(s["world"]["regions"]), "steps": s["steps"], "episodes": s["episodes"],
+        expect = {"runs": list(range(s.runs)), "grid": list(s.world.grid),
+                  "regions": list(s.world.regions), "steps": s.steps, "episodes": s.episodes,
                   "roles": list(ROLES), "flight_columns": list(FLIGHT_COLUMNS)}
         for key, value in expect.items():
             if key not in meta:
@@ -115,8 +115,8 @@ class Record:
                 raise ScenarioError(where, f"meta.{key}", f"is {show(meta[key])}, where manifest.json says "
                                     f"{show(value)}")
         every = meta.get("every")
-        if not (isinstance(every, int) and not isinstance(every, bool) and 1 <= every <= s["episodes"] * s["steps"]):
-            raise ScenarioError(where, "meta.every", f"must be an integer in 1..{s['episodes'] * s['steps']}, got "
+        if not (isinstance(every, int) and not isinstance(every, bool) and 1 <= every <= s.episodes * s.steps):
+            raise ScenarioError(where, "meta.every", f"must be an integer in 1..{s.episodes * s.steps}, got "
                                 f"{show(every)}")
         if str(meta.get("mode")) not in [str(m["mode"]) for m in manifest["modes"]]:
             raise ScenarioError(where, "meta.mode", f"{show(meta.get('mode'))} is not a mode of manifest.json")

@@ -126,8 +126,8 @@ def maps_hold_through_episodes(s: dict) -> bool:
     scenario), and one fading draw per episode (``radio.coherence_slots`` 0 or at least ``steps``)."""
     from uavsim.engine.events import is_dynamic
 
-    k = s["radio"]["coherence_slots"]
-    return not is_dynamic(s) and (k == 0 or k >= s["steps"])
+    k = s.radio.coherence_slots
+    return not is_dynamic(s) and (k == 0 or k >= s.steps)
 
 
 def best_cell_bound(sess, modes) -> dict[str, np.ndarray] | None:
@@ -151,7 +151,7 @@ def best_cell_bound(sess, modes) -> dict[str, np.ndarray] | None:
     registry = build_registry(pm)
     shadow = Session(apply_overrides(s, {"steps": 1}, registry=registry), sess.source, pm, registry,
                      list(sess.plugins))
-    bound = BoundObserver(s["steps"])
+    bound = BoundObserver(s.steps)
     pm.register(bound, name="uavsim.bestcell.bound")
     res = compare(session=shadow, modes=modes)
     return {label: bound.array(label) for label in res.labels}

@@ -199,16 +199,16 @@ def figure_section(rep, stem: str, setting: str, claims: list[Claim], ref: str) 
 def setting_text(rep, modes: str, short: bool = False) -> str:
     """The setting of a section (in full) or of one of its figures (``short``)."""
     s = rep.scenario
-    reg = Regions(tuple(s["world"]["grid"]), tuple(s["world"]["regions"]))
+    reg = Regions(tuple(s.world.grid), tuple(s.world.regions))
     head = (f"{reg.grid[0]}×{reg.grid[1]} grid, {reg.count} regions of {reg.shape[0]}×{reg.shape[1]} cells "
-            f"({reg.states} states per UAV), {s['uav']['count']} UAVs, {modes}, seed {s['seed']}; "
-            f"{s['runs']} runs × {s['episodes']} episodes × {s['steps']} steps")
+            f"({reg.states} states per UAV), {s.uav.count} UAVs, {modes}, seed {s.seed}; "
+            f"{s.runs} runs × {s.episodes} episodes × {s.steps} steps")
     if short:
         return (head + "; the other parameters as stated at the top of the section. Line: mean over the "
-                f"{s['runs']} runs; band: Student-t 95% confidence interval of that mean.")
+                f"{s.runs} runs; band: Student-t 95% confidence interval of that mean.")
     return (head + "; the defaults of docs/model.md "
-            f"(Ψ_move = {s['energy']['move_j']:g} J, ψ_tx = {s['energy']['tx_j']:g} J, "
-            f"α = {s['learning']['alpha']:g}, γ = {s['learning']['gamma']:g}, ε = {s['learning']['epsilon']:g}, "
-            f"β = {s['learning']['beta1']:g}, {s['learning']['beta2']:g}, {s['learning']['beta3']:g}, "
-            f"Rayleigh fading redrawn every episode). Line: mean over the {s['runs']} runs; band: Student-t 95% "
+            f"(Ψ_move = {s.energy.move_j:g} J, ψ_tx = {s.energy.tx_j:g} J, "
+            f"α = {s.learning.alpha:g}, γ = {s.learning.gamma:g}, ε = {s.learning.epsilon:g}, "
+            f"β = {s.learning.beta1:g}, {s.learning.beta2:g}, {s.learning.beta3:g}, "
+            f"Rayleigh fading redrawn every episode). Line: mean over the {s.runs} runs; band: Student-t 95% "
             f"confidence interval of that mean.")

@@ -75,11 +75,11 @@ def time_allocation(s: dict) -> float:
     sess = open_session(s, {}, ())
     w = build_world(sess.scenario)
     chosen = choose(sess.registry, sess.scenario)
-    n = sess.scenario["uav"]["count"]
+    n = sess.scenario.uav.count
     sit = Situation(region_centres=w.regions.centres(), region_shape=w.regions.shape, priority=w.priority,
                     positions=w.cells, energy=w.energy, alive=np.ones(n, bool), pt=w.nodes["pt"],
                     pr=w.nodes["pr"], ec=w.nodes["ec"], h_uav=w.radio.h_uav,
-                    flight_cost=sess.scenario["energy"]["flight_j"], rng=np.random.default_rng(0),
+                    flight_cost=sess.scenario.energy.flight_j, rng=np.random.default_rng(0),
                     rates=RateModel(w.radio, w.nodes["pt"], w.nodes["pr"], w.nodes["ec"]))
     allocate(sit, chosen)  # loads the compiled allocation kernels
     t0 = time.perf_counter()
@@ -87,34 +87,37 @@ def time_allocation(s: dict) -> float:
     return time.perf_counter() - t0
 
 
-def measure(s: dict) -> dict:
-    """In this process: time one allocation and the whole simulation of ``s``; peak RSS at the end."""
+def measure(given: dict) -> dict:
+    """In this process: time one allocation and the whole simulation of scenario dict ``given``; peak RSS at
+    the end."""
     import resource
 
-    from uavsim.api import simulate
+    from uavsim.api import open_session, simulate
 
-    simulate({**s, "runs": 1, "episodes": 1, "steps": 2})  # load the compiled slot kernels
-    allocation = time_allocation(s)
+    s = open_session(given).scenario
+    simulate(given, runs=1, episodes=1, steps=2)  # load the compiled slot kernels
+    allocation = time_allocation(given)
     _marks.clear()
     t0 = time.perf_counter()
-    simulate(s, plugins=[__name__])
+    simulate(given, plugins=[__name__])
     end = time.perf_counter()
-    uav_steps = s["runs"] * s["episodes"] * s["steps"] * s["uav"]["count"]
+    uav_steps = s.runs * s.episodes * s.steps * s.uav.count
     return {
-        "uavs": s["uav"]["count"], "grid": s["world"]["grid"], "regions": s["world"]["regions"],
-        "steps": s["steps"], "runs": s["runs"], "episodes": s["episodes"], "allocation_s": allocation,
-        "wall_s": end - t0, "s_per_episode": (end - t0) / (s["runs"] * s["episodes"]),
+        "uavs": s.uav.count, "grid": list(s.world.grid), "regions": list(s.world.regions),
+        "steps": s.steps, "runs": s.runs, "episodes": s.episodes, "allocation_s": allocation,
+        "wall_s": end - t0, "s_per_episode": (end - t0) / (s.runs * s.episodes),
         "ns_per_uav_step": _marks["slots"] / uav_steps * 1e9,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,  # Linux: KiB
     }
 
 
-def measure_in_child(s: dict) -> dict:
-    """:func:`measure` in a fresh interpreter: its own peak memory, no state shared with other sizes."""
+def measure_in_child(given: dict) -> dict:
+    """:func:`measure` of scenario dict ``given`` in a fresh interpreter: its own peak memory, no state shared
+    with other sizes."""
     code = "import json, sys; from uavsim.paper.fleetscale import measure; print(json.dumps(measure(json.loads(sys.argv[1]))))"
-    proc = subprocess.run([sys.executable, "-c", code, json.dumps(s)], capture_output=True, text=True, check=False)
+    proc = subprocess.run([sys.executable, "-c", code, json.dumps(given)], capture_output=True, text=True, check=False)
     if proc.returncode != 0:
-        raise RuntimeError(f"fleet size {s['uav']['count']} failed: {proc.stderr.strip().splitlines()[-1:]}")
+        raise RuntimeError(f"fleet size {given['uav']['count']} failed: {proc.stderr.strip().splitlines()[-1:]}")
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 

@@ -100,9 +100,9 @@ def topology_section(rep) -> str:
     pt = lambda p: "(" + ", ".join(f"{v:g}" for v in p) + ")"  # noqa: E731
     sens = [u for u in range(len(t["region"])) if u != t["relay"]]
     setting = (f"{reg.grid[0]}×{reg.grid[1]} grid, {reg.count} regions of {reg.shape[0]}×{reg.shape[1]} cells, "
-               f"5 UAVs, seed {s['seed']}, the defaults of docs/model.md: the paper's topology figure "
+               f"5 UAVs, seed {s.seed}, the defaults of docs/model.md: the paper's topology figure "
                "(64×64, 16 regions), not the Part-1 world. Cells and altitudes in cell units (1 cell = "
-               f"{s['world']['cell_m']:g} m); UAVs at altitude {t['h_uav']:g}. The allocation is mode 0's "
+               f"{s.world.cell_m:g} m); UAVs at altitude {t['h_uav']:g}. The allocation is mode 0's "
                "(run 0; mode 0's strategies draw nothing at random, so every run has it).")
     init = "; ".join(f"UAV {u} at {pt(c)} with {e:.0f} J" for u, (c, e) in enumerate(zip(t["cells"], t["energy"])))
     after = (f"primary region {t['primary']} (best unfaded R_PU at its centre), relay UAV {t['relay']} "

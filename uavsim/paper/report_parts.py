@@ -23,7 +23,7 @@ def keyed(claims: list[Claim], *keys) -> None:
 
 def part1_section(rep) -> tuple[str, dict]:
     res, s = rep.results, rep.scenario
-    R = s["runs"]
+    R = s.runs
     relays = relay_of(res)
     relay = int(np.bincount(relays).argmax())
     uavs = res.column("throughput", "0").shape[2]
@@ -108,7 +108,7 @@ def part1_section(rep) -> tuple[str, dict]:
     late = sum(c["last"] < 500 for c in ch["moves"])
     fewer = sum(c["down"] for c in ch["moves"])
     most = lambda n: n > uavs / 2  # noqa: E731
-    eps = s["learning"]["epsilon"]
+    eps = s.learning.epsilon
     summary["part1_moves"] = {"first": [c["first"] for c in ch["moves"]], "last": [c["last"] for c in ch["moves"]]}
     drawn_moves = asdrawn.moves_rescaled(col["moves"].mean(axis=0)) if uavs == 5 else None
     as_drawn = ("" if drawn_moves is None else "; through the authors' plotting script (sensorsimulation.py:454–462) "
@@ -122,7 +122,7 @@ def part1_section(rep) -> tuple[str, dict]:
               "this number is less than 500 which shows their intention to be more stable.",
               f"moves per episode, episodes 1–{k} → last {k}: {per('moves')}; {early}/{uavs} UAVs within "
               f"2000 ± 25% early, {late}/{uavs} below 500 late. With a constant ε = {eps:g} a UAV takes a random "
-              f"action in about {f(eps * s['steps'], 3)} of the {s['steps']} slots of every episode whatever it "
+              f"action in about {f(eps * s.steps, 3)} of the {s.steps} slots of every episode whatever it "
               "has learnt, so its move count cannot fall towards 0" + as_drawn,
               "agrees" if most(early) and most(late) else
               "disagrees: " + ", ".join(x for x, ok in (("not around 2000 early", most(early)),
@@ -181,7 +181,7 @@ def _role_throughput(res, label: str, w: int) -> tuple[float, float]:
 
 def part2_section(rep) -> tuple[str, dict]:
     res, s = rep.results, rep.scenario
-    E = s["episodes"]
+    E = s.episodes
     w = min(10, E)
     labels = list(res.labels)
     setting = setting_text(rep, "modes 0–4 (docs/model.md#modes), the same topology and seed", short=True)
@@ -312,7 +312,7 @@ def beyond_section(rep) -> tuple[str, dict]:
     last_all = float(share[:, -1].mean())
     claims = [Claim(conclusion,
                     f"share of UAVs whose greedy policy reaches the best cell: episode 1 "
-                    f"{f(100 * share[:, 0].mean(), 3)}%, episode {s['episodes']} {f(100 * last_all, 3)}% (mean over "
+                    f"{f(100 * share[:, 0].mean(), 3)}%, episode {s.episodes} {f(100 * last_all, 3)}% (mean over "
                     "runs); every UAV of every run reaches it from episode "
                     + (f"{settled_from + 1} on" if full[-1] else "— not in the last episode") +
                     "; policies that end in a cycle in the last episode: "

@@ -57,12 +57,12 @@ def section(rep) -> str:
     s = rep.scenario
     judged = rep.judged
     lines = ["## Which rules reproduce which claim: the paper's text, with ε decay, and the authors' code", "",
-             f"Setting: the Part-1/Part-2 world ({s['world']['grid'][0]}×{s['world']['grid'][1]} grid, 9 regions, "
-             f"5 UAVs, modes 0–4), {s['runs']} runs × {s['episodes']} episodes × {s['steps']} steps, seed 1, under "
+             f"Setting: the Part-1/Part-2 world ({s.world.grid[0]}×{s.world.grid[1]} grid, 9 regions, "
+             f"5 UAVs, modes 0–4), {s.runs} runs × {s.episodes} episodes × {s.steps} steps, seed 1, under "
              "three rule sets:", ""]
     lines += [f"- **{p.name}**: {p.effect}" for p in PROFILES]
     lines += ["", RULE, ""]
-    setting = (f"mode 0, {s['runs']} runs × {s['episodes']} episodes × {s['steps']} steps; one line per rule set: "
+    setting = (f"mode 0, {s.runs} runs × {s.episodes} episodes × {s.steps} steps; one line per rule set: "
                "the mean over runs of the mean over the 5 UAVs, band: Student-t 95% interval over the runs.")
     for stem in PROFILE_FIGURES:
         lines.append(figure_section(rep, stem, setting, [], "Part-1"))

@@ -64,7 +64,7 @@ def allocation(world_overrides: dict) -> dict:
     b = Batch(s, world, chosen, [0], sess.pm.hook, Results(s, labels=[chosen.label]))
     a = b.allocate()[0]
     return {"scenario": s, "regions": world.regions, "nodes": world.nodes, "cells": world.cells,
-            "energy": world.energy, "h_uav": s["world"]["h_uav"], "after_cells": a.cells, "region": a.region,
+            "energy": world.energy, "h_uav": s.world.h_uav, "after_cells": a.cells, "region": a.region,
             "relay": int(a.relay), "primary": int(a.primary), "hops": a.hops, "energy_after": a.energy_after}
 
 

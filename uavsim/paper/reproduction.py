@@ -94,5 +94,5 @@ def uav_labels(res: Results, label: str = "0") -> list[str]:
 def normalised_sum_throughput(rep: Reproduction) -> np.ndarray:
     """``(runs, episodes)``: sum throughput over the best-cell bound ``T * sum_i max_s map_i(s)``."""
     thr = rep.results.column("throughput", "0").sum(axis=2)
-    bound = rep.scenario["steps"] * rep.best.array("0", "best_rate").sum(axis=2)
+    bound = rep.scenario.steps * rep.best.array("0", "best_rate").sum(axis=2)
     return thr / bound

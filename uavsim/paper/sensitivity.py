@@ -230,12 +230,12 @@ def run_sensitivity(base: dict, default_results, default_best) -> Sensitivity:
     """
     import time
 
-    steps = default_results.scenario["steps"]
+    steps = default_results.scenario.steps
     default = Outcome(SETTINGS[0], {m: (default_results, m) for m in MODES}, default_best, steps)
     first = {c.key: c.rule(default) for c in CLAIMS}
     claims = [c for c in CLAIMS if not first[c.key][0] or c.key == "part2_modes01_top"]
     sens = Sensitivity(claims, SETTINGS, {c.key: [first[c.key]] for c in claims},
-                       runs=default_results.scenario["runs"], outcomes={0: default})
+                       runs=default_results.scenario.runs, outcomes={0: default})
     for i, s in enumerate(SETTINGS[1:], 1):
         t0 = time.perf_counter()
         outcome = run_setting(s, base, default)

@@ -52,7 +52,7 @@ def run(base: dict, k: int) -> Pooled:
     for seed in range(1, k + 1):
         sess, best = _observed(base, {"seed": seed, "runs": 1})
         res = compare(session=sess, modes=tuple(int(m) for m in MODES), jobs=1)
-        parts.append(Outcome(SETTINGS[0], {m: (res, m) for m in MODES}, best, sess.scenario["steps"]))
+        parts.append(Outcome(SETTINGS[0], {m: (res, m) for m in MODES}, best, sess.scenario.steps))
     return Pooled(parts, list(range(1, k + 1)), parts[0].steps)
 
 

@@ -37,14 +37,14 @@ class Radio:
 
     @classmethod
     def from_scenario(cls, s: dict) -> "Radio":
-        r, w = s["radio"], s["world"]
-        l2 = w["grid"][1]
+        r, w = s.radio, s.world
+        l2 = w.grid[1]
         # The authors' location_gen.py: X_S = -5, Y_S = L/2, Z_S = 10 (their UAVs' height).
-        source = r["source"] if r["source"] is not None else (-5.0, l2 / 2, w["h_uav"])
-        p_ec = r["p_uav_ec_mw"] if r["p_uav_ec_mw"] is not None else r["p_uav_mw"]
-        return cls(r["p_pt_mw"] * MW, r["p_uav_mw"] * MW, r["noise_nw"] * NW,
-                   r["path_loss_exponent"], w["cell_m"], w["h_uav"], r["sensing_link"], p_ec * MW,
-                   r["p_source_mw"] * MW, tuple(float(x) for x in source))
+        source = r.source if r.source is not None else (-5.0, l2 / 2, w.h_uav)
+        p_ec = r.p_uav_ec_mw if r.p_uav_ec_mw is not None else r.p_uav_mw
+        return cls(r.p_pt_mw * MW, r.p_uav_mw * MW, r.noise_nw * NW,
+                   r.path_loss_exponent, w.cell_m, w.h_uav, r.sensing_link, p_ec * MW,
+                   r.p_source_mw * MW, tuple(float(x) for x in source))
 
     @property
     def ec_power(self) -> float:

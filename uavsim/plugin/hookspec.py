@@ -116,7 +116,7 @@ def uavsim_episode_columns() -> dict:
 
 
 @hookspec
-def uavsim_write_outputs(out: Path, results: "Results", scenario: dict) -> "list[str]":
+def uavsim_write_outputs(out: Path, results: "Results", scenario) -> "list[str]":
     """The run has written its own outputs into ``out`` (a :class:`pathlib.Path`): write yours.
 
     ``results`` (:class:`uavsim.io.results.Results`) holds every run's rows,
@@ -132,8 +132,9 @@ def uavsim_write_outputs(out: Path, results: "Results", scenario: dict) -> "list
 
 
 @hookspec
-def uavsim_configure(scenario: dict, source: str) -> None:
-    """Called once with the fully resolved scenario (a ``dict``) before any run.
+def uavsim_configure(scenario, source: str) -> None:
+    """Called once with the fully resolved scenario before any run: a frozen object read by attribute
+    (``scenario.world.grid``, ``scenario.plugin.table(NAME).key``; docs/guide/scenarios.md#the-scenario-object).
 
     ``source`` names where the scenario came from (a file name, ``<dict>``).
     Raise :class:`uavsim.ScenarioError` (``source``, key, reason) to

@@ -53,4 +53,4 @@ def legend(label: str, name: str | None) -> str:
 def names_of(modes: list[dict], reference: dict[str, str] | None) -> dict[str, str]:
     """``{label: name}`` of a manifest's ``modes`` entries: the recorded name, else derived from their strategies."""
     return {str(m["mode"]): m["name"] if "name" in m else
-            mode_name({p: s["name"] for p, s in m.get("strategies", {}).items()}, reference) for m in modes}
+            mode_name({p: strategy["name"] for p, strategy in m.get("strategies", {}).items()}, reference) for m in modes}

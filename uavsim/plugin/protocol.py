@@ -485,8 +485,9 @@ class BatchView(Protocol):
         """Slots per episode."""
 
     @property
-    def scenario(self) -> Mapping:
-        """The resolved scenario (a read-only mapping at the top level; do not change what it holds)."""
+    def scenario(self) -> Any:
+        """The resolved scenario, frozen and read by attribute (``scenario.world.grid``; ``to_dict()`` for the
+        plain dict): docs/guide/scenarios.md#the-scenario-object."""
 
     @property
     def regions(self) -> Regions:

@@ -158,24 +158,25 @@ def preset(registry: StrategyRegistry, mode: int, source: str = "<scenario>") ->
 
 def strategy_names(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> tuple[dict, str]:
     """The strategy name for every extension point, and the mode label."""
-    mode_preset = preset(registry, s["mode"], source)
+    mode_preset = preset(registry, s.mode, source)
     names = dict(mode_preset)
     # [strategies] in every mode, then [mode_strategies.N] in mode N (checked by the schema)
-    chosen = {**{p: n for p, n in s["strategies"].items() if n is not None},
-              **s.get("mode_strategies", {}).get(str(s["mode"]), {})}
+    mine = s.mode_strategies.of(s.mode)
+    chosen = {**{p: n for p, n in s.strategies.items() if n is not None},
+              **dict(mine.items() if mine is not None else ())}
     for point, name in chosen.items():
         if name not in registry.names(point):
             raise ScenarioError(source, f"strategies.{point}",
                                 f"no strategy named {name!r} {available(registry.names(point))}")
         names[point] = name
-    return names, (str(s["mode"]) if names == mode_preset else "custom")
+    return names, (str(s.mode) if names == mode_preset else "custom")
 
 
 def offered(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> Offer:
     """The :class:`Offer` of the strategies the scenario asks for, without building any."""
     names, label = strategy_names(registry, s, source)
     plugins = {point: registry.get(point, names[point]).plugin for point in EXTENSION_POINTS}
-    model = s["disaster"]["model"]
+    model = s.disaster.model
     if model is not None:
         if model not in registry.disasters:
             raise ScenarioError(source, "disaster.model",
@@ -192,12 +193,12 @@ def parameters_for(registry: StrategyRegistry, name: str, s: dict, learning: boo
     ``learning.epsilon`` (Q-learning's exploration) is not the ``policy`` strategy's ``epsilon``."""
     keys = registry.parameters.owners.get(name, {})
     params = {k: copy.deepcopy(spec.default) for k, spec in keys.items()}
+    shared = s.learning.to_dict()  # plain values (lists, not tuples), as the factories always received them
     if learning:
-        params.update({k: v for k, v in s["learning"].items() if k not in keys or keys[k].shared == "learning"})
+        params.update({k: v for k, v in shared.items() if k not in keys or keys[k].shared == "learning"})
     else:
-        params.update({k: s["learning"][k] for k, spec in keys.items() if spec.shared == "learning"
-                       and k in s["learning"]})
-    params.update(s["plugin"].get(name, {}))
+        params.update({k: v for k, v in shared.items() if k in keys and keys[k].shared == "learning"})
+    params.update(s.plugin.table(name).to_dict() if name in s.plugin else {})
     return params
 
 

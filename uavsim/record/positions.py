@@ -60,7 +60,7 @@ class PositionRecord:
         self.local = local_cells(batch.regions.shape)
         self.origins = batch.regions.origins()
         # Every frame's arrays allocated once, lanes first: a frame is a few slice assignments.
-        count = batch.scenario["episodes"] * batch.steps // self.every
+        count = batch.scenario.episodes * batch.steps // self.every
         grid = tuple(batch.regions.grid)
         self.frames = {
             "time": np.zeros(count, dtype=np.int32), "cells": np.zeros((n, count, uavs, 2), dtype=np.int16),
@@ -114,7 +114,7 @@ class PositionRecord:
 
     @hookimpl
     def uavsim_episode_end(self, batch, episode, record):
-        if episode + 1 < batch.scenario["episodes"]:
+        if episode + 1 < batch.scenario.episodes:
             return
         for lane, run in enumerate(batch.runs):
             arrays = {k: (v if k == "time" else v[lane]) for k, v in self.frames.items()}
@@ -124,7 +124,7 @@ class PositionRecord:
     @hookimpl
     def uavsim_write_outputs(self, out, results, scenario):
         """The runs' records, resumed ones included (their part files stay until the end), in one file."""
-        return [merge(out, results.labels[0], range(scenario["runs"]), self.every, scenario)]
+        return [merge(out, results.labels[0], range(scenario.runs), self.every, scenario)]
 
 
 def merge(out: str | Path, label: str, runs, every: int, scenario: dict) -> str:
@@ -139,10 +139,10 @@ def merge(out: str | Path, label: str, runs, every: int, scenario: dict) -> str:
         with safepath.open_file(_part(out, label, run), "rb", "keeps finished runs") as f, \
                 np.load(f, allow_pickle=False) as z:
             arrays.update({f"run{run}_{k}": z[k] for k in z.files})
-    w = scenario["world"]
-    meta = {"mode": label, "runs": list(runs), "every": every, "grid": list(w["grid"]),
-            "regions": list(w["regions"]), "steps": scenario["steps"], "episodes": scenario["episodes"],
-            "disaster": scenario["disaster"]["model"], "name": scenario["name"], "roles": list(ROLES),
+    w = scenario.world
+    meta = {"mode": label, "runs": list(runs), "every": every, "grid": list(w.grid),
+            "regions": list(w.regions), "steps": scenario.steps, "episodes": scenario.episodes,
+            "disaster": scenario.disaster.model, "name": scenario.name, "roles": list(ROLES),
             "flight_columns": list(FLIGHT_COLUMNS)}
     arrays["meta"] = np.array(json.dumps(meta))
     atomic_savez(out / FILE, arrays)

@@ -137,18 +137,18 @@ def parse_size(text: str) -> int:
 
 
 def _shape(s: dict) -> dict:
-    (l1, l2), (mx, my) = s["world"]["grid"], s["world"]["regions"]
-    uavs = s["uav"]["count"] + sum(1 for ev in s["events"] if ev.get("kind") == "uav_join")
-    dynamic = bool(s["events"]) or s["disaster"]["model"] is not None or s["dynamics"]["check_every"] > 0
+    (l1, l2), (mx, my) = s.world.grid, s.world.regions
+    uavs = s.uav.count + sum(1 for ev in s.events if ev.kind == "uav_join")
+    dynamic = bool(s.events) or s.disaster.model is not None or s.dynamics.check_every > 0
     return {"cells": l1 * l2, "regions": mx * my, "states": (l1 // mx) * (l2 // my), "uavs": uavs,
-            "dynamic": dynamic, "disaster": s["disaster"]["model"] is not None}
+            "dynamic": dynamic, "disaster": s.disaster.model is not None}
 
 
 def _allocations(s: dict) -> int:
     """How many allocations a lane makes at most: the first, one per dynamicity check, one per event."""
-    checks = s["episodes"] * s["steps"] // s["dynamics"]["check_every"] if s["dynamics"]["check_every"] > 0 else 0
+    checks = s.episodes * s.steps // s.dynamics.check_every if s.dynamics.check_every > 0 else 0
     dynamic = _shape(s)["dynamic"]
-    return 1 + checks + (s["episodes"] if dynamic else 0) + len(s["events"])
+    return 1 + checks + (s.episodes if dynamic else 0) + len(s.events)
 
 
 def frame_bytes(s: dict) -> int:
@@ -167,7 +167,7 @@ def estimate(s: dict, modes: int = 1, jobs: int = 1, batch: int | None = None, t
     """
     g = _shape(s)
     uavs, states, regions, cells, dynamic = g["uavs"], g["states"], g["regions"], g["cells"], g["dynamic"]
-    runs, episodes, steps = s["runs"], s["episodes"], s["steps"]
+    runs, episodes, steps = s.runs, s.episodes, s.steps
     lanes = min(runs, batch or runs)
     k_alloc = min(uavs, regions)
     # Lanes of one allocation share one memo entry; every re-allocation may add one.
@@ -188,7 +188,7 @@ def estimate(s: dict, modes: int = 1, jobs: int = 1, batch: int | None = None, t
         # (Small fleets: bipartite's dense solve, k^2 entries below the candidate pairs' cost.)
         "allocation (candidate pairs, or k x k)": (
             min(k_alloc ** 2 * ALLOCATION_ENTRY_BYTES, k_alloc * CANDIDATE_BYTES_PER_UAV)
-            if s["strategies"].get("sensing_allocation") in SPARSE_ALLOCATIONS
+            if s.strategies.sensing_allocation in SPARSE_ALLOCATIONS
             else k_alloc ** 2 * ALLOCATION_ENTRY_BYTES),
     }
     frames = episodes * steps // positions if positions else 0
@@ -256,7 +256,7 @@ def scene_bytes(s: dict) -> int:
 def _env_run(s: dict, lanes: int) -> dict:
     """An env's run of ``lanes`` lanes: :func:`estimate` without the results, which grow with the episodes the
     env is stepped through (an env's scenario may plan 10^6 episodes and be stepped through a few)."""
-    est = estimate({**s, "runs": lanes})
+    est = estimate(s.replace(runs=lanes))
     for part in ("result rows (modes x runs x episodes x UAVs)", "timelines of all runs"):
         est["parts"].pop(part, None)
     est["memory"] = PROCESS_BYTES + sum(est["parts"].values())
@@ -270,7 +270,7 @@ def check_render(s: dict, source: str, limit: int | None = None) -> dict:
     Refused as a :class:`ScenarioError` (key ``render_mode``) above ``limit`` (default: 75% of the RAM)."""
     limit = default_limit() if limit is None else limit
     est = _env_run(s, 1)
-    est["parts"]["positions frames (episodes x steps)"] = s["episodes"] * s["steps"] * frame_bytes(s)
+    est["parts"]["positions frames (episodes x steps)"] = s.episodes * s.steps * frame_bytes(s)
     est["parts"]["the figure (grid cells)"] = scene_bytes(s)
     est["memory"] = PROCESS_BYTES + sum(est["parts"].values())
     if est["memory"] > limit:
@@ -284,7 +284,7 @@ def check_animate(s: dict, source: str, every: int, limit: int | None = None) ->
 
     Refused as a :class:`ScenarioError` (key ``memory``) above ``limit`` (default: 75% of the RAM)."""
     limit = default_limit() if limit is None else limit
-    parts = {"the run's record (episodes x steps / K frames)": s["episodes"] * s["steps"] // every * frame_bytes(s),
+    parts = {"the run's record (episodes x steps / K frames)": s.episodes * s.steps // every * frame_bytes(s),
              "the figure (grid cells)": scene_bytes(s)}
     est = {"memory": PROCESS_BYTES + sum(parts.values()), "parts": parts}
     if est["memory"] > limit:

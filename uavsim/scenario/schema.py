@@ -1,9 +1,10 @@
 """Scenarios: TOML files or plain dicts, checked against one schema.
 
-A scenario is resolved into a plain ``dict`` holding every key of
-:data:`SCHEMA` (defaults filled in, ``grid`` and ``regions`` normalised to
-pairs). Anything wrong raises :class:`ScenarioError`, whose message names the
-source, the key and the reason on one line.
+A scenario is checked as a plain ``dict`` and resolved into a frozen, typed
+object (:mod:`uavsim.scenario.typed`) holding every key of :data:`SCHEMA`
+(defaults filled in, ``grid`` and ``regions`` normalised to pairs) and the
+plugins' declared parameters. Anything wrong raises :class:`ScenarioError`,
+whose message names the source, the key and the reason on one line.
 """
 
 from __future__ import annotations
@@ -13,14 +14,22 @@ import difflib
 import math
 import sys
 import tomllib
+import weakref
 from importlib import resources
 from pathlib import Path
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from uavsim.plugin.params import Key, ParameterSet, available, coerce, number_text
 from uavsim.plugin.errors import ScenarioError, show
 from uavsim.plugin.protocol import EXTENSION_POINTS
+from uavsim.scenario.typed import Section, build, frozen
+
+if TYPE_CHECKING:  # the classes as an editor sees them: classes.pyi, made from the same shape
+    from uavsim.scenario.classes import Scenario
+else:
+    #: A resolved scenario (``s.world.grid``, ``s.to_dict()``); its classes are made from :func:`shape`.
+    Scenario = Section
 
 
 #: Bounds in which the model's arithmetic is exact and finite (docs/guide/scenarios.md#bounds derives them).
@@ -166,9 +175,70 @@ SCHEMA: dict[str, Any] = {
 }
 
 
-def uav_columns(s: dict) -> int:
+def uav_columns(s: Scenario) -> int:
     """The UAV columns of every lane of a resolved scenario: the fleet, plus every UAV that joins later."""
-    return s["uav"]["count"] + sum(1 for ev in s["events"] if ev["kind"] == "uav_join")
+    return s.uav.count + sum(1 for ev in s.events if ev.kind == "uav_join")
+
+
+def _title(name: str) -> str:
+    return "".join(part.capitalize() for part in name.replace("-", "_").split("_"))
+
+
+def _table_shape(name: str, keys: dict) -> tuple:
+    return name, tuple((k, spec.kind, frozen(copy.deepcopy(spec.default))) for k, spec in keys.items())
+
+
+def shape(registry) -> tuple:
+    """The shape (:mod:`uavsim.scenario.typed`) of a scenario resolved against ``registry``: the tables of
+    :data:`SCHEMA`, ``[learning]`` and ``[plugin.NAME]`` from the plugins' declarations, the events' keys.
+    Made once per registry (a registry's declarations are complete once it is built)."""
+    made = _SHAPES.get(registry)
+    if made is None:
+        made = _SHAPES[registry] = _registry_shape(registry)
+    return made
+
+
+_SHAPES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _registry_shape(registry) -> tuple:
+    declared: ParameterSet = registry.parameters
+    learning = _table_shape("Learning", {k: spec for k, (_, spec) in declared.shared("learning").items()})
+    plugin = ("Plugins", tuple((name, _table_shape(f"Plugin{_title(name)}", declared.owners.get(name, {})), None)
+                               for name in sorted(registry.table_names())))
+    return _shape(learning, plugin)
+
+
+def _shape(learning: tuple, plugin: tuple, extra: dict | None = None) -> tuple:
+    strategies = _table_shape("Strategies", SCHEMA["strategies"])
+    event = ("Event", (("kind", "str", None), ("time", "int", None), ("rate", "float", None),
+                       *((k, kind, None) for k, kind in dict.fromkeys(
+                           (k, kind) for ev in EVENT_KINDS.values() for k, kind in ev.keys.items()))))
+    special = {"learning": learning, "events": ("*list", event), "mode_strategies": ("*modes", strategies),
+               "plugin": plugin, "strategies": strategies}
+
+    def walk(name, schema, given):
+        items = []
+        for k, spec in schema.items():
+            if k in special:
+                items.append((k, special[k], None))
+            elif isinstance(spec, dict):
+                items.append((k, walk(_title(k), spec, given.get(k) if isinstance(given.get(k), dict) else {}), None))
+            else:
+                items.append((k, spec.kind, frozen(copy.deepcopy(spec.default))))
+        items += [(k, "any", None) for k in given if k not in schema]  # a recorded scenario's keys of another version
+        return name, tuple(items)
+
+    return walk("Scenario", SCHEMA, extra or {})
+
+
+def recorded(s: dict) -> Scenario:
+    """A scenario as a manifest recorded it (read back from JSON, not checked against any plugin): its
+    ``[learning]`` and ``[plugin.NAME]`` tables hold the keys it gives; ``to_dict()`` gives ``s`` back."""
+    learning = ("Learning", tuple((k, "any", None) for k in s.get("learning", {})))
+    plugin = ("Plugins", tuple((name, (f"Plugin{_title(name)}", tuple((k, "any", None) for k in table)), None)
+                               for name, table in s.get("plugin", {}).items()))
+    return build(_shape(learning, plugin, s), s)
 
 
 def defaults() -> dict:
@@ -470,20 +540,21 @@ def _coerce_or_raise(kind: str, value, source: str, key: str):
         raise ScenarioError(source, key, str(exc)) from None
 
 
-def resolve(given: dict | None = None, source: str = "<dict>", base: dict | None = None, *, registry) -> dict:
-    """Check ``given`` against the schema and fill in defaults (from ``base`` if given).
+def resolve(given: dict | None = None, source: str = "<dict>", base: Scenario | dict | None = None, *,
+            registry) -> Scenario:
+    """Check ``given`` against the schema and fill in defaults (from ``base`` if given): the typed scenario.
 
     ``registry`` (a :class:`uavsim.plugin.registry.StrategyRegistry`) supplies the
     plugins' parameter declarations. It is required: this layer never discovers plugins itself
     (:func:`uavsim.load` does, for a caller that has no registry).
     """
-    s = copy.deepcopy(base) if base is not None else defaults()
+    s = base.to_dict() if isinstance(base, Section) else copy.deepcopy(base) if base is not None else defaults()
     _merge(SCHEMA, s, given or {}, source, leaves=_all_leaves(registry))
     check_parameters(s, source, registry)
     _check_whole(s, source)
     check_events(s, source)
     check_mode_strategies(s, source, registry)
-    return s
+    return build(shape(registry), s)
 
 
 def check_mode_strategies(s: dict, source: str, registry) -> None:
@@ -569,16 +640,18 @@ def read_toml(path: str | Path) -> dict:
     return parse_toml(text, src)
 
 
-def default_scenario(*, registry) -> dict:
+def default_scenario(*, registry) -> Scenario:
     """The embedded default scenario (the paper's Part-1 setting, scaled down)."""
     text = resources.files("uavsim").joinpath("default.toml").read_text(encoding="utf-8")
     return resolve(tomllib.loads(text), "<default scenario>", registry=registry)
 
 
-def load(scenario: str | Path | dict | None = None, *, registry) -> dict:
+def load(scenario: str | Path | dict | None = None, *, registry) -> Scenario:
     """Resolve a scenario from a TOML path, a dict, or ``None`` (the default), against ``registry``."""
     if scenario is None:
         return default_scenario(registry=registry)
+    if isinstance(scenario, Section):  # resolved already: checked again against this registry
+        return resolve(scenario.to_dict(), "<scenario>", registry=registry)
     if isinstance(scenario, dict):
         if _depth(scenario) > MAX_DEPTH:
             raise ScenarioError("<dict>", "", f"nested more than {MAX_DEPTH} levels deep")
@@ -627,6 +700,6 @@ def deep_update(base: dict, extra: dict) -> dict:
     return base
 
 
-def apply_overrides(scenario: dict, overrides: dict, source: str = "<command line>", *, registry) -> dict:
-    """Apply nested ``overrides`` to a resolved scenario, checking them like a file."""
+def apply_overrides(scenario: Scenario, overrides: dict, source: str = "<command line>", *, registry) -> Scenario:
+    """A resolved scenario with nested ``overrides`` (``{"world": {"grid": 32}}``), checked like a file."""
     return resolve(overrides, source, base=scenario, registry=registry)

@@ -515,7 +515,7 @@ def executor(client, sess: Session):
         def done(i: int, result) -> None:
             payload, _ = result
             finish(units[i], payload)
-            progress(len(units[i].runs) * units[i].scenario["episodes"])
+            progress(len(units[i].runs) * units[i].scenario.episodes)
 
         run_tasks(client, [task(sess, u) for u in units], done)
 

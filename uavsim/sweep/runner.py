@@ -63,7 +63,7 @@ def plan(per_point: list[tuple], done: dict, batch: int | None, workers: int) ->
         for label, s in modes:
             if label not in labels:
                 labels.append(label)
-            runs = [r for r in range(s["runs"]) if r not in done.get((p.index, label), set())]
+            runs = [r for r in range(s.runs) if r not in done.get((p.index, label), set())]
             todo.append(((p.index, label), s, runs))
     units = plan_units(todo, batch, max(1, workers))
     return [(u.label[0], Unit(u.label[1], u.scenario, u.runs)) for u in units], labels
@@ -80,8 +80,8 @@ def plan_text(sweep: Sweep, workers: int | None, batch: int | None, remote: bool
     per_point = modes_at(sweep)
     n = workers or (1 if remote else os.cpu_count() or 1)
     units, labels = plan(per_point, {}, batch, n)
-    runs = sum(s["runs"] for _, modes in per_point for _, s in modes)
-    episodes = sum(s["runs"] * s["episodes"] for _, modes in per_point for _, s in modes)
+    runs = sum(s.runs for _, modes in per_point for _, s in modes)
+    episodes = sum(s.runs * s.episodes for _, modes in per_point for _, s in modes)
     on = (f"as cut for {n} worker{'s' * (n != 1)}" if remote else
           f"on a LocalCluster of {n} worker{'s' * (n != 1)}")
     lines = [f"ok: {sweep.source}: {len(sweep.points)} point{'s' * (len(sweep.points) != 1)} x {len(labels)} "
@@ -125,7 +125,7 @@ def run_sweep(sweep: Sweep, out, *, client=None, scheduler: str | None = None, w
     by_index = {p.index: p for p in sweep.points}
     compute = [0.0]
     per_point = modes_at(sweep)
-    expected = {(p.index, label): s["runs"] for p, modes in per_point for label, s in modes}
+    expected = {(p.index, label): s.runs for p, modes in per_point for label, s in modes}
     scheduler = dask_cluster.as_scheduler(scheduler)
     check_out(out, stems)  # what the store refuses too, but before a cluster is started for nothing
     if resume:  # refused, or complete already (exit 0, nothing rewritten), before a cluster starts

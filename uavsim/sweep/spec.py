@@ -85,7 +85,7 @@ class Sweep:
         """What must not change between an interrupted sweep and its ``--resume`` (the points as checksums)."""
         return {"command": "sweep", "keys": self.keys, "modes": self.modes, "points": len(self.points),
                 "values_sha256": _digest([[p.values[k] for k in self.keys] for p in self.points]),
-                "scenarios_sha256": _digest([p.session.scenario for p in self.points])}
+                "scenarios_sha256": _digest([p.session.scenario.to_dict() for p in self.points])}
 
 
 def _digest(obj) -> str:
@@ -209,8 +209,9 @@ def _blame(exc: ScenarioError, axes: list[Axis], doc: dict, source: str, where: 
     return exc.source, exc.key
 
 
-def _value_at(s: dict, dotted: str):
-    node = s
+def _value_at(s, dotted: str):
+    """The value of a swept dotted key in resolved scenario ``s``, plain (lists), as the dataset's columns hold it."""
+    node = s.to_dict()
     for part in dotted.split("."):
         node = node[part]
     return node
@@ -311,7 +312,7 @@ def build(sweep_file: str | None = None, options: list[str] = (), scenario: str 
     else:
         fixed_sess = open_session(scenario, fixed, plugins, modes=modes)
     if modes is None:
-        modes = [fixed_sess.scenario["mode"]]
+        modes = [fixed_sess.scenario.mode]
     # What one point costs this process while the sweep runs (its session and its modes' scenarios), measured on
     # the fixed scenario: the grid's points are counted against it before any is built.
     per_point = point_bytes(scenario, fixed, plugins, modes)

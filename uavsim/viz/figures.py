@@ -250,7 +250,7 @@ def timeline_plot(out: Path, rows: list[list], moments: dict, scenario: dict, fo
                   names: dict | None = None) -> list[str]:
     """Sum throughput over mission time for each mode (``rows`` of :func:`timeline_table`), the re-allocation
     moments dotted: the darker, the more runs. ``names``: each mode's legend name (:mod:`uavsim.plugin.modenames`)."""
-    runs, names = scenario["runs"], names or {}
+    runs, names = scenario.runs, names or {}
     drawn = []
     with style.figure(size=(style.COLUMN[0], style.COLUMN[1] + 0.2)) as (fig, ax):
         labels = list(dict.fromkeys(str(r[0]) for r in rows))
@@ -265,12 +265,12 @@ def timeline_plot(out: Path, rows: list[list], moments: dict, scenario: dict, fo
             ax.fill_between(x, mean - half, mean + half, color=colour, alpha=0.2, linewidth=0)
             for time, who in sorted(moments.get(label, {}).items()):
                 ax.axvline(time, color=colour, linestyle=":", linewidth=0.7, alpha=0.25 + 0.75 * len(who) / runs)
-        steps = scenario["steps"]
-        for e in range(1, scenario["episodes"]):
+        steps = scenario.steps
+        for e in range(1, scenario.episodes):
             ax.axvline(e * steps, color="0.85", linewidth=0.5, zorder=0)
         ax.set_xlabel("mission time (slots; grey: episode starts)")
         ax.set_ylabel("sum throughput per slot (bit/s/Hz)")
-        ax.set_title(f"{style.drawn_text(scenario['name'])}: mean of {runs} runs, 95% band\ndotted: re-allocations (darker: more runs)")
+        ax.set_title(f"{style.drawn_text(scenario.name)}: mean of {runs} runs, 95% band\ndotted: re-allocations (darker: more runs)")
         ax.grid(True, alpha=0.3)
         notes = coinciding(drawn, resolution(ax), modes=True)
         ax.legend(loc="best", framealpha=0.85, title="\n".join(notes) or None)

@@ -65,8 +65,8 @@ def mean_table(res: Results, bound: dict | None = None) -> str:
         if bound is not None:
             rows[-1].insert(2, bound_share(res, label, bound[label]))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    lines = [f"per mode: mean ± 95% CI over {s['runs']} run{'s' if s['runs'] != 1 else ''} of each run's mean "
-             f"over {s['episodes']} episode{'s' if s['episodes'] != 1 else ''} (sum throughput per episode, "
+    lines = [f"per mode: mean ± 95% CI over {s.runs} run{'s' if s.runs != 1 else ''} of each run's mean "
+             f"over {s.episodes} episode{'s' if s.episodes != 1 else ''} (sum throughput per episode, "
              "network lifetime in relay transmissions)"]
     lines += ["  " + "   ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
               .rstrip() for r in rows]

@@ -204,7 +204,7 @@ def _problem(values: tuple, labels: dict, shape: tuple) -> str | None:
 def expected_rows(manifest: dict) -> tuple[int, int, int]:
     """``(runs, episodes, UAV columns)``: every mode of the manifest has one row for each."""
     s = manifest["scenario"]
-    return s["runs"], s["episodes"], uav_columns(s)
+    return s.runs, s.episodes, uav_columns(s)
 
 
 def _memory_check(path: Path, rows: int) -> None:
@@ -279,7 +279,7 @@ def load_results(folder: Path, manifest: dict, max_rows: int = PLOT_ROWS) -> Res
 
 def timeline_windows(s: dict) -> tuple[int, int]:
     """``(width, count)`` of the windows of ``throughput_over_time.csv`` (as :func:`uavsim.viz.figures.timeline_table`)."""
-    total = s["episodes"] * s["steps"]
+    total = s.episodes * s.steps
     width = max(1, total // 400)
     return width, total // width
 
@@ -306,7 +306,7 @@ def load_timeline(folder: Path, manifest: dict) -> tuple[list[list], dict]:
             if lo % width or hi != lo + width or not 0 <= i < count else \
             f"a second row for mode {label}, slots {lo}..{hi}" if (label, i) in seen else \
             f"band_95 {band!r} is negative" if band < 0 else \
-            f"runs_reallocated {moved} is outside 0..{s['runs'] * width}" if not 0 <= moved <= s["runs"] * width \
+            f"runs_reallocated {moved} is outside 0..{s.runs * width}" if not 0 <= moved <= s.runs * width \
             else None
         if reason:
             raise ScenarioError(str(path), f"line {n}", reason)
@@ -326,9 +326,9 @@ def load_timeline(folder: Path, manifest: dict) -> tuple[list[list], dict]:
 def _moments(folder: Path, s: dict, labels: list[str]) -> dict:
     """The re-allocation moments of ``allocations.csv``: every row's mode, time and run checked."""
     path = folder / "allocations.csv"
-    mission = s["episodes"] * s["steps"]
+    mission = s.episodes * s.steps
     # At most one allocation per UAV per slot and run (and the first, at time 0).
-    bound = len(labels) * s["runs"] * uav_columns(s) * (mission + 1)
+    bound = len(labels) * s.runs * uav_columns(s) * (mission + 1)
     lines = _csv_rows(path, ALLOCATION_COLUMNS, bound)
     next(lines)
     checked = []
@@ -339,7 +339,7 @@ def _moments(folder: Path, s: dict, labels: list[str]) -> dict:
             raise ScenarioError(str(path), f"line {n}", "not a row of allocations.csv") from None
         reason = f"mode {show(label)} is not in manifest.json" if label not in labels else \
             f"time {time} is outside the mission 0..{mission}" if not 0 <= time <= mission else \
-            f"run {run} is outside 0..{s['runs'] - 1}" if not 0 <= run < s["runs"] else None
+            f"run {run} is outside 0..{s.runs - 1}" if not 0 <= run < s.runs else None
         if reason:
             raise ScenarioError(str(path), f"line {n}", reason)
         checked.append((label, time, run))

@@ -120,7 +120,7 @@ class Renderer:
         rgb = np.asarray(self.scene.fig.canvas.buffer_rgba())[..., :3].copy()
         if self.mode == "human":
             if self.window is None:
-                self.window = Window(batch.scenario["name"])
+                self.window = Window(batch.scenario.name)
             self.window.show(rgb)
             return None
         return rgb
@@ -128,9 +128,9 @@ class Renderer:
     def _new_scene(self, batch, lane: int) -> None:
         if self.scene is not None:
             style.plt().close(self.scene.fig)
-        s, w = batch.scenario, batch.scenario["world"]
-        meta = {"mode": batch.label, "every": 1, "grid": list(w["grid"]), "regions": list(w["regions"]),
-                "steps": s["steps"], "episodes": s["episodes"], "disaster": s["disaster"]["model"], "name": s["name"]}
+        s, w = batch.scenario, batch.scenario.world
+        meta = {"mode": batch.label, "every": 1, "grid": list(w.grid), "regions": list(w.regions),
+                "steps": s.steps, "episodes": s.episodes, "disaster": s.disaster.model, "name": s.name}
         rec = Frames(self.live, lane, meta)
         self.scene = LiveScene(rec, np.arange(len(rec.time)), lambda: episode_of(batch))
         self.top = self.scene.norm.vmax

@@ -651,7 +651,7 @@ def load(scenario: str | Path | dict | None = None, *, registry) -> Scenario:
     if scenario is None:
         return default_scenario(registry=registry)
     if isinstance(scenario, Section):  # resolved already: checked again against this registry
-        return resolve(scenario.to_dict(), "<scenario>", registry=registry)
+        return resolve({}, "<scenario>", base=scenario, registry=registry)
     if isinstance(scenario, dict):
         if _depth(scenario) > MAX_DEPTH:
             raise ScenarioError("<dict>", "", f"nested more than {MAX_DEPTH} levels deep")

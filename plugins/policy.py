@@ -31,6 +31,7 @@ import numba
 import numpy as np
 
 from uavsim import STAY, Kernel, ScenarioError, Strategy, UntrustedFile, hookimpl, npz_headers, read_npz, show, uav_columns
+from uavsim.scenario.schema import Scenario
 
 from .modes import MODES
 from .qlearning import epsilon_greedy, greedy_first, q_tables
@@ -49,7 +50,7 @@ class PolicyFileError(ValueError):
     """A policy file that cannot be used; the message says why, on one line."""
 
 
-def region_shape(s: dict) -> tuple[int, int]:
+def region_shape(s: Scenario) -> tuple[int, int]:
     (l1, l2), (mx, my) = s.world.grid, s.world.regions
     return l1 // mx, l2 // my
 
@@ -227,7 +228,7 @@ def make(params):
     return build
 
 
-def uses_policy(s: dict) -> bool:
+def uses_policy(s: Scenario) -> bool:
     return s.strategies.mobility == NAME or (s.mode == MODE and s.strategies.mobility is None)
 
 

@@ -32,6 +32,7 @@ from numba.core import types
 from numba.experimental import structref
 
 from uavsim import Kernel, ScenarioError, Strategy, hookimpl, uav_columns
+from uavsim.scenario.schema import Scenario
 
 NAME = "team-q-learning"
 DEFAULTS = {"max_table_mb": 1024}
@@ -283,7 +284,7 @@ def refusal(states: int, actions: int, size: int, cap) -> str:
             f"{size / 2**20:,.1f} MiB per run, more than max_table_mb = {cap:g}")
 
 
-def region_cells(scenario: dict) -> int:
+def region_cells(scenario: Scenario) -> int:
     grid, split = scenario.world.grid, scenario.world.regions
     (l1, l2) = (grid, grid) if isinstance(grid, int) else grid
     if isinstance(split, int):

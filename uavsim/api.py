@@ -30,7 +30,7 @@ from uavsim.engine.metrics import episode_columns
 from uavsim.io.columns import COLUMNS
 from uavsim.scenario.options import RunOptions
 from uavsim.plugin.errors import ScenarioError
-from uavsim.scenario.schema import apply_overrides, is_module_name, load, uav_columns
+from uavsim.scenario.schema import Scenario, apply_overrides, is_module_name, load, uav_columns
 from uavsim.plugin.modenames import mode_name
 
 
@@ -38,7 +38,7 @@ from uavsim.plugin.modenames import mode_name
 class Session:
     """A resolved scenario with the plugins it runs with."""
 
-    scenario: dict
+    scenario: Scenario
     source: str
     pm: object
     registry: object
@@ -52,7 +52,7 @@ class Session:
     #: How many scenarios' strategies a session keeps (a sweep's worker session sees one per point).
     KEPT = 16
 
-    def _entry(self, s: dict, offer: Offer | None = None) -> list:
+    def _entry(self, s: Scenario, offer: Offer | None = None) -> list:
         key = selection(s)
         entry = self.resolved.pop(key, None)
         if entry is None:
@@ -62,12 +62,12 @@ class Session:
         self.resolved[key] = entry  # the most recent last
         return entry
 
-    def offer(self, s: dict) -> Offer:
+    def offer(self, s: Scenario) -> Offer:
         """The strategy names, plugins and mode label of scenario ``s`` (the session's, or one of its modes),
         looked up once (:func:`uavsim.plugin.registry.offered`); nothing is built."""
         return self._entry(s)[0]
 
-    def strategies(self, s: dict) -> Chosen:
+    def strategies(self, s: Scenario) -> Chosen:
         """The strategies of scenario ``s``, each factory called once for all the batches of that scenario
         (:func:`uavsim.plugin.registry.choose`); every batch builds its own agents from them."""
         entry = self._entry(s)
@@ -86,7 +86,7 @@ class Session:
         return _reopen, (self.scenario, self.source, tuple(self.plugins), extra)
 
 
-def selection(s: dict) -> str:
+def selection(s: Scenario) -> str:
     """What fixes a scenario's strategies, as a key: its mode, ``[strategies]``, disaster model, and the tables
     the factories receive (``[learning]``, ``[plugin]``)."""
     mine = s.mode_strategies.of(s.mode)
@@ -94,7 +94,7 @@ def selection(s: dict) -> str:
                        s.learning.to_dict(), s.plugin.to_dict()], sort_keys=True, default=repr)
 
 
-def _reopen(scenario: dict, source: str, plugins: tuple, extra: list) -> Session:
+def _reopen(scenario: Scenario, source: str, plugins: tuple, extra: list) -> Session:
     """A pickled :class:`Session` made again (see ``Session.__reduce__``); a plugin this process cannot load is a
     :class:`ScenarioError`, as when the session was opened."""
     pm = make_plugin_manager(list(plugins))
@@ -178,7 +178,7 @@ def _origin(dotted: str, overrides: dict, src: str) -> str:
     return CMDLINE
 
 
-def _check_names(registry, s: dict, src: str, overrides: dict, modes: Sequence[int] | None) -> Offer:
+def _check_names(registry, s: Scenario, src: str, overrides: dict, modes: Sequence[int] | None) -> Offer:
     """Refuse a mode, strategy or disaster model no plugin offers, naming where the name came from; return the
     scenario's :class:`uavsim.plugin.registry.Offer`."""
     try:
@@ -204,11 +204,11 @@ class Unit:
     """Some runs of one mode, simulated as the lanes of one SimPy loop."""
 
     label: str
-    scenario: dict
+    scenario: Scenario
     runs: tuple[int, ...]
 
 
-def _register_mode(sess: Session, s: dict, results: Results, label: str | None = None) -> str:
+def _register_mode(sess: Session, s: Scenario, results: Results, label: str | None = None) -> str:
     names, plugins, mode_label = sess.offer(s)
     label = label or mode_label
     if label in results.labels:
@@ -273,7 +273,7 @@ def _work(unit: Unit):
     return simulate_unit(_WORKER["session"], unit, _WORKER["queue"].put)
 
 
-def _execute(sess: Session, modes: list[tuple[str, dict]], results: Results, progress, batch_size, jobs,
+def _execute(sess: Session, modes: list[tuple[str, Scenario]], results: Results, progress, batch_size, jobs,
              checkpoint=None, only_runs=None, executor=None) -> None:
     if checkpoint is not None:
         checkpoint.load_into(results)  # first: a unit it cannot use leaves done_runs and is simulated again
@@ -427,7 +427,7 @@ def _options(options: RunOptions | None, given: dict) -> RunOptions:
     return options
 
 
-def planned(sess: Session, modes: Sequence[int] | None) -> list[tuple[str, dict]]:
+def planned(sess: Session, modes: Sequence[int] | None) -> list[tuple[str, Scenario]]:
     """What ``run`` (``modes`` None: the session's scenario) or ``compare`` simulates: ``(label, scenario)`` of
     each mode (:func:`mode_scenarios`)."""
     if modes is None:
@@ -435,7 +435,7 @@ def planned(sess: Session, modes: Sequence[int] | None) -> list[tuple[str, dict]
     return mode_scenarios(sess, modes)
 
 
-def _run(sess: Session, modes: list[tuple[str, dict]], progress, **work) -> Results:
+def _run(sess: Session, modes: list[tuple[str, Scenario]], progress, **work) -> Results:
     """Simulate every ``(label, scenario)`` of ``modes`` into one :class:`Results` (``work``: how, as
     :func:`_execute` takes it)."""
     t0 = time.perf_counter()
@@ -462,7 +462,7 @@ def _check_modes(modes) -> list[int]:
     return modes
 
 
-def mode_scenarios(sess: Session, modes: Sequence[int]) -> list[tuple[str, dict]]:
+def mode_scenarios(sess: Session, modes: Sequence[int]) -> list[tuple[str, Scenario]]:
     """Each mode's label and scenario, as ``compare`` runs them: the session's scenario with that mode.
 
     A strategy the scenario names (``[strategies]``) replaces that point's
@@ -545,7 +545,7 @@ def _quiet_hook():
     return quiet.hook
 
 
-def build_check(sess: Session, scenarios: Sequence[tuple[str, dict]]) -> None:
+def build_check(sess: Session, scenarios: Sequence[tuple[str, Scenario]]) -> None:
     """Each ``(label, scenario)``'s batch built for one run and dropped, nothing simulated and no observer called:
     what a strategy refuses while its agents are built (the ``plugin-policy`` strategy without the policy
     object it needs, or with several and no name) is refused before any output exists."""

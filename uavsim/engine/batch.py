@@ -38,7 +38,7 @@ from uavsim.physics.ratemap import Radio, RateModel
 from uavsim.plugin.errors import authored
 from uavsim.plugin.protocol import MobilitySpec, Situation, SlotView, read_only
 from uavsim.plugin.registry import Chosen
-from uavsim.scenario.schema import uav_columns
+from uavsim.scenario.schema import Scenario, uav_columns
 from uavsim.physics.topology import (Regions, action_tables, default_nodes, draw_fleet, ec_priority, local_cells,
                        random_nodes, state_of)
 
@@ -55,7 +55,7 @@ class World:
     radio: Radio
 
 
-def build_world(s: dict) -> World:
+def build_world(s: Scenario) -> World:
     """Draw the topology from the scenario's seed (docs/model.md#world, #runs)."""
     w = s.world
     grid, split = tuple(w.grid), tuple(w.regions)
@@ -92,7 +92,7 @@ class Batch:
     (:class:`uavsim.engine.slotrunner.SlotRunner`). The hooks see ``view``, never this object.
     """
 
-    scenario: dict
+    scenario: Scenario
     world: World
     chosen: Chosen
     runs: list[int]

@@ -14,12 +14,13 @@ import numpy as np
 from uavsim.physics import rng as streams
 from uavsim.physics.channel import relay_rate
 from uavsim.physics.ratemap import lane_maps, relay_snrs
+from uavsim.scenario.schema import Scenario
 
 
 class ChannelMaps:
     """Rate maps ``(lanes, uavs, S)``, relay SNRs ``(2, lanes, S)`` and fading gains ``(lanes, 2)`` of a batch."""
 
-    def __init__(self, world, scenario: dict, runs, uavs: int) -> None:
+    def __init__(self, world, scenario: Scenario, runs, uavs: int) -> None:
         lanes, states = len(runs), world.regions.states
         self.world = world
         self.faded = scenario.radio.fading != "none"

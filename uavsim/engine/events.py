@@ -36,7 +36,7 @@ import simpy
 
 from uavsim.plugin.errors import authored
 from uavsim.physics import rng as streams
-from uavsim.scenario.schema import EVENT_KINDS
+from uavsim.scenario.schema import EVENT_KINDS, Scenario
 
 #: Dynamic events happen an instant after the slot events of the same time: at ``t + INSTANT``.
 #: A binary fraction, so ``t + INSTANT`` is exact; no slot event falls between (they are at
@@ -44,7 +44,7 @@ from uavsim.scenario.schema import EVENT_KINDS
 INSTANT = 2.0 ** -20
 
 
-def is_dynamic(s: dict) -> bool:
+def is_dynamic(s: Scenario) -> bool:
     return bool(s.events) or s.disaster.model is not None or s.dynamics.check_every > 0
 
 
@@ -95,7 +95,7 @@ def replace_relays(b, time: float, lanes) -> None:
 
 # -- events -------------------------------------------------------------------
 
-def event_times(s: dict, runs) -> list[list[tuple[int, int, dict]]]:
+def event_times(s: Scenario, runs) -> list[list[tuple[int, int, dict]]]:
     """For every lane, its events as ``(slot, order, event)``: fixed times, and rate events drawn up front."""
     end = s.episodes * s.steps
     out = []
@@ -211,12 +211,12 @@ def monitor(env: simpy.Environment, b, every: int) -> simpy.events.ProcessGenera
         check_all(b, at)
 
 
-def event_streams(s: dict, runs) -> list:
+def event_streams(s: Scenario, runs) -> list:
     """Each lane's stream of event draws (random UAVs, cells, energies)."""
     return [streams.run_stream(s.seed, r, streams.EVENTS) for r in runs]
 
 
-def disasters(s: dict, chosen, regions, runs) -> list:
+def disasters(s: Scenario, chosen, regions, runs) -> list:
     """Each lane's disaster model (none without ``disaster.model``), each drawing from its run's own stream."""
     if s.disaster.model is None:
         return []

@@ -30,6 +30,7 @@ from numba.experimental import structref
 
 from uavsim.engine import slotkernels
 from uavsim.physics.topology import STAY, action_tables, local_cells
+from uavsim.scenario.schema import Scenario
 
 #: The entries of an agent's ``observation`` vector, in order.
 FIELDS = ("cell", "x", "y", "role", "region", "energy", "rate")
@@ -216,7 +217,7 @@ def show_all(M, obs, mask_row, fields, mask):
             show(M, src, dst, i, u, True)
 
 
-def largest_energy(s: dict) -> float:
+def largest_energy(s: Scenario) -> float:
     """The most energy a UAV of scenario ``s`` can hold, J: the initial draw's top or a joiner's."""
     return float(max([s.uav.energy_max] + [float(ev.energy) for ev in s.events
                                                  if ev.kind == "uav_join" and "energy" in ev]))
@@ -230,7 +231,7 @@ class ObservationModel:
     :func:`observe` into that format for any leading shape (lanes, UAVs).
     """
 
-    def __init__(self, s: dict, observation: str = "dict", normalize: bool = False) -> None:
+    def __init__(self, s: Scenario, observation: str = "dict", normalize: bool = False) -> None:
         if observation not in FORMATS:
             raise ValueError(f"observation must be one of {', '.join(FORMATS)}, got {observation!r}")
         self.format, self.normalize = observation, bool(normalize)

@@ -26,6 +26,7 @@ import numpy as np
 
 from uavsim.engine.batch import Batch, battery, build_world, mission
 from uavsim.physics.topology import STAY
+from uavsim.scenario.schema import Scenario
 
 
 @numba.njit(cache=True, nogil=True)
@@ -126,7 +127,7 @@ class SteppedRun:
     episodes' records go to ``sink`` (a :class:`uavsim.io.results.Results`) as in ``uavsim run``.
     """
 
-    def __init__(self, s: dict, chosen, run, hook, sink, label: str = "", first_allocations=None,
+    def __init__(self, s: Scenario, chosen, run, hook, sink, label: str = "", first_allocations=None,
                  outside=None) -> None:
         runs = [int(run)] if np.ndim(run) == 0 else [int(r) for r in run]
         # ``outside``: the UAV columns moved from outside (None: all); the others follow the scenario's strategy.

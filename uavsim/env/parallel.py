@@ -51,7 +51,7 @@ from uavsim.scenario.options import RunOptions
 from uavsim.plugin.registry import offered
 from uavsim.io.results import Results
 from uavsim.plugin.errors import InvalidAction, UsageError, check_integer, is_integer, show
-from uavsim.scenario.schema import MAX_SEED, apply_overrides, uav_columns
+from uavsim.scenario.schema import MAX_SEED, Scenario, apply_overrides, uav_columns
 from uavsim.engine.metrics import episode_columns
 from uavsim.engine.observations import FIELDS, NO_TASK, RELAY, SENSING, ObservationModel, Reader, observe  # noqa: F401
 from uavsim.io.columns import COLUMNS
@@ -73,7 +73,7 @@ def render_modes() -> list[str]:
     return list(RENDER_MODES) if display and importlib.util.find_spec("tkinter") is not None else ["rgb_array"]
 
 
-def new_results(sess, s: dict, plugin: str):
+def new_results(sess, s: Scenario, plugin: str):
     """``(label, results)``: the mode's label and an empty :class:`Results` for the episodes an env plays
     (its mobility recorded as ``external``, from ``plugin``)."""
     names, plugins, label = offered(sess.registry, s, sess.source)  # nothing built: each run builds its own

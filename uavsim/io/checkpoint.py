@@ -59,7 +59,7 @@ from uavsim.io.outfolder import MAX_MANIFEST_BYTES
 from uavsim.io.untrusted import UntrustedFile, human, npz_headers, parse_json, read_bytes, read_npz
 from uavsim.plugin.errors import ScenarioError, one_line, show
 from uavsim.io.provenance import differences, provenance
-from uavsim.scenario.schema import EVENT_KINDS, recorded, uav_columns
+from uavsim.scenario.schema import EVENT_KINDS, Scenario, recorded, uav_columns
 
 CMDLINE = "<command line>"
 LOCK = ".uavsim.lock"
@@ -476,7 +476,7 @@ def _number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def _dynamic(s: dict) -> bool:
+def _dynamic(s: Scenario) -> bool:
     """Whether the engine runs ``s`` as a dynamic scenario (the rule of :func:`uavsim.engine.events.is_dynamic`):
     only then are there re-allocations, events besides depletions, and a throughput timeline."""
     return bool(s.events) or s.disaster.model is not None or s.dynamics.check_every > 0
@@ -492,7 +492,7 @@ class UnitSpec:
     per check, per scheduled event (a ``rate`` event at most once a slot) and per relay replaced.
     """
 
-    def __init__(self, s: dict) -> None:
+    def __init__(self, s: Scenario) -> None:
         self.episodes, self.steps = s.episodes, s.steps
         self.end = self.episodes * self.steps  # slots of the schedule (docs/model.md#runs)
         self.count, self.columns = s.uav.count, uav_columns(s)

@@ -20,6 +20,7 @@ from uavsim.io.atomic import atomic_write
 from uavsim.io.columns import COLUMNS, CSV_METRICS
 from uavsim.io.csvcells import Writer, safe_text
 from uavsim.plugin.protocol import EpisodeRecord
+from uavsim.scenario.schema import Scenario
 
 #: Columns of ``allocations.csv`` and ``events.csv``.
 ALLOCATION_COLUMNS = ("mode", "time", "run", "uav", "role", "region", "energy", "hops")
@@ -58,7 +59,7 @@ _time = ab.slot_time  # slot times are whole numbers: written as such
 class Results:
     """Rows of ``episodes.csv`` for one or several strategy sets (modes)."""
 
-    scenario: dict
+    scenario: Scenario
     labels: list[str] = field(default_factory=list)  # mode labels in output order
     columns: tuple = COLUMNS  # of episodes.csv: the core ones, then those plugins add
     strategies: dict[str, dict] = field(default_factory=dict)  # label -> point -> {name, plugin}

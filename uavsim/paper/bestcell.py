@@ -18,6 +18,7 @@ import numpy as np
 
 from uavsim.plugin.hookspec import hookimpl
 from uavsim.physics.topology import STAY
+from uavsim.scenario.schema import Scenario
 
 #: Rates within this relative tolerance of the maximum count as the best cell (ties).
 TIE_RTOL = 1e-12
@@ -121,7 +122,7 @@ class BoundObserver:
         return out
 
 
-def maps_hold_through_episodes(s: dict) -> bool:
+def maps_hold_through_episodes(s: Scenario) -> bool:
     """Whether every rate map stays as it is through an episode: no events, disaster or re-allocation (a static
     scenario), and one fading draw per episode (``radio.coherence_slots`` 0 or at least ``steps``)."""
     from uavsim.engine.events import is_dynamic

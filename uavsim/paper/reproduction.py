@@ -9,6 +9,7 @@ import numpy as np
 
 from uavsim.io.results import Results
 from uavsim.paper.bestcell import BestCellObserver
+from uavsim.scenario.schema import Scenario
 
 
 @dataclass(frozen=True)
@@ -60,7 +61,7 @@ class Reproduction:
     """Everything the figures and the report are made from."""
 
     scale: Scale
-    scenario: dict  # Part-1/Part-2 scenario, resolved
+    scenario: Scenario  # Part-1/Part-2 scenario, resolved
     results: Results  # modes 0..4, runs x episodes x UAVs
     best: BestCellObserver  # greedy check of mode 0
     table: list[dict]

@@ -36,7 +36,7 @@ class Radio:
     source: tuple[float, float, float] | None = None  # cell units, the source node ("two-hop")
 
     @classmethod
-    def from_scenario(cls, s: dict) -> "Radio":
+    def from_scenario(cls, s) -> "Radio":  # s: a resolved scenario (uavsim.scenario.schema.Scenario)
         r, w = s.radio, s.world
         l2 = w.grid[1]
         # The authors' location_gen.py: X_S = -5, Y_S = L/2, Z_S = 10 (their UAVs' height).

@@ -156,7 +156,7 @@ def preset(registry: StrategyRegistry, mode: int, source: str = "<scenario>") ->
     return names
 
 
-def strategy_names(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> tuple[dict, str]:
+def strategy_names(registry: StrategyRegistry, s, source: str = "<scenario>") -> tuple[dict, str]:
     """The strategy name for every extension point, and the mode label."""
     mode_preset = preset(registry, s.mode, source)
     names = dict(mode_preset)
@@ -172,7 +172,7 @@ def strategy_names(registry: StrategyRegistry, s: dict, source: str = "<scenario
     return names, (str(s.mode) if names == mode_preset else "custom")
 
 
-def offered(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> Offer:
+def offered(registry: StrategyRegistry, s, source: str = "<scenario>") -> Offer:
     """The :class:`Offer` of the strategies the scenario asks for, without building any."""
     names, label = strategy_names(registry, s, source)
     plugins = {point: registry.get(point, names[point]).plugin for point in EXTENSION_POINTS}
@@ -185,7 +185,7 @@ def offered(registry: StrategyRegistry, s: dict, source: str = "<scenario>") -> 
     return Offer(names, plugins, label)
 
 
-def parameters_for(registry: StrategyRegistry, name: str, s: dict, learning: bool) -> dict:
+def parameters_for(registry: StrategyRegistry, name: str, s, learning: bool) -> dict:
     """What the factory of strategy ``name`` receives: its declared defaults, then (for the learning
     strategies) the whole ``[learning]`` table, then its own ``[plugin.NAME]`` table.
 
@@ -202,7 +202,7 @@ def parameters_for(registry: StrategyRegistry, name: str, s: dict, learning: boo
     return params
 
 
-def choose(registry: StrategyRegistry, s: dict, source: str = "<scenario>", offer: Offer | None = None) -> Chosen:
+def choose(registry: StrategyRegistry, s, source: str = "<scenario>", offer: Offer | None = None) -> Chosen:
     """Instantiate the strategies the scenario asks for (each factory called once); ``offer``, if given, is
     :func:`offered`'s answer for ``s``, not looked up again."""
     names, plugins, label = offer if offer is not None else offered(registry, s, source)

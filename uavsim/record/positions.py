@@ -28,6 +28,7 @@ from uavsim.io.atomic import atomic_savez
 # The file, its role codes and flight columns are those its reader checks.
 from uavsim.io.positions_file import FILE, FLIGHT_COLUMNS, ROLES
 from uavsim.physics.topology import local_cells
+from uavsim.scenario.schema import Scenario
 
 
 def _part(out: Path, label: str, run: int) -> Path:
@@ -127,7 +128,7 @@ class PositionRecord:
         return [merge(out, results.labels[0], range(scenario.runs), self.every, scenario)]
 
 
-def merge(out: str | Path, label: str, runs, every: int, scenario: dict) -> str:
+def merge(out: str | Path, label: str, runs, every: int, scenario: Scenario) -> str:
     """Gather the runs' records into ``OUT/positions.npz``; return its name.
 
     ``meta`` (a JSON string) says what the arrays are: the grid, the regions,

@@ -54,6 +54,7 @@ from __future__ import annotations
 import os
 
 from uavsim.plugin.errors import ScenarioError
+from uavsim.scenario.schema import Scenario
 
 ROW_BYTES = 600  # one episodes.csv row held as a Python tuple
 CSV_ROW_BYTES = 120
@@ -136,7 +137,7 @@ def parse_size(text: str) -> int:
     return int(value * scale)
 
 
-def _shape(s: dict) -> dict:
+def _shape(s: Scenario) -> dict:
     (l1, l2), (mx, my) = s.world.grid, s.world.regions
     uavs = s.uav.count + sum(1 for ev in s.events if ev.kind == "uav_join")
     dynamic = bool(s.events) or s.disaster.model is not None or s.dynamics.check_every > 0
@@ -144,21 +145,21 @@ def _shape(s: dict) -> dict:
             "dynamic": dynamic, "disaster": s.disaster.model is not None}
 
 
-def _allocations(s: dict) -> int:
+def _allocations(s: Scenario) -> int:
     """How many allocations a lane makes at most: the first, one per dynamicity check, one per event."""
     checks = s.episodes * s.steps // s.dynamics.check_every if s.dynamics.check_every > 0 else 0
     dynamic = _shape(s)["dynamic"]
     return 1 + checks + (s.episodes if dynamic else 0) + len(s.events)
 
 
-def frame_bytes(s: dict) -> int:
+def frame_bytes(s: Scenario) -> int:
     """Bytes of one positions frame of one lane (uavsim.record.positions)."""
     g = _shape(s)
     return g["uavs"] * FRAME_UAV_BYTES + g["regions"] * FRAME_REGION_BYTES + FRAME_FIXED_BYTES \
         + (g["cells"] if g["disaster"] else 0)
 
 
-def estimate(s: dict, modes: int = 1, jobs: int = 1, batch: int | None = None, trace: bool = False,
+def estimate(s: Scenario, modes: int = 1, jobs: int = 1, batch: int | None = None, trace: bool = False,
              positions: int | None = None) -> dict:
     """Bytes of memory and of output that ``run``/``compare`` of ``s`` will need, with the parts named.
 
@@ -238,7 +239,7 @@ def _refuse(source: str, key: str, est: dict, limit: int, limit_name: str, lower
                         f"the process itself {human(PROCESS_BYTES)}), more than {limit_name} {human(limit)}; {hint}")
 
 
-def check(s: dict, source: str, limit: int, modes: int = 1, jobs: int = 1, batch: int | None = None,
+def check(s: Scenario, source: str, limit: int, modes: int = 1, jobs: int = 1, batch: int | None = None,
           trace: bool = False, positions: int | None = None) -> dict:
     """Refuse a command whose estimated memory exceeds ``limit`` bytes, naming the estimate, its largest part
     and what to lower."""
@@ -248,12 +249,12 @@ def check(s: dict, source: str, limit: int, modes: int = 1, jobs: int = 1, batch
     return est
 
 
-def scene_bytes(s: dict) -> int:
+def scene_bytes(s: Scenario) -> int:
     """The animation's figure of ``s``'s grid (:class:`uavsim.viz.animate.Scene`): its image and its sources."""
     return _shape(s)["cells"] * SCENE_CELL_BYTES + SCENE_FIXED_BYTES
 
 
-def _env_run(s: dict, lanes: int) -> dict:
+def _env_run(s: Scenario, lanes: int) -> dict:
     """An env's run of ``lanes`` lanes: :func:`estimate` without the results, which grow with the episodes the
     env is stepped through (an env's scenario may plan 10^6 episodes and be stepped through a few)."""
     est = estimate(s.replace(runs=lanes))
@@ -263,7 +264,7 @@ def _env_run(s: dict, lanes: int) -> dict:
     return est
 
 
-def check_render(s: dict, source: str, limit: int | None = None) -> dict:
+def check_render(s: Scenario, source: str, limit: int | None = None) -> dict:
     """An env's ``render_mode``: the env's run (one lane), its record of a frame every slot (allocated for the
     whole run) and the figure.
 
@@ -279,7 +280,7 @@ def check_render(s: dict, source: str, limit: int | None = None) -> dict:
     return est
 
 
-def check_animate(s: dict, source: str, every: int, limit: int | None = None) -> dict:
+def check_animate(s: Scenario, source: str, every: int, limit: int | None = None) -> dict:
     """``uavsim animate`` of a run of ``s`` recorded every ``every`` slots: the run's record and the figure.
 
     Refused as a :class:`ScenarioError` (key ``memory``) above ``limit`` (default: 75% of the RAM)."""
@@ -293,7 +294,7 @@ def check_animate(s: dict, source: str, every: int, limit: int | None = None) ->
     return est
 
 
-def check_vector(s: dict, source: str, num_envs: int, limit: int | None = None) -> dict:
+def check_vector(s: Scenario, source: str, num_envs: int, limit: int | None = None) -> dict:
     """``vector_env(num_envs)``: ``num_envs`` runs of ``s`` as lanes of one batch (:func:`_env_run`).
 
     Refused as a :class:`ScenarioError` (key ``num_envs``) above ``limit`` (default: 75% of the RAM)."""

@@ -18,6 +18,7 @@ from uavsim.io.atomic import atomic_write_text
 from uavsim.io.csvcells import Writer
 from uavsim.io.results import ResultError, Results
 from uavsim.plugin.modenames import legend
+from uavsim.scenario.schema import Scenario
 
 
 def mean_band(values: np.ndarray, level: float = 0.95):
@@ -246,7 +247,7 @@ def timeline_table(res: Results) -> list[list]:
     return rows
 
 
-def timeline_plot(out: Path, rows: list[list], moments: dict, scenario: dict, formats=("png",),
+def timeline_plot(out: Path, rows: list[list], moments: dict, scenario: Scenario, formats=("png",),
                   names: dict | None = None) -> list[str]:
     """Sum throughput over mission time for each mode (``rows`` of :func:`timeline_table`), the re-allocation
     moments dotted: the darker, the more runs. ``names``: each mode's legend name (:mod:`uavsim.plugin.modenames`)."""

@@ -28,7 +28,7 @@ from uavsim.io.results import ALLOCATION_COLUMNS, Results
 from uavsim.plugin.params import available as choices
 from uavsim.plugin.errors import ScenarioError, show
 from uavsim.scenario.budget import PLOT_ROWS, check_plot_rows, default_limit, human
-from uavsim.scenario.schema import uav_columns
+from uavsim.scenario.schema import Scenario, uav_columns
 
 METRICS = (*COMPARE_FIGURES, "timeline")
 _INTS = {"run", "episode", "uav", *(m.name for m in CSV_METRICS if m.kind == "int")}
@@ -277,7 +277,7 @@ def load_results(folder: Path, manifest: dict, max_rows: int = PLOT_ROWS) -> Res
     return res
 
 
-def timeline_windows(s: dict) -> tuple[int, int]:
+def timeline_windows(s: Scenario) -> tuple[int, int]:
     """``(width, count)`` of the windows of ``throughput_over_time.csv`` (as :func:`uavsim.viz.figures.timeline_table`)."""
     total = s.episodes * s.steps
     width = max(1, total // 400)
@@ -323,7 +323,7 @@ def load_timeline(folder: Path, manifest: dict) -> tuple[list[list], dict]:
     return rows, _moments(folder, s, labels)
 
 
-def _moments(folder: Path, s: dict, labels: list[str]) -> dict:
+def _moments(folder: Path, s: Scenario, labels: list[str]) -> dict:
     """The re-allocation moments of ``allocations.csv``: every row's mode, time and run checked."""
     path = folder / "allocations.csv"
     mission = s.episodes * s.steps

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from uavsim import load
 from uavsim.engine import slotkernels
 from uavsim.engine.lanestate import AllocationState, Fleet, SlotState
 
@@ -47,7 +48,7 @@ def test_dynamicity_level_hand_worked():
     c.set_priority(0, np.array([3.0, 1.0]))  # TV((.5, .5), (.75, .25)) = 0.25
     c.move_node(0, "pt", np.array([3.0, 4.0, 0.0]))  # moved 5 cells; grid 6 x 8: diagonal 10
     c.fleet_changed(0)  # 1 change of 2 allocated UAVs
-    w = {"w_priority": 1.0, "w_displacement": 2.0, "w_fleet": 4.0}
+    w = load({"dynamics": {"w_priority": 1.0, "w_displacement": 2.0, "w_fleet": 4.0}}).dynamics
     assert c.dynamicity(0, w, (6, 8)) == pytest.approx(0.25 + 2.0 * 5 / 10 + 4.0 * 1 / 2)
 
 

@@ -31,6 +31,7 @@ import numba
 import numpy as np
 
 from uavsim import STAY, Kernel, ScenarioError, Strategy, UntrustedFile, hookimpl, npz_headers, read_npz, show, uav_columns
+from uavsim.scenario.schema import Scenario
 
 from .modes import MODES
 from .qlearning import epsilon_greedy, greedy_first, q_tables
@@ -49,8 +50,8 @@ class PolicyFileError(ValueError):
     """A policy file that cannot be used; the message says why, on one line."""
 
 
-def region_shape(s: dict) -> tuple[int, int]:
-    (l1, l2), (mx, my) = s["world"]["grid"], s["world"]["regions"]
+def region_shape(s: Scenario) -> tuple[int, int]:
+    (l1, l2), (mx, my) = s.world.grid, s.world.regions
     return l1 // mx, l2 // my
 
 
@@ -227,18 +228,18 @@ def make(params):
     return build
 
 
-def uses_policy(s: dict) -> bool:
-    return s["strategies"]["mobility"] == NAME or (s["mode"] == MODE and s["strategies"]["mobility"] is None)
+def uses_policy(s: Scenario) -> bool:
+    return s.strategies.mobility == NAME or (s.mode == MODE and s.strategies.mobility is None)
 
 
 @hookimpl
 def uavsim_configure(scenario, source):
-    path = scenario["plugin"].get(NAME, {}).get("path", "")
+    path = scenario.plugin.table(NAME).path
     if not path:
         if uses_policy(scenario):
             raise ScenarioError(source, "plugin.policy.path", NO_PATH)
         return
-    m = scenario["world"]["regions"]
+    m = scenario.world.regions
     try:
         read(path, region_shape(scenario), m[0] * m[1], uav_columns(scenario))
         CHECKED[path] = (sha256(path), source)

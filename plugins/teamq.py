@@ -32,6 +32,7 @@ from numba.core import types
 from numba.experimental import structref
 
 from uavsim import Kernel, ScenarioError, Strategy, hookimpl, uav_columns
+from uavsim.scenario.schema import Scenario
 
 NAME = "team-q-learning"
 DEFAULTS = {"max_table_mb": 1024}
@@ -283,8 +284,8 @@ def refusal(states: int, actions: int, size: int, cap) -> str:
             f"{size / 2**20:,.1f} MiB per run, more than max_table_mb = {cap:g}")
 
 
-def region_cells(scenario: dict) -> int:
-    grid, split = scenario["world"]["grid"], scenario["world"]["regions"]
+def region_cells(scenario: Scenario) -> int:
+    grid, split = scenario.world.grid, scenario.world.regions
     (l1, l2) = (grid, grid) if isinstance(grid, int) else grid
     if isinstance(split, int):
         side = int(round(split ** 0.5))
@@ -295,8 +296,8 @@ def region_cells(scenario: dict) -> int:
 @hookimpl
 def uavsim_configure(scenario, source):
     # The key itself is declared below (type and range checked by validate); the cap needs the whole scenario.
-    cap = scenario["plugin"].get(NAME, {}).get("max_table_mb", DEFAULTS["max_table_mb"])
-    if scenario["strategies"].get("mobility") == NAME:
+    cap = scenario.plugin.table(NAME).max_table_mb
+    if scenario.strategies.mobility == NAME:
         states, actions, size = table_size(region_cells(scenario), uav_columns(scenario))
         if size > cap * 2**20:
             raise ScenarioError(source, f"plugin.{NAME}.max_table_mb", refusal(states, actions, size, cap))

@@ -30,7 +30,7 @@ from uavsim.engine.metrics import episode_columns
 from uavsim.io.columns import COLUMNS
 from uavsim.scenario.options import RunOptions
 from uavsim.plugin.errors import ScenarioError
-from uavsim.scenario.schema import apply_overrides, is_module_name, load, uav_columns
+from uavsim.scenario.schema import Scenario, apply_overrides, is_module_name, load, uav_columns
 from uavsim.plugin.modenames import mode_name
 
 
@@ -38,7 +38,7 @@ from uavsim.plugin.modenames import mode_name
 class Session:
     """A resolved scenario with the plugins it runs with."""
 
-    scenario: dict
+    scenario: Scenario
     source: str
     pm: object
     registry: object
@@ -52,7 +52,7 @@ class Session:
     #: How many scenarios' strategies a session keeps (a sweep's worker session sees one per point).
     KEPT = 16
 
-    def _entry(self, s: dict, offer: Offer | None = None) -> list:
+    def _entry(self, s: Scenario, offer: Offer | None = None) -> list:
         key = selection(s)
         entry = self.resolved.pop(key, None)
         if entry is None:
@@ -62,12 +62,12 @@ class Session:
         self.resolved[key] = entry  # the most recent last
         return entry
 
-    def offer(self, s: dict) -> Offer:
+    def offer(self, s: Scenario) -> Offer:
         """The strategy names, plugins and mode label of scenario ``s`` (the session's, or one of its modes),
         looked up once (:func:`uavsim.plugin.registry.offered`); nothing is built."""
         return self._entry(s)[0]
 
-    def strategies(self, s: dict) -> Chosen:
+    def strategies(self, s: Scenario) -> Chosen:
         """The strategies of scenario ``s``, each factory called once for all the batches of that scenario
         (:func:`uavsim.plugin.registry.choose`); every batch builds its own agents from them."""
         entry = self._entry(s)
@@ -86,18 +86,19 @@ class Session:
         return _reopen, (self.scenario, self.source, tuple(self.plugins), extra)
 
 
-def selection(s: dict) -> str:
+def selection(s: Scenario) -> str:
     """What fixes a scenario's strategies, as a key: its mode, ``[strategies]``, disaster model, and the tables
     the factories receive (``[learning]``, ``[plugin]``)."""
-    return json.dumps([s["mode"], s["strategies"], s["mode_strategies"].get(str(s["mode"])), s["disaster"]["model"],
-                       s["learning"], s["plugin"]], sort_keys=True, default=repr)
+    mine = s.mode_strategies.of(s.mode)
+    return json.dumps([s.mode, s.strategies.to_dict(), mine.to_dict() if mine is not None else None, s.disaster.model,
+                       s.learning.to_dict(), s.plugin.to_dict()], sort_keys=True, default=repr)
 
 
-def _reopen(scenario: dict, source: str, plugins: tuple, extra: list) -> Session:
+def _reopen(scenario: Scenario, source: str, plugins: tuple, extra: list) -> Session:
     """A pickled :class:`Session` made again (see ``Session.__reduce__``); a plugin this process cannot load is a
     :class:`ScenarioError`, as when the session was opened."""
     pm = make_plugin_manager(list(plugins))
-    missing = missing_plugins(pm, scenario["plugins"])
+    missing = missing_plugins(pm, scenario.plugins)
     if missing:
         raise ScenarioError(source, "plugins", f"not registered in this process: {', '.join(map(show, missing))}")
     for name, plugin in extra:
@@ -135,7 +136,7 @@ def open_session(scenario=None, overrides: dict | RunOptions | None = None, plug
                      else "<default scenario>" if scenario is None else "<dict>")
     if overrides:
         s = apply_overrides(s, overrides, registry=registry)
-    missing = missing_plugins(pm, s["plugins"])
+    missing = missing_plugins(pm, s.plugins)
     if missing:
         origin = CMDLINE if "plugins" in (overrides or {}) else src
         raise ScenarioError(origin, "plugins", f"not registered: {', '.join(map(show, missing))}; a scenario never "
@@ -153,12 +154,12 @@ def open_session(scenario=None, overrides: dict | RunOptions | None = None, plug
         except BaseException as exc:  # the plugin's own check failed: say which, where
             raise ScenarioError(src, f"plugin {impl.plugin_name}",
                                 f"uavsim_configure failed: {failure_text(exc)}") from None
-    sess = Session(s, src, pm, registry, list(dict.fromkeys([*s["plugins"], *plugins])))
+    sess = Session(s, src, pm, registry, list(dict.fromkeys([*s.plugins, *plugins])))
     if selection(s) == key:  # (a uavsim_configure hook may have changed the scenario it checked)
         sess._entry(s, offer)
     for m in modes or ():  # each compared mode's strategies built now: a factory's refusal comes before any output
         try:
-            sess.strategies({**s, "mode": m})
+            sess.strategies(s.replace(mode=m))
         except ScenarioError as exc:
             raise ScenarioError(CMDLINE, "--modes", f"mode {m}: {exc.key}: {exc.reason}") from None
     return sess
@@ -177,7 +178,7 @@ def _origin(dotted: str, overrides: dict, src: str) -> str:
     return CMDLINE
 
 
-def _check_names(registry, s: dict, src: str, overrides: dict, modes: Sequence[int] | None) -> Offer:
+def _check_names(registry, s: Scenario, src: str, overrides: dict, modes: Sequence[int] | None) -> Offer:
     """Refuse a mode, strategy or disaster model no plugin offers, naming where the name came from; return the
     scenario's :class:`uavsim.plugin.registry.Offer`."""
     try:
@@ -203,11 +204,11 @@ class Unit:
     """Some runs of one mode, simulated as the lanes of one SimPy loop."""
 
     label: str
-    scenario: dict
+    scenario: Scenario
     runs: tuple[int, ...]
 
 
-def _register_mode(sess: Session, s: dict, results: Results, label: str | None = None) -> str:
+def _register_mode(sess: Session, s: Scenario, results: Results, label: str | None = None) -> str:
     names, plugins, mode_label = sess.offer(s)
     label = label or mode_label
     if label in results.labels:
@@ -272,16 +273,16 @@ def _work(unit: Unit):
     return simulate_unit(_WORKER["session"], unit, _WORKER["queue"].put)
 
 
-def _execute(sess: Session, modes: list[tuple[str, dict]], results: Results, progress, batch_size, jobs,
+def _execute(sess: Session, modes: list[tuple[str, Scenario]], results: Results, progress, batch_size, jobs,
              checkpoint=None, only_runs=None, executor=None) -> None:
     if checkpoint is not None:
         checkpoint.load_into(results)  # first: a unit it cannot use leaves done_runs and is simulated again
     done = checkpoint.done_runs() if checkpoint is not None else {}
-    resumed = sum(len(runs) for runs in done.values()) * modes[0][1]["episodes"] if modes else 0
+    resumed = sum(len(runs) for runs in done.values()) * modes[0][1].episodes if modes else 0
     if resumed:
         progress(resumed)  # the episodes a resumed command had finished
-    wanted = set(range(max(s["runs"] for _, s in modes))) if only_runs is None else set(only_runs)
-    todo = [(label, s, [r for r in range(s["runs"]) if r in wanted and r not in done.get(label, set())])
+    wanted = set(range(max(s.runs for _, s in modes))) if only_runs is None else set(only_runs)
+    todo = [(label, s, [r for r in range(s.runs) if r in wanted and r not in done.get(label, set())])
             for label, s in modes]
     units = plan_units(todo, batch_size, jobs)
 
@@ -426,7 +427,7 @@ def _options(options: RunOptions | None, given: dict) -> RunOptions:
     return options
 
 
-def planned(sess: Session, modes: Sequence[int] | None) -> list[tuple[str, dict]]:
+def planned(sess: Session, modes: Sequence[int] | None) -> list[tuple[str, Scenario]]:
     """What ``run`` (``modes`` None: the session's scenario) or ``compare`` simulates: ``(label, scenario)`` of
     each mode (:func:`mode_scenarios`)."""
     if modes is None:
@@ -434,7 +435,7 @@ def planned(sess: Session, modes: Sequence[int] | None) -> list[tuple[str, dict]
     return mode_scenarios(sess, modes)
 
 
-def _run(sess: Session, modes: list[tuple[str, dict]], progress, **work) -> Results:
+def _run(sess: Session, modes: list[tuple[str, Scenario]], progress, **work) -> Results:
     """Simulate every ``(label, scenario)`` of ``modes`` into one :class:`Results` (``work``: how, as
     :func:`_execute` takes it)."""
     t0 = time.perf_counter()
@@ -461,7 +462,7 @@ def _check_modes(modes) -> list[int]:
     return modes
 
 
-def mode_scenarios(sess: Session, modes: Sequence[int]) -> list[tuple[str, dict]]:
+def mode_scenarios(sess: Session, modes: Sequence[int]) -> list[tuple[str, Scenario]]:
     """Each mode's label and scenario, as ``compare`` runs them: the session's scenario with that mode.
 
     A strategy the scenario names (``[strategies]``) replaces that point's
@@ -471,8 +472,9 @@ def mode_scenarios(sess: Session, modes: Sequence[int]) -> list[tuple[str, dict]
     out = []
     for m in modes:
         s = apply_overrides(sess.scenario, {"mode": int(m)}, registry=sess.registry)
-        given = {**{p: n for p, n in s["strategies"].items() if n is not None},
-                 **s["mode_strategies"].get(str(int(m)), {})}
+        mine = s.mode_strategies.of(int(m))
+        given = {**{p: n for p, n in s.strategies.items() if n is not None},
+                 **dict(mine.items() if mine is not None else ())}
         label = str(int(m)) + "".join(f"+{p}={n}" for p, n in given.items()) if given else sess.offer(s).label
         out.append((label, s))
     return out
@@ -486,8 +488,8 @@ def manifest(res: Results, complete: bool, outputs: Sequence[str], command: str)
         "provenance": provenance(),
         "command": command,
         "source": sess.source,
-        "seed": res.scenario["seed"],
-        "scenario": res.scenario,
+        "seed": res.scenario.seed,
+        "scenario": res.scenario.to_dict(),
         "modes": [{"mode": label, **({"name": res.names[label]} if res.names.get(label) else {}),
                    "strategies": res.strategies[label]} for label in res.labels],
         "plugins": sorted(name for name, _ in sess.pm.list_name_plugin()),
@@ -526,7 +528,7 @@ def dry_run(sess: Session) -> None:
     :class:`uavsim.StrategyError`, before any run. Nothing is written, and no observer hook is called:
     the batch is given a hook relay without plugins, so an observer's side effects never happen.
     """
-    s = {**sess.scenario, "runs": 1, "episodes": 1, "steps": 1}
+    s = sess.scenario.replace(runs=1, episodes=1, steps=1)
     label = sess.offer(s).label
     run_batch(Batch(s, build_world(s), sess.strategies(s), [0], _quiet_hook(), Results(s, labels=[label]),
                     label=label))
@@ -543,13 +545,13 @@ def _quiet_hook():
     return quiet.hook
 
 
-def build_check(sess: Session, scenarios: Sequence[tuple[str, dict]]) -> None:
+def build_check(sess: Session, scenarios: Sequence[tuple[str, Scenario]]) -> None:
     """Each ``(label, scenario)``'s batch built for one run and dropped, nothing simulated and no observer called:
     what a strategy refuses while its agents are built (the ``plugin-policy`` strategy without the policy
     object it needs, or with several and no name) is refused before any output exists."""
     hook = _quiet_hook()
     for label, s in scenarios:
-        one = {**s, "runs": 1}
+        one = s.replace(runs=1)
         Batch(one, build_world(one), sess.strategies(s), [0], hook, Results(one, labels=[label]), label=label)
     gc.collect(1)  # the batches are reference cycles (see simulate_unit)
 
@@ -636,7 +638,7 @@ def run_into(out, scenario=None, *, modes: Sequence[int] | None = None, options:
             raise ScenarioError(CMDLINE, f"--{name}", f"must be >= 1, got {value}")
     _check_work(batch_size, jobs)
     scenarios = planned(sess, modes)
-    modes = modes if is_compare else [s["mode"]]
+    modes = modes if is_compare else [s.mode]
     if trace and resume:
         raise ScenarioError(CMDLINE, "--trace", "cannot be resumed: run again without --resume")
     if trace and jobs != 1:
@@ -653,13 +655,13 @@ def run_into(out, scenario=None, *, modes: Sequence[int] | None = None, options:
     command = "compare" if is_compare else "run"
     from uavsim.io.checkpoint import Checkpoint
 
-    identity = {"command": command, "modes": modes, "scenario": s}
+    identity = {"command": command, "modes": modes, "scenario": s.to_dict()}
     if positions is not None:
         identity["positions"] = positions  # only then: without positions the manifest is as before
     outputs = folder_outputs(sess, compare=is_compare, format=format, trace=trace, positions=positions)
     checkpoint = Checkpoint(out, identity, {"uavsim_version": __version__, "provenance": provenance(),
-                                            "command": command, "source": sess.source, "seed": s["seed"],
-                                            "scenario": s},
+                                            "command": command, "source": sess.source, "seed": s.seed,
+                                            "scenario": s.to_dict()},
                             resume=resume, outputs=[name for o in outputs for name in o.names],
                             labels=[label for label, _ in scenarios])
     recorder = None

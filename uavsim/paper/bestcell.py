@@ -23,6 +23,7 @@ import numpy as np
 
 from uavsim.plugin.hookspec import hookimpl
 from uavsim.physics.topology import STAY
+from uavsim.scenario.schema import Scenario
 
 #: Rates within this relative tolerance of the maximum count as the best cell (ties).
 TIE_RTOL = 1e-12
@@ -126,13 +127,13 @@ class BoundObserver:
         return out
 
 
-def maps_hold_through_episodes(s: dict) -> bool:
+def maps_hold_through_episodes(s: Scenario) -> bool:
     """Whether every rate map stays as it is through an episode: no events, disaster or re-allocation (a static
     scenario), and one fading draw per episode (``radio.coherence_slots`` 0 or at least ``steps``)."""
     from uavsim.engine.events import is_dynamic
 
-    k = s["radio"]["coherence_slots"]
-    return not is_dynamic(s) and (k == 0 or k >= s["steps"])
+    k = s.radio.coherence_slots
+    return not is_dynamic(s) and (k == 0 or k >= s.steps)
 
 
 class SlotBoundObserver:
@@ -196,7 +197,7 @@ def best_cell_bound(sess, modes) -> dict[str, np.ndarray]:
     if maps_hold_through_episodes(s):
         shadow = Session(apply_overrides(s, {"steps": 1}, registry=registry), sess.source, pm, registry,
                          list(sess.plugins))
-        bound = BoundObserver(s["steps"])
+        bound = BoundObserver(s.steps)
     else:
         shadow = Session(s, sess.source, pm, registry, list(sess.plugins))
         bound = SlotBoundObserver()

@@ -28,6 +28,7 @@ from uavsim.io.atomic import atomic_savez
 # The file, its role codes and flight columns are those its reader checks.
 from uavsim.io.positions_file import FILE, FLIGHT_COLUMNS, ROLES
 from uavsim.physics.topology import local_cells
+from uavsim.scenario.schema import Scenario
 
 
 def _part(out: Path, label: str, run: int) -> Path:
@@ -60,7 +61,7 @@ class PositionRecord:
         self.local = local_cells(batch.regions.shape)
         self.origins = batch.regions.origins()
         # Every frame's arrays allocated once, lanes first: a frame is a few slice assignments.
-        count = batch.scenario["episodes"] * batch.steps // self.every
+        count = batch.scenario.episodes * batch.steps // self.every
         grid = tuple(batch.regions.grid)
         self.frames = {
             "time": np.zeros(count, dtype=np.int32), "cells": np.zeros((n, count, uavs, 2), dtype=np.int16),
@@ -114,7 +115,7 @@ class PositionRecord:
 
     @hookimpl
     def uavsim_episode_end(self, batch, episode, record):
-        if episode + 1 < batch.scenario["episodes"]:
+        if episode + 1 < batch.scenario.episodes:
             return
         for lane, run in enumerate(batch.runs):
             arrays = {k: (v if k == "time" else v[lane]) for k, v in self.frames.items()}
@@ -124,10 +125,10 @@ class PositionRecord:
     @hookimpl
     def uavsim_write_outputs(self, out, results, scenario):
         """The runs' records, resumed ones included (their part files stay until the end), in one file."""
-        return [merge(out, results.labels[0], range(scenario["runs"]), self.every, scenario)]
+        return [merge(out, results.labels[0], range(scenario.runs), self.every, scenario)]
 
 
-def merge(out: str | Path, label: str, runs, every: int, scenario: dict) -> str:
+def merge(out: str | Path, label: str, runs, every: int, scenario: Scenario) -> str:
     """Gather the runs' records into ``OUT/positions.npz``; return its name.
 
     ``meta`` (a JSON string) says what the arrays are: the grid, the regions,
@@ -139,10 +140,10 @@ def merge(out: str | Path, label: str, runs, every: int, scenario: dict) -> str:
         with safepath.open_file(_part(out, label, run), "rb", "keeps finished runs") as f, \
                 np.load(f, allow_pickle=False) as z:
             arrays.update({f"run{run}_{k}": z[k] for k in z.files})
-    w = scenario["world"]
-    meta = {"mode": label, "runs": list(runs), "every": every, "grid": list(w["grid"]),
-            "regions": list(w["regions"]), "steps": scenario["steps"], "episodes": scenario["episodes"],
-            "disaster": scenario["disaster"]["model"], "name": scenario["name"], "roles": list(ROLES),
+    w = scenario.world
+    meta = {"mode": label, "runs": list(runs), "every": every, "grid": list(w.grid),
+            "regions": list(w.regions), "steps": scenario.steps, "episodes": scenario.episodes,
+            "disaster": scenario.disaster.model, "name": scenario.name, "roles": list(ROLES),
             "flight_columns": list(FLIGHT_COLUMNS)}
     arrays["meta"] = np.array(json.dumps(meta))
     atomic_savez(out / FILE, arrays)

@@ -230,15 +230,12 @@ def _cmd_simulate(args, is_compare: bool) -> int:
         print(f"wrote {', '.join(res.outputs)} and manifest.json to {Path(args.out)} ({res.wall_s:.1f} s)")
         from uavsim.viz.meantable import mean_table
 
-        bound = None
+        bound, per_slot = None, False
         if is_compare:  # each mode against every UAV at its best cell (uavsim.paper.bestcell), on stdout only
-            from uavsim.paper.bestcell import best_cell_bound
+            from uavsim.paper.bestcell import best_cell_bound, maps_hold_through_episodes
 
-            bound = best_cell_bound(sess, requested)
-        print(mean_table(res, bound=bound))
-        if is_compare and bound is None:
-            print("best-cell bound: not computed (the rate maps change within an episode here: events, a disaster "
-                  "model, re-allocations or fading draws shorter than an episode)")
+            bound, per_slot = best_cell_bound(sess, requested), not maps_hold_through_episodes(sess.scenario)
+        print(mean_table(res, bound=bound, per_slot=per_slot))
     return 0
 
 

@@ -233,7 +233,7 @@ def test_a_bound_slot_by_slot_where_the_maps_change_within_an_episode(scenario, 
     bound = best_cell_bound(sess, [0])
     res = uavsim.compare(session=sess, modes=[0])
     (label,) = res.labels
-    assert bound[label].shape == (2, sess.scenario["episodes"])
+    assert bound[label].shape == (2, sess.scenario.episodes)
     assert (per_episode(res, label, "throughput") <= bound[label] * (1 + 1e-12)).all()
 
 

@@ -8,6 +8,8 @@ from pathlib import Path
 from uavsim.plugin.errors import ScenarioError
 
 CMDLINE = "<command line>"
+#: What the command writes into ``--out``.
+OUTPUTS = ("table.csv", "table.md", "tasks.md", "benchmark.png", "timings.csv", "timings.md")
 #: The scenarios ``--gaps`` measures when it names none (in the scenarios folder).
 GAP_SCENARIOS = ("default.toml", "part1.toml", "dynamic-moving-receiver.toml", "dynamic-relay-failure.toml",
                  "dynamic-wildfire.toml")
@@ -70,9 +72,9 @@ def main(args) -> int:
     base = QUICK if args.quick else Budget()
     budget = base if args.seeds is None else Budget(**{**base.__dict__, "seeds": args.seeds})
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ScenarioError(CMDLINE, "--out", f"{args.out} exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
+    from uavsim.io.checkpoint import prepare_out
+
+    prepare_out(out, OUTPUTS)  # a file, a link or a folder where one goes: refused before the first run
     from uavsim.benchmark import output
     from uavsim.benchmark.run import run_benchmark
 

@@ -35,7 +35,7 @@ from uavsim.paper.bestcell import best_cell_bound
 from uavsim.plugin.errors import ScenarioError
 from uavsim.plugin.protocol import STAY, hookimpl
 from uavsim.scenario.options import RunOptions
-from uavsim.scenario.schema import uav_columns
+from uavsim.scenario.schema import Scenario, uav_columns
 from uavsim.viz.figures import mean_band, per_episode
 from uavsim.viz.meantable import mode_means
 
@@ -102,9 +102,9 @@ def ci(values) -> tuple[float, float]:
     return float(m[0]), float(h[0])
 
 
-def mission(s: dict) -> tuple[int, int, int]:
+def mission(s: Scenario) -> tuple[int, int, int]:
     """``(steps, episodes, UAV columns)`` of a resolved scenario: all the benchmark reads of one."""
-    return s["steps"], s["episodes"], uav_columns(s)
+    return s.steps, s.episodes, uav_columns(s)
 
 
 def horizon(path) -> tuple[int, int]:
@@ -116,7 +116,7 @@ def horizon(path) -> tuple[int, int]:
 
 def score(path, seed: int, *, runs: int, episodes: int, mode: int, sets: dict, plugins=()) -> float:
     """Mean sum throughput per episode of ``mode`` on scenario seed ``seed`` (compare's number)."""
-    sess = open_session(path, RunOptions(seed=seed, runs=runs, episodes=episodes, sets=sets), list(plugins),
+    sess = open_session(path, RunOptions.of({"seed": seed, "runs": runs, "episodes": episodes, "sets": sets}), list(plugins),
                         modes=[mode])
     res = compare(session=sess, modes=[mode])
     return mode_means(res, res.labels[0])["throughput"][0]
@@ -125,8 +125,8 @@ def score(path, seed: int, *, runs: int, episodes: int, mode: int, sets: dict, p
 def oracle(path, seed: int, *, runs: int, episodes: int) -> float:
     """The mean best-cell bound per episode of the same runs (the allocations of mode 0, whatever the mobility:
     the tasks' allocations never depend on the moves, tests/benchmark checks it for the dynamic one)."""
-    sess = open_session(path, RunOptions(seed=seed, runs=runs, episodes=episodes,
-                                         sets={"strategies.mobility": "constant-stay"}), modes=[MODE])
+    sess = open_session(path, RunOptions.of({"seed": seed, "runs": runs, "episodes": episodes,
+                                             "sets": {"strategies.mobility": "constant-stay"}}), modes=[MODE])
     return float(next(iter(best_cell_bound(sess, [MODE]).values())).mean())
 
 
@@ -144,8 +144,8 @@ class LastGreedy:
 def train_tabular(path, seed: int, mobility: str, episodes: int | None) -> tuple[LastGreedy, int]:
     """One training run of ``mobility`` on seed ``seed``; the observer holding its greedy policy, and the agent-steps
     (UAV-slots) it learnt from."""
-    sess = open_session(path, RunOptions(seed=seed, runs=1, episodes=episodes, mode=MODE,
-                                         sets={"strategies.mobility": mobility}))
+    sess = open_session(path, RunOptions.of({"seed": seed, "runs": 1, "episodes": episodes, "mode": MODE,
+                                             "sets": {"strategies.mobility": mobility}}))
     last = LastGreedy()
     sess.pm.register(last, name="uavsim.benchmark.last-greedy")
     simulate(session=sess)
@@ -185,7 +185,7 @@ def run_cell(task: Task, learner: Learner, path: Path, budget: Budget, out: Path
         return cell
     if learner.kind == "team-q":
         try:
-            open_session(path, RunOptions(runs=1, sets={"strategies.mobility": learner.mobility}))
+            open_session(path, RunOptions.of({"runs": 1, "sets": {"strategies.mobility": learner.mobility}}))
         except ScenarioError as exc:
             cell.note = f"refused: {exc.reason}"
             return cell

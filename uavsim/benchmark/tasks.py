@@ -29,17 +29,17 @@ class Task:
 
 TASKS = (
     Task("short-horizon", "benchmark-short-horizon.toml", "throughput",
-         "Q-learning: its cell; PPO: the env's normalised box (cell, role, region, energy, last rate, mask)",
+         "Q-learning: its cell; PPO: one-hot region, cell and role, energy, last rate, mask (uavsim.env.training.Features)",
          "81x81 grid, 27x27-cell regions, 100 slots an episode: the best cell is up to 26 moves away"),
     Task("short-mission", "benchmark-short-mission.toml", "throughput",
-         "Q-learning: its cell; PPO: the env's normalised box (cell, role, region, energy, last rate, mask)",
+         "Q-learning: its cell; PPO: one-hot region, cell and role, energy, last rate, mask (uavsim.env.training.Features)",
          "the default world (27x27 grid, 9x9-cell regions) with 30 slots an episode"),
     Task("random-nodes", "benchmark-random-nodes.toml", "throughput",
-         "Q-learning: its cell; PPO: the env's normalised box (not where the nodes are: only its last rate)",
+         "Q-learning: its cell; PPO: uavsim.env.training.Features (not where the nodes are: only its last rate)",
          "the short mission with PT, PR and the EC drawn anew with every seed: the best cells lie in other "
          "directions on the held-out topologies"),
     Task("moving-receiver", "benchmark-moving-receiver.toml", "throughput",
-         "Q-learning: its cell; PPO: the env's normalised box (it sees the receiver only through its last rate)",
+         "Q-learning: its cell; PPO: uavsim.env.training.Features (it sees the receiver only through its last rate)",
          "81x81 grid, 3 UAVs, 100 slots an episode; the primary receiver jumps to a random point about every 50 slots: "
          "the relay's best cell moves with it"),
 )

@@ -316,8 +316,8 @@ def train_ppo(scenario, *, seed: int, timesteps: int, out, eval_seeds, eval_ever
     from uavsim.api import open_session
     from uavsim.scenario.options import RunOptions
 
-    open_session(scenario, RunOptions(seed=seeds[0], mode=POLICY_MODE, steps=steps, runs=eval_runs,
-                                      episodes=eval_episodes, sets=sets), plugins=["uavsim.env.training"])
+    open_session(scenario, RunOptions.of({"seed": seeds[0], "mode": POLICY_MODE, "steps": steps, "runs": eval_runs,
+                                          "episodes": eval_episodes, "sets": sets}), plugins=["uavsim.env.training"])
     settings.setdefault("batch_size", settings["n_steps"] * venv.num_envs // 4)
     try:
         (out / "checkpoints").mkdir(parents=True, exist_ok=True)

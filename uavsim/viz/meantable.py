@@ -44,6 +44,10 @@ def cell(mean: float, half: float) -> str:
 BOUND_HEADING = "of best cell"
 BOUND_NOTE = ("of best cell: the sum throughput as a share of the mode's best-cell bound, every UAV at its region's "
               "best cell from slot 0 with nothing lost (T x the sum of the UAVs' best rates, the mode's own allocation)")
+#: The note where the rate maps change within an episode: the bound sums every slot's best rates.
+BOUND_NOTE_SLOTS = ("of best cell: the sum throughput as a share of the mode's best-cell bound, every UAV with a task at "
+                    "its region's best cell of every slot with nothing lost (the sum over the slots of those UAVs' best "
+                    "rates, the mode's own allocations)")
 
 
 def bound_share(res: Results, label: str, bound) -> str:
@@ -52,9 +56,10 @@ def bound_share(res: Results, label: str, bound) -> str:
     return f"{100 * per_episode(res, label, 'throughput').mean() / top:.1f}%" if top > 0 else "n/a"
 
 
-def mean_table(res: Results, bound: dict | None = None) -> str:
+def mean_table(res: Results, bound: dict | None = None, per_slot: bool = False) -> str:
     """The table's lines: a heading that says what the numbers are, then one row per mode; with ``bound`` (per
-    mode label, the best-cell bound of every run and episode) a column of each mode's share of it, and a note."""
+    mode label, the best-cell bound of every run and episode) a column of each mode's share of it, and a note
+    (``per_slot``: the bound sums every slot's maps, :func:`uavsim.paper.bestcell.best_cell_bound`)."""
     s = res.scenario
     rows = [["mode", *(heading for _, heading in COLUMNS)]]
     if bound is not None:
@@ -71,5 +76,5 @@ def mean_table(res: Results, bound: dict | None = None) -> str:
     lines += ["  " + "   ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
               .rstrip() for r in rows]
     if bound is not None:
-        lines.append(BOUND_NOTE)
+        lines.append(BOUND_NOTE_SLOTS if per_slot else BOUND_NOTE)
     return "\n".join(lines)

@@ -236,3 +236,22 @@ def test_gaps_prints_a_row_per_scenario_and_refuses_a_missing_one(tmp_path, caps
     assert main(["benchmark", "--gaps", str(tmp_path / "none.toml")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].endswith("none.toml: file: no such scenario file")
+
+
+def test_a_learner_is_paired_by_seed_with_the_best_blind_baseline_and_the_hill_climb():
+    from uavsim.benchmark.run import Cell
+
+    def cell(name, scores):
+        return Cell("t", name, scores=list(scores), oracles=[100.0] * len(scores), agent_steps=1)
+
+    cells = [cell("constant up", [50, 60, 70]), cell("constant right", [80, 90, 100]), cell("hill-climb", [95, 97, 99]),
+             cell("PPO (SB3)", [82, 91, 103])]
+    # against the best constant (right): differences 2, 1, 3 -> mean 2, sd 1, t(0.975, 2) = 4.303: 2 ± 2.48, noise
+    m, h, word = output.paired(cells[3], cells[1])
+    assert (m, word) == (2.0, "within noise") and abs(h - 4.3026527297 / 3 ** 0.5) < 1e-9
+    # against the hill-climb: -13, -6, 4 ... lower only if the interval leaves out 0
+    assert output.paired(cells[3], cells[2])[2] == "within noise"
+    assert output.paired(cell("x", [96, 98, 100]), cells[2])[2] == "higher"
+    line = output.paired_lines(cells, ["t"])[-1]
+    assert line.startswith("| PPO (SB3) | − constant right: +2.0 ± 2.5 (**within noise**); − hill-climb:"), line
+    assert not any(row.startswith("| constant") for row in output.paired_lines(cells, ["t"]))

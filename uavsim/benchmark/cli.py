@@ -23,7 +23,8 @@ def add_arguments(p, integer) -> None:
     p.add_argument("--seeds", type=integer, default=None, metavar="K",
                    help="training seeds per learner and task, at least 2 (default 5; --quick: 3)")
     p.add_argument("--tasks", default=None, metavar="NAMES",
-                   help="comma-separated tasks (default: all: short-horizon, short-mission, random-nodes, moving-receiver)")
+                   help="comma-separated tasks (default: all: short-horizon, short-mission, random-nodes, "
+                        "moving-receiver, small-team)")
     p.add_argument("--scenarios", default=None, metavar="DIR",
                    help="the folder of the benchmark-*.toml task files (default: ./scenarios, else the checkout's)")
     p.add_argument("--gaps", nargs="*", default=None, metavar="SCENARIO",

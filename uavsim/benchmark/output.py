@@ -13,6 +13,7 @@ import csv
 import io
 
 import numpy as np
+from scipy import stats
 
 from uavsim.benchmark.tasks import SCORE
 from uavsim.io.atomic import atomic_savefig, atomic_write_text
@@ -20,6 +21,49 @@ from uavsim.io.atomic import atomic_savefig, atomic_write_text
 TABLE_COLUMNS = ("task", "learner", "training_seeds", "score_mean", "score_ci95", "oracle_mean", "share_mean_pct",
                  "share_ci95_pct", "agent_steps_per_seed", "note")
 TIMING_COLUMNS = ("task", "learner", "training_seed", "train_seconds", "eval_seconds")
+#: The learners that need neither training nor the rate map: what a learner must beat to have learnt anything.
+BLIND = ("random walk", "constant up", "constant down", "constant left", "constant right", "constant stay")
+#: The baseline that reads the rate map of its neighbouring cells (the yardstick, docs/guide/benchmark.md).
+CLIMB = "hill-climb"
+
+
+def paired(learner, reference) -> tuple[float, float, str]:
+    """``learner``'s score minus ``reference``'s, paired by training seed (each seed's held-out topologies are the
+    same for every learner): mean, 95% half-width and ``higher``, ``lower`` or ``within noise``."""
+    d = np.asarray(learner.scores, dtype=float) - np.asarray(reference.scores, dtype=float)
+    n = d.size
+    m = float(d.mean())
+    h = float(stats.t.ppf(0.975, n - 1) * d.std(ddof=1) / np.sqrt(n)) if n > 1 else 0.0
+    return m, h, "higher" if m - h > 0 else "lower" if m + h < 0 else "within noise"
+
+
+def paired_lines(cells, names) -> list[str]:
+    """The learners against the best blind baseline of each task (the highest mean of :data:`BLIND`, the hardest
+    of them to beat) and against the hill-climb, paired by training seed."""
+    by = {(c.task, c.learner): c for c in cells}
+    learners = [n for n in dict.fromkeys(c.learner for c in cells) if n not in BLIND and n != CLIMB]
+    lines = ["", "Paired by training seed (every learner is scored on the same held-out topologies for a seed): a "
+             "learner's score minus that of the best of the random walk and the five constant actions on the task, "
+             "and minus the hill-climb's; mean ± 95% interval over the training seeds, **higher** or **lower** where "
+             "the interval leaves out 0:", "", "| learner | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for name in learners:
+        row = [name]
+        for t in names:
+            c = by.get((t, name))
+            blind = [by[(t, b)] for b in BLIND if (t, b) in by and not by[(t, b)].note]
+            climb = by.get((t, CLIMB))
+            if c is None or c.note or not blind:
+                row.append(_short(c.note) if c is not None and c.note else "")
+                continue
+            best = max(blind, key=lambda b: float(np.mean(b.scores)))
+            parts = []
+            for ref in (best, climb):
+                if ref is not None and not ref.note:
+                    m, h, word = paired(c, ref)
+                    parts.append(f"− {ref.learner}: {m:+,.1f} ± {h:,.1f} (**{word}**)")
+            row.append("; ".join(parts))
+        lines.append("| " + " | ".join(row) + " |")
+    return lines
 
 
 def _num(x: float) -> str:
@@ -94,6 +138,7 @@ def markdown(cells, tasks, command: str, budget) -> str:
             c = by.get((t, name))
             row.append("" if c is None else _short(c.note) if c.note else f"{c.agent_steps:,}")
         lines.append("| " + " | ".join(row) + " |")
+    lines += paired_lines(cells, names)
     return "\n".join(lines) + "\n"
 
 

@@ -42,6 +42,10 @@ TASKS = (
          "Q-learning: its cell; PPO: uavsim.env.training.Features (it sees the receiver only through its last rate)",
          "81x81 grid, 3 UAVs, 100 slots an episode; the primary receiver jumps to a random point about every 50 slots: "
          "the relay's best cell moves with it"),
+    Task("small-team", "benchmark-small-team.toml", "throughput",
+         "Q-learning: its cell; team Q-learning: the cells of all 3 UAVs; PPO: uavsim.env.training.Features",
+         "15x15 grid, 5x5-cell regions, 3 UAVs, 8 slots an episode: the best cell may take half the episode to reach, "
+         "and one joint table of the fleet (25^3 states x 125 actions) fits"),
 )
 
 

@@ -31,6 +31,7 @@ import numpy as np
 from uavsim.api import compare, open_session, simulate
 from uavsim.benchmark import frozen
 from uavsim.benchmark.tasks import LEARNERS, Learner, Task
+from uavsim.extras import install_hint
 from uavsim.paper.bestcell import best_cell_bound
 from uavsim.plugin.errors import ScenarioError
 from uavsim.plugin.protocol import STAY, hookimpl
@@ -181,7 +182,7 @@ def run_cell(task: Task, learner: Learner, path: Path, budget: Budget, out: Path
     cell = Cell(task.name, learner.name)
     episodes = budget.eval_episodes or task.eval_episodes
     if learner.kind == "ppo" and not _ppo_installed():
-        cell.note = "not installed (pip install 'uavsim-spectrum[sb3]')"
+        cell.note = f"not installed ({install_hint('sb3')})"
         return cell
     if learner.kind == "team-q":
         try:

@@ -22,10 +22,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from uavsim.extras import install_hint
+
 try:
     from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 except ImportError as exc:
-    raise ImportError(f"uavsim.env.sb3 needs Stable-Baselines3: pip install 'uavsim-spectrum[sb3]' ({exc})") from None
+    raise ImportError(f"uavsim.env.sb3 needs Stable-Baselines3: {install_hint('sb3')} ({exc})") from None
 
 
 class SharedPolicyVecEnv(VecEnv):

@@ -85,19 +85,21 @@ def file_sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def check_out(out: Path, outputs=()) -> None:
+def check_out(out: Path, outputs=(), access: bool = True) -> None:
     """What an output folder would be refused for, checked without creating or changing anything: a file where
-    the folder (or one above it) must be, a folder that cannot be created or written into, a link or a folder
-    where one of ``outputs`` (file names the command writes) goes. Exit 2 with the reason (``ScenarioError``)."""
+    the folder (or one above it) must be, a link or a folder where one of ``outputs`` (file names the command
+    writes) goes, and with ``access`` a folder that cannot be created or written into. Exit 2 with the reason
+    (``ScenarioError``)."""
     out = Path(out)
     for parent in [out, *out.parents]:
         if parent.exists() and not parent.is_dir():
             where = "is a file" if parent == out else f"lies below {parent}, which is a file"
             raise ScenarioError(CMDLINE, "--out", f"{out} {where}, not a folder")
         if parent.exists():
-            if not os.access(parent, os.W_OK | os.X_OK):
-                raise ScenarioError(CMDLINE, "--out", f"cannot create {out} (Permission denied)" if parent != out
-                                    else f"cannot write into {out} (Permission denied)")
+            if access and not os.access(parent, os.W_OK | os.X_OK):
+                why = "Read-only file system" if os.statvfs(parent).f_flag & os.ST_RDONLY else "Permission denied"
+                raise ScenarioError(CMDLINE, "--out", f"cannot create {out} ({why})" if parent != out
+                                    else f"cannot write into {out} ({why})")
             break
     for name in outputs:
         safepath.no_link(out / name, "writes an output")
@@ -107,9 +109,10 @@ def check_out(out: Path, outputs=()) -> None:
 
 def prepare_out(out: Path, outputs=()) -> None:
     """:func:`check_out`, then create the folder: exit 2 with the reason if it cannot be one, before anything
-    runs."""
+    runs. Here the folder is created and then locked, so the system gives the reason a folder cannot be
+    written (a read-only file system, no permission) itself."""
     out = Path(out)
-    check_out(out, outputs)
+    check_out(out, outputs, access=False)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

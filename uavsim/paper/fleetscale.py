@@ -103,7 +103,8 @@ def measure(given: dict) -> dict:
     end = time.perf_counter()
     uav_steps = s.runs * s.episodes * s.steps * s.uav.count
     return {
-        "uavs": s.uav.count, "grid": list(s.world.grid), "regions": list(s.world.regions),
+        # a square grid's side and the number of regions, as the table and uav_scaling.csv give them
+        "uavs": s.uav.count, "grid": s.world.grid[0], "regions": s.world.regions[0] * s.world.regions[1],
         "steps": s.steps, "runs": s.runs, "episodes": s.episodes, "allocation_s": allocation,
         "wall_s": end - t0, "s_per_episode": (end - t0) / (s.runs * s.episodes),
         "ns_per_uav_step": _marks["slots"] / uav_steps * 1e9,

@@ -1,13 +1,20 @@
-"""Train multi-agent PPO with TorchRL on uavsim's PettingZoo env (one policy shared by the UAVs), then compare it.
+"""Train multi-agent PPO with TorchRL on uavsim's PettingZoo env (one policy shared by the UAVs), watched; then compare it.
 
     python examples/train_torchrl_ppo.py --out trained-torchrl
 
 1. ``PettingZooWrapper(env=parallel_env(normalize=True), use_mask=True, done_on_any=False)``: the agents
    ``uav_*`` form the group ``uav``; ``use_mask`` because a terminated UAV leaves; the action mask masks a
-   ``MaskedCategorical``. Actor and critic are ``MultiAgentMLP``s with shared parameters.
-2. ``Collector`` + ``ClipPPOLoss`` with GAE, for ``--frames`` env steps (one thread); the actor's
-   weights are saved as ``OUT/actor.pt`` (a state dict: loading it runs no code).
-3. ``uavsim compare -p train_torchrl_ppo --modes 0,4,6``: this file's ``uavsim_policies`` registers the actor.
+   ``MaskedCategorical``. Actor and critic are ``MultiAgentMLP``s with shared parameters. The reward is
+   ``--reward`` (default ``throughput``: its episode sum is the score).
+2. ``Collector`` + ``ClipPPOLoss`` with GAE, for ``--frames`` env steps (one thread), a line per iteration.
+   Untrained, every ``--eval-every`` agent-steps and at the end the actor is evaluated in mode 6 on the
+   held-out scenario seeds ``--eval-seeds`` (the score ``uavsim compare`` prints,
+   ``uavsim.env.curve.LearningCurve``) and saved. It writes ``OUT/tensorboard/`` (TorchRL's own
+   ``TensorboardLogger``: ``rollout/episode_return``, ``eval/score``, ``eval/score_seed_S``),
+   ``OUT/learning_curve.csv``, ``OUT/learning_curve.png``, ``OUT/checkpoints/``, ``OUT/best.pt`` (the best
+   evaluated actor) and ``OUT/actor.pt`` (the last): state dicts, so loading one runs no code.
+3. ``uavsim compare -p train_torchrl_ppo --modes 0,4,6 --seed S`` on the first held-out seed with ``OUT/best.pt``:
+   this file's ``uavsim_policies`` registers the actor.
 """
 
 from __future__ import annotations
@@ -21,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from uavsim import Policy, hookimpl
+from uavsim.env.curve import LearningCurve
 from uavsim.env.extras import install_hint
 
 HERE = Path(__file__).resolve().parent
@@ -36,9 +44,23 @@ def actor_net(n_agents: int):
                          share_params=True, depth=2, num_cells=WIDTH, activation_class=torch.nn.Tanh)
 
 
+def policy_of(net, description: str):
+    """``net`` (one agent's actor) as the policy object ``torchrl-ppo``: the most likely allowed action on the
+    normalised observations."""
+    import torch
+
+    def act(obs):
+        with torch.no_grad():
+            logits = net(torch.as_tensor(obs["observation"])[:, None, :])[:, 0]
+        logits[~torch.as_tensor(obs["action_mask"]).bool()] = -torch.inf
+        return logits.argmax(-1).numpy().astype(np.int64)
+
+    return Policy("torchrl-ppo", act, observation="dict", normalize=True, description=description)
+
+
 @hookimpl
 def uavsim_policies():
-    """The trained actor as a policy object: the most likely allowed action on the normalised observations."""
+    """The trained actor (``$UAVSIM_TORCHRL_MODEL``, default ``trained-torchrl/best.pt``) as a policy object."""
     try:
         import torch
         import torchrl  # noqa: F401  (actor_net's)
@@ -47,31 +69,39 @@ def uavsim_policies():
 
     torch.set_num_threads(1)
     net = actor_net(1)  # shared parameters: one agent's net serves every UAV
-    net.load_state_dict(torch.load(os.environ.get(MODEL, "trained-torchrl/actor.pt"), weights_only=True))
-
-    def act(obs):
-        with torch.no_grad():
-            logits = net(torch.as_tensor(obs["observation"])[:, None, :])[:, 0]
-        logits[~torch.as_tensor(obs["action_mask"]).bool()] = -torch.inf
-        return logits.argmax(-1).numpy().astype(np.int64)
-
-    return [Policy("torchrl-ppo", act, observation="dict", normalize=True,
-                   description="PPO trained by examples/train_torchrl_ppo.py")]
+    net.load_state_dict(torch.load(os.environ.get(MODEL, "trained-torchrl/best.pt"), weights_only=True))
+    return [policy_of(net, "PPO trained by examples/train_torchrl_ppo.py")]
 
 
-def train(args, out: Path) -> tuple[int, float]:
+def episode_returns(data, pending: float) -> tuple[list[float], float]:
+    """The returns (summed over the UAVs) of the episodes that end in a collected batch, and the partial sum of the
+    one still running: a batch may start and end inside an episode."""
+    rewards = data["next", "uav", "reward"].sum(dim=(-2, -1)).reshape(-1).tolist()
+    dones = data["next", "done"].reshape(-1).tolist()
+    finished = []
+    for r, d in zip(rewards, dones):
+        pending += r
+        if d:
+            finished.append(pending)
+            pending = 0.0
+    return finished, pending
+
+
+def train(args, out: Path, seeds: list[int]) -> tuple[int, float, LearningCurve]:
     import torch
     from tensordict.nn import TensorDictModule
     from torchrl.collectors import Collector
     from torchrl.envs import PettingZooWrapper
     from torchrl.modules import MaskedCategorical, MultiAgentMLP, ProbabilisticActor
     from torchrl.objectives import ClipPPOLoss, ValueEstimators
+    from torchrl.record.loggers import TensorboardLogger
 
     from uavsim.env import parallel_env
 
     torch.manual_seed(args.seed)
-    env = PettingZooWrapper(env=parallel_env(args.scenario, steps=args.steps, normalize=True), use_mask=True,
-                            done_on_any=False, seed=args.seed)
+    env = PettingZooWrapper(env=parallel_env(args.scenario, steps=args.steps, normalize=True,
+                                             sets={"strategies.reward": args.reward}),
+                            use_mask=True, done_on_any=False, seed=args.seed)
     n = len(env.group_map["uav"])
     obs = ("uav", "observation", "observation")
     net = actor_net(n)
@@ -91,9 +121,33 @@ def train(args, out: Path) -> tuple[int, float]:
     optim = torch.optim.Adam(loss.parameters(), 3e-4)
     collector = Collector(env, actor, frames_per_batch=args.batch, total_frames=args.frames, device="cpu",
                           auto_register_policy_transforms=False)
-    start, frames = time.perf_counter(), 0
+    logger = TensorboardLogger(exp_name="torchrl-ppo", log_dir=str(out / "tensorboard"))
+    curve = LearningCurve(out, seeds, args.scenario, name="actor",
+                          evaluation=dict(runs=args.runs, episodes=args.episodes, steps=args.steps))
+    returns: list[float] = []  # finished episodes' returns since the last evaluation
+
+    def evaluate(agent_steps: int, iteration: int, episodes: int) -> None:
+        shared = actor_net(1)
+        shared.load_state_dict(net.state_dict())
+        row = curve.evaluate(policy_of(shared, "the TorchRL actor being trained"), agent_steps=agent_steps,
+                             iteration=iteration, episodes=episodes,
+                             episode_return=float(np.mean(returns)) if returns else float("nan"),
+                             save=lambda path: torch.save(shared.state_dict(), path), suffix=".pt")
+        returns.clear()
+        logger.log_scalar("eval/score", row["score"], step=agent_steps)
+        for s, v in row["scores"].items():
+            logger.log_scalar(f"eval/score_seed_{s}", v, step=agent_steps)
+
+    start, frames, pending, episodes, iteration, next_eval = time.perf_counter(), 0, 0.0, 0, 0, args.eval_every
+    evaluate(0, 0, 0)  # the untrained actor: the curve's start
     for data in collector:
         frames += data.numel()
+        iteration += 1
+        finished, pending = episode_returns(data, pending)
+        episodes += len(finished)
+        returns.extend(finished)
+        if finished:
+            logger.log_scalar("rollout/episode_return", float(np.mean(finished)), step=frames * n)
         with torch.no_grad():
             loss.value_estimator(data, params=loss.critic_network_params, target_params=loss.target_critic_network_params)
         flat = data.reshape(-1)
@@ -106,15 +160,26 @@ def train(args, out: Path) -> tuple[int, float]:
                 torch.nn.utils.clip_grad_norm_(loss.parameters(), 1.0)
                 optim.step()
         collector.update_policy_weights_()
+        rate = frames * n / max(time.perf_counter() - start - curve.eval_seconds, 1e-9)
+        last = curve.rows[-1]
+        print(f"iteration {iteration:>4}  {frames * n:>10,}/{args.frames * n:,} agent-steps  {rate:>7,.0f}/s  "
+              f"episode return {np.mean(finished) if finished else float('nan'):>10,.1f}  held-out score "
+              f"{last['score']:,.1f} at {last['agent_steps']:,}", flush=True)
+        if frames * n >= next_eval and frames < args.frames:
+            evaluate(frames * n, iteration, episodes)
+            next_eval = frames * n + args.eval_every
+    evaluate(frames * n, iteration, episodes)  # the actor after the last update
     seconds = time.perf_counter() - start
     shared = actor_net(1)
     shared.load_state_dict(net.state_dict())
     torch.save(shared.state_dict(), out / "actor.pt")
-    return frames * n, seconds
+    curve.write_png(out / "learning_curve.png", title="TorchRL PPO learning curve")
+    return frames * n, seconds, curve
 
 
 def main(argv=None) -> int:
     sys.path.insert(0, str(HERE))
+    from train_sb3_ppo import seed_list
     from train_your_own_agent import Parser, check_scenario, common_arguments, count, make_folder
 
     p = Parser(description=__doc__.splitlines()[0])
@@ -122,26 +187,40 @@ def main(argv=None) -> int:
     p.add_argument("--frames", type=count(), default=24_000, help="env steps to train for (default 24,000)")
     p.add_argument("--batch", type=count(4), default=2_400,
                    help="env steps per PPO update (default 2,400; at least 4, the minibatches, and at most --frames)")
+    p.add_argument("--eval-seeds", type=seed_list, default=None,
+                   help="held-out scenario seeds the actor is evaluated on, comma-separated (default: SEED+1000,"
+                        "SEED+1001)")
+    p.add_argument("--eval-every", type=count(), default=40_000,
+                   help="agent-steps (env steps x UAVs) between evaluations (default 40,000)")
+    p.add_argument("--reward", default="throughput",
+                   help="the reward strategy trained on (default throughput: the score; see uavsim plugins)")
     args = p.parse_args(argv)
     if args.batch > args.frames:
         p.error(f"argument --batch: {args.batch:,} env steps per update is more than the --frames {args.frames:,}")
+    seeds = args.eval_seeds or [(args.seed + 1000 + k) % 2**64 for k in range(2)]
+    if args.seed in seeds:
+        p.error(f"argument --eval-seeds: {args.seed} is the training --seed: evaluation seeds must be held out")
     from uavsim.env.extras import require
 
-    require("train_torchrl_ppo.py", "torchrl", "torch", "torchrl", "tensordict")
-    check_scenario(p, args)
+    require("train_torchrl_ppo.py", "torchrl", "torch", "torchrl", "tensordict", "tensorboard")
+    check_scenario(p, args, sets={"strategies.reward": args.reward})
     import torch
 
     torch.set_num_threads(1)
     out = make_folder(p, args.out)
-    agent_steps, seconds = train(args, out)
-    print(f"trained {agent_steps:,} agent-steps in {seconds:.0f} s ({agent_steps / seconds:,.0f} agent-steps/s); "
-          f"actor saved to {out / 'actor.pt'}")
+    agent_steps, seconds, curve = train(args, out, seeds)
+    best = curve.best
+    print(f"trained {agent_steps:,} agent-steps in {seconds:.0f} s ({agent_steps / max(seconds - curve.eval_seconds, 1e-9):,.0f} "
+          f"agent-steps/s, evaluations aside); best held-out score {best['score']:,.1f} at {best['agent_steps']:,} "
+          f"agent-steps, saved to {out / 'best.pt'}")
+    print(f"learning curve: {curve.csv} and {out / 'learning_curve.png'}; tensorboard --logdir {out / 'tensorboard'}")
     from train_sb3_ppo import compare
 
-    means = compare(out / "compare", out / "actor.pt", args, plugin="train_torchrl_ppo", variable=MODEL)
+    means = compare(out / "compare", out / "best.pt", args, plugin="train_torchrl_ppo", variable=MODEL, seed=seeds[0])
     names = {"0": "proposed + Q-learning", "4": "proposed + random walk", "6": "proposed + the TorchRL policy"}
     for mode in ("0", "4", "6"):
-        print(f"mode {mode} ({names[mode]}): mean sum throughput per episode {means[mode]:.1f} bit/s/Hz")
+        print(f"mode {mode} ({names[mode]}): mean sum throughput per episode {means[mode]:.1f} bit/s/Hz "
+              f"(held-out seed {seeds[0]})")
     return 0
 
 

@@ -111,14 +111,15 @@ def common_arguments(p: argparse.ArgumentParser, out: str) -> None:
                    help="the seed of training and comparison (default 1; 0 to 2^64 - 1, as a scenario's seed)")
 
 
-def check_scenario(parser: argparse.ArgumentParser, args) -> None:
-    """The scenario with the comparison's options, as ``uavsim compare`` will check it: a refusal is one line, before
-    anything is trained or written."""
+def check_scenario(parser: argparse.ArgumentParser, args, sets: dict | None = None) -> None:
+    """The scenario with the comparison's options (and the training's ``sets``, a reward say), as ``uavsim compare``
+    will check it: a refusal is one line, before anything is trained or written."""
     from uavsim.api import check_budget, open_session
+    from uavsim.scenario.options import RunOptions
 
-    overrides = {k: getattr(args, k) for k in ("steps", "runs", "episodes", "seed") if getattr(args, k) is not None}
+    options = {k: getattr(args, k) for k in ("steps", "runs", "episodes", "seed") if getattr(args, k) is not None}
     try:
-        sess = open_session(args.scenario, overrides, modes=[0, 4])
+        sess = open_session(args.scenario, RunOptions.of({**options, "sets": sets}), modes=[0, 4])
         check_budget(sess, modes=3, out=args.out / "compare")  # the comparison's three modes, in memory and on disk
     except (ScenarioError, UsageError) as exc:
         parser.error(str(exc))

@@ -34,10 +34,12 @@ def test_table_scenarios_match_the_paper():
 
 def test_defaults_are_those_of_the_model():
     s = load({})
-    # One hop to the EC (eq:R_SE); the two-hop link's source node and powers apply only to "two-hop".
+    # One hop to the EC (eq:R_SE); the two-hop link's source node and powers apply only to "two-hop"; free space
+    # (no shadowing: its spread and correlation length apply only to a spread above 0).
     assert s.radio.to_dict() == {"p_pt_mw": 10.0, "p_uav_mw": 20.0, "noise_nw": 1.0, "path_loss_exponent": 2.0,
                           "fading": "rayleigh", "coherence_slots": 0, "sensing_link": "direct", "source": None,
-                          "p_source_mw": 20.0, "p_uav_ec_mw": None}
+                          "p_source_mw": 20.0, "p_uav_ec_mw": None, "shadowing_db": 0.0, "shadowing_cells": 2.0,
+                          "shadowing_seed": 0}
     assert s.metrics.to_dict() == {"lifetime": "transmissions", "consumption": "per-slot"}  # docs/model.md#metrics
     assert s.energy.to_dict() == {"flight_j": 10.0, "move_j": 1.0, "tx_j": 0.5, "depletion": "dies"}  # an empty UAV is dead
     assert s.learning.to_dict() == {"alpha": 0.1, "gamma": 0.3, "epsilon": 0.1, "epsilon_decay": 1.0, "epsilon_min": 0.0,

@@ -208,9 +208,10 @@ def run_cell(task: Task, learner: Learner, path: Path, budget: Budget, out: Path
         elif learner.kind == "ppo":
             from uavsim.env.training import MODEL_VARIABLE, POLICY, train_ppo
 
-            result = train_ppo(path, seed=k, timesteps=budget.ppo_timesteps, out=out / "ppo" / f"{task.name}-seed{k}",
+            timesteps = budget.ppo_timesteps * task.ppo_factor
+            result = train_ppo(path, seed=k, timesteps=timesteps, out=out / "ppo" / f"{task.name}-seed{k}",
                                eval_seeds=validation_seeds(k, budget.eval_seeds),
-                               eval_every=max(1, budget.ppo_timesteps // 4), reward=task.reward,
+                               eval_every=max(1, timesteps // 4), reward=task.reward,
                                lanes=budget.ppo_lanes, progress=False, eval_runs=1,
                                eval_episodes=budget.ppo_validation_episodes)
             cell.agent_steps = int(result.agent_steps)

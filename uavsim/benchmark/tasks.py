@@ -3,7 +3,8 @@
 Every task is a scenario file (``scenarios/benchmark-*.toml``) chosen so that the oracle, every UAV with a task at
 its region's best cell in every slot (:func:`uavsim.paper.bestcell.best_cell_bound`), is well above what mode 0
 reaches: a horizon short against the regions' size, or a primary receiver that keeps moving, so that the best cell
-of the relay moves with it. The score is ``uavsim compare``'s sum throughput per episode (docs/model.md#metrics).
+of the relay moves with it, or a shadowed terrain whose local maxima stop a greedy climb. The score is
+``uavsim compare``'s sum throughput per episode (docs/model.md#metrics).
 """
 
 from __future__ import annotations
@@ -25,6 +26,9 @@ class Task:
     observation: str  #: what a trained policy sees
     what: str  #: the headroom, in a few words
     eval_episodes: int = 10  #: episodes of each held-out evaluation run
+    #: PPO's agent-steps on this task in units of the budget's (``Budget.ppo_timesteps``): a terrain to learn
+    #: cell by cell takes more experience than a single peak; the training-cost table shows what each got
+    ppo_factor: int = 1
 
 
 TASKS = (
@@ -46,6 +50,14 @@ TASKS = (
          "Q-learning: its cell; team Q-learning: the cells of all 3 UAVs; PPO: uavsim.env.training.Features",
          "15x15 grid, 5x5-cell regions, 3 UAVs, 8 slots an episode: the best cell may take half the episode to reach, "
          "and one joint table of the fleet (25^3 states x 125 actions) fits"),
+    Task("urban-mission", "benchmark-urban-mission.toml", "throughput",
+         "Q-learning: its cell; PPO: uavsim.env.training.Features (the terrain only through its last rate)",
+         "the short mission over a shadowed terrain (8 dB, correlated over 1.5 cells): several local maxima per "
+         "region stop a greedy climb; the terrain is every seed's, so it can be learned", ppo_factor=3),
+    Task("urban-horizon", "benchmark-urban-horizon.toml", "throughput",
+         "Q-learning: its cell; PPO: uavsim.env.training.Features (the terrain only through its last rate)",
+         "the short horizon (81x81 grid, 27x27-cell regions, 100 slots) over a shadowed terrain (8 dB, correlated "
+         "over 2 cells): a greedy climb stops at the first local maximum, far from the best cell", ppo_factor=3),
 )
 
 

@@ -43,15 +43,14 @@ best-cell bound on the default world, a wide local optimum); docs/howto/train-ag
 
 from __future__ import annotations
 
-import csv
 import os
-import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from uavsim.env.curve import ACTION_NAMES, CSV_COLUMNS, POLICY_MODE, LearningCurve, evaluate_policy  # noqa: F401
 from uavsim.plugin.errors import UsageError, check_integer
 from uavsim.plugin.hookspec import hookimpl
 from uavsim.plugin.protocol import Policy
@@ -66,14 +65,8 @@ except ImportError:
 POLICY = "ppo"
 #: Where ``uavsim compare -p uavsim.env.training`` finds the saved model.
 MODEL_VARIABLE = "UAVSIM_PPO_MODEL"
-#: The mode that plays a registered policy with the proposed allocation (docs/model.md#modes).
-POLICY_MODE = 6
 #: The mode whose strategies the training env keeps (the env's moves replace its mobility): mode 6's allocation.
 TRAIN_MODE = 0
-ACTION_NAMES = ("up", "down", "left", "right", "stay")
-#: The learning curve's first columns; ``score_seed_S`` per held-out seed, then :data:`ACTION_NAMES`,
-#: ``checkpoint`` and ``wall_seconds`` follow.
-CSV_COLUMNS = ("agent_steps", "iteration", "episodes", "episode_return", "score")
 #: PPO's settings unless ``ppo=`` says otherwise. ``n_steps`` slots per iteration for every index (lanes x UAVs);
 #: gamma 0.99 looks ~100 slots ahead, enough to cross a region of the default scenario (9 x 9 cells).
 PPO_DEFAULTS = {"n_steps": 128, "n_epochs": 10, "learning_rate": 3e-4, "gamma": 0.99, "gae_lambda": 0.95,
@@ -165,13 +158,11 @@ class TrainResult:
 
 
 class GreedyPolicy:
-    """A PPO model's greedy action for each row of box observations, counting the actions it takes where the UAV
-    can move (its mask allows more than Stay): the histogram that says whether it is a constant."""
+    """A PPO model's greedy action for each row of box observations."""
 
     def __init__(self, model) -> None:
         self.policy = model.policy
         self.features = Features(**model.uavsim_features)
-        self.counts = np.zeros(5, dtype=np.int64)
 
     def __call__(self, obs):
         import torch
@@ -180,21 +171,12 @@ class GreedyPolicy:
         self.policy.set_training_mode(False)  # as predict() does
         with torch.no_grad():  # predict(deterministic=True)'s action, without its checks and copies (half the time)
             actions = self.policy.get_distribution(torch.as_tensor(self.features(obs))).mode().numpy()
-        actions = np.asarray(actions, dtype=np.int64).reshape(-1)
-        movable = obs[:, MASK_START:].sum(axis=1) > 1.5
-        self.counts += np.bincount(actions[movable], minlength=5)
-        return actions
-
-
-#: The policies the hook hands out while :func:`evaluate` runs in this process (none otherwise).
-_evaluated: list[Policy] = []
+        return np.asarray(actions, dtype=np.int64).reshape(-1)
 
 
 @hookimpl
 def uavsim_policies():
-    """``ppo``: the model being evaluated in this process, or the one saved at ``$UAVSIM_PPO_MODEL``."""
-    if _evaluated:
-        return list(_evaluated)
+    """``ppo``: the model saved at ``$UAVSIM_PPO_MODEL`` (none when it is unset)."""
     path = os.environ.get(MODEL_VARIABLE)
     if not path:
         return []
@@ -216,22 +198,9 @@ def policy_of(model, description: str = "") -> Policy:
 
 def evaluate(model, scenario, seeds, *, sets: dict | None = None, runs=None, episodes=None, steps=None):
     """``({seed: score}, action counts)``: the greedy policy of ``model`` in mode 6 on each scenario seed, the
-    score being the sum throughput ``uavsim compare`` prints (the same function computes it)."""
-    from uavsim.api import compare
-    from uavsim.viz.meantable import mode_means
-
-    policy = policy_of(model, "the PPO policy being trained")
-    scores = {}
-    _evaluated[:] = [policy]
-    try:
-        for s in seeds:
-            res = compare(scenario, modes=[POLICY_MODE], seed=s, runs=runs, episodes=episodes, steps=steps,
-                          sets={**(sets or {}), "plugin.plugin-policy.name": POLICY},
-                          plugins=["uavsim.env.training"])
-            scores[s] = mode_means(res, res.labels[0])["throughput"][0]
-    finally:
-        _evaluated.clear()
-    return scores, dict(zip(ACTION_NAMES, policy.act.counts.tolist()))
+    score being the sum throughput ``uavsim compare`` prints (:func:`uavsim.env.curve.evaluate_policy`)."""
+    return evaluate_policy(policy_of(model, "the PPO policy being trained"), scenario, seeds, sets=sets, runs=runs,
+                           episodes=episodes, steps=steps)
 
 
 def _checked(seed, timesteps, eval_seeds, eval_every, lanes, out) -> tuple[int, int, list[int], int, int, Path]:
@@ -317,7 +286,7 @@ def train_ppo(scenario, *, seed: int, timesteps: int, out, eval_seeds, eval_ever
     from uavsim.scenario.options import RunOptions
 
     open_session(scenario, RunOptions.of({"seed": seeds[0], "mode": POLICY_MODE, "steps": steps, "runs": eval_runs,
-                                          "episodes": eval_episodes, "sets": sets}), plugins=["uavsim.env.training"])
+                                          "episodes": eval_episodes, "sets": sets}), plugins=["uavsim.env.curve"])
     settings.setdefault("batch_size", settings["n_steps"] * venv.num_envs // 4)
     try:
         (out / "checkpoints").mkdir(parents=True, exist_ok=True)
@@ -349,29 +318,30 @@ def train_ppo(scenario, *, seed: int, timesteps: int, out, eval_seeds, eval_ever
 
 
 class Watch(BaseCallback):
-    """The callback of :func:`train_ppo`: training return per episode, the evaluations, the CSV and the lines."""
+    """The callback of :func:`train_ppo`: training return per episode, the evaluations (a
+    :class:`uavsim.env.curve.LearningCurve`), SB3's logger and the lines."""
 
     def __init__(self, out: Path, shown, scenario, seeds, every: int, lanes: int, progress: bool, timesteps: int,
                  evaluation: dict) -> None:
         super().__init__(verbose=0)
         self.shown = shown  # the FeatureVecEnv: its rewards are the env's, before any normalisation
-        self.out, self.scenario, self.seeds, self.every, self.lanes = out, scenario, seeds, every, lanes
-        self.progress, self.timesteps, self.evaluation = progress, timesteps, evaluation
+        self.curve = LearningCurve(out, seeds, scenario, evaluation=evaluation, progress=progress, name="ppo")
+        self.every, self.lanes, self.progress, self.timesteps = every, lanes, progress, timesteps
         self.next_eval = 0  # the untrained policy is evaluated first: the curve's start
         self.iteration = 0
         self.episode_sum = 0.0
         self.returns: list[float] = []  # finished episodes' returns since the last evaluation
         self.fresh: list[float] = []  # ... since the last iteration
         self.episodes = 0
-        self.rows: list[dict] = []
-        self.best: dict = {}
-        self.eval_seconds = 0.0
-        self.start = time.perf_counter()
         self.last_return = float("nan")
-        self.columns = [*CSV_COLUMNS, *(f"score_seed_{s}" for s in seeds), *ACTION_NAMES, "checkpoint",
-                        "wall_seconds"]
-        with open(out / "learning_curve.csv", "w", newline="") as f:
-            csv.writer(f).writerow(self.columns)
+
+    @property
+    def best(self) -> dict:
+        return self.curve.best
+
+    @property
+    def eval_seconds(self) -> float:
+        return self.curve.eval_seconds
 
     def _on_step(self) -> bool:
         rewards, dones = self.shown.rewards, self.locals["dones"]
@@ -395,77 +365,25 @@ class Watch(BaseCallback):
             self.logger.record("rollout/episode_return", self.last_return)
             self.fresh = []
         if self.progress:
-            steps = self.model.num_timesteps
-            rate = steps / max(time.perf_counter() - self.start - self.eval_seconds, 1e-9)
+            steps, last = self.model.num_timesteps, self.curve.rows[-1]
+            rate = steps / max(time.perf_counter() - self.curve.start - self.eval_seconds, 1e-9)
             print(f"iteration {self.iteration:>4}  {steps:>10,}/{self.timesteps:,} agent-steps  {rate:>7,.0f}/s  "
-                  f"episode return {self.last_return:>10,.1f}  held-out score {self.rows[-1]['score']:,.1f} at "
-                  f"{self.rows[-1]['agent_steps']:,}", flush=True)
+                  f"episode return {self.last_return:>10,.1f}  held-out score {last['score']:,.1f} at "
+                  f"{last['agent_steps']:,}", flush=True)
 
     def evaluate_now(self, model) -> None:
         """Evaluate ``model`` on the held-out seeds, save it, and write the row (the CSV, TensorBoard, a line)."""
-        began = time.perf_counter()
-        scores, actions = evaluate(model, self.scenario, self.seeds, **self.evaluation)
-        self.eval_seconds += time.perf_counter() - began
         steps = int(model.num_timesteps)
-        name = Path("checkpoints") / f"ppo-{steps}.zip"
-        model.save(self.out / name)
-        score = float(np.mean(list(scores.values())))
-        row = {"agent_steps": steps, "iteration": self.iteration, "episodes": self.episodes,
-               "episode_return": float(np.mean(self.returns)) if self.returns else float("nan"), "score": score,
-               **{f"score_seed_{s}": v for s, v in scores.items()}, **actions, "checkpoint": name.as_posix(),
-               "wall_seconds": round(time.perf_counter() - self.start, 3)}
+        row = self.curve.evaluate(policy_of(model, "the PPO policy being trained"), agent_steps=steps,
+                                  iteration=self.iteration, episodes=self.episodes,
+                                  episode_return=float(np.mean(self.returns)) if self.returns else float("nan"),
+                                  save=model.save, suffix=".zip")
         self.returns = []
-        self.rows.append(row)
-        with open(self.out / "learning_curve.csv", "a", newline="") as f:
-            csv.writer(f).writerow([_cell(row[c]) for c in self.columns])
-        if not self.best or score > self.best["score"]:
-            self.best = row
-            shutil.copyfile(self.out / name, self.out / "best.zip")
-        self.logger.record("eval/score", score)
-        for s, v in scores.items():
+        self.logger.record("eval/score", row["score"])
+        for s, v in row["scores"].items():
             self.logger.record(f"eval/score_seed_{s}", v)
         self.logger.dump(steps)  # at the agent-steps this policy was trained on
         self.next_eval = steps + self.every
-        if self.progress:
-            moves = ", ".join(f"{a} {actions[a]:,}" for a in ACTION_NAMES)
-            print(f"evaluation at {steps:,} agent-steps: held-out score {score:,.1f} (best {self.best['score']:,.1f} "
-                  f"at {self.best['agent_steps']:,}); greedy actions: {moves}", flush=True)
 
     def write_png(self, path: Path, references: dict) -> None:
-        """The learning curve: held-out score (each seed, when several, and their mean), the training return per
-        episode, and ``references`` as horizontal lines."""
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        import matplotlib.ticker
-
-        x = [r["agent_steps"] for r in self.rows]
-        fig, ax = plt.subplots(figsize=(7, 4.2), dpi=100)
-        if len(self.seeds) > 1:
-            for s in self.seeds:
-                ax.plot(x, [r[f"score_seed_{s}"] for r in self.rows], lw=0.8, alpha=0.5, label=f"held-out seed {s}")
-        ax.plot(x, [r["score"] for r in self.rows], lw=2, color="black", marker="o", ms=3,
-                label="held-out score" + (" (mean over seeds)" if len(self.seeds) > 1 else f" (seed {self.seeds[0]})"))
-        ax.plot(x, [r["episode_return"] for r in self.rows], lw=1.2, ls="--", color="tab:red",
-                label="training return per episode (unshaped)")
-        for k, (name, value) in enumerate(sorted(references.items(), key=lambda kv: -kv[1])):
-            ax.axhline(float(value), lw=0.9, ls=":", color=f"C{(k + 2) % 10}", label=name)
-        b = self.best
-        ax.scatter([b["agent_steps"]], [b["score"]], s=60, facecolor="none", edgecolor="black", zorder=5,
-                   label="best checkpoint")
-        ax.set_xlabel("agent-steps (one UAV, one slot)")
-        ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:,.0f}"))
-        ax.set_ylabel("sum throughput per episode (bit/s/Hz)")
-        ax.set_title("PPO learning curve")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="lower right")
-        fig.tight_layout()
-        fig.savefig(path)
-        plt.close(fig)
-
-
-def _cell(x) -> str:
-    if isinstance(x, float):
-        return "" if np.isnan(x) else repr(x)
-    return str(x)
+        self.curve.write_png(path, references, title="PPO learning curve")

@@ -8,12 +8,13 @@ only looks its cell up.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from uavsim.physics.channel import (distance, path_gain, relay_rate, sensing_rate, snr, time_shares,
                                     two_hop_sensing_rate)
+from uavsim.physics.shadowing import shadowing_gain
 from uavsim.physics.topology import Regions, cell_points, local_cells
 
 MW, NW = 1e-3, 1e-9
@@ -34,6 +35,8 @@ class Radio:
     p_uav_ec: float | None = None  # W, a sensing UAV's power towards the EC; None: p_uav
     p_source: float = 20.0 * MW  # W, the source node's ("two-hop")
     source: tuple[float, float, float] | None = None  # cell units, the source node ("two-hop")
+    # The terrain's shadowing gain on |h|^2 at every cell (L1, L2), or None: free space (docs/model.md#shadowing).
+    shadow: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     @classmethod
     def from_scenario(cls, s) -> "Radio":  # s: a resolved scenario (uavsim.scenario.schema.Scenario)
@@ -42,43 +45,55 @@ class Radio:
         # The authors' location_gen.py: X_S = -5, Y_S = L/2, Z_S = 10 (their UAVs' height).
         source = r.source if r.source is not None else (-5.0, l2 / 2, w.h_uav)
         p_ec = r.p_uav_ec_mw if r.p_uav_ec_mw is not None else r.p_uav_mw
+        shadow = shadowing_gain(tuple(w.grid), r.shadowing_db, r.shadowing_cells, r.shadowing_seed)
         return cls(r.p_pt_mw * MW, r.p_uav_mw * MW, r.noise_nw * NW,
                    r.path_loss_exponent, w.cell_m, w.h_uav, r.sensing_link, p_ec * MW,
-                   r.p_source_mw * MW, tuple(float(x) for x in source))
+                   r.p_source_mw * MW, tuple(float(x) for x in source), shadow)
 
     @property
     def ec_power(self) -> float:
         """A sensing UAV's transmit power towards the EC, W."""
         return self.p_uav if self.p_uav_ec is None else self.p_uav_ec
 
+    def cell_gain(self, cells) -> np.ndarray | None:
+        """The shadowing gain of a UAV over grid ``cells`` ``(..., 2)``, shape ``(...)``; None without shadowing."""
+        if self.shadow is None:
+            return None
+        cells = np.asarray(cells)
+        return self.shadow[cells[..., 0], cells[..., 1]]
 
-def _snr_at(radio: Radio, power: float, points, node) -> np.ndarray:
-    """SNR ``P |h|^2 / sigma^2`` of the link between 3-D ``points`` and ``node`` (docs/model.md#channel)."""
-    return snr(power, path_gain(distance(points, node), radio.cell_m, radio.exponent), radio.noise)
+
+def _snr_at(radio: Radio, power: float, points, node, gain=None) -> np.ndarray:
+    """SNR ``P |h|^2 / sigma^2`` of the link between 3-D ``points`` and ``node`` (docs/model.md#channel).
+
+    ``gain`` (None: 1) multiplies ``|h|^2``: the shadowing of the UAV's cell (docs/model.md#shadowing)."""
+    h2 = path_gain(distance(points, node), radio.cell_m, radio.exponent)
+    return snr(power, h2 if gain is None else h2 * gain, radio.noise)
 
 
 def relay_snrs_at(radio: Radio, cells, pt, pr) -> tuple[np.ndarray, np.ndarray]:
     """Unfaded SNRs ``(g1, g2)`` of PT -> relay and relay -> PR for a relay over ``cells`` ``(..., 2)``."""
-    pts = cell_points(cells, radio.h_uav)
-    return _snr_at(radio, radio.p_pt, pts, pt), _snr_at(radio, radio.p_uav, pts, pr)
+    pts, gain = cell_points(cells, radio.h_uav), radio.cell_gain(cells)
+    return _snr_at(radio, radio.p_pt, pts, pt, gain), _snr_at(radio, radio.p_uav, pts, pr, gain)
 
 
-def sensing_rate_points(radio: Radio, points, ec, share=1.0) -> np.ndarray:
+def sensing_rate_points(radio: Radio, points, ec, share=1.0, gain=None) -> np.ndarray:
     """A sensing UAV's rate at 3-D ``points`` ``(..., 3)`` under ``radio.sensing_link`` (docs/model.md#channel).
 
     ``"direct"``: R_SE (eq:R_SE), one hop to the EC with time share ``share``. ``"two-hop"``: the
     authors' amplify-and-forward link from the source node through the UAV to the EC, which has no
-    time share, so ``share`` is not applied.
+    time share, so ``share`` is not applied. ``gain`` (``(...)``, None: 1) multiplies ``|h|^2`` of every
+    link: the shadowing of the cells under ``points``.
     """
-    g_ec = _snr_at(radio, radio.ec_power, points, ec)
+    g_ec = _snr_at(radio, radio.ec_power, points, ec, gain)
     if radio.sensing_link == "two-hop":
-        return two_hop_sensing_rate(_snr_at(radio, radio.p_source, points, np.asarray(radio.source)), g_ec)
+        return two_hop_sensing_rate(_snr_at(radio, radio.p_source, points, np.asarray(radio.source), gain), g_ec)
     return sensing_rate(share, g_ec)
 
 
 def sensing_rate_at(radio: Radio, cells, ec, share=1.0) -> np.ndarray:
     """A sensing UAV's rate (eq:R_SE, or the two-hop link) over ``cells`` ``(..., 2)`` with time share ``share``."""
-    return sensing_rate_points(radio, cell_points(cells, radio.h_uav), ec, share)
+    return sensing_rate_points(radio, cell_points(cells, radio.h_uav), ec, share, radio.cell_gain(cells))
 
 
 @dataclass(frozen=True)
@@ -139,7 +154,8 @@ def sensing_maps(regions: Regions, region, radio: Radio, ec, shares) -> np.ndarr
     :func:`sensing_map` bit for bit, without a Python call per UAV (1,000 UAVs).
     """
     cells = regions.origins()[np.asarray(region)][:, None, :] + local_cells(regions.shape)[None, :, :]
-    return sensing_rate_points(radio, cell_points(cells, radio.h_uav), ec, np.asarray(shares, dtype=float)[:, None])
+    return sensing_rate_points(radio, cell_points(cells, radio.h_uav), ec, np.asarray(shares, dtype=float)[:, None],
+                               radio.cell_gain(cells))
 
 
 #: Cells of the rate maps computed in one numpy pass: it bounds the pass's temporaries (a few dozen arrays of

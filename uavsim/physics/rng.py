@@ -13,8 +13,8 @@ import numpy as np
 SCENARIO, RUN = 0, 1
 #: Purposes of a run's streams. Never renumber: it would change every result.
 ALLOCATION, FADING, MOBILITY, EVENTS, EVENT_TIMES, DISASTER = 0, 1, 2, 3, 4, 5
-#: Purposes of the scenario-level stream.
-TOPOLOGY = 0
+#: Purposes of the scenario-level stream. TERRAIN is keyed by the terrain's own seed, not the scenario's.
+TOPOLOGY, TERRAIN = 0, 1
 
 
 def generator(seed: int, *key: int) -> np.random.Generator:
@@ -24,6 +24,11 @@ def generator(seed: int, *key: int) -> np.random.Generator:
 def topology_stream(seed: int) -> np.random.Generator:
     """The stream the topology (nodes, UAV cells and energies) is drawn from."""
     return generator(seed, SCENARIO, TOPOLOGY)
+
+
+def terrain_stream(seed: int) -> np.random.Generator:
+    """The stream a terrain's shadowing field is drawn from (:mod:`uavsim.physics.shadowing`)."""
+    return generator(seed, SCENARIO, TERRAIN)
 
 
 def run_stream(seed: int, run: int, purpose: int) -> np.random.Generator:

@@ -35,6 +35,9 @@ class Radio(Section):
     source: tuple[float, float, float] | None
     p_source_mw: float
     p_uav_ec_mw: float | None
+    shadowing_db: float
+    shadowing_cells: float
+    shadowing_seed: int
 
 
 class Energy(Section):

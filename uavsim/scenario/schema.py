@@ -40,6 +40,7 @@ MAX_EPISODES = 10**6
 MAX_STEPS = 10**9
 MAX_MISSION = 2**40  # episodes x steps: slot times t and t + 1/2 are exact doubles (< 2^52)
 MAX_SEED = 2**64 - 1
+MAX_SHADOWING_DB = 40.0  # dB; urban shadowing is 4-12 dB, 40 dB is a wall
 MAX_MODE = 10**6
 MAX_ENERGY = 1e9  # J; with tx_j >= 1e-6 a lifetime E / psi_tx < 2^53 is an exact integer
 MIN_TX = 1e-6  # J per transmission
@@ -119,6 +120,14 @@ SCHEMA: dict[str, Any] = {
                                 low=0, high=MAX_POWER),
         "p_uav_ec_mw": _bounded("float", None, "a sensing UAV's power on its link to the EC; default P_U "
                                 "(radio.p_uav_mw)", "mW", low=0, high=MAX_POWER),
+        "shadowing_db": _bounded("float", 0.0, "standard deviation of the terrain's log-normal shadowing on every "
+                                 "link of a UAV over a cell (docs/model.md#shadowing); 0: none", "dB", low=0,
+                                 high=MAX_SHADOWING_DB),
+        "shadowing_cells": _bounded("float", 2.0, "the shadowing field's correlation length: the standard deviation "
+                                    "of the Gaussian kernel that smooths it; 0: independent cells", "cells", low=0,
+                                    high=MAX_COORD),
+        "shadowing_seed": _bounded("int", 0, "the terrain's own seed: every scenario seed and run flies over the same "
+                                   "shadowing field", low=0, high=MAX_SEED),
     },
     "energy": {
         "flight_j": _bounded("float", 10.0, "Psi_flight, energy per hop of a flight between regions", "J/hop", low=0,

@@ -122,6 +122,19 @@ def test_a_team_q_table_too_large_is_a_note_not_a_failure(tmp_path):
     assert c.learner == "team Q-learning" and c.note.startswith("refused: ") and c.scores == []
 
 
+def test_a_tasks_ppo_factor_multiplies_ppos_agent_steps(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    (tmp_path / "tiny.toml").write_text(TINY_TOML)
+    ppo = [learner for learner in LEARNERS if learner.kind == "ppo"]
+    budget = Budget(seeds=2, eval_seeds=1, eval_runs=1, eval_episodes=1, train_episodes=2, ppo_timesteps=100,
+                    ppo_lanes=1, ppo_validation_episodes=1)
+    (one,) = run_benchmark([TINY], tmp_path, budget, tmp_path / "one", learners=ppo)
+    (three,) = run_benchmark([Task("tiny", "tiny.toml", "throughput", "its cell", "a tiny world", eval_episodes=1,
+                                   ppo_factor=3)], tmp_path, budget, tmp_path / "three", learners=ppo)
+    # SB3 trains whole iterations of n_steps (128) x UAVs (2) = 256 agent-steps: 100 takes one, 300 two.
+    assert one.agent_steps == 256 and three.agent_steps == 512
+
+
 def test_without_stable_baselines3_the_ppo_row_says_not_installed(tmp_path, monkeypatch):
     import uavsim.benchmark.run as run
 

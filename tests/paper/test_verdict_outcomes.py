@@ -231,3 +231,16 @@ def test_every_part1_and_part2_figure_has_its_transform_cited():
         t = asdrawn.TRANSFORMS[stem]
         assert t.cite.startswith("sensorsimulation.py:") and t.name and t.what
         assert stem in asdrawn.section_text(stem) or t.function is None
+
+
+def test_the_tables_row_on_the_4x4_columns_gives_the_claims_verdict():
+    """One statement, one verdict: where the report timed the two columns in alternating pairs, its Table section
+    quotes the claims table's verdict under the paper's text, not the ratio of its own short timings."""
+    from uavsim.paper.profiles import TEXT
+    from uavsim.paper.report import same_time_verdict
+
+    judged = judge("part1_same_time_4x4", fake_outcome(), TEXT, fake_pace())
+    rep = types.SimpleNamespace(judged={("part1_same_time_4x4", TEXT): judged})
+    assert same_time_verdict(rep, 1.38) == f"{EQUIVALENT} ({judged.text()})"
+    assert same_time_verdict(types.SimpleNamespace(judged=None), 1.38) == "disagrees (more than 25% apart)"
+    assert same_time_verdict(types.SimpleNamespace(), 1.1) == "agrees (within 25%)"

@@ -38,7 +38,7 @@ from uavsim.physics.ratemap import Radio, RateModel
 from uavsim.plugin.errors import authored
 from uavsim.plugin.protocol import MobilitySpec, Situation, SlotView, read_only
 from uavsim.plugin.registry import Chosen
-from uavsim.scenario.schema import Scenario, uav_columns
+from uavsim.scenario.schema import Scenario, is_dynamic, uav_columns
 from uavsim.physics.topology import (Regions, action_tables, default_nodes, draw_fleet, ec_priority, local_cells,
                        random_nodes, state_of)
 
@@ -118,7 +118,7 @@ class Batch:
         self.centre = AllocationState(self.lanes, self.uavs, w.nodes, w.priority)
         self.channel = ChannelMaps(w, s, self.runs, self.uavs)  # rate maps, relay SNRs, fading
         self.local = local_cells(w.regions.shape)
-        self.dynamic = events.is_dynamic(s)
+        self.dynamic = is_dynamic(s)
         if self.dynamic:
             self.timeline = np.zeros((s.episodes * s.steps, self.lanes))  # sum throughput per slot
         spec = MobilitySpec(self.lanes, self.uavs, w.regions.shape, self.available, self.next_state,

@@ -44,10 +44,6 @@ from uavsim.scenario.schema import EVENT_KINDS, Scenario
 INSTANT = 2.0 ** -20
 
 
-def is_dynamic(s: Scenario) -> bool:
-    return bool(s.events) or s.disaster.model is not None or s.dynamics.check_every > 0
-
-
 def late(env: simpy.Environment, at: float) -> simpy.Event:
     """A timeout that fires at ``at``, after every slot event SimPy processes at that time."""
     return env.timeout(at + INSTANT - env.now)

@@ -59,7 +59,7 @@ from uavsim.io.outfolder import MAX_MANIFEST_BYTES
 from uavsim.io.untrusted import UntrustedFile, human, npz_headers, parse_json, read_bytes, read_npz
 from uavsim.plugin.errors import ScenarioError, one_line, show
 from uavsim.io.provenance import differences, provenance
-from uavsim.scenario.schema import EVENT_KINDS, Scenario, recorded, uav_columns
+from uavsim.scenario.schema import EVENT_KINDS, Scenario, is_dynamic, recorded, uav_columns
 
 CMDLINE = "<command line>"
 LOCK = ".uavsim.lock"
@@ -479,12 +479,6 @@ def _number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def _dynamic(s: Scenario) -> bool:
-    """Whether the engine runs ``s`` as a dynamic scenario (the rule of :func:`uavsim.engine.events.is_dynamic`):
-    only then are there re-allocations, events besides depletions, and a throughput timeline."""
-    return bool(s.events) or s.disaster.model is not None or s.dynamics.check_every > 0
-
-
 class UnitSpec:
     """What uavsim writes for a unit (some runs of one mode) of the scenario ``s``: the most bytes of each of its
     files, and the check of every field of them. All the checks of a unit's content are here.
@@ -505,7 +499,7 @@ class UnitSpec:
         # No UAV ever holds more than its draw allowed or a joiner brought: energy is only spent.
         self.max_energy = max([s.uav.energy_max] + [float(ev.energy) for ev in s.events
                                                          if ev.kind == "uav_join" and "energy" in ev])
-        self.dynamic = _dynamic(s)
+        self.dynamic = is_dynamic(s)
         self.kinds = (*ENGINE_EVENTS, *EVENT_KINDS) if self.dynamic else ("depletion",)
         deaths = self.columns * self.episodes
         if self.dynamic:

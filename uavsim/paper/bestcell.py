@@ -23,7 +23,7 @@ import numpy as np
 
 from uavsim.plugin.hookspec import hookimpl
 from uavsim.physics.topology import STAY
-from uavsim.scenario.schema import Scenario
+from uavsim.scenario.schema import Scenario, is_dynamic
 
 #: Rates within this relative tolerance of the maximum count as the best cell (ties).
 TIE_RTOL = 1e-12
@@ -130,8 +130,6 @@ class BoundObserver:
 def maps_hold_through_episodes(s: Scenario) -> bool:
     """Whether every rate map stays as it is through an episode: no events, disaster or re-allocation (a static
     scenario), and one fading draw per episode (``radio.coherence_slots`` 0 or at least ``steps``)."""
-    from uavsim.engine.events import is_dynamic
-
     k = s.radio.coherence_slots
     return not is_dynamic(s) and (k == 0 or k >= s.steps)
 

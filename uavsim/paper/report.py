@@ -20,6 +20,17 @@ from uavsim.paper.profiles import TEXT
 from uavsim.paper.report_parts import beyond_section, part1_section, part2_section
 from uavsim.paper.scalability import section as scalability_section
 
+
+def same_time_verdict(rep, ratio: float) -> str:
+    """The Table row's verdict on "the same total simulation time": the claims table's, under the paper's text,
+    where the report timed it in alternating pairs (one statement, one verdict); else the ratio of the Table's
+    own per-episode times, within 25%."""
+    judged = (getattr(rep, "judged", None) or {}).get(("part1_same_time_4x4", TEXT))
+    if judged is not None:
+        return f"{judged.verdict} ({judged.text()})"
+    return "agrees (within 25%)" if 0.8 <= ratio <= 1.25 else "disagrees (more than 25% apart)"
+
+
 def table_section(rep) -> tuple[str, dict]:
     rows = rep.table
     c0 = rows[0]
@@ -72,7 +83,7 @@ def table_section(rep) -> tuple[str, dict]:
               f"s/episode 32×32/64 regions ÷ 64×64/256 regions = {r44:.2f} (paper {p44:.2f})" + caveat
               + "; timed in repeated alternating pairs and judged by the report's rule under each rule set: "
                 "`part1_same_time_4x4`",
-              "agrees (within 25%)" if close(r44) else "disagrees (more than 25% apart)"),
+              same_time_verdict(rep, r44)),
         Claim("increasing the whole grid size does not necessarily increase the processing time since the "
               "processing time depends on the number of regions and the regions size",
               f"9×9 regions, 600 steps: s/episode 81×81 ÷ 27×27 = {r99:.2f} (paper {p99:.2f}); the cost follows "

@@ -189,6 +189,13 @@ def uav_columns(s: Scenario) -> int:
     return s.uav.count + sum(1 for ev in s.events if ev.kind == "uav_join")
 
 
+def is_dynamic(s: Scenario) -> bool:
+    """Whether the engine runs ``s`` as a dynamic scenario (docs/model.md#dynamics): it has events, a disaster
+    model or dynamicity checks. Only then are there re-allocations, events besides depletions, and a throughput
+    timeline."""
+    return bool(s.events) or s.disaster.model is not None or s.dynamics.check_every > 0
+
+
 def _title(name: str) -> str:
     return "".join(part.capitalize() for part in name.replace("-", "_").split("_"))
 

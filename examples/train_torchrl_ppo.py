@@ -1,4 +1,4 @@
-"""Train multi-agent PPO with TorchRL on uavsim's PettingZoo env (one policy shared by the UAVs), watched; then compare it.
+"""Train multi-agent PPO with TorchRL on uavsim's PettingZoo env (one policy shared by the UAVs), watched; compare it.
 
     python examples/train_torchrl_ppo.py --out trained-torchrl
 
@@ -210,8 +210,8 @@ def main(argv=None) -> int:
     out = make_folder(p, args.out)
     agent_steps, seconds, curve = train(args, out, seeds)
     best = curve.best
-    print(f"trained {agent_steps:,} agent-steps in {seconds:.0f} s ({agent_steps / max(seconds - curve.eval_seconds, 1e-9):,.0f} "
-          f"agent-steps/s, evaluations aside); best held-out score {best['score']:,.1f} at {best['agent_steps']:,} "
+    rate = agent_steps / max(seconds - curve.eval_seconds, 1e-9)
+    print(f"trained {agent_steps:,} agent-steps in {seconds:.0f} s ({rate:,.0f} agent-steps/s, evaluations aside); best held-out score {best['score']:,.1f} at {best['agent_steps']:,} "
           f"agent-steps, saved to {out / 'best.pt'}")
     print(f"learning curve: {curve.csv} and {out / 'learning_curve.png'}; tensorboard --logdir {out / 'tensorboard'}")
     from train_sb3_ppo import compare

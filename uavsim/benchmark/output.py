@@ -186,6 +186,10 @@ def write_markdown(out, cells, tasks, command: str, budget) -> None:
     atomic_write_text(out / "table.md", markdown(cells, tasks, command, budget))
 
 
+#: Panels per row of the figure: a page's width.
+FIGURE_COLUMNS = 4
+
+
 def write_figure(out, cells, tasks) -> None:
     """``benchmark.png``: per task, every learner's share of the oracle with its 95% interval."""
     import matplotlib
@@ -195,10 +199,14 @@ def write_figure(out, cells, tasks) -> None:
 
     learners = list(dict.fromkeys(c.learner for c in cells))
     by = {(c.task, c.learner): c for c in cells}
-    fig, axes = plt.subplots(1, len(tasks), figsize=(4.2 * len(tasks), 0.35 * len(learners) + 1.6), sharey=True,
+    cols = min(len(tasks), FIGURE_COLUMNS)
+    rows = -(-len(tasks) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, (0.35 * len(learners) + 1.6) * rows), sharey=True,
                              squeeze=False)
     y = np.arange(len(learners))
-    for ax, task in zip(axes[0], tasks):
+    for ax in axes.flat[len(tasks):]:
+        ax.set_visible(False)
+    for ax, task in zip(axes.flat, tasks):
         shares, halves, notes = [], [], []
         for name in learners:
             c = by.get((task.name, name))
@@ -215,8 +223,9 @@ def write_figure(out, cells, tasks) -> None:
         for yi, note in zip(y, notes):
             if note:
                 ax.text(ax.get_xlim()[0], yi, f" {note}", va="center", fontsize=7, color="grey")
-    axes[0][0].set_yticks(y, learners, fontsize=8)
-    axes[0][0].invert_yaxis()
+    for row in axes:
+        row[0].set_yticks(y, learners, fontsize=8)
+    axes[0][0].invert_yaxis()  # the axes share y: every row's order follows
     fig.tight_layout()
     atomic_savefig(fig, out / "benchmark.png", dpi=100, metadata={"Software": None})
     plt.close(fig)

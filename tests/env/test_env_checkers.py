@@ -17,9 +17,13 @@ wrapped by ``black_death`` (SuperSuit's and SB3's fixed set of agents), in every
   ``check_reset_options`` and ``env_reset_passive_checker``. Three checks of ``check_env`` assume one env's step
   (a Python ``bool`` for ``terminated``/``truncated``, a scalar reward): ``env_step_passive_checker``,
   ``check_step_determinism`` (``trunc is False``) and ``check_returned_data_not_reused`` (``if terminated or
-  truncated``). Their substance runs here with Gymnasium's own helpers on the batched arrays: ``check_obs`` of
-  every step's observation, ``data_equivalence`` of two seeded trajectories, ``data_shares_objects`` between the
-  returns of successive calls. The vector env has no render mode (lanes are not drawn), so no render check applies.
+  truncated``). Their substance runs here on the batched arrays, with Gymnasium's own helpers where it has them:
+  ``check_obs`` of every step's observation, ``data_equivalence`` of two seeded trajectories, and that no two
+  calls' returns share an object (``_shares_data`` below). The vector env has no render mode (lanes are not drawn),
+  so no render check applies.
+* Returned data not reused: Gymnasium 1.4 added that check (``check_returned_data_not_reused`` in ``check_env``,
+  on its helper ``data_shares_objects``); RLlib pins an older Gymnasium, so the check is this file's own
+  ``_shares_data``, run on the vector env's and on ``single_env``'s returns whatever Gymnasium is installed.
 * The Stable-Baselines3 view (``vector_env(...).sb3()``, an SB3 ``VecEnv``) and the RLlib env need their
   libraries and torch: they are checked by tests/training/test_recipes.py where those are installed.
 """
@@ -36,7 +40,7 @@ import pytest
 from gymnasium.utils import env_checker
 from gymnasium.utils.env_checker import data_equivalence
 from gymnasium.utils.passive_env_checker import (check_action_space, check_obs, check_observation_space,
-                                                 data_shares_objects, env_reset_passive_checker)
+                                                 env_reset_passive_checker)
 from gymnasium.vector.utils import batch_space
 from pettingzoo.test import parallel_api_test, parallel_seed_test, render_test
 from pettingzoo.utils.conversions import parallel_to_aec
@@ -145,6 +149,26 @@ def test_gymnasium_checks_that_apply_to_a_vector_env_pass_for_every_variant(obse
         env_checker.check_env(venv)  # check_env is for a single-agent Env
 
 
+def _shares_data(a, b) -> bool:
+    """Whether two calls' returns share a mutable object (a dict, a list, an array's memory): a caller that keeps
+    the first would see it change under the second."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a is b or any(_shares_data(a[k], b[k]) for k in a.keys() & b.keys())
+    if isinstance(a, (tuple, list)) and isinstance(b, (tuple, list)):
+        return (isinstance(a, list) and a is b) or any(_shares_data(x, y) for x, y in zip(a, b))
+    if isinstance(a, np.ndarray) and isinstance(b, np.ndarray):
+        return bool(np.shares_memory(a, b))  # a view of a reused buffer counts too
+    return False
+
+
+def test_the_helper_sees_a_shared_buffer_a_view_and_a_shared_dict():
+    buffer = np.zeros(3)
+    assert _shares_data(buffer, buffer[1:]) and _shares_data({"o": buffer}, {"o": buffer})
+    info = {}
+    assert _shares_data((1, info), (2, info))
+    assert not _shares_data({"o": buffer}, {"o": buffer.copy()}) and not _shares_data((1, {}), (1, {}))
+
+
 def _trajectory(venv, seed: int, slots: int) -> list:
     venv.action_space.seed(seed)
     out = [venv.reset(seed=seed)]
@@ -174,7 +198,7 @@ def test_the_vector_envs_steps_pass_gymnasiums_step_checks_on_batched_data(obser
     assert not data_equivalence(first[1][0], third[1][0])  # another seed, another world
     returned = [(step[0], step[-1]) for step in first]
     for (obs_1, info_1), (obs_2, info_2) in itertools.combinations(returned[:6], 2):
-        assert not data_shares_objects(obs_1, obs_2) and not data_shares_objects(info_1, info_2)
+        assert not _shares_data(obs_1, obs_2) and not _shares_data(info_1, info_2)
 
 
 # ----------------------------------------------------------------------------- the single-agent view
@@ -203,6 +227,23 @@ def test_gymnasium_check_env_passes_for_every_single_agent_variant(observation, 
             assert messages and all("infinity" in m for m in messages), messages
         if env.spec is None:
             assert any(NOT_REGISTERED in str(w.message) for w in seen)
+
+
+@pytest.mark.parametrize("observation,normalize", OBSERVATIONS, ids=[_name(*v) for v in OBSERVATIONS])
+def test_the_single_agent_view_returns_new_data_on_every_call(observation, normalize):
+    """check_returned_data_not_reused's substance: reset, steps through the episode's end, the next reset."""
+    env = single_env(observation=observation, normalize=normalize, steps=3, episodes=2)
+    env.action_space.seed(123)
+    returned = [env.reset(seed=123)]
+    while True:
+        obs, _, terminated, truncated, info = env.step(env.action_space.sample())
+        returned.append((obs, info))
+        if terminated or truncated:
+            break
+    returned.append(env.reset())
+    assert len(returned) == 5
+    for (obs_1, info_1), (obs_2, info_2) in itertools.combinations(returned, 2):
+        assert not _shares_data(obs_1, obs_2) and not _shares_data(info_1, info_2)
 
 
 def test_the_single_agent_view_renders_an_rgb_frame():

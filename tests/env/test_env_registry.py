@@ -157,7 +157,7 @@ def test_the_pettingzoo_module_is_named_and_versioned_as_pettingzoos():
 def test_each_training_library_has_its_extra_and_train_is_their_union():
     extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
     names = {"sb3": {"stable-baselines3", "tensorboard", "supersuit"},
-             "torchrl": {"torchrl", "tensordict", "tensorboard"}, "rllib": {"ray", "torch"}}
+             "torchrl": {"torchrl", "tensordict", "tensorboard"}, "rllib": {"ray", "torch", "tensorboardX"}}
     for extra, libraries in names.items():
         reqs = extras[extra]
         assert "uavsim-spectrum[rl]" in reqs

@@ -13,7 +13,8 @@ Every recipe (Stable-Baselines3 through :func:`uavsim.env.training.train_ppo`, T
 ``uavsim compare --modes 6 --seed S`` does (its greedy actions; the score is compare's sum throughput column,
 computed by the same function), saves the checkpoint, appends the row to ``learning_curve.csv`` (:data:`CSV_COLUMNS`,
 ``score_seed_S`` per seed, the greedy-action counts where a UAV could move, the checkpoint and the wall seconds), keeps
-``best`` + suffix as a copy of the best checkpoint so far, and prints one line.
+``best`` + suffix as a copy of the best checkpoint so far (a file, or a folder such as RLlib's module), and prints
+one line.
 """
 
 from __future__ import annotations
@@ -110,7 +111,8 @@ class LearningCurve:
     def evaluate(self, policy: Policy, *, agent_steps: int, iteration: int, episodes: int, episode_return: float,
                  save: Callable[[Path], None], suffix: str) -> dict:
         """Evaluate ``policy`` (trained for ``agent_steps``) on the held-out seeds, save it with ``save(path)`` as
-        ``checkpoints/NAME-STEPS`` + ``suffix``, append its row and return it (``row["best"]``: it is the best)."""
+        ``checkpoints/NAME-STEPS`` + ``suffix`` (a file or a folder), append its row and return it (``row["best"]``:
+        it is the best)."""
         began = time.perf_counter()
         scores, actions = evaluate_policy(policy, self.scenario, self.seeds, **self.evaluation)
         self.eval_seconds += time.perf_counter() - began
@@ -127,7 +129,7 @@ class LearningCurve:
         best = not self.best or score > self.best["score"]
         if best:
             self.best = row
-            shutil.copyfile(self.out / name, self.out / f"best{suffix}")
+            _copy(self.out / name, self.out / f"best{suffix}")
         if self.progress:
             moves = ", ".join(f"{a} {actions[a]:,}" for a in ACTION_NAMES)
             print(f"evaluation at {agent_steps:,} agent-steps: held-out score {score:,.1f} (best "
@@ -167,6 +169,16 @@ class LearningCurve:
         fig.tight_layout()
         fig.savefig(path)
         plt.close(fig)
+
+
+def _copy(source: Path, target: Path) -> None:
+    """``source`` to ``target``, a folder whole: the previous best folder goes first, so that none of its files stay."""
+    if source.is_dir():
+        if target.exists():
+            shutil.rmtree(target)
+        shutil.copytree(source, target)
+    else:
+        shutil.copyfile(source, target)
 
 
 def _cell(x) -> str:

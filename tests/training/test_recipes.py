@@ -28,9 +28,9 @@ SMALL = ["--steps", "50", "--runs", "2", "--episodes", "2"]
 RECIPES = {
     "sb3": ("train_sb3_ppo.py", ["torch", "stable_baselines3"],
             ["--timesteps", "2000", "--lanes", "2", "--eval-every", "500"], "ppo.zip", "best.zip"),
-    "torchrl": ("train_torchrl_ppo.py", ["torch", "torchrl", "tensordict"],
+    "torchrl": ("train_torchrl_ppo.py", ["torch", "torchrl", "tensordict", "tensorboard"],
                 ["--frames", "200", "--batch", "100", "--eval-every", "400"], "actor.pt", "best.pt"),
-    "rllib": ("train_rllib_ppo.py", ["torch", "ray"],
+    "rllib": ("train_rllib_ppo.py", ["torch", "ray", "tensorboardX"],
               ["--iterations", "2", "--batch", "400", "--eval-every", "2000"], "module", "best"),
 }
 MODE_6 = re.compile(r"^mode 6 \(.*\): mean sum throughput per episode (\S+) bit/s/Hz \(held-out seed (\d+)\)$")

@@ -145,8 +145,8 @@ def train(args, out: Path, seeds: list[int]) -> tuple[int, float, LearningCurve]
 
 def main(argv=None) -> int:
     sys.path.insert(0, str(HERE))
-    from train_sb3_ppo import seed_list
-    from train_your_own_agent import Parser, check_scenario, common_arguments, count, make_folder
+    from train_your_own_agent import (Parser, check_scenario, common_arguments, count, evaluation_arguments,
+                                      held_out_seeds, make_folder)
 
     p = Parser(description=__doc__.splitlines()[0])
     common_arguments(p, "trained-rllib")
@@ -154,17 +154,9 @@ def main(argv=None) -> int:
     p.add_argument("--batch", type=count(4), default=12_000,
                    help="env steps per iteration, each one agent-step per UAV (default 12,000; at least 4, the "
                         "minibatches)")
-    p.add_argument("--eval-seeds", type=seed_list, default=None,
-                   help="held-out scenario seeds the module is evaluated on, comma-separated (default: SEED+1000,"
-                        "SEED+1001)")
-    p.add_argument("--eval-every", type=count(), default=120_000,
-                   help="agent-steps (env steps x UAVs) between evaluations (default 120,000)")
-    p.add_argument("--reward", default="throughput",
-                   help="the reward strategy trained on (default throughput: the score; see uavsim plugins)")
+    evaluation_arguments(p, "module", 120_000, unit="agent-steps (env steps x UAVs)")
     args = p.parse_args(argv)
-    seeds = args.eval_seeds or [(args.seed + 1000 + k) % 2**64 for k in range(2)]
-    if args.seed in seeds:
-        p.error(f"argument --eval-seeds: {args.seed} is the training --seed: evaluation seeds must be held out")
+    seeds = held_out_seeds(p, args)
     from uavsim.env.extras import require
 
     require("train_rllib_ppo.py", "rllib", "torch", "ray.rllib", "tensorboardX")

@@ -16,7 +16,6 @@
 
 from __future__ import annotations
 
-import argparse
 import os
 import subprocess
 import sys
@@ -27,7 +26,8 @@ from uavsim.env.extras import install_hint
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from train_your_own_agent import Parser, check_scenario, common_arguments, count  # noqa: E402
+from train_your_own_agent import (Parser, check_scenario, common_arguments, count, evaluation_arguments,  # noqa: E402
+                                  held_out_seeds)
 
 MODEL = "UAVSIM_SB3_MODEL"  # where the compare's plugin finds the model
 
@@ -64,31 +64,14 @@ def compare(out: Path, model: Path, args, plugin: str = "train_sb3_ppo", variabl
     return mean_throughput(out / "episodes.csv")
 
 
-def seed_list(text: str) -> list[int]:
-    """``--eval-seeds``: comma-separated scenario seeds, each 0 .. 2^64-1, no repeats."""
-    parse = count(0, 2**64 - 1)
-    seeds = [parse(x) for x in text.split(",")]
-    if len(set(seeds)) != len(seeds):
-        raise argparse.ArgumentTypeError(f"repeated seeds in {text!r}")
-    return seeds
-
-
 def main(argv=None) -> int:
     p = Parser(description=__doc__.splitlines()[0])
     common_arguments(p, "trained-ppo")
     p.add_argument("--timesteps", type=count(), default=300_000, help="agent-steps to train for (default 300,000)")
     p.add_argument("--lanes", type=count(1, 4096), default=16, help="runs stepped together (default 16, at most 4,096)")
-    p.add_argument("--eval-seeds", type=seed_list, default=None,
-                   help="held-out scenario seeds the policy is evaluated on, comma-separated (default: SEED+1000,"
-                        "SEED+1001)")
-    p.add_argument("--eval-every", type=count(), default=100_000,
-                   help="agent-steps between evaluations (default 100,000)")
-    p.add_argument("--reward", default="throughput",
-                   help="the reward strategy trained on (default throughput: the score; see uavsim plugins)")
+    evaluation_arguments(p, "policy", 100_000)
     args = p.parse_args(argv)
-    seeds = args.eval_seeds or [(args.seed + 1000 + k) % 2**64 for k in range(2)]
-    if args.seed in seeds:
-        p.error(f"argument --eval-seeds: {args.seed} is the training --seed: evaluation seeds must be held out")
+    seeds = held_out_seeds(p, args)
     from uavsim.env.extras import require
 
     require("train_sb3_ppo.py", "sb3", "torch", "stable_baselines3")

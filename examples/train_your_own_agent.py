@@ -111,6 +111,34 @@ def common_arguments(p: argparse.ArgumentParser, out: str) -> None:
                    help="the seed of training and comparison (default 1; 0 to 2^64 - 1, as a scenario's seed)")
 
 
+def seed_list(text: str) -> list[int]:
+    """``--eval-seeds``: comma-separated scenario seeds, each 0 .. 2^64-1, no repeats."""
+    parse = count(0, 2**64 - 1)
+    seeds = [parse(x) for x in text.split(",")]
+    if len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"repeated seeds in {text!r}")
+    return seeds
+
+
+def evaluation_arguments(p: argparse.ArgumentParser, what: str, every: int, unit: str = "agent-steps") -> None:
+    """The options of a watched recipe: the held-out seeds its ``what`` is evaluated on, how often, and the reward."""
+    p.add_argument("--eval-seeds", type=seed_list, default=None,
+                   help=f"held-out scenario seeds the {what} is evaluated on, comma-separated (default: SEED+1000,"
+                        "SEED+1001)")
+    p.add_argument("--eval-every", type=count(), default=every,
+                   help=f"{unit} between evaluations (default {every:,})")
+    p.add_argument("--reward", default="throughput",
+                   help="the reward strategy trained on (default throughput: the score; see uavsim plugins)")
+
+
+def held_out_seeds(p: argparse.ArgumentParser, args) -> list[int]:
+    """``--eval-seeds`` (default ``SEED+1000, SEED+1001``); the training ``--seed`` among them is refused."""
+    seeds = args.eval_seeds or [(args.seed + 1000 + k) % 2**64 for k in range(2)]
+    if args.seed in seeds:
+        p.error(f"argument --eval-seeds: {args.seed} is the training --seed: evaluation seeds must be held out")
+    return seeds
+
+
 def check_scenario(parser: argparse.ArgumentParser, args, sets: dict | None = None) -> None:
     """The scenario with the comparison's options (and the training's ``sets``, a reward say), as ``uavsim compare``
     will check it: a refusal is one line, before anything is trained or written."""

@@ -114,3 +114,19 @@ def test_urban_task_has_false_summits_where_free_space_has_none():
     assert [_false_summits(m, regions.shape) for m in free] == [0] * count
     summits = [_false_summits(m, regions.shape) for m in shadowed]
     assert min(summits) >= 1 and np.mean(summits) >= 2, summits
+
+
+def test_a_kernel_wider_than_the_grid_is_cut_at_the_grid():
+    """The longest correlation a scenario may ask for on a small grid: cut at the grid's side, so it is made at
+    once, and still has the asked spread."""
+    s = shadowing_db((27, 27), 8.0, 1000.0, seed=2)
+    assert s.std() == pytest.approx(8.0, rel=1e-12) and abs(s.mean()) < 1e-12
+
+
+def test_the_memory_budget_counts_the_field_only_when_there_is_one():
+    from uavsim.scenario.budget import SHADOWING_CELL_BYTES, estimate
+
+    part = "shadowing field (cells)"
+    assert estimate(load({"world": {"grid": 90, "regions": 9}}))["parts"][part] == 0
+    shadowed = load({"world": {"grid": 90, "regions": 9}, "radio": {"shadowing_db": 6.0}})
+    assert estimate(shadowed)["parts"][part] == 90 * 90 * SHADOWING_CELL_BYTES

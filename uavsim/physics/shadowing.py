@@ -25,10 +25,13 @@ def shadowing_db(grid: tuple[int, int], sigma_db: float, corr_cells: float, seed
     """The field ``S`` in dB, ``(L1, L2)``: mean 0 and standard deviation ``sigma_db`` over the grid.
 
     ``corr_cells = 0`` leaves the noise white (independent cells). The smoothing treats the grid's edges as
-    mirrors (``scipy.ndimage``'s ``reflect``), so edge cells are not pulled towards 0 dB.
+    mirrors (``scipy.ndimage``'s ``reflect``), so edge cells are not pulled towards 0 dB. The kernel is cut at
+    4 standard deviations (scipy's default) or the grid's longer side, whichever is shorter: a kernel wider than the grid only
+    reflects it again, and its cost grows with its width.
     """
     noise = streams.terrain_stream(seed).standard_normal(tuple(grid))
-    field = gaussian_filter(noise, corr_cells, mode="reflect") if corr_cells > 0 else noise
+    radius = min(int(4 * corr_cells + 0.5), max(grid))  # scipy's own cut, int(truncate * sigma + 0.5), capped
+    field = gaussian_filter(noise, corr_cells, mode="reflect", radius=radius) if corr_cells > 0 else noise
     spread = field.std()
     if sigma_db == 0 or spread == 0:  # a 1x1 grid has no spread to scale
         return np.zeros(tuple(grid))

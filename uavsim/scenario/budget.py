@@ -90,6 +90,9 @@ REGION_LANE_BYTES, DYNAMIC_REGION_LANE_BYTES = 8, 48
 #: hazard() 8 B a cell (recorded with --positions). tracemalloc of plugins.wildfire.Wildfire on a 2000x2000
 #: grid: 8.2, 12.0 and 8.0 B a cell.
 DISASTER_CELL_LANE_BYTES, DISASTER_STEP_CELL_BYTES, HAZARD_CELL_BYTES = 8, 12, 8
+#: The terrain's shadowing field (uavsim.physics.shadowing): the noise, the smoothed field and the gain while it is
+#: made, the gain (8 B a cell) kept. tracemalloc of shadowing_gain on 2000x2000 and 1000x3000 grids: 24.0 B a cell.
+SHADOWING_CELL_BYTES = 24
 #: A positions frame per lane (uavsim.record.positions): cells 4, role 1, alive 1, flight 2 bytes per UAV;
 #: 4 per region; time, nodes and sum_rate 48; one byte per cell with a disaster model (the hazard).
 FRAME_UAV_BYTES, FRAME_REGION_BYTES, FRAME_FIXED_BYTES = 8, 4, 48
@@ -185,6 +188,7 @@ def estimate(s: Scenario, modes: int = 1, jobs: int = 1, batch: int | None = Non
         + lanes * regions * (DYNAMIC_REGION_LANE_BYTES if dynamic else REGION_LANE_BYTES),
         "disaster grid (lanes x cells)": (lanes * cells * DISASTER_CELL_LANE_BYTES + cells * DISASTER_STEP_CELL_BYTES)
         if g["disaster"] else 0,
+        "shadowing field (cells)": cells * SHADOWING_CELL_BYTES if s.radio.shadowing_db > 0 else 0,
         # The EC's allocation: bipartite's candidate pairs, or the k x k matrices of a strategy that reads them.
         # (Small fleets: bipartite's dense solve, k^2 entries below the candidate pairs' cost.)
         "allocation (candidate pairs, or k x k)": (
@@ -222,6 +226,7 @@ LOWER = {
     "timeline": "lower episodes or steps, or give --batch",
     "regions": "lower world.regions, or give --batch",
     "disaster grid": "lower world.grid, or give --batch",
+    "shadowing field": "lower world.grid, or set radio.shadowing_db = 0",
     "allocation": "lower uav.count or world.regions (bipartite works on candidate pairs, not k x k)",
     "positions frames": "record fewer frames (raise --every K, lower episodes or steps), or give --batch",
     "positions.npz": "record fewer frames (raise --every K, lower runs, episodes or steps)",

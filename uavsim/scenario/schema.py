@@ -41,6 +41,7 @@ MAX_STEPS = 10**9
 MAX_MISSION = 2**40  # episodes x steps: slot times t and t + 1/2 are exact doubles (< 2^52)
 MAX_SEED = 2**64 - 1
 MAX_SHADOWING_DB = 40.0  # dB; urban shadowing is 4-12 dB, 40 dB is a wall
+MAX_SHADOWING_CELLS = 1000.0  # cells; a field correlated over more is flat across any region
 MAX_MODE = 10**6
 MAX_ENERGY = 1e9  # J; with tx_j >= 1e-6 a lifetime E / psi_tx < 2^53 is an exact integer
 MIN_TX = 1e-6  # J per transmission
@@ -125,7 +126,7 @@ SCHEMA: dict[str, Any] = {
                                  high=MAX_SHADOWING_DB),
         "shadowing_cells": _bounded("float", 2.0, "the shadowing field's correlation length: the standard deviation "
                                     "of the Gaussian kernel that smooths it; 0: independent cells", "cells", low=0,
-                                    high=MAX_COORD),
+                                    high=MAX_SHADOWING_CELLS),
         "shadowing_seed": _bounded("int", 0, "the terrain's own seed: every scenario seed and run flies over the same "
                                    "shadowing field", low=0, high=MAX_SEED),
     },

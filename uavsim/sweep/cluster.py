@@ -265,6 +265,7 @@ def connect(scheduler=None, workers: int | None = None, plugins=()):
                                   f"({_reason(exc)})") from None
         else:
             where = "LocalCluster"
+            _quiet_resource_tracker()
             # silence_logs: a worker whose scheduler closes under its heartbeat logs an ERROR with a traceback; the
             # command says in one line what went wrong. The workers' processes get NO_HTTP_ROUTES from their nanny.
             with dask.config.set(NO_HTTP_ROUTES):
@@ -293,6 +294,19 @@ def connect(scheduler=None, workers: int | None = None, plugins=()):
     finally:
         for lg, level in zip(loggers, levels):
             lg.setLevel(level)
+
+
+#: The warning filter multiprocessing's resource tracker starts with (see :func:`_quiet_resource_tracker`).
+TRACKER_FILTER = "ignore::UserWarning:multiprocessing.resource_tracker"
+
+
+def _quiet_resource_tracker() -> None:
+    """An interrupt SIGKILLs the workers (:func:`uavsim.engine.interrupt.end_children`), so the semaphores they
+    held are left to multiprocessing's resource tracker, which frees them and warns of each "leak" on the
+    command's stderr, after the command's one line. The tracker takes this process's ``-W`` options when it
+    starts: the filter keeps it quiet and changes nothing else (it still frees them)."""
+    if TRACKER_FILTER not in sys.warnoptions:
+        sys.warnoptions.append(TRACKER_FILTER)
 
 
 def _accepts(location: str) -> bool:
